@@ -1,0 +1,249 @@
+#include "cache/precompute.h"
+
+#include <sys/resource.h>
+
+#include <chrono>
+#include <cstring>
+#include <map>
+#include <mutex>
+#include <unordered_map>
+
+#include "absl/strings/str_cat.h"
+#include "cache/cache.h"
+#include "cache/journal.h"
+#include "util/file.h"
+#include "util/parallel.h"
+#include "util/progress.h"
+#include "util/status.h"
+
+namespace dmask {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+double SecondsSince(Clock::time_point start) {
+  return std::chrono::duration<double>(Clock::now() - start).count();
+}
+
+// A finished grid that a run may take instead of rendering.
+struct Reusable {
+  CachedModel model;
+  const uint8_t* grid = nullptr;  // into the old cache or a journal entry
+};
+
+}  // namespace
+
+absl::Status PrecomputeOptions::Check() const {
+  DMASK_RETURN_IF_ERROR(dmask.Check());
+  DMASK_RETURN_IF_ERROR(library.import.Check());
+  if (jobs < 0 || jobs > 1024) {
+    return absl::InvalidArgumentError(absl::StrCat("jobs must be in 0..1024, got ", jobs));
+  }
+  if (shard_count < 1 || shard_index < 0 || shard_index >= shard_count) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "shard must be K/N with 0 <= K < N, got ", shard_index, "/", shard_count));
+  }
+  return absl::OkStatus();
+}
+
+int ShardOf(const std::string& id, int shard_count) {
+  return static_cast<int>(Checksum64(id.data(), id.size()) % static_cast<uint64_t>(shard_count));
+}
+
+int64_t PeakRssBytes() {
+  rusage usage{};
+  ::getrusage(RUSAGE_SELF, &usage);
+  return static_cast<int64_t>(usage.ru_maxrss) * 1024;
+}
+
+nlohmann::json PrecomputeSummary::ToJson() const {
+  nlohmann::json skipped_json = nlohmann::json::array();
+  for (const SkippedModel& model : skipped) {
+    skipped_json.push_back({{"id", model.id}, {"reason", model.reason}});
+  }
+  nlohmann::json left_out_json = nlohmann::json::array();
+  for (const LeftOutModel& model : left_out) {
+    left_out_json.push_back({{"where", model.where}, {"reason", model.reason}});
+  }
+  return {{"models", models},
+          {"rendered", rendered},
+          {"reused", reused},
+          {"skipped", skipped_json},
+          {"left_out", left_out_json},
+          {"rays", rays},
+          {"seconds", seconds},
+          {"load_seconds", load_seconds},
+          {"bvh_seconds", bvh_seconds},
+          {"trace_seconds", trace_seconds},
+          {"write_seconds", write_seconds},
+          {"content_hash", content_hash},
+          {"peak_rss_bytes", peak_rss_bytes}};
+}
+
+absl::StatusOr<PrecomputeSummary> Precompute(const std::vector<std::string>& libraries,
+                                             const std::string& cache_path,
+                                             const PrecomputeOptions& options) {
+  DMASK_RETURN_IF_ERROR(options.Check());
+  if (libraries.empty()) return absl::InvalidArgumentError("no library given");
+  const Clock::time_point start = Clock::now();
+  PrecomputeSummary summary;
+
+  // Every library's models, in order; ids must be unique across libraries.
+  std::vector<std::unique_ptr<Library>> opened;
+  struct Job {
+    const Library* library;
+    const ModelSource* model;
+  };
+  std::vector<Job> jobs;
+  std::unordered_map<std::string, std::string> owner;
+  for (const std::string& path : libraries) {
+    DMASK_ASSIGN_OR_RETURN(std::unique_ptr<Library> library, Library::Open(path, options.library));
+    for (const LeftOutModel& left_out : library->left_out()) summary.left_out.push_back(left_out);
+    for (const ModelSource& model : library->models()) {
+      if (ShardOf(model.id, options.shard_count) != options.shard_index) continue;
+      auto [it, inserted] = owner.emplace(model.id, path);
+      if (!inserted) {
+        summary.skipped.push_back(
+            {model.id, absl::StrCat("duplicate id: also in '", it->second, "'")});
+        continue;
+      }
+      jobs.push_back({library.get(), &model});
+    }
+    opened.push_back(std::move(library));
+  }
+
+  // What earlier runs finished: the old cache, then the journal.
+  std::unique_ptr<CacheReader> old_cache;
+  if (FileExists(cache_path)) {
+    auto reader = CacheReader::Open(cache_path);
+    if (reader.ok() && SameRenderOptions((*reader)->options(), options.dmask) &&
+        (*reader)->render_version() == kRenderVersion) {
+      old_cache = std::move(reader).value();
+    }
+  }
+  const std::string journal_path = absl::StrCat(cache_path, ".partial");
+  std::vector<JournalEntry> journal = ReadJournal(journal_path, options.dmask);
+  std::unordered_map<std::string, Reusable> reusable;
+  if (old_cache != nullptr) {
+    for (int64_t i = 0; i < old_cache->model_count(); ++i) {
+      auto grid = old_cache->Grid(i);
+      if (grid.ok()) reusable[old_cache->model(i).id] = {old_cache->model(i), *grid};
+    }
+  }
+  for (const JournalEntry& entry : journal) {
+    reusable[entry.model.id] = {entry.model, entry.grid.data()};
+  }
+
+  JournalWriter journal_writer;
+  DMASK_RETURN_IF_ERROR(journal_writer.Open(journal_path, options.dmask));
+
+  const int workers = options.jobs > 0 ? options.jobs : HardwareThreads();
+  std::vector<std::unique_ptr<DMaskRenderer>> renderers;
+  for (int w = 0; w < workers; ++w) {
+    renderers.push_back(std::make_unique<DMaskRenderer>(options.dmask));
+  }
+  struct Outcome {
+    bool ok = false;
+    bool reused = false;
+    CachedModel model;
+    std::vector<uint8_t> grid;
+    std::string reason;
+  };
+  std::vector<Outcome> outcomes(jobs.size());
+  std::vector<double> load_seconds(static_cast<size_t>(workers), 0.0);
+  std::vector<double> bvh_seconds(static_cast<size_t>(workers), 0.0);
+  std::vector<double> trace_seconds(static_cast<size_t>(workers), 0.0);
+  std::unique_ptr<ProgressBar> progress;
+  if (options.progress) {
+    progress = std::make_unique<ProgressBar>("precompute", static_cast<int64_t>(jobs.size()));
+  }
+  std::mutex journal_error_mutex;
+  absl::Status journal_error;
+
+  ParallelFor(static_cast<int64_t>(jobs.size()), workers, [&](int64_t index, int worker) {
+    const Job& job = jobs[static_cast<size_t>(index)];
+    Outcome& outcome = outcomes[static_cast<size_t>(index)];
+    const ModelSource& source = *job.model;
+    if (progress) progress->SetNote(source.id);
+    outcome.model.id = source.id;
+    outcome.model.category = source.category;
+    outcome.model.name = source.name;
+    outcome.model.source_path = source.source_path;
+    auto found = reusable.find(source.id);
+    if (found != reusable.end()) {
+      const Clock::time_point hash_start = Clock::now();
+      auto hash = job.library->SourceHash(source);
+      load_seconds[static_cast<size_t>(worker)] += SecondsSince(hash_start);
+      if (hash.ok() && *hash == found->second.model.source_hash) {
+        const CachedModel& previous = found->second.model;
+        outcome.model.source_hash = previous.source_hash;
+        outcome.model.stats = previous.stats;
+        outcome.model.normalization = previous.normalization;
+        outcome.grid.assign(found->second.grid, found->second.grid + options.dmask.grid_bytes());
+        outcome.ok = true;
+        outcome.reused = true;
+        if (progress) progress->Advance();
+        return;
+      }
+    }
+    const Clock::time_point load_start = Clock::now();
+    auto loaded = job.library->Load(source);
+    load_seconds[static_cast<size_t>(worker)] += SecondsSince(load_start);
+    if (!loaded.ok()) {
+      outcome.reason = std::string(loaded.status().message());
+      if (progress) progress->Advance();
+      return;
+    }
+    const Clock::time_point bvh_start = Clock::now();
+    auto caster = RayCaster::Create(loaded->mesh);
+    bvh_seconds[static_cast<size_t>(worker)] += SecondsSince(bvh_start);
+    if (!caster.ok()) {
+      outcome.reason = absl::StrCat(source.id, ": ", caster.status().message());
+      if (progress) progress->Advance();
+      return;
+    }
+    const Clock::time_point trace_start = Clock::now();
+    outcome.grid.assign(options.dmask.grid_bytes(), 0);
+    renderers[static_cast<size_t>(worker)]->RenderGrid(**caster, loaded->mesh, outcome.grid.data());
+    trace_seconds[static_cast<size_t>(worker)] += SecondsSince(trace_start);
+    outcome.model.source_hash = loaded->source_hash;
+    outcome.model.stats = loaded->stats;
+    outcome.model.normalization = loaded->normalization;
+    outcome.ok = true;
+    if (absl::Status status = journal_writer.Append(outcome.model, outcome.grid); !status.ok()) {
+      std::lock_guard<std::mutex> lock(journal_error_mutex);
+      journal_error = status;
+    }
+    if (progress) progress->Advance();
+  });
+  progress.reset();
+  DMASK_RETURN_IF_ERROR(journal_error);
+
+  CacheWriter writer(options.dmask);
+  for (Outcome& outcome : outcomes) {
+    if (!outcome.ok) {
+      summary.skipped.push_back({outcome.model.id, outcome.reason});
+      continue;
+    }
+    (outcome.reused ? summary.reused : summary.rendered) += 1;
+    DMASK_RETURN_IF_ERROR(writer.Add(std::move(outcome.model), std::move(outcome.grid)));
+  }
+  old_cache.reset();  // Unmap before the rename replaces the file.
+  const Clock::time_point write_start = Clock::now();
+  DMASK_ASSIGN_OR_RETURN(Hash128 content, writer.Write(cache_path));
+  journal_writer.Remove();
+  summary.write_seconds = SecondsSince(write_start);
+  summary.models = static_cast<int64_t>(writer.model_count());
+  summary.content_hash = content.ToHex();
+  for (const auto& renderer : renderers) summary.rays += renderer->counters().rays;
+  for (int w = 0; w < workers; ++w) {
+    summary.load_seconds += load_seconds[static_cast<size_t>(w)];
+    summary.bvh_seconds += bvh_seconds[static_cast<size_t>(w)];
+    summary.trace_seconds += trace_seconds[static_cast<size_t>(w)];
+  }
+  summary.seconds = SecondsSince(start);
+  summary.peak_rss_bytes = PeakRssBytes();
+  return summary;
+}
+
+}  // namespace dmask

@@ -1,0 +1,65 @@
+#pragma once
+
+// Precompute: render the D-mask grid of every model of one or more libraries
+// into a cache, reusing every model whose source hash is unchanged (from the
+// existing cache or from the journal of an interrupted run). A model that
+// fails to load or render is skipped with its reason; the rest still render.
+
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "absl/status/statusor.h"
+#include "renderer/dmask_renderer.h"
+#include "renderer/library.h"
+
+namespace dmask {
+
+struct PrecomputeOptions {
+  DMaskOptions dmask;
+  LibraryOptions library;
+  int jobs = 0;           // worker threads over models; 0: all cores
+  int shard_index = 0;    // render only models with ShardOf(id) == shard_index
+  int shard_count = 1;
+  bool progress = true;   // a progress bar when stderr is a terminal
+
+  absl::Status Check() const;
+};
+
+// The shard a model id belongs to: stable for the id alone, so adding models
+// to a library moves no other model between shards.
+int ShardOf(const std::string& id, int shard_count);
+
+struct SkippedModel {
+  std::string id;
+  std::string reason;
+};
+
+struct PrecomputeSummary {
+  int64_t models = 0;      // in the written cache
+  int64_t rendered = 0;
+  int64_t reused = 0;      // from the old cache or the journal
+  std::vector<SkippedModel> skipped;      // failed to load or render
+  std::vector<LeftOutModel> left_out;     // not offered by a library
+  int64_t rays = 0;
+  double seconds = 0;       // wall clock
+  // Summed over workers (CPU-side wall time per phase).
+  double load_seconds = 0;  // reading, parsing, normalizing
+  double bvh_seconds = 0;   // building Embree scenes
+  double trace_seconds = 0; // tracing rays into masks
+  double write_seconds = 0;
+  std::string content_hash;
+  int64_t peak_rss_bytes = 0;
+
+  nlohmann::json ToJson() const;
+};
+
+absl::StatusOr<PrecomputeSummary> Precompute(const std::vector<std::string>& libraries,
+                                             const std::string& cache_path,
+                                             const PrecomputeOptions& options);
+
+// Peak resident memory of this process so far.
+int64_t PeakRssBytes();
+
+}  // namespace dmask

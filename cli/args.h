@@ -1,0 +1,35 @@
+#pragma once
+
+// Command-line arguments of one subcommand: positionals, "--name value",
+// "--name=value" and boolean "--flag". Every option must be declared; a
+// misspelt one is an error, not silently ignored.
+
+#include <map>
+#include <set>
+#include <string>
+#include <vector>
+
+#include "absl/status/statusor.h"
+
+namespace dmask {
+
+class Args {
+ public:
+  static absl::StatusOr<Args> Parse(const std::vector<std::string>& argv,
+                                    const std::set<std::string>& value_options,
+                                    const std::set<std::string>& flag_options);
+
+  const std::vector<std::string>& positionals() const { return positionals_; }
+  bool Has(const std::string& name) const;
+  std::string Get(const std::string& name, const std::string& fallback = "") const;
+  absl::StatusOr<int> GetInt(const std::string& name, int fallback, int min, int max) const;
+  absl::StatusOr<double> GetDouble(const std::string& name, double fallback, double min,
+                                   double max) const;
+
+ private:
+  std::vector<std::string> positionals_;
+  std::map<std::string, std::string> values_;
+  std::set<std::string> flags_;
+};
+
+}  // namespace dmask

@@ -1,0 +1,35 @@
+# Small helpers so that every module folder declares its targets the same way.
+
+# Warnings are errors for dmask's own code; third-party headers come in as
+# SYSTEM includes through their imported targets.
+set(DMASK_WARNINGS -Wall -Wextra -Wpedantic -Werror -Wno-unused-parameter)
+
+# dmask_add_library(NAME SRCS a.cc b.cc DEPS x y)
+function(dmask_add_library NAME)
+  cmake_parse_arguments(ARG "" "" "SRCS;DEPS" ${ARGN})
+  add_library(${NAME} STATIC ${ARG_SRCS})
+  target_compile_options(${NAME} PRIVATE ${DMASK_WARNINGS})
+  target_link_libraries(${NAME} PUBLIC ${ARG_DEPS})
+  target_include_directories(${NAME} PUBLIC ${PROJECT_SOURCE_DIR})
+endfunction()
+
+# dmask_add_executable(NAME SRCS ... DEPS ...)
+function(dmask_add_executable NAME)
+  cmake_parse_arguments(ARG "" "" "SRCS;DEPS" ${ARGN})
+  add_executable(${NAME} ${ARG_SRCS})
+  target_compile_options(${NAME} PRIVATE ${DMASK_WARNINGS})
+  target_link_libraries(${NAME} PRIVATE ${ARG_DEPS})
+endfunction()
+
+# dmask_add_test(NAME SRCS ... DEPS ... [LABELS ...]): one GoogleTest binary,
+# each of its tests registered with ctest.
+function(dmask_add_test NAME)
+  cmake_parse_arguments(ARG "" "" "SRCS;DEPS;LABELS" ${ARGN})
+  add_executable(${NAME} ${ARG_SRCS})
+  target_compile_options(${NAME} PRIVATE ${DMASK_WARNINGS})
+  target_link_libraries(${NAME} PRIVATE ${ARG_DEPS} GTest::gtest GTest::gmock GTest::gtest_main)
+  gtest_discover_tests(${NAME}
+    WORKING_DIRECTORY ${PROJECT_SOURCE_DIR}
+    PROPERTIES LABELS "${ARG_LABELS}" ENVIRONMENT "DMASK_BINARY=$<TARGET_FILE:dmask>"
+    DISCOVERY_TIMEOUT 60)
+endfunction()

@@ -1,0 +1,95 @@
+#include "renderer/camera.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include <Eigen/Geometry>
+
+#include "absl/strings/str_cat.h"
+
+namespace dmask {
+namespace {
+
+constexpr double kDegrees = M_PI / 180.0;
+
+}  // namespace
+
+CameraFrame CameraFrame::Spec(double azimuth_deg, double elevation_deg, double distance,
+                              double inplane_deg) {
+  const double theta = azimuth_deg * kDegrees;
+  const double phi = elevation_deg * kDegrees;
+  CameraFrame frame;
+  frame.position = distance * Eigen::Vector3d(std::sin(theta) * std::cos(phi), std::sin(phi),
+                                              -std::cos(theta) * std::cos(phi));
+  frame.forward = -frame.position / distance;
+  frame.up = Eigen::Vector3d(-std::sin(theta) * std::sin(phi), std::cos(phi),
+                             std::cos(theta) * std::sin(phi));
+  frame.right = frame.forward.cross(frame.up);
+  if (inplane_deg != 0.0) {
+    const double psi = inplane_deg * kDegrees;
+    const Eigen::Vector3d right = std::cos(psi) * frame.right + std::sin(psi) * frame.up;
+    const Eigen::Vector3d up = -std::sin(psi) * frame.right + std::cos(psi) * frame.up;
+    frame.right = right;
+    frame.up = up;
+  }
+  return frame;
+}
+
+Intrinsics Intrinsics::FromVerticalFov(double fov_deg, int width, int height) {
+  Intrinsics intrinsics;
+  intrinsics.width = width;
+  intrinsics.height = height;
+  intrinsics.fy = 0.5 * height / std::tan(0.5 * fov_deg * kDegrees);
+  intrinsics.fx = intrinsics.fy;
+  intrinsics.cx = 0.5 * width;
+  intrinsics.cy = 0.5 * height;
+  return intrinsics;
+}
+
+absl::Status Intrinsics::Check() const {
+  if (width <= 0 || height <= 0 || width > 16384 || height > 16384) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("image size ", width, "x", height, " is outside 1..16384"));
+  }
+  if (!(fx > 0) || !(fy > 0) || !std::isfinite(fx) || !std::isfinite(fy) ||
+      !std::isfinite(cx) || !std::isfinite(cy)) {
+    return absl::InvalidArgumentError("intrinsics need finite fx, fy > 0 and cx, cy");
+  }
+  return absl::OkStatus();
+}
+
+double GridSpec::AzimuthCenter(int bin) const { return bin * 360.0 / azimuth_bins; }
+
+double GridSpec::ElevationCenter(int bin) const {
+  return (bin + 0.5) * 100.0 / elevation_bins;
+}
+
+int GridSpec::AzimuthBin(double azimuth_deg) const {
+  if (!std::isfinite(azimuth_deg)) return 0;
+  const double width = 360.0 / azimuth_bins;
+  double wrapped = std::fmod(azimuth_deg + 0.5 * width, 360.0);
+  if (wrapped < 0) wrapped += 360.0;
+  return std::min(azimuth_bins - 1, static_cast<int>(wrapped / width));
+}
+
+int GridSpec::ElevationBin(double elevation_deg) const {
+  if (std::isnan(elevation_deg)) return 0;
+  if (elevation_deg >= 100.0) return elevation_bins - 1;
+  if (elevation_deg < 0.0) return 0;
+  const int bin = static_cast<int>(std::floor(elevation_deg * elevation_bins / 100.0));
+  return std::clamp(bin, 0, elevation_bins - 1);
+}
+
+absl::Status GridSpec::Check() const {
+  if (azimuth_bins < 1 || azimuth_bins > 360) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("azimuth bins must be in 1..360, got ", azimuth_bins));
+  }
+  if (elevation_bins < 1 || elevation_bins > 100) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("elevation bins must be in 1..100, got ", elevation_bins));
+  }
+  return absl::OkStatus();
+}
+
+}  // namespace dmask

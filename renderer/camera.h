@@ -1,0 +1,54 @@
+#pragma once
+
+// The camera and bins of the geometry spec (shared/spec/geometry.md).
+
+#include <Eigen/Core>
+
+#include "absl/status/status.h"
+
+namespace dmask {
+
+// The spec's camera for azimuth θ and elevation φ (degrees) at `distance`
+// (bounding-sphere radii), looking at the origin. `inplane_deg` turns the
+// camera about its forward axis: right' = cos ψ·right + sin ψ·up, so the image
+// content turns clockwise for positive ψ.
+struct CameraFrame {
+  Eigen::Vector3d position;
+  Eigen::Vector3d forward;
+  Eigen::Vector3d up;
+  Eigen::Vector3d right;  // forward × up
+
+  static CameraFrame Spec(double azimuth_deg, double elevation_deg, double distance,
+                          double inplane_deg = 0.0);
+};
+
+// Pinhole intrinsics in pixels; pixel (i, j) (column, row from the top)
+// looks along forward + ((i+½−cx)/fx)·right + ((cy−(j+½))/fy)·up.
+struct Intrinsics {
+  int width = 256;
+  int height = 256;
+  double fx = 0, fy = 0, cx = 0, cy = 0;
+
+  // Square pixels, principal point at the centre, vertical field of view.
+  static Intrinsics FromVerticalFov(double fov_deg, int width, int height);
+  absl::Status Check() const;
+};
+
+// Azimuth and elevation bins of the spec.
+struct GridSpec {
+  int azimuth_bins = 9;    // bin k centred at k·360/N; bin 0 wraps around 0°
+  int elevation_bins = 5;  // [0°, 100°) split evenly
+
+  int views() const { return azimuth_bins * elevation_bins; }
+  // View index of (azimuth bin, elevation bin): azimuth-major.
+  int ViewIndex(int azimuth_bin, int elevation_bin) const {
+    return azimuth_bin * elevation_bins + elevation_bin;
+  }
+  double AzimuthCenter(int bin) const;
+  double ElevationCenter(int bin) const;
+  int AzimuthBin(double azimuth_deg) const;
+  int ElevationBin(double elevation_deg) const;
+  absl::Status Check() const;
+};
+
+}  // namespace dmask

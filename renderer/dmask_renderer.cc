@@ -1,0 +1,223 @@
+#include "renderer/dmask_renderer.h"
+
+#include <embree3/rtcore.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <limits>
+#include <memory>
+
+#include "absl/strings/str_cat.h"
+#include "renderer/mask.h"
+#include "util/parallel.h"
+#include "util/status.h"
+
+namespace dmask {
+
+absl::Status DMaskOptions::Check() const {
+  DMASK_RETURN_IF_ERROR(grid.Check());
+  if (mask_size < 8 || mask_size > 1024) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("mask size must be in 8..1024, got ", mask_size));
+  }
+  if (!(distance > 1.0) || !std::isfinite(distance) || distance > 1000.0) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "distance must be in (1, 1000] bounding-sphere radii (the camera must be outside "
+        "the object), got ",
+        distance));
+  }
+  if (supersampling < 1 || supersampling > 16) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("supersampling must be in 1..16, got ", supersampling));
+  }
+  return absl::OkStatus();
+}
+
+size_t DMaskOptions::mask_bytes() const { return PackedMaskBytes(mask_size); }
+
+size_t DMaskOptions::grid_bytes() const {
+  return mask_bytes() * static_cast<size_t>(grid.views());
+}
+
+DMaskRenderer::DMaskRenderer(const DMaskOptions& options) : options_(options) {
+  const size_t size = static_cast<size_t>(options.mask_size);
+  const size_t samples = static_cast<size_t>(options.supersampling * options.supersampling);
+  const size_t most_rays = std::max((size + 1) * (size + 1), size * size * samples);
+  xs_.resize(most_rays);
+  ys_.resize(most_rays);
+  corner_hits_.resize((size + 1) * (size + 1));
+  center_hits_.resize(size * size);
+  sample_hits_.resize(size * size * samples);
+  border_pixels_.reserve(size * size);
+}
+
+void DMaskRenderer::Trace(const RayCaster& caster, int count, const float* xs, const float* ys,
+                          uint8_t* hits) {
+  RTCIntersectContext context;
+  rtcInitIntersectContext(&context);
+  context.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
+  constexpr int kWidth = 8;
+  alignas(32) int valid[kWidth];
+  RTCRay8 packet;
+  for (int k = 0; k < kWidth; ++k) {
+    packet.org_x[k] = origin_[0];
+    packet.org_y[k] = origin_[1];
+    packet.org_z[k] = origin_[2];
+    packet.time[k] = 0.0f;
+    packet.mask[k] = 0xFFFFFFFFu;
+    packet.id[k] = static_cast<unsigned>(k);
+    packet.flags[k] = 0;
+  }
+  for (int start = 0; start < count; start += kWidth) {
+    const int lanes = std::min(kWidth, count - start);
+    for (int k = 0; k < kWidth; ++k) {
+      const int index = start + std::min(k, lanes - 1);
+      const float x = xs[index];
+      const float y = ys[index];
+      valid[k] = k < lanes ? -1 : 0;
+      packet.dir_x[k] = forward_[0] + x * right_[0] + y * up_[0];
+      packet.dir_y[k] = forward_[1] + x * right_[1] + y * up_[1];
+      packet.dir_z[k] = forward_[2] + x * right_[2] + y * up_[2];
+      packet.tnear[k] = 0.0f;
+      packet.tfar[k] = std::numeric_limits<float>::infinity();
+    }
+    rtcOccluded8(valid, caster.scene(), &context, &packet);
+    for (int k = 0; k < lanes; ++k) hits[start + k] = packet.tfar[k] < 0.0f ? 1 : 0;
+  }
+  counters_.rays += count;
+}
+
+void DMaskRenderer::RenderView(const RayCaster& caster, const TriangleMesh& mesh,
+                               double azimuth_deg, double elevation_deg, uint8_t* packed) {
+  const int size = options_.mask_size;
+  std::memset(packed, 0, options_.mask_bytes());
+  ++counters_.views;
+  const CameraFrame camera = CameraFrame::Spec(azimuth_deg, elevation_deg, options_.distance);
+  for (int axis = 0; axis < 3; ++axis) {
+    origin_[axis] = static_cast<float>(camera.position[axis]);
+    forward_[axis] = static_cast<float>(camera.forward[axis]);
+    right_[axis] = static_cast<float>(camera.right[axis]);
+    up_[axis] = static_cast<float>(camera.up[axis]);
+  }
+
+  // The silhouette's tight box on the image plane (z = 1 along forward).
+  double x_low = std::numeric_limits<double>::infinity(), x_high = -x_low;
+  double y_low = x_low, y_high = -x_low;
+  for (const Eigen::Vector3f& vertex : mesh.vertices) {
+    const Eigen::Vector3d relative = vertex.cast<double>() - camera.position;
+    const double depth = relative.dot(camera.forward);
+    const double x = relative.dot(camera.right) / depth;
+    const double y = relative.dot(camera.up) / depth;
+    x_low = std::min(x_low, x);
+    x_high = std::max(x_high, x);
+    y_low = std::min(y_low, y);
+    y_high = std::max(y_high, y);
+  }
+  const double side = std::max(x_high - x_low, y_high - y_low);
+  if (!(side > 0.0) || !std::isfinite(side)) return;
+  const double left = 0.5 * (x_low + x_high) - 0.5 * side;
+  const double top = 0.5 * (y_low + y_high) + 0.5 * side;
+  const double pixel = side / size;
+
+  // Pixel corners, then pixel centres.
+  const int corners = (size + 1) * (size + 1);
+  for (int row = 0, k = 0; row <= size; ++row) {
+    for (int column = 0; column <= size; ++column, ++k) {
+      xs_[k] = static_cast<float>(left + column * pixel);
+      ys_[k] = static_cast<float>(top - row * pixel);
+    }
+  }
+  Trace(caster, corners, xs_.data(), ys_.data(), corner_hits_.data());
+  for (int row = 0, k = 0; row < size; ++row) {
+    for (int column = 0; column < size; ++column, ++k) {
+      xs_[k] = static_cast<float>(left + (column + 0.5) * pixel);
+      ys_[k] = static_cast<float>(top - (row + 0.5) * pixel);
+    }
+  }
+  Trace(caster, size * size, xs_.data(), ys_.data(), center_hits_.data());
+
+  auto set_bit = [packed, size](int row, int column) {
+    const size_t bit = static_cast<size_t>(row) * static_cast<size_t>(size) +
+                       static_cast<size_t>(column);
+    packed[bit >> 3] |= static_cast<uint8_t>(0x80u >> (bit & 7));
+  };
+  border_pixels_.clear();
+  for (int row = 0; row < size; ++row) {
+    const uint8_t* above = &corner_hits_[static_cast<size_t>(row) * (size + 1)];
+    const uint8_t* below = above + (size + 1);
+    for (int column = 0; column < size; ++column) {
+      const int hits = above[column] + above[column + 1] + below[column] + below[column + 1] +
+                       center_hits_[static_cast<size_t>(row) * size + column];
+      if (hits == 5) {
+        set_bit(row, column);
+      } else if (hits > 0) {
+        border_pixels_.push_back(row * size + column);
+      }
+    }
+  }
+  if (border_pixels_.empty()) return;
+
+  // n×n stratified samples in each border pixel; set at half coverage.
+  const int n = options_.supersampling;
+  const int per_pixel = n * n;
+  int k = 0;
+  for (const int32_t index : border_pixels_) {
+    const int row = index / size;
+    const int column = index % size;
+    for (int b = 0; b < n; ++b) {
+      const float y = static_cast<float>(top - (row + (b + 0.5) / n) * pixel);
+      for (int a = 0; a < n; ++a, ++k) {
+        xs_[k] = static_cast<float>(left + (column + (a + 0.5) / n) * pixel);
+        ys_[k] = y;
+      }
+    }
+  }
+  Trace(caster, k, xs_.data(), ys_.data(), sample_hits_.data());
+  for (size_t p = 0; p < border_pixels_.size(); ++p) {
+    const uint8_t* hits = &sample_hits_[p * static_cast<size_t>(per_pixel)];
+    int covered = 0;
+    for (int s = 0; s < per_pixel; ++s) covered += hits[s];
+    if (2 * covered >= per_pixel) {
+      set_bit(border_pixels_[p] / size, border_pixels_[p] % size);
+    }
+  }
+}
+
+void DMaskRenderer::RenderGrid(const RayCaster& caster, const TriangleMesh& mesh,
+                               uint8_t* packed) {
+  const GridSpec& grid = options_.grid;
+  for (int a = 0; a < grid.azimuth_bins; ++a) {
+    for (int e = 0; e < grid.elevation_bins; ++e) {
+      RenderView(caster, mesh, grid.AzimuthCenter(a), grid.ElevationCenter(e),
+                 packed + options_.mask_bytes() * static_cast<size_t>(grid.ViewIndex(a, e)));
+    }
+  }
+}
+
+absl::Status RenderDMaskGrid(const TriangleMesh& mesh, const DMaskOptions& options, int threads,
+                             std::vector<uint8_t>* packed, RenderCounters* counters) {
+  DMASK_RETURN_IF_ERROR(options.Check());
+  DMASK_ASSIGN_OR_RETURN(std::unique_ptr<RayCaster> caster, RayCaster::Create(mesh));
+  packed->assign(options.grid_bytes(), 0);
+  const GridSpec& grid = options.grid;
+  threads = std::clamp(threads, 1, grid.views());
+  std::vector<std::unique_ptr<DMaskRenderer>> renderers;
+  for (int t = 0; t < threads; ++t) renderers.push_back(std::make_unique<DMaskRenderer>(options));
+  ParallelFor(grid.views(), threads, [&](int64_t view, int worker) {
+    const int a = static_cast<int>(view) / grid.elevation_bins;
+    const int e = static_cast<int>(view) % grid.elevation_bins;
+    renderers[static_cast<size_t>(worker)]->RenderView(
+        *caster, mesh, grid.AzimuthCenter(a), grid.ElevationCenter(e),
+        packed->data() + options.mask_bytes() * static_cast<size_t>(view));
+  });
+  if (counters != nullptr) {
+    for (const auto& renderer : renderers) {
+      counters->views += renderer->counters().views;
+      counters->rays += renderer->counters().rays;
+    }
+  }
+  return absl::OkStatus();
+}
+
+}  // namespace dmask

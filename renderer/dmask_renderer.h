@@ -1,0 +1,84 @@
+#pragma once
+
+// Renders D-masks as the geometry spec defines them: the silhouette (a pixel
+// is inside when its ray hits any triangle) cropped to its tight bounding box,
+// padded to a centred square and resampled to S×S by area (a pixel is set
+// when at least half of it is covered).
+//
+// The crop is computed before tracing, from the projected vertices (the
+// silhouette's bounding box is theirs), and rays go straight into the square:
+// first a quincunx of pixel corners and centres, then n×n stratified samples
+// in each pixel whose five samples disagree; a pixel whose five samples agree
+// is taken as fully in or out. Features narrower than half a pixel between
+// samples can be missed, which the half-coverage rule would mostly drop anyway.
+
+#include <cstdint>
+#include <vector>
+
+#include "absl/status/status.h"
+#include "renderer/camera.h"
+#include "renderer/mesh.h"
+#include "renderer/raycaster.h"
+
+namespace dmask {
+
+struct DMaskOptions {
+  GridSpec grid;             // 9 × 5
+  int mask_size = 128;       // S
+  double distance = 2.5;     // camera distance in bounding-sphere radii; > 1
+  int supersampling = 4;     // n: n×n samples in a border pixel
+
+  absl::Status Check() const;
+  size_t mask_bytes() const;                     // one packed mask
+  size_t grid_bytes() const;                     // all views of one model
+};
+
+struct RenderCounters {
+  int64_t views = 0;
+  int64_t rays = 0;
+};
+
+// Per-thread scratch for rendering; reuse one per worker so no view
+// allocates. Not thread safe; the RayCaster it reads is.
+class DMaskRenderer {
+ public:
+  explicit DMaskRenderer(const DMaskOptions& options);
+
+  const DMaskOptions& options() const { return options_; }
+
+  // Renders the view at (azimuth, elevation) degrees into `packed`
+  // (options().mask_bytes() bytes). `mesh` is the normalized mesh `caster`
+  // was built from.
+  void RenderView(const RayCaster& caster, const TriangleMesh& mesh, double azimuth_deg,
+                  double elevation_deg, uint8_t* packed);
+
+  // Every view of the grid, view index = GridSpec::ViewIndex, into `packed`
+  // (options().grid_bytes() bytes).
+  void RenderGrid(const RayCaster& caster, const TriangleMesh& mesh, uint8_t* packed);
+
+  const RenderCounters& counters() const { return counters_; }
+
+ private:
+  // Traces `count` rays from the camera along forward + x·right + y·up with
+  // x, y from `xs`, `ys`; writes 1/0 into `hits`.
+  void Trace(const RayCaster& caster, int count, const float* xs, const float* ys,
+             uint8_t* hits);
+
+  const DMaskOptions options_;
+  RenderCounters counters_;
+  // Camera of the view being rendered (float, as Embree takes it).
+  float origin_[3] = {0, 0, 0};
+  float forward_[3] = {0, 0, 0};
+  float right_[3] = {0, 0, 0};
+  float up_[3] = {0, 0, 0};
+  // Scratch, sized once.
+  std::vector<float> xs_, ys_;
+  std::vector<uint8_t> corner_hits_, center_hits_, sample_hits_;
+  std::vector<int32_t> border_pixels_;
+};
+
+// Renders a whole grid for one mesh with `threads` workers over the views.
+absl::Status RenderDMaskGrid(const TriangleMesh& mesh, const DMaskOptions& options, int threads,
+                             std::vector<uint8_t>* packed, RenderCounters* counters = nullptr);
+
+}  // namespace dmask

@@ -1,0 +1,234 @@
+#include "renderer/library.h"
+
+#include <dirent.h>
+#include <sys/stat.h>
+
+#include <algorithm>
+#include <set>
+
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_split.h"
+#include "renderer/sh3f_catalog.h"
+#include "util/file.h"
+#include "util/status.h"
+#include "util/strings.h"
+
+namespace dmask {
+
+LoadedModel FinishLoad(ImportedMesh imported, const Hash128& source_hash) {
+  LoadedModel model;
+  model.mesh = std::move(imported.mesh);
+  model.stats = imported.stats;
+  model.normalization = ComputeNormalization(model.mesh);
+  ApplyNormalization(model.normalization, &model.mesh);
+  model.source_hash = source_hash;
+  return model;
+}
+
+namespace internal {
+namespace {
+
+bool IsDirectory(const std::string& path) {
+  struct stat info {};
+  return ::stat(path.c_str(), &info) == 0 && S_ISDIR(info.st_mode);
+}
+
+bool EndsWith(const std::string& text, const std::string& suffix) {
+  return text.size() >= suffix.size() &&
+         text.compare(text.size() - suffix.size(), suffix.size(), suffix) == 0;
+}
+
+class CatalogLibrary : public Library {
+ public:
+  static absl::StatusOr<std::unique_ptr<Library>> Open(const std::string& path,
+                                                       const LibraryOptions& options) {
+    DMASK_ASSIGN_OR_RETURN(auto catalog, Sh3fCatalog::Open(path));
+    auto library = std::unique_ptr<CatalogLibrary>(new CatalogLibrary(path, options));
+    const CategoryMap& map =
+        options.category_map != nullptr ? *options.category_map : CategoryMap::Default();
+    for (const auto& [id, reason] : catalog->bad_entries()) {
+      library->left_out_.push_back({id, reason});
+    }
+    const auto& entries = catalog->entries();
+    for (size_t e = 0; e < entries.size(); ++e) {
+      const CatalogEntry& entry = entries[e];
+      std::optional<std::string> category =
+          map.Classify({entry.name, entry.tags, entry.category});
+      if (!category) {
+        if (!options.include_unmapped) {
+          library->left_out_.push_back(
+              {entry.id, absl::StrCat("no Pix3D category for '", entry.name, "' (",
+                                      entry.category, ")")});
+          continue;
+        }
+        category = "unmapped";
+      }
+      ModelSource model;
+      model.id = entry.id;
+      model.category = *category;
+      model.name = entry.name;
+      model.source_path = absl::StrCat(path, ":", entry.model);
+      model.entry = static_cast<int>(e);
+      library->models_.push_back(std::move(model));
+    }
+    library->catalog_ = std::move(catalog);
+    return std::unique_ptr<Library>(std::move(library));
+  }
+
+  absl::StatusOr<Hash128> SourceHash(const ModelSource& model) const override {
+    const CatalogEntry& entry = catalog_->entries()[static_cast<size_t>(model.entry)];
+    DMASK_ASSIGN_OR_RETURN(std::string bytes,
+                           catalog_->archive().Read(entry.model, options_.import.max_file_bytes));
+    return HashOf(entry, bytes);
+  }
+
+  absl::StatusOr<LoadedModel> Load(const ModelSource& model) const override {
+    const CatalogEntry& entry = catalog_->entries()[static_cast<size_t>(model.entry)];
+    DMASK_ASSIGN_OR_RETURN(Hash128 hash, SourceHash(model));
+    DMASK_ASSIGN_OR_RETURN(ImportedMesh imported, catalog_->LoadEntry(entry, options_.import));
+    return FinishLoad(std::move(imported), hash);
+  }
+
+ private:
+  CatalogLibrary(const std::string& path, const LibraryOptions& options)
+      : Library(path), options_(options) {}
+
+  static Hash128 HashOf(const CatalogEntry& entry, const std::string& bytes) {
+    Hasher128 hasher;
+    hasher.UpdateField("sh3f-v1");
+    hasher.UpdateField(entry.geometry_fields);
+    hasher.UpdateField(bytes);
+    return hasher.Finish();
+  }
+
+  const LibraryOptions options_;
+  std::unique_ptr<Sh3fCatalog> catalog_;
+};
+
+// Folders of meshes, Pix3D's layout, and single files.
+class FileLibrary : public Library {
+ public:
+  enum class Layout { kDirectory, kPix3d, kSingleFile };
+
+  static absl::StatusOr<std::unique_ptr<Library>> Open(const std::string& path, Layout layout,
+                                                       const LibraryOptions& options) {
+    auto library = std::unique_ptr<FileLibrary>(new FileLibrary(path, options));
+    if (layout == Layout::kSingleFile) {
+      const size_t slash = path.rfind('/');
+      const std::string name = slash == std::string::npos ? path : path.substr(slash + 1);
+      library->Add(name, path, "uncategorized");
+    } else {
+      std::set<std::pair<dev_t, ino_t>> visited;
+      library->Walk(path, "", 0, layout, &visited);
+      std::sort(library->models_.begin(), library->models_.end(),
+                [](const ModelSource& a, const ModelSource& b) { return a.id < b.id; });
+    }
+    return std::unique_ptr<Library>(std::move(library));
+  }
+
+  absl::StatusOr<Hash128> SourceHash(const ModelSource& model) const override {
+    DMASK_ASSIGN_OR_RETURN(std::string bytes,
+                           ReadFile(model.source_path, options_.import.max_file_bytes));
+    Hasher128 hasher;
+    hasher.UpdateField("file-v1");
+    hasher.UpdateField(bytes);
+    return hasher.Finish();
+  }
+
+  absl::StatusOr<LoadedModel> Load(const ModelSource& model) const override {
+    DMASK_ASSIGN_OR_RETURN(Hash128 hash, SourceHash(model));
+    DMASK_ASSIGN_OR_RETURN(ImportedMesh imported,
+                           ImportMeshFile(model.source_path, options_.import));
+    return FinishLoad(std::move(imported), hash);
+  }
+
+ private:
+  FileLibrary(const std::string& root, const LibraryOptions& options)
+      : Library(root), options_(options) {}
+
+  void Add(const std::string& id, const std::string& path, const std::string& category) {
+    if (!IsValidUtf8(path)) {
+      left_out_.push_back({path, "path is not valid UTF-8 (model ids must be)"});
+      return;
+    }
+    ModelSource model;
+    model.id = id;
+    model.category = category;
+    const size_t slash = id.rfind('/');
+    model.name = slash == std::string::npos ? id : id.substr(slash + 1);
+    model.source_path = path;
+    models_.push_back(std::move(model));
+  }
+
+  // `relative` is the path below the root ("" or "a/b/").
+  void Walk(const std::string& directory, const std::string& relative, int depth,
+            Layout layout, std::set<std::pair<dev_t, ino_t>>* visited) {
+    struct stat info {};
+    if (::stat(directory.c_str(), &info) != 0) return;
+    if (!visited->insert({info.st_dev, info.st_ino}).second || depth > 64) return;
+    DIR* handle = ::opendir(directory.c_str());
+    if (handle == nullptr) {
+      left_out_.push_back({directory, "cannot list directory"});
+      return;
+    }
+    std::vector<std::string> names;
+    while (dirent* item = ::readdir(handle)) {
+      const std::string name = item->d_name;
+      if (name != "." && name != "..") names.push_back(name);
+    }
+    ::closedir(handle);
+    std::sort(names.begin(), names.end());
+    for (const std::string& name : names) {
+      const std::string path = absl::StrCat(directory, "/", name);
+      const std::string id = absl::StrCat(relative, name);
+      if (IsDirectory(path)) {
+        Walk(path, absl::StrCat(id, "/"), depth + 1, layout, visited);
+        continue;
+      }
+      if (layout == Layout::kPix3d) {
+        // model/{category}/{instance}/model.obj
+        const std::vector<std::string> parts = absl::StrSplit(id, '/');
+        if (parts.size() != 4 || parts[0] != "model" || parts[3] != "model.obj") continue;
+        Add(id, path, parts[1]);
+        continue;
+      }
+      if (!IsMeshFileName(name)) continue;
+      const size_t slash = id.find('/');
+      Add(id, path, slash == std::string::npos ? "uncategorized" : id.substr(0, slash));
+    }
+  }
+
+  const LibraryOptions options_;
+};
+
+}  // namespace
+}  // namespace internal
+
+absl::StatusOr<std::unique_ptr<Library>> Library::Open(const std::string& path,
+                                                       const LibraryOptions& options) {
+  DMASK_RETURN_IF_ERROR(options.import.Check());
+  using internal::FileLibrary;
+  std::string root = path;
+  while (root.size() > 1 && root.back() == '/') root.pop_back();
+  struct stat info {};
+  if (::stat(root.c_str(), &info) != 0) {
+    return absl::NotFoundError(absl::StrCat("library '", path, "' does not exist"));
+  }
+  if (S_ISDIR(info.st_mode)) {
+    const bool pix3d = internal::IsDirectory(absl::StrCat(root, "/model"));
+    return FileLibrary::Open(root, pix3d ? FileLibrary::Layout::kPix3d
+                                         : FileLibrary::Layout::kDirectory,
+                             options);
+  }
+  if (internal::EndsWith(root, ".sh3f")) {
+    return internal::CatalogLibrary::Open(root, options);
+  }
+  if (!IsMeshFileName(root)) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "library '", path,
+        "' is neither a folder, a .sh3f catalog nor a mesh file of a known format"));
+  }
+  return FileLibrary::Open(root, FileLibrary::Layout::kSingleFile, options);
+}
+
+}  // namespace dmask

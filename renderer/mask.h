@@ -1,0 +1,28 @@
+#pragma once
+
+// Bit-packed square masks: S×S bits, row-major, most significant bit first,
+// ceil(S²/8) bytes. This is the layout of the cache and of the wire.
+
+#include <cstddef>
+#include <cstdint>
+
+#include <opencv2/core.hpp>
+
+namespace dmask {
+
+constexpr size_t PackedMaskBytes(int size) {
+  return (static_cast<size_t>(size) * static_cast<size_t>(size) + 7) / 8;
+}
+
+inline bool MaskBit(const uint8_t* packed, int size, int row, int column) {
+  const size_t bit = static_cast<size_t>(row) * static_cast<size_t>(size) +
+                     static_cast<size_t>(column);
+  return (packed[bit >> 3] >> (7 - (bit & 7))) & 1;
+}
+
+// 0/255 image of a packed mask.
+cv::Mat1b UnpackMask(const uint8_t* packed, int size);
+// Packs a square image (nonzero = set) into `packed` (PackedMaskBytes bytes).
+void PackMask(const cv::Mat1b& image, uint8_t* packed);
+
+}  // namespace dmask

@@ -1,0 +1,5 @@
+include(GoogleTest)
+add_subdirectory(util)
+add_subdirectory(renderer)
+add_subdirectory(cache)
+add_subdirectory(cli)
