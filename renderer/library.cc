@@ -84,8 +84,11 @@ class CatalogLibrary : public Library {
 
   absl::StatusOr<LoadedModel> Load(const ModelSource& model) const override {
     const CatalogEntry& entry = catalog_->entries()[static_cast<size_t>(model.entry)];
-    DMASK_ASSIGN_OR_RETURN(Hash128 hash, SourceHash(model));
-    DMASK_ASSIGN_OR_RETURN(ImportedMesh imported, catalog_->LoadEntry(entry, options_.import));
+    DMASK_ASSIGN_OR_RETURN(auto files,
+                           catalog_->ReadEntryFiles(entry, options_.import.max_file_bytes));
+    const Hash128 hash = HashOf(entry, files.at(entry.model));
+    DMASK_ASSIGN_OR_RETURN(ImportedMesh imported,
+                           catalog_->LoadEntry(entry, files, options_.import));
     return FinishLoad(std::move(imported), hash);
   }
 

@@ -4,26 +4,30 @@
 // 3DS and the rest of assimp's formats). Node transforms are applied,
 // polygons triangulated, points and lines dropped, then CleanMesh() runs.
 // The result is in the file's own coordinates: callers normalize.
-// Thread safe: every call uses its own importer.
+//
+// assimp hangs or crashes on some malformed files, so by default each import
+// runs in a forked child process with a time and memory limit: a bad file
+// costs an error naming it, never the caller. Thread safe.
 
 #include <cstdint>
-#include <memory>
+#include <map>
 #include <string>
 
 #include "absl/status/statusor.h"
 #include "renderer/mesh.h"
 
-namespace Assimp {
-class IOSystem;
-}
-
 namespace dmask {
 
 struct MeshImportOptions {
-  // Files larger than this are refused before parsing (bounds memory).
+  // Files larger than this are refused before parsing.
   uint64_t max_file_bytes = uint64_t{1} << 30;
-  // Meshes with more triangles are refused (bounds memory and time).
+  // Meshes with more triangles are refused.
   int64_t max_triangles = 10'000'000;
+  // Run assimp in a child process (see above). Off only for fuzzing.
+  bool isolate = true;
+  // Limits of the child: wall time, and address space beyond the parent's.
+  double timeout_seconds = 120;
+  uint64_t memory_limit_bytes = uint64_t{8} << 30;
 
   absl::Status Check() const;
 };
@@ -37,15 +41,15 @@ struct ImportedMesh {
 absl::StatusOr<ImportedMesh> ImportMeshFile(const std::string& path,
                                             const MeshImportOptions& options);
 
-// Imports `path` through `io` (a zip archive, say), so that side files such as
-// MTL resolve. Takes ownership of `io`. `display_path` names the source in
-// error messages.
-absl::StatusOr<ImportedMesh> ImportMeshWithIo(const std::string& path,
-                                              std::unique_ptr<Assimp::IOSystem> io,
-                                              const std::string& display_path,
-                                              const MeshImportOptions& options);
+// Imports `main` out of in-memory files (a zip archive's entries, say): keys
+// are paths, so side files such as MTL resolve relative to `main`.
+// `display_path` names the source in error messages.
+absl::StatusOr<ImportedMesh> ImportMeshFromFiles(const std::map<std::string, std::string>& files,
+                                                 const std::string& main,
+                                                 const std::string& display_path,
+                                                 const MeshImportOptions& options);
 
-// Imports a mesh held in memory; `extension` ("obj", "ply", ...) tells the
+// Imports one mesh held in memory; `extension` ("obj", "ply", ...) names the
 // format. Used by uploads and the fuzzer.
 absl::StatusOr<ImportedMesh> ImportMeshFromMemory(const std::string& data,
                                                   const std::string& extension,

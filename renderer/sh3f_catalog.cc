@@ -7,7 +7,6 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_split.h"
 #include "renderer/java_properties.h"
-#include <assimp/IOSystem.hpp>
 #include "util/status.h"
 
 namespace dmask {
@@ -115,16 +114,31 @@ void ApplyCatalogTransform(const CatalogEntry& entry, TriangleMesh* mesh) {
   }
 }
 
-absl::StatusOr<ImportedMesh> Sh3fCatalog::LoadEntry(const CatalogEntry& entry,
-                                                    const MeshImportOptions& options) const {
-  const std::string display = absl::StrCat(path(), ":", entry.model);
+absl::StatusOr<std::map<std::string, std::string>> Sh3fCatalog::ReadEntryFiles(
+    const CatalogEntry& entry, uint64_t max_bytes) const {
   if (!archive_->Contains(entry.model)) {
     return absl::NotFoundError(absl::StrCat("catalog entry '", entry.id,
-                                            "' points to a missing model '", display, "'"));
+                                            "' points to a missing model '", path(), ":",
+                                            entry.model, "'"));
   }
-  DMASK_ASSIGN_OR_RETURN(ImportedMesh imported,
-                         ImportMeshWithIo(entry.model, archive_->NewIoSystem(), display,
-                                          options));
+  // Multi-part models keep their side files (MTL, textures) in their folder.
+  std::map<std::string, std::string> files;
+  const size_t slash = entry.model.rfind('/');
+  std::vector<std::string> names;
+  if (slash != std::string::npos) names = archive_->List(entry.model.substr(0, slash));
+  if (names.empty()) names.push_back(entry.model);
+  for (const std::string& name : names) {
+    DMASK_ASSIGN_OR_RETURN(files[name], archive_->Read(name, max_bytes));
+  }
+  return files;
+}
+
+absl::StatusOr<ImportedMesh> Sh3fCatalog::LoadEntry(
+    const CatalogEntry& entry, const std::map<std::string, std::string>& files,
+    const MeshImportOptions& options) const {
+  DMASK_ASSIGN_OR_RETURN(
+      ImportedMesh imported,
+      ImportMeshFromFiles(files, entry.model, absl::StrCat(path(), ":", entry.model), options));
   ApplyCatalogTransform(entry, &imported.mesh);
   return imported;
 }

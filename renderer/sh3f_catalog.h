@@ -43,9 +43,14 @@ class Sh3fCatalog {
   }
   const std::string& license() const { return license_; }
 
-  // The entry's mesh in the Pix3D frame (modelRotation, stretch to the
-  // catalog's width/height/depth, 180 degrees about y), not yet normalized.
+  // The entry's model file and its side files, by entry path.
+  absl::StatusOr<std::map<std::string, std::string>> ReadEntryFiles(const CatalogEntry& entry,
+                                                                   uint64_t max_bytes) const;
+  // The entry's mesh, from ReadEntryFiles(), in the Pix3D frame
+  // (modelRotation, stretch to the catalog's width/height/depth, 180 degrees
+  // about y), not yet normalized.
   absl::StatusOr<ImportedMesh> LoadEntry(const CatalogEntry& entry,
+                                         const std::map<std::string, std::string>& files,
                                          const MeshImportOptions& options) const;
 
  private:

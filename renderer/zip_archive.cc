@@ -5,41 +5,12 @@
 #include <cstring>
 #include <vector>
 
-#include <assimp/IOStream.hpp>
-#include <assimp/IOSystem.hpp>
-#include <assimp/MemoryIOWrapper.h>
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
 #include "absl/strings/str_split.h"
 
 namespace dmask {
-namespace {
-
-class ZipIoSystem : public Assimp::IOSystem {
- public:
-  explicit ZipIoSystem(const ZipArchive* archive) : archive_(archive) {}
-
-  bool Exists(const char* file) const override {
-    return archive_->Contains(NormalizeZipPath(file));
-  }
-  char getOsSeparator() const override { return '/'; }
-
-  Assimp::IOStream* Open(const char* file, const char* mode) override {
-    if (std::strchr(mode, 'w') != nullptr) return nullptr;
-    auto contents = archive_->Read(NormalizeZipPath(file));
-    if (!contents.ok()) return nullptr;
-    auto* buffer = new uint8_t[contents->size() + 1];
-    std::memcpy(buffer, contents->data(), contents->size());
-    return new Assimp::MemoryIOStream(buffer, contents->size(), /*own=*/true);
-  }
-  void Close(Assimp::IOStream* stream) override { delete stream; }
-
- private:
-  const ZipArchive* archive_;
-};
-
-}  // namespace
 
 std::string NormalizeZipPath(const std::string& name) {
   std::string unified = name;
@@ -116,8 +87,20 @@ absl::StatusOr<std::string> ZipArchive::Read(const std::string& name,
   return contents;
 }
 
-std::unique_ptr<Assimp::IOSystem> ZipArchive::NewIoSystem() const {
-  return std::make_unique<ZipIoSystem>(this);
+std::vector<std::string> ZipArchive::List(const std::string& directory) const {
+  const std::string prefix = directory.empty() ? "" : NormalizeZipPath(directory) + "/";
+  std::vector<std::string> names;
+  std::lock_guard<std::mutex> lock(mutex_);
+  const zip_int64_t count = zip_get_num_entries(archive_, 0);
+  for (zip_int64_t i = 0; i < count; ++i) {
+    const char* name = zip_get_name(archive_, static_cast<zip_uint64_t>(i), 0);
+    if (name == nullptr) continue;
+    const std::string normalized = NormalizeZipPath(name);
+    if (normalized.compare(0, prefix.size(), prefix) == 0 && name[std::strlen(name) - 1] != '/') {
+      names.push_back(normalized);
+    }
+  }
+  return names;
 }
 
 }  // namespace dmask

@@ -13,10 +13,6 @@
 
 struct zip;
 
-namespace Assimp {
-class IOSystem;
-}
-
 namespace dmask {
 
 class ZipArchive {
@@ -33,9 +29,8 @@ class ZipArchive {
   absl::StatusOr<std::string> Read(const std::string& name,
                                    uint64_t max_bytes = uint64_t{1} << 30) const;
 
-  // An assimp IOSystem that opens files from this archive. The archive must
-  // outlive it.
-  std::unique_ptr<Assimp::IOSystem> NewIoSystem() const;
+  // Names of the entries under `directory` ("" for all), normalized.
+  std::vector<std::string> List(const std::string& directory) const;
 
  private:
   ZipArchive(std::string path, zip* archive) : path_(std::move(path)), archive_(archive) {}
