@@ -2,16 +2,22 @@
 
 #include <fcntl.h>
 #include <signal.h>
+#include <poll.h>
+#include <sys/prctl.h>
 #include <sys/resource.h>
+#include <sys/socket.h>
 #include <sys/stat.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
 #include <algorithm>
+#include <chrono>
+#include <mutex>
+#include <optional>
+#include <vector>
 #include <cctype>
 #include <cerrno>
 #include <cstring>
-#include <functional>
 #include <new>
 
 #include <assimp/IOStream.hpp>
@@ -131,19 +137,101 @@ absl::StatusOr<ImportedMesh> ConvertScene(const aiScene* scene, const Assimp::Im
   return out;
 }
 
-// ---- Running an import in a child process ------------------------------------
+// ---- Running imports in worker processes -------------------------------------
+//
+// Workers are forked once and reused, so their heaps stay warm (a fresh
+// process pays ~70 ms of page faults per import). A worker that hangs past
+// the timeout is killed; one that crashes is reaped; either is replaced by a
+// fresh fork on the next import.
 
 template <typename T>
 void Put(const T& value, std::string* out) {
   out->append(reinterpret_cast<const char*>(&value), sizeof(value));
 }
 
-std::string Serialize(const absl::StatusOr<ImportedMesh>& result) {
+void PutString(const std::string& text, std::string* out) {
+  Put(static_cast<uint64_t>(text.size()), out);
+  out->append(text);
+}
+
+class Reader {
+ public:
+  explicit Reader(const std::string& data) : data_(data) {}
+  template <typename T>
+  bool Get(T* value) {
+    if (data_.size() - offset_ < sizeof(T)) return false;
+    std::memcpy(value, data_.data() + offset_, sizeof(T));
+    offset_ += sizeof(T);
+    return true;
+  }
+  bool GetString(std::string* text) {
+    uint64_t size = 0;
+    if (!Get(&size) || data_.size() - offset_ < size) return false;
+    text->assign(data_, offset_, size);
+    offset_ += size;
+    return true;
+  }
+  template <typename T>
+  bool GetArray(std::vector<T>* values) {
+    uint64_t count = 0;
+    if (!Get(&count) || count > (data_.size() - offset_) / sizeof(T)) return false;
+    values->resize(count);
+    std::memcpy(static_cast<void*>(values->data()), data_.data() + offset_, count * sizeof(T));
+    offset_ += count * sizeof(T);
+    return true;
+  }
+  bool AtEnd() const { return offset_ == data_.size(); }
+
+ private:
+  const std::string& data_;
+  size_t offset_ = 0;
+};
+
+// What a worker is asked to import.
+struct ImportRequest {
+  enum Kind : uint32_t { kFile = 0, kFiles = 1, kMemory = 2 } kind = kFile;
+  std::string path;     // kFile: the path; kFiles: the main entry; kMemory: the extension
+  std::string display;  // for messages
+  int64_t max_triangles = 0;
+  std::map<std::string, std::string> files;  // kFiles: the entries; kMemory: {"", data}
+};
+
+std::string SerializeRequest(const ImportRequest& request) {
+  std::string out;
+  Put(static_cast<uint32_t>(request.kind), &out);
+  PutString(request.path, &out);
+  PutString(request.display, &out);
+  Put(request.max_triangles, &out);
+  Put(static_cast<uint64_t>(request.files.size()), &out);
+  for (const auto& [name, contents] : request.files) {
+    PutString(name, &out);
+    PutString(contents, &out);
+  }
+  return out;
+}
+
+bool DeserializeRequest(const std::string& data, ImportRequest* request) {
+  Reader reader(data);
+  uint32_t kind = 0;
+  uint64_t count = 0;
+  if (!reader.Get(&kind) || kind > 2 || !reader.GetString(&request->path) ||
+      !reader.GetString(&request->display) || !reader.Get(&request->max_triangles) ||
+      !reader.Get(&count)) {
+    return false;
+  }
+  request->kind = static_cast<ImportRequest::Kind>(kind);
+  for (uint64_t i = 0; i < count; ++i) {
+    std::string name, contents;
+    if (!reader.GetString(&name) || !reader.GetString(&contents)) return false;
+    request->files[name] = std::move(contents);
+  }
+  return reader.AtEnd();
+}
+
+std::string SerializeResult(const absl::StatusOr<ImportedMesh>& result) {
   std::string out;
   Put(static_cast<int32_t>(result.status().code()), &out);
-  const std::string message(result.status().message());
-  Put(static_cast<uint64_t>(message.size()), &out);
-  out += message;
+  PutString(std::string(result.status().message()), &out);
   if (!result.ok()) return out;
   Put(result->stats, &out);
   Put(static_cast<uint64_t>(result->mesh.vertices.size()), &out);
@@ -155,48 +243,96 @@ std::string Serialize(const absl::StatusOr<ImportedMesh>& result) {
   return out;
 }
 
-absl::StatusOr<ImportedMesh> Deserialize(const std::string& data, const std::string& display) {
-  size_t offset = 0;
-  bool ok = true;
-  auto take = [&](void* value, size_t size) {
-    if (!ok || data.size() - offset < size) {
-      ok = false;
-      return;
-    }
-    std::memcpy(value, data.data() + offset, size);
-    offset += size;
-  };
+absl::StatusOr<ImportedMesh> DeserializeResult(const std::string& data,
+                                               const std::string& display) {
+  Reader reader(data);
   int32_t code = 0;
-  uint64_t message_size = 0;
-  take(&code, sizeof(code));
-  take(&message_size, sizeof(message_size));
-  if (!ok || data.size() - offset < message_size) {
-    return absl::InternalError(absl::StrCat("import of '", display, "' returned garbled data"));
-  }
-  const std::string message = data.substr(offset, message_size);
-  offset += message_size;
+  std::string message;
+  const absl::Status garbled =
+      absl::InternalError(absl::StrCat("the importer returned garbled data for '", display, "'"));
+  if (!reader.Get(&code) || !reader.GetString(&message)) return garbled;
   if (code != 0) return absl::Status(static_cast<absl::StatusCode>(code), message);
   ImportedMesh mesh;
-  take(&mesh.stats, sizeof(mesh.stats));
-  uint64_t vertices = 0, triangles = 0;
-  take(&vertices, sizeof(vertices));
-  if (ok && vertices <= (data.size() - offset) / sizeof(Eigen::Vector3f)) {
-    mesh.mesh.vertices.resize(vertices);
-    take(mesh.mesh.vertices.data(), vertices * sizeof(Eigen::Vector3f));
-  } else {
-    ok = false;
-  }
-  take(&triangles, sizeof(triangles));
-  if (ok && triangles <= (data.size() - offset) / sizeof(std::array<uint32_t, 3>)) {
-    mesh.mesh.triangles.resize(triangles);
-    take(mesh.mesh.triangles.data(), triangles * sizeof(std::array<uint32_t, 3>));
-  } else {
-    ok = false;
-  }
-  if (!ok || offset != data.size()) {
-    return absl::InternalError(absl::StrCat("import of '", display, "' returned garbled data"));
+  if (!reader.Get(&mesh.stats) || !reader.GetArray(&mesh.mesh.vertices) ||
+      !reader.GetArray(&mesh.mesh.triangles) || !reader.AtEnd()) {
+    return garbled;
   }
   return mesh;
+}
+
+absl::StatusOr<ImportedMesh> ImportInProcess(const ImportRequest& request) {
+  MeshImportOptions options;
+  options.max_triangles = request.max_triangles;
+  Assimp::Importer importer;
+  const aiScene* scene = nullptr;
+  switch (request.kind) {
+    case ImportRequest::kFile:
+      scene = importer.ReadFile(request.path, kImportFlags);
+      break;
+    case ImportRequest::kFiles:
+      importer.SetIOHandler(new FileMapIoSystem(&request.files));  // The importer owns it.
+      scene = importer.ReadFile(NormalizeZipPath(request.path), kImportFlags);
+      break;
+    case ImportRequest::kMemory: {
+      const std::string& data = request.files.at("");
+      scene = importer.ReadFileFromMemory(data.data(), data.size(), kImportFlags,
+                                          request.path.c_str());
+      break;
+    }
+  }
+  return ConvertScene(scene, importer, request.display, options);
+}
+
+bool WriteAll(int fd, const std::string& data) {
+  size_t done = 0;
+  while (done < data.size()) {
+    const ssize_t put = ::send(fd, data.data() + done, data.size() - done, MSG_NOSIGNAL);
+    if (put < 0 && errno == EINTR) continue;
+    if (put <= 0) return false;
+    done += static_cast<size_t>(put);
+  }
+  return true;
+}
+
+bool WriteMessage(int fd, const std::string& payload) {
+  std::string framed;
+  Put(static_cast<uint64_t>(payload.size()), &framed);
+  return WriteAll(fd, framed) && WriteAll(fd, payload);
+}
+
+// Reads exactly `size` bytes before `deadline` (none: wait forever).
+enum class ReadResult { kOk, kClosed, kTimeout };
+ReadResult ReadExactly(int fd, size_t size, std::string* out,
+                       std::optional<std::chrono::steady_clock::time_point> deadline) {
+  out->resize(size);
+  size_t done = 0;
+  while (done < size) {
+    if (deadline) {
+      const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(
+          *deadline - std::chrono::steady_clock::now());
+      if (left.count() <= 0) return ReadResult::kTimeout;
+      pollfd poll_fd{fd, POLLIN, 0};
+      const int ready = ::poll(&poll_fd, 1, static_cast<int>(std::min<int64_t>(left.count(), 1 << 30)));
+      if (ready < 0 && errno == EINTR) continue;
+      if (ready == 0) return ReadResult::kTimeout;
+    }
+    const ssize_t got = ::read(fd, out->data() + done, size - done);
+    if (got < 0 && errno == EINTR) continue;
+    if (got <= 0) return ReadResult::kClosed;
+    done += static_cast<size_t>(got);
+  }
+  return ReadResult::kOk;
+}
+
+ReadResult ReadMessage(int fd, std::string* payload,
+                       std::optional<std::chrono::steady_clock::time_point> deadline) {
+  std::string header;
+  const ReadResult result = ReadExactly(fd, sizeof(uint64_t), &header, deadline);
+  if (result != ReadResult::kOk) return result;
+  uint64_t size = 0;
+  std::memcpy(&size, header.data(), sizeof(size));
+  if (size > (uint64_t{1} << 36)) return ReadResult::kClosed;
+  return ReadExactly(fd, size, payload, deadline);
 }
 
 uint64_t CurrentAddressSpace() {
@@ -209,77 +345,134 @@ uint64_t CurrentAddressSpace() {
   return pages * static_cast<uint64_t>(::sysconf(_SC_PAGESIZE));
 }
 
-bool WriteAll(int fd, const std::string& data) {
-  size_t done = 0;
-  while (done < data.size()) {
-    const ssize_t put = ::write(fd, data.data() + done, data.size() - done);
-    if (put < 0 && errno == EINTR) continue;
-    if (put <= 0) return false;
-    done += static_cast<size_t>(put);
+[[noreturn]] void WorkerLoop(int fd, uint64_t address_limit) {
+  ::prctl(PR_SET_PDEATHSIG, SIGKILL);
+  const rlimit memory{address_limit, address_limit};
+  ::setrlimit(RLIMIT_AS, &memory);
+  while (true) {
+    std::string message;
+    if (ReadMessage(fd, &message, std::nullopt) != ReadResult::kOk) _exit(0);
+    ImportRequest request;
+    std::string reply;
+    bool exit_after = false;
+    if (!DeserializeRequest(message, &request)) {
+      reply = SerializeResult(absl::InternalError("the importer got a garbled request"));
+    } else {
+      try {
+        reply = SerializeResult(ImportInProcess(request));
+      } catch (const std::bad_alloc&) {
+        reply = SerializeResult(absl::ResourceExhaustedError(
+            absl::StrCat("importing '", request.display, "' needs more than the memory limit")));
+        exit_after = true;  // The heap may be in a poor state; start afresh.
+      } catch (const std::exception& error) {
+        reply = SerializeResult(absl::InvalidArgumentError(
+            absl::StrCat("cannot import '", request.display, "': ", error.what())));
+      }
+    }
+    if (!WriteMessage(fd, reply) || exit_after) _exit(0);
   }
-  return true;
 }
 
-absl::StatusOr<ImportedMesh> RunIsolated(
-    const std::function<absl::StatusOr<ImportedMesh>()>& import, const std::string& display,
-    const MeshImportOptions& options) {
-  if (!options.isolate) return import();
-  int fds[2];
-  if (::pipe2(fds, O_CLOEXEC) != 0) {
-    return absl::InternalError(absl::StrCat("cannot create a pipe: ", std::strerror(errno)));
+class WorkerPool {
+ public:
+  struct Worker {
+    pid_t pid = -1;
+    int fd = -1;
+    uint64_t memory_limit = 0;
+  };
+
+  static WorkerPool& Get() {
+    static WorkerPool* pool = new WorkerPool();
+    return *pool;
   }
-  const uint64_t address_limit = CurrentAddressSpace() + options.memory_limit_bytes;
-  const pid_t child = ::fork();
-  if (child < 0) {
-    ::close(fds[0]);
-    ::close(fds[1]);
-    return absl::ResourceExhaustedError(absl::StrCat("cannot fork: ", std::strerror(errno)));
-  }
-  if (child == 0) {
-    ::close(fds[0]);
-    const rlimit memory{address_limit, address_limit};
-    ::setrlimit(RLIMIT_AS, &memory);
-    ::alarm(static_cast<unsigned>(std::max(1.0, options.timeout_seconds)));
+
+  absl::StatusOr<ImportedMesh> Run(const ImportRequest& request,
+                                   const MeshImportOptions& options) {
+    DMASK_ASSIGN_OR_RETURN(Worker worker, Acquire(options.memory_limit_bytes));
+    const auto deadline =
+        std::chrono::steady_clock::now() +
+        std::chrono::milliseconds(static_cast<int64_t>(options.timeout_seconds * 1000));
     std::string reply;
-    try {
-      reply = Serialize(import());
-    } catch (const std::bad_alloc&) {
-      reply = Serialize(absl::ResourceExhaustedError(absl::StrCat(
-          "importing '", display, "' needs more than the memory limit of ",
-          options.memory_limit_bytes >> 20, " MiB")));
-    } catch (const std::exception& error) {
-      reply = Serialize(absl::InvalidArgumentError(
-          absl::StrCat("cannot import '", display, "': ", error.what())));
+    ReadResult result = ReadResult::kClosed;
+    if (WriteMessage(worker.fd, SerializeRequest(request))) {
+      result = ReadMessage(worker.fd, &reply, deadline);
     }
-    _exit(WriteAll(fds[1], reply) ? 0 : 1);
-  }
-  ::close(fds[1]);
-  std::string reply;
-  char buffer[1 << 16];
-  while (true) {
-    const ssize_t got = ::read(fds[0], buffer, sizeof(buffer));
-    if (got < 0 && errno == EINTR) continue;
-    if (got <= 0) break;
-    reply.append(buffer, static_cast<size_t>(got));
-  }
-  ::close(fds[0]);
-  int status = 0;
-  while (::waitpid(child, &status, 0) < 0 && errno == EINTR) {
-  }
-  if (WIFSIGNALED(status)) {
-    const int signal = WTERMSIG(status);
-    if (signal == SIGALRM) {
-      return absl::DeadlineExceededError(absl::StrCat("importing '", display, "' took over ",
-                                                      options.timeout_seconds,
+    if (result == ReadResult::kOk) {
+      Release(worker);
+      return DeserializeResult(reply, request.display);
+    }
+    if (result == ReadResult::kTimeout) ::kill(worker.pid, SIGKILL);
+    const int status = Reap(worker);
+    if (result == ReadResult::kTimeout) {
+      return absl::DeadlineExceededError(absl::StrCat("importing '", request.display,
+                                                      "' took over ", options.timeout_seconds,
                                                       " s (the importer hung on it)"));
     }
-    return absl::InvalidArgumentError(absl::StrCat("the importer crashed (signal ", signal, ", ",
-                                                   strsignal(signal), ") on '", display, "'"));
+    if (WIFSIGNALED(status)) {
+      const int signal = WTERMSIG(status);
+      return absl::InvalidArgumentError(absl::StrCat("the importer crashed (signal ", signal,
+                                                     ", ", strsignal(signal), ") on '",
+                                                     request.display, "'"));
+    }
+    return absl::InternalError(
+        absl::StrCat("the importer exited while importing '", request.display, "'"));
   }
-  if (!WIFEXITED(status) || WEXITSTATUS(status) != 0) {
-    return absl::InternalError(absl::StrCat("the import of '", display, "' failed"));
+
+ private:
+  absl::StatusOr<Worker> Acquire(uint64_t memory_limit) {
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      for (size_t i = 0; i < idle_.size(); ++i) {
+        if (idle_[i].memory_limit != memory_limit) continue;
+        Worker worker = idle_[i];
+        idle_.erase(idle_.begin() + static_cast<std::ptrdiff_t>(i));
+        return worker;
+      }
+    }
+    int fds[2];
+    if (::socketpair(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC, 0, fds) != 0) {
+      return absl::ResourceExhaustedError(
+          absl::StrCat("cannot create an importer socket: ", std::strerror(errno)));
+    }
+    const uint64_t address_limit = CurrentAddressSpace() + memory_limit;
+    std::lock_guard<std::mutex> lock(mutex_);  // No fork while the pool changes.
+    const pid_t pid = ::fork();
+    if (pid < 0) {
+      ::close(fds[0]);
+      ::close(fds[1]);
+      return absl::ResourceExhaustedError(
+          absl::StrCat("cannot start an importer process: ", std::strerror(errno)));
+    }
+    if (pid == 0) {
+      ::close(fds[0]);
+      for (const Worker& other : idle_) ::close(other.fd);
+      WorkerLoop(fds[1], address_limit);
+    }
+    ::close(fds[1]);
+    return Worker{pid, fds[0], memory_limit};
   }
-  return Deserialize(reply, display);
+
+  void Release(const Worker& worker) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    idle_.push_back(worker);
+  }
+
+  static int Reap(const Worker& worker) {
+    ::close(worker.fd);
+    int status = 0;
+    while (::waitpid(worker.pid, &status, 0) < 0 && errno == EINTR) {
+    }
+    return status;
+  }
+
+  std::mutex mutex_;
+  std::vector<Worker> idle_;
+};
+
+absl::StatusOr<ImportedMesh> Import(const ImportRequest& request,
+                                    const MeshImportOptions& options) {
+  if (!options.isolate) return ImportInProcess(request);
+  return WorkerPool::Get().Run(request, options);
 }
 
 std::string LowerExtension(const std::string& name) {
@@ -325,12 +518,12 @@ absl::StatusOr<ImportedMesh> ImportMeshFile(const std::string& path,
   if (::access(path.c_str(), R_OK) != 0) {
     return absl::PermissionDeniedError(absl::StrCat("mesh file '", path, "' is not readable"));
   }
-  return RunIsolated(
-      [&]() -> absl::StatusOr<ImportedMesh> {
-        Assimp::Importer importer;
-        return ConvertScene(importer.ReadFile(path, kImportFlags), importer, path, options);
-      },
-      path, options);
+  ImportRequest request;
+  request.kind = ImportRequest::kFile;
+  request.path = path;
+  request.display = path;
+  request.max_triangles = options.max_triangles;
+  return Import(request, options);
 }
 
 absl::StatusOr<ImportedMesh> ImportMeshFromFiles(const std::map<std::string, std::string>& files,
@@ -344,14 +537,13 @@ absl::StatusOr<ImportedMesh> ImportMeshFromFiles(const std::map<std::string, std
   if (it->second.empty()) {
     return absl::InvalidArgumentError(absl::StrCat("'", display_path, "' is empty"));
   }
-  return RunIsolated(
-      [&]() -> absl::StatusOr<ImportedMesh> {
-        Assimp::Importer importer;
-        importer.SetIOHandler(new FileMapIoSystem(&files));  // The importer owns it.
-        return ConvertScene(importer.ReadFile(NormalizeZipPath(main), kImportFlags), importer,
-                            display_path, options);
-      },
-      display_path, options);
+  ImportRequest request;
+  request.kind = ImportRequest::kFiles;
+  request.path = NormalizeZipPath(main);
+  request.display = display_path;
+  request.max_triangles = options.max_triangles;
+  request.files = files;
+  return Import(request, options);
 }
 
 absl::StatusOr<ImportedMesh> ImportMeshFromMemory(const std::string& data,
@@ -363,14 +555,13 @@ absl::StatusOr<ImportedMesh> ImportMeshFromMemory(const std::string& data,
     return absl::ResourceExhaustedError(absl::StrCat(
         "mesh data has ", data.size(), " bytes, over the limit of ", options.max_file_bytes));
   }
-  return RunIsolated(
-      [&]() -> absl::StatusOr<ImportedMesh> {
-        Assimp::Importer importer;
-        const aiScene* scene = importer.ReadFileFromMemory(data.data(), data.size(), kImportFlags,
-                                                           extension.c_str());
-        return ConvertScene(scene, importer, name, options);
-      },
-      name, options);
+  ImportRequest request;
+  request.kind = ImportRequest::kMemory;
+  request.path = extension;
+  request.display = name;
+  request.max_triangles = options.max_triangles;
+  request.files[""] = data;
+  return Import(request, options);
 }
 
 bool IsMeshFileName(const std::string& name) {
