@@ -299,6 +299,17 @@ absl::Status CacheReader::Parse() {
   if (Checksum64(strings, header.strings_bytes) != header.strings_checksum) {
     return damaged("the string table fails its checksum");
   }
+  // Padding is zero, so that no byte of the file goes unchecked.
+  auto zero = [this](uint64_t begin, uint64_t end) {
+    for (uint64_t i = begin; i < end; ++i) {
+      if (file_.data()[i] != 0) return false;
+    }
+    return true;
+  };
+  if (!zero(strings_end, header.checksums_offset) ||
+      !zero(header.checksums_offset + count * views * 8, header.masks_offset)) {
+    return damaged("padding between sections is not zero");
+  }
   masks_offset_ = header.masks_offset;
   checksums_offset_ = header.checksums_offset;
   models_.resize(count);

@@ -3,7 +3,6 @@
 #include <fcntl.h>
 #include <signal.h>
 #include <poll.h>
-#include <sys/prctl.h>
 #include <sys/resource.h>
 #include <sys/socket.h>
 #include <sys/stat.h>
@@ -345,8 +344,13 @@ uint64_t CurrentAddressSpace() {
   return pages * static_cast<uint64_t>(::sysconf(_SC_PAGESIZE));
 }
 
-[[noreturn]] void WorkerLoop(int fd, uint64_t address_limit) {
-  ::prctl(PR_SET_PDEATHSIG, SIGKILL);
+// The worker keeps only its own socket, so that it sees end-of-file, and
+// exits, once the parent is gone. (PR_SET_PDEATHSIG would not do: it fires
+// when the forking thread ends, not the process.)
+[[noreturn]] void WorkerLoop(int socket, uint64_t address_limit) {
+  const int fd = 3;
+  if (socket != fd && (::dup2(socket, fd) < 0 || ::close(socket) != 0)) _exit(1);
+  ::close_range(fd + 1, ~0U, 0);
   const rlimit memory{address_limit, address_limit};
   ::setrlimit(RLIMIT_AS, &memory);
   while (true) {
@@ -443,11 +447,7 @@ class WorkerPool {
       return absl::ResourceExhaustedError(
           absl::StrCat("cannot start an importer process: ", std::strerror(errno)));
     }
-    if (pid == 0) {
-      ::close(fds[0]);
-      for (const Worker& other : idle_) ::close(other.fd);
-      WorkerLoop(fds[1], address_limit);
-    }
+    if (pid == 0) WorkerLoop(fds[1], address_limit);
     ::close(fds[1]);
     return Worker{pid, fds[0], memory_limit};
   }

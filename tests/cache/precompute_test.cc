@@ -1,0 +1,198 @@
+#include "cache/precompute.h"
+
+#include <signal.h>
+#include <sys/stat.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <thread>
+
+#include <gtest/gtest.h>
+
+#include "cache/cache.h"
+#include "cache/export.h"
+#include "cache/merge.h"
+#include "tests/support/test_support.h"
+#include "util/file.h"
+
+namespace dmask {
+namespace {
+
+using testing::TempDir;
+
+PrecomputeOptions SmallOptions() {
+  PrecomputeOptions options;
+  options.dmask.mask_size = 32;
+  options.jobs = 2;
+  options.progress = false;
+  return options;
+}
+
+// A folder library: boxes of several shapes in two categories, one chair,
+// and one broken file.
+std::string MakeLibrary(const TempDir& dir, int boxes) {
+  const std::string root = dir / "library";
+  ::mkdir(root.c_str(), 0755);
+  ::mkdir((root + "/table").c_str(), 0755);
+  ::mkdir((root + "/chair").c_str(), 0755);
+  for (int i = 0; i < boxes; ++i) {
+    testing::WriteObj(testing::MakeBox({1.0f, 0.2f + 0.1f * i, 0.5f}),
+                      root + "/table/box" + std::to_string(i) + ".obj");
+  }
+  testing::WriteObj(testing::MakeSymmetricChair(), root + "/chair/chair.obj");
+  testing::WriteFile(root + "/chair/broken.obj", "v 0 0 0\nf 1 1 1\n");
+  return root;
+}
+
+TEST(PrecomputeTest, RendersTheLibrarySkippingBadModelsWithReasons) {
+  TempDir dir;
+  const std::string library = MakeLibrary(dir, 3);
+  auto summary = Precompute({library}, dir / "cache.dmask", SmallOptions());
+  ASSERT_TRUE(summary.ok()) << summary.status();
+  EXPECT_EQ(summary->models, 4);
+  EXPECT_EQ(summary->rendered, 4);
+  ASSERT_EQ(summary->skipped.size(), 1u);
+  EXPECT_EQ(summary->skipped[0].id, "chair/broken.obj");
+  EXPECT_NE(summary->skipped[0].reason.find("no usable triangles"), std::string::npos);
+  auto cache = CacheReader::Open(dir / "cache.dmask");
+  ASSERT_TRUE(cache.ok());
+  EXPECT_TRUE((*cache)->Verify().ok());
+  EXPECT_EQ((*cache)->model(*(*cache)->Find("chair/chair.obj")).category, "chair");
+  EXPECT_FALSE(FileExists(dir / "cache.dmask.partial"));
+}
+
+TEST(PrecomputeTest, RerunReusesUnchangedModelsAndEqualsAFreshRun) {
+  TempDir dir;
+  const std::string library = MakeLibrary(dir, 4);
+  ASSERT_TRUE(Precompute({library}, dir / "cache.dmask", SmallOptions()).ok());
+  const std::string first = *ReadFile(dir / "cache.dmask");
+
+  auto again = Precompute({library}, dir / "cache.dmask", SmallOptions());
+  ASSERT_TRUE(again.ok());
+  ASSERT_EQ(again->skipped.size(), 1u);  // chair/broken.obj, every time
+  EXPECT_EQ(again->skipped[0].id, "chair/broken.obj");
+  EXPECT_EQ(again->reused, 5);
+  EXPECT_EQ(again->rendered, 0);
+  EXPECT_TRUE(*ReadFile(dir / "cache.dmask") == first);
+
+  testing::WriteObj(testing::MakeBox({0.3f, 1.0f, 0.3f}), library + "/table/box2.obj");
+  auto changed = Precompute({library}, dir / "cache.dmask", SmallOptions());
+  ASSERT_TRUE(changed.ok());
+  EXPECT_EQ(changed->rendered, 1);
+  EXPECT_EQ(changed->reused, 4);
+  ASSERT_TRUE(Precompute({library}, dir / "fresh.dmask", SmallOptions()).ok());
+  auto incremental = CacheReader::Open(dir / "cache.dmask");
+  auto fresh = CacheReader::Open(dir / "fresh.dmask");
+  ASSERT_TRUE(incremental.ok() && fresh.ok());
+  EXPECT_EQ((*incremental)->content_hash(), (*fresh)->content_hash());
+
+  // Other render options reuse nothing.
+  PrecomputeOptions other = SmallOptions();
+  other.dmask.mask_size = 16;
+  auto rerendered = Precompute({library}, dir / "cache.dmask", other);
+  ASSERT_TRUE(rerendered.ok());
+  EXPECT_EQ(rerendered->reused, 0);
+}
+
+TEST(PrecomputeTest, ShardsMergeIntoExactlyTheSingleRun) {
+  TempDir dir;
+  const std::string library = MakeLibrary(dir, 8);
+  ASSERT_TRUE(Precompute({library}, dir / "single.dmask", SmallOptions()).ok());
+  std::vector<std::string> shards;
+  int64_t total = 0;
+  for (int k = 0; k < 3; ++k) {
+    PrecomputeOptions options = SmallOptions();
+    options.shard_index = k;
+    options.shard_count = 3;
+    shards.push_back(dir / ("shard" + std::to_string(k) + ".dmask"));
+    auto summary = Precompute({library}, shards.back(), options);
+    ASSERT_TRUE(summary.ok()) << summary.status();
+    total += summary->models;
+  }
+  EXPECT_EQ(total, 9);
+  ASSERT_TRUE(MergeCaches(shards, dir / "merged.dmask").ok());
+  EXPECT_TRUE(*ReadFile(dir / "merged.dmask") == *ReadFile(dir / "single.dmask"));
+  // Overlapping shards merge too; caches of other options do not.
+  ASSERT_TRUE(MergeCaches({shards[0], dir / "single.dmask"}, dir / "overlap.dmask").ok());
+  PrecomputeOptions small = SmallOptions();
+  small.dmask.mask_size = 16;
+  ASSERT_TRUE(Precompute({library}, dir / "small.dmask", small).ok());
+  EXPECT_FALSE(MergeCaches({shards[0], dir / "small.dmask"}, dir / "bad.dmask").ok());
+}
+
+TEST(PrecomputeTest, AKilledRunLeavesTheOldCacheAndKeepsItsFinishedWork) {
+  TempDir dir;
+  const std::string library = dir / "spheres";
+  ::mkdir(library.c_str(), 0755);
+  ::mkdir((library + "/misc").c_str(), 0755);
+  const TriangleMesh sphere = testing::MakeIcosphere(6);  // 82k triangles
+  for (int i = 0; i < 24; ++i) {
+    TriangleMesh stretched = sphere;
+    for (auto& vertex : stretched.vertices) vertex.x() *= 1.0f + 0.05f * i;
+    testing::WriteObj(stretched, library + "/misc/s" + std::to_string(i) + ".obj");
+  }
+  const std::string cache = dir / "cache.dmask";
+  // The previous cache: one small model.
+  testing::WriteObj(testing::MakeBox({1, 1, 1}), dir / "box.obj");
+  std::string output;
+  const std::string binary = testing::DmaskBinary();
+  ASSERT_EQ(testing::RunCommand(binary + " precompute " + dir / "box.obj" + " --cache " + cache +
+                                    " --size 64",
+                                &output),
+            0)
+      << output;
+  const std::string before = *ReadFile(cache);
+
+  for (int attempt = 0; attempt < 3; ++attempt) {
+    const pid_t child = ::fork();
+    ASSERT_GE(child, 0);
+    if (child == 0) {
+      ::execl(binary.c_str(), binary.c_str(), "precompute", library.c_str(), "--cache",
+              cache.c_str(), "--size", "64", "--jobs", "2", static_cast<char*>(nullptr));
+      _exit(127);
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(300 + 300 * attempt));
+    ::kill(child, SIGKILL);
+    int status = 0;
+    ::waitpid(child, &status, 0);
+    ASSERT_TRUE(WIFSIGNALED(status)) << "the run finished before it was killed; make it longer";
+    EXPECT_TRUE(*ReadFile(cache) == before) << "attempt " << attempt;
+  }
+  ASSERT_TRUE(FileExists(cache + ".partial"));
+  ASSERT_EQ(testing::RunCommand(binary + " precompute " + library + " --cache " + cache +
+                                    " --size 64 --json",
+                                &output),
+            0)
+      << output;
+  EXPECT_EQ(output.find("\"reused\": 0,"), std::string::npos) << output;
+  EXPECT_FALSE(FileExists(cache + ".partial"));
+  ASSERT_EQ(testing::RunCommand(binary + " verify --cache " + cache, &output), 0) << output;
+}
+
+TEST(ExportTest, WritesThePaperLayout) {
+  TempDir dir;
+  const std::string library = MakeLibrary(dir, 1);
+  ASSERT_TRUE(Precompute({library}, dir / "cache.dmask", SmallOptions()).ok());
+  auto cache = CacheReader::Open(dir / "cache.dmask");
+  ASSERT_TRUE(cache.ok());
+  auto files = ExportPngs(**cache, dir / "export");
+  ASSERT_TRUE(files.ok()) << files.status();
+  EXPECT_EQ(*files, 2 * 45);
+  EXPECT_TRUE(FileExists(dir / "export/chair/chair__chair.obj/azimuth_0_Elevation0.png"));
+  EXPECT_TRUE(FileExists(dir / "export/table/table__box0.obj/azimuth_8_Elevation4.png"));
+  EXPECT_FALSE(FileExists(dir / "export/table/table__box0.obj/azimuth_9_Elevation0.png"));
+}
+
+TEST(PrecomputeOptionsTest, RejectsBadShards) {
+  PrecomputeOptions options;
+  options.shard_index = 3;
+  options.shard_count = 3;
+  EXPECT_FALSE(options.Check().ok());
+  options.shard_index = 0;
+  EXPECT_TRUE(options.Check().ok());
+  EXPECT_NE(ShardOf("a", 7), ShardOf("b", 7) + 100);  // defined for any id
+}
+
+}  // namespace
+}  // namespace dmask
