@@ -1,1 +1,1 @@
-
+dmask_add_test(util_test SRCS util_test.cc DEPS dmask_util dmask_test_support)

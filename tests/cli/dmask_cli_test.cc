@@ -1,0 +1,127 @@
+// The dmask binary as a user runs it: exit codes, one-line errors, outputs.
+
+#include <sys/stat.h>
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include "tests/support/test_support.h"
+#include "util/file.h"
+
+namespace dmask {
+namespace {
+
+using testing::RunCommand;
+using testing::TempDir;
+
+int Dmask(const std::string& arguments, std::string* output) {
+  return RunCommand(testing::DmaskBinary() + " " + arguments, output);
+}
+
+TEST(DmaskCliTest, EverySubcommandHasHelp) {
+  std::string output;
+  for (const char* command : {"render", "precompute", "verify", "info", "export", "merge",
+                              "sheet"}) {
+    EXPECT_EQ(Dmask(std::string(command) + " --help", &output), 0) << command;
+    EXPECT_NE(output.find("usage: dmask " + std::string(command)), std::string::npos) << output;
+  }
+  EXPECT_EQ(Dmask("help", &output), 0);
+  EXPECT_EQ(Dmask("", &output), 2);
+  EXPECT_EQ(Dmask("frobnicate", &output), 2);
+  EXPECT_NE(output.find("unknown command 'frobnicate'"), std::string::npos);
+}
+
+TEST(DmaskCliTest, BadOptionValuesGiveAOneLineReasonAndExitCode2) {
+  TempDir dir;
+  testing::WriteObj(testing::MakeBox({1, 1, 1}), dir / "box.obj");
+  const std::string mesh = dir / "box.obj";
+  const std::vector<std::pair<std::string, std::string>> cases = {
+      {"render " + mesh + " --out " + dir / "o" + " --size 3", "--size must be an integer in 8..1024"},
+      {"render " + mesh + " --out " + dir / "o" + " --size abc", "got 'abc'"},
+      {"render " + mesh + " --out " + dir / "o" + " --distance 0.5", "--distance"},
+      {"render " + mesh + " --out " + dir / "o" + " --azimuth-bins 0", "--azimuth-bins"},
+      {"render " + mesh + " --out " + dir / "o" + " --colour red", "unknown option --colour"},
+      {"render " + mesh, "--out is required"},
+      {"render --out " + dir / "o", "exactly one MESH"},
+      {"precompute " + mesh + " --cache " + dir / "c" + " --shard 3/3", "--shard must be K/N"},
+      {"precompute " + mesh + " --cache " + dir / "c" + " --shard x", "--shard must be K/N"},
+      {"precompute " + mesh + " --cache " + dir / "c" + " --jobs -1", "--jobs"},
+      {"precompute " + mesh + " --cache " + dir / "c" + " --max-triangles 0", "--max-triangles"},
+      {"precompute " + mesh, "--cache is required"},
+      {"verify", "--cache is required"},
+  };
+  std::string output;
+  for (const auto& [arguments, words] : cases) {
+    EXPECT_EQ(Dmask(arguments, &output), 2) << arguments << "\n" << output;
+    EXPECT_NE(output.find(words), std::string::npos) << arguments << "\n" << output;
+    EXPECT_EQ(std::count(output.begin(), output.end(), '\n'), 1) << output;
+  }
+}
+
+TEST(DmaskCliTest, RuntimeFailuresExitNonZeroNamingTheFile) {
+  TempDir dir;
+  std::string output;
+  EXPECT_EQ(Dmask("render " + dir / "missing.obj --out " + dir / "o", &output), 1);
+  EXPECT_NE(output.find("missing.obj"), std::string::npos);
+  testing::WriteFile(dir / "bad.dmask", "garbage");
+  EXPECT_NE(Dmask("verify --cache " + dir / "bad.dmask", &output), 0);
+  EXPECT_NE(output.find("bad.dmask"), std::string::npos);
+  EXPECT_NE(Dmask("info --cache " + dir / "none.dmask", &output), 0);
+}
+
+TEST(DmaskCliTest, RenderWritesTheGridAndASheet) {
+  TempDir dir;
+  testing::WriteObj(testing::MakeSymmetricChair(), dir / "chair.obj");
+  std::string output;
+  ASSERT_EQ(Dmask("render " + dir / "chair.obj" + " --out " + dir / "masks" +
+                      " --azimuth-bins 5 --elevation-bins 3 --size 64 --sheet " +
+                      dir / "sheet.png" + " --json",
+                  &output),
+            0)
+      << output;
+  const auto json = nlohmann::json::parse(output);
+  EXPECT_EQ(json["masks"], 15);
+  EXPECT_TRUE(FileExists(dir / "masks/azimuth_4_Elevation2.png"));
+  EXPECT_FALSE(FileExists(dir / "masks/azimuth_5_Elevation0.png"));
+  EXPECT_TRUE(FileExists(dir / "sheet.png"));
+}
+
+TEST(DmaskCliTest, PrecomputeInfoVerifyExportSheetMerge) {
+  TempDir dir;
+  const std::string library = dir / "library";
+  ::mkdir(library.c_str(), 0755);
+  ::mkdir((library + "/sofa").c_str(), 0755);
+  testing::WriteObj(testing::MakeBox({1, 0.4f, 0.5f}), library + "/sofa/a.obj");
+  testing::WriteObj(testing::MakeBox({1, 0.5f, 0.4f}), library + "/sofa/b.obj");
+  std::string output;
+  const std::string cache = dir / "cache.dmask";
+  ASSERT_EQ(Dmask("precompute " + library + " --cache " + cache + " --size 32 --json", &output), 0)
+      << output;
+  EXPECT_EQ(nlohmann::json::parse(output)["models"], 2);
+  ASSERT_EQ(Dmask("info --cache " + cache + " --json --models", &output), 0) << output;
+  const auto info = nlohmann::json::parse(output);
+  EXPECT_EQ(info["categories"]["sofa"], 2);
+  EXPECT_EQ(info["options"]["mask_size"], 32);
+  ASSERT_EQ(Dmask("verify --cache " + cache + " --json", &output), 0) << output;
+  EXPECT_TRUE(nlohmann::json::parse(output)["ok"].get<bool>());
+  ASSERT_EQ(Dmask("export --cache " + cache + " --out " + dir / "export", &output), 0) << output;
+  EXPECT_TRUE(FileExists(dir / "export/sofa/sofa__a.obj/azimuth_3_Elevation1.png"));
+  ASSERT_EQ(Dmask("sheet --cache " + cache + " --model sofa/b.obj --out " + dir / "s.png", &output),
+            0)
+      << output;
+  EXPECT_NE(Dmask("sheet --cache " + cache + " --model nope --out " + dir / "s.png", &output), 0);
+  EXPECT_NE(output.find("'nope' is not in cache"), std::string::npos);
+  ASSERT_EQ(Dmask("precompute " + library + " --cache " + dir / "s0.dmask --size 32 --shard 0/2",
+                  &output),
+            0);
+  ASSERT_EQ(Dmask("precompute " + library + " --cache " + dir / "s1.dmask --size 32 --shard 1/2",
+                  &output),
+            0);
+  ASSERT_EQ(Dmask("merge --out " + dir / "m.dmask " + dir / "s0.dmask " + dir / "s1.dmask", &output),
+            0)
+      << output;
+  EXPECT_TRUE(*ReadFile(dir / "m.dmask") == *ReadFile(cache));
+}
+
+}  // namespace
+}  // namespace dmask
