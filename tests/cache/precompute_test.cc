@@ -144,7 +144,14 @@ TEST(PrecomputeTest, AKilledRunLeavesTheOldCacheAndKeepsItsFinishedWork) {
       << output;
   const std::string before = *ReadFile(cache);
 
+  // Kill runs at different points: early, then each time right after the
+  // journal has grown (a model finished).
+  auto journal_size = [&cache]() -> int64_t {
+    struct stat info {};
+    return ::stat((cache + ".partial").c_str(), &info) == 0 ? info.st_size : 0;
+  };
   for (int attempt = 0; attempt < 3; ++attempt) {
+    const int64_t size_before = journal_size();
     const pid_t child = ::fork();
     ASSERT_GE(child, 0);
     if (child == 0) {
@@ -152,7 +159,14 @@ TEST(PrecomputeTest, AKilledRunLeavesTheOldCacheAndKeepsItsFinishedWork) {
               cache.c_str(), "--size", "64", "--jobs", "2", static_cast<char*>(nullptr));
       _exit(127);
     }
-    std::this_thread::sleep_for(std::chrono::milliseconds(300 + 300 * attempt));
+    if (attempt == 0) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    } else {
+      const auto give_up = std::chrono::steady_clock::now() + std::chrono::seconds(60);
+      while (journal_size() <= size_before && std::chrono::steady_clock::now() < give_up) {
+        std::this_thread::sleep_for(std::chrono::milliseconds(5));
+      }
+    }
     ::kill(child, SIGKILL);
     int status = 0;
     ::waitpid(child, &status, 0);
