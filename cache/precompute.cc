@@ -77,7 +77,8 @@ nlohmann::json PrecomputeSummary::ToJson() const {
           {"trace_seconds", trace_seconds},
           {"write_seconds", write_seconds},
           {"content_hash", content_hash},
-          {"peak_rss_bytes", peak_rss_bytes}};
+          {"peak_rss_bytes", peak_rss_bytes},
+          {"importer_peak_rss_bytes", importer_peak_rss_bytes}};
 }
 
 absl::StatusOr<PrecomputeSummary> Precompute(const std::vector<std::string>& libraries,
@@ -243,6 +244,7 @@ absl::StatusOr<PrecomputeSummary> Precompute(const std::vector<std::string>& lib
   }
   summary.seconds = SecondsSince(start);
   summary.peak_rss_bytes = PeakRssBytes();
+  summary.importer_peak_rss_bytes = ImporterPeakRssBytes();
   return summary;
 }
 

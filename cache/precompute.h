@@ -50,7 +50,8 @@ struct PrecomputeSummary {
   double trace_seconds = 0; // tracing rays into masks
   double write_seconds = 0;
   std::string content_hash;
-  int64_t peak_rss_bytes = 0;
+  int64_t peak_rss_bytes = 0;           // this process
+  int64_t importer_peak_rss_bytes = 0;  // its importer processes, summed
 
   nlohmann::json ToJson() const;
 };

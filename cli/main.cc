@@ -196,7 +196,8 @@ absl::Status RunPrecompute(const Args& args) {
   std::cout << "  time summed over workers: load " << summary.load_seconds << " s, bvh "
             << summary.bvh_seconds << " s, trace " << summary.trace_seconds << " s; write "
             << summary.write_seconds << " s; " << summary.rays << " rays; peak memory "
-            << summary.peak_rss_bytes / (1 << 20) << " MiB\n";
+            << summary.peak_rss_bytes / (1 << 20) << " MiB (importers "
+            << summary.importer_peak_rss_bytes / (1 << 20) << " MiB)\n";
   for (const SkippedModel& skipped : summary.skipped) {
     std::cout << "  skipped " << skipped.id << ": " << skipped.reason << "\n";
   }

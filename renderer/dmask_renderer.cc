@@ -82,14 +82,38 @@ void DMaskRenderer::Trace(const RayCaster& caster, int count, const float* xs, c
       packet.tnear[k] = 0.0f;
       packet.tfar[k] = std::numeric_limits<float>::infinity();
     }
+    if (ray_log_ != nullptr) {
+      for (int k = 0; k < lanes; ++k) {
+        ray_log_->insert(ray_log_->end(), {packet.org_x[k], packet.org_y[k], packet.org_z[k],
+                                           packet.dir_x[k], packet.dir_y[k], packet.dir_z[k]});
+      }
+    }
     rtcOccluded8(valid, caster.scene(), &context, &packet);
     for (int k = 0; k < lanes; ++k) hits[start + k] = packet.tfar[k] < 0.0f ? 1 : 0;
   }
   counters_.rays += count;
 }
 
+void DMaskRenderer::PrepareVertices(const TriangleMesh& mesh) {
+  const size_t count = mesh.vertices.size();
+  vertex_x_.resize(count);
+  vertex_y_.resize(count);
+  vertex_z_.resize(count);
+  for (size_t v = 0; v < count; ++v) {
+    vertex_x_[v] = mesh.vertices[v].x();
+    vertex_y_[v] = mesh.vertices[v].y();
+    vertex_z_[v] = mesh.vertices[v].z();
+  }
+}
+
 void DMaskRenderer::RenderView(const RayCaster& caster, const TriangleMesh& mesh,
                                double azimuth_deg, double elevation_deg, uint8_t* packed) {
+  PrepareVertices(mesh);
+  RenderPrepared(caster, azimuth_deg, elevation_deg, packed);
+}
+
+void DMaskRenderer::RenderPrepared(const RayCaster& caster, double azimuth_deg,
+                                   double elevation_deg, uint8_t* packed) {
   const int size = options_.mask_size;
   std::memset(packed, 0, options_.mask_bytes());
   ++counters_.views;
@@ -101,23 +125,32 @@ void DMaskRenderer::RenderView(const RayCaster& caster, const TriangleMesh& mesh
     up_[axis] = static_cast<float>(camera.up[axis]);
   }
 
-  // The silhouette's tight box on the image plane (z = 1 along forward).
-  double x_low = std::numeric_limits<double>::infinity(), x_high = -x_low;
-  double y_low = x_low, y_high = -x_low;
-  for (const Eigen::Vector3f& vertex : mesh.vertices) {
-    const Eigen::Vector3d relative = vertex.cast<double>() - camera.position;
-    const double depth = relative.dot(camera.forward);
-    const double x = relative.dot(camera.right) / depth;
-    const double y = relative.dot(camera.up) / depth;
+  // The silhouette's tight box on the image plane (z = 1 along forward). The
+  // camera is outside the unit sphere, so every depth is positive.
+  float x_low = std::numeric_limits<float>::infinity(), x_high = -x_low;
+  float y_low = x_low, y_high = -x_low;
+  const size_t count = vertex_x_.size();
+  const float* vx = vertex_x_.data();
+  const float* vy = vertex_y_.data();
+  const float* vz = vertex_z_.data();
+  const float ox = origin_[0], oy = origin_[1], oz = origin_[2];
+  const float fx = forward_[0], fy = forward_[1], fz = forward_[2];
+  const float rx = right_[0], ry = right_[1], rz = right_[2];
+  const float ux = up_[0], uy = up_[1], uz = up_[2];
+  for (size_t v = 0; v < count; ++v) {
+    const float qx = vx[v] - ox, qy = vy[v] - oy, qz = vz[v] - oz;
+    const float inverse_depth = 1.0f / (qx * fx + qy * fy + qz * fz);
+    const float x = (qx * rx + qy * ry + qz * rz) * inverse_depth;
+    const float y = (qx * ux + qy * uy + qz * uz) * inverse_depth;
     x_low = std::min(x_low, x);
     x_high = std::max(x_high, x);
     y_low = std::min(y_low, y);
     y_high = std::max(y_high, y);
   }
-  const double side = std::max(x_high - x_low, y_high - y_low);
+  const double side = std::max(double{x_high} - x_low, double{y_high} - y_low);
   if (!(side > 0.0) || !std::isfinite(side)) return;
-  const double left = 0.5 * (x_low + x_high) - 0.5 * side;
-  const double top = 0.5 * (y_low + y_high) + 0.5 * side;
+  const double left = 0.5 * (double{x_low} + x_high) - 0.5 * side;
+  const double top = 0.5 * (double{y_low} + y_high) + 0.5 * side;
   const double pixel = side / size;
 
   // Pixel corners, then pixel centres.
@@ -187,9 +220,10 @@ void DMaskRenderer::RenderView(const RayCaster& caster, const TriangleMesh& mesh
 void DMaskRenderer::RenderGrid(const RayCaster& caster, const TriangleMesh& mesh,
                                uint8_t* packed) {
   const GridSpec& grid = options_.grid;
+  PrepareVertices(mesh);
   for (int a = 0; a < grid.azimuth_bins; ++a) {
     for (int e = 0; e < grid.elevation_bins; ++e) {
-      RenderView(caster, mesh, grid.AzimuthCenter(a), grid.ElevationCenter(e),
+      RenderPrepared(caster, grid.AzimuthCenter(a), grid.ElevationCenter(e),
                  packed + options_.mask_bytes() * static_cast<size_t>(grid.ViewIndex(a, e)));
     }
   }

@@ -58,7 +58,17 @@ class DMaskRenderer {
 
   const RenderCounters& counters() const { return counters_; }
 
+  // Benchmarks only: when set, every traced ray is appended as (origin xyz,
+  // direction xyz), so other ray casters can be timed on exactly these rays.
+  void set_ray_log(std::vector<float>* log) { ray_log_ = log; }
+
  private:
+  // Copies the mesh's vertices into structure-of-arrays form, so that the
+  // per-view crop (a projection of every vertex) vectorizes.
+  void PrepareVertices(const TriangleMesh& mesh);
+  void RenderPrepared(const RayCaster& caster, double azimuth_deg, double elevation_deg,
+                      uint8_t* packed);
+
   // Traces `count` rays from the camera along forward + x·right + y·up with
   // x, y from `xs`, `ys`; writes 1/0 into `hits`.
   void Trace(const RayCaster& caster, int count, const float* xs, const float* ys,
@@ -66,6 +76,7 @@ class DMaskRenderer {
 
   const DMaskOptions options_;
   RenderCounters counters_;
+  std::vector<float>* ray_log_ = nullptr;
   // Camera of the view being rendered (float, as Embree takes it).
   float origin_[3] = {0, 0, 0};
   float forward_[3] = {0, 0, 0};
@@ -73,6 +84,7 @@ class DMaskRenderer {
   float up_[3] = {0, 0, 0};
   // Scratch, sized once.
   std::vector<float> xs_, ys_;
+  std::vector<float> vertex_x_, vertex_y_, vertex_z_;
   std::vector<uint8_t> corner_hits_, center_hits_, sample_hits_;
   std::vector<int32_t> border_pixels_;
 };

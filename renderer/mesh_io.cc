@@ -390,6 +390,22 @@ class WorkerPool {
     return *pool;
   }
 
+  int64_t PeakRssOfIdleWorkers() {
+    std::lock_guard<std::mutex> lock(mutex_);
+    int64_t total = 0;
+    for (const Worker& worker : idle_) {
+      std::FILE* status = std::fopen(absl::StrCat("/proc/", worker.pid, "/status").c_str(), "r");
+      if (status == nullptr) continue;
+      char line[256];
+      while (std::fgets(line, sizeof(line), status) != nullptr) {
+        long long kilobytes = 0;
+        if (std::sscanf(line, "VmHWM: %lld kB", &kilobytes) == 1) total += kilobytes * 1024;
+      }
+      std::fclose(status);
+    }
+    return total;
+  }
+
   absl::StatusOr<ImportedMesh> Run(const ImportRequest& request,
                                    const MeshImportOptions& options) {
     DMASK_ASSIGN_OR_RETURN(Worker worker, Acquire(options.memory_limit_bytes));
@@ -563,6 +579,8 @@ absl::StatusOr<ImportedMesh> ImportMeshFromMemory(const std::string& data,
   request.files[""] = data;
   return Import(request, options);
 }
+
+int64_t ImporterPeakRssBytes() { return WorkerPool::Get().PeakRssOfIdleWorkers(); }
 
 bool IsMeshFileName(const std::string& name) {
   const std::string extension = LowerExtension(name);

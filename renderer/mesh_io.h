@@ -55,6 +55,9 @@ absl::StatusOr<ImportedMesh> ImportMeshFromMemory(const std::string& data,
                                                   const std::string& extension,
                                                   const MeshImportOptions& options);
 
+// Peak resident memory of the importer processes now idle, summed.
+int64_t ImporterPeakRssBytes();
+
 // True for file names whose extension assimp imports.
 bool IsMeshFileName(const std::string& name);
 

@@ -1,0 +1,263 @@
+// Render throughput of the D-mask renderer, against a bare loop of Embree
+// 8-wide occlusion packets on exactly the same rays (and, through
+// bench/open3d_raycast.py, Open3D's RaycastingScene on them too).
+//
+//   dmask_render_bench --library CATALOG.sh3f --model ID [--out-rays FILE]
+//   dmask_render_bench --library L... [--threads N]        (whole libraries)
+// Prints JSON.
+
+#include <embree3/rtcore.h>
+
+#include <chrono>
+#include <cstdio>
+#include <fstream>
+#include <iostream>
+#include <limits>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "renderer/dmask_renderer.h"
+#include "renderer/library.h"
+#include "util/parallel.h"
+
+namespace dmask {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+double Seconds(Clock::time_point start) {
+  return std::chrono::duration<double>(Clock::now() - start).count();
+}
+
+// The bare loop: the logged rays in 8-wide coherent occlusion packets.
+int64_t BareLoop(const RayCaster& caster, const std::vector<float>& rays) {
+  RTCIntersectContext context;
+  rtcInitIntersectContext(&context);
+  context.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
+  const size_t count = rays.size() / 6;
+  alignas(32) int valid[8];
+  RTCRay8 packet;
+  int64_t hits = 0;
+  for (size_t start = 0; start < count; start += 8) {
+    for (int k = 0; k < 8; ++k) {
+      const size_t index = std::min(start + k, count - 1);
+      const float* ray = &rays[6 * index];
+      valid[k] = start + k < count ? -1 : 0;
+      packet.org_x[k] = ray[0];
+      packet.org_y[k] = ray[1];
+      packet.org_z[k] = ray[2];
+      packet.dir_x[k] = ray[3];
+      packet.dir_y[k] = ray[4];
+      packet.dir_z[k] = ray[5];
+      packet.tnear[k] = 0;
+      packet.tfar[k] = std::numeric_limits<float>::infinity();
+      packet.time[k] = 0;
+      packet.mask[k] = 0xFFFFFFFFu;
+      packet.id[k] = k;
+      packet.flags[k] = 0;
+    }
+    rtcOccluded8(valid, caster.scene(), &context, &packet);
+    for (int k = 0; k < 8 && start + k < count; ++k) hits += packet.tfar[k] < 0 ? 1 : 0;
+  }
+  return hits;
+}
+
+template <typename F>
+double BestOf(int repeats, F&& body) {
+  double best = 1e30;
+  for (int r = 0; r < repeats; ++r) {
+    const Clock::time_point start = Clock::now();
+    body();
+    best = std::min(best, Seconds(start));
+  }
+  return best;
+}
+
+int OneModel(const std::string& library_path, const std::string& id, const std::string& out_rays,
+             int repeats) {
+  auto library = Library::Open(library_path, LibraryOptions());
+  if (!library.ok()) {
+    std::cerr << library.status() << "\n";
+    return 1;
+  }
+  const ModelSource* source = nullptr;
+  for (const auto& model : (*library)->models()) {
+    if (model.id == id) source = &model;
+  }
+  if (source == nullptr) {
+    std::cerr << "no model " << id << "\n";
+    return 1;
+  }
+  auto loaded = (*library)->Load(*source);
+  if (!loaded.ok()) {
+    std::cerr << loaded.status() << "\n";
+    return 1;
+  }
+  auto caster = RayCaster::Create(loaded->mesh);
+  const DMaskOptions options;
+  std::vector<uint8_t> grid(options.grid_bytes());
+  DMaskRenderer renderer(options);
+  std::vector<float> rays;
+  renderer.set_ray_log(&rays);
+  renderer.RenderGrid(**caster, loaded->mesh, grid.data());
+  renderer.set_ray_log(nullptr);
+  const int64_t ray_count = static_cast<int64_t>(rays.size() / 6);
+
+  // One thread each, the same rays: the renderer's whole grid against the
+  // bare packet loop over its logged rays.
+  // Interleaved, best of each, so that drift in machine load hits both alike.
+  double render_seconds = 1e30, bare_seconds = 1e30;
+  int64_t hits = 0;
+  for (int r = 0; r < repeats; ++r) {
+    render_seconds = std::min(
+        render_seconds, BestOf(1, [&] { renderer.RenderGrid(**caster, loaded->mesh, grid.data()); }));
+    bare_seconds = std::min(bare_seconds, BestOf(1, [&] { hits = BareLoop(**caster, rays); }));
+  }
+  // All cores, across views.
+  const int threads = HardwareThreads();
+  std::vector<uint8_t> parallel_grid;
+  const double parallel_seconds = BestOf(repeats, [&] {
+    (void)RenderDMaskGrid(loaded->mesh, options, threads, &parallel_grid);
+  });
+  const double bvh_seconds = BestOf(repeats, [&] { (void)RayCaster::Create(loaded->mesh); });
+
+  if (!out_rays.empty()) {
+    std::ofstream out(out_rays, std::ios::binary);
+    out.write(reinterpret_cast<const char*>(rays.data()),
+              static_cast<std::streamsize>(rays.size() * sizeof(float)));
+    std::ofstream mesh(out_rays + ".mesh", std::ios::binary);
+    const uint64_t v = loaded->mesh.vertices.size(), t = loaded->mesh.triangles.size();
+    mesh.write(reinterpret_cast<const char*>(&v), 8);
+    mesh.write(reinterpret_cast<const char*>(&t), 8);
+    mesh.write(reinterpret_cast<const char*>(loaded->mesh.vertices.data()),
+               static_cast<std::streamsize>(v * 12));
+    mesh.write(reinterpret_cast<const char*>(loaded->mesh.triangles.data()),
+               static_cast<std::streamsize>(t * 12));
+  }
+  const nlohmann::json json = {
+      {"model", id},
+      {"triangles", loaded->stats.triangles},
+      {"masks", options.grid.views()},
+      {"rays", ray_count},
+      {"rays_per_mask", ray_count / options.grid.views()},
+      {"hits", hits},
+      {"bvh_seconds", bvh_seconds},
+      {"single_thread",
+       {{"render_seconds", render_seconds},
+        {"masks_per_second", options.grid.views() / render_seconds},
+        {"rays_per_second", ray_count / render_seconds},
+        {"bare_loop_seconds", bare_seconds},
+        {"bare_loop_rays_per_second", ray_count / bare_seconds},
+        {"render_vs_bare_loop", bare_seconds / render_seconds}}},
+      {"all_cores",
+       {{"threads", threads},
+        {"render_seconds", parallel_seconds},
+        {"masks_per_second", options.grid.views() / parallel_seconds},
+        {"rays_per_second", ray_count / parallel_seconds}}},
+  };
+  std::cout << json.dump(2) << "\n";
+  return 0;
+}
+
+int WholeLibraries(const std::vector<std::string>& paths, int threads) {
+  std::vector<std::unique_ptr<Library>> libraries;
+  struct Item {
+    const Library* library;
+    const ModelSource* model;
+  };
+  std::vector<Item> items;
+  for (const std::string& path : paths) {
+    auto library = Library::Open(path, LibraryOptions());
+    if (!library.ok()) {
+      std::cerr << library.status() << "\n";
+      return 1;
+    }
+    for (const auto& model : (*library)->models()) items.push_back({library->get(), &model});
+    libraries.push_back(std::move(library).value());
+  }
+  // Load everything first: this measures rendering, not parsing.
+  std::vector<LoadedModel> models(items.size());
+  std::vector<uint8_t> ok(items.size(), 0);
+  ParallelFor(static_cast<int64_t>(items.size()), threads, [&](int64_t i, int) {
+    auto loaded = items[static_cast<size_t>(i)].library->Load(*items[static_cast<size_t>(i)].model);
+    if (loaded.ok()) {
+      models[static_cast<size_t>(i)] = std::move(loaded).value();
+      ok[static_cast<size_t>(i)] = 1;
+    }
+  });
+  const DMaskOptions options;
+  std::vector<std::unique_ptr<DMaskRenderer>> renderers;
+  for (int t = 0; t < threads; ++t) renderers.push_back(std::make_unique<DMaskRenderer>(options));
+  std::vector<double> bvh(static_cast<size_t>(threads), 0.0);
+  int64_t triangles = 0, rendered = 0;
+  for (size_t i = 0; i < items.size(); ++i) {
+    if (ok[i]) {
+      triangles += models[i].stats.triangles;
+      ++rendered;
+    }
+  }
+  const Clock::time_point start = Clock::now();
+  ParallelFor(static_cast<int64_t>(items.size()), threads, [&](int64_t i, int worker) {
+    if (!ok[static_cast<size_t>(i)]) return;
+    const LoadedModel& model = models[static_cast<size_t>(i)];
+    const Clock::time_point bvh_start = Clock::now();
+    auto caster = RayCaster::Create(model.mesh);
+    bvh[static_cast<size_t>(worker)] += Seconds(bvh_start);
+    std::vector<uint8_t> grid(options.grid_bytes());
+    renderers[static_cast<size_t>(worker)]->RenderGrid(**caster, model.mesh, grid.data());
+  });
+  const double seconds = Seconds(start);
+  int64_t rays = 0, masks = 0;
+  for (const auto& renderer : renderers) {
+    rays += renderer->counters().rays;
+    masks += renderer->counters().views;
+  }
+  double bvh_total = 0;
+  for (double b : bvh) bvh_total += b;
+  const nlohmann::json json = {{"models", rendered},
+                               {"triangles", triangles},
+                               {"threads", threads},
+                               {"masks", masks},
+                               {"rays", rays},
+                               {"seconds", seconds},
+                               {"bvh_seconds_summed", bvh_total},
+                               {"masks_per_second", masks / seconds},
+                               {"rays_per_second", rays / seconds}};
+  std::cout << json.dump(2) << "\n";
+  return 0;
+}
+
+}  // namespace
+}  // namespace dmask
+
+int main(int argc, char** argv) {
+  std::vector<std::string> libraries;
+  std::string model, out_rays;
+  int threads = dmask::HardwareThreads();
+  int repeats = 5;
+  for (int i = 1; i < argc; ++i) {
+    const std::string arg = argv[i];
+    auto next = [&]() -> std::string { return i + 1 < argc ? argv[++i] : ""; };
+    if (arg == "--library") {
+      libraries.push_back(next());
+    } else if (arg == "--model") {
+      model = next();
+    } else if (arg == "--out-rays") {
+      out_rays = next();
+    } else if (arg == "--threads") {
+      threads = std::stoi(next());
+    } else if (arg == "--repeats") {
+      repeats = std::stoi(next());
+    } else {
+      std::cerr << "usage: dmask_render_bench --library L... [--model ID [--out-rays F]]"
+                   " [--threads N] [--repeats N]\n";
+      return 2;
+    }
+  }
+  if (libraries.empty()) return 2;
+  if (!model.empty()) return dmask::OneModel(libraries[0], model, out_rays, repeats);
+  return dmask::WholeLibraries(libraries, threads);
+}
