@@ -14,10 +14,9 @@
 #include <iostream>
 #include <limits>
 #include <memory>
+#include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
-
-#include <nlohmann/json.hpp>
 
 #include "renderer/dmask_renderer.h"
 #include "renderer/library.h"
@@ -112,16 +111,16 @@ int OneModel(const std::string& library_path, const std::string& id, const std::
   double render_seconds = 1e30, bare_seconds = 1e30;
   int64_t hits = 0;
   for (int r = 0; r < repeats; ++r) {
-    render_seconds = std::min(
-        render_seconds, BestOf(1, [&] { renderer.RenderGrid(**caster, loaded->mesh, grid.data()); }));
+    render_seconds =
+        std::min(render_seconds,
+                 BestOf(1, [&] { renderer.RenderGrid(**caster, loaded->mesh, grid.data()); }));
     bare_seconds = std::min(bare_seconds, BestOf(1, [&] { hits = BareLoop(**caster, rays); }));
   }
   // All cores, across views.
   const int threads = HardwareThreads();
   std::vector<uint8_t> parallel_grid;
-  const double parallel_seconds = BestOf(repeats, [&] {
-    (void)RenderDMaskGrid(loaded->mesh, options, threads, &parallel_grid);
-  });
+  const double parallel_seconds = BestOf(
+      repeats, [&] { (void)RenderDMaskGrid(loaded->mesh, options, threads, &parallel_grid); });
   const double bvh_seconds = BestOf(repeats, [&] { (void)RayCaster::Create(loaded->mesh); });
 
   if (!out_rays.empty()) {

@@ -12,7 +12,6 @@
 static_assert(__BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__, "the cache format is little-endian");
 
 namespace dmask {
-namespace internal {
 namespace {
 
 // See docs/cache-format.md.
@@ -111,9 +110,6 @@ Hash128 ContentHash(const DMaskOptions& options, uint32_t render_version, size_t
 }
 
 }  // namespace
-}  // namespace internal
-
-using namespace internal;  // NOLINT(build/namespaces): this file's own internals.
 
 bool SameRenderOptions(const DMaskOptions& a, const DMaskOptions& b) {
   return a.grid.azimuth_bins == b.grid.azimuth_bins &&
@@ -148,9 +144,8 @@ absl::StatusOr<Hash128> CacheWriter::Write(const std::string& path) const {
   DMASK_RETURN_IF_ERROR(options_.Check());
   std::vector<size_t> order(entries_.size());
   std::iota(order.begin(), order.end(), size_t{0});
-  std::sort(order.begin(), order.end(), [this](size_t a, size_t b) {
-    return entries_[a].model.id < entries_[b].model.id;
-  });
+  std::sort(order.begin(), order.end(),
+            [this](size_t a, size_t b) { return entries_[a].model.id < entries_[b].model.id; });
   const size_t count = order.size();
   const int views = options_.grid.views();
   const size_t mask_bytes = options_.mask_bytes();
@@ -187,12 +182,12 @@ absl::StatusOr<Hash128> CacheWriter::Write(const std::string& path) const {
     const uint8_t* grid = entries_[order[i]].grid.data();
     for (int view = 0; view < views; ++view) {
       checksums[i * static_cast<size_t>(views) + static_cast<size_t>(view)] = MaskChecksum(
-          static_cast<int64_t>(i), view, grid + mask_bytes * static_cast<size_t>(view),
-          mask_bytes);
+          static_cast<int64_t>(i), view, grid + mask_bytes * static_cast<size_t>(view), mask_bytes);
     }
   }
   const Hash128 content = ContentHash(
-      options_, kRenderVersion, count, [&](size_t i) -> const CachedModel& { return entries_[order[i]].model; },
+      options_, kRenderVersion, count,
+      [&](size_t i) -> const CachedModel& { return entries_[order[i]].model; },
       [&](size_t i) { return entries_[order[i]].grid.data(); });
 
   Header header;
@@ -227,7 +222,8 @@ absl::StatusOr<Hash128> CacheWriter::Write(const std::string& path) const {
   DMASK_RETURN_IF_ERROR(writer.Write(records.data(), records.size() * sizeof(Record)));
   DMASK_RETURN_IF_ERROR(writer.Write(strings));
   const std::string zeros(kMaskAlignment, '\0');
-  DMASK_RETURN_IF_ERROR(writer.Write(zeros.data(), header.checksums_offset - writer.bytes_written()));
+  DMASK_RETURN_IF_ERROR(
+      writer.Write(zeros.data(), header.checksums_offset - writer.bytes_written()));
   DMASK_RETURN_IF_ERROR(writer.Write(checksums.data(), checksums.size() * sizeof(uint64_t)));
   DMASK_RETURN_IF_ERROR(writer.Write(zeros.data(), header.masks_offset - writer.bytes_written()));
   for (size_t i = 0; i < count; ++i) {
@@ -264,9 +260,9 @@ absl::Status CacheReader::Parse() {
     return damaged("the header fails its checksum");
   }
   if (header.format_version != kFormatVersion) {
-    return absl::FailedPreconditionError(absl::StrCat(
-        "cache '", name, "' has format version ", header.format_version, "; this dmask reads ",
-        kFormatVersion));
+    return absl::FailedPreconditionError(absl::StrCat("cache '", name, "' has format version ",
+                                                      header.format_version, "; this dmask reads ",
+                                                      kFormatVersion));
   }
   options_.grid.azimuth_bins = static_cast<int>(header.azimuth_bins);
   options_.grid.elevation_bins = static_cast<int>(header.elevation_bins);
@@ -355,8 +351,7 @@ std::optional<int64_t> CacheReader::Find(const std::string& id) const {
 }
 
 const uint8_t* CacheReader::MaskData(int64_t model, int view) const {
-  return file_.data() + masks_offset_ +
-         options_.grid_bytes() * static_cast<uint64_t>(model) +
+  return file_.data() + masks_offset_ + options_.grid_bytes() * static_cast<uint64_t>(model) +
          options_.mask_bytes() * static_cast<uint64_t>(view);
 }
 
@@ -377,8 +372,8 @@ absl::Status CacheReader::CheckMask(int64_t model, int view) const {
 
 absl::StatusOr<const uint8_t*> CacheReader::Mask(int64_t model, int view) const {
   if (model < 0 || model >= model_count()) {
-    return absl::OutOfRangeError(absl::StrCat("model index ", model, " is outside 0..",
-                                              model_count() - 1));
+    return absl::OutOfRangeError(
+        absl::StrCat("model index ", model, " is outside 0..", model_count() - 1));
   }
   if (view < 0 || view >= options_.grid.views()) {
     return absl::OutOfRangeError(
@@ -406,12 +401,13 @@ absl::Status CacheReader::Verify(std::vector<std::string>* problems) const {
     for (int view = 0; view < options_.grid.views(); ++view) note(CheckMask(model, view));
   }
   if (render_version_ != kRenderVersion) {
-    note(absl::FailedPreconditionError(absl::StrCat(
-        "cache '", path(), "' was rendered by renderer version ", render_version_,
-        "; this dmask renders version ", kRenderVersion, " (run precompute again)")));
+    note(absl::FailedPreconditionError(
+        absl::StrCat("cache '", path(), "' was rendered by renderer version ", render_version_,
+                     "; this dmask renders version ", kRenderVersion, " (run precompute again)")));
   }
   const Hash128 content = ContentHash(
-      options_, render_version_, models_.size(), [&](size_t i) -> const CachedModel& { return models_[i]; },
+      options_, render_version_, models_.size(),
+      [&](size_t i) -> const CachedModel& { return models_[i]; },
       [&](size_t i) { return MaskData(static_cast<int64_t>(i), 0); });
   if (content != content_hash_) {
     note(absl::DataLossError(

@@ -4,7 +4,6 @@
 
 #include <cerrno>
 #include <cstring>
-
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
@@ -66,16 +65,15 @@ absl::StatusOr<int64_t> ExportPngs(const CacheReader& cache, const std::string& 
   for (int64_t i = 0; i < cache.model_count(); ++i) {
     const CachedModel& model = cache.model(i);
     DMASK_ASSIGN_OR_RETURN(const uint8_t* grid, cache.Grid(i));
-    DMASK_RETURN_IF_ERROR(WriteGridPngs(
-        grid, cache.options(),
-        absl::StrCat(directory, "/", model.category, "/", ExportName(model.id))));
+    DMASK_RETURN_IF_ERROR(
+        WriteGridPngs(grid, cache.options(),
+                      absl::StrCat(directory, "/", model.category, "/", ExportName(model.id))));
     files += cache.options().grid.views();
   }
   return files;
 }
 
-cv::Mat3b ContactSheet(const uint8_t* grid, const DMaskOptions& options,
-                       const std::string& title) {
+cv::Mat3b ContactSheet(const uint8_t* grid, const DMaskOptions& options, const std::string& title) {
   const int size = options.mask_size;
   const int gap = 4;
   const int label = 18;

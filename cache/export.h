@@ -3,9 +3,8 @@
 // Pictures of a cache: PNG export in the layout the paper's code reads, and
 // contact sheets.
 
-#include <string>
-
 #include <opencv2/core.hpp>
+#include <string>
 
 #include "absl/status/statusor.h"
 #include "cache/cache.h"

@@ -37,9 +37,9 @@ absl::StatusOr<Hash128> MergeCaches(const std::vector<std::string>& inputs,
         DMASK_ASSIGN_OR_RETURN(const uint8_t* other_grid, first.Grid(it->second.second));
         if (other.source_hash != model.source_hash || other.category != model.category ||
             std::memcmp(grid, other_grid, options.grid_bytes()) != 0) {
-          return absl::FailedPreconditionError(
-              absl::StrCat("model '", model.id, "' differs between '", first.path(), "' and '",
-                           reader->path(), "'"));
+          return absl::FailedPreconditionError(absl::StrCat("model '", model.id,
+                                                            "' differs between '", first.path(),
+                                                            "' and '", reader->path(), "'"));
         }
         continue;
       }

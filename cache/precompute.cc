@@ -40,8 +40,8 @@ absl::Status PrecomputeOptions::Check() const {
     return absl::InvalidArgumentError(absl::StrCat("jobs must be in 0..1024, got ", jobs));
   }
   if (shard_count < 1 || shard_index < 0 || shard_index >= shard_count) {
-    return absl::InvalidArgumentError(absl::StrCat(
-        "shard must be K/N with 0 <= K < N, got ", shard_index, "/", shard_count));
+    return absl::InvalidArgumentError(
+        absl::StrCat("shard must be K/N with 0 <= K < N, got ", shard_index, "/", shard_count));
   }
   return absl::OkStatus();
 }

@@ -5,10 +5,9 @@
 // existing cache or from the journal of an interrupted run). A model that
 // fails to load or render is skipped with its reason; the rest still render.
 
+#include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
-
-#include <nlohmann/json.hpp>
 
 #include "absl/status/statusor.h"
 #include "renderer/dmask_renderer.h"
@@ -19,10 +18,10 @@ namespace dmask {
 struct PrecomputeOptions {
   DMaskOptions dmask;
   LibraryOptions library;
-  int jobs = 0;           // worker threads over models; 0: all cores
-  int shard_index = 0;    // render only models with ShardOf(id) == shard_index
+  int jobs = 0;         // worker threads over models; 0: all cores
+  int shard_index = 0;  // render only models with ShardOf(id) == shard_index
   int shard_count = 1;
-  bool progress = true;   // a progress bar when stderr is a terminal
+  bool progress = true;  // a progress bar when stderr is a terminal
 
   absl::Status Check() const;
 };
@@ -37,17 +36,17 @@ struct SkippedModel {
 };
 
 struct PrecomputeSummary {
-  int64_t models = 0;      // in the written cache
+  int64_t models = 0;  // in the written cache
   int64_t rendered = 0;
-  int64_t reused = 0;      // from the old cache or the journal
-  std::vector<SkippedModel> skipped;      // failed to load or render
-  std::vector<LeftOutModel> left_out;     // not offered by a library
+  int64_t reused = 0;                  // from the old cache or the journal
+  std::vector<SkippedModel> skipped;   // failed to load or render
+  std::vector<LeftOutModel> left_out;  // not offered by a library
   int64_t rays = 0;
-  double seconds = 0;       // wall clock
+  double seconds = 0;  // wall clock
   // Summed over workers (CPU-side wall time per phase).
-  double load_seconds = 0;  // reading, parsing, normalizing
-  double bvh_seconds = 0;   // building Embree scenes
-  double trace_seconds = 0; // tracing rays into masks
+  double load_seconds = 0;   // reading, parsing, normalizing
+  double bvh_seconds = 0;    // building Embree scenes
+  double trace_seconds = 0;  // tracing rays into masks
   double write_seconds = 0;
   std::string content_hash;
   int64_t peak_rss_bytes = 0;           // this process

@@ -58,8 +58,8 @@ absl::StatusOr<int> Args::GetInt(const std::string& name, int fallback, int min,
   if (it == values_.end()) return fallback;
   int value = 0;
   if (!absl::SimpleAtoi(it->second, &value) || value < min || value > max) {
-    return absl::InvalidArgumentError(absl::StrCat("--", name, " must be an integer in ", min,
-                                                   "..", max, ", got '", it->second, "'"));
+    return absl::InvalidArgumentError(absl::StrCat("--", name, " must be an integer in ", min, "..",
+                                                   max, ", got '", it->second, "'"));
   }
   return value;
 }
@@ -71,8 +71,8 @@ absl::StatusOr<double> Args::GetDouble(const std::string& name, double fallback,
   double value = 0;
   if (!absl::SimpleAtod(it->second, &value) || !std::isfinite(value) || value < min ||
       value > max) {
-    return absl::InvalidArgumentError(absl::StrCat("--", name, " must be a number in ", min,
-                                                   "..", max, ", got '", it->second, "'"));
+    return absl::InvalidArgumentError(absl::StrCat("--", name, " must be a number in ", min, "..",
+                                                   max, ", got '", it->second, "'"));
   }
   return value;
 }

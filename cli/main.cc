@@ -7,10 +7,9 @@
 #include <functional>
 #include <iostream>
 #include <map>
+#include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
-
-#include <nlohmann/json.hpp>
 
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
@@ -77,7 +76,6 @@ absl::StatusOr<MeshImportOptions> ImportOptions(const Args& args) {
   }
   return options;
 }
-
 
 absl::Status NeedOption(const Args& args, const std::string& name) {
   if (!args.Has(name)) return absl::InvalidArgumentError(absl::StrCat("--", name, " is required"));
@@ -162,7 +160,8 @@ absl::Status RunPrecompute(const Args& args) {
   DMASK_ASSIGN_OR_RETURN(options.library.import, ImportOptions(args));
   DMASK_ASSIGN_OR_RETURN(options.jobs, args.GetInt("jobs", 0, 0, 1024));
   if (args.Has("shard")) {
-    DMASK_RETURN_IF_ERROR(ParseShard(args.Get("shard"), &options.shard_index, &options.shard_count));
+    DMASK_RETURN_IF_ERROR(
+        ParseShard(args.Get("shard"), &options.shard_index, &options.shard_count));
   }
   options.library.include_unmapped = args.Has("include-unmapped");
   std::optional<CategoryMap> category_map;
@@ -228,9 +227,9 @@ absl::Status RunVerify(const Args& args) {
                {"content_hash", cache->content_hash().ToHex()},
                {"problems", problems}});
   } else if (status.ok()) {
-    std::cout << "cache " << cache->path() << " is intact: " << cache->model_count()
-              << " models, " << cache->model_count() * cache->options().grid.views()
-              << " masks, content " << cache->content_hash().ToHex() << "\n";
+    std::cout << "cache " << cache->path() << " is intact: " << cache->model_count() << " models, "
+              << cache->model_count() * cache->options().grid.views() << " masks, content "
+              << cache->content_hash().ToHex() << "\n";
   }
   return status;
 }
@@ -275,8 +274,8 @@ absl::Status RunInfo(const Args& args) {
   if (args.Has("models")) {
     for (const auto& model : models) {
       std::cout << "  " << model["id"].get<std::string>() << "\t"
-                << model["category"].get<std::string>() << "\t"
-                << model["triangles"].get<int64_t>() << " triangles\n";
+                << model["category"].get<std::string>() << "\t" << model["triangles"].get<int64_t>()
+                << " triangles\n";
     }
   }
   return absl::OkStatus();
@@ -322,9 +321,9 @@ absl::Status RunSheet(const Args& args) {
   }
   const CachedModel& model = cache->model(index);
   DMASK_ASSIGN_OR_RETURN(const uint8_t* grid, cache->Grid(index));
-  DMASK_RETURN_IF_ERROR(
-      WritePng(args.Get("out"), ContactSheet(grid, cache->options(),
-                                             absl::StrCat(model.id, " (", model.category, ")"))));
+  DMASK_RETURN_IF_ERROR(WritePng(
+      args.Get("out"),
+      ContactSheet(grid, cache->options(), absl::StrCat(model.id, " (", model.category, ")"))));
   if (args.Has("json")) {
     PrintJson({{"out", args.Get("out")}, {"model", model.id}});
   } else {

@@ -1,9 +1,8 @@
 #include "renderer/camera.h"
 
+#include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
-
-#include <Eigen/Geometry>
 
 #include "absl/strings/str_cat.h"
 
@@ -51,8 +50,8 @@ absl::Status Intrinsics::Check() const {
     return absl::InvalidArgumentError(
         absl::StrCat("image size ", width, "x", height, " is outside 1..16384"));
   }
-  if (!(fx > 0) || !(fy > 0) || !std::isfinite(fx) || !std::isfinite(fy) ||
-      !std::isfinite(cx) || !std::isfinite(cy)) {
+  if (!(fx > 0) || !(fy > 0) || !std::isfinite(fx) || !std::isfinite(fy) || !std::isfinite(cx) ||
+      !std::isfinite(cy)) {
     return absl::InvalidArgumentError("intrinsics need finite fx, fy > 0 and cx, cy");
   }
   return absl::OkStatus();
@@ -60,9 +59,7 @@ absl::Status Intrinsics::Check() const {
 
 double GridSpec::AzimuthCenter(int bin) const { return bin * 360.0 / azimuth_bins; }
 
-double GridSpec::ElevationCenter(int bin) const {
-  return (bin + 0.5) * 100.0 / elevation_bins;
-}
+double GridSpec::ElevationCenter(int bin) const { return (bin + 0.5) * 100.0 / elevation_bins; }
 
 int GridSpec::AzimuthBin(double azimuth_deg) const {
   if (!std::isfinite(azimuth_deg)) return 0;

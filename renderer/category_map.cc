@@ -22,8 +22,7 @@ bool IsPix3dCategory(const std::string& name) {
   return std::find(categories.begin(), categories.end(), name) != categories.end();
 }
 
-absl::StatusOr<CategoryMap> CategoryMap::Parse(const std::string& text,
-                                               const std::string& source) {
+absl::StatusOr<CategoryMap> CategoryMap::Parse(const std::string& text, const std::string& source) {
   CategoryMap map;
   int line_number = 0;
   for (absl::string_view line : absl::StrSplit(text, '\n')) {
@@ -33,16 +32,16 @@ absl::StatusOr<CategoryMap> CategoryMap::Parse(const std::string& text,
     const std::vector<std::string> columns = absl::StrSplit(line, '\t');
     const std::string where = absl::StrCat(source, ":", line_number);
     if (columns.size() != 3) {
-      return absl::InvalidArgumentError(absl::StrCat(
-          where, ": expected 3 tab-separated columns (category, field, pattern), got ",
-          columns.size()));
+      return absl::InvalidArgumentError(
+          absl::StrCat(where, ": expected 3 tab-separated columns (category, field, pattern), got ",
+                       columns.size()));
     }
     Rule rule;
     if (columns[0] != "-") {
       if (!IsPix3dCategory(columns[0])) {
-        return absl::InvalidArgumentError(absl::StrCat(
-            where, ": unknown category '", columns[0], "'; valid: ",
-            absl::StrJoin(Pix3dCategories(), ", "), ", -"));
+        return absl::InvalidArgumentError(
+            absl::StrCat(where, ": unknown category '", columns[0],
+                         "'; valid: ", absl::StrJoin(Pix3dCategories(), ", "), ", -"));
       }
       rule.category = columns[0];
     }
@@ -55,12 +54,12 @@ absl::StatusOr<CategoryMap> CategoryMap::Parse(const std::string& text,
     } else if (columns[1] == "any") {
       rule.field = Rule::Field::kAny;
     } else {
-      return absl::InvalidArgumentError(absl::StrCat(
-          where, ": unknown field '", columns[1], "'; valid: name, tags, catalog, any"));
+      return absl::InvalidArgumentError(absl::StrCat(where, ": unknown field '", columns[1],
+                                                     "'; valid: name, tags, catalog, any"));
     }
     try {
-      rule.pattern = std::regex(columns[2], std::regex::ECMAScript | std::regex::icase |
-                                                std::regex::optimize);
+      rule.pattern =
+          std::regex(columns[2], std::regex::ECMAScript | std::regex::icase | std::regex::optimize);
     } catch (const std::regex_error& error) {
       return absl::InvalidArgumentError(
           absl::StrCat(where, ": bad pattern '", columns[2], "': ", error.what()));

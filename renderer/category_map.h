@@ -26,8 +26,7 @@ struct CatalogFields {
 class CategoryMap {
  public:
   // Parses a table; errors name `source` and the line.
-  static absl::StatusOr<CategoryMap> Parse(const std::string& text,
-                                           const std::string& source);
+  static absl::StatusOr<CategoryMap> Parse(const std::string& text, const std::string& source);
   // The built-in table.
   static const CategoryMap& Default();
 

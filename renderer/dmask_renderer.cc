@@ -36,13 +36,12 @@ absl::Status DMaskOptions::Check() const {
 
 size_t DMaskOptions::mask_bytes() const { return PackedMaskBytes(mask_size); }
 
-size_t DMaskOptions::grid_bytes() const {
-  return mask_bytes() * static_cast<size_t>(grid.views());
-}
+size_t DMaskOptions::grid_bytes() const { return mask_bytes() * static_cast<size_t>(grid.views()); }
 
 DMaskRenderer::DMaskRenderer(const DMaskOptions& options) : options_(options) {
   const size_t size = static_cast<size_t>(options.mask_size);
-  const size_t samples = static_cast<size_t>(options.supersampling * options.supersampling);
+  const size_t samples =
+      static_cast<size_t>(options.supersampling) * static_cast<size_t>(options.supersampling);
   const size_t most_rays = std::max((size + 1) * (size + 1), size * size * samples);
   xs_.resize(most_rays);
   ys_.resize(most_rays);
@@ -171,8 +170,8 @@ void DMaskRenderer::RenderPrepared(const RayCaster& caster, double azimuth_deg,
   Trace(caster, size * size, xs_.data(), ys_.data(), center_hits_.data());
 
   auto set_bit = [packed, size](int row, int column) {
-    const size_t bit = static_cast<size_t>(row) * static_cast<size_t>(size) +
-                       static_cast<size_t>(column);
+    const size_t bit =
+        static_cast<size_t>(row) * static_cast<size_t>(size) + static_cast<size_t>(column);
     packed[bit >> 3] |= static_cast<uint8_t>(0x80u >> (bit & 7));
   };
   border_pixels_.clear();
@@ -217,14 +216,13 @@ void DMaskRenderer::RenderPrepared(const RayCaster& caster, double azimuth_deg,
   }
 }
 
-void DMaskRenderer::RenderGrid(const RayCaster& caster, const TriangleMesh& mesh,
-                               uint8_t* packed) {
+void DMaskRenderer::RenderGrid(const RayCaster& caster, const TriangleMesh& mesh, uint8_t* packed) {
   const GridSpec& grid = options_.grid;
   PrepareVertices(mesh);
   for (int a = 0; a < grid.azimuth_bins; ++a) {
     for (int e = 0; e < grid.elevation_bins; ++e) {
       RenderPrepared(caster, grid.AzimuthCenter(a), grid.ElevationCenter(e),
-                 packed + options_.mask_bytes() * static_cast<size_t>(grid.ViewIndex(a, e)));
+                     packed + options_.mask_bytes() * static_cast<size_t>(grid.ViewIndex(a, e)));
     }
   }
 }
@@ -237,6 +235,7 @@ absl::Status RenderDMaskGrid(const TriangleMesh& mesh, const DMaskOptions& optio
   const GridSpec& grid = options.grid;
   threads = std::clamp(threads, 1, grid.views());
   std::vector<std::unique_ptr<DMaskRenderer>> renderers;
+  renderers.reserve(static_cast<size_t>(threads));
   for (int t = 0; t < threads; ++t) renderers.push_back(std::make_unique<DMaskRenderer>(options));
   ParallelFor(grid.views(), threads, [&](int64_t view, int worker) {
     const int a = static_cast<int>(view) / grid.elevation_bins;

@@ -23,14 +23,14 @@
 namespace dmask {
 
 struct DMaskOptions {
-  GridSpec grid;             // 9 × 5
-  int mask_size = 128;       // S
-  double distance = 2.5;     // camera distance in bounding-sphere radii; > 1
-  int supersampling = 4;     // n: n×n samples in a border pixel
+  GridSpec grid;          // 9 × 5
+  int mask_size = 128;    // S
+  double distance = 2.5;  // camera distance in bounding-sphere radii; > 1
+  int supersampling = 4;  // n: n×n samples in a border pixel
 
   absl::Status Check() const;
-  size_t mask_bytes() const;                     // one packed mask
-  size_t grid_bytes() const;                     // all views of one model
+  size_t mask_bytes() const;  // one packed mask
+  size_t grid_bytes() const;  // all views of one model
 };
 
 struct RenderCounters {
@@ -71,8 +71,7 @@ class DMaskRenderer {
 
   // Traces `count` rays from the camera along forward + x·right + y·up with
   // x, y from `xs`, `ys`; writes 1/0 into `hits`.
-  void Trace(const RayCaster& caster, int count, const float* xs, const float* ys,
-             uint8_t* hits);
+  void Trace(const RayCaster& caster, int count, const float* xs, const float* ys, uint8_t* hits);
 
   const DMaskOptions options_;
   RenderCounters counters_;

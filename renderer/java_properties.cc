@@ -39,8 +39,7 @@ std::vector<std::string> LogicalLines(std::string_view text) {
     const size_t first = line.find_first_not_of(" \t\f");
     const bool comment = !continuing && first != std::string_view::npos &&
                          (line[first] == '#' || line[first] == '!');
-    line = first == std::string_view::npos || comment ? std::string_view()
-                                                      : line.substr(first);
+    line = first == std::string_view::npos || comment ? std::string_view() : line.substr(first);
     size_t backslashes = 0;
     while (backslashes < line.size() && line[line.size() - 1 - backslashes] == '\\') {
       ++backslashes;
@@ -72,10 +71,18 @@ std::string Unescape(std::string_view raw) {
     }
     const char next = raw[++i];
     switch (next) {
-      case 't': out.push_back('\t'); break;
-      case 'n': out.push_back('\n'); break;
-      case 'r': out.push_back('\r'); break;
-      case 'f': out.push_back('\f'); break;
+      case 't':
+        out.push_back('\t');
+        break;
+      case 'n':
+        out.push_back('\n');
+        break;
+      case 'r':
+        out.push_back('\r');
+        break;
+      case 'f':
+        out.push_back('\f');
+        break;
       case 'u': {
         uint32_t code = 0;
         int digits = 0;
@@ -86,7 +93,9 @@ std::string Unescape(std::string_view raw) {
         AppendUtf8(digits == 4 ? code : '?', &out);
         break;
       }
-      default: AppendUtf8(static_cast<uint8_t>(next), &out); break;
+      default:
+        AppendUtf8(static_cast<uint8_t>(next), &out);
+        break;
     }
   }
   return out;

@@ -52,13 +52,12 @@ class CatalogLibrary : public Library {
     const auto& entries = catalog->entries();
     for (size_t e = 0; e < entries.size(); ++e) {
       const CatalogEntry& entry = entries[e];
-      std::optional<std::string> category =
-          map.Classify({entry.name, entry.tags, entry.category});
+      std::optional<std::string> category = map.Classify({entry.name, entry.tags, entry.category});
       if (!category) {
         if (!options.include_unmapped) {
           library->left_out_.push_back(
-              {entry.id, absl::StrCat("no Pix3D category for '", entry.name, "' (",
-                                      entry.category, ")")});
+              {entry.id,
+               absl::StrCat("no Pix3D category for '", entry.name, "' (", entry.category, ")")});
           continue;
         }
         category = "unmapped";
@@ -164,8 +163,8 @@ class FileLibrary : public Library {
   }
 
   // `relative` is the path below the root ("" or "a/b/").
-  void Walk(const std::string& directory, const std::string& relative, int depth,
-            Layout layout, std::set<std::pair<dev_t, ino_t>>* visited) {
+  void Walk(const std::string& directory, const std::string& relative, int depth, Layout layout,
+            std::set<std::pair<dev_t, ino_t>>* visited) {
     struct stat info {};
     if (::stat(directory.c_str(), &info) != 0) return;
     if (!visited->insert({info.st_dev, info.st_ino}).second || depth > 64) return;
@@ -219,17 +218,16 @@ absl::StatusOr<std::unique_ptr<Library>> Library::Open(const std::string& path,
   }
   if (S_ISDIR(info.st_mode)) {
     const bool pix3d = internal::IsDirectory(absl::StrCat(root, "/model"));
-    return FileLibrary::Open(root, pix3d ? FileLibrary::Layout::kPix3d
-                                         : FileLibrary::Layout::kDirectory,
-                             options);
+    return FileLibrary::Open(
+        root, pix3d ? FileLibrary::Layout::kPix3d : FileLibrary::Layout::kDirectory, options);
   }
   if (internal::EndsWith(root, ".sh3f")) {
     return internal::CatalogLibrary::Open(root, options);
   }
   if (!IsMeshFileName(root)) {
-    return absl::InvalidArgumentError(absl::StrCat(
-        "library '", path,
-        "' is neither a folder, a .sh3f catalog nor a mesh file of a known format"));
+    return absl::InvalidArgumentError(
+        absl::StrCat("library '", path,
+                     "' is neither a folder, a .sh3f catalog nor a mesh file of a known format"));
   }
   return FileLibrary::Open(root, FileLibrary::Layout::kSingleFile, options);
 }

@@ -33,12 +33,12 @@ struct ModelSource {
 
 // An entry found but not offered as a model, and why.
 struct LeftOutModel {
-  std::string where;   // id or path
+  std::string where;  // id or path
   std::string reason;
 };
 
 struct LoadedModel {
-  TriangleMesh mesh;            // Pix3D frame, normalized
+  TriangleMesh mesh;  // Pix3D frame, normalized
   MeshStats stats;
   Normalization normalization;  // the last step applied (after any catalog transform)
   Hash128 source_hash;

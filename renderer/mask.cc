@@ -20,8 +20,8 @@ void PackMask(const cv::Mat1b& image, uint8_t* packed) {
   for (int row = 0; row < size; ++row) {
     for (int column = 0; column < size; ++column) {
       if (image(row, column) == 0) continue;
-      const size_t bit = static_cast<size_t>(row) * static_cast<size_t>(size) +
-                         static_cast<size_t>(column);
+      const size_t bit =
+          static_cast<size_t>(row) * static_cast<size_t>(size) + static_cast<size_t>(column);
       packed[bit >> 3] |= static_cast<uint8_t>(0x80u >> (bit & 7));
     }
   }

@@ -5,7 +5,6 @@
 
 #include <cstddef>
 #include <cstdint>
-
 #include <opencv2/core.hpp>
 
 namespace dmask {
@@ -15,8 +14,8 @@ constexpr size_t PackedMaskBytes(int size) {
 }
 
 inline bool MaskBit(const uint8_t* packed, int size, int row, int column) {
-  const size_t bit = static_cast<size_t>(row) * static_cast<size_t>(size) +
-                     static_cast<size_t>(column);
+  const size_t bit =
+      static_cast<size_t>(row) * static_cast<size_t>(size) + static_cast<size_t>(column);
   return (packed[bit >> 3] >> (7 - (bit & 7))) & 1;
 }
 

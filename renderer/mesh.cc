@@ -1,10 +1,9 @@
 #include "renderer/mesh.h"
 
+#include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
 #include <limits>
-
-#include <Eigen/Geometry>
 
 namespace dmask {
 
@@ -26,8 +25,8 @@ void CleanMesh(TriangleMesh* mesh, MeshStats* stats) {
     const Eigen::Vector3d b = mesh->vertices[triangle[1]].cast<double>();
     const Eigen::Vector3d c = mesh->vertices[triangle[2]].cast<double>();
     const double twice_area = (b - a).cross(c - a).norm();
-    const double longest_squared = std::max(
-        {(b - a).squaredNorm(), (c - b).squaredNorm(), (a - c).squaredNorm()});
+    const double longest_squared =
+        std::max({(b - a).squaredNorm(), (c - b).squaredNorm(), (a - c).squaredNorm()});
     if (!(twice_area > 1e-12 * longest_squared) || longest_squared == 0.0) {
       ++stats->dropped_degenerate;
       continue;
@@ -66,8 +65,8 @@ Normalization ComputeNormalization(const TriangleMesh& mesh) {
   normalization.center = 0.5 * (low + high);
   double radius_squared = 0.0;
   for (const Eigen::Vector3f& vertex : mesh.vertices) {
-    radius_squared = std::max(
-        radius_squared, (vertex.cast<double>() - normalization.center).squaredNorm());
+    radius_squared =
+        std::max(radius_squared, (vertex.cast<double>() - normalization.center).squaredNorm());
   }
   normalization.scale = radius_squared > 0.0 ? 1.0 / std::sqrt(radius_squared) : 1.0;
   return normalization;
@@ -75,8 +74,7 @@ Normalization ComputeNormalization(const TriangleMesh& mesh) {
 
 void ApplyNormalization(const Normalization& normalization, TriangleMesh* mesh) {
   for (Eigen::Vector3f& vertex : mesh->vertices) {
-    vertex = ((vertex.cast<double>() - normalization.center) * normalization.scale)
-                 .cast<float>();
+    vertex = ((vertex.cast<double>() - normalization.center) * normalization.scale).cast<float>();
   }
 }
 

@@ -4,11 +4,10 @@
 // attributes. Import cleans them (see CleanMesh) and normalizes them into the
 // unit bounding sphere of the geometry spec (shared/spec/geometry.md).
 
+#include <Eigen/Core>
 #include <array>
 #include <cstdint>
 #include <vector>
-
-#include <Eigen/Core>
 
 namespace dmask {
 

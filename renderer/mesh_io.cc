@@ -1,8 +1,11 @@
 #include "renderer/mesh_io.h"
 
+#include <assimp/MemoryIOWrapper.h>
+#include <assimp/postprocess.h>
+#include <assimp/scene.h>
 #include <fcntl.h>
-#include <signal.h>
 #include <poll.h>
+#include <signal.h>
 #include <sys/resource.h>
 #include <sys/socket.h>
 #include <sys/stat.h>
@@ -10,21 +13,17 @@
 #include <unistd.h>
 
 #include <algorithm>
-#include <chrono>
-#include <mutex>
-#include <optional>
-#include <vector>
-#include <cctype>
-#include <cerrno>
-#include <cstring>
-#include <new>
-
 #include <assimp/IOStream.hpp>
 #include <assimp/IOSystem.hpp>
 #include <assimp/Importer.hpp>
-#include <assimp/MemoryIOWrapper.h>
-#include <assimp/postprocess.h>
-#include <assimp/scene.h>
+#include <cctype>
+#include <cerrno>
+#include <chrono>
+#include <cstring>
+#include <mutex>
+#include <new>
+#include <optional>
+#include <vector>
 
 #include "absl/strings/str_cat.h"
 #include "renderer/zip_archive.h"
@@ -41,9 +40,7 @@ constexpr unsigned kImportFlags = aiProcess_Triangulate;
 class FileMapIoSystem : public Assimp::IOSystem {
  public:
   explicit FileMapIoSystem(const std::map<std::string, std::string>* files) : files_(files) {}
-  bool Exists(const char* file) const override {
-    return files_->count(NormalizeZipPath(file)) > 0;
-  }
+  bool Exists(const char* file) const override { return files_->count(NormalizeZipPath(file)) > 0; }
   char getOsSeparator() const override { return '/'; }
   Assimp::IOStream* Open(const char* file, const char* mode) override {
     if (std::strchr(mode, 'w') != nullptr) return nullptr;
@@ -105,8 +102,8 @@ absl::Status AppendNode(const aiScene& scene, const aiNode& node, const aiMatrix
   }
   for (unsigned c = 0; c < node.mNumChildren; ++c) {
     if (node.mChildren[c] == nullptr) continue;
-    DMASK_RETURN_IF_ERROR(AppendNode(scene, *node.mChildren[c], transform, depth + 1, options,
-                                     display_path, out));
+    DMASK_RETURN_IF_ERROR(
+        AppendNode(scene, *node.mChildren[c], transform, depth + 1, options, display_path, out));
   }
   return absl::OkStatus();
 }
@@ -117,8 +114,7 @@ absl::StatusOr<ImportedMesh> ConvertScene(const aiScene* scene, const Assimp::Im
   if (scene == nullptr) {
     std::string reason = importer.GetErrorString();
     if (reason.empty()) reason = "unknown assimp error";
-    return absl::InvalidArgumentError(
-        absl::StrCat("cannot import '", display_path, "': ", reason));
+    return absl::InvalidArgumentError(absl::StrCat("cannot import '", display_path, "': ", reason));
   }
   ImportedMesh out;
   if (scene->mRootNode != nullptr) {
@@ -129,9 +125,8 @@ absl::StatusOr<ImportedMesh> ConvertScene(const aiScene* scene, const Assimp::Im
   if (out.mesh.triangles.empty()) {
     return absl::InvalidArgumentError(absl::StrCat(
         "'", display_path, "' has no usable triangles (", out.stats.input_faces,
-        " faces: ", out.stats.dropped_points_lines, " points/lines, ",
-        out.stats.dropped_degenerate, " degenerate, ", out.stats.dropped_nonfinite,
-        " non-finite)"));
+        " faces: ", out.stats.dropped_points_lines, " points/lines, ", out.stats.dropped_degenerate,
+        " degenerate, ", out.stats.dropped_nonfinite, " non-finite)"));
   }
   return out;
 }
@@ -274,8 +269,8 @@ absl::StatusOr<ImportedMesh> ImportInProcess(const ImportRequest& request) {
       break;
     case ImportRequest::kMemory: {
       const std::string& data = request.files.at("");
-      scene = importer.ReadFileFromMemory(data.data(), data.size(), kImportFlags,
-                                          request.path.c_str());
+      scene =
+          importer.ReadFileFromMemory(data.data(), data.size(), kImportFlags, request.path.c_str());
       break;
     }
   }
@@ -311,7 +306,8 @@ ReadResult ReadExactly(int fd, size_t size, std::string* out,
           *deadline - std::chrono::steady_clock::now());
       if (left.count() <= 0) return ReadResult::kTimeout;
       pollfd poll_fd{fd, POLLIN, 0};
-      const int ready = ::poll(&poll_fd, 1, static_cast<int>(std::min<int64_t>(left.count(), 1 << 30)));
+      const int ready =
+          ::poll(&poll_fd, 1, static_cast<int>(std::min<int64_t>(left.count(), 1 << 30)));
       if (ready < 0 && errno == EINTR) continue;
       if (ready == 0) return ReadResult::kTimeout;
     }
@@ -406,8 +402,7 @@ class WorkerPool {
     return total;
   }
 
-  absl::StatusOr<ImportedMesh> Run(const ImportRequest& request,
-                                   const MeshImportOptions& options) {
+  absl::StatusOr<ImportedMesh> Run(const ImportRequest& request, const MeshImportOptions& options) {
     DMASK_ASSIGN_OR_RETURN(Worker worker, Acquire(options.memory_limit_bytes));
     const auto deadline =
         std::chrono::steady_clock::now() +
@@ -430,9 +425,9 @@ class WorkerPool {
     }
     if (WIFSIGNALED(status)) {
       const int signal = WTERMSIG(status);
-      return absl::InvalidArgumentError(absl::StrCat("the importer crashed (signal ", signal,
-                                                     ", ", strsignal(signal), ") on '",
-                                                     request.display, "'"));
+      return absl::InvalidArgumentError(absl::StrCat("the importer crashed (signal ", signal, ", ",
+                                                     strsignal(signal), ") on '", request.display,
+                                                     "'"));
     }
     return absl::InternalError(
         absl::StrCat("the importer exited while importing '", request.display, "'"));

@@ -54,9 +54,9 @@ absl::StatusOr<std::unique_ptr<RayCaster>> RayCaster::Create(const TriangleMesh&
       break;
   }
   RTCGeometry geometry = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_TRIANGLE);
-  auto* vertices = static_cast<float*>(
-      rtcSetNewGeometryBuffer(geometry, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3,
-                              3 * sizeof(float), mesh.vertices.size()));
+  auto* vertices = static_cast<float*>(rtcSetNewGeometryBuffer(geometry, RTC_BUFFER_TYPE_VERTEX, 0,
+                                                               RTC_FORMAT_FLOAT3, 3 * sizeof(float),
+                                                               mesh.vertices.size()));
   auto* indices = static_cast<uint32_t*>(
       rtcSetNewGeometryBuffer(geometry, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3,
                               3 * sizeof(uint32_t), mesh.triangles.size()));
@@ -141,8 +141,7 @@ absl::StatusOr<RenderedImages> RayCaster::Render(const CameraFrame& camera,
                                         packet.ray.dir_z[k]);
         if (normal.dot(direction) > 0) normal = -normal;
         normal.normalize();
-        images.normals(row, i) =
-            cv::Vec3f(normal.dot(right), -normal.dot(up), normal.dot(forward));
+        images.normals(row, i) = cv::Vec3f(normal.dot(right), -normal.dot(up), normal.dot(forward));
       }
     }
   }

@@ -7,7 +7,6 @@
 
 #include <cstdint>
 #include <memory>
-
 #include <opencv2/core.hpp>
 
 #include "absl/status/statusor.h"

@@ -24,8 +24,8 @@ absl::StatusOr<std::unique_ptr<Sh3fCatalog>> Sh3fCatalog::Open(const std::string
   DMASK_ASSIGN_OR_RETURN(auto archive, ZipArchive::Open(path));
   auto text = archive->Read(kPropertiesName, 64 << 20);
   if (!text.ok()) {
-    return absl::InvalidArgumentError(absl::StrCat(
-        "'", path, "' is not a SweetHome3D catalog: ", text.status().message()));
+    return absl::InvalidArgumentError(
+        absl::StrCat("'", path, "' is not a SweetHome3D catalog: ", text.status().message()));
   }
   const std::map<std::string, std::string> properties = ParseJavaProperties(*text);
   auto catalog = std::unique_ptr<Sh3fCatalog>(new Sh3fCatalog());
@@ -67,8 +67,7 @@ absl::StatusOr<std::unique_ptr<Sh3fCatalog>> Sh3fCatalog::Open(const std::string
     }
     const std::string rotation_text = get("modelRotation", index);
     if (!rotation_text.empty()) {
-      std::vector<std::string> numbers =
-          absl::StrSplit(rotation_text, ' ', absl::SkipWhitespace());
+      std::vector<std::string> numbers = absl::StrSplit(rotation_text, ' ', absl::SkipWhitespace());
       Eigen::Matrix3d rotation;
       bool valid = numbers.size() == 9;
       for (size_t k = 0; valid && k < 9; ++k) {
@@ -84,9 +83,9 @@ absl::StatusOr<std::unique_ptr<Sh3fCatalog>> Sh3fCatalog::Open(const std::string
       }
       entry.model_rotation = rotation;
     }
-    entry.geometry_fields = absl::StrCat(entry.model, "|", get("width", index), "|",
-                                         get("height", index), "|", get("depth", index),
-                                         "|", rotation_text);
+    entry.geometry_fields =
+        absl::StrCat(entry.model, "|", get("width", index), "|", get("height", index), "|",
+                     get("depth", index), "|", rotation_text);
     catalog->entries_.push_back(std::move(entry));
   }
   return catalog;
@@ -108,8 +107,7 @@ void ApplyCatalogTransform(const CatalogEntry& entry, TriangleMesh* mesh) {
   // The 180-degree turn about y takes SweetHome3D's front (+z) to Pix3D's (-z).
   const Eigen::Vector3d turn(-1.0, 1.0, -1.0);
   for (Eigen::Vector3f& vertex : mesh->vertices) {
-    const Eigen::Vector3d stretched =
-        (vertex.cast<double>() - center).cwiseProduct(scale);
+    const Eigen::Vector3d stretched = (vertex.cast<double>() - center).cwiseProduct(scale);
     vertex = stretched.cwiseProduct(turn).cast<float>();
   }
 }
@@ -133,9 +131,9 @@ absl::StatusOr<std::map<std::string, std::string>> Sh3fCatalog::ReadEntryFiles(
   return files;
 }
 
-absl::StatusOr<ImportedMesh> Sh3fCatalog::LoadEntry(
-    const CatalogEntry& entry, const std::map<std::string, std::string>& files,
-    const MeshImportOptions& options) const {
+absl::StatusOr<ImportedMesh> Sh3fCatalog::LoadEntry(const CatalogEntry& entry,
+                                                    const std::map<std::string, std::string>& files,
+                                                    const MeshImportOptions& options) const {
   DMASK_ASSIGN_OR_RETURN(
       ImportedMesh imported,
       ImportMeshFromFiles(files, entry.model, absl::StrCat(path(), ":", entry.model), options));

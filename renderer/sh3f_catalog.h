@@ -3,13 +3,12 @@
 // SweetHome3D furniture catalogs (.sh3f): a zip holding
 // PluginFurnitureCatalog.properties and the models it names.
 
+#include <Eigen/Core>
 #include <map>
 #include <memory>
 #include <optional>
 #include <string>
 #include <vector>
-
-#include <Eigen/Core>
 
 #include "absl/status/statusor.h"
 #include "renderer/mesh_io.h"
@@ -18,12 +17,12 @@
 namespace dmask {
 
 struct CatalogEntry {
-  int index = 0;            // the N of "id#N"
-  std::string id;           // "Scopia#kids_desk_chair"
+  int index = 0;   // the N of "id#N"
+  std::string id;  // "Scopia#kids_desk_chair"
   std::string name;
-  std::string tags;         // comma separated
-  std::string category;     // SweetHome3D's category
-  std::string model;        // entry path inside the zip
+  std::string tags;      // comma separated
+  std::string category;  // SweetHome3D's category
+  std::string model;     // entry path inside the zip
   std::string creator;
   double width = 0, height = 0, depth = 0;  // centimetres; x, y, z
   std::optional<Eigen::Matrix3d> model_rotation;
@@ -45,7 +44,7 @@ class Sh3fCatalog {
 
   // The entry's model file and its side files, by entry path.
   absl::StatusOr<std::map<std::string, std::string>> ReadEntryFiles(const CatalogEntry& entry,
-                                                                   uint64_t max_bytes) const;
+                                                                    uint64_t max_bytes) const;
   // The entry's mesh, from ReadEntryFiles(), in the Pix3D frame
   // (modelRotation, stretch to the catalog's width/height/depth, 180 degrees
   // about y), not yet normalized.

@@ -5,7 +5,6 @@
 #include <cstring>
 #include <vector>
 
-
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
 #include "absl/strings/str_split.h"
@@ -53,27 +52,23 @@ bool ZipArchive::Contains(const std::string& name) const {
   return zip_name_locate(archive_, NormalizeZipPath(name).c_str(), 0) >= 0;
 }
 
-absl::StatusOr<std::string> ZipArchive::Read(const std::string& name,
-                                             uint64_t max_bytes) const {
+absl::StatusOr<std::string> ZipArchive::Read(const std::string& name, uint64_t max_bytes) const {
   const std::string entry = NormalizeZipPath(name);
   std::lock_guard<std::mutex> lock(mutex_);
   zip_stat_t info;
   zip_stat_init(&info);
-  if (zip_stat(archive_, entry.c_str(), 0, &info) != 0 ||
-      !(info.valid & ZIP_STAT_SIZE)) {
-    return absl::NotFoundError(
-        absl::StrCat("catalog '", path_, "' has no entry '", entry, "'"));
+  if (zip_stat(archive_, entry.c_str(), 0, &info) != 0 || !(info.valid & ZIP_STAT_SIZE)) {
+    return absl::NotFoundError(absl::StrCat("catalog '", path_, "' has no entry '", entry, "'"));
   }
   if (info.size > max_bytes) {
-    return absl::ResourceExhaustedError(absl::StrCat(
-        "entry '", entry, "' of '", path_, "' has ", info.size,
-        " bytes, over the limit of ", max_bytes));
+    return absl::ResourceExhaustedError(absl::StrCat("entry '", entry, "' of '", path_, "' has ",
+                                                     info.size, " bytes, over the limit of ",
+                                                     max_bytes));
   }
   zip_file_t* file = zip_fopen(archive_, entry.c_str(), 0);
   if (file == nullptr) {
-    return absl::InvalidArgumentError(absl::StrCat(
-        "cannot open entry '", entry, "' of '", path_, "': ",
-        zip_strerror(archive_)));
+    return absl::InvalidArgumentError(
+        absl::StrCat("cannot open entry '", entry, "' of '", path_, "': ", zip_strerror(archive_)));
   }
   std::string contents(info.size, '\0');
   const zip_int64_t got = zip_fread(file, contents.data(), contents.size());
@@ -81,8 +76,8 @@ absl::StatusOr<std::string> ZipArchive::Read(const std::string& name,
   std::string reason = complete ? "" : zip_file_strerror(file);
   zip_fclose(file);
   if (!complete) {
-    return absl::DataLossError(absl::StrCat("cannot read entry '", entry, "' of '",
-                                            path_, "': ", reason));
+    return absl::DataLossError(
+        absl::StrCat("cannot read entry '", entry, "' of '", path_, "': ", reason));
   }
   return contents;
 }

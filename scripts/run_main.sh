@@ -11,7 +11,7 @@ dmask=build/cli/dmask
 "$dmask" verify --cache out/default.dmask --json > out/verify.json
 "$dmask" sheet --cache out/default.dmask --model 'Scopia#kids_desk_chair' --out out/sheet.png --json > out/sheet.json
 "$dmask" info --cache out/default.dmask --json > out/info.json
-python3 - <<'PY'
+/usr/bin/python3 - <<'PY'
 import json
 summary = {name: json.load(open(f"out/{name}.json")) for name in ("precompute", "verify", "info", "sheet")}
 summary["precompute"].pop("left_out")  # long; `dmask precompute --list-left-out` shows it

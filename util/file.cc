@@ -16,8 +16,7 @@ namespace {
 
 absl::Status ErrnoError(const std::string& what, const std::string& path) {
   const int error = errno;
-  const std::string message =
-      absl::StrCat(what, " '", path, "': ", std::strerror(error));
+  const std::string message = absl::StrCat(what, " '", path, "': ", std::strerror(error));
   if (error == ENOENT) return absl::NotFoundError(message);
   if (error == EACCES || error == EPERM) {
     return absl::PermissionDeniedError(message);
@@ -34,8 +33,7 @@ std::string DirectoryOf(const std::string& path) {
 
 }  // namespace
 
-absl::StatusOr<std::string> ReadFile(const std::string& path,
-                                     size_t max_bytes) {
+absl::StatusOr<std::string> ReadFile(const std::string& path, size_t max_bytes) {
   const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
   if (fd < 0) return ErrnoError("cannot open", path);
   struct stat info {};
@@ -46,14 +44,12 @@ absl::StatusOr<std::string> ReadFile(const std::string& path,
   }
   if (!S_ISREG(info.st_mode)) {
     ::close(fd);
-    return absl::InvalidArgumentError(
-        absl::StrCat("'", path, "' is not a regular file"));
+    return absl::InvalidArgumentError(absl::StrCat("'", path, "' is not a regular file"));
   }
   if (static_cast<uint64_t>(info.st_size) > max_bytes) {
     ::close(fd);
-    return absl::ResourceExhaustedError(absl::StrCat(
-        "'", path, "' has ", info.st_size, " bytes, more than the limit of ",
-        max_bytes));
+    return absl::ResourceExhaustedError(absl::StrCat("'", path, "' has ", info.st_size,
+                                                     " bytes, more than the limit of ", max_bytes));
   }
   std::string contents(static_cast<size_t>(info.st_size), '\0');
   size_t done = 0;
@@ -88,8 +84,7 @@ AtomicFileWriter::~AtomicFileWriter() {
 absl::Status AtomicFileWriter::Open(const std::string& path) {
   path_ = path;
   temp_path_ = absl::StrCat(path, ".tmp-", ::getpid());
-  fd_ = ::open(temp_path_.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC,
-               0644);
+  fd_ = ::open(temp_path_.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
   if (fd_ < 0) return ErrnoError("cannot create", temp_path_);
   bytes_written_ = 0;
   return absl::OkStatus();
@@ -162,8 +157,7 @@ absl::StatusOr<MappedFile> MappedFile::Open(const std::string& path) {
   }
   if (!S_ISREG(info.st_mode)) {
     ::close(fd);
-    return absl::InvalidArgumentError(
-        absl::StrCat("'", path, "' is not a regular file"));
+    return absl::InvalidArgumentError(absl::StrCat("'", path, "' is not a regular file"));
   }
   MappedFile file;
   file.path_ = path;

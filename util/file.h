@@ -13,8 +13,7 @@ namespace dmask {
 
 // Reads a whole regular file. Fails (naming the path) when it is missing,
 // not a regular file, unreadable, or larger than `max_bytes`.
-absl::StatusOr<std::string> ReadFile(const std::string& path,
-                                     size_t max_bytes = size_t{1} << 32);
+absl::StatusOr<std::string> ReadFile(const std::string& path, size_t max_bytes = size_t{1} << 32);
 
 // Writes a file so that readers see either the old contents or the complete
 // new ones: data goes to a temporary file beside the target, which Commit()
@@ -31,9 +30,7 @@ class AtomicFileWriter {
 
   absl::Status Open(const std::string& path);
   absl::Status Write(const void* data, size_t size);
-  absl::Status Write(std::string_view data) {
-    return Write(data.data(), data.size());
-  }
+  absl::Status Write(std::string_view data) { return Write(data.data(), data.size()); }
   uint64_t bytes_written() const { return bytes_written_; }
   absl::Status Commit();
 

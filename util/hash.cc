@@ -6,31 +6,22 @@
 
 namespace dmask {
 
-uint64_t Checksum64(const void* data, size_t size) {
-  return XXH3_64bits(data, size);
-}
+uint64_t Checksum64(const void* data, size_t size) { return XXH3_64bits(data, size); }
 
 std::string Hash128::ToHex() const {
   char text[33];
-  std::snprintf(text, sizeof(text), "%016llx%016llx",
-                static_cast<unsigned long long>(high),
+  std::snprintf(text, sizeof(text), "%016llx%016llx", static_cast<unsigned long long>(high),
                 static_cast<unsigned long long>(low));
   return text;
 }
 
-Hasher128::Hasher128() : state_(XXH3_createState()) {
-  XXH3_128bits_reset(state_);
-}
+Hasher128::Hasher128() : state_(XXH3_createState()) { XXH3_128bits_reset(state_); }
 
 Hasher128::~Hasher128() { XXH3_freeState(state_); }
 
-void Hasher128::Update(const void* data, size_t size) {
-  XXH3_128bits_update(state_, data, size);
-}
+void Hasher128::Update(const void* data, size_t size) { XXH3_128bits_update(state_, data, size); }
 
-void Hasher128::Update(std::string_view text) {
-  Update(text.data(), text.size());
-}
+void Hasher128::Update(std::string_view text) { Update(text.data(), text.size()); }
 
 void Hasher128::UpdateField(std::string_view text) {
   const uint64_t size = text.size();

@@ -19,9 +19,7 @@ struct Hash128 {
   uint64_t high = 0;
   uint64_t low = 0;
 
-  bool operator==(const Hash128& other) const {
-    return high == other.high && low == other.low;
-  }
+  bool operator==(const Hash128& other) const { return high == other.high && low == other.low; }
   bool operator!=(const Hash128& other) const { return !(*this == other); }
   // 32 lowercase hex digits.
   std::string ToHex() const;

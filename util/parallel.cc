@@ -7,9 +7,7 @@
 
 namespace dmask {
 
-int HardwareThreads() {
-  return std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
-}
+int HardwareThreads() { return std::max(1, static_cast<int>(std::thread::hardware_concurrency())); }
 
 void ParallelFor(int64_t count, int threads,
                  const std::function<void(int64_t index, int worker)>& body) {

@@ -44,11 +44,10 @@ void ProgressBar::Draw(bool force) {
   const int filled = static_cast<int>(fraction * kWidth);
   std::string bar(static_cast<size_t>(filled), '#');
   bar.resize(kWidth, '.');
-  const double seconds =
-      std::chrono::duration<double>(now - start_).count();
-  std::fprintf(stderr, "\r\033[K%s [%s] %lld/%lld %.1fs %.40s", label_.c_str(),
-               bar.c_str(), static_cast<long long>(done),
-               static_cast<long long>(total_), seconds, note_.c_str());
+  const double seconds = std::chrono::duration<double>(now - start_).count();
+  std::fprintf(stderr, "\r\033[K%s [%s] %lld/%lld %.1fs %.40s", label_.c_str(), bar.c_str(),
+               static_cast<long long>(done), static_cast<long long>(total_), seconds,
+               note_.c_str());
   std::fflush(stderr);
 }
 

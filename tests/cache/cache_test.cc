@@ -1,8 +1,8 @@
 #include "cache/cache.h"
 
-#include <random>
-
 #include <gtest/gtest.h>
+
+#include <random>
 
 #include "cache/journal.h"
 #include "tests/support/test_support.h"
@@ -59,7 +59,7 @@ TEST(CacheTest, RoundTripKeepsEveryFieldAndMask) {
   CacheWriter writer(options);
   ASSERT_TRUE(writer.Add(Model("b", "table"), RandomGrid(options, 2)).ok());
   ASSERT_TRUE(writer.Add(Model("a", "chair"), RandomGrid(options, 1)).ok());
-  EXPECT_FALSE(writer.Add(Model("a", "chair"), RandomGrid(options, 1)).ok());  // duplicate
+  EXPECT_FALSE(writer.Add(Model("a", "chair"), RandomGrid(options, 1)).ok());   // duplicate
   EXPECT_FALSE(writer.Add(Model("c", "chair"), std::vector<uint8_t>(3)).ok());  // wrong size
   auto content = writer.Write(dir / "cache.dmask");
   ASSERT_TRUE(content.ok()) << content.status();
@@ -82,8 +82,8 @@ TEST(CacheTest, RoundTripKeepsEveryFieldAndMask) {
   for (int view = 0; view < options.grid.views(); ++view) {
     auto mask = (*reader)->Mask(*(*reader)->Find("b"), view);
     ASSERT_TRUE(mask.ok());
-    EXPECT_EQ(0, std::memcmp(*mask, expected.data() + view * options.mask_bytes(),
-                             options.mask_bytes()));
+    EXPECT_EQ(
+        0, std::memcmp(*mask, expected.data() + view * options.mask_bytes(), options.mask_bytes()));
   }
   EXPECT_FALSE((*reader)->Mask(0, options.grid.views()).ok());
   EXPECT_FALSE((*reader)->Mask(5, 0).ok());
@@ -159,8 +159,7 @@ TEST(CacheTest, NotACacheIsSaidSo) {
   auto reader = CacheReader::Open(dir / "text.dmask");
   ASSERT_FALSE(reader.ok());
   EXPECT_NE(std::string(reader.status().message()).find("not a dmask cache"), std::string::npos);
-  EXPECT_EQ(CacheReader::Open(dir / "missing.dmask").status().code(),
-            absl::StatusCode::kNotFound);
+  EXPECT_EQ(CacheReader::Open(dir / "missing.dmask").status().code(), absl::StatusCode::kNotFound);
 }
 
 TEST(JournalTest, KeepsFinishedRecordsAndDropsATornOne) {

@@ -1,5 +1,6 @@
 #include "cache/precompute.h"
 
+#include <gtest/gtest.h>
 #include <signal.h>
 #include <sys/stat.h>
 #include <sys/wait.h>
@@ -7,8 +8,6 @@
 
 #include <chrono>
 #include <thread>
-
-#include <gtest/gtest.h>
 
 #include "cache/cache.h"
 #include "cache/export.h"
@@ -137,10 +136,10 @@ TEST(PrecomputeTest, AKilledRunLeavesTheOldCacheAndKeepsItsFinishedWork) {
   testing::WriteObj(testing::MakeBox({1, 1, 1}), dir / "box.obj");
   std::string output;
   const std::string binary = testing::DmaskBinary();
-  ASSERT_EQ(testing::RunCommand(binary + " precompute " + dir / "box.obj" + " --cache " + cache +
-                                    " --size 64",
-                                &output),
-            0)
+  ASSERT_EQ(
+      testing::RunCommand(
+          binary + " precompute " + dir / "box.obj" + " --cache " + cache + " --size 64", &output),
+      0)
       << output;
   const std::string before = *ReadFile(cache);
 
@@ -174,14 +173,33 @@ TEST(PrecomputeTest, AKilledRunLeavesTheOldCacheAndKeepsItsFinishedWork) {
     EXPECT_TRUE(*ReadFile(cache) == before) << "attempt " << attempt;
   }
   ASSERT_TRUE(FileExists(cache + ".partial"));
-  ASSERT_EQ(testing::RunCommand(binary + " precompute " + library + " --cache " + cache +
-                                    " --size 64 --json",
-                                &output),
-            0)
+  ASSERT_EQ(
+      testing::RunCommand(
+          binary + " precompute " + library + " --cache " + cache + " --size 64 --json", &output),
+      0)
       << output;
   EXPECT_EQ(output.find("\"reused\": 0,"), std::string::npos) << output;
   EXPECT_FALSE(FileExists(cache + ".partial"));
   ASSERT_EQ(testing::RunCommand(binary + " verify --cache " + cache, &output), 0) << output;
+}
+
+TEST(PrecomputeTest, RendersTheShippedCc0Assets) {
+  TempDir dir;
+  auto summary = Precompute({"assets/models"}, dir / "assets.dmask", SmallOptions());
+  ASSERT_TRUE(summary.ok()) << summary.status();
+  EXPECT_EQ(summary->models, 2);
+  EXPECT_TRUE(summary->skipped.empty());
+  auto cache = CacheReader::Open(dir / "assets.dmask");
+  ASSERT_TRUE(cache.ok());
+  const auto chair = (*cache)->Find("chair/chair2.obj");
+  ASSERT_TRUE(chair.has_value());
+  EXPECT_EQ((*cache)->model(*chair).category, "chair");
+  auto mask = (*cache)->Mask(*chair, 0);
+  ASSERT_TRUE(mask.ok());
+  int set = 0;
+  for (size_t i = 0; i < (*cache)->options().mask_bytes(); ++i)
+    set += __builtin_popcount((*mask)[i]);
+  EXPECT_GT(set, 32 * 32 / 10);
 }
 
 TEST(ExportTest, WritesThePaperLayout) {

@@ -1,8 +1,8 @@
 // The dmask binary as a user runs it: exit codes, one-line errors, outputs.
 
+#include <gtest/gtest.h>
 #include <sys/stat.h>
 
-#include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
 #include "tests/support/test_support.h"
@@ -20,8 +20,8 @@ int Dmask(const std::string& arguments, std::string* output) {
 
 TEST(DmaskCliTest, EverySubcommandHasHelp) {
   std::string output;
-  for (const char* command : {"render", "precompute", "verify", "info", "export", "merge",
-                              "sheet"}) {
+  for (const char* command :
+       {"render", "precompute", "verify", "info", "export", "merge", "sheet"}) {
     EXPECT_EQ(Dmask(std::string(command) + " --help", &output), 0) << command;
     EXPECT_NE(output.find("usage: dmask " + std::string(command)), std::string::npos) << output;
   }
@@ -36,7 +36,8 @@ TEST(DmaskCliTest, BadOptionValuesGiveAOneLineReasonAndExitCode2) {
   testing::WriteObj(testing::MakeBox({1, 1, 1}), dir / "box.obj");
   const std::string mesh = dir / "box.obj";
   const std::vector<std::pair<std::string, std::string>> cases = {
-      {"render " + mesh + " --out " + dir / "o" + " --size 3", "--size must be an integer in 8..1024"},
+      {"render " + mesh + " --out " + dir / "o" + " --size 3",
+       "--size must be an integer in 8..1024"},
       {"render " + mesh + " --out " + dir / "o" + " --size abc", "got 'abc'"},
       {"render " + mesh + " --out " + dir / "o" + " --distance 0.5", "--distance"},
       {"render " + mesh + " --out " + dir / "o" + " --azimuth-bins 0", "--azimuth-bins"},
@@ -117,8 +118,8 @@ TEST(DmaskCliTest, PrecomputeInfoVerifyExportSheetMerge) {
   ASSERT_EQ(Dmask("precompute " + library + " --cache " + dir / "s1.dmask --size 32 --shard 1/2",
                   &output),
             0);
-  ASSERT_EQ(Dmask("merge --out " + dir / "m.dmask " + dir / "s0.dmask " + dir / "s1.dmask", &output),
-            0)
+  ASSERT_EQ(
+      Dmask("merge --out " + dir / "m.dmask " + dir / "s0.dmask " + dir / "s1.dmask", &output), 0)
       << output;
   EXPECT_TRUE(*ReadFile(dir / "m.dmask") == *ReadFile(cache));
 }

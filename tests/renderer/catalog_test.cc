@@ -1,10 +1,10 @@
 // SweetHome3D catalogs, the category table, and the libraries built on them.
 
+#include <gtest/gtest.h>
 #include <sys/stat.h>
 #include <unistd.h>
 #include <zip.h>
 
-#include <gtest/gtest.h>
 #include <opencv2/imgproc.hpp>
 
 #include "renderer/category_map.h"
@@ -81,8 +81,9 @@ std::string WriteTestCatalog(const TempDir& dir) {
       "width#3=50\nheight#3=50\ndepth#3=50\n"
       "id#4=Test#bad\nname#4=Chair\ncategory#4=Office\nmodel#4=/chair/chair.obj\n"
       "width#4=-3\nheight#4=50\ndepth#4=50\n";
-  static const std::string kObj = "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 2 3\nf 1 2 4\nf 1 3 4\n"
-                                  "f 2 3 4\nmtllib chair.mtl\n";
+  static const std::string kObj =
+      "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 2 3\nf 1 2 4\nf 1 3 4\n"
+      "f 2 3 4\nmtllib chair.mtl\n";
   static const std::string kMtl = "newmtl a\nKd 1 0 0\n";
   auto add = [archive](const char* name, const std::string& contents) {
     zip_source_t* source = zip_source_buffer(archive, contents.data(), contents.size(), 0);
@@ -153,8 +154,8 @@ TEST(CatalogTransformTest, AppliesRotationStretchAndTurn) {
 double TopMinusMeanDepth(const RenderedImages& images) {
   const cv::Rect box = cv::boundingRect(images.silhouette);
   const cv::Mat1b top_mask = images.silhouette(cv::Rect(box.x, box.y, box.width, box.height / 5));
-  const double top = cv::mean(images.depth(cv::Rect(box.x, box.y, box.width, box.height / 5)),
-                              top_mask)[0];
+  const double top =
+      cv::mean(images.depth(cv::Rect(box.x, box.y, box.width, box.height / 5)), top_mask)[0];
   return top - cv::mean(images.depth, images.silhouette)[0];
 }
 

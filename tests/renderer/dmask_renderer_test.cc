@@ -1,11 +1,11 @@
 #include "renderer/dmask_renderer.h"
 
-#include <cmath>
-#include <random>
+#include <gtest/gtest.h>
 
 #include <Eigen/Geometry>
-#include <gtest/gtest.h>
+#include <cmath>
 #include <opencv2/imgproc.hpp>
+#include <random>
 
 #include "renderer/mask.h"
 #include "tests/support/test_support.h"
@@ -52,14 +52,15 @@ double CoverageOfPixel(const std::vector<cv::Point2d>& polygon, int x, int y) {
     const bool is_x = side < 2;
     const double limit = bounds[side];
     const bool keep_greater = side % 2 == 0;
-    clip([&](const cv::Point2d& p) {
-           const double v = is_x ? p.x : p.y;
-           return keep_greater ? v >= limit : v <= limit;
-         },
-         [&](const cv::Point2d& a, const cv::Point2d& b) {
-           const double t = is_x ? (limit - a.x) / (b.x - a.x) : (limit - a.y) / (b.y - a.y);
-           return a + t * (b - a);
-         });
+    clip(
+        [&](const cv::Point2d& p) {
+          const double v = is_x ? p.x : p.y;
+          return keep_greater ? v >= limit : v <= limit;
+        },
+        [&](const cv::Point2d& a, const cv::Point2d& b) {
+          const double t = is_x ? (limit - a.x) / (b.x - a.x) : (limit - a.y) / (b.y - a.y);
+          return a + t * (b - a);
+        });
   }
   double area = 0;
   for (size_t i = 0; i < clipped.size(); ++i) {
@@ -188,10 +189,9 @@ TEST(DMaskRendererTest, ConvexMeshesMatchTheFilledHullOfTheirProjectedVertices) 
   int pixels = 0;
   for (int trial = 0; trial < 24; ++trial) {
     TriangleMesh box = MakeBox({extent(random), extent(random), extent(random)});
-    const Eigen::Matrix3f rotation =
-        (Eigen::AngleAxisf(angle(random), Eigen::Vector3f::UnitX()) *
-         Eigen::AngleAxisf(angle(random), Eigen::Vector3f::UnitY()))
-            .toRotationMatrix();
+    const Eigen::Matrix3f rotation = (Eigen::AngleAxisf(angle(random), Eigen::Vector3f::UnitX()) *
+                                      Eigen::AngleAxisf(angle(random), Eigen::Vector3f::UnitY()))
+                                         .toRotationMatrix();
     for (auto& vertex : box.vertices) vertex = rotation * vertex;
     box = Normalized(box);
     options.distance = distance(random);

@@ -1,16 +1,15 @@
 #include "renderer/mesh_io.h"
 
-#include <cmath>
-#include <cstring>
-#include <fstream>
-#include <limits>
-
-#include <assimp/Exporter.hpp>
-#include <assimp/Importer.hpp>
 #include <assimp/scene.h>
 #include <gtest/gtest.h>
 #include <sys/stat.h>
 
+#include <assimp/Exporter.hpp>
+#include <assimp/Importer.hpp>
+#include <cmath>
+#include <cstring>
+#include <fstream>
+#include <limits>
 #include <sstream>
 
 #include "tests/support/test_support.h"
@@ -37,8 +36,8 @@ std::string ExportCube(const TempDir& dir, const std::string& format, const std:
   }
   const std::string path = dir / ("cube." + extension);
   Assimp::Exporter exporter;
-  EXPECT_EQ(exporter.Export(owned, format, path), AI_SUCCESS) << format << ": "
-                                                               << exporter.GetErrorString();
+  EXPECT_EQ(exporter.Export(owned, format, path), AI_SUCCESS)
+      << format << ": " << exporter.GetErrorString();
   delete owned;
   return path;
 }
@@ -74,9 +73,8 @@ TEST(MeshIoTest, ImportsEveryRequiredFormat) {
   TempDir dir;
   const MeshImportOptions options;
   const std::vector<std::pair<std::string, std::string>> formats = {
-      {"obj", "obj"},     {"ply", "ply"},     {"plyb", "ply"},   {"stl", "stl"},
-      {"stlb", "stl"},    {"gltf2", "gltf"},  {"glb2", "glb"},   {"fbxa", "fbx"},
-      {"collada", "dae"}, {"3ds", "3ds"}};
+      {"obj", "obj"},    {"ply", "ply"},  {"plyb", "ply"}, {"stl", "stl"},     {"stlb", "stl"},
+      {"gltf2", "gltf"}, {"glb2", "glb"}, {"fbxa", "fbx"}, {"collada", "dae"}, {"3ds", "3ds"}};
   for (const auto& [format, extension] : formats) {
     const std::string path = ExportCube(dir, format, extension, /*transform=*/false);
     auto imported = ImportMeshFile(path, options);
@@ -90,8 +88,9 @@ TEST(MeshIoTest, ImportsEveryRequiredFormat) {
   ASSERT_TRUE(fbx.ok()) << fbx.status();
   EXPECT_EQ(fbx->mesh.triangles.size(), 12u);
   // OFF (assimp imports it but does not export it).
-  WriteFile(dir / "tetra.off", "OFF\n4 4 0\n0 0 0\n1 0 0\n0 1 0\n0 0 1\n"
-                               "3 0 1 2\n3 0 1 3\n3 0 2 3\n3 1 2 3\n");
+  WriteFile(dir / "tetra.off",
+            "OFF\n4 4 0\n0 0 0\n1 0 0\n0 1 0\n0 0 1\n"
+            "3 0 1 2\n3 0 1 3\n3 0 2 3\n3 1 2 3\n");
   auto off = ImportMeshFile(dir / "tetra.off", options);
   ASSERT_TRUE(off.ok()) << off.status();
   EXPECT_EQ(off->mesh.triangles.size(), 4u);
@@ -118,10 +117,10 @@ TEST(MeshIoTest, DropsPointsLinesAndDegenerateFacesAndCountsThem) {
   TempDir dir;
   WriteFile(dir / "mixed.obj",
             "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 2 2 2\nv 3 3 3\n"
-            "f 1 2 3\n"      // kept
-            "f 1 1 2\n"      // repeated corner
-            "f 1 4 5\n"      // collinear
-            "l 1 2\np 3\n"); // line, point
+            "f 1 2 3\n"       // kept
+            "f 1 1 2\n"       // repeated corner
+            "f 1 4 5\n"       // collinear
+            "l 1 2\np 3\n");  // line, point
   auto imported = ImportMeshFile(dir / "mixed.obj", MeshImportOptions());
   ASSERT_TRUE(imported.ok()) << imported.status();
   EXPECT_EQ(imported->stats.triangles, 1);
@@ -187,8 +186,7 @@ TEST(MeshIoTest, BadFilesGiveErrorsThatNameThem) {
     std::string all = StlWithNonFinite(2);
     return all;
   }());
-  expect_error(ImportMeshFile(dir / "nan_only.stl", options), dir / "nan_only.stl",
-               "2 non-finite");
+  expect_error(ImportMeshFile(dir / "nan_only.stl", options), dir / "nan_only.stl", "2 non-finite");
 }
 
 TEST(MeshIoTest, AFileThatHangsTheImporterTimesOut) {
@@ -250,8 +248,8 @@ TEST(MeshIoTest, FiveMillionTrianglesAreRefusedOverTheLimitAndLoadUnderIt) {
 }
 
 TEST(MeshIoTest, ImportsFromMemory) {
-  auto imported = ImportMeshFromMemory("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n", "obj",
-                                       MeshImportOptions());
+  auto imported =
+      ImportMeshFromMemory("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n", "obj", MeshImportOptions());
   ASSERT_TRUE(imported.ok()) << imported.status();
   EXPECT_EQ(imported->stats.triangles, 1);
   EXPECT_FALSE(ImportMeshFromMemory("", "obj", MeshImportOptions()).ok());

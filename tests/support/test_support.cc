@@ -39,8 +39,8 @@ TriangleMesh MakeBox(const Eigen::Vector3f& half_extent, const Eigen::Vector3f& 
 TriangleMesh MakeIcosphere(int levels) {
   const float t = (1.0f + std::sqrt(5.0f)) / 2.0f;
   TriangleMesh mesh;
-  mesh.vertices = {{-1, t, 0}, {1, t, 0}, {-1, -t, 0}, {1, -t, 0}, {0, -1, t}, {0, 1, t},
-                   {0, -1, -t}, {0, 1, -t}, {t, 0, -1}, {t, 0, 1}, {-t, 0, -1}, {-t, 0, 1}};
+  mesh.vertices = {{-1, t, 0},  {1, t, 0},  {-1, -t, 0}, {1, -t, 0}, {0, -1, t},  {0, 1, t},
+                   {0, -1, -t}, {0, 1, -t}, {t, 0, -1},  {t, 0, 1},  {-t, 0, -1}, {-t, 0, 1}};
   mesh.triangles = {{0, 11, 5}, {0, 5, 1},  {0, 1, 7},   {0, 7, 10}, {0, 10, 11},
                     {1, 5, 9},  {5, 11, 4}, {11, 10, 2}, {10, 7, 6}, {7, 1, 8},
                     {3, 9, 4},  {3, 4, 2},  {3, 2, 6},   {3, 6, 8},  {3, 8, 9},
@@ -74,8 +74,8 @@ TriangleMesh MakeIcosphere(int levels) {
 
 TriangleMesh MakeSymmetricChair() {
   TriangleMesh chair;
-  Append(MakeBox({0.25f, 0.03f, 0.25f}, {0, 0.45f, 0}), &chair);       // seat
-  Append(MakeBox({0.25f, 0.30f, 0.03f}, {0, 0.78f, 0.22f}), &chair);   // back, behind (+z)
+  Append(MakeBox({0.25f, 0.03f, 0.25f}, {0, 0.45f, 0}), &chair);      // seat
+  Append(MakeBox({0.25f, 0.30f, 0.03f}, {0, 0.78f, 0.22f}), &chair);  // back, behind (+z)
   for (const float x : {-0.21f, 0.21f}) {
     for (const float z : {-0.21f, 0.21f}) {
       Append(MakeBox({0.025f, 0.21f, 0.025f}, {x, 0.21f, z}), &chair);  // legs

@@ -2,9 +2,8 @@
 
 // Generated meshes with known silhouettes, and temporary folders, for tests.
 
-#include <string>
-
 #include <Eigen/Core>
+#include <string>
 
 #include "renderer/mesh.h"
 
