@@ -74,6 +74,9 @@ absl::StatusOr<MeshImportOptions> ImportOptions(const Args& args) {
     }
     options.max_triangles = value;
   }
+  DMASK_ASSIGN_OR_RETURN(options.timeout_seconds,
+                         args.GetDouble("import-timeout", options.timeout_seconds, 1, 86400));
+  DMASK_RETURN_IF_ERROR(options.Check());
   return options;
 }
 
@@ -340,9 +343,10 @@ const std::map<std::string, Command>& Commands() {
         "transform), into DIR/azimuth_{a}_Elevation{e}.png.\n" +
             std::string(kGridHelp) +
             "  --max-triangles N    refuse meshes with more triangles (default 10000000)\n"
+            "  --import-timeout S   give up on an import after S seconds (default 120)\n"
             "  --sheet PNG          also write a contact sheet\n"
             "  --jobs N             threads (default: all cores)\n",
-        With(kGridOptions, {"out", "sheet", "jobs", "max-triangles"}),
+        With(kGridOptions, {"out", "sheet", "jobs", "max-triangles", "import-timeout"}),
         {"json"},
         RunRender}},
       {"precompute",
@@ -358,9 +362,11 @@ const std::map<std::string, Command>& Commands() {
             "  --category-map TSV   replace the built-in catalog category table\n"
             "  --include-unmapped   keep catalog entries that fit no Pix3D category\n"
             "  --max-triangles N    skip meshes with more triangles (default 10000000)\n"
+            "  --import-timeout S   skip a model whose import takes over S seconds (default 120)\n"
             "  --list-left-out      list entries the libraries left out, with reasons\n"
             "  --json               print the summary as JSON\n",
-        With(kGridOptions, {"cache", "jobs", "shard", "category-map", "max-triangles"}),
+        With(kGridOptions,
+             {"cache", "jobs", "shard", "category-map", "max-triangles", "import-timeout"}),
         {"json", "include-unmapped", "list-left-out"},
         RunPrecompute}},
       {"verify",

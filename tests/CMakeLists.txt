@@ -4,3 +4,5 @@ add_subdirectory(util)
 add_subdirectory(renderer)
 add_subdirectory(cache)
 add_subdirectory(cli)
+add_test(NAME clang_format COMMAND bash ${PROJECT_SOURCE_DIR}/scripts/lint.sh
+         WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})

@@ -156,6 +156,26 @@ TEST(DMaskRendererTest, CubeSeenHeadOnIsASquareOfTheExpectedSizeUncropped) {
   EXPECT_NEAR(images->normals(centre)[2], -1.0, 1e-5);
 }
 
+TEST(DMaskRendererTest, InPlaneAngleTurnsTheImageAboutItsCentre) {
+  // A box wide in x: seen head-on it is wide; turned 90 degrees in plane, tall.
+  const TriangleMesh box = Normalized(MakeBox({1.0f, 0.25f, 0.25f}));
+  auto caster = RayCaster::Create(box);
+  ASSERT_TRUE(caster.ok());
+  const Intrinsics intrinsics = Intrinsics::FromVerticalFov(60, 160, 160);
+  auto level = (*caster)->Render(CameraFrame::Spec(0, 0, 2.5, 0), intrinsics, false);
+  auto turned = (*caster)->Render(CameraFrame::Spec(0, 0, 2.5, 90), intrinsics, false);
+  ASSERT_TRUE(level.ok() && turned.ok());
+  const cv::Rect a = cv::boundingRect(level->silhouette);
+  const cv::Rect b = cv::boundingRect(turned->silhouette);
+  EXPECT_GT(a.width, 3 * a.height);
+  EXPECT_NEAR(b.width, a.height, 1);
+  EXPECT_NEAR(b.height, a.width, 1);
+  cv::Mat1b rotated;
+  cv::rotate(level->silhouette, rotated, cv::ROTATE_90_CLOCKWISE);
+  EXPECT_LE(cv::countNonZero(rotated != turned->silhouette), 2 * a.width);
+  EXPECT_FALSE((*caster)->Render(CameraFrame::Spec(0, 0, 2.5), Intrinsics{}, false).ok());
+}
+
 TEST(DMaskRendererTest, SphereGivesADiscAtEveryView) {
   const TriangleMesh sphere = Normalized(MakeIcosphere(5));
   DMaskOptions options;
