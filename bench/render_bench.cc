@@ -31,17 +31,18 @@ double Seconds(Clock::time_point start) {
   return std::chrono::duration<double>(Clock::now() - start).count();
 }
 
-// The bare loop: the logged rays in 8-wide coherent occlusion packets.
-int64_t BareLoop(const RayCaster& caster, const std::vector<float>& rays) {
+// The bare loop: the logged rays in W-wide coherent occlusion packets.
+template <int W, typename Packet, typename Occluded>
+int64_t BareLoop(const RayCaster& caster, const std::vector<float>& rays, Occluded occluded) {
   RTCIntersectContext context;
   rtcInitIntersectContext(&context);
   context.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
   const size_t count = rays.size() / 6;
-  alignas(32) int valid[8];
-  RTCRay8 packet;
+  alignas(64) int valid[W];
+  Packet packet;
   int64_t hits = 0;
-  for (size_t start = 0; start < count; start += 8) {
-    for (int k = 0; k < 8; ++k) {
+  for (size_t start = 0; start < count; start += W) {
+    for (int k = 0; k < W; ++k) {
       const size_t index = std::min(start + k, count - 1);
       const float* ray = &rays[6 * index];
       valid[k] = start + k < count ? -1 : 0;
@@ -58,10 +59,18 @@ int64_t BareLoop(const RayCaster& caster, const std::vector<float>& rays) {
       packet.id[k] = k;
       packet.flags[k] = 0;
     }
-    rtcOccluded8(valid, caster.scene(), &context, &packet);
-    for (int k = 0; k < 8 && start + k < count; ++k) hits += packet.tfar[k] < 0 ? 1 : 0;
+    occluded(valid, caster.scene(), &context, &packet);
+    for (int k = 0; k < W && start + k < count; ++k) hits += packet.tfar[k] < 0 ? 1 : 0;
   }
   return hits;
+}
+
+int64_t BareLoop8(const RayCaster& caster, const std::vector<float>& rays) {
+  return BareLoop<8, RTCRay8>(caster, rays, rtcOccluded8);
+}
+
+int64_t BareLoop16(const RayCaster& caster, const std::vector<float>& rays) {
+  return BareLoop<16, RTCRay16>(caster, rays, rtcOccluded16);
 }
 
 template <typename F>
@@ -114,8 +123,9 @@ int OneModel(const std::string& library_path, const std::string& id, const std::
     render_seconds =
         std::min(render_seconds,
                  BestOf(1, [&] { renderer.RenderGrid(**caster, loaded->mesh, grid.data()); }));
-    bare_seconds = std::min(bare_seconds, BestOf(1, [&] { hits = BareLoop(**caster, rays); }));
+    bare_seconds = std::min(bare_seconds, BestOf(1, [&] { hits = BareLoop8(**caster, rays); }));
   }
+  const double bare16_seconds = BestOf(repeats, [&] { (void)BareLoop16(**caster, rays); });
   // All cores, across views.
   const int threads = HardwareThreads();
   std::vector<uint8_t> parallel_grid;
@@ -150,7 +160,8 @@ int OneModel(const std::string& library_path, const std::string& id, const std::
         {"rays_per_second", ray_count / render_seconds},
         {"bare_loop_seconds", bare_seconds},
         {"bare_loop_rays_per_second", ray_count / bare_seconds},
-        {"render_vs_bare_loop", bare_seconds / render_seconds}}},
+        {"render_vs_bare_loop", bare_seconds / render_seconds},
+        {"bare_loop_16_wide_rays_per_second", ray_count / bare16_seconds}}},
       {"all_cores",
        {{"threads", threads},
         {"render_seconds", parallel_seconds},

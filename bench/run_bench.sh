@@ -37,7 +37,8 @@ o3d = json.load(open(f"{out}/kids_desk_chair_open3d.json"))
 st, mt = chair["single_thread"], chair["all_cores"]
 print(f"kids_desk_chair: {chair['triangles']} triangles, {chair['rays']} rays for {chair['masks']} masks")
 print(f"  1 thread : {st['masks_per_second']:.0f} masks/s, {st['rays_per_second']/1e6:.1f} M rays/s; "
-      f"bare loop {st['bare_loop_rays_per_second']/1e6:.1f} M rays/s; renderer/bare = {st['render_vs_bare_loop']:.3f}")
+      f"bare 8-wide loop {st['bare_loop_rays_per_second']/1e6:.1f} M rays/s (renderer/bare = {st['render_vs_bare_loop']:.3f}), "
+      f"bare 16-wide loop {st['bare_loop_16_wide_rays_per_second']/1e6:.1f} M rays/s")
 print(f"  {mt['threads']} threads: {mt['masks_per_second']:.0f} masks/s, {mt['rays_per_second']/1e6:.1f} M rays/s")
 occ = o3d["test_occlusions"]
 print(f"  Open3D {o3d['open3d_version']} test_occlusions: {occ['rays_per_second']/1e6:.1f} M rays/s, "

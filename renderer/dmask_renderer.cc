@@ -51,18 +51,22 @@ DMaskRenderer::DMaskRenderer(const DMaskOptions& options) : options_(options) {
   border_pixels_.reserve(size * size);
 }
 
-void DMaskRenderer::Trace(const RayCaster& caster, int count, const float* xs, const float* ys,
-                          uint8_t* hits) {
+namespace {
+
+// One packet width's tracing loop; `Packet` is RTCRay8 or RTCRay16.
+template <int kWidth, typename Packet, typename Occluded>
+void TracePackets(RTCScene scene, Occluded occluded, int count, const float* xs, const float* ys,
+                  const float origin[3], const float forward[3], const float right[3],
+                  const float up[3], std::vector<float>* ray_log, uint8_t* hits) {
   RTCIntersectContext context;
   rtcInitIntersectContext(&context);
   context.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
-  constexpr int kWidth = 8;
-  alignas(32) int valid[kWidth];
-  RTCRay8 packet;
+  alignas(64) int valid[kWidth];
+  Packet packet;
   for (int k = 0; k < kWidth; ++k) {
-    packet.org_x[k] = origin_[0];
-    packet.org_y[k] = origin_[1];
-    packet.org_z[k] = origin_[2];
+    packet.org_x[k] = origin[0];
+    packet.org_y[k] = origin[1];
+    packet.org_z[k] = origin[2];
     packet.time[k] = 0.0f;
     packet.mask[k] = 0xFFFFFFFFu;
     packet.id[k] = static_cast<unsigned>(k);
@@ -75,20 +79,40 @@ void DMaskRenderer::Trace(const RayCaster& caster, int count, const float* xs, c
       const float x = xs[index];
       const float y = ys[index];
       valid[k] = k < lanes ? -1 : 0;
-      packet.dir_x[k] = forward_[0] + x * right_[0] + y * up_[0];
-      packet.dir_y[k] = forward_[1] + x * right_[1] + y * up_[1];
-      packet.dir_z[k] = forward_[2] + x * right_[2] + y * up_[2];
+      packet.dir_x[k] = forward[0] + x * right[0] + y * up[0];
+      packet.dir_y[k] = forward[1] + x * right[1] + y * up[1];
+      packet.dir_z[k] = forward[2] + x * right[2] + y * up[2];
       packet.tnear[k] = 0.0f;
       packet.tfar[k] = std::numeric_limits<float>::infinity();
     }
-    if (ray_log_ != nullptr) {
+    if (ray_log != nullptr) {
       for (int k = 0; k < lanes; ++k) {
-        ray_log_->insert(ray_log_->end(), {packet.org_x[k], packet.org_y[k], packet.org_z[k],
-                                           packet.dir_x[k], packet.dir_y[k], packet.dir_z[k]});
+        ray_log->insert(ray_log->end(), {packet.org_x[k], packet.org_y[k], packet.org_z[k],
+                                         packet.dir_x[k], packet.dir_y[k], packet.dir_z[k]});
       }
     }
-    rtcOccluded8(valid, caster.scene(), &context, &packet);
+    occluded(valid, scene, &context, &packet);
     for (int k = 0; k < lanes; ++k) hits[start + k] = packet.tfar[k] < 0.0f ? 1 : 0;
+  }
+}
+
+// 16-wide packets where the CPU has AVX-512 (measured ~10% faster than
+// 8-wide there, bench/RESULTS.md); 8-wide elsewhere.
+bool UseSixteenWidePackets() {
+  static const bool kAvx512 = __builtin_cpu_supports("avx512f");
+  return kAvx512;
+}
+
+}  // namespace
+
+void DMaskRenderer::Trace(const RayCaster& caster, int count, const float* xs, const float* ys,
+                          uint8_t* hits) {
+  if (UseSixteenWidePackets()) {
+    TracePackets<16, RTCRay16>(caster.scene(), rtcOccluded16, count, xs, ys, origin_, forward_,
+                               right_, up_, ray_log_, hits);
+  } else {
+    TracePackets<8, RTCRay8>(caster.scene(), rtcOccluded8, count, xs, ys, origin_, forward_, right_,
+                             up_, ray_log_, hits);
   }
   counters_.rays += count;
 }
