@@ -66,6 +66,7 @@ nlohmann::json PrecomputeSummary::ToJson() const {
     left_out_json.push_back({{"where", model.where}, {"reason", model.reason}});
   }
   return {{"models", models},
+          {"warnings", warnings},
           {"rendered", rendered},
           {"reused", reused},
           {"skipped", skipped_json},
@@ -117,8 +118,15 @@ absl::StatusOr<PrecomputeSummary> Precompute(const std::vector<std::string>& lib
   std::unique_ptr<CacheReader> old_cache;
   if (FileExists(cache_path)) {
     auto reader = CacheReader::Open(cache_path);
-    if (reader.ok() && SameRenderOptions((*reader)->options(), options.dmask) &&
-        (*reader)->render_version() == kRenderVersion) {
+    if (!reader.ok()) {
+      summary.warnings.push_back(absl::StrCat("the existing cache cannot be reused (",
+                                              reader.status().message(), "); it is replaced"));
+    } else if (!SameRenderOptions((*reader)->options(), options.dmask) ||
+               (*reader)->render_version() != kRenderVersion) {
+      summary.warnings.push_back(
+          "the existing cache was rendered with other options or by another renderer version; "
+          "every model is rendered again");
+    } else {
       old_cache = std::move(reader).value();
     }
   }

@@ -41,6 +41,7 @@ struct PrecomputeSummary {
   int64_t reused = 0;                  // from the old cache or the journal
   std::vector<SkippedModel> skipped;   // failed to load or render
   std::vector<LeftOutModel> left_out;  // not offered by a library
+  std::vector<std::string> warnings;   // an old cache that could not be reused, say
   int64_t rays = 0;
   double seconds = 0;  // wall clock
   // Summed over workers (CPU-side wall time per phase).

@@ -200,6 +200,7 @@ absl::Status RunPrecompute(const Args& args) {
             << summary.write_seconds << " s; " << summary.rays << " rays; peak memory "
             << summary.peak_rss_bytes / (1 << 20) << " MiB (importers "
             << summary.importer_peak_rss_bytes / (1 << 20) << " MiB)\n";
+  for (const std::string& warning : summary.warnings) std::cout << "  warning: " << warning << "\n";
   for (const SkippedModel& skipped : summary.skipped) {
     std::cout << "  skipped " << skipped.id << ": " << skipped.reason << "\n";
   }

@@ -86,12 +86,20 @@ TEST(PrecomputeTest, RerunReusesUnchangedModelsAndEqualsAFreshRun) {
   ASSERT_TRUE(incremental.ok() && fresh.ok());
   EXPECT_EQ((*incremental)->content_hash(), (*fresh)->content_hash());
 
-  // Other render options reuse nothing.
+  // Other render options reuse nothing, and say so.
   PrecomputeOptions other = SmallOptions();
   other.dmask.mask_size = 16;
   auto rerendered = Precompute({library}, dir / "cache.dmask", other);
   ASSERT_TRUE(rerendered.ok());
   EXPECT_EQ(rerendered->reused, 0);
+  ASSERT_EQ(rerendered->warnings.size(), 1u);
+  // A damaged cache is replaced, with a warning naming it.
+  testing::WriteFile(dir / "cache.dmask", "garbage");
+  auto replaced = Precompute({library}, dir / "cache.dmask", SmallOptions());
+  ASSERT_TRUE(replaced.ok());
+  ASSERT_EQ(replaced->warnings.size(), 1u);
+  EXPECT_NE(replaced->warnings[0].find("cache.dmask"), std::string::npos) << replaced->warnings[0];
+  EXPECT_EQ(replaced->rendered, 5);
 }
 
 TEST(PrecomputeTest, ShardsMergeIntoExactlyTheSingleRun) {
