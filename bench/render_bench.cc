@@ -200,6 +200,7 @@ int WholeLibraries(const std::vector<std::string>& paths, int threads) {
   });
   const DMaskOptions options;
   std::vector<std::unique_ptr<DMaskRenderer>> renderers;
+  renderers.reserve(static_cast<size_t>(threads));
   for (int t = 0; t < threads; ++t) renderers.push_back(std::make_unique<DMaskRenderer>(options));
   std::vector<double> bvh(static_cast<size_t>(threads), 0.0);
   int64_t triangles = 0, rendered = 0;
@@ -243,7 +244,7 @@ int WholeLibraries(const std::vector<std::string>& paths, int threads) {
 }  // namespace
 }  // namespace dmask
 
-int main(int argc, char** argv) {
+int main(int argc, char** argv) try {
   std::vector<std::string> libraries;
   std::string model, out_rays;
   int threads = dmask::HardwareThreads();
@@ -270,4 +271,7 @@ int main(int argc, char** argv) {
   if (libraries.empty()) return 2;
   if (!model.empty()) return dmask::OneModel(libraries[0], model, out_rays, repeats);
   return dmask::WholeLibraries(libraries, threads);
+} catch (const std::exception& error) {
+  std::cerr << "dmask_render_bench: " << error.what() << "\n";
+  return 2;
 }

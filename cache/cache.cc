@@ -93,12 +93,7 @@ Hash128 ContentHash(const DMaskOptions& options, uint32_t render_version, size_t
                     const std::function<const uint8_t*(size_t)>& grid) {
   Hasher128 hasher;
   hasher.UpdateField("dmask-cache-content-v1");
-  hasher.UpdatePod(options.grid.azimuth_bins);
-  hasher.UpdatePod(options.grid.elevation_bins);
-  hasher.UpdatePod(options.mask_size);
-  hasher.UpdatePod(options.supersampling);
-  hasher.UpdatePod(options.distance);
-  hasher.UpdatePod(render_version);
+  HashRenderOptions(options, render_version, &hasher);
   hasher.UpdatePod(static_cast<uint64_t>(count));
   for (size_t i = 0; i < count; ++i) {
     hasher.UpdateField(model(i).id);
@@ -110,6 +105,15 @@ Hash128 ContentHash(const DMaskOptions& options, uint32_t render_version, size_t
 }
 
 }  // namespace
+
+void HashRenderOptions(const DMaskOptions& options, uint32_t render_version, Hasher128* hasher) {
+  hasher->UpdatePod(options.grid.azimuth_bins);
+  hasher->UpdatePod(options.grid.elevation_bins);
+  hasher->UpdatePod(options.mask_size);
+  hasher->UpdatePod(options.supersampling);
+  hasher->UpdatePod(options.distance);
+  hasher->UpdatePod(render_version);
+}
 
 bool SameRenderOptions(const DMaskOptions& a, const DMaskOptions& b) {
   return a.grid.azimuth_bins == b.grid.azimuth_bins &&

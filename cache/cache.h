@@ -111,4 +111,8 @@ class CacheWriter {
 // True when two option sets render the same masks.
 bool SameRenderOptions(const DMaskOptions& a, const DMaskOptions& b);
 
+// Feeds everything that decides the masks (render options, renderer version)
+// into `hasher`.
+void HashRenderOptions(const DMaskOptions& options, uint32_t render_version, Hasher128* hasher);
+
 }  // namespace dmask

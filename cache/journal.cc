@@ -15,12 +15,7 @@ constexpr uint32_t kMaxRecordBytes = 64u << 20;
 
 uint64_t OptionsFingerprint(const DMaskOptions& options) {
   Hasher128 hasher;
-  hasher.UpdatePod(options.grid.azimuth_bins);
-  hasher.UpdatePod(options.grid.elevation_bins);
-  hasher.UpdatePod(options.mask_size);
-  hasher.UpdatePod(options.supersampling);
-  hasher.UpdatePod(options.distance);
-  hasher.UpdatePod(kRenderVersion);
+  HashRenderOptions(options, kRenderVersion, &hasher);
   return hasher.Finish().low;
 }
 

@@ -119,8 +119,8 @@ absl::StatusOr<PrecomputeSummary> Precompute(const std::vector<std::string>& lib
   if (FileExists(cache_path)) {
     auto reader = CacheReader::Open(cache_path);
     if (!reader.ok()) {
-      summary.warnings.push_back(absl::StrCat("the existing cache cannot be reused (",
-                                              reader.status().message(), "); it is replaced"));
+      summary.warnings.emplace_back(absl::StrCat("the existing cache cannot be reused (",
+                                                 reader.status().message(), "); it is replaced"));
     } else if (!SameRenderOptions((*reader)->options(), options.dmask) ||
                (*reader)->render_version() != kRenderVersion) {
       summary.warnings.push_back(
@@ -148,6 +148,7 @@ absl::StatusOr<PrecomputeSummary> Precompute(const std::vector<std::string>& lib
 
   const int workers = options.jobs > 0 ? options.jobs : HardwareThreads();
   std::vector<std::unique_ptr<DMaskRenderer>> renderers;
+  renderers.reserve(static_cast<size_t>(workers));
   for (int w = 0; w < workers; ++w) {
     renderers.push_back(std::make_unique<DMaskRenderer>(options.dmask));
   }

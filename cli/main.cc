@@ -222,7 +222,7 @@ absl::StatusOr<std::unique_ptr<CacheReader>> OpenCache(const Args& args) {
 absl::Status RunVerify(const Args& args) {
   DMASK_ASSIGN_OR_RETURN(auto cache, OpenCache(args));
   std::vector<std::string> problems;
-  const absl::Status status = cache->Verify(&problems);
+  absl::Status status = cache->Verify(&problems);
   if (args.Has("json")) {
     PrintJson({{"cache", cache->path()},
                {"ok", status.ok()},

@@ -66,7 +66,9 @@ absl::StatusOr<std::unique_ptr<RayCaster>> RayCaster::Create(const TriangleMesh&
     return absl::ResourceExhaustedError(
         absl::StrCat("cannot allocate Embree buffers: ", last_embree_error));
   }
-  std::memcpy(vertices, mesh.vertices.data(), mesh.vertices.size() * 3 * sizeof(float));
+  for (size_t v = 0; v < mesh.vertices.size(); ++v) {
+    for (int axis = 0; axis < 3; ++axis) vertices[3 * v + axis] = mesh.vertices[v][axis];
+  }
   std::memcpy(indices, mesh.triangles.data(), mesh.triangles.size() * 3 * sizeof(uint32_t));
   rtcCommitGeometry(geometry);
   rtcAttachGeometry(scene, geometry);

@@ -31,21 +31,29 @@ std::string DirectoryOf(const std::string& path) {
   return path.substr(0, slash);
 }
 
-}  // namespace
-
-absl::StatusOr<std::string> ReadFile(const std::string& path, size_t max_bytes) {
+// Opens a regular file for reading; fills `info`.
+absl::StatusOr<int> OpenRegularFile(const std::string& path, struct stat* info) {
   const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
   if (fd < 0) return ErrnoError("cannot open", path);
-  struct stat info {};
-  if (::fstat(fd, &info) != 0) {
+  if (::fstat(fd, info) != 0) {
     absl::Status status = ErrnoError("cannot stat", path);
     ::close(fd);
     return status;
   }
-  if (!S_ISREG(info.st_mode)) {
+  if (!S_ISREG(info->st_mode)) {
     ::close(fd);
     return absl::InvalidArgumentError(absl::StrCat("'", path, "' is not a regular file"));
   }
+  return fd;
+}
+
+}  // namespace
+
+absl::StatusOr<std::string> ReadFile(const std::string& path, size_t max_bytes) {
+  struct stat info {};
+  auto opened = OpenRegularFile(path, &info);
+  if (!opened.ok()) return opened.status();
+  const int fd = *opened;
   if (static_cast<uint64_t>(info.st_size) > max_bytes) {
     ::close(fd);
     return absl::ResourceExhaustedError(absl::StrCat("'", path, "' has ", info.st_size,
@@ -147,18 +155,10 @@ void MappedFile::Reset() {
 }
 
 absl::StatusOr<MappedFile> MappedFile::Open(const std::string& path) {
-  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
-  if (fd < 0) return ErrnoError("cannot open", path);
   struct stat info {};
-  if (::fstat(fd, &info) != 0) {
-    absl::Status status = ErrnoError("cannot stat", path);
-    ::close(fd);
-    return status;
-  }
-  if (!S_ISREG(info.st_mode)) {
-    ::close(fd);
-    return absl::InvalidArgumentError(absl::StrCat("'", path, "' is not a regular file"));
-  }
+  auto opened = OpenRegularFile(path, &info);
+  if (!opened.ok()) return opened.status();
+  const int fd = *opened;
   MappedFile file;
   file.path_ = path;
   file.size_ = static_cast<size_t>(info.st_size);

@@ -34,7 +34,7 @@ std::string ExportCube(const TempDir& dir, const std::string& format, const std:
     owned->mRootNode->mTransformation =
         aiMatrix4x4(2, 0, 0, 10, 0, 2, 0, 0, 0, 0, 2, 0, 0, 0, 0, 1);
   }
-  const std::string path = dir / ("cube." + extension);
+  std::string path = dir / ("cube." + extension);
   Assimp::Exporter exporter;
   EXPECT_EQ(exporter.Export(owned, format, path), AI_SUCCESS)
       << format << ": " << exporter.GetErrorString();
@@ -223,7 +223,7 @@ TEST(MeshIoTest, BrokenAssimpTestModelsFailCleanly) {
   MeshImportOptions options;
   options.timeout_seconds = 10;
   while (std::getline(names, name)) {
-    auto imported = ImportMeshFile(root + "/" + name, options);
+    auto imported = ImportMeshFile(root + '/' + name, options);
     if (!imported.ok()) {
       EXPECT_NE(std::string(imported.status().message()).find(name), std::string::npos);
     }

@@ -56,7 +56,6 @@ TEST(Utf8Test, AcceptsValidAndRejectsInvalid) {
   EXPECT_FALSE(IsValidUtf8("\xc3"));          // truncated
   EXPECT_FALSE(IsValidUtf8("\xc0\xaf"));      // overlong
   EXPECT_FALSE(IsValidUtf8("\xed\xa0\x80"));  // surrogate
-  EXPECT_EQ(Latin1ToUtf8("caf\xe9"), "caf\xc3\xa9");
 }
 
 TEST(ParallelForTest, VisitsEveryIndexOnce) {

@@ -1,0 +1,79 @@
+#include "renderer/camera.h"
+
+#include <gtest/gtest.h>
+
+#include <Eigen/Geometry>
+
+#include "renderer/mask.h"
+
+namespace dmask {
+namespace {
+
+TEST(CameraTest, SpecFrameIsOrthonormalAndLooksAtTheOrigin) {
+  for (const double azimuth : {0.0, 37.0, 90.0, 181.0, 359.0}) {
+    for (const double elevation : {-10.0, 0.0, 45.0, 90.0}) {
+      const CameraFrame camera = CameraFrame::Spec(azimuth, elevation, 2.5, 13.0);
+      EXPECT_NEAR(camera.position.norm(), 2.5, 1e-12);
+      EXPECT_NEAR((camera.forward + camera.position / 2.5).norm(), 0, 1e-12);
+      EXPECT_NEAR(camera.up.norm(), 1, 1e-12);
+      EXPECT_NEAR(camera.right.norm(), 1, 1e-12);
+      EXPECT_NEAR(camera.up.dot(camera.forward), 0, 1e-12);
+      EXPECT_NEAR(camera.right.dot(camera.up), 0, 1e-12);
+      EXPECT_NEAR((camera.forward.cross(camera.up) - camera.right).norm(), 0, 1e-12);
+    }
+  }
+}
+
+TEST(CameraTest, AzimuthZeroLooksAtTheFrontWithPlusXOnTheLeft) {
+  const CameraFrame front = CameraFrame::Spec(0, 0, 2.5);
+  EXPECT_NEAR((front.position - Eigen::Vector3d(0, 0, -2.5)).norm(), 0, 1e-12);
+  EXPECT_NEAR((front.right - Eigen::Vector3d(-1, 0, 0)).norm(), 0, 1e-12);  // +x is image-left
+  EXPECT_NEAR((front.up - Eigen::Vector3d(0, 1, 0)).norm(), 0, 1e-12);
+  // Azimuth grows from the front toward the object's left side (+x).
+  EXPECT_GT(CameraFrame::Spec(90, 0, 2.5).position.x(), 2.4);
+  EXPECT_GT(CameraFrame::Spec(0, 60, 2.5).position.y(), 2.0);
+}
+
+TEST(GridSpecTest, BinsAndCentresFollowTheSpec) {
+  const GridSpec grid;  // 9 x 5
+  EXPECT_DOUBLE_EQ(grid.AzimuthCenter(0), 0);
+  EXPECT_DOUBLE_EQ(grid.AzimuthCenter(8), 320);
+  EXPECT_EQ(grid.AzimuthBin(0), 0);
+  EXPECT_EQ(grid.AzimuthBin(19.9), 0);
+  EXPECT_EQ(grid.AzimuthBin(20.1), 1);
+  EXPECT_EQ(grid.AzimuthBin(340.1), 0);  // bin 0 wraps around 0
+  EXPECT_EQ(grid.AzimuthBin(-10), 0);
+  EXPECT_EQ(grid.AzimuthBin(339.9), 8);
+  EXPECT_DOUBLE_EQ(grid.ElevationCenter(0), 10);
+  EXPECT_DOUBLE_EQ(grid.ElevationCenter(4), 90);
+  EXPECT_EQ(grid.ElevationBin(-5), 0);
+  EXPECT_EQ(grid.ElevationBin(19.99), 0);
+  EXPECT_EQ(grid.ElevationBin(20), 1);
+  EXPECT_EQ(grid.ElevationBin(99.9), 4);
+  EXPECT_EQ(grid.ElevationBin(100), 4);
+  EXPECT_EQ(grid.ElevationBin(140), 4);
+  EXPECT_EQ(grid.ViewIndex(2, 3), 13);
+  GridSpec thirteen{13, 7};
+  EXPECT_EQ(thirteen.AzimuthBin(360.0 / 13 * 12), 12);
+  EXPECT_FALSE(GridSpec({0, 5}).Check().ok());
+}
+
+TEST(MaskTest, PackAndUnpackRoundTripMostSignificantBitFirst) {
+  cv::Mat1b image(10, 10, uint8_t{0});
+  image(0, 0) = 255;
+  image(9, 9) = 7;
+  image(3, 4) = 1;
+  std::vector<uint8_t> packed(PackedMaskBytes(10));
+  ASSERT_EQ(packed.size(), 13u);
+  PackMask(image, packed.data());
+  EXPECT_EQ(packed[0], 0x80);
+  EXPECT_TRUE(MaskBit(packed.data(), 10, 3, 4));
+  EXPECT_TRUE(MaskBit(packed.data(), 10, 9, 9));
+  EXPECT_FALSE(MaskBit(packed.data(), 10, 4, 3));
+  const cv::Mat1b back = UnpackMask(packed.data(), 10);
+  EXPECT_EQ(cv::countNonZero(back), 3);
+  EXPECT_EQ(back(9, 9), 255);
+}
+
+}  // namespace
+}  // namespace dmask
