@@ -123,7 +123,7 @@ absl::StatusOr<PrecomputeSummary> Precompute(const std::vector<std::string>& lib
                                                  reader.status().message(), "); it is replaced"));
     } else if (!SameRenderOptions((*reader)->options(), options.dmask) ||
                (*reader)->render_version() != kRenderVersion) {
-      summary.warnings.push_back(
+      summary.warnings.emplace_back(
           "the existing cache was rendered with other options or by another renderer version; "
           "every model is rendered again");
     } else {

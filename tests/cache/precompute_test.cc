@@ -31,7 +31,7 @@ PrecomputeOptions SmallOptions() {
 // A folder library: boxes of several shapes in two categories, one chair,
 // and one broken file.
 std::string MakeLibrary(const TempDir& dir, int boxes) {
-  const std::string root = dir / "library";
+  std::string root = dir / "library";
   ::mkdir(root.c_str(), 0755);
   ::mkdir((root + "/table").c_str(), 0755);
   ::mkdir((root + "/chair").c_str(), 0755);
@@ -208,6 +208,31 @@ TEST(PrecomputeTest, RendersTheShippedCc0Assets) {
   for (size_t i = 0; i < (*cache)->options().mask_bytes(); ++i)
     set += __builtin_popcount((*mask)[i]);
   EXPECT_GT(set, 32 * 32 / 10);
+}
+
+TEST(PrecomputeTest, AssimpTestModelsRenderAroundTheBrokenOnes) {
+  // A folder library of linked assimp-testmodels folders, broken files and all.
+  TempDir dir;
+  const std::string library = dir / "models";
+  ::mkdir(library.c_str(), 0755);
+  for (const char* format : {"OBJ", "PLY", "STL", "OFF", "invalid"}) {
+    ASSERT_EQ(::symlink((std::string("/usr/share/assimp/models/") + format).c_str(),
+                        (library + "/" + format).c_str()),
+              0);
+  }
+  PrecomputeOptions options = SmallOptions();
+  options.library.import.timeout_seconds = 10;
+  auto summary = Precompute({library}, dir / "cache.dmask", options);
+  ASSERT_TRUE(summary.ok()) << summary.status();
+  EXPECT_GT(summary->rendered, 30);
+  EXPECT_GT(summary->skipped.size(), 5u);
+  for (const SkippedModel& skipped : summary->skipped) {
+    EXPECT_FALSE(skipped.reason.empty()) << skipped.id;
+  }
+  auto cache = CacheReader::Open(dir / "cache.dmask");
+  ASSERT_TRUE(cache.ok());
+  EXPECT_TRUE((*cache)->Verify().ok());
+  EXPECT_TRUE((*cache)->Find("PLY/Wuson.ply").has_value());
 }
 
 TEST(ExportTest, WritesThePaperLayout) {

@@ -67,7 +67,7 @@ TEST(CategoryMapTest, ParseErrorsNameTheLine) {
 // Writes a small catalog: a tetrahedron entry, one pointing to a missing
 // model, and one that fits no category.
 std::string WriteTestCatalog(const TempDir& dir) {
-  const std::string path = dir / "test.sh3f";
+  std::string path = dir / "test.sh3f";
   int error = 0;
   zip_t* archive = zip_open(path.c_str(), ZIP_CREATE | ZIP_TRUNCATE, &error);
   EXPECT_NE(archive, nullptr);

@@ -95,6 +95,7 @@ cv::Mat1b ExpectedConvexMask(const TriangleMesh& mesh, double azimuth, double el
   const double top = (y_low + y_high) / 2 + side / 2;
   const int size = options.mask_size;
   std::vector<cv::Point2f> in_pixels;
+  in_pixels.reserve(projected.size());
   for (const auto& p : projected) {
     in_pixels.emplace_back(static_cast<float>((p.x - left) / side * size),
                            static_cast<float>((top - p.y) / side * size));

@@ -12,6 +12,7 @@
 #include <limits>
 #include <sstream>
 
+#include "absl/strings/str_cat.h"
 #include "tests/support/test_support.h"
 
 namespace dmask {
@@ -223,7 +224,7 @@ TEST(MeshIoTest, BrokenAssimpTestModelsFailCleanly) {
   MeshImportOptions options;
   options.timeout_seconds = 10;
   while (std::getline(names, name)) {
-    auto imported = ImportMeshFile(root + '/' + name, options);
+    auto imported = ImportMeshFile(absl::StrCat(root, "/", name), options);
     if (!imported.ok()) {
       EXPECT_NE(std::string(imported.status().message()).find(name), std::string::npos);
     }
