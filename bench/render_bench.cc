@@ -73,6 +73,53 @@ int64_t BareLoop16(const RayCaster& caster, const std::vector<float>& rays) {
   return BareLoop<16, RTCRay16>(caster, rays, rtcOccluded16);
 }
 
+// What Open3D 0.16's RaycastingScene does for cast_rays / test_occlusions:
+// batches of single rays through Embree's stream API (rtcIntersect1M /
+// rtcOccluded1M, incoherent context), on one thread. Open3D itself cannot be
+// timed here: it sets ray.mask = 0, and Debian's Embree is built with ray
+// masks on, so its rays hit nothing (bench/RESULTS.md). `mask` selects that
+// broken setting (0) or a working one (~0u).
+int64_t StreamLoop(const RayCaster& caster, const std::vector<float>& rays, bool intersect,
+                   unsigned mask) {
+  constexpr size_t kBatch = size_t{1} << 20;
+  RTCIntersectContext context;
+  rtcInitIntersectContext(&context);
+  const size_t count = rays.size() / 6;
+  std::vector<RTCRayHit> batch(std::min(count, kBatch));
+  int64_t hits = 0;
+  for (size_t start = 0; start < count; start += batch.size()) {
+    const size_t size = std::min(batch.size(), count - start);
+    for (size_t i = 0; i < size; ++i) {
+      const float* ray = &rays[6 * (start + i)];
+      RTCRayHit& item = batch[i];
+      item.ray.org_x = ray[0];
+      item.ray.org_y = ray[1];
+      item.ray.org_z = ray[2];
+      item.ray.dir_x = ray[3];
+      item.ray.dir_y = ray[4];
+      item.ray.dir_z = ray[5];
+      item.ray.tnear = 0;
+      item.ray.tfar = std::numeric_limits<float>::infinity();
+      item.ray.time = 0;
+      item.ray.mask = mask;
+      item.ray.id = static_cast<unsigned>(i);
+      item.ray.flags = 0;
+      item.hit.geomID = RTC_INVALID_GEOMETRY_ID;
+      item.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
+    }
+    if (intersect) {
+      rtcIntersect1M(caster.scene(), &context, batch.data(), static_cast<unsigned>(size),
+                     sizeof(RTCRayHit));
+      for (size_t i = 0; i < size; ++i) hits += batch[i].hit.geomID != RTC_INVALID_GEOMETRY_ID;
+    } else {
+      rtcOccluded1M(caster.scene(), &context, &batch[0].ray, static_cast<unsigned>(size),
+                    sizeof(RTCRayHit));
+      for (size_t i = 0; i < size; ++i) hits += batch[i].ray.tfar < 0 ? 1 : 0;
+    }
+  }
+  return hits;
+}
+
 template <typename F>
 double BestOf(int repeats, F&& body) {
   double best = 1e30;
@@ -126,6 +173,12 @@ int OneModel(const std::string& library_path, const std::string& id, const std::
     bare_seconds = std::min(bare_seconds, BestOf(1, [&] { hits = BareLoop8(**caster, rays); }));
   }
   const double bare16_seconds = BestOf(repeats, [&] { (void)BareLoop16(**caster, rays); });
+  int64_t stream_hits = 0, masked_hits = 0;
+  const double stream_occluded_seconds =
+      BestOf(repeats, [&] { stream_hits = StreamLoop(**caster, rays, false, ~0u); });
+  const double stream_intersect_seconds =
+      BestOf(repeats, [&] { (void)StreamLoop(**caster, rays, true, ~0u); });
+  (void)BestOf(1, [&] { masked_hits = StreamLoop(**caster, rays, true, 0u); });
   // All cores, across views.
   const int threads = HardwareThreads();
   std::vector<uint8_t> parallel_grid;
@@ -161,7 +214,11 @@ int OneModel(const std::string& library_path, const std::string& id, const std::
         {"bare_loop_seconds", bare_seconds},
         {"bare_loop_rays_per_second", ray_count / bare_seconds},
         {"render_vs_bare_loop", bare_seconds / render_seconds},
-        {"bare_loop_16_wide_rays_per_second", ray_count / bare16_seconds}}},
+        {"bare_loop_16_wide_rays_per_second", ray_count / bare16_seconds},
+        {"open3d_method_occluded_rays_per_second", ray_count / stream_occluded_seconds},
+        {"open3d_method_intersect_rays_per_second", ray_count / stream_intersect_seconds},
+        {"open3d_method_hits", stream_hits},
+        {"open3d_method_hits_with_mask_0", masked_hits}}},
       {"all_cores",
        {{"threads", threads},
         {"render_seconds", parallel_seconds},

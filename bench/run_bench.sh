@@ -40,6 +40,11 @@ print(f"  1 thread : {st['masks_per_second']:.0f} masks/s, {st['rays_per_second'
       f"bare 8-wide loop {st['bare_loop_rays_per_second']/1e6:.1f} M rays/s (renderer/bare = {st['render_vs_bare_loop']:.3f}), "
       f"bare 16-wide loop {st['bare_loop_16_wide_rays_per_second']/1e6:.1f} M rays/s")
 print(f"  {mt['threads']} threads: {mt['masks_per_second']:.0f} masks/s, {mt['rays_per_second']/1e6:.1f} M rays/s")
+print(f"  Open3D's method (rtcOccluded1M / rtcIntersect1M streams, 1 thread, working mask): "
+      f"{st['open3d_method_occluded_rays_per_second']/1e6:.1f} / {st['open3d_method_intersect_rays_per_second']/1e6:.1f} M rays/s; "
+      f"dmask 1 thread / that = {st['rays_per_second']/st['open3d_method_occluded_rays_per_second']:.2f} / "
+      f"{st['rays_per_second']/st['open3d_method_intersect_rays_per_second']:.2f}; hits {st['open3d_method_hits']}, "
+      f"with Open3D's ray.mask = 0: {st['open3d_method_hits_with_mask_0']}")
 occ = o3d["test_occlusions"]
 print(f"  Open3D {o3d['open3d_version']} test_occlusions: {occ['rays_per_second']/1e6:.1f} M rays/s, "
       f"hits {o3d['hits']} (dmask: {chair['hits']}); dmask/Open3D = {mt['rays_per_second']/occ['rays_per_second']:.2f}")
