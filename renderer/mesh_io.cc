@@ -23,9 +23,13 @@
 #include <mutex>
 #include <new>
 #include <optional>
+#include <set>
 #include <vector>
 
+#include "absl/strings/ascii.h"
 #include "absl/strings/str_cat.h"
+#include "absl/strings/str_split.h"
+#include "absl/strings/strip.h"
 #include "renderer/zip_archive.h"
 #include "util/status.h"
 
@@ -578,14 +582,20 @@ absl::StatusOr<ImportedMesh> ImportMeshFromMemory(const std::string& data,
 int64_t ImporterPeakRssBytes() { return WorkerPool::Get().PeakRssOfIdleWorkers(); }
 
 bool IsMeshFileName(const std::string& name) {
-  const std::string extension = LowerExtension(name);
-  if (extension.empty()) return false;
-  static const char* const kSkipped[] = {"mtl", "png", "jpg", "jpeg", "txt", "bin", "json", "md"};
-  for (const char* skipped : kSkipped) {
-    if (extension == skipped) return false;
-  }
-  Assimp::Importer importer;
-  return importer.IsExtensionSupported(absl::StrCat(".", extension));
+  // assimp's extension list, read once: an importer is costly to construct.
+  static const std::set<std::string>* const kExtensions = [] {
+    auto* extensions = new std::set<std::string>;
+    std::string list;
+    Assimp::Importer().GetExtensionList(list);  // "*.3ds;*.obj;..."
+    for (absl::string_view item : absl::StrSplit(list, ';', absl::SkipEmpty())) {
+      if (absl::ConsumePrefix(&item, "*.")) extensions->insert(absl::AsciiStrToLower(item));
+    }
+    for (const char* skipped : {"mtl", "png", "jpg", "jpeg", "txt", "bin", "json", "md"}) {
+      extensions->erase(skipped);
+    }
+    return extensions;
+  }();
+  return kExtensions->count(LowerExtension(name)) > 0;
 }
 
 }  // namespace dmask
