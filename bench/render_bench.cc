@@ -229,7 +229,8 @@ int OneModel(const std::string& library_path, const std::string& id, const std::
   return 0;
 }
 
-int WholeLibraries(const std::vector<std::string>& paths, int threads) {
+int WholeLibraries(const std::vector<std::string>& paths, int threads,
+                   const RayCasterOptions& caster_options) {
   std::vector<std::unique_ptr<Library>> libraries;
   struct Item {
     const Library* library;
@@ -272,7 +273,7 @@ int WholeLibraries(const std::vector<std::string>& paths, int threads) {
     if (!ok[static_cast<size_t>(i)]) return;
     const LoadedModel& model = models[static_cast<size_t>(i)];
     const Clock::time_point bvh_start = Clock::now();
-    auto caster = RayCaster::Create(model.mesh);
+    auto caster = RayCaster::Create(model.mesh, caster_options);
     bvh[static_cast<size_t>(worker)] += Seconds(bvh_start);
     std::vector<uint8_t> grid(options.grid_bytes());
     renderers[static_cast<size_t>(worker)]->RenderGrid(**caster, model.mesh, grid.data());
@@ -306,6 +307,7 @@ int main(int argc, char** argv) try {
   std::string model, out_rays;
   int threads = dmask::HardwareThreads();
   int repeats = 5;
+  dmask::RayCasterOptions caster_options;
   for (int i = 1; i < argc; ++i) {
     const std::string arg = argv[i];
     auto next = [&]() -> std::string { return i + 1 < argc ? argv[++i] : ""; };
@@ -317,17 +319,23 @@ int main(int argc, char** argv) try {
       out_rays = next();
     } else if (arg == "--threads") {
       threads = std::stoi(next());
+    } else if (arg == "--build-quality") {
+      const std::string quality = next();
+      using Quality = dmask::RayCasterOptions::BuildQuality;
+      caster_options.build_quality = quality == "low"    ? Quality::kLow
+                                     : quality == "high" ? Quality::kHigh
+                                                         : Quality::kMedium;
     } else if (arg == "--repeats") {
       repeats = std::stoi(next());
     } else {
       std::cerr << "usage: dmask_render_bench --library L... [--model ID [--out-rays F]]"
-                   " [--threads N] [--repeats N]\n";
+                   " [--threads N] [--repeats N] [--build-quality low|medium|high]\n";
       return 2;
     }
   }
   if (libraries.empty()) return 2;
   if (!model.empty()) return dmask::OneModel(libraries[0], model, out_rays, repeats);
-  return dmask::WholeLibraries(libraries, threads);
+  return dmask::WholeLibraries(libraries, threads, caster_options);
 } catch (const std::exception& error) {
   std::cerr << "dmask_render_bench: " << error.what() << "\n";
   return 2;

@@ -5,9 +5,9 @@
 // polygons triangulated, points and lines dropped, then CleanMesh() runs.
 // The result is in the file's own coordinates: callers normalize.
 //
-// assimp hangs or crashes on some malformed files, so by default each import
-// runs in a forked child process with a time and memory limit: a bad file
-// costs an error naming it, never the caller. Thread safe.
+// assimp hangs or crashes on some malformed files, so by default imports run
+// in worker processes (forked once, reused) with a time and memory limit: a
+// bad file costs an error naming it, never the caller. Thread safe.
 
 #include <cstdint>
 #include <map>

@@ -19,7 +19,8 @@ namespace dmask {
 
 struct RayCasterOptions {
   enum class BuildQuality { kLow, kMedium, kHigh };
-  // Medium measured fastest end to end for D-mask grids (bench/RESULTS.md).
+  // Embree's default. Low, medium and high render the default library
+  // equally fast, within noise (bench/RESULTS.md).
   BuildQuality build_quality = BuildQuality::kMedium;
 };
 
