@@ -235,6 +235,21 @@ TEST(PrecomputeTest, AssimpTestModelsRenderAroundTheBrokenOnes) {
   EXPECT_TRUE((*cache)->Find("PLY/Wuson.ply").has_value());
 }
 
+TEST(PrecomputeTest, RendersARealCatalog) {
+  // KatorLegaz: the smallest SweetHome3D catalog with Pix3D-category models.
+  const std::string catalog = "/usr/share/sweethome3d/furniture/KatorLegaz.sh3f";
+  ASSERT_TRUE(FileExists(catalog)) << "sweethome3d-furniture is not installed";
+  TempDir dir;
+  auto summary = Precompute({catalog}, dir / "kator.dmask", SmallOptions());
+  ASSERT_TRUE(summary.ok()) << summary.status();
+  EXPECT_EQ(summary->models, 15);
+  EXPECT_TRUE(summary->skipped.empty());
+  EXPECT_EQ(summary->left_out.size(), 75u);  // lamps, plants, ... listed with reasons
+  auto cache = CacheReader::Open(dir / "kator.dmask");
+  ASSERT_TRUE(cache.ok());
+  EXPECT_TRUE((*cache)->Verify().ok());
+}
+
 TEST(ExportTest, WritesThePaperLayout) {
   TempDir dir;
   const std::string library = MakeLibrary(dir, 1);

@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 #include <sys/stat.h>
+#include <unistd.h>
 
 #include <nlohmann/json.hpp>
 
@@ -68,6 +69,27 @@ TEST(DmaskCliTest, RuntimeFailuresExitNonZeroNamingTheFile) {
   EXPECT_NE(Dmask("verify --cache " + dir / "bad.dmask", &output), 0);
   EXPECT_NE(output.find("bad.dmask"), std::string::npos);
   EXPECT_NE(Dmask("info --cache " + dir / "none.dmask", &output), 0);
+}
+
+TEST(DmaskCliTest, AnUnreadableMeshIsAnErrorNamingIt) {
+  // Root reads every file, so run dmask as nobody on a file only root may read.
+  if (::geteuid() != 0 || ::access("/usr/bin/setpriv", X_OK) != 0) {
+    GTEST_SKIP() << "needs root and setpriv";
+  }
+  TempDir dir;
+  ::chmod(dir.path().c_str(), 0755);
+  testing::WriteObj(testing::MakeBox({1, 1, 1}), dir / "secret.obj");
+  ::chmod((dir / "secret.obj").c_str(), 0600);
+  const std::string as_nobody = "/usr/bin/setpriv --reuid=65534 --regid=65534 --clear-groups ";
+  std::string output;
+  if (RunCommand(as_nobody + testing::DmaskBinary() + " help", &output) != 0) {
+    GTEST_SKIP() << "nobody cannot run " << testing::DmaskBinary();
+  }
+  const int status = RunCommand(as_nobody + testing::DmaskBinary() + " render " +
+                                    dir / "secret.obj" + " --out " + dir / "out",
+                                &output);
+  EXPECT_EQ(status, 1) << output;
+  EXPECT_NE(output.find("secret.obj' is not readable"), std::string::npos) << output;
 }
 
 TEST(DmaskCliTest, RenderWritesTheGridAndASheet) {
