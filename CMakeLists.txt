@@ -42,6 +42,7 @@ endif()
 add_subdirectory(util)
 add_subdirectory(renderer)
 add_subdirectory(cache)
+add_subdirectory(index)
 add_subdirectory(cli)
 
 if(DMASK_BUILD_TESTS)

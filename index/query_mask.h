@@ -1,0 +1,42 @@
+#pragma once
+
+// Query masks: an object mask of any size, normalized exactly as the
+// geometry spec normalizes D-masks (tight crop to the set pixels, symmetric
+// padding to a centred square, resampling to S×S by area: an output pixel is
+// set when at least half of it is covered), so that it compares with D-masks.
+
+#include <cstdint>
+#include <opencv2/core.hpp>
+#include <string>
+#include <vector>
+
+#include "absl/status/statusor.h"
+
+namespace dmask {
+
+struct QueryMaskOptions {
+  int mask_size = 128;              // S, as the cache's masks
+  int64_t max_pixels = 64'000'000;  // larger images are refused
+  uint64_t max_file_bytes = uint64_t{256} << 20;
+
+  absl::Status Check() const;
+};
+
+// `image`: 8-bit, 1, 3 or 4 channels (colour is converted to grey); a pixel
+// belongs to the object when its grey level is at least 128. Returns the
+// packed S×S mask (renderer/mask.h layout). Fails when no pixel is set, or
+// the image is too large or of another type.
+absl::StatusOr<std::vector<uint8_t>> NormalizeMask(const cv::Mat& image,
+                                                   const QueryMaskOptions& options);
+
+// Decodes an encoded image (PNG, JPEG, ...) after checking its size, and
+// normalizes it. `name` names it in errors.
+absl::StatusOr<std::vector<uint8_t>> DecodeAndNormalizeMask(const std::string& encoded,
+                                                            const std::string& name,
+                                                            const QueryMaskOptions& options);
+
+// Reads a mask image file and normalizes it.
+absl::StatusOr<std::vector<uint8_t>> ReadAndNormalizeMask(const std::string& path,
+                                                          const QueryMaskOptions& options);
+
+}  // namespace dmask

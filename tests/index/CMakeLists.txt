@@ -1,0 +1,2 @@
+dmask_add_test(query_mask_test SRCS query_mask_test.cc
+  DEPS dmask_index dmask_renderer dmask_test_support opencv_imgcodecs opencv_imgproc)
