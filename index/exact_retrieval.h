@@ -1,0 +1,43 @@
+#pragma once
+
+// The paper's retrieval as a reference ("--exact"): a query mask against
+// every gallery mask of its category, by multi-scale template matching, no
+// index. Slow by design; the FLANN index is measured against it.
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "absl/status/statusor.h"
+#include "cache/cache.h"
+#include "index/template_matcher.h"
+
+namespace dmask {
+
+struct RetrievalHit {
+  int64_t model = 0;  // index in the cache
+  std::string model_id;
+  std::string category;
+  int azimuth_bin = 0;
+  int elevation_bin = 0;
+  float score = 0;  // TemplateMatcher score, in [0, 1]
+};
+
+struct RetrievalResult {
+  std::vector<RetrievalHit> hits;       // best first, at most top_k
+  std::vector<RetrievalHit> per_model;  // each model's best view, best first, at most top_k
+};
+
+struct RetrievalRequest {
+  const uint8_t* packed_query = nullptr;  // normalized to the cache's mask size
+  std::string category;                   // empty: every category
+  int top_k = 5;
+};
+
+// Scores every view of every model of the category on `threads` threads.
+// An unknown category is an error listing the cache's categories.
+absl::StatusOr<RetrievalResult> RetrieveExact(const CacheReader& cache,
+                                              const RetrievalRequest& request,
+                                              const TemplateMatchOptions& options, int threads);
+
+}  // namespace dmask
