@@ -4,10 +4,12 @@
 #include <unistd.h>
 
 #include <cstdio>
+#include <fstream>
 #include <functional>
 #include <iostream>
 #include <map>
 #include <nlohmann/json.hpp>
+#include <opencv2/imgproc.hpp>
 #include <string>
 #include <vector>
 
@@ -15,12 +17,16 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
 #include "absl/strings/str_split.h"
+#include "absl/strings/strip.h"
 #include "cache/cache.h"
 #include "cache/export.h"
 #include "cache/merge.h"
 #include "cache/precompute.h"
 #include "cli/args.h"
+#include "index/exact_retrieval.h"
+#include "index/query_mask.h"
 #include "renderer/library.h"
+#include "renderer/mask.h"
 #include "renderer/mesh_io.h"
 #include "util/file.h"
 #include "util/parallel.h"
@@ -336,6 +342,137 @@ absl::Status RunSheet(const Args& args) {
   return absl::OkStatus();
 }
 
+// ---- retrieve ------------------------------------------------------------------
+
+nlohmann::json HitsJson(const std::vector<RetrievalHit>& hits) {
+  nlohmann::json json = nlohmann::json::array();
+  for (const RetrievalHit& hit : hits) {
+    json.push_back({{"model_id", hit.model_id},
+                    {"category", hit.category},
+                    {"azimuth_bin", hit.azimuth_bin},
+                    {"elevation_bin", hit.elevation_bin},
+                    {"score", hit.score}});
+  }
+  return json;
+}
+
+// The query beside its top hits, each labelled.
+cv::Mat3b RetrievalSheet(const std::vector<uint8_t>& query, const RetrievalResult& result,
+                         const CacheReader& cache) {
+  const int size = cache.options().mask_size;
+  const int cell = std::max(size, 128);
+  const int label = 36;
+  const int count = 1 + static_cast<int>(result.hits.size());
+  cv::Mat3b sheet(cell + label, count * (cell + 4) + 4, cv::Vec3b(40, 40, 40));
+  auto place = [&](int slot, const uint8_t* packed, const std::string& line1,
+                   const std::string& line2) {
+    cv::Mat1b mask;
+    cv::resize(UnpackMask(packed, size), mask, cv::Size(cell, cell), 0, 0, cv::INTER_NEAREST);
+    cv::Mat3b colored;
+    cv::cvtColor(mask, colored, cv::COLOR_GRAY2BGR);
+    const int x = 4 + slot * (cell + 4);
+    colored.copyTo(sheet(cv::Rect(x, 0, cell, cell)));
+    cv::putText(sheet, line1, cv::Point(x, cell + 14), cv::FONT_HERSHEY_SIMPLEX, 0.35,
+                cv::Scalar(230, 230, 230), 1, cv::LINE_AA);
+    cv::putText(sheet, line2, cv::Point(x, cell + 30), cv::FONT_HERSHEY_SIMPLEX, 0.35,
+                cv::Scalar(230, 230, 230), 1, cv::LINE_AA);
+  };
+  place(0, query.data(), "query", "");
+  for (size_t i = 0; i < result.hits.size(); ++i) {
+    const RetrievalHit& hit = result.hits[i];
+    const int view = cache.options().grid.ViewIndex(hit.azimuth_bin, hit.elevation_bin);
+    auto mask = cache.Mask(hit.model, view);
+    if (!mask.ok()) continue;
+    char line2[64];
+    std::snprintf(line2, sizeof(line2), "az %d el %d  %.3f", hit.azimuth_bin, hit.elevation_bin,
+                  hit.score);
+    place(static_cast<int>(i) + 1, *mask, hit.model_id.substr(0, 22), line2);
+  }
+  return sheet;
+}
+
+absl::Status RunRetrieve(const Args& args) {
+  DMASK_ASSIGN_OR_RETURN(auto cache, OpenCache(args));
+  if (!args.Has("exact")) {
+    return absl::InvalidArgumentError(
+        "retrieve needs --exact for now: the FLANN index (dmask index build) is not built yet");
+  }
+  if (args.Has("mask") == args.Has("queries")) {
+    return absl::InvalidArgumentError("give either --mask PNG or --queries LIST");
+  }
+  RetrievalRequest request;
+  DMASK_ASSIGN_OR_RETURN(request.top_k, args.GetInt("top", 5, 1, 1000));
+  DMASK_ASSIGN_OR_RETURN(int jobs, args.GetInt("jobs", HardwareThreads(), 1, 1024));
+  QueryMaskOptions query_options;
+  query_options.mask_size = cache->options().mask_size;
+  const TemplateMatchOptions matching;
+
+  if (args.Has("mask")) {
+    DMASK_ASSIGN_OR_RETURN(std::vector<uint8_t> query,
+                           ReadAndNormalizeMask(args.Get("mask"), query_options));
+    request.packed_query = query.data();
+    request.category = args.Get("category");
+    DMASK_ASSIGN_OR_RETURN(RetrievalResult result, RetrieveExact(*cache, request, matching, jobs));
+    if (args.Has("sheet")) {
+      DMASK_RETURN_IF_ERROR(WritePng(args.Get("sheet"), RetrievalSheet(query, result, *cache)));
+    }
+    if (args.Has("json")) {
+      PrintJson({{"query", args.Get("mask")},
+                 {"category", request.category},
+                 {"hits", HitsJson(result.hits)},
+                 {"models", HitsJson(result.per_model)}});
+      return absl::OkStatus();
+    }
+    for (const RetrievalHit& hit : result.hits) {
+      std::printf("%.4f  %s  (%s)  azimuth bin %d, elevation bin %d\n", hit.score,
+                  hit.model_id.c_str(), hit.category.c_str(), hit.azimuth_bin, hit.elevation_bin);
+    }
+    return absl::OkStatus();
+  }
+
+  // Batch: one JSON object per line, in input order; a bad line gets an error
+  // object and the rest go on.
+  std::ifstream list(args.Get("queries"));
+  if (!list) {
+    return absl::NotFoundError(absl::StrCat("cannot read query list '", args.Get("queries"), "'"));
+  }
+  std::string line;
+  int failed = 0;
+  while (std::getline(list, line)) {
+    const absl::string_view trimmed = absl::StripAsciiWhitespace(line);
+    if (trimmed.empty() || trimmed[0] == '#') continue;
+    const std::vector<std::string> fields =
+        absl::StrSplit(trimmed, absl::ByAnyChar(" \t"), absl::SkipEmpty());
+    nlohmann::json json = {{"query", fields[0]}, {"category", fields.size() > 1 ? fields[1] : ""}};
+    absl::StatusOr<RetrievalResult> result =
+        absl::InvalidArgumentError(absl::StrCat("expected 'PNG [CATEGORY]', got '", trimmed, "'"));
+    std::vector<uint8_t> query;
+    if (fields.size() <= 2) {
+      auto normalized = ReadAndNormalizeMask(fields[0], query_options);
+      if (normalized.ok()) {
+        query = std::move(normalized).value();
+        request.packed_query = query.data();
+        request.category = fields.size() > 1 ? fields[1] : "";
+        result = RetrieveExact(*cache, request, matching, jobs);
+      } else {
+        result = normalized.status();
+      }
+    }
+    if (result.ok()) {
+      json["hits"] = HitsJson(result->hits);
+      json["models"] = HitsJson(result->per_model);
+    } else {
+      json["error"] = std::string(result.status().message());
+      ++failed;
+    }
+    std::cout << json.dump() << "\n" << std::flush;
+  }
+  if (failed > 0) {
+    return absl::UnknownError(absl::StrCat(failed, " queries failed (see their \"error\")"));
+  }
+  return absl::OkStatus();
+}
+
 const std::map<std::string, Command>& Commands() {
   static const auto* const kCommands = new std::map<std::string, Command>{
       {"render",
@@ -396,6 +533,24 @@ const std::map<std::string, Command>& Commands() {
         {"out"},
         {"json"},
         RunMerge}},
+      {"retrieve",
+       {"dmask retrieve --cache FILE (--mask PNG | --queries LIST) --exact [--category C] "
+        "[--top 5] [--json]",
+        "Finds the CAD models (and views) whose D-masks best explain an object mask: the mask\n"
+        "is normalized like a D-mask (tight crop, centred square, area resampling; grey >= 128\n"
+        "is the object), then scored against every view of every model of the category by\n"
+        "multi-scale template matching (score in [0, 1], 1 = identical masks).\n"
+        "  --exact              brute-force template matching, the paper's method (for now the\n"
+        "                       only mode: the FLANN index is not built yet)\n"
+        "  --mask PNG           one query\n"
+        "  --queries LIST       lines 'PNG [CATEGORY]'; one JSON object per line out, in order\n"
+        "  --category C         only models of this category\n"
+        "  --top K              hits to return (default 5); 'models' holds each model's best view\n"
+        "  --sheet PNG          a picture of the query beside its top hits (with --mask)\n"
+        "  --jobs N             threads (default: all cores)\n",
+        {"cache", "mask", "queries", "category", "top", "sheet", "jobs"},
+        {"exact", "json"},
+        RunRetrieve}},
       {"sheet",
        {"dmask sheet --cache FILE [--model ID] --out PNG [--json]",
         "Writes a contact sheet of one model's grid (default: the first model).\n",

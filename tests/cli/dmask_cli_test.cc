@@ -5,6 +5,7 @@
 #include <unistd.h>
 
 #include <nlohmann/json.hpp>
+#include <sstream>
 
 #include "tests/support/test_support.h"
 #include "util/file.h"
@@ -144,6 +145,59 @@ TEST(DmaskCliTest, PrecomputeInfoVerifyExportSheetMerge) {
       Dmask("merge --out " + dir / "m.dmask " + dir / "s0.dmask " + dir / "s1.dmask", &output), 0)
       << output;
   EXPECT_TRUE(*ReadFile(dir / "m.dmask") == *ReadFile(cache));
+}
+
+TEST(DmaskCliTest, RetrieveExactFindsTheModelOfAnExportedMask) {
+  TempDir dir;
+  const std::string library = dir / "library";
+  ::mkdir(library.c_str(), 0755);
+  ::mkdir((library + "/chair").c_str(), 0755);
+  ::mkdir((library + "/table").c_str(), 0755);
+  testing::WriteObj(testing::MakeSymmetricChair(), library + "/chair/chair.obj");
+  testing::WriteObj(testing::MakeBox({1, 0.1f, 0.6f}), library + "/table/flat.obj");
+  std::string output;
+  const std::string cache = dir / "cache.dmask";
+  ASSERT_EQ(Dmask("precompute " + library + " --cache " + cache + " --size 64", &output), 0);
+  ASSERT_EQ(Dmask("export --cache " + cache + " --out " + dir / "export", &output), 0);
+  const std::string query = dir / "export/chair/chair__chair.obj/azimuth_2_Elevation1.png";
+
+  ASSERT_EQ(Dmask("retrieve --cache " + cache + " --mask " + query +
+                      " --exact --top 2 --json --sheet " + dir / "sheet.png",
+                  &output),
+            0)
+      << output;
+  const auto json = nlohmann::json::parse(output);
+  ASSERT_EQ(json["hits"].size(), 2u);
+  EXPECT_EQ(json["hits"][0]["model_id"], "chair/chair.obj");
+  EXPECT_EQ(json["hits"][0]["azimuth_bin"], 2);
+  EXPECT_EQ(json["hits"][0]["elevation_bin"], 1);
+  EXPECT_EQ(json["models"].size(), 2u);
+  EXPECT_TRUE(FileExists(dir / "sheet.png"));
+
+  // Batch: one JSON line per query, in order, errors in place.
+  testing::WriteFile(dir / "queries.txt",
+                     query + " table\n" + dir / "missing.png\n" + query + "\n" + query + " sofa\n");
+  EXPECT_EQ(Dmask("retrieve --cache " + cache + " --queries " + dir / "queries.txt" + " --exact",
+                  &output),
+            1);
+  std::istringstream lines(output);
+  std::vector<nlohmann::json> results;
+  std::string line;
+  while (std::getline(lines, line)) {
+    if (!line.empty() && line[0] == '{') results.push_back(nlohmann::json::parse(line));
+  }
+  ASSERT_EQ(results.size(), 4u) << output;
+  EXPECT_EQ(results[0]["hits"][0]["model_id"], "table/flat.obj");
+  EXPECT_NE(results[1]["error"].get<std::string>().find("missing.png"), std::string::npos);
+  EXPECT_EQ(results[2]["hits"][0]["model_id"], "chair/chair.obj");
+  EXPECT_NE(results[3]["error"].get<std::string>().find("the cache has: chair, table"),
+            std::string::npos);
+
+  EXPECT_EQ(Dmask("retrieve --cache " + cache + " --mask " + query, &output), 2);
+  EXPECT_NE(output.find("--exact"), std::string::npos);
+  testing::WriteFile(dir / "empty.png", "");
+  EXPECT_NE(Dmask("retrieve --cache " + cache + " --mask " + dir / "empty.png --exact", &output),
+            0);
 }
 
 }  // namespace
