@@ -3,6 +3,7 @@
 #include <glob.h>
 #include <unistd.h>
 
+#include <chrono>
 #include <cstdio>
 #include <fstream>
 #include <functional>
@@ -24,6 +25,7 @@
 #include "cache/precompute.h"
 #include "cli/args.h"
 #include "index/exact_retrieval.h"
+#include "index/mask_index.h"
 #include "index/query_mask.h"
 #include "renderer/library.h"
 #include "renderer/mask.h"
@@ -391,12 +393,48 @@ cv::Mat3b RetrievalSheet(const std::vector<uint8_t>& query, const RetrievalResul
   return sheet;
 }
 
+absl::Status RunIndex(const Args& args) {
+  if (args.positionals().size() != 1 || args.positionals()[0] != "build") {
+    return absl::InvalidArgumentError("usage: dmask index build --cache FILE [--out FILE]");
+  }
+  DMASK_ASSIGN_OR_RETURN(auto cache, OpenCache(args));
+  DMASK_ASSIGN_OR_RETURN(int jobs, args.GetInt("jobs", HardwareThreads(), 1, 1024));
+  const std::string out = args.Get("out", DefaultIndexPath(cache->path()));
+  const auto start = std::chrono::steady_clock::now();
+  DMASK_RETURN_IF_ERROR(MaskIndex::Build(*cache, out, MaskIndexOptions(), jobs));
+  const double seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  const int64_t masks = cache->model_count() * cache->options().grid.views();
+  if (args.Has("json")) {
+    PrintJson({{"cache", cache->path()},
+               {"index", out},
+               {"masks", masks},
+               {"seconds", seconds},
+               {"cache_content_hash", cache->content_hash().ToHex()}});
+  } else {
+    std::cout << "indexed " << masks << " masks of " << cache->path() << " into " << out << " in "
+              << seconds << " s\n";
+  }
+  return absl::OkStatus();
+}
+
 absl::Status RunRetrieve(const Args& args) {
   DMASK_ASSIGN_OR_RETURN(auto cache, OpenCache(args));
+  std::unique_ptr<MaskIndex> index;
   if (!args.Has("exact")) {
-    return absl::InvalidArgumentError(
-        "retrieve needs --exact for now: the FLANN index (dmask index build) is not built yet");
+    const std::string path = args.Get("index", DefaultIndexPath(cache->path()));
+    if (!FileExists(path)) {
+      return absl::NotFoundError(absl::StrCat("no index at '", path,
+                                              "': build it with dmask index build --cache ",
+                                              cache->path(), ", or use --exact"));
+    }
+    DMASK_ASSIGN_OR_RETURN(index, MaskIndex::Load(path, *cache, MaskIndexOptions()));
   }
+  auto retrieve = [&](const RetrievalRequest& request,
+                      int jobs) -> absl::StatusOr<RetrievalResult> {
+    if (index != nullptr) return index->Retrieve(request);
+    return RetrieveExact(*cache, request, TemplateMatchOptions(), jobs);
+  };
   if (args.Has("mask") == args.Has("queries")) {
     return absl::InvalidArgumentError("give either --mask PNG or --queries LIST");
   }
@@ -405,14 +443,13 @@ absl::Status RunRetrieve(const Args& args) {
   DMASK_ASSIGN_OR_RETURN(int jobs, args.GetInt("jobs", HardwareThreads(), 1, 1024));
   QueryMaskOptions query_options;
   query_options.mask_size = cache->options().mask_size;
-  const TemplateMatchOptions matching;
 
   if (args.Has("mask")) {
     DMASK_ASSIGN_OR_RETURN(std::vector<uint8_t> query,
                            ReadAndNormalizeMask(args.Get("mask"), query_options));
     request.packed_query = query.data();
     request.category = args.Get("category");
-    DMASK_ASSIGN_OR_RETURN(RetrievalResult result, RetrieveExact(*cache, request, matching, jobs));
+    DMASK_ASSIGN_OR_RETURN(RetrievalResult result, retrieve(request, jobs));
     if (args.Has("sheet")) {
       DMASK_RETURN_IF_ERROR(WritePng(args.Get("sheet"), RetrievalSheet(query, result, *cache)));
     }
@@ -453,7 +490,7 @@ absl::Status RunRetrieve(const Args& args) {
         query = std::move(normalized).value();
         request.packed_query = query.data();
         request.category = fields.size() > 1 ? fields[1] : "";
-        result = RetrieveExact(*cache, request, matching, jobs);
+        result = retrieve(request, jobs);
       } else {
         result = normalized.status();
       }
@@ -533,22 +570,31 @@ const std::map<std::string, Command>& Commands() {
         {"out"},
         {"json"},
         RunMerge}},
+      {"index",
+       {"dmask index build --cache FILE [--out FILE] [--json]",
+        "Builds the retrieval index of a cache (default FILE.index): a 16x16 area descriptor of\n"
+        "every gallery mask, tied to the cache's content hash.\n",
+        {"cache", "out", "jobs"},
+        {"json"},
+        RunIndex}},
       {"retrieve",
-       {"dmask retrieve --cache FILE (--mask PNG | --queries LIST) --exact [--category C] "
+       {"dmask retrieve --cache FILE (--mask PNG | --queries LIST) [--exact] [--category C] "
         "[--top 5] [--json]",
         "Finds the CAD models (and views) whose D-masks best explain an object mask: the mask\n"
         "is normalized like a D-mask (tight crop, centred square, area resampling; grey >= 128\n"
         "is the object), then scored against every view of every model of the category by\n"
         "multi-scale template matching (score in [0, 1], 1 = identical masks).\n"
-        "  --exact              brute-force template matching, the paper's method (for now the\n"
-        "                       only mode: the FLANN index is not built yet)\n"
+        "  --exact              brute-force template matching over every gallery mask, the\n"
+        "                       paper's method; without it, the index (FILE.index) gives a\n"
+        "                       shortlist that template matching reranks\n"
+        "  --index FILE         the index to use (default: FILE.index)\n"
         "  --mask PNG           one query\n"
         "  --queries LIST       lines 'PNG [CATEGORY]'; one JSON object per line out, in order\n"
         "  --category C         only models of this category\n"
         "  --top K              hits to return (default 5); 'models' holds each model's best view\n"
         "  --sheet PNG          a picture of the query beside its top hits (with --mask)\n"
         "  --jobs N             threads (default: all cores)\n",
-        {"cache", "mask", "queries", "category", "top", "sheet", "jobs"},
+        {"cache", "mask", "queries", "category", "top", "sheet", "jobs", "index"},
         {"exact", "json"},
         RunRetrieve}},
       {"sheet",

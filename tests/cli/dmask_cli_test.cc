@@ -193,8 +193,13 @@ TEST(DmaskCliTest, RetrieveExactFindsTheModelOfAnExportedMask) {
   EXPECT_NE(results[3]["error"].get<std::string>().find("the cache has: chair, table"),
             std::string::npos);
 
-  EXPECT_EQ(Dmask("retrieve --cache " + cache + " --mask " + query, &output), 2);
-  EXPECT_NE(output.find("--exact"), std::string::npos);
+  // Without --exact the index is needed: missing, then built.
+  EXPECT_EQ(Dmask("retrieve --cache " + cache + " --mask " + query, &output), 1);
+  EXPECT_NE(output.find("dmask index build --cache"), std::string::npos) << output;
+  ASSERT_EQ(Dmask("index build --cache " + cache, &output), 0) << output;
+  ASSERT_EQ(Dmask("retrieve --cache " + cache + " --mask " + query + " --json", &output), 0)
+      << output;
+  EXPECT_EQ(nlohmann::json::parse(output)["hits"][0]["model_id"], "chair/chair.obj");
   testing::WriteFile(dir / "empty.png", "");
   EXPECT_NE(Dmask("retrieve --cache " + cache + " --mask " + dir / "empty.png --exact", &output),
             0);
