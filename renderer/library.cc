@@ -43,7 +43,7 @@ class CatalogLibrary : public Library {
   static absl::StatusOr<std::unique_ptr<Library>> Open(const std::string& path,
                                                        const LibraryOptions& options) {
     DMASK_ASSIGN_OR_RETURN(auto catalog, Sh3fCatalog::Open(path));
-    auto library = std::unique_ptr<CatalogLibrary>(new CatalogLibrary(path, options));
+    auto library = std::unique_ptr<CatalogLibrary>(new CatalogLibrary(options));
     const CategoryMap& map =
         options.category_map != nullptr ? *options.category_map : CategoryMap::Default();
     for (const auto& [id, reason] : catalog->bad_entries()) {
@@ -92,8 +92,7 @@ class CatalogLibrary : public Library {
   }
 
  private:
-  CatalogLibrary(const std::string& path, const LibraryOptions& options)
-      : Library(path), options_(options) {}
+  explicit CatalogLibrary(const LibraryOptions& options) : options_(options) {}
 
   static Hash128 HashOf(const CatalogEntry& entry, const std::string& bytes) {
     Hasher128 hasher;
@@ -114,7 +113,7 @@ class FileLibrary : public Library {
 
   static absl::StatusOr<std::unique_ptr<Library>> Open(const std::string& path, Layout layout,
                                                        const LibraryOptions& options) {
-    auto library = std::unique_ptr<FileLibrary>(new FileLibrary(path, options));
+    auto library = std::unique_ptr<FileLibrary>(new FileLibrary(options));
     if (layout == Layout::kSingleFile) {
       const size_t slash = path.rfind('/');
       const std::string name = slash == std::string::npos ? path : path.substr(slash + 1);
@@ -145,8 +144,7 @@ class FileLibrary : public Library {
   }
 
  private:
-  FileLibrary(const std::string& root, const LibraryOptions& options)
-      : Library(root), options_(options) {}
+  explicit FileLibrary(const LibraryOptions& options) : options_(options) {}
 
   void Add(const std::string& id, const std::string& path, const std::string& category) {
     if (!IsValidUtf8(path)) {

@@ -60,7 +60,6 @@ class Library {
   static absl::StatusOr<std::unique_ptr<Library>> Open(const std::string& path,
                                                        const LibraryOptions& options);
 
-  const std::string& root() const { return root_; }
   const std::vector<ModelSource>& models() const { return models_; }
   const std::vector<LeftOutModel>& left_out() const { return left_out_; }
 
@@ -70,9 +69,8 @@ class Library {
   virtual absl::StatusOr<LoadedModel> Load(const ModelSource& model) const = 0;
 
  protected:
-  explicit Library(std::string root) : root_(std::move(root)) {}
+  Library() = default;
 
-  std::string root_;
   std::vector<ModelSource> models_;
   std::vector<LeftOutModel> left_out_;
 };

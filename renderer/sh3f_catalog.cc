@@ -30,9 +30,6 @@ absl::StatusOr<std::unique_ptr<Sh3fCatalog>> Sh3fCatalog::Open(const std::string
   const std::map<std::string, std::string> properties = ParseJavaProperties(*text);
   auto catalog = std::unique_ptr<Sh3fCatalog>(new Sh3fCatalog());
   catalog->archive_ = std::move(archive);
-  if (auto it = properties.find("license"); it != properties.end()) {
-    catalog->license_ = it->second;
-  }
   auto get = [&](const std::string& key, int index) -> std::string {
     auto it = properties.find(absl::StrCat(key, "#", index));
     return it == properties.end() ? std::string() : it->second;

@@ -40,7 +40,6 @@ class Sh3fCatalog {
   const std::vector<std::pair<std::string, std::string>>& bad_entries() const {
     return bad_entries_;
   }
-  const std::string& license() const { return license_; }
 
   // The entry's model file and its side files, by entry path.
   absl::StatusOr<std::map<std::string, std::string>> ReadEntryFiles(const CatalogEntry& entry,
@@ -56,7 +55,6 @@ class Sh3fCatalog {
   std::unique_ptr<ZipArchive> archive_;
   std::vector<CatalogEntry> entries_;
   std::vector<std::pair<std::string, std::string>> bad_entries_;
-  std::string license_;
 };
 
 // Applies a catalog entry's transform to a mesh in the model file's frame.
