@@ -2,10 +2,26 @@
 
 #include <cmath>
 
+#include "absl/strings/cord.h"
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
 
 namespace dmask {
+namespace {
+
+constexpr char kUsagePayload[] = "dmask.cli/usage";
+
+}  // namespace
+
+absl::Status UsageError(absl::string_view message) {
+  absl::Status status = absl::InvalidArgumentError(message);
+  status.SetPayload(kUsagePayload, absl::Cord("1"));
+  return status;
+}
+
+bool IsUsageError(const absl::Status& status) {
+  return status.GetPayload(kUsagePayload).has_value();
+}
 
 absl::StatusOr<Args> Args::Parse(const std::vector<std::string>& argv,
                                  const std::set<std::string>& value_options,
@@ -26,16 +42,16 @@ absl::StatusOr<Args> Args::Parse(const std::vector<std::string>& argv,
       has_value = true;
     }
     if (flag_options.count(name) > 0) {
-      if (has_value) return absl::InvalidArgumentError(absl::StrCat("--", name, " takes no value"));
+      if (has_value) return UsageError(absl::StrCat("--", name, " takes no value"));
       args.flags_.insert(name);
       continue;
     }
     if (value_options.count(name) == 0) {
-      return absl::InvalidArgumentError(absl::StrCat("unknown option --", name));
+      return UsageError(absl::StrCat("unknown option --", name));
     }
     if (!has_value) {
       if (i + 1 >= argv.size()) {
-        return absl::InvalidArgumentError(absl::StrCat("--", name, " needs a value"));
+        return UsageError(absl::StrCat("--", name, " needs a value"));
       }
       value = argv[++i];
     }
@@ -58,8 +74,8 @@ absl::StatusOr<int> Args::GetInt(const std::string& name, int fallback, int min,
   if (it == values_.end()) return fallback;
   int value = 0;
   if (!absl::SimpleAtoi(it->second, &value) || value < min || value > max) {
-    return absl::InvalidArgumentError(absl::StrCat("--", name, " must be an integer in ", min, "..",
-                                                   max, ", got '", it->second, "'"));
+    return UsageError(absl::StrCat("--", name, " must be an integer in ", min, "..", max, ", got '",
+                                   it->second, "'"));
   }
   return value;
 }
@@ -71,8 +87,8 @@ absl::StatusOr<double> Args::GetDouble(const std::string& name, double fallback,
   double value = 0;
   if (!absl::SimpleAtod(it->second, &value) || !std::isfinite(value) || value < min ||
       value > max) {
-    return absl::InvalidArgumentError(absl::StrCat("--", name, " must be a number in ", min, "..",
-                                                   max, ", got '", it->second, "'"));
+    return UsageError(absl::StrCat("--", name, " must be a number in ", min, "..", max, ", got '",
+                                   it->second, "'"));
   }
   return value;
 }

@@ -13,6 +13,11 @@
 
 namespace dmask {
 
+// An error in the command line itself (exit status 2), as opposed to a
+// failure while doing the work (exit status 1).
+absl::Status UsageError(absl::string_view message);
+bool IsUsageError(const absl::Status& status);
+
 class Args {
  public:
   static absl::StatusOr<Args> Parse(const std::vector<std::string>& argv,

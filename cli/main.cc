@@ -68,7 +68,7 @@ absl::StatusOr<DMaskOptions> GridOptions(const Args& args) {
   DMASK_ASSIGN_OR_RETURN(options.mask_size, args.GetInt("size", 128, 8, 1024));
   DMASK_ASSIGN_OR_RETURN(options.distance, args.GetDouble("distance", 2.5, 1.0 + 1e-9, 1000.0));
   DMASK_ASSIGN_OR_RETURN(options.supersampling, args.GetInt("supersampling", 4, 1, 16));
-  DMASK_RETURN_IF_ERROR(options.Check());
+  if (absl::Status status = options.Check(); !status.ok()) return UsageError(status.message());
   return options;
 }
 
@@ -77,19 +77,19 @@ absl::StatusOr<MeshImportOptions> ImportOptions(const Args& args) {
   if (args.Has("max-triangles")) {
     int64_t value = 0;
     if (!absl::SimpleAtoi(args.Get("max-triangles"), &value) || value <= 0) {
-      return absl::InvalidArgumentError(absl::StrCat(
-          "--max-triangles must be a positive integer, got '", args.Get("max-triangles"), "'"));
+      return UsageError(absl::StrCat("--max-triangles must be a positive integer, got '",
+                                     args.Get("max-triangles"), "'"));
     }
     options.max_triangles = value;
   }
   DMASK_ASSIGN_OR_RETURN(options.timeout_seconds,
                          args.GetDouble("import-timeout", options.timeout_seconds, 1, 86400));
-  DMASK_RETURN_IF_ERROR(options.Check());
+  if (absl::Status status = options.Check(); !status.ok()) return UsageError(status.message());
   return options;
 }
 
 absl::Status NeedOption(const Args& args, const std::string& name) {
-  if (!args.Has(name)) return absl::InvalidArgumentError(absl::StrCat("--", name, " is required"));
+  if (!args.Has(name)) return UsageError(absl::StrCat("--", name, " is required"));
   return absl::OkStatus();
 }
 
@@ -117,7 +117,7 @@ nlohmann::json OptionsJson(const DMaskOptions& options) {
 
 absl::Status RunRender(const Args& args) {
   if (args.positionals().size() != 1) {
-    return absl::InvalidArgumentError("render takes exactly one MESH");
+    return UsageError("render takes exactly one MESH");
   }
   DMASK_RETURN_IF_ERROR(NeedOption(args, "out"));
   DMASK_ASSIGN_OR_RETURN(DMaskOptions options, GridOptions(args));
@@ -158,7 +158,7 @@ absl::Status ParseShard(const std::string& text, int* index, int* count) {
   const std::vector<std::string> parts = absl::StrSplit(text, '/');
   if (parts.size() != 2 || !absl::SimpleAtoi(parts[0], index) ||
       !absl::SimpleAtoi(parts[1], count) || *count < 1 || *index < 0 || *index >= *count) {
-    return absl::InvalidArgumentError(
+    return UsageError(
         absl::StrCat("--shard must be K/N with 0 <= K < N (K counts from 0), got '", text, "'"));
   }
   return absl::OkStatus();
@@ -307,7 +307,7 @@ absl::Status RunExport(const Args& args) {
 
 absl::Status RunMerge(const Args& args) {
   DMASK_RETURN_IF_ERROR(NeedOption(args, "out"));
-  if (args.positionals().empty()) return absl::InvalidArgumentError("merge needs SHARD files");
+  if (args.positionals().empty()) return UsageError("merge needs SHARD files");
   DMASK_ASSIGN_OR_RETURN(Hash128 content, MergeCaches(args.positionals(), args.Get("out")));
   if (args.Has("json")) {
     PrintJson({{"out", args.Get("out")}, {"content_hash", content.ToHex()}});
@@ -395,7 +395,7 @@ cv::Mat3b RetrievalSheet(const std::vector<uint8_t>& query, const RetrievalResul
 
 absl::Status RunIndex(const Args& args) {
   if (args.positionals().size() != 1 || args.positionals()[0] != "build") {
-    return absl::InvalidArgumentError("usage: dmask index build --cache FILE [--out FILE]");
+    return UsageError("usage: dmask index build --cache FILE [--out FILE]");
   }
   DMASK_ASSIGN_OR_RETURN(auto cache, OpenCache(args));
   DMASK_ASSIGN_OR_RETURN(int jobs, args.GetInt("jobs", HardwareThreads(), 1, 1024));
@@ -436,7 +436,7 @@ absl::Status RunRetrieve(const Args& args) {
     return RetrieveExact(*cache, request, TemplateMatchOptions(), jobs);
   };
   if (args.Has("mask") == args.Has("queries")) {
-    return absl::InvalidArgumentError("give either --mask PNG or --queries LIST");
+    return UsageError("give either --mask PNG or --queries LIST");
   }
   RetrievalRequest request;
   DMASK_ASSIGN_OR_RETURN(request.top_k, args.GetInt("top", 5, 1, 1000));
@@ -642,7 +642,7 @@ int Main(int argc, char** argv) {
   const absl::Status status = command.run(*args);
   if (!status.ok()) {
     std::fprintf(stderr, "dmask %s: %s\n", name.c_str(), std::string(status.message()).c_str());
-    return status.code() == absl::StatusCode::kInvalidArgument ? 2 : 1;
+    return IsUsageError(status) ? 2 : 1;
   }
   return 0;
 }

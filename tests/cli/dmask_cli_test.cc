@@ -66,6 +66,9 @@ TEST(DmaskCliTest, RuntimeFailuresExitNonZeroNamingTheFile) {
   std::string output;
   EXPECT_EQ(Dmask("render " + dir / "missing.obj --out " + dir / "o", &output), 1);
   EXPECT_NE(output.find("missing.obj"), std::string::npos);
+  testing::WriteFile(dir / "points.obj", "v 0 0 0\nv 1 0 0\np 1\n");
+  EXPECT_EQ(Dmask("render " + dir / "points.obj --out " + dir / "o", &output), 1);  // not usage
+  EXPECT_NE(output.find("no usable triangles"), std::string::npos) << output;
   testing::WriteFile(dir / "bad.dmask", "garbage");
   EXPECT_NE(Dmask("verify --cache " + dir / "bad.dmask", &output), 0);
   EXPECT_NE(output.find("bad.dmask"), std::string::npos);
