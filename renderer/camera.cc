@@ -77,6 +77,29 @@ int GridSpec::ElevationBin(double elevation_deg) const {
   return std::clamp(bin, 0, elevation_bins - 1);
 }
 
+double GridSpec::AzimuthOverlap() const {
+  if (azimuth_bins < 2) return 0.0;
+  return (360.0 / (azimuth_bins - 1) - 360.0 / azimuth_bins) / 2;
+}
+
+bool GridSpec::AzimuthCorrect(double true_azimuth_deg, int bin) const {
+  double difference = std::fmod(true_azimuth_deg - AzimuthCenter(bin), 360.0);
+  if (difference < -180.0) difference += 360.0;
+  if (difference > 180.0) difference -= 360.0;
+  return std::abs(difference) <= 180.0 / azimuth_bins + AzimuthOverlap();
+}
+
+ViewAngles AnglesFromExtrinsics(const Eigen::Matrix3d& rotation,
+                                const Eigen::Vector3d& translation) {
+  const Eigen::Vector3d center = -rotation.transpose() * translation;
+  ViewAngles angles;
+  angles.elevation_deg = std::atan2(center.y(), std::hypot(center.x(), center.z())) / kDegrees;
+  angles.azimuth_deg = std::atan2(center.x(), -center.z()) / kDegrees;
+  if (angles.azimuth_deg < 0) angles.azimuth_deg += 360.0;
+  if (angles.azimuth_deg >= 360.0) angles.azimuth_deg -= 360.0;
+  return angles;
+}
+
 absl::Status GridSpec::Check() const {
   if (azimuth_bins < 1 || azimuth_bins > 360) {
     return absl::InvalidArgumentError(

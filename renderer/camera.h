@@ -48,7 +48,21 @@ struct GridSpec {
   double ElevationCenter(int bin) const;
   int AzimuthBin(double azimuth_deg) const;
   int ElevationBin(double elevation_deg) const;
+  // The evaluation overlap o = (360/(N−1) − 360/N)/2 (0 for one bin).
+  double AzimuthOverlap() const;
+  // Whether `bin` counts as correct for a true azimuth: within half a bin
+  // plus the overlap of its centre.
+  bool AzimuthCorrect(double true_azimuth_deg, int bin) const;
   absl::Status Check() const;
 };
+
+// Azimuth and elevation (degrees) of the camera of a Pix3D annotation,
+// x_cam = R·x_obj + t, by the spec's formulas (camera centre c = −Rᵀ·t).
+struct ViewAngles {
+  double azimuth_deg = 0;  // in [0, 360)
+  double elevation_deg = 0;
+};
+ViewAngles AnglesFromExtrinsics(const Eigen::Matrix3d& rotation,
+                                const Eigen::Vector3d& translation);
 
 }  // namespace dmask

@@ -4,4 +4,4 @@ dmask_add_test(renderer_test
 dmask_add_test(mesh_io_test SRCS mesh_io_test.cc DEPS dmask_renderer dmask_test_support)
 dmask_add_test(catalog_test SRCS catalog_test.cc
   DEPS dmask_renderer dmask_test_support opencv_imgproc PkgConfig::LIBZIP)
-dmask_add_test(camera_test SRCS camera_test.cc DEPS dmask_renderer)
+dmask_add_test(camera_test SRCS camera_test.cc DEPS dmask_renderer nlohmann_json::nlohmann_json)

@@ -3,6 +3,8 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/Geometry>
+#include <fstream>
+#include <nlohmann/json.hpp>
 
 #include "renderer/mask.h"
 
@@ -56,6 +58,60 @@ TEST(GridSpecTest, BinsAndCentresFollowTheSpec) {
   GridSpec thirteen{13, 7};
   EXPECT_EQ(thirteen.AzimuthBin(360.0 / 13 * 12), 12);
   EXPECT_FALSE(GridSpec({0, 5}).Check().ok());
+}
+
+TEST(GridSpecTest, OverlapRuleOfTheSpec) {
+  const GridSpec nine;
+  EXPECT_NEAR(nine.AzimuthOverlap(), 2.5, 1e-12);
+  EXPECT_NEAR(GridSpec({5, 5}).AzimuthOverlap(), 9.0, 1e-12);
+  EXPECT_NEAR(GridSpec({13, 5}).AzimuthOverlap(), 1.1538, 1e-4);
+  EXPECT_TRUE(nine.AzimuthCorrect(21, 0));  // within 2.5 of the 20-degree border
+  EXPECT_TRUE(nine.AzimuthCorrect(21, 1));
+  EXPECT_FALSE(nine.AzimuthCorrect(23, 0));
+  EXPECT_TRUE(nine.AzimuthCorrect(23, 1));
+  EXPECT_TRUE(nine.AzimuthCorrect(358, 0));  // wraps
+  EXPECT_TRUE(nine.AzimuthCorrect(338, 0));
+  EXPECT_FALSE(nine.AzimuthCorrect(337, 0));
+  EXPECT_FALSE(nine.AzimuthCorrect(180, 0));
+}
+
+TEST(CameraTest, AnglesFromExtrinsicsInvertTheSpecCamera) {
+  for (const double azimuth : {0.0, 30.0, 145.0, 300.0}) {
+    for (const double elevation : {-5.0, 15.0, 60.0}) {
+      const CameraFrame camera = CameraFrame::Spec(azimuth, elevation, 2.0, 7.0);
+      Eigen::Matrix3d rotation;  // rows: camera axes (x right, y down, z forward)
+      rotation.row(0) = camera.right;
+      rotation.row(1) = -camera.up;
+      rotation.row(2) = camera.forward;
+      const Eigen::Vector3d translation = -rotation * camera.position;
+      const ViewAngles angles = AnglesFromExtrinsics(rotation, translation);
+      EXPECT_NEAR(angles.azimuth_deg, azimuth, 1e-9);
+      EXPECT_NEAR(angles.elevation_deg, elevation, 1e-9);
+    }
+  }
+}
+
+TEST(CameraTest, RealPix3dAnnotationsLookAtTheFrontFromSlightlyAbove) {
+  // The spec's sanity check on the Mesh R-CNN S1 test split.
+  std::ifstream file("../shared/pix3d/pix3d_s1_test.json");
+  if (!file) GTEST_SKIP() << "../shared/pix3d/pix3d_s1_test.json not found";
+  const nlohmann::json json = nlohmann::json::parse(file);
+  int total = 0, in_front = 0, low = 0;
+  for (const auto& annotation : json["annotations"]) {
+    Eigen::Matrix3d rotation;
+    Eigen::Vector3d translation;
+    for (int r = 0; r < 3; ++r) {
+      for (int c = 0; c < 3; ++c) rotation(r, c) = annotation["rot_mat"][r][c].get<double>();
+      translation[r] = annotation["trans_mat"][r].get<double>();
+    }
+    const ViewAngles angles = AnglesFromExtrinsics(rotation, translation);
+    ++total;
+    if (angles.azimuth_deg <= 60 || angles.azimuth_deg >= 300) ++in_front;
+    if (angles.elevation_deg >= 0 && angles.elevation_deg <= 40) ++low;
+  }
+  EXPECT_EQ(total, 2530);
+  EXPECT_GT(in_front, total / 2) << in_front << " of " << total;
+  EXPECT_GT(low, total / 2) << low << " of " << total;
 }
 
 TEST(MaskTest, PackAndUnpackRoundTripMostSignificantBitFirst) {
