@@ -34,8 +34,22 @@ struct RetrievalRequest {
   int top_k = 5;
 };
 
+// A scored gallery mask: entry = model · views + view.
+struct ScoredEntry {
+  int64_t entry = 0;
+  float score = 0;
+};
+
+// Rejects a request without a query or top_k, or with a category the cache
+// does not have (the error lists those it has).
+absl::Status CheckRetrievalRequest(const CacheReader& cache, const RetrievalRequest& request);
+
+// Orders scored entries best first (ties: lower entry first) into the top_k
+// hits and each model's best view (the first of its entries in that order).
+RetrievalResult RankScoredEntries(const CacheReader& cache, std::vector<ScoredEntry> scored,
+                                  int top_k);
+
 // Scores every view of every model of the category on `threads` threads.
-// An unknown category is an error listing the cache's categories.
 absl::StatusOr<RetrievalResult> RetrieveExact(const CacheReader& cache,
                                               const RetrievalRequest& request,
                                               const TemplateMatchOptions& options, int threads);

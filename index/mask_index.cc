@@ -6,10 +6,8 @@
 #include <flann/flann.hpp>
 #include <mutex>
 #include <opencv2/imgproc.hpp>
-#include <set>
 
 #include "absl/strings/str_cat.h"
-#include "absl/strings/str_join.h"
 #include "renderer/mask.h"
 #include "util/file.h"
 #include "util/parallel.h"
@@ -194,21 +192,8 @@ absl::StatusOr<std::unique_ptr<MaskIndex>> MaskIndex::Load(const std::string& pa
 }
 
 absl::StatusOr<RetrievalResult> MaskIndex::Retrieve(const RetrievalRequest& request) const {
-  if (request.packed_query == nullptr) return absl::InvalidArgumentError("no query mask");
-  if (request.top_k < 1) {
-    return absl::InvalidArgumentError(absl::StrCat("top must be positive, got ", request.top_k));
-  }
-  auto found = forests_.find(request.category);
-  if (found == forests_.end()) {
-    std::vector<std::string> categories;
-    for (const auto& [category, forest] : forests_) {
-      if (!category.empty()) categories.push_back(category);
-    }
-    return absl::InvalidArgumentError(
-        absl::StrCat("unknown category '", request.category,
-                     "'; the cache has: ", absl::StrJoin(categories, ", ")));
-  }
-  const Forest& forest = *found->second;
+  DMASK_RETURN_IF_ERROR(CheckRetrievalRequest(cache_, request));
+  const Forest& forest = *forests_.at(request.category);
   const int mask_size = cache_.options().mask_size;
   std::vector<float> descriptor =
       MaskDescriptor(request.packed_query, mask_size, options_.descriptor_side);
@@ -222,37 +207,16 @@ absl::StatusOr<RetrievalResult> MaskIndex::Retrieve(const RetrievalRequest& requ
   matching.mask_size = mask_size;
   const TemplateMatcher matcher(matching);
   const TemplateMatcher::Query query = matcher.Prepare(request.packed_query);
-  const GridSpec& grid = cache_.options().grid;
-  std::vector<RetrievalHit> candidates;
+  const int views = cache_.options().grid.views();
+  std::vector<ScoredEntry> scored;
+  scored.reserve(neighbours[0].size());
   for (const size_t position : neighbours[0]) {
     const int64_t entry = forest.entries[position];
-    RetrievalHit hit;
-    hit.model = entry / grid.views();
-    const int view = static_cast<int>(entry % grid.views());
-    DMASK_ASSIGN_OR_RETURN(const uint8_t* mask, cache_.Mask(hit.model, view));
-    hit.model_id = cache_.model(hit.model).id;
-    hit.category = cache_.model(hit.model).category;
-    hit.azimuth_bin = view / grid.elevation_bins;
-    hit.elevation_bin = view % grid.elevation_bins;
-    hit.score = matcher.Score(query, mask);
-    candidates.push_back(std::move(hit));
+    DMASK_ASSIGN_OR_RETURN(const uint8_t* mask,
+                           cache_.Mask(entry / views, static_cast<int>(entry % views)));
+    scored.push_back({entry, matcher.Score(query, mask)});
   }
-  auto better = [](const RetrievalHit& a, const RetrievalHit& b) {
-    if (a.score != b.score) return a.score > b.score;
-    if (a.model != b.model) return a.model < b.model;
-    return a.azimuth_bin * 1000 + a.elevation_bin < b.azimuth_bin * 1000 + b.elevation_bin;
-  };
-  std::sort(candidates.begin(), candidates.end(), better);
-  RetrievalResult result;
-  std::set<int64_t> seen;
-  for (const RetrievalHit& hit : candidates) {
-    if (result.hits.size() < static_cast<size_t>(request.top_k)) result.hits.push_back(hit);
-    if (result.per_model.size() < static_cast<size_t>(request.top_k) &&
-        seen.insert(hit.model).second) {
-      result.per_model.push_back(hit);
-    }
-  }
-  return result;
+  return RankScoredEntries(cache_, std::move(scored), request.top_k);
 }
 
 }  // namespace dmask
