@@ -117,7 +117,7 @@ void DMaskRenderer::Trace(const RayCaster& caster, int count, const float* xs, c
   counters_.rays += count;
 }
 
-void DMaskRenderer::PrepareVertices(const TriangleMesh& mesh) {
+void DMaskRenderer::Prepare(const TriangleMesh& mesh) {
   const size_t count = mesh.vertices.size();
   vertex_x_.resize(count);
   vertex_y_.resize(count);
@@ -131,7 +131,7 @@ void DMaskRenderer::PrepareVertices(const TriangleMesh& mesh) {
 
 void DMaskRenderer::RenderView(const RayCaster& caster, const TriangleMesh& mesh,
                                double azimuth_deg, double elevation_deg, uint8_t* packed) {
-  PrepareVertices(mesh);
+  Prepare(mesh);
   RenderPrepared(caster, azimuth_deg, elevation_deg, packed);
 }
 
@@ -242,7 +242,7 @@ void DMaskRenderer::RenderPrepared(const RayCaster& caster, double azimuth_deg,
 
 void DMaskRenderer::RenderGrid(const RayCaster& caster, const TriangleMesh& mesh, uint8_t* packed) {
   const GridSpec& grid = options_.grid;
-  PrepareVertices(mesh);
+  Prepare(mesh);
   for (int a = 0; a < grid.azimuth_bins; ++a) {
     for (int e = 0; e < grid.elevation_bins; ++e) {
       RenderPrepared(caster, grid.AzimuthCenter(a), grid.ElevationCenter(e),
@@ -260,12 +260,15 @@ absl::Status RenderDMaskGrid(const TriangleMesh& mesh, const DMaskOptions& optio
   threads = std::clamp(threads, 1, grid.views());
   std::vector<std::unique_ptr<DMaskRenderer>> renderers;
   renderers.reserve(static_cast<size_t>(threads));
-  for (int t = 0; t < threads; ++t) renderers.push_back(std::make_unique<DMaskRenderer>(options));
+  for (int t = 0; t < threads; ++t) {
+    renderers.push_back(std::make_unique<DMaskRenderer>(options));
+    renderers.back()->Prepare(mesh);
+  }
   ParallelFor(grid.views(), threads, [&](int64_t view, int worker) {
     const int a = static_cast<int>(view) / grid.elevation_bins;
     const int e = static_cast<int>(view) % grid.elevation_bins;
-    renderers[static_cast<size_t>(worker)]->RenderView(
-        *caster, mesh, grid.AzimuthCenter(a), grid.ElevationCenter(e),
+    renderers[static_cast<size_t>(worker)]->RenderPrepared(
+        *caster, grid.AzimuthCenter(a), grid.ElevationCenter(e),
         packed->data() + options.mask_bytes() * static_cast<size_t>(view));
   });
   if (counters != nullptr) {

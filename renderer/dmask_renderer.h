@@ -52,6 +52,13 @@ class DMaskRenderer {
   void RenderView(const RayCaster& caster, const TriangleMesh& mesh, double azimuth_deg,
                   double elevation_deg, uint8_t* packed);
 
+  // The same in two steps, for many views of one mesh: Prepare() copies its
+  // vertices into structure-of-arrays form (so that the per-view crop, a
+  // projection of every vertex, vectorizes); RenderPrepared() renders a view.
+  void Prepare(const TriangleMesh& mesh);
+  void RenderPrepared(const RayCaster& caster, double azimuth_deg, double elevation_deg,
+                      uint8_t* packed);
+
   // Every view of the grid, view index = GridSpec::ViewIndex, into `packed`
   // (options().grid_bytes() bytes).
   void RenderGrid(const RayCaster& caster, const TriangleMesh& mesh, uint8_t* packed);
@@ -63,12 +70,6 @@ class DMaskRenderer {
   void set_ray_log(std::vector<float>* log) { ray_log_ = log; }
 
  private:
-  // Copies the mesh's vertices into structure-of-arrays form, so that the
-  // per-view crop (a projection of every vertex) vectorizes.
-  void PrepareVertices(const TriangleMesh& mesh);
-  void RenderPrepared(const RayCaster& caster, double azimuth_deg, double elevation_deg,
-                      uint8_t* packed);
-
   // Traces `count` rays from the camera along forward + x·right + y·up with
   // x, y from `xs`, `ys`; writes 1/0 into `hits`.
   void Trace(const RayCaster& caster, int count, const float* xs, const float* ys, uint8_t* hits);
