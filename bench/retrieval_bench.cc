@@ -1,11 +1,16 @@
-// First retrieval benchmark: silhouettes of catalog models rendered at
-// off-grid views drawn from the real Pix3D poses, degraded like a detector's
-// masks at four levels, then retrieved with the index and (optionally) the
-// exact search, both with the category given; the index also without it.
+// Retrieval benchmark: silhouettes of catalog models rendered at off-grid
+// views drawn from the real Pix3D poses, with random distance, focal length
+// and in-plane rotation, degraded like a detector's masks at four levels,
+// then retrieved by every method on the same queries: the exact search (the
+// paper's brute-force template matching), the index (FLANN shortlist +
+// template matching) and FAISS on the same descriptors and shortlist size.
+// With --study, index variants (descriptors, PCA, shortlist sizes) are
+// measured too, each with an exact nearest-neighbour shortlist, to choose the
+// defaults. Timed queries run on one thread each.
 //
-//   dmask_retrieval_bench --cache C --index I --query-library L...
-//       --pix3d ../shared/pix3d/pix3d_s1_test.json [--per-level N] [--seed S] [--exact]
-// Prints a Markdown table and, with --json-out F, writes the raw figures.
+//   dmask_retrieval_bench --cache C --query-library L... --pix3d P
+//       [--per-level N] [--seed S] [--study] [--json-out F]
+// Prints Markdown tables; --json-out writes the raw figures.
 
 #include <algorithm>
 #include <chrono>
@@ -20,8 +25,11 @@
 #include <string>
 #include <vector>
 
+#include "absl/strings/str_cat.h"
 #include "cache/cache.h"
+#include "dataset/pix3d.h"
 #include "index/exact_retrieval.h"
+#include "index/gallery.h"
 #include "index/mask_index.h"
 #include "index/query_mask.h"
 #include "renderer/library.h"
@@ -114,20 +122,29 @@ double Percentile(std::vector<double> values, double p) {
   return values[std::min(values.size() - 1, static_cast<size_t>(p * values.size()))];
 }
 
-struct Tally {
-  int queries = 0, top1 = 0, top5 = 0, view = 0, category = 0;
-  std::vector<double> milliseconds;
+struct Query {
+  std::vector<uint8_t> packed;
+  std::string id, category;
+  double azimuth = 0;
+};
 
-  void Add(const RetrievalResult& result, const std::string& id, const std::string& category,
-           double azimuth, const GridSpec& grid, double ms) {
+struct Tally {
+  int queries = 0, top1 = 0, top5 = 0, view = 0, category = 0, agree = 0, in_shortlist = 0;
+  std::vector<double> milliseconds, milliseconds_open;
+
+  void Add(const RetrievalResult& with_category, const RetrievalResult& without, const Query& query,
+           const GridSpec& grid, const RetrievalResult& exact) {
     ++queries;
-    milliseconds.push_back(ms);
-    if (!result.hits.empty() && result.hits[0].category == category) ++this->category;
-    for (size_t i = 0; i < result.per_model.size() && i < 5; ++i) {
-      if (result.per_model[i].model_id != id) continue;
+    if (!without.hits.empty() && without.hits[0].category == query.category) ++category;
+    if (!with_category.per_model.empty() && !exact.per_model.empty() &&
+        with_category.per_model[0].model_id == exact.per_model[0].model_id) {
+      ++agree;
+    }
+    for (size_t i = 0; i < with_category.per_model.size() && i < 5; ++i) {
+      if (with_category.per_model[i].model_id != query.id) continue;
       if (i == 0) ++top1;
       ++top5;
-      if (grid.AzimuthCorrect(azimuth, result.per_model[i].azimuth_bin)) ++view;
+      if (grid.AzimuthCorrect(query.azimuth, with_category.per_model[i].azimuth_bin)) ++view;
     }
   }
   nlohmann::json Json() const {
@@ -137,24 +154,41 @@ struct Tally {
             {"instance_top5", rate(top5)},
             {"view_accuracy", rate(view)},
             {"category_top1", rate(category)},
+            {"agrees_with_exact_top1", rate(agree)},
+            {"exact_top1_in_shortlist", rate(in_shortlist)},
             {"p50_ms", Percentile(milliseconds, 0.5)},
-            {"p99_ms", Percentile(milliseconds, 0.99)}};
+            {"p99_ms", Percentile(milliseconds, 0.99)},
+            {"p50_ms_all_categories", Percentile(milliseconds_open, 0.5)},
+            {"p99_ms_all_categories", Percentile(milliseconds_open, 0.99)}};
   }
 };
 
+template <typename Body>
+auto Timed(const Body& body, double* milliseconds) {
+  const Clock::time_point start = Clock::now();
+  auto result = body();
+  *milliseconds = std::chrono::duration<double, std::milli>(Clock::now() - start).count();
+  return result;
+}
+
+struct Method {
+  std::string name;
+  MaskIndexOptions options;
+  std::unique_ptr<MaskIndex> index;  // null: the exact search
+  double build_seconds = 0;
+};
+
 int Run(int argc, char** argv) {
-  std::string cache_path, index_path, pix3d_path, json_out;
+  std::string cache_path, pix3d_path, json_out;
   std::vector<std::string> query_libraries;
-  int per_level = 20;
+  int per_level = 100;
   unsigned seed = 1;
-  bool exact = false;
+  bool study = false;
   for (int i = 1; i < argc; ++i) {
     const std::string arg = argv[i];
     auto next = [&]() -> std::string { return i + 1 < argc ? argv[++i] : ""; };
     if (arg == "--cache")
       cache_path = next();
-    else if (arg == "--index")
-      index_path = next();
     else if (arg == "--pix3d")
       pix3d_path = next();
     else if (arg == "--query-library")
@@ -163,8 +197,8 @@ int Run(int argc, char** argv) {
       per_level = std::stoi(next());
     else if (arg == "--seed")
       seed = static_cast<unsigned>(std::stoul(next()));
-    else if (arg == "--exact")
-      exact = true;
+    else if (arg == "--study")
+      study = true;
     else if (arg == "--json-out")
       json_out = next();
     else {
@@ -177,28 +211,10 @@ int Run(int argc, char** argv) {
     std::cerr << cache.status() << "\n";
     return 1;
   }
-  auto index = MaskIndex::Load(index_path.empty() ? DefaultIndexPath(cache_path) : index_path,
-                               **cache, MaskIndexOptions());
-  if (!index.ok()) {
-    std::cerr << index.status() << "\n";
+  auto samples = ReadPix3dAnnotations(pix3d_path);
+  if (!samples.ok() || samples->empty()) {
+    std::cerr << (samples.ok() ? "no annotations" : samples.status().ToString()) << "\n";
     return 1;
-  }
-  // Real camera angles of the Pix3D S1 test split.
-  std::ifstream pix3d_file(pix3d_path);
-  if (!pix3d_file) {
-    std::cerr << "cannot read " << pix3d_path << "\n";
-    return 1;
-  }
-  std::vector<ViewAngles> poses;
-  const nlohmann::json pix3d = nlohmann::json::parse(pix3d_file);
-  for (const auto& annotation : pix3d["annotations"]) {
-    Eigen::Matrix3d rotation;
-    Eigen::Vector3d translation;
-    for (int r = 0; r < 3; ++r) {
-      for (int c = 0; c < 3; ++c) rotation(r, c) = annotation["rot_mat"][r][c].get<double>();
-      translation[r] = annotation["trans_mat"][r].get<double>();
-    }
-    poses.push_back(AnglesFromExtrinsics(rotation, translation));
   }
   // Query models: those of the query libraries that the cache holds.
   struct QueryModel {
@@ -224,75 +240,147 @@ int Run(int argc, char** argv) {
       models.push_back(std::move(query));
     }
   }
-  if (models.empty() || poses.empty()) {
-    std::cerr << "no query models or no poses\n";
+  if (models.empty()) {
+    std::cerr << "none of the query libraries' models is in the cache\n";
     return 1;
   }
+
+  // Methods, all over the same gallery.
+  const Clock::time_point gallery_start = Clock::now();
+  auto gallery = GalleryFromCache(**cache, TemplateMatchOptions().match_size, 2);
+  if (!gallery.ok()) {
+    std::cerr << gallery.status() << "\n";
+    return 1;
+  }
+  const double gallery_seconds =
+      std::chrono::duration<double>(Clock::now() - gallery_start).count();
+  std::vector<Method> methods;
+  methods.push_back({"exact", MaskIndexOptions(), nullptr, 0});
+  methods.push_back({"index (flann)", MaskIndexOptions(), nullptr, 0});
+  {
+    MaskIndexOptions faiss;
+    faiss.search.backend = "faiss-hnsw";
+    methods.push_back({"faiss-hnsw", faiss, nullptr, 0});
+  }
+  if (study) {
+    for (const DescriptorKind kind : {DescriptorKind::kArea, DescriptorKind::kDistance}) {
+      for (const int pca : {0, 64, 32}) {
+        for (const int shortlist : {64, 32}) {
+          MaskIndexOptions variant;
+          variant.descriptor.kind = kind;
+          variant.descriptor.pca_dims = pca;
+          variant.search.backend = "faiss-flat";
+          variant.shortlist = shortlist;
+          methods.push_back({"study: " + DescriptorKindName(kind) + ", pca " + std::to_string(pca) +
+                                 ", exact NN, shortlist " + std::to_string(shortlist),
+                             variant, nullptr, 0});
+        }
+      }
+    }
+  }
+  nlohmann::json report = nlohmann::json::object();
+  std::cout << "gallery: " << gallery->size() << " masks, " << gallery->models.size()
+            << " models, made in " << gallery_seconds << " s\n\n"
+            << "| method | build s | descriptors + search MiB |\n|---|---|---|\n";
+  for (Method& method : methods) {
+    if (method.name == "exact") continue;
+    const Clock::time_point start = Clock::now();
+    auto index = MaskIndex::Create(*gallery, method.options, 2);
+    if (!index.ok()) {
+      std::cerr << method.name << ": " << index.status() << "\n";
+      return 1;
+    }
+    method.index = std::move(index).value();
+    method.build_seconds = std::chrono::duration<double>(Clock::now() - start).count();
+    const double mib = static_cast<double>(method.index->search_bytes()) / (1 << 20);
+    std::printf("| %s | %.2f | %.1f |\n", method.name.c_str(), method.build_seconds, mib);
+    report["build"][method.name] = {{"seconds", method.build_seconds}, {"search_mib", mib}};
+  }
+  std::printf("\ngallery masks at %d x %d: %.1f MiB\n\n", gallery->match_size, gallery->match_size,
+              static_cast<double>(gallery->rows.size() * sizeof(uint64_t)) / (1 << 20));
+
   std::mt19937 random(seed);
   std::uniform_real_distribution<double> unit(0, 1);
   const GridSpec& grid = (*cache)->options().grid;
   QueryMaskOptions query_options;
   query_options.mask_size = (*cache)->options().mask_size;
-  nlohmann::json report = nlohmann::json::object();
-  std::cout << "| level | method | queries | top-1 | top-5 | view acc. | category top-1 | p50 ms | "
-               "p99 ms |\n|---|---|---|---|---|---|---|---|---|\n";
+  const TemplateMatchOptions matching;
+  std::cout << "| level | method | queries | top-1 | top-5 | view acc. | category top-1 | "
+               "= exact top-1 | exact top-1 in shortlist | p50 ms | p99 ms | p50 ms all | "
+               "p99 ms all |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
   for (const Level& level : Levels()) {
-    Tally indexed, indexed_no_category, brute;
-    for (int q = 0; q < per_level; ++q) {
-      const QueryModel& query = models[random() % models.size()];
-      const ViewAngles pose = poses[random() % poses.size()];
+    std::vector<Query> queries;
+    while (static_cast<int>(queries.size()) < per_level) {
+      const QueryModel& model = models[random() % models.size()];
+      const ViewAngles pose = (*samples)[random() % samples->size()].angles;
       const double inplane = -10 + 20 * unit(random);
       const double distance = 1.8 + 2.2 * unit(random);
       const double fov = 35 + 30 * unit(random);
-      auto images = query.caster->Render(
+      auto images = model.caster->Render(
           CameraFrame::Spec(pose.azimuth_deg, pose.elevation_deg, distance, inplane),
           Intrinsics::FromVerticalFov(fov, 512, 512), false);
       if (!images.ok()) continue;
-      const cv::Mat1b degraded = Degrade(images->silhouette, level, &random);
-      auto packed = NormalizeMask(degraded, query_options);
+      auto packed = NormalizeMask(Degrade(images->silhouette, level, &random), query_options);
       if (!packed.ok()) continue;  // degraded to nothing
-      RetrievalRequest request;
-      request.packed_query = packed->data();
-      request.category = query.category;
-      auto time = [](const auto& body) {
-        const Clock::time_point start = Clock::now();
-        auto result = body();
-        return std::make_pair(
-            std::move(result),
-            std::chrono::duration<double, std::milli>(Clock::now() - start).count());
-      };
-      auto [with_category, ms] = time([&] { return (*index)->Retrieve(request); });
-      if (with_category.ok()) {
-        indexed.Add(*with_category, query.id, query.category, pose.azimuth_deg, grid, ms);
-      }
-      RetrievalRequest open = request;
-      open.category.clear();
-      auto [without, ms_without] = time([&] { return (*index)->Retrieve(open); });
-      if (without.ok()) {
-        indexed_no_category.Add(*without, query.id, query.category, pose.azimuth_deg, grid,
-                                ms_without);
-      }
-      if (exact) {
-        auto [reference, ms_exact] =
-            time([&] { return RetrieveExact(**cache, request, TemplateMatchOptions(), 2); });
-        if (reference.ok()) {
-          brute.Add(*reference, query.id, query.category, pose.azimuth_deg, grid, ms_exact);
+      queries.push_back({std::move(packed).value(), model.id, model.category, pose.azimuth_deg});
+    }
+    // The exact answers first: every method is compared with them.
+    std::vector<RetrievalResult> exact(queries.size());
+    std::vector<ScoredEntry> exact_best(queries.size());
+    for (Method& method : methods) {
+      Tally tally;
+      for (size_t q = 0; q < queries.size(); ++q) {
+        RetrievalRequest request;
+        request.packed_query = queries[q].packed.data();
+        request.mask_size = query_options.mask_size;
+        request.category = queries[q].category;
+        RetrievalRequest open = request;
+        open.category.clear();
+        double ms = 0, ms_open = 0;
+        absl::StatusOr<RetrievalResult> with_category, without;
+        if (method.index == nullptr) {
+          with_category = Timed([&] { return RetrieveExact(*gallery, request, matching, 1); }, &ms);
+          without = Timed([&] { return RetrieveExact(*gallery, open, matching, 1); }, &ms_open);
+          if (with_category.ok()) exact[q] = *with_category;
+        } else {
+          with_category = Timed([&] { return method.index->Retrieve(request); }, &ms);
+          without = Timed([&] { return method.index->Retrieve(open); }, &ms_open);
+        }
+        if (!with_category.ok() || !without.ok()) {
+          std::cerr << method.name << ": " << with_category.status() << without.status() << "\n";
+          return 1;
+        }
+        tally.milliseconds.push_back(ms);
+        tally.milliseconds_open.push_back(ms_open);
+        tally.Add(*with_category, *without, queries[q], grid, exact[q]);
+        if (method.index != nullptr && !exact[q].hits.empty()) {
+          // Is the exact search's best entry in the shortlist?
+          const RetrievalHit& best = exact[q].hits[0];
+          auto shortlist = method.index->Shortlist(request);
+          for (const int64_t entry : shortlist.ok() ? *shortlist : std::vector<int64_t>()) {
+            const GalleryEntry& e = gallery->entries[static_cast<size_t>(entry)];
+            if (e.model == best.model && e.azimuth_bin == best.azimuth_bin &&
+                e.elevation_bin == best.elevation_bin) {
+              ++tally.in_shortlist;
+              break;
+            }
+          }
         }
       }
-    }
-    auto row = [&](const std::string& method, const Tally& tally) {
       const nlohmann::json json = tally.Json();
-      report[level.name][method] = json;
-      std::printf("| %s | %s | %d | %.1f | %.1f | %.1f | %.1f | %.1f | %.1f |\n",
-                  level.name.c_str(), method.c_str(), tally.queries,
-                  json["instance_top1"].get<double>(), json["instance_top5"].get<double>(),
-                  json["view_accuracy"].get<double>(), json["category_top1"].get<double>(),
-                  json["p50_ms"].get<double>(), json["p99_ms"].get<double>());
+      report["levels"][level.name][method.name] = json;
+      std::printf(
+          "| %s | %s | %d | %.1f | %.1f | %.1f | %.1f | %.1f | %s | %.3f | %.3f | %.3f | "
+          "%.3f |\n",
+          level.name.c_str(), method.name.c_str(), tally.queries,
+          json["instance_top1"].get<double>(), json["instance_top5"].get<double>(),
+          json["view_accuracy"].get<double>(), json["category_top1"].get<double>(),
+          json["agrees_with_exact_top1"].get<double>(),
+          method.index ? absl::StrCat(json["exact_top1_in_shortlist"].get<double>()).c_str() : "",
+          json["p50_ms"].get<double>(), json["p99_ms"].get<double>(),
+          json["p50_ms_all_categories"].get<double>(), json["p99_ms_all_categories"].get<double>());
       std::fflush(stdout);
-    };
-    row("index", indexed);
-    row("index, no category", indexed_no_category);
-    if (exact) row("exact", brute);
+    }
   }
   if (!json_out.empty()) std::ofstream(json_out) << report.dump(2) << "\n";
   return 0;

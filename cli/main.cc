@@ -358,20 +358,19 @@ nlohmann::json HitsJson(const std::vector<RetrievalHit>& hits) {
   return json;
 }
 
-// The query beside its top hits, each labelled.
-cv::Mat3b RetrievalSheet(const std::vector<uint8_t>& query, const RetrievalResult& result,
-                         const CacheReader& cache) {
-  const int size = cache.options().mask_size;
-  const int cell = std::max(size, 128);
+// The query beside its top hits (the gallery's R×R masks), each labelled.
+cv::Mat3b RetrievalSheet(const std::vector<uint8_t>& query, int query_size,
+                         const RetrievalResult& result, const Gallery& gallery) {
+  const int cell = 128;
   const int label = 36;
   const int count = 1 + static_cast<int>(result.hits.size());
   cv::Mat3b sheet(cell + label, count * (cell + 4) + 4, cv::Vec3b(40, 40, 40));
-  auto place = [&](int slot, const uint8_t* packed, const std::string& line1,
+  auto place = [&](int slot, const cv::Mat1b& mask, const std::string& line1,
                    const std::string& line2) {
-    cv::Mat1b mask;
-    cv::resize(UnpackMask(packed, size), mask, cv::Size(cell, cell), 0, 0, cv::INTER_NEAREST);
+    cv::Mat1b scaled;
+    cv::resize(mask, scaled, cv::Size(cell, cell), 0, 0, cv::INTER_NEAREST);
     cv::Mat3b colored;
-    cv::cvtColor(mask, colored, cv::COLOR_GRAY2BGR);
+    cv::cvtColor(scaled, colored, cv::COLOR_GRAY2BGR);
     const int x = 4 + slot * (cell + 4);
     colored.copyTo(sheet(cv::Rect(x, 0, cell, cell)));
     cv::putText(sheet, line1, cv::Point(x, cell + 14), cv::FONT_HERSHEY_SIMPLEX, 0.35,
@@ -379,79 +378,149 @@ cv::Mat3b RetrievalSheet(const std::vector<uint8_t>& query, const RetrievalResul
     cv::putText(sheet, line2, cv::Point(x, cell + 30), cv::FONT_HERSHEY_SIMPLEX, 0.35,
                 cv::Scalar(230, 230, 230), 1, cv::LINE_AA);
   };
-  place(0, query.data(), "query", "");
+  place(0, UnpackMask(query.data(), query_size), "query", "");
+  // The first gallery entry of each hit's model and bins.
   for (size_t i = 0; i < result.hits.size(); ++i) {
     const RetrievalHit& hit = result.hits[i];
-    const int view = cache.options().grid.ViewIndex(hit.azimuth_bin, hit.elevation_bin);
-    auto mask = cache.Mask(hit.model, view);
-    if (!mask.ok()) continue;
-    char line2[64];
-    std::snprintf(line2, sizeof(line2), "az %d el %d  %.3f", hit.azimuth_bin, hit.elevation_bin,
-                  hit.score);
-    place(static_cast<int>(i) + 1, *mask, hit.model_id.substr(0, 22), line2);
+    for (int64_t entry = 0; entry < gallery.size(); ++entry) {
+      const GalleryEntry& e = gallery.entries[static_cast<size_t>(entry)];
+      if (e.model != hit.model || e.azimuth_bin != hit.azimuth_bin ||
+          e.elevation_bin != hit.elevation_bin) {
+        continue;
+      }
+      const int size = gallery.match_size;
+      cv::Mat1b mask(size, size);
+      for (int y = 0; y < size; ++y) {
+        for (int x = 0; x < size; ++x) mask(y, x) = ((gallery.Rows(entry)[y] >> x) & 1) ? 255 : 0;
+      }
+      char line2[64];
+      std::snprintf(line2, sizeof(line2), "az %d el %d  %.3f", hit.azimuth_bin, hit.elevation_bin,
+                    hit.score);
+      place(static_cast<int>(i) + 1, mask, hit.model_id.substr(0, 22), line2);
+      break;
+    }
   }
   return sheet;
 }
 
+absl::StatusOr<MaskIndexOptions> IndexOptionsFromArgs(const Args& args) {
+  MaskIndexOptions options;
+  if (args.Has("descriptor")) {
+    DMASK_ASSIGN_OR_RETURN(options.descriptor.kind, ParseDescriptorKind(args.Get("descriptor")));
+  }
+  DMASK_ASSIGN_OR_RETURN(options.descriptor.side,
+                         args.GetInt("descriptor-side", options.descriptor.side, 2, 64));
+  DMASK_ASSIGN_OR_RETURN(options.descriptor.pca_dims,
+                         args.GetInt("pca", options.descriptor.pca_dims, 0, 4096));
+  DMASK_ASSIGN_OR_RETURN(options.matching.match_size,
+                         args.GetInt("match-size", options.matching.match_size, 8, 64));
+  DMASK_ASSIGN_OR_RETURN(options.shortlist, args.GetInt("shortlist", options.shortlist, 1, 100000));
+  options.search.backend = args.Get("backend", options.search.backend);
+  if (absl::Status status = options.Check(); !status.ok()) return UsageError(status.message());
+  return options;
+}
+
 absl::Status RunIndex(const Args& args) {
   if (args.positionals().size() != 1 || args.positionals()[0] != "build") {
-    return UsageError("usage: dmask index build --cache FILE [--out FILE]");
+    return UsageError(
+        "usage: dmask index build (--cache FILE | --annotations JSON --root DIR --out FILE)");
   }
-  DMASK_ASSIGN_OR_RETURN(auto cache, OpenCache(args));
+  if (args.Has("cache") == args.Has("annotations")) {
+    return UsageError("give either --cache FILE or --annotations JSON");
+  }
   DMASK_ASSIGN_OR_RETURN(int jobs, args.GetInt("jobs", HardwareThreads(), 1, 1024));
-  const std::string out = args.Get("out", DefaultIndexPath(cache->path()));
+  DMASK_ASSIGN_OR_RETURN(const MaskIndexOptions options, IndexOptionsFromArgs(args));
   const auto start = std::chrono::steady_clock::now();
-  DMASK_RETURN_IF_ERROR(MaskIndex::Build(*cache, out, MaskIndexOptions(), jobs));
+  std::string out;
+  absl::StatusOr<Gallery> gallery;
+  if (args.Has("cache")) {
+    DMASK_ASSIGN_OR_RETURN(auto cache, OpenCache(args));
+    out = args.Get("out", DefaultIndexPath(cache->path()));
+    gallery = GalleryFromCache(*cache, options.matching.match_size, jobs);
+  } else {
+    if (!args.Has("out") || !args.Has("root")) {
+      return UsageError("an index of --annotations needs --root DIR and --out FILE");
+    }
+    out = args.Get("out");
+    GridSpec grid;
+    DMASK_ASSIGN_OR_RETURN(grid.azimuth_bins, args.GetInt("azimuth-bins", 9, 1, 360));
+    DMASK_ASSIGN_OR_RETURN(grid.elevation_bins, args.GetInt("elevation-bins", 5, 1, 100));
+    gallery = GalleryFromAnnotations(args.Get("annotations"), args.Get("root"), grid,
+                                     QueryMaskOptions(), options.matching.match_size, jobs);
+  }
+  DMASK_RETURN_IF_ERROR(gallery.status());
+  const int64_t masks = gallery->size();
+  const std::string source = gallery->source_path, source_hash = gallery->source.ToHex();
+  DMASK_ASSIGN_OR_RETURN(auto index, MaskIndex::Create(std::move(gallery).value(), options, jobs));
+  DMASK_RETURN_IF_ERROR(index->Save(out));
   const double seconds =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-  const int64_t masks = cache->model_count() * cache->options().grid.views();
   if (args.Has("json")) {
-    PrintJson({{"cache", cache->path()},
+    PrintJson({{"source", source},
                {"index", out},
                {"masks", masks},
+               {"descriptor", DescriptorKindName(options.descriptor.kind)},
+               {"dims", options.descriptor.dims()},
                {"seconds", seconds},
-               {"cache_content_hash", cache->content_hash().ToHex()}});
+               {"source_hash", source_hash}});
   } else {
-    std::cout << "indexed " << masks << " masks of " << cache->path() << " into " << out << " in "
+    std::cout << "indexed " << masks << " masks of " << source << " into " << out << " in "
               << seconds << " s\n";
   }
   return absl::OkStatus();
 }
 
 absl::Status RunRetrieve(const Args& args) {
-  DMASK_ASSIGN_OR_RETURN(auto cache, OpenCache(args));
+  if (!args.Has("cache") && !args.Has("index")) {
+    return UsageError("give --cache FILE (its index, or --exact) or --index FILE");
+  }
+  DMASK_ASSIGN_OR_RETURN(const MaskIndexOptions options, IndexOptionsFromArgs(args));
+  DMASK_ASSIGN_OR_RETURN(int jobs, args.GetInt("jobs", HardwareThreads(), 1, 1024));
+  std::unique_ptr<CacheReader> cache;
+  if (args.Has("cache")) {
+    DMASK_ASSIGN_OR_RETURN(cache, OpenCache(args));
+  }
   std::unique_ptr<MaskIndex> index;
-  if (!args.Has("exact")) {
-    const std::string path = args.Get("index", DefaultIndexPath(cache->path()));
+  Gallery cache_gallery;  // --exact on a cache without an index
+  if (args.Has("index") || !args.Has("exact")) {
+    const std::string path = args.Get("index", cache ? DefaultIndexPath(cache->path()) : "");
     if (!FileExists(path)) {
       return absl::NotFoundError(absl::StrCat("no index at '", path,
                                               "': build it with dmask index build --cache ",
-                                              cache->path(), ", or use --exact"));
+                                              cache ? cache->path() : "FILE", ", or use --exact"));
     }
-    DMASK_ASSIGN_OR_RETURN(index, MaskIndex::Load(path, *cache, MaskIndexOptions()));
+    if (cache) {
+      DMASK_ASSIGN_OR_RETURN(index, MaskIndex::LoadForCache(path, *cache, options));
+    } else {
+      DMASK_ASSIGN_OR_RETURN(index, MaskIndex::Load(path, options));
+    }
+  } else {
+    DMASK_ASSIGN_OR_RETURN(cache_gallery,
+                           GalleryFromCache(*cache, options.matching.match_size, jobs));
   }
-  auto retrieve = [&](const RetrievalRequest& request,
-                      int jobs) -> absl::StatusOr<RetrievalResult> {
-    if (index != nullptr) return index->Retrieve(request);
-    return RetrieveExact(*cache, request, TemplateMatchOptions(), jobs);
+  const Gallery& gallery = index ? index->gallery() : cache_gallery;
+  auto retrieve = [&](const RetrievalRequest& request) -> absl::StatusOr<RetrievalResult> {
+    if (args.Has("exact")) return RetrieveExact(gallery, request, options.matching, jobs);
+    return index->Retrieve(request);
   };
   if (args.Has("mask") == args.Has("queries")) {
     return UsageError("give either --mask PNG or --queries LIST");
   }
   RetrievalRequest request;
   DMASK_ASSIGN_OR_RETURN(request.top_k, args.GetInt("top", 5, 1, 1000));
-  DMASK_ASSIGN_OR_RETURN(int jobs, args.GetInt("jobs", HardwareThreads(), 1, 1024));
   QueryMaskOptions query_options;
-  query_options.mask_size = cache->options().mask_size;
+  query_options.mask_size = cache ? cache->options().mask_size : query_options.mask_size;
+  request.mask_size = query_options.mask_size;
 
   if (args.Has("mask")) {
     DMASK_ASSIGN_OR_RETURN(std::vector<uint8_t> query,
                            ReadAndNormalizeMask(args.Get("mask"), query_options));
     request.packed_query = query.data();
     request.category = args.Get("category");
-    DMASK_ASSIGN_OR_RETURN(RetrievalResult result, retrieve(request, jobs));
+    DMASK_ASSIGN_OR_RETURN(RetrievalResult result, retrieve(request));
     if (args.Has("sheet")) {
-      DMASK_RETURN_IF_ERROR(WritePng(args.Get("sheet"), RetrievalSheet(query, result, *cache)));
+      DMASK_RETURN_IF_ERROR(
+          WritePng(args.Get("sheet"), RetrievalSheet(query, request.mask_size, result, gallery)));
     }
     if (args.Has("json")) {
       PrintJson({{"query", args.Get("mask")},
@@ -490,7 +559,7 @@ absl::Status RunRetrieve(const Args& args) {
         query = std::move(normalized).value();
         request.packed_query = query.data();
         request.category = fields.size() > 1 ? fields[1] : "";
-        result = retrieve(request, jobs);
+        result = retrieve(request);
       } else {
         result = normalized.status();
       }
@@ -509,6 +578,12 @@ absl::Status RunRetrieve(const Args& args) {
   }
   return absl::OkStatus();
 }
+
+constexpr char kIndexHelp[] =
+    "  --descriptor D       distance (default) or area, on D x D cells (--descriptor-side 16)\n"
+    "  --pca N              keep N principal components (default 64; 0 keeps all)\n"
+    "  --match-size R       masks are matched at R x R (default 64, at most 64)\n"
+    "  --jobs N             threads (default: all cores)\n";
 
 const std::map<std::string, Command>& Commands() {
   static const auto* const kCommands = new std::map<std::string, Command>{
@@ -571,30 +646,40 @@ const std::map<std::string, Command>& Commands() {
         {"json"},
         RunMerge}},
       {"index",
-       {"dmask index build --cache FILE [--out FILE] [--json]",
-        "Builds the retrieval index of a cache (default FILE.index): a 16x16 area descriptor of\n"
-        "every gallery mask, tied to the cache's content hash.\n",
-        {"cache", "out", "jobs"},
+       {"dmask index build (--cache FILE | --annotations JSON --root DIR --out FILE) [--json]",
+        "Builds a retrieval index (default FILE.index for a cache): the gallery's masks at\n"
+        "R x R, a descriptor of each for the shortlist, and the identity of the source.\n"
+        "  --cache FILE         gallery: every view of every model of the cache\n"
+        "  --annotations JSON   gallery: the object masks of a pix3d.json or Mesh R-CNN split,\n"
+        "                       read under --root DIR, binned by their annotated poses\n"
+        "                       (--azimuth-bins 9, --elevation-bins 5)\n" +
+            std::string(kIndexHelp),
+        {"cache", "annotations", "root", "out", "jobs", "azimuth-bins", "elevation-bins",
+         "descriptor", "descriptor-side", "pca", "match-size", "shortlist", "backend"},
         {"json"},
         RunIndex}},
       {"retrieve",
-       {"dmask retrieve --cache FILE (--mask PNG | --queries LIST) [--exact] [--category C] "
-        "[--top 5] [--json]",
-        "Finds the CAD models (and views) whose D-masks best explain an object mask: the mask\n"
+       {"dmask retrieve (--cache FILE | --index FILE) (--mask PNG | --queries LIST) [--exact] "
+        "[--category C] [--top 5] [--json]",
+        "Finds the CAD models (and views) whose masks best explain an object mask: the mask\n"
         "is normalized like a D-mask (tight crop, centred square, area resampling; grey >= 128\n"
-        "is the object), then scored against every view of every model of the category by\n"
-        "multi-scale template matching (score in [0, 1], 1 = identical masks).\n"
+        "is the object), then scored against gallery masks of the category by multi-scale\n"
+        "template matching (normalized cross-correlation at the best scale and shift, in\n"
+        "[0, 1], 1 = identical masks; comparable across queries).\n"
         "  --exact              brute-force template matching over every gallery mask, the\n"
-        "                       paper's method; without it, the index (FILE.index) gives a\n"
-        "                       shortlist that template matching reranks\n"
-        "  --index FILE         the index to use (default: FILE.index)\n"
+        "                       paper's method; without it, the index gives a shortlist that\n"
+        "                       template matching reranks\n"
+        "  --index FILE         the index to use (default: FILE.index of --cache)\n"
         "  --mask PNG           one query\n"
         "  --queries LIST       lines 'PNG [CATEGORY]'; one JSON object per line out, in order\n"
         "  --category C         only models of this category\n"
         "  --top K              hits to return (default 5); 'models' holds each model's best view\n"
+        "  --shortlist N        candidates reranked (default 64)\n"
+        "  --backend B          shortlist search: flann (default), faiss-hnsw, faiss-flat\n"
         "  --sheet PNG          a picture of the query beside its top hits (with --mask)\n"
         "  --jobs N             threads (default: all cores)\n",
-        {"cache", "mask", "queries", "category", "top", "sheet", "jobs", "index"},
+        {"cache", "mask", "queries", "category", "top", "sheet", "jobs", "index", "shortlist",
+         "backend"},
         {"exact", "json"},
         RunRetrieve}},
       {"sheet",

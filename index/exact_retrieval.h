@@ -1,21 +1,22 @@
 #pragma once
 
-// The paper's retrieval as a reference ("--exact"): a query mask against
-// every gallery mask of its category, by multi-scale template matching, no
-// index. Slow by design; the FLANN index is measured against it.
+// Retrieval requests and results, and the paper's retrieval as a reference
+// ("--exact"): a query mask against every gallery mask of its category by
+// multi-scale template matching, no index. The FLANN index is measured
+// against it.
 
 #include <cstdint>
 #include <string>
 #include <vector>
 
 #include "absl/status/statusor.h"
-#include "cache/cache.h"
+#include "index/gallery.h"
 #include "index/template_matcher.h"
 
 namespace dmask {
 
 struct RetrievalHit {
-  int64_t model = 0;  // index in the cache
+  int64_t model = 0;  // into Gallery::models
   std::string model_id;
   std::string category;
   int azimuth_bin = 0;
@@ -29,28 +30,28 @@ struct RetrievalResult {
 };
 
 struct RetrievalRequest {
-  const uint8_t* packed_query = nullptr;  // normalized to the cache's mask size
+  const uint8_t* packed_query = nullptr;  // S×S, normalized (index/query_mask.h)
+  int mask_size = 128;                    // S
   std::string category;                   // empty: every category
   int top_k = 5;
 };
 
-// A scored gallery mask: entry = model · views + view.
 struct ScoredEntry {
-  int64_t entry = 0;
+  int64_t entry = 0;  // into Gallery::entries
   float score = 0;
 };
 
-// Rejects a request without a query or top_k, or with a category the cache
-// does not have (the error lists those it has).
-absl::Status CheckRetrievalRequest(const CacheReader& cache, const RetrievalRequest& request);
+// Rejects a request without a query or top_k, or with a category the
+// gallery does not have (the error lists those it has).
+absl::Status CheckRetrievalRequest(const Gallery& gallery, const RetrievalRequest& request);
 
 // Orders scored entries best first (ties: lower entry first) into the top_k
 // hits and each model's best view (the first of its entries in that order).
-RetrievalResult RankScoredEntries(const CacheReader& cache, std::vector<ScoredEntry> scored,
+RetrievalResult RankScoredEntries(const Gallery& gallery, std::vector<ScoredEntry> scored,
                                   int top_k);
 
-// Scores every view of every model of the category on `threads` threads.
-absl::StatusOr<RetrievalResult> RetrieveExact(const CacheReader& cache,
+// Scores every entry of the category on `threads` threads.
+absl::StatusOr<RetrievalResult> RetrieveExact(const Gallery& gallery,
                                               const RetrievalRequest& request,
                                               const TemplateMatchOptions& options, int threads);
 

@@ -1,19 +1,18 @@
 #pragma once
 
-// The retrieval index of a cache: a descriptor of every gallery mask (every
-// view of every model) in FLANN randomized k-d trees, one forest per
-// category and one over all. A query's descriptor finds a shortlist, and
-// multi-scale template matching (index/template_matcher.h) reranks it, so
-// scores mean what the exact retrieval's mean.
+// The retrieval index of a gallery (index/gallery.h): a descriptor of every
+// gallery mask (index/descriptor.h) in a nearest-neighbour structure, one per
+// category and one over all (index/neighbour_search.h). A query's descriptor
+// finds a shortlist, and multi-scale template matching
+// (index/template_matcher.h) reranks it, so scores mean what the exact
+// retrieval's mean, and the index returns the exact retrieval's answer
+// whenever that answer is in the shortlist.
 //
-// Descriptor: the mask area-averaged to D×D cells (D = 16 by default): each
-// value is the covered fraction of its cell, compared by L2 distance.
-//
-// The index file holds the descriptors and the content hash of the cache it
-// was built from; Load() refuses it when the cache has changed since. The
-// k-d trees are rebuilt at load with a fixed seed (well under a second for
-// the default catalogs), so results are deterministic. Thread safe once
-// loaded; Retrieve() may run concurrently.
+// The index file (docs/index-format.md) holds the gallery (masks at R×R),
+// the descriptors and the identity of the source the gallery was made from;
+// LoadForCache() refuses an index whose cache has changed since. Search
+// structures are rebuilt at load (well under a second for the default
+// catalogs). Thread safe once made; Retrieve() may run concurrently.
 
 #include <map>
 #include <memory>
@@ -22,50 +21,60 @@
 
 #include "absl/status/statusor.h"
 #include "cache/cache.h"
+#include "index/descriptor.h"
 #include "index/exact_retrieval.h"
+#include "index/gallery.h"
+#include "index/neighbour_search.h"
 #include "index/template_matcher.h"
 
 namespace dmask {
 
 struct MaskIndexOptions {
-  int descriptor_side = 16;  // D
-  int trees = 4;             // randomized k-d trees per forest
-  int checks = 256;          // leaves visited per query
-  int shortlist = 64;        // candidates reranked by template matching
-  TemplateMatchOptions matching;
+  DescriptorOptions descriptor;  // used when building; a loaded index keeps its own
+  NeighbourSearchOptions search;
+  int shortlist = 64;             // candidates reranked by template matching
+  TemplateMatchOptions matching;  // match_size is the gallery's
 
   absl::Status Check() const;
 };
-
-// Area fractions of D×D cells of a packed S×S mask.
-std::vector<float> MaskDescriptor(const uint8_t* packed, int mask_size, int side);
 
 class MaskIndex {
  public:
   ~MaskIndex();
 
-  // Computes every gallery descriptor of `cache` and writes the index file.
-  static absl::Status Build(const CacheReader& cache, const std::string& path,
-                            const MaskIndexOptions& options, int threads);
-  // Loads an index for `cache`, which must outlive it.
+  // Computes the descriptors of `gallery` on `threads` threads.
+  static absl::StatusOr<std::unique_ptr<MaskIndex>> Create(Gallery gallery,
+                                                           const MaskIndexOptions& options,
+                                                           int threads);
+  // Writes the index file atomically.
+  absl::Status Save(const std::string& path) const;
   static absl::StatusOr<std::unique_ptr<MaskIndex>> Load(const std::string& path,
-                                                         const CacheReader& cache,
                                                          const MaskIndexOptions& options);
+  // Load(), then refuses the index unless it was built from `cache` as it is.
+  static absl::StatusOr<std::unique_ptr<MaskIndex>> LoadForCache(const std::string& path,
+                                                                 const CacheReader& cache,
+                                                                 const MaskIndexOptions& options);
 
   absl::StatusOr<RetrievalResult> Retrieve(const RetrievalRequest& request) const;
+  // The shortlist alone: gallery entries, nearest descriptor first.
+  absl::StatusOr<std::vector<int64_t>> Shortlist(const RetrievalRequest& request) const;
 
-  int64_t size() const { return count_; }
+  const Gallery& gallery() const { return gallery_; }
+  const DescriptorOptions& descriptor_options() const { return options_.descriptor; }
+  // Descriptors and search structures, without the gallery masks.
+  int64_t search_bytes() const;
 
  private:
-  struct Forest;
-  MaskIndex(const CacheReader& cache, const MaskIndexOptions& options);
+  struct Category;
+  MaskIndex(Gallery gallery, const MaskIndexOptions& options);
+  absl::Status BuildSearch();
+  std::vector<float> QueryDescriptor(const RetrievalRequest& request) const;
 
-  const CacheReader& cache_;
+  Gallery gallery_;
   MaskIndexOptions options_;
-  int64_t count_ = 0;
-  int dims_ = 0;
-  std::vector<float> descriptors_;  // count × dims, entry = model·views + view
-  std::map<std::string, std::unique_ptr<Forest>> forests_;  // "" = all categories
+  Projection projection_;                                        // empty without PCA
+  std::vector<float> descriptors_;                               // gallery size × dims
+  std::map<std::string, std::unique_ptr<Category>> categories_;  // "" = all
 };
 
 // "CACHE.index": where `dmask index build` puts the index of CACHE.

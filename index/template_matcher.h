@@ -1,18 +1,24 @@
 #pragma once
 
-// Multi-scale template matching of normalized masks, the paper's retrieval
-// (OpenCV matchTemplate at several scales). The score of a query against a
-// gallery mask is the best normalized cross-correlation (TM_CCORR_NORMED)
-// over the scales and the shifts the scale allows: for binary masks that is
-// |A ∩ B| / sqrt(|A|·|B|) at the best alignment, in [0, 1], 1 for identical
-// masks, so scores compare across queries and galleries.
+// Multi-scale template matching of masks, the paper's retrieval score. The
+// score of a query against a gallery mask is the best normalized
+// cross-correlation (OpenCV's TM_CCORR_NORMED) over the scales and over every
+// shift each scale allows: for binary masks that is |A ∩ B| / sqrt(|A|·|B|)
+// at the best alignment (B restricted to the window under A), in [0, 1], 1
+// for identical masks, 0 when nothing overlaps. Scores compare across queries
+// and galleries.
 //
-// At scale s < 1 the query shrinks to s·S and slides over the gallery mask;
-// at s > 1 the gallery mask shrinks to S/s and slides over the query; s = 1
-// overlays them. Thread safe: Score() keeps no state.
+// Masks are matched at R×R (R = match_size ≤ 64), reduced from the cache's
+// S×S by area (a pixel is set when at least half of it is covered), one
+// 64-bit word per row, column x in bit x. At scale s the query is resampled
+// to n = round(s·R) from its S×S mask; when n ≤ R it slides over the gallery
+// mask, when n > R the gallery mask slides over it. The counts are popcounts
+// of ANDed rows, so a score equals cv::matchTemplate's on the same binary
+// images (tests/index/template_matcher_test.cc checks that) at a small
+// fraction of its cost; every shift the query needs is prepared once, so
+// Score() touches only the gallery rows. Thread safe: Score() keeps no state.
 
 #include <cstdint>
-#include <opencv2/core.hpp>
 #include <vector>
 
 #include "absl/status/status.h"
@@ -20,29 +26,48 @@
 namespace dmask {
 
 struct TemplateMatchOptions {
-  int mask_size = 128;
-  // Relative scales of query to gallery; the default covers 0.8–1.25.
+  // R: masks are compared at R×R.
+  int match_size = 64;
+  // Relative scales of the query to the gallery mask; the default covers
+  // 0.8–1.25 in steps of about 12 %.
   std::vector<double> scales = {0.8, 0.89, 1.0, 1.12, 1.25};
 
   absl::Status Check() const;
 };
 
+// Reduces a packed S×S mask (renderer/mask.h layout) to `size` rows of
+// `size` bits by area; `rows` holds `size` words.
+void ReduceMaskRows(const uint8_t* packed, int mask_size, int size, uint64_t* rows);
+
 class TemplateMatcher {
  public:
+  // `options` must pass Check().
   explicit TemplateMatcher(const TemplateMatchOptions& options);
 
-  // Prepares a packed query (renderer/mask.h layout) once for many scores.
-  struct Query {
-    cv::Mat1f full;                 // S×S, 0/1
-    std::vector<cv::Mat1f> shrunk;  // one per scale < 1
-  };
-  Query Prepare(const uint8_t* packed_query) const;
+  struct Query;
+  // Prepares a packed S×S query for many scores.
+  Query Prepare(const uint8_t* packed_query, int mask_size) const;
+  // Best score of the query against gallery rows (match_size words).
+  float Score(const Query& query, const uint64_t* gallery_rows) const;
 
-  // Best score of the query against one packed gallery mask.
-  float Score(const Query& query, const uint8_t* packed_gallery) const;
+  int match_size() const { return options_.match_size; }
 
  private:
   TemplateMatchOptions options_;
+};
+
+struct TemplateMatcher::Query {
+  struct Scale {
+    int side = 0;    // n
+    int shifts = 0;  // |R − n| + 1 positions along each axis
+    // n ≤ R: the query's rows moved right by dx, shifts × n words.
+    // n > R: the query's rows moved left by dx, cut to R bits, shifts × n words.
+    std::vector<uint64_t> rows;
+    int64_t query_count = 0;  // n ≤ R: set pixels of the query
+    // n > R: set pixels of the query under the gallery at (dx, dy), shifts² values.
+    std::vector<int32_t> window_counts;
+  };
+  std::vector<Scale> scales;
 };
 
 }  // namespace dmask

@@ -3,6 +3,7 @@ dmask_add_library(dmask_test_support SRCS support/test_support.cc DEPS dmask_ren
 add_subdirectory(util)
 add_subdirectory(renderer)
 add_subdirectory(cache)
+add_subdirectory(dataset)
 add_subdirectory(index)
 add_subdirectory(cli)
 add_test(NAME clang_format COMMAND bash ${PROJECT_SOURCE_DIR}/scripts/lint.sh

@@ -193,7 +193,7 @@ TEST(DmaskCliTest, RetrieveExactFindsTheModelOfAnExportedMask) {
   EXPECT_EQ(results[0]["hits"][0]["model_id"], "table/flat.obj");
   EXPECT_NE(results[1]["error"].get<std::string>().find("missing.png"), std::string::npos);
   EXPECT_EQ(results[2]["hits"][0]["model_id"], "chair/chair.obj");
-  EXPECT_NE(results[3]["error"].get<std::string>().find("the cache has: chair, table"),
+  EXPECT_NE(results[3]["error"].get<std::string>().find("the gallery has: chair, table"),
             std::string::npos);
 
   // Without --exact the index is needed: missing, then built.

@@ -3,8 +3,6 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/Geometry>
-#include <fstream>
-#include <nlohmann/json.hpp>
 
 #include "renderer/mask.h"
 
@@ -89,29 +87,6 @@ TEST(CameraTest, AnglesFromExtrinsicsInvertTheSpecCamera) {
       EXPECT_NEAR(angles.elevation_deg, elevation, 1e-9);
     }
   }
-}
-
-TEST(CameraTest, RealPix3dAnnotationsLookAtTheFrontFromSlightlyAbove) {
-  // The spec's sanity check on the Mesh R-CNN S1 test split.
-  std::ifstream file("../shared/pix3d/pix3d_s1_test.json");
-  if (!file) GTEST_SKIP() << "../shared/pix3d/pix3d_s1_test.json not found";
-  const nlohmann::json json = nlohmann::json::parse(file);
-  int total = 0, in_front = 0, low = 0;
-  for (const auto& annotation : json["annotations"]) {
-    Eigen::Matrix3d rotation;
-    Eigen::Vector3d translation;
-    for (int r = 0; r < 3; ++r) {
-      for (int c = 0; c < 3; ++c) rotation(r, c) = annotation["rot_mat"][r][c].get<double>();
-      translation[r] = annotation["trans_mat"][r].get<double>();
-    }
-    const ViewAngles angles = AnglesFromExtrinsics(rotation, translation);
-    ++total;
-    if (angles.azimuth_deg <= 60 || angles.azimuth_deg >= 300) ++in_front;
-    if (angles.elevation_deg >= 0 && angles.elevation_deg <= 40) ++low;
-  }
-  EXPECT_EQ(total, 2530);
-  EXPECT_GT(in_front, total / 2) << in_front << " of " << total;
-  EXPECT_GT(low, total / 2) << low << " of " << total;
 }
 
 TEST(MaskTest, PackAndUnpackRoundTripMostSignificantBitFirst) {
