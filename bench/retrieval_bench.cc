@@ -264,8 +264,8 @@ int Run(int argc, char** argv) {
   }
   if (study) {
     for (const DescriptorKind kind : {DescriptorKind::kArea, DescriptorKind::kDistance}) {
-      for (const int pca : {0, 64, 32}) {
-        for (const int shortlist : {64, 32}) {
+      for (const int pca : {0, 32}) {
+        for (const int shortlist : {64, 32, 16}) {
           MaskIndexOptions variant;
           variant.descriptor.kind = kind;
           variant.descriptor.pca_dims = pca;

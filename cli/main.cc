@@ -581,7 +581,7 @@ absl::Status RunRetrieve(const Args& args) {
 
 constexpr char kIndexHelp[] =
     "  --descriptor D       distance (default) or area, on D x D cells (--descriptor-side 16)\n"
-    "  --pca N              keep N principal components (default 64; 0 keeps all)\n"
+    "  --pca N              keep N principal components (default 32; 0 keeps all)\n"
     "  --match-size R       masks are matched at R x R (default 64, at most 64)\n"
     "  --jobs N             threads (default: all cores)\n";
 
@@ -674,7 +674,7 @@ const std::map<std::string, Command>& Commands() {
         "  --queries LIST       lines 'PNG [CATEGORY]'; one JSON object per line out, in order\n"
         "  --category C         only models of this category\n"
         "  --top K              hits to return (default 5); 'models' holds each model's best view\n"
-        "  --shortlist N        candidates reranked (default 64)\n"
+        "  --shortlist N        candidates reranked (default 16)\n"
         "  --backend B          shortlist search: flann (default), faiss-hnsw, faiss-flat\n"
         "  --sheet PNG          a picture of the query beside its top hits (with --mask)\n"
         "  --jobs N             threads (default: all cores)\n",

@@ -45,8 +45,8 @@ void RawDescriptor(const uint64_t* rows, int match_size, const DescriptorOptions
     cv::Mat1b padded;
     cv::copyMakeBorder(mask, padded, 1, 1, 1, 1, cv::BORDER_CONSTANT, cv::Scalar(0));
     cv::Mat1f inside, outside;
-    cv::distanceTransform(padded, inside, cv::DIST_L2, cv::DIST_MASK_PRECISE);
-    cv::distanceTransform(255 - padded, outside, cv::DIST_L2, cv::DIST_MASK_PRECISE);
+    cv::distanceTransform(padded, inside, cv::DIST_L2, cv::DIST_MASK_3);
+    cv::distanceTransform(255 - padded, outside, cv::DIST_L2, cv::DIST_MASK_3);
     const float clip = static_cast<float>(match_size) / 8.0f;
     values = cv::Mat1f(match_size, match_size);
     for (int y = 0; y < match_size; ++y) {

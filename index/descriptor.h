@@ -26,7 +26,7 @@ std::string DescriptorKindName(DescriptorKind kind);
 struct DescriptorOptions {
   DescriptorKind kind = DescriptorKind::kDistance;
   int side = 16;      // D
-  int pca_dims = 64;  // principal components kept; 0 keeps all D² values
+  int pca_dims = 32;  // principal components kept; 0 keeps all D² values
 
   absl::Status Check() const;
   int raw_dims() const { return side * side; }

@@ -284,31 +284,38 @@ absl::StatusOr<std::unique_ptr<MaskIndex>> MaskIndex::LoadForCache(
   return index;
 }
 
-std::vector<float> MaskIndex::QueryDescriptor(const RetrievalRequest& request) const {
+std::vector<float> MaskIndex::QueryDescriptor(const TemplateMatcher::Query& query) const {
   const DescriptorOptions& descriptor = options_.descriptor;
-  std::vector<uint64_t> rows(static_cast<size_t>(gallery_.match_size));
-  ReduceMaskRows(request.packed_query, request.mask_size, gallery_.match_size, rows.data());
   std::vector<float> raw(static_cast<size_t>(descriptor.raw_dims()));
-  RawDescriptor(rows.data(), gallery_.match_size, descriptor, raw.data());
+  RawDescriptor(query.rows.data(), gallery_.match_size, descriptor, raw.data());
   if (descriptor.pca_dims == 0) return raw;
   std::vector<float> projected(static_cast<size_t>(descriptor.pca_dims));
   projection_.Apply(raw.data(), projected.data());
   return projected;
 }
 
-absl::StatusOr<std::vector<int64_t>> MaskIndex::Shortlist(const RetrievalRequest& request) const {
-  DMASK_RETURN_IF_ERROR(CheckRetrievalRequest(gallery_, request));
-  const Category& category = *categories_.at(request.category);
-  const std::vector<float> descriptor = QueryDescriptor(request);
+std::vector<int64_t> MaskIndex::ShortlistOf(const TemplateMatcher::Query& query,
+                                            const std::string& category_name) const {
+  const auto found = categories_.find(category_name);
+  if (found == categories_.end()) return {};  // a category of models without entries
+  const Category& category = *found->second;
+  const std::vector<float> descriptor = QueryDescriptor(query);
   std::vector<int64_t> entries = category.search->Search(descriptor.data(), options_.shortlist);
   for (int64_t& entry : entries) entry = category.entries[static_cast<size_t>(entry)];
   return entries;
 }
 
+absl::StatusOr<std::vector<int64_t>> MaskIndex::Shortlist(const RetrievalRequest& request) const {
+  DMASK_RETURN_IF_ERROR(CheckRetrievalRequest(gallery_, request));
+  const TemplateMatcher matcher(options_.matching);
+  return ShortlistOf(matcher.Prepare(request.packed_query, request.mask_size), request.category);
+}
+
 absl::StatusOr<RetrievalResult> MaskIndex::Retrieve(const RetrievalRequest& request) const {
-  DMASK_ASSIGN_OR_RETURN(const std::vector<int64_t> shortlist, Shortlist(request));
+  DMASK_RETURN_IF_ERROR(CheckRetrievalRequest(gallery_, request));
   const TemplateMatcher matcher(options_.matching);
   const TemplateMatcher::Query query = matcher.Prepare(request.packed_query, request.mask_size);
+  const std::vector<int64_t> shortlist = ShortlistOf(query, request.category);
   std::vector<ScoredEntry> scored;
   scored.reserve(shortlist.size());
   for (const int64_t entry : shortlist) {

@@ -32,7 +32,7 @@ namespace dmask {
 struct MaskIndexOptions {
   DescriptorOptions descriptor;  // used when building; a loaded index keeps its own
   NeighbourSearchOptions search;
-  int shortlist = 64;             // candidates reranked by template matching
+  int shortlist = 16;             // candidates reranked by template matching
   TemplateMatchOptions matching;  // match_size is the gallery's
 
   absl::Status Check() const;
@@ -68,7 +68,9 @@ class MaskIndex {
   struct Category;
   MaskIndex(Gallery gallery, const MaskIndexOptions& options);
   absl::Status BuildSearch();
-  std::vector<float> QueryDescriptor(const RetrievalRequest& request) const;
+  std::vector<float> QueryDescriptor(const TemplateMatcher::Query& query) const;
+  std::vector<int64_t> ShortlistOf(const TemplateMatcher::Query& query,
+                                   const std::string& category) const;
 
   Gallery gallery_;
   MaskIndexOptions options_;

@@ -11,24 +11,82 @@
 namespace dmask {
 namespace {
 
-// Set pixels of a packed S×S mask reduced to n×n by area, as 0/1.
-cv::Mat1b ReduceMask(const uint8_t* packed, int mask_size, int side) {
-  cv::Mat1f full;
-  UnpackMask(packed, mask_size).convertTo(full, CV_32F, 1.0 / 255);
-  cv::Mat1f reduced;
-  cv::resize(full, reduced, cv::Size(side, side), 0, 0, cv::INTER_AREA);
+// Area resampling of `from` pixels to `to` in integers: an input pixel is
+// `to` units wide and an output pixel `from` units, so every overlap is a
+// whole number of units. kTaps overlaps per output pixel are enough for any
+// ratio the options allow (from/to ≤ 2·128/8 + 2).
+constexpr int kTaps = 34;
+
+struct AreaTaps {
+  int first = 0;                // first input pixel
+  int32_t overlap[kTaps] = {};  // units of input pixels first, first + 1, ...
+};
+
+std::vector<AreaTaps> AreaWeights(int from, int to) {
+  std::vector<AreaTaps> taps(static_cast<size_t>(to));
+  for (int i = 0; i < to; ++i) {
+    const int64_t start = static_cast<int64_t>(i) * from, end = start + from;  // output units
+    AreaTaps& tap = taps[static_cast<size_t>(i)];
+    tap.first = static_cast<int>(start / to);
+    for (int t = 0; t < kTaps; ++t) {
+      const int64_t pixel_start = static_cast<int64_t>(tap.first + t) * to;
+      const int64_t overlap = std::min(end, pixel_start + to) - std::max(start, pixel_start);
+      if (tap.first + t < from && overlap > 0) tap.overlap[t] = static_cast<int32_t>(overlap);
+    }
+  }
+  return taps;
+}
+
+// A 0/255 S×S mask reduced to n×n by area (OpenCV's INTER_AREA), a pixel set
+// (1) when at least half of it is covered; exact, in integers. Rows first:
+// those sums run over whole rows and vectorize.
+cv::Mat1b ReduceMask(const cv::Mat1b& full, int side) {
+  const int from = full.cols;
+  const std::vector<AreaTaps> taps = AreaWeights(from, side);
+  std::vector<int32_t> column(static_cast<size_t>(from));
+  // Pad each reduced row so that unused taps read zeros.
+  std::vector<int32_t> down(static_cast<size_t>(from + kTaps));
+  const int64_t whole = static_cast<int64_t>(from) * from;  // 2·area ≥ from² ⇔ half covered
   cv::Mat1b bits(side, side);
   for (int y = 0; y < side; ++y) {
-    for (int x = 0; x < side; ++x) bits(y, x) = reduced(y, x) >= 0.5f ? 1 : 0;
+    const AreaTaps& tap = taps[static_cast<size_t>(y)];
+    std::fill(down.begin(), down.end(), 0);
+    for (int t = 0; t < kTaps && tap.overlap[t] > 0; ++t) {
+      const uint8_t* pixels = full.ptr<uint8_t>(tap.first + t);
+      const int32_t weight = tap.overlap[t];
+      for (int x = 0; x < from; ++x) down[x] += pixels[x] != 0 ? weight : 0;
+    }
+    for (int x = 0; x < side; ++x) {
+      const AreaTaps& across = taps[static_cast<size_t>(x)];
+      int64_t area = 0;
+      for (int t = 0; t < kTaps && across.overlap[t] > 0; ++t) {
+        area += static_cast<int64_t>(across.overlap[t]) * down[across.first + t];
+      }
+      bits(y, x) = 2 * area >= whole ? 1 : 0;
+    }
   }
   return bits;
 }
 
-// Bits [first, first + 64) of an image row, column first + j in bit j.
-uint64_t RowWord(const cv::Mat1b& bits, int row, int first) {
-  uint64_t word = 0;
-  const int end = std::min(bits.cols, first + 64);
-  for (int x = first; x < end; ++x) word |= static_cast<uint64_t>(bits(row, x)) << (x - first);
+// An image row of up to 128 pixels as two words, column x in bit x.
+struct RowBits {
+  uint64_t low = 0, high = 0;
+
+  // Bits [dx, dx + 64).
+  uint64_t From(int dx) const {
+    if (dx == 0) return low;
+    if (dx >= 64) return high >> (dx - 64);
+    return (low >> dx) | (high << (64 - dx));
+  }
+};
+
+RowBits RowOf(const cv::Mat1b& bits, int row) {
+  RowBits word;
+  const uint8_t* pixels = bits.ptr<uint8_t>(row);
+  for (int x = 0; x < std::min(bits.cols, 64); ++x) {
+    word.low |= static_cast<uint64_t>(pixels[x]) << x;
+  }
+  for (int x = 64; x < bits.cols; ++x) word.high |= static_cast<uint64_t>(pixels[x]) << (x - 64);
   return word;
 }
 
@@ -126,8 +184,8 @@ absl::Status TemplateMatchOptions::Check() const {
 }
 
 void ReduceMaskRows(const uint8_t* packed, int mask_size, int size, uint64_t* rows) {
-  const cv::Mat1b bits = ReduceMask(packed, mask_size, size);
-  for (int y = 0; y < size; ++y) rows[y] = RowWord(bits, y, 0);
+  const cv::Mat1b bits = ReduceMask(UnpackMask(packed, mask_size), size);
+  for (int y = 0; y < size; ++y) rows[y] = RowOf(bits, y).low;
 }
 
 TemplateMatcher::TemplateMatcher(const TemplateMatchOptions& options) : options_(options) {
@@ -136,34 +194,40 @@ TemplateMatcher::TemplateMatcher(const TemplateMatchOptions& options) : options_
 
 TemplateMatcher::Query TemplateMatcher::Prepare(const uint8_t* packed_query, int mask_size) const {
   const int size = options_.match_size;
+  const cv::Mat1b full = UnpackMask(packed_query, mask_size);
   Query query;
+  const cv::Mat1b at_size = ReduceMask(full, size);
+  query.rows.resize(static_cast<size_t>(size));
+  for (int r = 0; r < size; ++r) query.rows[r] = RowOf(at_size, r).low;
   for (const double scale : options_.scales) {
     Query::Scale prepared;
     const int n = std::max(1, static_cast<int>(std::lround(scale * size)));
-    const cv::Mat1b bits = ReduceMask(packed_query, mask_size, n);
+    const cv::Mat1b bits = n == size ? at_size : ReduceMask(full, n);
+    std::vector<RowBits> rows(static_cast<size_t>(n));
+    for (int r = 0; r < n; ++r) rows[r] = RowOf(bits, r);
     prepared.side = n;
     prepared.shifts = std::abs(size - n) + 1;
-    prepared.rows.resize(static_cast<size_t>(prepared.shifts) * static_cast<size_t>(n));
+    const int shifts = prepared.shifts;
+    prepared.rows.resize(static_cast<size_t>(shifts) * static_cast<size_t>(n));
     if (n <= size) {
       prepared.query_count = cv::countNonZero(bits);
-      for (int dx = 0; dx < prepared.shifts; ++dx) {
-        for (int r = 0; r < n; ++r) prepared.rows[dx * n + r] = RowWord(bits, r, 0) << dx;
+      for (int dx = 0; dx < shifts; ++dx) {
+        for (int r = 0; r < n; ++r) prepared.rows[dx * n + r] = rows[r].low << dx;
       }
     } else {
-      const int shifts = prepared.shifts;
       for (int dx = 0; dx < shifts; ++dx) {
-        for (int r = 0; r < n; ++r) {
-          prepared.rows[dx * n + r] = RowWord(bits, r, dx) & LowBits(size);
-        }
+        for (int r = 0; r < n; ++r) prepared.rows[dx * n + r] = rows[r].From(dx) & LowBits(size);
       }
       prepared.window_counts.resize(static_cast<size_t>(shifts) * static_cast<size_t>(shifts));
       for (int dx = 0; dx < shifts; ++dx) {
+        const uint64_t* column = &prepared.rows[static_cast<size_t>(dx) * n];
+        int32_t count = 0;
+        for (int r = 0; r < size; ++r) count += __builtin_popcountll(column[r]);
         for (int dy = 0; dy < shifts; ++dy) {
-          int32_t count = 0;
-          for (int r = dy; r < dy + size; ++r) {
-            count += __builtin_popcountll(prepared.rows[dx * n + r]);
-          }
           prepared.window_counts[dy * shifts + dx] = count;
+          if (dy + size < n) {
+            count += __builtin_popcountll(column[dy + size]) - __builtin_popcountll(column[dy]);
+          }
         }
       }
     }

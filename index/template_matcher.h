@@ -68,6 +68,7 @@ struct TemplateMatcher::Query {
     std::vector<int32_t> window_counts;
   };
   std::vector<Scale> scales;
+  std::vector<uint64_t> rows;  // the query at R×R, as gallery rows
 };
 
 }  // namespace dmask

@@ -6,10 +6,17 @@ namespace dmask {
 
 cv::Mat1b UnpackMask(const uint8_t* packed, int size) {
   cv::Mat1b image(size, size);
-  for (int row = 0; row < size; ++row) {
-    for (int column = 0; column < size; ++column) {
-      image(row, column) = MaskBit(packed, size, row, column) ? 255 : 0;
-    }
+  // The image is continuous and bits run row-major, so unpack byte by byte.
+  uint8_t* pixels = image.ptr<uint8_t>(0);
+  const size_t count = static_cast<size_t>(size) * static_cast<size_t>(size);
+  const size_t whole_bytes = count / 8;
+  for (size_t byte = 0; byte < whole_bytes; ++byte) {
+    const uint8_t bits = packed[byte];
+    uint8_t* out = pixels + byte * 8;
+    for (int bit = 0; bit < 8; ++bit) out[bit] = ((bits >> (7 - bit)) & 1) ? 255 : 0;
+  }
+  for (size_t i = whole_bytes * 8; i < count; ++i) {
+    pixels[i] = ((packed[i >> 3] >> (7 - (i & 7))) & 1) ? 255 : 0;
   }
   return image;
 }

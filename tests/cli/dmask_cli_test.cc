@@ -206,6 +206,34 @@ TEST(DmaskCliTest, RetrieveExactFindsTheModelOfAnExportedMask) {
   testing::WriteFile(dir / "empty.png", "");
   EXPECT_NE(Dmask("retrieve --cache " + cache + " --mask " + dir / "empty.png --exact", &output),
             0);
+
+  // An exemplar gallery: exported masks named by a pix3d.json under a root.
+  const std::string pose = R"("rot_mat": [[1,0,0],[0,1,0],[0,0,1]], "trans_mat": [0,0,2])";
+  testing::WriteFile(
+      dir / "export/pix3d.json",
+      R"([{"img": "i0.png", "mask": "chair/chair__chair.obj/azimuth_2_Elevation1.png",)"
+      R"( "model": "model/chair/A/model.obj", "category": "chair", )" +
+          pose +
+          R"(}, {"img": "i1.png", "mask": "table/table__flat.obj/azimuth_2_Elevation1.png",)"
+          R"( "model": "model/table/B/model.obj", "category": "table", )" +
+          pose + "}]");
+  ASSERT_EQ(Dmask("index build --annotations " + dir / "export/pix3d.json" + " --root " +
+                      dir / "export" + " --out " + dir / "exemplars.index" + " --json",
+                  &output),
+            0)
+      << output;
+  EXPECT_EQ(nlohmann::json::parse(output)["masks"], 2);
+  ASSERT_EQ(Dmask("retrieve --index " + dir / "exemplars.index" + " --mask " + query + " --json",
+                  &output),
+            0)
+      << output;
+  EXPECT_EQ(nlohmann::json::parse(output)["hits"][0]["model_id"], "model/chair/A/model.obj");
+  // That index is not the cache's.
+  EXPECT_EQ(Dmask("retrieve --cache " + cache + " --index " + dir / "exemplars.index" + " --mask " +
+                      query,
+                  &output),
+            1);
+  EXPECT_NE(output.find("built from another cache"), std::string::npos) << output;
 }
 
 }  // namespace

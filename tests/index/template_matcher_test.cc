@@ -16,13 +16,15 @@ std::vector<uint8_t> Pack(const cv::Mat1b& image) {
   return packed;
 }
 
-// The documented reduction, done independently: area resampling, a pixel set
-// when at least half of it is covered.
+// The documented reduction, done independently with OpenCV: area
+// resampling, a pixel set when at least half of it is covered.
 cv::Mat1f Reduce(const cv::Mat1b& mask, int side) {
-  cv::Mat1f full, reduced;
-  mask.convertTo(full, CV_32F, 1.0 / 255);
+  cv::Mat1d full, reduced;
+  mask.convertTo(full, CV_64F, 1.0 / 255);
   cv::resize(full, reduced, cv::Size(side, side), 0, 0, cv::INTER_AREA);
-  return cv::Mat1f(reduced >= 0.5f) / 255.0f;
+  cv::Mat1f bits;
+  cv::Mat1b(reduced >= 0.5 - 1e-9).convertTo(bits, CV_32F, 1.0 / 255);
+  return bits;
 }
 
 // The paper's score with OpenCV: matchTemplate at every scale, best of all.
@@ -54,6 +56,24 @@ cv::Mat1b RandomShape(std::mt19937* random) {
   cv::rectangle(image, cv::Rect(coordinate(*random) / 2, coordinate(*random) / 2, 12, 60), 255,
                 cv::FILLED);
   return image;
+}
+
+TEST(TemplateMatcherTest, ReductionIsOpenCvsAreaResampling) {
+  std::mt19937 random(9);
+  for (const int side : {64, 51, 37}) {
+    const cv::Mat1b shape = RandomShape(&random);
+    std::vector<uint8_t> packed(PackedMaskBytes(128));
+    PackMask(shape, packed.data());
+    std::vector<uint64_t> rows(static_cast<size_t>(side));
+    ReduceMaskRows(packed.data(), 128, side, rows.data());
+    const cv::Mat1f reference = Reduce(shape, side);
+    for (int y = 0; y < side; ++y) {
+      for (int x = 0; x < side; ++x) {
+        ASSERT_EQ((rows[y] >> x) & 1, reference(y, x) > 0.5f ? 1u : 0u)
+            << side << " " << x << "," << y;
+      }
+    }
+  }
 }
 
 TEST(TemplateMatcherTest, EqualsOpenCvMatchTemplateOnTheSameBinaryImages) {
