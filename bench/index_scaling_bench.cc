@@ -7,7 +7,8 @@
 // often the index's best model equals the exact search's on a few queries.
 //
 //   dmask_index_scaling_bench --cache DENSE.dmask [--sizes 10000,100000,1000000]
-//       [--queries 300] [--exact-queries 20] [--seed S] [--json-out F]
+//       [--backends auto,flann-linear,flann-kdtree,faiss-hnsw] [--queries 300]
+//       [--exact-queries 20] [--seed S] [--json-out F]
 
 #include <sys/resource.h>
 
@@ -77,6 +78,7 @@ std::vector<uint8_t> Augment(const uint8_t* packed, int size, double degrees, in
 int Run(int argc, char** argv) {
   std::string cache_path, json_out;
   std::vector<int64_t> sizes = {10000, 100000, 1000000};
+  std::vector<std::string> backends = {"auto", "flann-linear", "flann-kdtree", "faiss-hnsw"};
   int query_count = 300, exact_queries = 20;
   unsigned seed = 3;
   for (int i = 1; i < argc; ++i) {
@@ -94,6 +96,8 @@ int Run(int argc, char** argv) {
         }
         sizes.push_back(size);
       }
+    } else if (arg == "--backends") {
+      backends = absl::StrSplit(next(), ',');
     } else if (arg == "--queries") {
       query_count = std::stoi(next());
     } else if (arg == "--exact-queries") {
@@ -152,6 +156,13 @@ int Run(int argc, char** argv) {
     int32_t model = 0;
   };
   std::vector<Query> queries;
+  auto Request = [](const Query& query, int size) {
+    RetrievalRequest request;
+    request.packed_query = query.packed.data();
+    request.mask_size = size;
+    request.category = query.category;
+    return request;
+  };
   for (int q = 0; q < query_count; ++q) {
     const int64_t source = static_cast<int64_t>(random() % static_cast<uint64_t>(base_size));
     auto packed = (*cache)->Mask(source / views, static_cast<int>(source % views));
@@ -162,10 +173,11 @@ int Run(int argc, char** argv) {
 
   nlohmann::json report = nlohmann::json::array();
   std::printf(
-      "| gallery masks | build s | gallery MiB | descriptors + search MiB | peak RSS MiB | "
+      "| gallery masks | backend | build s | gallery MiB | descriptors + search MiB | peak RSS MiB "
+      "| "
       "p50 ms | p99 ms | p50 ms all | p99 ms all | queries/s on %d threads | "
       "= exact top-1 | index top-1 %% | exact top-1 |\n"
-      "|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
+      "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
       threads);
   for (const int64_t size : sizes) {
     Gallery gallery;
@@ -182,95 +194,102 @@ int Run(int argc, char** argv) {
       std::copy_n(full.Rows(from), words, gallery.MutableRows(i));
     }
     const double gallery_mib = static_cast<double>(gallery.rows.size() * 8) / (1 << 20);
-    const Clock::time_point build_start = Clock::now();
-    auto index = MaskIndex::Create(std::move(gallery), MaskIndexOptions(), threads);
-    if (!index.ok()) {
-      std::cerr << index.status() << "\n";
-      return 1;
-    }
-    const double build_seconds = Seconds(build_start);
-    std::vector<double> with_category, without;
-    int index_right = 0;
-    for (const Query& query : queries) {
-      RetrievalRequest request;
-      request.packed_query = query.packed.data();
-      request.mask_size = mask_size;
-      request.category = query.category;
-      for (const bool open : {false, true}) {
-        if (open) request.category.clear();
-        const Clock::time_point start = Clock::now();
-        auto result = (*index)->Retrieve(request);
-        const double ms = 1000 * Seconds(start);
-        if (!result.ok()) {
-          std::cerr << result.status() << "\n";
-          return 1;
-        }
-        (open ? without : with_category).push_back(ms);
-        if (!open && !result->per_model.empty() && result->per_model[0].model == query.model) {
-          ++index_right;
-        }
-      }
-    }
-    // Throughput: every core answering queries at once.
-    std::atomic<int> next{0};
-    const Clock::time_point burst_start = Clock::now();
-    std::vector<std::thread> workers;
-    for (int t = 0; t < threads; ++t) {
-      workers.emplace_back([&] {
-        for (int q = next++; q < static_cast<int>(queries.size()); q = next++) {
-          RetrievalRequest request;
-          request.packed_query = queries[static_cast<size_t>(q)].packed.data();
-          request.mask_size = mask_size;
-          request.category = queries[static_cast<size_t>(q)].category;
-          (void)(*index)->Retrieve(request);
-        }
-      });
-    }
-    for (std::thread& worker : workers) worker.join();
-    const double per_second = static_cast<double>(queries.size()) / Seconds(burst_start);
-    int agree = 0, exact_right = 0;
+    // The exact answers of the first queries, once per size.
     const int checked = std::min<int>(exact_queries, static_cast<int>(queries.size()));
+    std::vector<RetrievalResult> exact(static_cast<size_t>(checked));
+    int exact_right = 0;
     for (int q = 0; q < checked; ++q) {
-      RetrievalRequest request;
-      request.packed_query = queries[static_cast<size_t>(q)].packed.data();
-      request.mask_size = mask_size;
-      request.category = queries[static_cast<size_t>(q)].category;
-      auto indexed = (*index)->Retrieve(request);
-      auto exact = RetrieveExact((*index)->gallery(), request, TemplateMatchOptions(), threads);
-      if (indexed.ok() && exact.ok() && !indexed->per_model.empty() &&
-          indexed->per_model[0].model_id == exact->per_model[0].model_id) {
-        ++agree;
+      auto result = RetrieveExact(gallery, Request(queries[static_cast<size_t>(q)], mask_size),
+                                  TemplateMatchOptions(), threads);
+      if (!result.ok()) {
+        std::cerr << result.status() << "\n";
+        return 1;
       }
-      if (exact.ok() && !exact->per_model.empty() &&
-          exact->per_model[0].model == queries[static_cast<size_t>(q)].model) {
+      exact[static_cast<size_t>(q)] = *result;
+      if (!result->per_model.empty() &&
+          result->per_model[0].model == queries[static_cast<size_t>(q)].model) {
         ++exact_right;
       }
     }
-    const double search_mib = static_cast<double>((*index)->search_bytes()) / (1 << 20);
-    const nlohmann::json row = {{"gallery_masks", size},
-                                {"build_seconds", build_seconds},
-                                {"gallery_mib", gallery_mib},
-                                {"search_mib", search_mib},
-                                {"peak_rss_mib", PeakRssMib()},
-                                {"p50_ms", Percentile(with_category, 0.5)},
-                                {"p99_ms", Percentile(with_category, 0.99)},
-                                {"p50_ms_all_categories", Percentile(without, 0.5)},
-                                {"p99_ms_all_categories", Percentile(without, 0.99)},
-                                {"queries_per_second", per_second},
-                                {"threads", threads},
-                                {"exact_checked", checked},
-                                {"agrees_with_exact_top1", agree},
-                                {"index_top1", 100.0 * index_right / queries.size()},
-                                {"exact_top1_on_checked", exact_right}};
-    report.push_back(row);
-    std::printf(
-        "| %lld | %.1f | %.0f | %.0f | %.0f | %.3f | %.3f | %.3f | %.3f | %.0f | %d/%d | %.1f | "
-        "%d/%d |\n",
-        static_cast<long long>(size), build_seconds, gallery_mib, search_mib, PeakRssMib(),
-        Percentile(with_category, 0.5), Percentile(with_category, 0.99), Percentile(without, 0.5),
-        Percentile(without, 0.99), per_second, agree, checked,
-        100.0 * index_right / static_cast<double>(queries.size()), exact_right, checked);
-    std::fflush(stdout);
+    for (const std::string& backend : backends) {
+      MaskIndexOptions options;
+      options.search.backend = backend;
+      const Clock::time_point build_start = Clock::now();
+      auto index = MaskIndex::Create(gallery, options, threads);
+      if (!index.ok()) {
+        std::cerr << index.status() << "\n";
+        return 1;
+      }
+      const double build_seconds = Seconds(build_start);
+      std::vector<double> with_category, without;
+      int index_right = 0;
+      for (const Query& query : queries) {
+        RetrievalRequest request = Request(query, mask_size);
+        for (const bool open : {false, true}) {
+          if (open) request.category.clear();
+          const Clock::time_point start = Clock::now();
+          auto result = (*index)->Retrieve(request);
+          const double ms = 1000 * Seconds(start);
+          if (!result.ok()) {
+            std::cerr << result.status() << "\n";
+            return 1;
+          }
+          (open ? without : with_category).push_back(ms);
+          if (!open && !result->per_model.empty() && result->per_model[0].model == query.model) {
+            ++index_right;
+          }
+        }
+      }
+      // Throughput: every core answering queries at once.
+      std::atomic<int> next{0};
+      const Clock::time_point burst_start = Clock::now();
+      std::vector<std::thread> workers;
+      workers.reserve(static_cast<size_t>(threads));
+      for (int t = 0; t < threads; ++t) {
+        workers.emplace_back([&] {
+          for (int q = next++; q < static_cast<int>(queries.size()); q = next++) {
+            (void)(*index)->Retrieve(Request(queries[static_cast<size_t>(q)], mask_size));
+          }
+        });
+      }
+      for (std::thread& worker : workers) worker.join();
+      const double per_second = static_cast<double>(queries.size()) / Seconds(burst_start);
+      int agree = 0;
+      for (int q = 0; q < checked; ++q) {
+        auto indexed = (*index)->Retrieve(Request(queries[static_cast<size_t>(q)], mask_size));
+        const RetrievalResult& reference = exact[static_cast<size_t>(q)];
+        if (indexed.ok() && !indexed->per_model.empty() && !reference.per_model.empty() &&
+            indexed->per_model[0].model_id == reference.per_model[0].model_id) {
+          ++agree;
+        }
+      }
+      const double search_mib = static_cast<double>((*index)->search_bytes()) / (1 << 20);
+      const nlohmann::json row = {{"gallery_masks", size},
+                                  {"backend", backend},
+                                  {"build_seconds", build_seconds},
+                                  {"gallery_mib", gallery_mib},
+                                  {"search_mib", search_mib},
+                                  {"peak_rss_mib", PeakRssMib()},
+                                  {"p50_ms", Percentile(with_category, 0.5)},
+                                  {"p99_ms", Percentile(with_category, 0.99)},
+                                  {"p50_ms_all_categories", Percentile(without, 0.5)},
+                                  {"p99_ms_all_categories", Percentile(without, 0.99)},
+                                  {"queries_per_second", per_second},
+                                  {"threads", threads},
+                                  {"exact_checked", checked},
+                                  {"agrees_with_exact_top1", agree},
+                                  {"index_top1", 100.0 * index_right / queries.size()},
+                                  {"exact_top1_on_checked", exact_right}};
+      report.push_back(row);
+      std::printf(
+          "| %lld | %s | %.1f | %.0f | %.0f | %.0f | %.3f | %.3f | %.3f | %.3f | %.0f | %d/%d | "
+          "%.1f | %d/%d |\n",
+          static_cast<long long>(size), backend.c_str(), build_seconds, gallery_mib, search_mib,
+          PeakRssMib(), Percentile(with_category, 0.5), Percentile(with_category, 0.99),
+          Percentile(without, 0.5), Percentile(without, 0.99), per_second, agree, checked,
+          100.0 * index_right / static_cast<double>(queries.size()), exact_right, checked);
+      std::fflush(stdout);
+    }
   }
   if (!json_out.empty()) std::ofstream(json_out) << report.dump(2) << "\n";
   return 0;

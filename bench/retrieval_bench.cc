@@ -2,15 +2,18 @@
 // views drawn from the real Pix3D poses, with random distance, focal length
 // and in-plane rotation, degraded like a detector's masks at four levels,
 // then retrieved by every method on the same queries: the exact search (the
-// paper's brute-force template matching), the index (FLANN shortlist +
-// template matching) and FAISS on the same descriptors and shortlist size.
+// paper's brute-force template matching), the index (shortlist + template
+// matching) with its default search and with the other search backends
+// (FLANN k-d trees, FAISS HNSW and flat) on the same descriptors and
+// shortlist size.
 // With --study, index variants (descriptors, PCA, shortlist sizes) are
 // measured too, each with an exact nearest-neighbour shortlist, to choose the
 // defaults. Timed queries run on one thread each.
 //
 //   dmask_retrieval_bench --cache C --query-library L... --pix3d P
-//       [--per-level N] [--seed S] [--study] [--json-out F]
-// Prints Markdown tables; --json-out writes the raw figures.
+//       [--per-level N] [--seed S] [--study] [--json-out F] [--sheet-out PNG]
+// Prints Markdown tables; --json-out writes the raw figures, --sheet-out a
+// picture of the index's answers to the first queries of each level.
 
 #include <algorithm>
 #include <chrono>
@@ -27,11 +30,13 @@
 
 #include "absl/strings/str_cat.h"
 #include "cache/cache.h"
+#include "cache/export.h"
 #include "dataset/pix3d.h"
 #include "index/exact_retrieval.h"
 #include "index/gallery.h"
 #include "index/mask_index.h"
 #include "index/query_mask.h"
+#include "index/retrieval_sheet.h"
 #include "renderer/library.h"
 #include "renderer/raycaster.h"
 
@@ -179,7 +184,7 @@ struct Method {
 };
 
 int Run(int argc, char** argv) {
-  std::string cache_path, pix3d_path, json_out;
+  std::string cache_path, pix3d_path, json_out, sheet_out;
   std::vector<std::string> query_libraries;
   int per_level = 100;
   unsigned seed = 1;
@@ -187,21 +192,23 @@ int Run(int argc, char** argv) {
   for (int i = 1; i < argc; ++i) {
     const std::string arg = argv[i];
     auto next = [&]() -> std::string { return i + 1 < argc ? argv[++i] : ""; };
-    if (arg == "--cache")
+    if (arg == "--cache") {
       cache_path = next();
-    else if (arg == "--pix3d")
+    } else if (arg == "--pix3d") {
       pix3d_path = next();
-    else if (arg == "--query-library")
+    } else if (arg == "--query-library") {
       query_libraries.push_back(next());
-    else if (arg == "--per-level")
+    } else if (arg == "--per-level") {
       per_level = std::stoi(next());
-    else if (arg == "--seed")
+    } else if (arg == "--seed") {
       seed = static_cast<unsigned>(std::stoul(next()));
-    else if (arg == "--study")
+    } else if (arg == "--study") {
       study = true;
-    else if (arg == "--json-out")
+    } else if (arg == "--json-out") {
       json_out = next();
-    else {
+    } else if (arg == "--sheet-out") {
+      sheet_out = next();
+    } else {
       std::cerr << "unknown argument " << arg << "\n";
       return 2;
     }
@@ -256,11 +263,11 @@ int Run(int argc, char** argv) {
       std::chrono::duration<double>(Clock::now() - gallery_start).count();
   std::vector<Method> methods;
   methods.push_back({"exact", MaskIndexOptions(), nullptr, 0});
-  methods.push_back({"index (flann)", MaskIndexOptions(), nullptr, 0});
-  {
-    MaskIndexOptions faiss;
-    faiss.search.backend = "faiss-hnsw";
-    methods.push_back({"faiss-hnsw", faiss, nullptr, 0});
+  methods.push_back({"index", MaskIndexOptions(), nullptr, 0});
+  for (const std::string backend : {"flann-kdtree", "faiss-hnsw", "faiss-flat"}) {
+    MaskIndexOptions options;
+    options.search.backend = backend;
+    methods.push_back({"index, " + backend, options, nullptr, 0});
   }
   if (study) {
     for (const DescriptorKind kind : {DescriptorKind::kArea, DescriptorKind::kDistance}) {
@@ -308,6 +315,7 @@ int Run(int argc, char** argv) {
   std::cout << "| level | method | queries | top-1 | top-5 | view acc. | category top-1 | "
                "= exact top-1 | exact top-1 in shortlist | p50 ms | p99 ms | p50 ms all | "
                "p99 ms all |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
+  std::vector<cv::Mat3b> sheets;
   for (const Level& level : Levels()) {
     std::vector<Query> queries;
     while (static_cast<int>(queries.size()) < per_level) {
@@ -353,6 +361,13 @@ int Run(int argc, char** argv) {
         tally.milliseconds.push_back(ms);
         tally.milliseconds_open.push_back(ms_open);
         tally.Add(*with_category, *without, queries[q], grid, exact[q]);
+        if (!sheet_out.empty() && method.name == "index" && q < 3) {
+          cv::Mat3b sheet = RetrievalSheet(queries[q].packed, request.mask_size, *with_category,
+                                           *gallery, queries[q].id);
+          cv::putText(sheet, level.name, cv::Point(4, sheet.rows - 4), cv::FONT_HERSHEY_SIMPLEX,
+                      0.35, cv::Scalar(120, 200, 255), 1, cv::LINE_AA);
+          sheets.push_back(sheet);
+        }
         if (method.index != nullptr && !exact[q].hits.empty()) {
           // Is the exact search's best entry in the shortlist?
           const RetrievalHit& best = exact[q].hits[0];
@@ -383,6 +398,14 @@ int Run(int argc, char** argv) {
     }
   }
   if (!json_out.empty()) std::ofstream(json_out) << report.dump(2) << "\n";
+  if (!sheets.empty()) {
+    cv::Mat3b stacked;
+    cv::vconcat(sheets, stacked);
+    if (absl::Status status = WritePng(sheet_out, stacked); !status.ok()) {
+      std::cerr << status << "\n";
+      return 1;
+    }
+  }
   return 0;
 }
 

@@ -14,6 +14,7 @@
 #include <string>
 #include <vector>
 
+#include "absl/strings/ascii.h"
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
@@ -27,6 +28,7 @@
 #include "index/exact_retrieval.h"
 #include "index/mask_index.h"
 #include "index/query_mask.h"
+#include "index/retrieval_sheet.h"
 #include "renderer/library.h"
 #include "renderer/mask.h"
 #include "renderer/mesh_io.h"
@@ -358,51 +360,6 @@ nlohmann::json HitsJson(const std::vector<RetrievalHit>& hits) {
   return json;
 }
 
-// The query beside its top hits (the gallery's R×R masks), each labelled.
-cv::Mat3b RetrievalSheet(const std::vector<uint8_t>& query, int query_size,
-                         const RetrievalResult& result, const Gallery& gallery) {
-  const int cell = 128;
-  const int label = 36;
-  const int count = 1 + static_cast<int>(result.hits.size());
-  cv::Mat3b sheet(cell + label, count * (cell + 4) + 4, cv::Vec3b(40, 40, 40));
-  auto place = [&](int slot, const cv::Mat1b& mask, const std::string& line1,
-                   const std::string& line2) {
-    cv::Mat1b scaled;
-    cv::resize(mask, scaled, cv::Size(cell, cell), 0, 0, cv::INTER_NEAREST);
-    cv::Mat3b colored;
-    cv::cvtColor(scaled, colored, cv::COLOR_GRAY2BGR);
-    const int x = 4 + slot * (cell + 4);
-    colored.copyTo(sheet(cv::Rect(x, 0, cell, cell)));
-    cv::putText(sheet, line1, cv::Point(x, cell + 14), cv::FONT_HERSHEY_SIMPLEX, 0.35,
-                cv::Scalar(230, 230, 230), 1, cv::LINE_AA);
-    cv::putText(sheet, line2, cv::Point(x, cell + 30), cv::FONT_HERSHEY_SIMPLEX, 0.35,
-                cv::Scalar(230, 230, 230), 1, cv::LINE_AA);
-  };
-  place(0, UnpackMask(query.data(), query_size), "query", "");
-  // The first gallery entry of each hit's model and bins.
-  for (size_t i = 0; i < result.hits.size(); ++i) {
-    const RetrievalHit& hit = result.hits[i];
-    for (int64_t entry = 0; entry < gallery.size(); ++entry) {
-      const GalleryEntry& e = gallery.entries[static_cast<size_t>(entry)];
-      if (e.model != hit.model || e.azimuth_bin != hit.azimuth_bin ||
-          e.elevation_bin != hit.elevation_bin) {
-        continue;
-      }
-      const int size = gallery.match_size;
-      cv::Mat1b mask(size, size);
-      for (int y = 0; y < size; ++y) {
-        for (int x = 0; x < size; ++x) mask(y, x) = ((gallery.Rows(entry)[y] >> x) & 1) ? 255 : 0;
-      }
-      char line2[64];
-      std::snprintf(line2, sizeof(line2), "az %d el %d  %.3f", hit.azimuth_bin, hit.elevation_bin,
-                    hit.score);
-      place(static_cast<int>(i) + 1, mask, hit.model_id.substr(0, 22), line2);
-      break;
-    }
-  }
-  return sheet;
-}
-
 absl::StatusOr<MaskIndexOptions> IndexOptionsFromArgs(const Args& args) {
   MaskIndexOptions options;
   if (args.Has("descriptor")) {
@@ -547,22 +504,25 @@ absl::Status RunRetrieve(const Args& args) {
   while (std::getline(list, line)) {
     const absl::string_view trimmed = absl::StripAsciiWhitespace(line);
     if (trimmed.empty() || trimmed[0] == '#') continue;
-    const std::vector<std::string> fields =
-        absl::StrSplit(trimmed, absl::ByAnyChar(" \t"), absl::SkipEmpty());
-    nlohmann::json json = {{"query", fields[0]}, {"category", fields.size() > 1 ? fields[1] : ""}};
-    absl::StatusOr<RetrievalResult> result =
-        absl::InvalidArgumentError(absl::StrCat("expected 'PNG [CATEGORY]', got '", trimmed, "'"));
+    // "PNG [CATEGORY]"; the path may hold spaces: the category is the last
+    // word unless the whole line names a file.
+    std::string path(trimmed), category;
+    const size_t last_space = trimmed.find_last_of(" \t");
+    if (last_space != absl::string_view::npos && !FileExists(path)) {
+      path = std::string(absl::StripTrailingAsciiWhitespace(trimmed.substr(0, last_space)));
+      category = std::string(trimmed.substr(last_space + 1));
+    }
+    nlohmann::json json = {{"query", path}, {"category", category}};
     std::vector<uint8_t> query;
-    if (fields.size() <= 2) {
-      auto normalized = ReadAndNormalizeMask(fields[0], query_options);
-      if (normalized.ok()) {
-        query = std::move(normalized).value();
-        request.packed_query = query.data();
-        request.category = fields.size() > 1 ? fields[1] : "";
-        result = retrieve(request);
-      } else {
-        result = normalized.status();
-      }
+    absl::StatusOr<RetrievalResult> result;
+    auto normalized = ReadAndNormalizeMask(path, query_options);
+    if (normalized.ok()) {
+      query = std::move(normalized).value();
+      request.packed_query = query.data();
+      request.category = category;
+      result = retrieve(request);
+    } else {
+      result = normalized.status();
     }
     if (result.ok()) {
       json["hits"] = HitsJson(result->hits);
@@ -671,11 +631,14 @@ const std::map<std::string, Command>& Commands() {
         "                       template matching reranks\n"
         "  --index FILE         the index to use (default: FILE.index of --cache)\n"
         "  --mask PNG           one query\n"
-        "  --queries LIST       lines 'PNG [CATEGORY]'; one JSON object per line out, in order\n"
+        "  --queries LIST       lines 'PNG [CATEGORY]' (the path may hold spaces); one JSON\n"
+        "                       object per line out, in order\n"
         "  --category C         only models of this category\n"
         "  --top K              hits to return (default 5); 'models' holds each model's best view\n"
         "  --shortlist N        candidates reranked (default 16)\n"
-        "  --backend B          shortlist search: flann (default), faiss-hnsw, faiss-flat\n"
+        "  --backend B          shortlist search: auto (default: exact up to 100 000 masks,\n"
+        "                       flann-kdtree above), flann-linear, flann-kdtree, faiss-hnsw,\n"
+        "                       faiss-flat\n"
         "  --sheet PNG          a picture of the query beside its top hits (with --mask)\n"
         "  --jobs N             threads (default: all cores)\n",
         {"cache", "mask", "queries", "category", "top", "sheet", "jobs", "index", "shortlist",

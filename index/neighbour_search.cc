@@ -17,20 +17,26 @@ constexpr unsigned kTreeSeed = 20261213;
 
 class FlannSearch : public NeighbourSearch {
  public:
-  FlannSearch(const NeighbourSearchOptions& options, const float* data, int64_t count, int dims,
-              int max_k)
+  FlannSearch(const NeighbourSearchOptions& options, bool linear, const float* data, int64_t count,
+              int dims, int max_k)
       : data_(data, data + count * dims),
         count_(count),
         dims_(dims),
         max_k_(max_k),
-        checks_(options.checks) {
-    // FLANN's randomized trees draw from std::rand: seed it, one build at a time.
+        checks_(linear ? flann::FLANN_CHECKS_UNLIMITED : options.checks) {
+    // Part of FLANN's tree building draws from std::rand: seed it, one build
+    // at a time (the rest uses std::random_device, see the header).
     static std::mutex flann_mutex;
     std::lock_guard<std::mutex> lock(flann_mutex);
     std::srand(kTreeSeed);
-    index_ = std::make_unique<flann::Index<flann::L2<float>>>(
-        flann::Matrix<float>(data_.data(), static_cast<size_t>(count), static_cast<size_t>(dims)),
-        flann::KDTreeIndexParams(options.trees));
+    const flann::Matrix<float> matrix(data_.data(), static_cast<size_t>(count),
+                                      static_cast<size_t>(dims));
+    if (linear) {
+      index_ = std::make_unique<flann::Index<flann::L2<float>>>(matrix, flann::LinearIndexParams());
+    } else {
+      index_ = std::make_unique<flann::Index<flann::L2<float>>>(
+          matrix, flann::KDTreeIndexParams(options.trees));
+    }
     index_->buildIndex();
   }
 
@@ -94,13 +100,16 @@ class FaissSearch : public NeighbourSearch {
 }  // namespace
 
 absl::Status NeighbourSearchOptions::Check() const {
-  if (backend != "flann" && backend != "faiss-hnsw" && backend != "faiss-flat") {
-    return absl::InvalidArgumentError(absl::StrCat("unknown search backend '", backend,
-                                                   "' (known: flann, faiss-hnsw, faiss-flat)"));
-  }
-  if (trees < 1 || trees > 64 || checks < 1 || hnsw_links < 2 || hnsw_ef_search < 1) {
+  if (backend != "auto" && backend != "flann-linear" && backend != "flann-kdtree" &&
+      backend != "faiss-hnsw" && backend != "faiss-flat") {
     return absl::InvalidArgumentError(
-        "search trees, checks, HNSW links and ef_search must be positive");
+        absl::StrCat("unknown search backend '", backend,
+                     "' (known: auto, flann-linear, flann-kdtree, faiss-hnsw, faiss-flat)"));
+  }
+  if (trees < 1 || trees > 64 || checks < 1 || hnsw_links < 2 || hnsw_ef_search < 1 ||
+      auto_exact_limit < 0) {
+    return absl::InvalidArgumentError(
+        "search trees, checks, HNSW links, ef_search and the exact limit must be positive");
   }
   return absl::OkStatus();
 }
@@ -111,11 +120,15 @@ absl::StatusOr<std::unique_ptr<NeighbourSearch>> NeighbourSearch::Create(
   if (count < 1 || dims < 1 || max_k < 1) {
     return absl::InvalidArgumentError("a neighbour search needs data and a positive k");
   }
-  if (options.backend == "flann") {
-    return std::unique_ptr<NeighbourSearch>(new FlannSearch(options, data, count, dims, max_k));
+  std::string backend = options.backend;
+  if (backend == "auto")
+    backend = count <= options.auto_exact_limit ? "flann-linear" : "flann-kdtree";
+  if (backend == "flann-linear" || backend == "flann-kdtree") {
+    return std::unique_ptr<NeighbourSearch>(
+        new FlannSearch(options, backend == "flann-linear", data, count, dims, max_k));
   }
   try {
-    if (options.backend == "faiss-flat") {
+    if (backend == "faiss-flat") {
       auto index = std::make_unique<faiss::IndexFlatL2>(dims);
       index->add(count, data);
       return std::unique_ptr<NeighbourSearch>(new FaissSearch(std::move(index), count, max_k, 0));

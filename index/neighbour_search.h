@@ -2,13 +2,17 @@
 
 // Nearest neighbours of a descriptor among a fixed set (L2 distance): the
 // shortlist stage of the retrieval index. Backends:
-//  - "flann": FLANN randomized k-d trees (approximate; `trees`, `checks`);
+//  - "flann-linear": FLANN brute force (exact, deterministic);
+//  - "flann-kdtree": FLANN randomized k-d trees (approximate; `trees`,
+//    `checks`). Debian's FLANN 1.9 shuffles with std::random_device while
+//    building, so two builds may return different neighbours;
 //  - "faiss-hnsw": FAISS HNSW graph (approximate; `hnsw_links`,
-//    `hnsw_ef_search`);
-//  - "faiss-flat": FAISS brute force (exact, the recall ceiling).
-// Built from a copy of the data, deterministically for FLANN and the flat
-// index (FAISS builds HNSW graphs over threads, so its graph may vary from
-// run to run). Search() is thread safe.
+//    `hnsw_ef_search`), built over threads, so it may vary between builds;
+//  - "faiss-flat": FAISS brute force (exact, deterministic);
+//  - "auto" (default): flann-linear up to `auto_exact_limit` rows, where an
+//    exact search is fast, flann-kdtree above, the fastest to build and to
+//    search of the approximate ones at 1 M masks (bench/RESULTS.md).
+// Built from a copy of the data. Search() is thread safe.
 
 #include <cstdint>
 #include <memory>
@@ -20,7 +24,8 @@
 namespace dmask {
 
 struct NeighbourSearchOptions {
-  std::string backend = "flann";
+  std::string backend = "auto";
+  int64_t auto_exact_limit = 100000;
   int trees = 4;             // flann: randomized k-d trees
   int checks = 256;          // flann: leaves visited per query
   int hnsw_links = 32;       // faiss-hnsw: graph degree (M)

@@ -7,7 +7,7 @@ cd "$(dirname "$0")/.."
 
 packages=(
   build-essential cmake ninja-build pkg-config git
-  libembree-dev libassimp-dev libopencv-dev libflann-dev liblz4-dev libeigen3-dev
+  libembree-dev libassimp-dev libopencv-dev libflann-dev libfaiss-dev liblz4-dev libeigen3-dev
   libgrpc++-dev protobuf-compiler-grpc libprotobuf-dev protobuf-compiler
   libtorch-dev libzip-dev libxxhash-dev libabsl-dev nlohmann-json3-dev
   libgtest-dev libgmock-dev libbenchmark-dev

@@ -178,8 +178,11 @@ TEST(DmaskCliTest, RetrieveExactFindsTheModelOfAnExportedMask) {
   EXPECT_TRUE(FileExists(dir / "sheet.png"));
 
   // Batch: one JSON line per query, in order, errors in place.
-  testing::WriteFile(dir / "queries.txt",
-                     query + " table\n" + dir / "missing.png\n" + query + "\n" + query + " sofa\n");
+  ASSERT_EQ(Dmask("export --cache " + cache + " --out '" + dir / "with space" + "'", &output), 0);
+  const std::string spaced = dir / "with space/chair/chair__chair.obj/azimuth_2_Elevation1.png";
+  testing::WriteFile(dir / "queries.txt", query + " table\n" + dir / "missing.png\n" + query +
+                                              "\n" + query + " sofa\n" + spaced + "\n" + spaced +
+                                              " chair\n");
   EXPECT_EQ(Dmask("retrieve --cache " + cache + " --queries " + dir / "queries.txt" + " --exact",
                   &output),
             1);
@@ -189,12 +192,15 @@ TEST(DmaskCliTest, RetrieveExactFindsTheModelOfAnExportedMask) {
   while (std::getline(lines, line)) {
     if (!line.empty() && line[0] == '{') results.push_back(nlohmann::json::parse(line));
   }
-  ASSERT_EQ(results.size(), 4u) << output;
+  ASSERT_EQ(results.size(), 6u) << output;
   EXPECT_EQ(results[0]["hits"][0]["model_id"], "table/flat.obj");
   EXPECT_NE(results[1]["error"].get<std::string>().find("missing.png"), std::string::npos);
   EXPECT_EQ(results[2]["hits"][0]["model_id"], "chair/chair.obj");
   EXPECT_NE(results[3]["error"].get<std::string>().find("the gallery has: chair, table"),
             std::string::npos);
+  EXPECT_EQ(results[4]["hits"][0]["model_id"], "chair/chair.obj") << results[4];
+  EXPECT_EQ(results[5]["category"], "chair");
+  EXPECT_EQ(results[5]["hits"][0]["model_id"], "chair/chair.obj") << results[5];
 
   // Without --exact the index is needed: missing, then built.
   EXPECT_EQ(Dmask("retrieve --cache " + cache + " --mask " + query, &output), 1);

@@ -61,7 +61,8 @@ class MaskIndexTest : public ::testing::Test {
 
 TEST_F(MaskIndexTest, EveryBackendFindsEachGalleryMaskFirstLikeTheExactSearch) {
   for (const DescriptorKind kind : {DescriptorKind::kDistance, DescriptorKind::kArea}) {
-    for (const std::string backend : {"flann", "faiss-hnsw", "faiss-flat"}) {
+    for (const std::string backend :
+         {"auto", "flann-linear", "flann-kdtree", "faiss-hnsw", "faiss-flat"}) {
       MaskIndexOptions options;
       options.descriptor.kind = kind;
       options.descriptor.pca_dims = kind == DescriptorKind::kArea ? 0 : 32;
@@ -159,7 +160,9 @@ TEST_F(MaskIndexTest, ExemplarMasksOfAnAnnotationFormAGallery) {
       cv::resize(UnpackMask(*cache_->Mask(model, view), 64), big, cv::Size(128, 128), 0, 0,
                  cv::INTER_NEAREST);
       big.copyTo(image(cv::Rect(150, 40, 128, 128)));
-      ASSERT_TRUE(cv::imwrite(root + "/" + mask, image));
+      std::string mask_path = root;
+      mask_path.append("/").append(mask);
+      ASSERT_TRUE(cv::imwrite(mask_path, image));
       // The camera on the azimuth bin's centre, elevation 30°: x_cam = R·x + t.
       const CameraFrame camera = CameraFrame::Spec(grid.AzimuthCenter(azimuth_bin), 30, 3, 0);
       Eigen::Matrix3d rotation;
