@@ -1,6 +1,7 @@
 // dmask: D-mask renderer, cache and tools. `dmask help` lists the commands.
 
 #include <glob.h>
+#include <signal.h>
 #include <unistd.h>
 
 #include <chrono>
@@ -24,7 +25,6 @@
 #include "cache/export.h"
 #include "cache/merge.h"
 #include "cache/precompute.h"
-#include "cli/args.h"
 #include "index/exact_retrieval.h"
 #include "index/mask_index.h"
 #include "index/query_mask.h"
@@ -32,6 +32,8 @@
 #include "renderer/library.h"
 #include "renderer/mask.h"
 #include "renderer/mesh_io.h"
+#include "server/dmask_server.h"
+#include "util/args.h"
 #include "util/file.h"
 #include "util/parallel.h"
 #include "util/status.h"
@@ -545,6 +547,57 @@ constexpr char kIndexHelp[] =
     "  --match-size R       masks are matched at R x R (default 64, at most 64)\n"
     "  --jobs N             threads (default: all cores)\n";
 
+// ---- serve ---------------------------------------------------------------------
+
+absl::Status RunServe(const Args& args) {
+  ServerOptions options;
+  options.cache_path = args.Get("cache");
+  options.index_path = args.Get("index");
+  options.listen = args.Get("listen", options.listen);
+  options.token_file = args.Get("token-file");
+  options.insecure = args.Has("insecure");
+  DMASK_ASSIGN_OR_RETURN(options.retrieval_threads,
+                         args.GetInt("jobs", HardwareThreads(), 1, 1024));
+  DMASK_ASSIGN_OR_RETURN(const int max_message_mib, args.GetInt("max-message-mib", 64, 1, 2047));
+  options.max_message_bytes = max_message_mib << 20;
+  DMASK_ASSIGN_OR_RETURN(const double grace, args.GetDouble("grace", 10, 0, 3600));
+  if (absl::Status status = options.Check(); !status.ok()) return UsageError(status.message());
+  // Signals go to the loop below, not to whichever thread gRPC runs.
+  sigset_t signals;
+  sigemptyset(&signals);
+  sigaddset(&signals, SIGHUP);
+  sigaddset(&signals, SIGTERM);
+  sigaddset(&signals, SIGINT);
+  pthread_sigmask(SIG_BLOCK, &signals, nullptr);
+  DMASK_ASSIGN_OR_RETURN(auto server, DMaskServer::Start(options));
+  const std::string host = options.listen.substr(0, options.listen.rfind(':'));
+  if (args.Has("json")) {
+    std::cout << nlohmann::json({{"listening", absl::StrCat(host, ":", server->port())},
+                                 {"port", server->port()}})
+                     .dump()
+              << std::endl;
+  } else {
+    std::cout << "listening on " << host << ":" << server->port() << std::endl;
+  }
+  for (;;) {
+    int signal = 0;
+    sigwait(&signals, &signal);
+    if (signal == SIGHUP) {
+      const absl::Status reloaded = server->Reload();
+      std::cerr << "dmask serve: "
+                << (reloaded.ok() ? std::string("reloaded the cache and index")
+                                  : absl::StrCat("reload failed, still serving the old cache: ",
+                                                 reloaded.message()))
+                << std::endl;
+      continue;
+    }
+    std::cerr << "dmask serve: draining (up to " << grace << " s)" << std::endl;
+    server->Shutdown(grace);
+    server->Wait();
+    return absl::OkStatus();
+  }
+}
+
 const std::map<std::string, Command>& Commands() {
   static const auto* const kCommands = new std::map<std::string, Command>{
       {"render",
@@ -645,6 +698,21 @@ const std::map<std::string, Command>& Commands() {
          "backend"},
         {"exact", "json"},
         RunRetrieve}},
+      {"serve",
+       {"dmask serve --cache FILE [--index FILE] [--listen 127.0.0.1:50051] [--json]",
+        "Serves dmask.v1.DMaskService over gRPC (plus grpc.health.v1 and reflection) from the\n"
+        "cache and its index (default FILE.index when it exists; without one, Retrieve needs\n"
+        "exact). Prints the address it listens on. SIGHUP reloads the cache and index with no\n"
+        "failed call; SIGTERM or SIGINT stops taking calls, lets those in flight finish, exits 0.\n"
+        "  --listen HOST:PORT   default 127.0.0.1:50051; port 0 picks a free one\n"
+        "  --token-file F       require 'authorization: Bearer <token>' (the file's content)\n"
+        "  --insecure           allow a non-loopback address without a token\n"
+        "  --max-message-mib N  largest request or reply (default 64)\n"
+        "  --grace S            seconds to let calls finish on SIGTERM (default 10)\n"
+        "  --jobs N             threads for exact retrieval (default: all cores)\n",
+        {"cache", "index", "listen", "token-file", "max-message-mib", "grace", "jobs"},
+        {"insecure", "json"},
+        RunServe}},
       {"sheet",
        {"dmask sheet --cache FILE [--model ID] --out PNG [--json]",
         "Writes a contact sheet of one model's grid (default: the first model).\n",

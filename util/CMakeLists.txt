@@ -1,3 +1,3 @@
 dmask_add_library(dmask_util
-  SRCS file.cc hash.cc parallel.cc progress.cc strings.cc
+  SRCS args.cc file.cc hash.cc parallel.cc progress.cc strings.cc
   DEPS absl::status absl::statusor absl::strings PkgConfig::XXHASH Threads::Threads)

@@ -1,0 +1,84 @@
+#include "client/dmask_client.h"
+
+#include <grpcpp/grpcpp.h>
+
+#include <chrono>
+#include <thread>
+
+#include "absl/strings/str_cat.h"
+
+namespace dmask {
+
+absl::Status ClientOptions::Check() const {
+  if (server.empty()) return absl::InvalidArgumentError("no server address");
+  if (!(deadline_seconds > 0)) return absl::InvalidArgumentError("the deadline must be positive");
+  if (retries < 0) return absl::InvalidArgumentError("retries must not be negative");
+  return absl::OkStatus();
+}
+
+DMaskClient::DMaskClient(const ClientOptions& options) : options_(options) {
+  grpc::ChannelArguments arguments;
+  arguments.SetMaxReceiveMessageSize(options.max_message_bytes);
+  arguments.SetMaxSendMessageSize(options.max_message_bytes);
+  stub_ = v1::DMaskService::NewStub(
+      grpc::CreateCustomChannel(options.server, grpc::InsecureChannelCredentials(), arguments));
+}
+
+absl::StatusOr<std::unique_ptr<DMaskClient>> DMaskClient::Connect(const ClientOptions& options) {
+  if (absl::Status status = options.Check(); !status.ok()) return status;
+  return std::unique_ptr<DMaskClient>(new DMaskClient(options));
+}
+
+template <typename Request, typename Reply, typename Method>
+absl::StatusOr<Reply> DMaskClient::Call(const Request& request, Method method) {
+  const auto deadline =
+      std::chrono::system_clock::now() +
+      std::chrono::microseconds(static_cast<int64_t>(options_.deadline_seconds * 1e6));
+  auto backoff = std::chrono::milliseconds(50);
+  for (int attempt = 0;; ++attempt) {
+    grpc::ClientContext context;
+    context.set_deadline(deadline);
+    if (!options_.token.empty()) {
+      context.AddMetadata("authorization", absl::StrCat("Bearer ", options_.token));
+    }
+    Reply reply;
+    const grpc::Status status = ((*stub_).*method)(&context, request, &reply);
+    if (status.ok()) return reply;
+    const bool retry = status.error_code() == grpc::StatusCode::UNAVAILABLE &&
+                       attempt < options_.retries &&
+                       std::chrono::system_clock::now() + backoff < deadline;
+    if (!retry) {
+      // gRPC's codes are absl's, number for number.
+      return absl::Status(static_cast<absl::StatusCode>(status.error_code()),
+                          status.error_message());
+    }
+    std::this_thread::sleep_for(backoff);
+    backoff *= 2;
+  }
+}
+
+absl::StatusOr<v1::ServerInfo> DMaskClient::GetServerInfo() {
+  return Call<v1::GetServerInfoRequest, v1::ServerInfo>(v1::GetServerInfoRequest(),
+                                                        &v1::DMaskService::Stub::GetServerInfo);
+}
+
+absl::StatusOr<v1::ListModelsResponse> DMaskClient::ListModels(
+    const v1::ListModelsRequest& request) {
+  return Call<v1::ListModelsRequest, v1::ListModelsResponse>(request, &v1::DMaskService::Stub::ListModels);
+}
+
+absl::StatusOr<v1::Model> DMaskClient::GetModel(const std::string& id) {
+  v1::GetModelRequest request;
+  request.set_id(id);
+  return Call<v1::GetModelRequest, v1::Model>(request, &v1::DMaskService::Stub::GetModel);
+}
+
+absl::StatusOr<v1::GetDMasksResponse> DMaskClient::GetDMasks(const v1::GetDMasksRequest& request) {
+  return Call<v1::GetDMasksRequest, v1::GetDMasksResponse>(request, &v1::DMaskService::Stub::GetDMasks);
+}
+
+absl::StatusOr<v1::RetrieveResponse> DMaskClient::Retrieve(const v1::RetrieveRequest& request) {
+  return Call<v1::RetrieveRequest, v1::RetrieveResponse>(request, &v1::DMaskService::Stub::Retrieve);
+}
+
+}  // namespace dmask

@@ -1,0 +1,200 @@
+// dmask-client: the dmask.v1.DMaskService service from the command line.
+//
+//   dmask-client --server ADDR [--token-file F] [--deadline S] [--json] SUBCOMMAND ...
+//     info
+//     list-models [--category C] [--page-size N]     (every page unless --page-size)
+//     get-model ID
+//     get-dmasks ID [--bins A:E,A:E...] [--out DIR]  (PNGs azimuth_{a}_Elevation{e}.png)
+//     retrieve --mask PNG [--category C] [--top K] [--exact]
+// Exit status: 0 success, 2 bad command line, 1 any other failure (the
+// server's code and message on stderr).
+
+#include <sys/stat.h>
+
+#include <cstdio>
+#include <iostream>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "absl/strings/ascii.h"
+#include "absl/strings/numbers.h"
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
+#include "absl/strings/str_split.h"
+#include "client/dmask_client.h"
+#include "util/args.h"
+#include "util/file.h"
+#include "util/status.h"
+
+namespace dmask {
+namespace {
+
+constexpr char kUsage[] =
+    "usage: dmask-client --server ADDR [--token-file F] [--deadline S] [--json] SUBCOMMAND\n"
+    "  info                                   server version, cache, index, grid\n"
+    "  list-models [--category C] [--page-size N]\n"
+    "  get-model ID\n"
+    "  get-dmasks ID [--bins A:E,...] [--out DIR]   writes DIR/azimuth_{a}_Elevation{e}.png\n"
+    "  retrieve --mask PNG [--category C] [--top K] [--exact]\n";
+
+nlohmann::json ModelJson(const v1::Model& model) {
+  return {{"id", model.id()},
+          {"category", model.category()},
+          {"name", model.name()},
+          {"triangles", model.triangles()}};
+}
+
+nlohmann::json HitsJson(const google::protobuf::RepeatedPtrField<v1::RetrievalHit>& hits) {
+  nlohmann::json json = nlohmann::json::array();
+  for (const v1::RetrievalHit& hit : hits) {
+    json.push_back({{"model_id", hit.model_id()},
+                    {"category", hit.category()},
+                    {"azimuth_bin", hit.azimuth_bin()},
+                    {"elevation_bin", hit.elevation_bin()},
+                    {"score", hit.score()}});
+  }
+  return json;
+}
+
+void Print(const Args& args, const nlohmann::json& json, const std::string& text) {
+  if (args.Has("json")) {
+    std::cout << json.dump(2) << "\n";
+  } else {
+    std::cout << text;
+  }
+}
+
+absl::Status Run(const Args& args) {
+  if (args.positionals().empty()) return UsageError(kUsage);
+  ClientOptions options;
+  options.server = args.Get("server", options.server);
+  DMASK_ASSIGN_OR_RETURN(options.deadline_seconds,
+                         args.GetDouble("deadline", options.deadline_seconds, 0.001, 3600));
+  if (args.Has("token-file")) {
+    DMASK_ASSIGN_OR_RETURN(const std::string token, ReadFile(args.Get("token-file"), 1 << 16));
+    options.token = std::string(absl::StripAsciiWhitespace(token));
+  }
+  DMASK_ASSIGN_OR_RETURN(auto client, DMaskClient::Connect(options));
+  const std::string& command = args.positionals()[0];
+  const std::vector<std::string> operands(args.positionals().begin() + 1, args.positionals().end());
+
+  if (command == "info") {
+    DMASK_ASSIGN_OR_RETURN(const v1::ServerInfo info, client->GetServerInfo());
+    nlohmann::json categories = nlohmann::json::array();
+    for (const std::string& category : info.categories()) categories.push_back(category);
+    Print(args,
+          {{"version", info.version()},
+           {"cache_path", info.cache_path()},
+           {"cache_content_hash", info.cache_content_hash()},
+           {"index_path", info.index_path()},
+           {"index_source_hash", info.index_source_hash()},
+           {"azimuth_bins", info.grid().azimuth_bins()},
+           {"elevation_bins", info.grid().elevation_bins()},
+           {"mask_size", info.mask_size()},
+           {"model_count", info.model_count()},
+           {"categories", categories}},
+          absl::StrCat("dmask ", info.version(), " serving ", info.cache_path(), " (",
+                       info.model_count(), " models, ", info.grid().azimuth_bins(), "x",
+                       info.grid().elevation_bins(), " bins, index ",
+                       info.index_path().empty() ? "none" : info.index_path(), ")\n"));
+    return absl::OkStatus();
+  }
+  if (command == "list-models") {
+    v1::ListModelsRequest request;
+    request.set_category(args.Get("category"));
+    DMASK_ASSIGN_OR_RETURN(const int page_size, args.GetInt("page-size", 0, 0, 1000));
+    request.set_page_size(page_size);
+    nlohmann::json models = nlohmann::json::array();
+    std::string text;
+    do {
+      DMASK_ASSIGN_OR_RETURN(const v1::ListModelsResponse page, client->ListModels(request));
+      for (const v1::Model& model : page.models()) {
+        models.push_back(ModelJson(model));
+        absl::StrAppend(&text, model.id(), "\t", model.category(), "\n");
+      }
+      request.set_page_token(page.next_page_token());
+    } while (!request.page_token().empty() && page_size == 0);
+    Print(args, {{"models", models}, {"next_page_token", request.page_token()}}, text);
+    return absl::OkStatus();
+  }
+  if (command == "get-model") {
+    if (operands.size() != 1) return UsageError("get-model takes one ID");
+    DMASK_ASSIGN_OR_RETURN(const v1::Model model, client->GetModel(operands[0]));
+    Print(args, ModelJson(model),
+          absl::StrCat(model.id(), "\t", model.category(), "\t", model.name(), "\t",
+                       model.triangles(), " triangles\n"));
+    return absl::OkStatus();
+  }
+  if (command == "get-dmasks") {
+    if (operands.size() != 1) return UsageError("get-dmasks takes one ID");
+    v1::GetDMasksRequest request;
+    request.set_model_id(operands[0]);
+    request.set_encoding(v1::PNG);
+    if (args.Has("bins")) {
+      for (const absl::string_view bin : absl::StrSplit(args.Get("bins"), ',')) {
+        const std::vector<std::string> parts = absl::StrSplit(bin, ':');
+        int azimuth = 0, elevation = 0;
+        if (parts.size() != 2 || !absl::SimpleAtoi(parts[0], &azimuth) ||
+            !absl::SimpleAtoi(parts[1], &elevation)) {
+          return UsageError(absl::StrCat("--bins: expected A:E, got '", bin, "'"));
+        }
+        v1::Bin* added = request.add_bins();
+        added->set_azimuth(azimuth);
+        added->set_elevation(elevation);
+      }
+    }
+    DMASK_ASSIGN_OR_RETURN(const v1::GetDMasksResponse reply, client->GetDMasks(request));
+    const std::string out = args.Get("out");
+    if (!out.empty()) ::mkdir(out.c_str(), 0755);
+    nlohmann::json files = nlohmann::json::array();
+    for (const v1::DMask& mask : reply.masks()) {
+      if (out.empty()) continue;
+      const std::string path = absl::StrCat(out, "/azimuth_", mask.bin().azimuth(), "_Elevation",
+                                            mask.bin().elevation(), ".png");
+      AtomicFileWriter writer;
+      DMASK_RETURN_IF_ERROR(writer.Open(path));
+      DMASK_RETURN_IF_ERROR(writer.Write(mask.data()));
+      DMASK_RETURN_IF_ERROR(writer.Commit());
+      files.push_back(path);
+    }
+    Print(args, {{"model_id", reply.model_id()}, {"masks", reply.masks_size()}, {"files", files}},
+          absl::StrCat(reply.masks_size(), " D-masks of ", reply.model_id(),
+                       out.empty() ? "" : absl::StrCat(" written to ", out), "\n"));
+    return absl::OkStatus();
+  }
+  if (command == "retrieve") {
+    if (!args.Has("mask")) return UsageError("retrieve needs --mask PNG");
+    v1::RetrieveRequest request;
+    DMASK_ASSIGN_OR_RETURN(*request.mutable_mask()->mutable_png(), ReadFile(args.Get("mask")));
+    request.set_category(args.Get("category"));
+    DMASK_ASSIGN_OR_RETURN(const int top, args.GetInt("top", 5, 1, 1000));
+    request.set_top_k(top);
+    request.set_exact(args.Has("exact"));
+    DMASK_ASSIGN_OR_RETURN(const v1::RetrieveResponse reply, client->Retrieve(request));
+    std::string text;
+    for (const v1::RetrievalHit& hit : reply.hits()) {
+      absl::StrAppend(&text, absl::StrFormat("%.4f  %s  (%s)  azimuth bin %d, elevation bin %d\n",
+                                             hit.score(), hit.model_id(), hit.category(),
+                                             hit.azimuth_bin(), hit.elevation_bin()));
+    }
+    Print(args, {{"hits", HitsJson(reply.hits())}, {"models", HitsJson(reply.models())}}, text);
+    return absl::OkStatus();
+  }
+  return UsageError(absl::StrCat("unknown subcommand '", command, "'\n", kUsage));
+}
+
+}  // namespace
+}  // namespace dmask
+
+int main(int argc, char** argv) {
+  const std::vector<std::string> argv_list(argv + 1, argv + argc);
+  auto args = dmask::Args::Parse(
+      argv_list,
+      {"server", "token-file", "deadline", "category", "page-size", "bins", "out", "mask", "top"},
+      {"json", "exact"});
+  absl::Status status = args.ok() ? dmask::Run(*args) : args.status();
+  if (status.ok()) return 0;
+  std::fprintf(stderr, "dmask-client: %s\n", std::string(status.message()).c_str());
+  return dmask::IsUsageError(status) ? 2 : 1;
+}

@@ -1,0 +1,432 @@
+#include "server/dmask_server.h"
+
+#include <grpcpp/ext/proto_server_reflection_plugin.h>
+#include <grpcpp/grpcpp.h>
+#include <grpcpp/health_check_service_interface.h>
+
+#include <mutex>
+#include <opencv2/imgcodecs.hpp>
+#include <set>
+
+#include "absl/strings/ascii.h"
+#include "absl/strings/match.h"
+#include "absl/strings/numbers.h"
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_join.h"
+#include "cache/cache.h"
+#include "dmask/v1/dmask.grpc.pb.h"
+#include "index/exact_retrieval.h"
+#include "index/mask_index.h"
+#include "index/query_mask.h"
+#include "renderer/mask.h"
+#include "util/file.h"
+#include "util/status.h"
+
+namespace dmask {
+namespace {
+
+namespace v1 = ::dmask::v1;
+
+// What the server answers from; replaced as a whole by Reload().
+struct ServingState {
+  std::unique_ptr<CacheReader> cache;
+  std::string index_path;
+  std::unique_ptr<MaskIndex> index;  // null: exact retrieval only
+  Gallery exact_gallery;             // when there is no index
+  std::vector<std::string> categories;
+
+  const Gallery& gallery() const { return index ? index->gallery() : exact_gallery; }
+};
+
+absl::StatusOr<std::shared_ptr<const ServingState>> LoadState(const ServerOptions& options) {
+  auto state = std::make_shared<ServingState>();
+  DMASK_ASSIGN_OR_RETURN(state->cache, CacheReader::Open(options.cache_path));
+  std::string index_path = options.index_path;
+  if (index_path.empty() && FileExists(DefaultIndexPath(options.cache_path))) {
+    index_path = DefaultIndexPath(options.cache_path);
+  }
+  if (!index_path.empty()) {
+    DMASK_ASSIGN_OR_RETURN(state->index,
+                           MaskIndex::LoadForCache(index_path, *state->cache, MaskIndexOptions()));
+    state->index_path = index_path;
+  } else {
+    DMASK_ASSIGN_OR_RETURN(state->exact_gallery,
+                           GalleryFromCache(*state->cache, TemplateMatchOptions().match_size,
+                                            options.retrieval_threads));
+  }
+  std::set<std::string> categories;
+  for (int64_t i = 0; i < state->cache->model_count(); ++i) {
+    categories.insert(state->cache->model(i).category);
+  }
+  state->categories.assign(categories.begin(), categories.end());
+  return std::shared_ptr<const ServingState>(std::move(state));
+}
+
+grpc::Status ToGrpc(const absl::Status& status) {
+  if (status.ok()) return grpc::Status::OK;
+  // absl's codes are gRPC's codes, number for number.
+  return grpc::Status(static_cast<grpc::StatusCode>(status.code()), std::string(status.message()));
+}
+
+grpc::Status Invalid(const std::string& message) {
+  return grpc::Status(grpc::StatusCode::INVALID_ARGUMENT, message);
+}
+
+// Equal-length comparison whose time does not depend on where they differ.
+bool ConstantTimeEquals(const std::string& a, const std::string& b) {
+  if (a.size() != b.size()) return false;
+  unsigned char difference = 0;
+  for (size_t i = 0; i < a.size(); ++i) {
+    difference |= static_cast<unsigned char>(a[i] ^ b[i]);
+  }
+  return difference == 0;
+}
+
+void FillHit(const RetrievalHit& hit, v1::RetrievalHit* out) {
+  out->set_model_id(hit.model_id);
+  out->set_category(hit.category);
+  out->set_azimuth_bin(hit.azimuth_bin);
+  out->set_elevation_bin(hit.elevation_bin);
+  out->set_score(hit.score);
+}
+
+}  // namespace
+
+class DMaskServer::Service final : public v1::DMaskService::CallbackService {
+ public:
+  Service(const ServerOptions& options, std::shared_ptr<const ServingState> state,
+          std::string token)
+      : options_(options), state_(std::move(state)), token_(std::move(token)) {}
+
+  const ServerOptions& options() const { return options_; }
+  std::shared_ptr<const ServingState> state() const {
+    std::lock_guard<std::mutex> lock(mutex_);
+    return state_;
+  }
+  void set_state(std::shared_ptr<const ServingState> state) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    state_ = std::move(state);
+  }
+
+  grpc::ServerUnaryReactor* GetServerInfo(grpc::CallbackServerContext* context,
+                                          const v1::GetServerInfoRequest* /*request*/,
+                                          v1::ServerInfo* reply) override {
+    return Answer(context, [&](const ServingState& state) {
+      reply->set_version(DMASK_VERSION);
+      reply->set_cache_path(state.cache->path());
+      reply->set_cache_content_hash(state.cache->content_hash().ToHex());
+      reply->set_index_path(state.index_path);
+      if (state.index) reply->set_index_source_hash(state.index->gallery().source.ToHex());
+      reply->mutable_grid()->set_azimuth_bins(state.cache->options().grid.azimuth_bins);
+      reply->mutable_grid()->set_elevation_bins(state.cache->options().grid.elevation_bins);
+      reply->set_mask_size(state.cache->options().mask_size);
+      reply->set_model_count(state.cache->model_count());
+      for (const std::string& category : state.categories) reply->add_categories(category);
+      return grpc::Status::OK;
+    });
+  }
+
+  grpc::ServerUnaryReactor* ListModels(grpc::CallbackServerContext* context,
+                                       const v1::ListModelsRequest* request,
+                                       v1::ListModelsResponse* reply) override {
+    return Answer(context, [&](const ServingState& state) {
+      if (request->page_size() < 0) {
+        return Invalid(absl::StrCat("page_size must not be negative, got ", request->page_size()));
+      }
+      const int page_size = request->page_size() == 0 ? 100 : std::min(request->page_size(), 1000);
+      if (!request->category().empty() &&
+          !std::binary_search(state.categories.begin(), state.categories.end(),
+                              request->category())) {
+        return Invalid(absl::StrCat("category: unknown '", request->category(),
+                                    "'; the cache has: ", absl::StrJoin(state.categories, ", ")));
+      }
+      int64_t start = 0;
+      if (!request->page_token().empty() && (!absl::SimpleAtoi(request->page_token(), &start) ||
+                                             start < 0 || start > state.cache->model_count())) {
+        return Invalid(
+            absl::StrCat("page_token: '", request->page_token(), "' is not one this server gave"));
+      }
+      int64_t i = start;
+      for (; i < state.cache->model_count() && reply->models_size() < page_size; ++i) {
+        const CachedModel& model = state.cache->model(i);
+        if (!request->category().empty() && model.category != request->category()) continue;
+        FillModel(model, reply->add_models());
+      }
+      // The next page starts after the last model looked at.
+      for (; i < state.cache->model_count(); ++i) {
+        if (request->category().empty() || state.cache->model(i).category == request->category()) {
+          reply->set_next_page_token(absl::StrCat(i));
+          break;
+        }
+      }
+      return grpc::Status::OK;
+    });
+  }
+
+  grpc::ServerUnaryReactor* GetModel(grpc::CallbackServerContext* context,
+                                     const v1::GetModelRequest* request,
+                                     v1::Model* reply) override {
+    return Answer(context, [&](const ServingState& state) {
+      const std::optional<int64_t> model = state.cache->Find(request->id());
+      if (!model) return NoModel(request->id(), "id");
+      FillModel(state.cache->model(*model), reply);
+      return grpc::Status::OK;
+    });
+  }
+
+  grpc::ServerUnaryReactor* GetDMasks(grpc::CallbackServerContext* context,
+                                      const v1::GetDMasksRequest* request,
+                                      v1::GetDMasksResponse* reply) override {
+    return Answer(context, [&](const ServingState& state) {
+      const std::optional<int64_t> model = state.cache->Find(request->model_id());
+      if (!model) return NoModel(request->model_id(), "model_id");
+      const DMaskOptions& options = state.cache->options();
+      const GridSpec& grid = options.grid;
+      const v1::MaskEncoding encoding =
+          request->encoding() == v1::MASK_ENCODING_UNSPECIFIED ? v1::PACKED : request->encoding();
+      if (encoding != v1::PACKED && encoding != v1::PNG) {
+        return Invalid(absl::StrCat("encoding: unknown value ", request->encoding()));
+      }
+      std::vector<std::pair<int, int>> bins;
+      for (int i = 0; i < request->bins_size(); ++i) {
+        const v1::Bin& bin = request->bins(i);
+        if (bin.azimuth() < 0 || bin.azimuth() >= grid.azimuth_bins) {
+          return Invalid(absl::StrCat("bins[", i, "].azimuth: ", bin.azimuth(), " is outside 0..",
+                                      grid.azimuth_bins - 1));
+        }
+        if (bin.elevation() < 0 || bin.elevation() >= grid.elevation_bins) {
+          return Invalid(absl::StrCat("bins[", i, "].elevation: ", bin.elevation(),
+                                      " is outside 0..", grid.elevation_bins - 1));
+        }
+        bins.emplace_back(bin.azimuth(), bin.elevation());
+      }
+      if (bins.empty()) {
+        for (int a = 0; a < grid.azimuth_bins; ++a) {
+          for (int e = 0; e < grid.elevation_bins; ++e) bins.emplace_back(a, e);
+        }
+      }
+      reply->set_model_id(request->model_id());
+      reply->set_mask_size(options.mask_size);
+      reply->set_encoding(encoding);
+      for (const auto& [azimuth, elevation] : bins) {
+        auto packed = state.cache->Mask(*model, grid.ViewIndex(azimuth, elevation));
+        if (!packed.ok()) return ToGrpc(packed.status());  // damaged cache: DATA_LOSS
+        v1::DMask* mask = reply->add_masks();
+        mask->mutable_bin()->set_azimuth(azimuth);
+        mask->mutable_bin()->set_elevation(elevation);
+        if (encoding == v1::PACKED) {
+          mask->set_data(*packed, options.mask_bytes());
+        } else {
+          std::vector<uint8_t> png;
+          cv::imencode(".png", UnpackMask(*packed, options.mask_size), png);
+          mask->set_data(png.data(), png.size());
+        }
+      }
+      return grpc::Status::OK;
+    });
+  }
+
+  grpc::ServerUnaryReactor* Retrieve(grpc::CallbackServerContext* context,
+                                     const v1::RetrieveRequest* request,
+                                     v1::RetrieveResponse* reply) override {
+    return Answer(context, [&](const ServingState& state) {
+      QueryMaskOptions query_options;
+      query_options.mask_size = state.cache->options().mask_size;
+      absl::StatusOr<std::vector<uint8_t>> query;
+      switch (request->mask().mask_case()) {
+        case v1::ObjectMask::kPng:
+          query = DecodeAndNormalizeMask(request->mask().png(), "mask.png", query_options);
+          break;
+        case v1::ObjectMask::kPacked: {
+          const v1::PackedMask& packed = request->mask().packed();
+          const int64_t pixels = static_cast<int64_t>(packed.width()) * packed.height();
+          if (packed.width() < 1 || packed.height() < 1) {
+            return Invalid(absl::StrCat("mask.packed: width and height must be positive, got ",
+                                        packed.width(), "x", packed.height()));
+          }
+          if (pixels > query_options.max_pixels) {
+            return grpc::Status(
+                grpc::StatusCode::RESOURCE_EXHAUSTED,
+                absl::StrCat("mask.packed: ", packed.width(), "x", packed.height(),
+                             " is over the limit of ", query_options.max_pixels, " pixels"));
+          }
+          if (static_cast<int64_t>(packed.bits().size()) != (pixels + 7) / 8) {
+            return Invalid(absl::StrCat("mask.packed.bits: ", packed.bits().size(), " bytes for ",
+                                        packed.width(), "x", packed.height(), " pixels, expected ",
+                                        (pixels + 7) / 8));
+          }
+          cv::Mat1b image(packed.height(), packed.width());
+          const auto* bits = reinterpret_cast<const uint8_t*>(packed.bits().data());
+          for (int64_t i = 0; i < pixels; ++i) {
+            image(static_cast<int>(i / packed.width()), static_cast<int>(i % packed.width())) =
+                ((bits[i >> 3] >> (7 - (i & 7))) & 1) ? 255 : 0;
+          }
+          query = NormalizeMask(image, query_options);
+          if (!query.ok()) {
+            return Invalid(absl::StrCat("mask.packed: ", query.status().message()));
+          }
+          break;
+        }
+        default:
+          return Invalid("mask: give png or packed");
+      }
+      if (!query.ok()) return ToGrpc(query.status());
+      if (request->top_k() < 0 || request->top_k() > 1000) {
+        return Invalid(absl::StrCat("top_k must be in 0..1000, got ", request->top_k()));
+      }
+      RetrievalRequest retrieval;
+      retrieval.packed_query = query->data();
+      retrieval.mask_size = query_options.mask_size;
+      retrieval.category = request->category();
+      retrieval.top_k = request->top_k() == 0 ? 5 : request->top_k();
+      if (!request->category().empty() &&
+          !std::binary_search(state.categories.begin(), state.categories.end(),
+                              request->category())) {
+        return Invalid(absl::StrCat("category: unknown '", request->category(),
+                                    "'; the cache has: ", absl::StrJoin(state.categories, ", ")));
+      }
+      if (!request->exact() && !state.index) {
+        return grpc::Status(grpc::StatusCode::FAILED_PRECONDITION,
+                            "the server has no retrieval index: build it with dmask index build, "
+                            "or ask with exact");
+      }
+      if (context->IsCancelled()) return grpc::Status(grpc::StatusCode::CANCELLED, "cancelled");
+      absl::StatusOr<RetrievalResult> result =
+          request->exact() ? RetrieveExact(state.gallery(), retrieval, TemplateMatchOptions(),
+                                           options_.retrieval_threads)
+                           : state.index->Retrieve(retrieval);
+      if (!result.ok()) return ToGrpc(result.status());
+      if (context->deadline() < std::chrono::system_clock::now()) {
+        return grpc::Status(grpc::StatusCode::DEADLINE_EXCEEDED,
+                            "deadline passed while retrieving");
+      }
+      for (const RetrievalHit& hit : result->hits) FillHit(hit, reply->add_hits());
+      for (const RetrievalHit& hit : result->per_model) FillHit(hit, reply->add_models());
+      return grpc::Status::OK;
+    });
+  }
+
+ private:
+  template <typename Body>
+  grpc::ServerUnaryReactor* Answer(grpc::CallbackServerContext* context, const Body& body) {
+    grpc::ServerUnaryReactor* reactor = context->DefaultReactor();
+    grpc::Status status = Authorize(*context);
+    if (status.ok()) {
+      const std::shared_ptr<const ServingState> serving = state();
+      status = body(*serving);
+    }
+    reactor->Finish(status);
+    return reactor;
+  }
+
+  grpc::Status Authorize(const grpc::CallbackServerContext& context) const {
+    if (token_.empty()) return grpc::Status::OK;
+    const auto& metadata = context.client_metadata();
+    const auto found = metadata.find("authorization");
+    if (found == metadata.end()) {
+      return grpc::Status(grpc::StatusCode::UNAUTHENTICATED,
+                          "missing 'authorization: Bearer <token>' metadata");
+    }
+    const std::string value(found->second.data(), found->second.size());
+    const std::string prefix = "Bearer ";
+    if (value.compare(0, prefix.size(), prefix) != 0 ||
+        !ConstantTimeEquals(value.substr(prefix.size()), token_)) {
+      return grpc::Status(grpc::StatusCode::UNAUTHENTICATED, "wrong bearer token");
+    }
+    return grpc::Status::OK;
+  }
+
+  static grpc::Status NoModel(const std::string& id, const std::string& field) {
+    return grpc::Status(grpc::StatusCode::NOT_FOUND,
+                        absl::StrCat(field, ": the cache has no model '", id, "'"));
+  }
+
+  static void FillModel(const CachedModel& model, v1::Model* out) {
+    out->set_id(model.id);
+    out->set_category(model.category);
+    out->set_name(model.name);
+    out->set_triangles(model.stats.triangles);
+  }
+
+  const ServerOptions options_;
+  mutable std::mutex mutex_;
+  std::shared_ptr<const ServingState> state_;
+  const std::string token_;
+};
+
+absl::Status ServerOptions::Check() const {
+  if (cache_path.empty()) return absl::InvalidArgumentError("the server needs a cache");
+  if (max_message_bytes < 1024) {
+    return absl::InvalidArgumentError("max_message_bytes must be at least 1024");
+  }
+  if (retrieval_threads < 1)
+    return absl::InvalidArgumentError("retrieval_threads must be positive");
+  if (!insecure && token_file.empty() && !IsLoopbackAddress(listen)) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "refusing to listen on '", listen,
+        "' without a token: give --token-file, listen on loopback, or say --insecure"));
+  }
+  return absl::OkStatus();
+}
+
+bool IsLoopbackAddress(const std::string& address) {
+  const size_t colon = address.rfind(':');
+  std::string host = address.substr(0, colon);
+  if (host.size() >= 2 && host.front() == '[' && host.back() == ']') {
+    host = host.substr(1, host.size() - 2);
+  }
+  return host == "localhost" || host == "::1" || absl::StartsWith(host, "127.");
+}
+
+DMaskServer::~DMaskServer() {
+  if (server_) Shutdown(0);
+}
+
+absl::StatusOr<std::unique_ptr<DMaskServer>> DMaskServer::Start(const ServerOptions& options) {
+  DMASK_RETURN_IF_ERROR(options.Check());
+  std::string token;
+  if (!options.token_file.empty()) {
+    DMASK_ASSIGN_OR_RETURN(token, ReadFile(options.token_file, 1 << 16));
+    token = std::string(absl::StripAsciiWhitespace(token));
+    if (token.empty()) {
+      return absl::InvalidArgumentError(
+          absl::StrCat("token file '", options.token_file, "' is empty"));
+    }
+  }
+  DMASK_ASSIGN_OR_RETURN(std::shared_ptr<const ServingState> state, LoadState(options));
+  auto server = std::unique_ptr<DMaskServer>(new DMaskServer());
+  server->service_ = std::make_unique<Service>(options, std::move(state), std::move(token));
+  grpc::EnableDefaultHealthCheckService(true);
+  grpc::reflection::InitProtoReflectionServerBuilderPlugin();
+  grpc::ServerBuilder builder;
+  builder.AddListeningPort(options.listen, grpc::InsecureServerCredentials(), &server->port_);
+  builder.SetMaxReceiveMessageSize(options.max_message_bytes);
+  builder.SetMaxSendMessageSize(options.max_message_bytes);
+  builder.RegisterService(server->service_.get());
+  server->server_ = builder.BuildAndStart();
+  if (!server->server_ || server->port_ == 0) {
+    return absl::UnavailableError(absl::StrCat("cannot listen on '", options.listen, "'"));
+  }
+  server->server_->GetHealthCheckService()->SetServingStatus(true);
+  return server;
+}
+
+absl::Status DMaskServer::Reload() {
+  // A failed load keeps the old state serving.
+  DMASK_ASSIGN_OR_RETURN(std::shared_ptr<const ServingState> state, LoadState(service_->options()));
+  service_->set_state(std::move(state));
+  return absl::OkStatus();
+}
+
+void DMaskServer::Shutdown(double grace_seconds) {
+  if (!server_) return;
+  server_->GetHealthCheckService()->SetServingStatus(false);
+  server_->Shutdown(std::chrono::system_clock::now() +
+                    std::chrono::milliseconds(static_cast<int64_t>(grace_seconds * 1000)));
+}
+
+void DMaskServer::Wait() {
+  if (server_) server_->Wait();
+}
+
+}  // namespace dmask

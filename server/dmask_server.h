@@ -1,0 +1,64 @@
+#pragma once
+
+// The gRPC server of dmask.v1.DMaskService (proto/dmask/v1/dmask.proto): D-masks
+// and shape retrieval from one cache and its index, shared read-only (the
+// cache is mmapped). Reload() swaps in the cache and index as they are on
+// disk now; calls in flight finish on the state they started with, so a
+// swap fails no call. Shutdown() stops accepting calls and lets those in
+// flight finish. Thread safe.
+//
+// Security: without TLS (not yet supported) or a bearer token the server
+// refuses to listen beyond loopback unless `insecure` is set. With a token
+// file, every call must carry "authorization: Bearer <token>" (compared in
+// constant time), else UNAUTHENTICATED.
+
+#include <memory>
+#include <string>
+
+#include "absl/status/statusor.h"
+
+namespace grpc {
+class Server;
+}
+
+namespace dmask {
+
+struct ServerOptions {
+  std::string listen = "127.0.0.1:50051";  // host:port; port 0 picks a free one
+  std::string cache_path;
+  std::string index_path;  // empty: CACHE.index when it exists, else exact retrieval only
+  std::string token_file;  // empty: no token required
+  bool insecure = false;   // allow a non-loopback address without TLS or token
+  int max_message_bytes = 64 << 20;
+  int retrieval_threads = 2;  // for exact retrieval
+
+  absl::Status Check() const;
+};
+
+class DMaskServer {
+ public:
+  ~DMaskServer();
+
+  static absl::StatusOr<std::unique_ptr<DMaskServer>> Start(const ServerOptions& options);
+
+  int port() const { return port_; }
+  // Reloads the cache and its index from their paths.
+  absl::Status Reload();
+  // Stops accepting calls; waits up to `grace_seconds` for those in flight.
+  void Shutdown(double grace_seconds);
+  // Blocks until Shutdown() has finished.
+  void Wait();
+
+ private:
+  class Service;
+  DMaskServer() = default;
+
+  std::unique_ptr<Service> service_;
+  std::unique_ptr<grpc::Server> server_;
+  int port_ = 0;
+};
+
+// Whether a "host:port" names a loopback host (localhost, 127.x, [::1]).
+bool IsLoopbackAddress(const std::string& address);
+
+}  // namespace dmask

@@ -1,0 +1,377 @@
+// The real server on loopback, through the C++ client and the CLI.
+
+#include <gtest/gtest.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <atomic>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <random>
+#include <thread>
+
+#include "cache/precompute.h"
+#include "client/dmask_client.h"
+#include "index/mask_index.h"
+#include "renderer/mask.h"
+#include "server/dmask_server.h"
+#include "tests/support/test_support.h"
+#include "util/file.h"
+
+namespace dmask {
+namespace {
+
+using testing::TempDir;
+
+class ServerTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    library_ = dir_ / "library";
+    ::mkdir(library_.c_str(), 0755);
+    ::mkdir((library_ + "/table").c_str(), 0755);
+    ::mkdir((library_ + "/chair").c_str(), 0755);
+    testing::WriteObj(testing::MakeBox({1.0f, 0.1f, 0.6f}), library_ + "/table/flat.obj");
+    testing::WriteObj(testing::MakeBox({0.3f, 1.0f, 0.3f}), library_ + "/table/tall.obj");
+    testing::WriteObj(testing::MakeSymmetricChair(), library_ + "/chair/chair.obj");
+    BuildCache(/*with_index=*/true);
+  }
+
+  void BuildCache(bool with_index) {
+    PrecomputeOptions options;
+    options.progress = false;
+    options.dmask.mask_size = 64;
+    ASSERT_TRUE(Precompute({library_}, cache_path(), options).ok());
+    if (!with_index) return;
+    auto cache = CacheReader::Open(cache_path());
+    ASSERT_TRUE(cache.ok());
+    auto gallery = GalleryFromCache(**cache, 64, 2);
+    ASSERT_TRUE(gallery.ok());
+    auto index = MaskIndex::Create(std::move(gallery).value(), MaskIndexOptions(), 2);
+    ASSERT_TRUE(index.ok());
+    ASSERT_TRUE((*index)->Save(DefaultIndexPath(cache_path())).ok());
+  }
+
+  std::string cache_path() const { return dir_ / "cache.dmask"; }
+
+  std::unique_ptr<DMaskServer> StartServer(ServerOptions options = ServerOptions()) {
+    options.cache_path = cache_path();
+    options.listen = "127.0.0.1:0";
+    auto server = DMaskServer::Start(options);
+    EXPECT_TRUE(server.ok()) << server.status();
+    return server.ok() ? std::move(server).value() : nullptr;
+  }
+
+  std::unique_ptr<DMaskClient> Connect(const DMaskServer& server, const std::string& token = "") {
+    ClientOptions options;
+    options.server = "127.0.0.1:" + std::to_string(server.port());
+    options.token = token;
+    options.deadline_seconds = 20;
+    return std::move(DMaskClient::Connect(options)).value();
+  }
+
+  // A D-mask of the cache as PNG bytes.
+  std::string MaskPng(const std::string& model_id, int view) {
+    auto cache = CacheReader::Open(cache_path());
+    const uint8_t* packed = *(*cache)->Mask(*(*cache)->Find(model_id), view);
+    std::vector<uint8_t> png;
+    cv::imencode(".png", UnpackMask(packed, 64), png);
+    return std::string(png.begin(), png.end());
+  }
+
+  TempDir dir_;
+  std::string library_;
+};
+
+TEST_F(ServerTest, EveryRpcAnswers) {
+  auto server = StartServer();
+  ASSERT_NE(server, nullptr);
+  auto client = Connect(*server);
+
+  auto info = client->GetServerInfo();
+  ASSERT_TRUE(info.ok()) << info.status();
+  EXPECT_EQ(info->model_count(), 3);
+  EXPECT_EQ(info->mask_size(), 64);
+  EXPECT_EQ(info->grid().azimuth_bins(), 9);
+  EXPECT_EQ(info->index_path(), DefaultIndexPath(cache_path()));
+  ASSERT_EQ(info->categories_size(), 2);
+  EXPECT_EQ(info->categories(0), "chair");
+
+  // Pages of two, then the rest; a category filter.
+  v1::ListModelsRequest list;
+  list.set_page_size(2);
+  auto first = client->ListModels(list);
+  ASSERT_TRUE(first.ok()) << first.status();
+  ASSERT_EQ(first->models_size(), 2);
+  ASSERT_FALSE(first->next_page_token().empty());
+  list.set_page_token(first->next_page_token());
+  auto second = client->ListModels(list);
+  ASSERT_TRUE(second.ok());
+  ASSERT_EQ(second->models_size(), 1);
+  EXPECT_TRUE(second->next_page_token().empty());
+  v1::ListModelsRequest tables;
+  tables.set_category("table");
+  auto table_models = client->ListModels(tables);
+  ASSERT_TRUE(table_models.ok());
+  EXPECT_EQ(table_models->models_size(), 2);
+
+  auto model = client->GetModel("chair/chair.obj");
+  ASSERT_TRUE(model.ok()) << model.status();
+  EXPECT_EQ(model->category(), "chair");
+  EXPECT_GT(model->triangles(), 0);
+
+  // All 45 D-masks, packed, are the cache's bytes; chosen bins as PNG.
+  v1::GetDMasksRequest dmasks;
+  dmasks.set_model_id("chair/chair.obj");
+  auto all = client->GetDMasks(dmasks);
+  ASSERT_TRUE(all.ok()) << all.status();
+  ASSERT_EQ(all->masks_size(), 45);
+  auto cache = CacheReader::Open(cache_path());
+  const int64_t chair = *(*cache)->Find("chair/chair.obj");
+  EXPECT_EQ(all->masks(13).data(),
+            std::string(reinterpret_cast<const char*>(*(*cache)->Mask(chair, 13)), 512));
+  v1::Bin* bin = dmasks.add_bins();
+  bin->set_azimuth(2);
+  bin->set_elevation(1);
+  dmasks.set_encoding(v1::PNG);
+  auto png = client->GetDMasks(dmasks);
+  ASSERT_TRUE(png.ok());
+  ASSERT_EQ(png->masks_size(), 1);
+  const std::string& data = png->masks(0).data();
+  const cv::Mat decoded =
+      cv::imdecode(std::vector<uint8_t>(data.begin(), data.end()), cv::IMREAD_GRAYSCALE);
+  EXPECT_EQ(cv::countNonZero(decoded != UnpackMask(*(*cache)->Mask(chair, 11), 64)), 0);
+
+  // Retrieve by PNG, by packed bits, and exactly.
+  v1::RetrieveRequest retrieve;
+  retrieve.mutable_mask()->set_png(MaskPng("chair/chair.obj", 11));
+  auto hits = client->Retrieve(retrieve);
+  ASSERT_TRUE(hits.ok()) << hits.status();
+  ASSERT_GT(hits->hits_size(), 0);
+  EXPECT_EQ(hits->hits(0).model_id(), "chair/chair.obj");
+  EXPECT_EQ(hits->hits(0).azimuth_bin(), 2);
+  EXPECT_NEAR(hits->hits(0).score(), 1.0f, 1e-5);
+  ASSERT_GE(hits->models_size(), 1);
+  EXPECT_EQ(hits->models(0).model_id(), "chair/chair.obj");
+  v1::PackedMask* packed = retrieve.mutable_mask()->mutable_packed();
+  packed->set_width(64);
+  packed->set_height(64);
+  packed->set_bits(reinterpret_cast<const char*>(*(*cache)->Mask(chair, 11)), 512);
+  retrieve.set_exact(true);
+  retrieve.set_top_k(2);
+  auto exact = client->Retrieve(retrieve);
+  ASSERT_TRUE(exact.ok()) << exact.status();
+  ASSERT_EQ(exact->hits_size(), 2);
+  EXPECT_EQ(exact->hits(0).model_id(), "chair/chair.obj");
+}
+
+TEST_F(ServerTest, ErrorsHaveTheirCodesAndNameTheField) {
+  auto server = StartServer();
+  ASSERT_NE(server, nullptr);
+  auto client = Connect(*server);
+  auto expect = [](const absl::Status& status, absl::StatusCode code, const std::string& text) {
+    EXPECT_EQ(status.code(), code) << status;
+    EXPECT_NE(std::string(status.message()).find(text), std::string::npos) << status;
+  };
+  expect(client->GetModel("sofa/none.obj").status(), absl::StatusCode::kNotFound, "id:");
+  v1::GetDMasksRequest dmasks;
+  dmasks.set_model_id("none");
+  expect(client->GetDMasks(dmasks).status(), absl::StatusCode::kNotFound, "model_id:");
+  dmasks.set_model_id("chair/chair.obj");
+  dmasks.add_bins()->set_azimuth(9);
+  expect(client->GetDMasks(dmasks).status(), absl::StatusCode::kInvalidArgument,
+         "bins[0].azimuth: 9 is outside 0..8");
+  dmasks.mutable_bins(0)->set_azimuth(0);
+  dmasks.mutable_bins(0)->set_elevation(-1);
+  expect(client->GetDMasks(dmasks).status(), absl::StatusCode::kInvalidArgument,
+         "bins[0].elevation");
+  v1::ListModelsRequest list;
+  list.set_page_token("x");
+  expect(client->ListModels(list).status(), absl::StatusCode::kInvalidArgument, "page_token");
+  list.set_page_token("");
+  list.set_category("sofa");
+  expect(client->ListModels(list).status(), absl::StatusCode::kInvalidArgument,
+         "the cache has: chair, table");
+
+  v1::RetrieveRequest retrieve;
+  expect(client->Retrieve(retrieve).status(), absl::StatusCode::kInvalidArgument, "mask:");
+  retrieve.mutable_mask()->set_png("not a png at all");
+  expect(client->Retrieve(retrieve).status(), absl::StatusCode::kInvalidArgument, "mask.png");
+  v1::PackedMask* packed = retrieve.mutable_mask()->mutable_packed();
+  packed->set_width(10);
+  packed->set_height(10);
+  packed->set_bits(std::string(3, '\xff'));
+  expect(client->Retrieve(retrieve).status(), absl::StatusCode::kInvalidArgument,
+         "mask.packed.bits: 3 bytes");
+  packed->set_bits(std::string(13, '\0'));
+  expect(client->Retrieve(retrieve).status(), absl::StatusCode::kInvalidArgument,
+         "mask.packed: mask is empty");
+  packed->set_width(0);
+  expect(client->Retrieve(retrieve).status(), absl::StatusCode::kInvalidArgument,
+         "width and height must be positive");
+  packed->set_width(20000);
+  packed->set_height(20000);
+  expect(client->Retrieve(retrieve).status(), absl::StatusCode::kResourceExhausted, "20000x20000");
+  retrieve.mutable_mask()->set_png(MaskPng("chair/chair.obj", 0));
+  retrieve.set_category("sofa");
+  expect(client->Retrieve(retrieve).status(), absl::StatusCode::kInvalidArgument,
+         "category: unknown 'sofa'");
+  retrieve.set_category("");
+  retrieve.set_top_k(5000);
+  expect(client->Retrieve(retrieve).status(), absl::StatusCode::kInvalidArgument, "top_k");
+}
+
+TEST_F(ServerTest, RandomBytesInEveryFieldGetAnErrorNotACrash) {
+  auto server = StartServer();
+  ASSERT_NE(server, nullptr);
+  auto client = Connect(*server);
+  std::mt19937 random(17);
+  auto bytes = [&random](size_t size) {
+    std::string text(size, '\0');
+    for (char& c : text) c = static_cast<char>(random());
+    return text;
+  };
+  for (int trial = 0; trial < 40; ++trial) {
+    v1::RetrieveRequest retrieve;
+    if (trial % 2 == 0) {
+      retrieve.mutable_mask()->set_png(bytes(random() % 200));
+    } else {
+      v1::PackedMask* packed = retrieve.mutable_mask()->mutable_packed();
+      packed->set_width(static_cast<int32_t>(random()));
+      packed->set_height(static_cast<int32_t>(random() % 100));
+      packed->set_bits(bytes(random() % 100));
+    }
+    retrieve.set_category(bytes(random() % 8));
+    retrieve.set_top_k(static_cast<int32_t>(random()));
+    EXPECT_FALSE(client->Retrieve(retrieve).ok());
+    v1::GetDMasksRequest dmasks;
+    dmasks.set_model_id(bytes(random() % 30));
+    dmasks.set_encoding(static_cast<v1::MaskEncoding>(random() % 5));
+    EXPECT_FALSE(client->GetDMasks(dmasks).ok());
+    v1::ListModelsRequest list;
+    list.set_page_token(bytes(random() % 10));
+    list.set_page_size(static_cast<int32_t>(random()));
+    (void)client->ListModels(list);  // may be valid by chance; must not crash
+  }
+  EXPECT_TRUE(client->GetServerInfo().ok());  // still serving
+}
+
+TEST_F(ServerTest, WithoutAnIndexRetrieveNeedsExact) {
+  ASSERT_EQ(::unlink(DefaultIndexPath(cache_path()).c_str()), 0);
+  auto server = StartServer();
+  ASSERT_NE(server, nullptr);
+  auto client = Connect(*server);
+  v1::RetrieveRequest retrieve;
+  retrieve.mutable_mask()->set_png(MaskPng("table/flat.obj", 7));
+  auto refused = client->Retrieve(retrieve);
+  EXPECT_EQ(refused.status().code(), absl::StatusCode::kFailedPrecondition) << refused.status();
+  retrieve.set_exact(true);
+  auto exact = client->Retrieve(retrieve);
+  ASSERT_TRUE(exact.ok()) << exact.status();
+  // The PNG is normalized again, which moves a border pixel or two.
+  EXPECT_GT(exact->hits(0).score(), 0.95f);
+}
+
+TEST_F(ServerTest, BearerTokensAreCheckedAndAddressesBeyondLoopbackNeedOne) {
+  testing::WriteFile(dir_ / "token", "s3cret-token\n");
+  ServerOptions options;
+  options.token_file = dir_ / "token";
+  auto server = StartServer(options);
+  ASSERT_NE(server, nullptr);
+  EXPECT_EQ(Connect(*server)->GetServerInfo().status().code(), absl::StatusCode::kUnauthenticated);
+  EXPECT_EQ(Connect(*server, "s3cret-tokeN")->GetServerInfo().status().code(),
+            absl::StatusCode::kUnauthenticated);
+  EXPECT_EQ(Connect(*server, "s3cret")->GetServerInfo().status().code(),
+            absl::StatusCode::kUnauthenticated);
+  EXPECT_TRUE(Connect(*server, "s3cret-token")->GetServerInfo().ok());
+
+  ServerOptions open;
+  open.cache_path = cache_path();
+  open.listen = "0.0.0.0:0";
+  EXPECT_FALSE(open.Check().ok());
+  open.insecure = true;
+  EXPECT_TRUE(open.Check().ok());
+  open.insecure = false;
+  open.token_file = dir_ / "token";
+  EXPECT_TRUE(open.Check().ok());
+  EXPECT_TRUE(IsLoopbackAddress("[::1]:5"));
+  EXPECT_TRUE(IsLoopbackAddress("localhost:5"));
+  EXPECT_FALSE(IsLoopbackAddress("10.0.0.1:5"));
+}
+
+TEST_F(ServerTest, ReloadSwapsTheCacheWhileCallsRunWithNoFailedCall) {
+  auto server = StartServer();
+  ASSERT_NE(server, nullptr);
+  const std::string query = MaskPng("chair/chair.obj", 11);
+  std::atomic<bool> stop{false};
+  std::atomic<int> calls{0}, failures{0};
+  std::vector<std::thread> callers;
+  for (int t = 0; t < 4; ++t) {
+    callers.emplace_back([&] {
+      auto client = Connect(*server);
+      v1::RetrieveRequest retrieve;
+      retrieve.mutable_mask()->set_png(query);
+      while (!stop) {
+        auto hits = client->Retrieve(retrieve);
+        if (!hits.ok() || hits->hits(0).model_id() != "chair/chair.obj") ++failures;
+        ++calls;
+      }
+    });
+  }
+  for (int round = 0; round < 3; ++round) {
+    testing::WriteObj(testing::MakeBox({0.5f, 0.5f, 0.2f + 0.1f * round}),
+                      library_ + "/table/extra" + std::to_string(round) + ".obj");
+    BuildCache(/*with_index=*/true);
+    ASSERT_TRUE(server->Reload().ok());
+  }
+  stop = true;
+  for (std::thread& caller : callers) caller.join();
+  EXPECT_GT(calls.load(), 0);
+  EXPECT_EQ(failures.load(), 0);
+  auto info = Connect(*server)->GetServerInfo();
+  ASSERT_TRUE(info.ok());
+  EXPECT_EQ(info->model_count(), 6);
+  // A failed reload keeps the old state serving.
+  testing::WriteFile(cache_path(), "broken");
+  EXPECT_FALSE(server->Reload().ok());
+  EXPECT_TRUE(Connect(*server)->GetServerInfo().ok());
+}
+
+TEST_F(ServerTest, TheCliServesUntilSigtermThenExitsZero) {
+  const std::string out = dir_ / "serve.out", rc = dir_ / "serve.rc", pid = dir_ / "serve.pid";
+  std::string output;
+  ASSERT_EQ(
+      testing::RunCommand("sh -c '" + testing::DmaskBinary() + " serve --cache " + cache_path() +
+                              " --listen 127.0.0.1:0 --json > " + out + " 2>&1 & echo $! > " + pid +
+                              "; wait $!; echo $? > " + rc + "' > /dev/null 2>&1 &",
+                          &output),
+      0);
+  std::string line;
+  for (int wait = 0; wait < 200 && line.find("port") == std::string::npos; ++wait) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    std::ifstream(out) >> line;
+  }
+  ASSERT_NE(line.find("port"), std::string::npos) << line;
+  const int port = nlohmann::json::parse(line)["port"];
+  const std::string client =
+      std::string(DMASK_CLIENT_BINARY) + " --server 127.0.0.1:" + std::to_string(port);
+  ASSERT_EQ(testing::RunCommand(client + " info --json", &output), 0) << output;
+  EXPECT_EQ(nlohmann::json::parse(output)["model_count"], 3);
+  ASSERT_EQ(testing::RunCommand(
+                client + " get-dmasks chair/chair.obj --bins 1:1 --out " + dir_ / "masks", &output),
+            0)
+      << output;
+  EXPECT_TRUE(FileExists(dir_ / "masks/azimuth_1_Elevation1.png"));
+  EXPECT_EQ(testing::RunCommand(client + " get-model nothing", &output), 1);
+  EXPECT_NE(output.find("no model 'nothing'"), std::string::npos) << output;
+  ASSERT_EQ(testing::RunCommand("kill -TERM $(cat " + pid + ")", &output), 0) << output;
+  std::string status;
+  for (int wait = 0; wait < 200 && status.empty(); ++wait) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    std::ifstream(rc) >> status;
+  }
+  EXPECT_EQ(status, "0");
+}
+
+}  // namespace
+}  // namespace dmask
