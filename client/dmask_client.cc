@@ -64,7 +64,8 @@ absl::StatusOr<v1::ServerInfo> DMaskClient::GetServerInfo() {
 
 absl::StatusOr<v1::ListModelsResponse> DMaskClient::ListModels(
     const v1::ListModelsRequest& request) {
-  return Call<v1::ListModelsRequest, v1::ListModelsResponse>(request, &v1::DMaskService::Stub::ListModels);
+  return Call<v1::ListModelsRequest, v1::ListModelsResponse>(request,
+                                                             &v1::DMaskService::Stub::ListModels);
 }
 
 absl::StatusOr<v1::Model> DMaskClient::GetModel(const std::string& id) {
@@ -74,11 +75,13 @@ absl::StatusOr<v1::Model> DMaskClient::GetModel(const std::string& id) {
 }
 
 absl::StatusOr<v1::GetDMasksResponse> DMaskClient::GetDMasks(const v1::GetDMasksRequest& request) {
-  return Call<v1::GetDMasksRequest, v1::GetDMasksResponse>(request, &v1::DMaskService::Stub::GetDMasks);
+  return Call<v1::GetDMasksRequest, v1::GetDMasksResponse>(request,
+                                                           &v1::DMaskService::Stub::GetDMasks);
 }
 
 absl::StatusOr<v1::RetrieveResponse> DMaskClient::Retrieve(const v1::RetrieveRequest& request) {
-  return Call<v1::RetrieveRequest, v1::RetrieveResponse>(request, &v1::DMaskService::Stub::Retrieve);
+  return Call<v1::RetrieveRequest, v1::RetrieveResponse>(request,
+                                                         &v1::DMaskService::Stub::Retrieve);
 }
 
 }  // namespace dmask

@@ -13,7 +13,7 @@ packages=(
   libgtest-dev libgmock-dev libbenchmark-dev
   clang libclang-rt-14-dev clang-format clang-tidy
   sweethome3d-furniture assimp-testmodels
-  python3 python3-numpy
+  python3 python3-numpy python3-grpcio python3-protobuf
 )
 if [[ "${1:-}" == "--bench" ]]; then
   packages+=(python3-open3d hyperfine)

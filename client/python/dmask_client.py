@@ -1,0 +1,74 @@
+"""A thin Python client of dmask.v1.DMaskService (works with Debian's python3-grpcio).
+
+The generated modules (dmask/v1/dmask_pb2*.py) are made by the build in
+build/python; put that folder and this one on PYTHONPATH:
+
+    PYTHONPATH=build/python:client/python python3 client/python/example.py --server HOST:PORT
+
+Errors are grpc.RpcError with the server's code and message (e.g. NOT_FOUND,
+INVALID_ARGUMENT naming the field).
+"""
+
+import grpc
+
+from dmask.v1 import dmask_pb2, dmask_pb2_grpc
+
+__all__ = ["DMaskClient", "dmask_pb2"]
+
+
+class DMaskClient:
+    """One channel to a dmask server. `token`: sent as 'authorization: Bearer <token>'."""
+
+    def __init__(self, server, token=None, deadline=10.0, max_message_bytes=64 << 20):
+        options = [
+            ("grpc.max_receive_message_length", max_message_bytes),
+            ("grpc.max_send_message_length", max_message_bytes),
+        ]
+        self._channel = grpc.insecure_channel(server, options=options)
+        self._stub = dmask_pb2_grpc.DMaskServiceStub(self._channel)
+        self._metadata = [("authorization", f"Bearer {token}")] if token else []
+        self._deadline = deadline
+
+    def close(self):
+        self._channel.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    def _call(self, method, request):
+        return method(request, timeout=self._deadline, metadata=self._metadata)
+
+    def info(self):
+        return self._call(self._stub.GetServerInfo, dmask_pb2.GetServerInfoRequest())
+
+    def list_models(self, category=""):
+        """Every model (all pages), optionally of one category."""
+        request = dmask_pb2.ListModelsRequest(category=category, page_size=1000)
+        while True:
+            page = self._call(self._stub.ListModels, request)
+            yield from page.models
+            if not page.next_page_token:
+                return
+            request.page_token = page.next_page_token
+
+    def get_model(self, model_id):
+        return self._call(self._stub.GetModel, dmask_pb2.GetModelRequest(id=model_id))
+
+    def get_dmasks(self, model_id, bins=(), png=False):
+        """D-masks of one model; `bins`: (azimuth, elevation) pairs, empty for all."""
+        request = dmask_pb2.GetDMasksRequest(
+            model_id=model_id,
+            bins=[dmask_pb2.Bin(azimuth=a, elevation=e) for a, e in bins],
+            encoding=dmask_pb2.PNG if png else dmask_pb2.PACKED,
+        )
+        return self._call(self._stub.GetDMasks, request)
+
+    def retrieve(self, png_bytes, category="", top_k=5, exact=False):
+        """Best CAD models and views for an object mask given as PNG bytes."""
+        request = dmask_pb2.RetrieveRequest(
+            mask=dmask_pb2.ObjectMask(png=png_bytes), category=category, top_k=top_k, exact=exact
+        )
+        return self._call(self._stub.Retrieve, request)
