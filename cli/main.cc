@@ -555,6 +555,9 @@ absl::Status RunServe(const Args& args) {
   options.index_path = args.Get("index");
   options.listen = args.Get("listen", options.listen);
   options.token_file = args.Get("token-file");
+  options.tls_cert_file = args.Get("tls-cert");
+  options.tls_key_file = args.Get("tls-key");
+  options.client_ca_file = args.Get("client-ca");
   options.insecure = args.Has("insecure");
   DMASK_ASSIGN_OR_RETURN(options.retrieval_threads,
                          args.GetInt("jobs", HardwareThreads(), 1, 1024));
@@ -706,11 +709,14 @@ const std::map<std::string, Command>& Commands() {
         "failed call; SIGTERM or SIGINT stops taking calls, lets those in flight finish, exits 0.\n"
         "  --listen HOST:PORT   default 127.0.0.1:50051; port 0 picks a free one\n"
         "  --token-file F       require 'authorization: Bearer <token>' (the file's content)\n"
-        "  --insecure           allow a non-loopback address without a token\n"
+        "  --tls-cert F --tls-key F   serve TLS with this PEM certificate and key\n"
+        "  --client-ca F        require client certificates signed by this PEM CA (mTLS)\n"
+        "  --insecure           allow a non-loopback address without TLS or a token\n"
         "  --max-message-mib N  largest request or reply (default 64)\n"
         "  --grace S            seconds to let calls finish on SIGTERM (default 10)\n"
         "  --jobs N             threads for exact retrieval (default: all cores)\n",
-        {"cache", "index", "listen", "token-file", "max-message-mib", "grace", "jobs"},
+        {"cache", "index", "listen", "token-file", "tls-cert", "tls-key", "client-ca",
+         "max-message-mib", "grace", "jobs"},
         {"insecure", "json"},
         RunServe}},
       {"sheet",

@@ -6,6 +6,7 @@
 #include <thread>
 
 #include "absl/strings/str_cat.h"
+#include "util/file.h"
 
 namespace dmask {
 
@@ -13,20 +14,50 @@ absl::Status ClientOptions::Check() const {
   if (server.empty()) return absl::InvalidArgumentError("no server address");
   if (!(deadline_seconds > 0)) return absl::InvalidArgumentError("the deadline must be positive");
   if (retries < 0) return absl::InvalidArgumentError("retries must not be negative");
+  if (tls_cert_file.empty() != tls_key_file.empty()) {
+    return absl::InvalidArgumentError(
+        "a client certificate needs its key, and the other way round");
+  }
+  if (!tls_cert_file.empty() && tls_ca_file.empty()) {
+    return absl::InvalidArgumentError("a client certificate needs TLS: give the server's CA too");
+  }
   return absl::OkStatus();
 }
 
-DMaskClient::DMaskClient(const ClientOptions& options) : options_(options) {
+DMaskClient::DMaskClient(const ClientOptions& options,
+                         std::shared_ptr<grpc::ChannelCredentials> credentials)
+    : options_(options) {
   grpc::ChannelArguments arguments;
   arguments.SetMaxReceiveMessageSize(options.max_message_bytes);
   arguments.SetMaxSendMessageSize(options.max_message_bytes);
   stub_ = v1::DMaskService::NewStub(
-      grpc::CreateCustomChannel(options.server, grpc::InsecureChannelCredentials(), arguments));
+      grpc::CreateCustomChannel(options.server, std::move(credentials), arguments));
 }
 
 absl::StatusOr<std::unique_ptr<DMaskClient>> DMaskClient::Connect(const ClientOptions& options) {
   if (absl::Status status = options.Check(); !status.ok()) return status;
-  return std::unique_ptr<DMaskClient>(new DMaskClient(options));
+  std::shared_ptr<grpc::ChannelCredentials> credentials = grpc::InsecureChannelCredentials();
+  if (!options.tls_ca_file.empty()) {
+    grpc::SslCredentialsOptions tls;
+    auto read = [](const std::string& path, std::string* out) {
+      auto text = ReadFile(path, 1 << 20);
+      if (text.ok()) *out = std::move(text).value();
+      return text.status();
+    };
+    if (absl::Status status = read(options.tls_ca_file, &tls.pem_root_certs); !status.ok()) {
+      return status;
+    }
+    if (!options.tls_cert_file.empty()) {
+      if (absl::Status status = read(options.tls_cert_file, &tls.pem_cert_chain); !status.ok()) {
+        return status;
+      }
+      if (absl::Status status = read(options.tls_key_file, &tls.pem_private_key); !status.ok()) {
+        return status;
+      }
+    }
+    credentials = grpc::SslCredentials(tls);
+  }
+  return std::unique_ptr<DMaskClient>(new DMaskClient(options, std::move(credentials)));
 }
 
 template <typename Request, typename Reply, typename Method>

@@ -6,6 +6,8 @@
 // Errors come back as absl::Status with the server's code and message.
 // Thread safe: calls may run concurrently.
 
+#include <grpcpp/security/credentials.h>
+
 #include <memory>
 #include <string>
 
@@ -16,7 +18,10 @@ namespace dmask {
 
 struct ClientOptions {
   std::string server = "127.0.0.1:50051";
-  std::string token;               // sent as "authorization: Bearer <token>"; empty: none
+  std::string token;          // sent as "authorization: Bearer <token>"; empty: none
+  std::string tls_ca_file;    // PEM roots to verify the server by; empty: no TLS
+  std::string tls_cert_file;  // PEM client certificate and key, for mTLS
+  std::string tls_key_file;
   double deadline_seconds = 10.0;  // per call, retries included
   int retries = 3;                 // extra attempts on UNAVAILABLE
   int max_message_bytes = 64 << 20;
@@ -35,7 +40,7 @@ class DMaskClient {
   absl::StatusOr<v1::RetrieveResponse> Retrieve(const v1::RetrieveRequest& request);
 
  private:
-  explicit DMaskClient(const ClientOptions& options);
+  DMaskClient(const ClientOptions& options, std::shared_ptr<grpc::ChannelCredentials> credentials);
   template <typename Request, typename Reply, typename Method>
   absl::StatusOr<Reply> Call(const Request& request, Method method);
 

@@ -1,6 +1,7 @@
 // dmask-client: the dmask.v1.DMaskService service from the command line.
 //
-//   dmask-client --server ADDR [--token-file F] [--deadline S] [--json] SUBCOMMAND ...
+//   dmask-client --server ADDR [--token-file F] [--tls-ca F [--tls-cert F --tls-key F]]
+//                [--deadline S] [--json] SUBCOMMAND ...
 //     info
 //     list-models [--category C] [--page-size N]     (every page unless --page-size)
 //     get-model ID
@@ -31,7 +32,8 @@ namespace dmask {
 namespace {
 
 constexpr char kUsage[] =
-    "usage: dmask-client --server ADDR [--token-file F] [--deadline S] [--json] SUBCOMMAND\n"
+    "usage: dmask-client --server ADDR [--token-file F] [--tls-ca F [--tls-cert F --tls-key F]]\n"
+    "                    [--deadline S] [--json] SUBCOMMAND\n"
     "  info                                   server version, cache, index, grid\n"
     "  list-models [--category C] [--page-size N]\n"
     "  get-model ID\n"
@@ -75,6 +77,9 @@ absl::Status Run(const Args& args) {
     DMASK_ASSIGN_OR_RETURN(const std::string token, ReadFile(args.Get("token-file"), 1 << 16));
     options.token = std::string(absl::StripAsciiWhitespace(token));
   }
+  options.tls_ca_file = args.Get("tls-ca");
+  options.tls_cert_file = args.Get("tls-cert");
+  options.tls_key_file = args.Get("tls-key");
   DMASK_ASSIGN_OR_RETURN(auto client, DMaskClient::Connect(options));
   const std::string& command = args.positionals()[0];
   const std::vector<std::string> operands(args.positionals().begin() + 1, args.positionals().end());

@@ -361,10 +361,17 @@ absl::Status ServerOptions::Check() const {
   }
   if (retrieval_threads < 1)
     return absl::InvalidArgumentError("retrieval_threads must be positive");
-  if (!insecure && token_file.empty() && !IsLoopbackAddress(listen)) {
-    return absl::InvalidArgumentError(absl::StrCat(
-        "refusing to listen on '", listen,
-        "' without a token: give --token-file, listen on loopback, or say --insecure"));
+  if (tls_cert_file.empty() != tls_key_file.empty()) {
+    return absl::InvalidArgumentError("TLS needs both a certificate and its key");
+  }
+  if (!client_ca_file.empty() && tls_cert_file.empty()) {
+    return absl::InvalidArgumentError("client certificates need TLS (a certificate and key)");
+  }
+  if (!insecure && token_file.empty() && tls_cert_file.empty() && !IsLoopbackAddress(listen)) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("refusing to listen on '", listen,
+                     "' without TLS or a token: give --tls-cert/--tls-key or --token-file, "
+                     "listen on loopback, or say --insecure"));
   }
   return absl::OkStatus();
 }
@@ -398,8 +405,23 @@ absl::StatusOr<std::unique_ptr<DMaskServer>> DMaskServer::Start(const ServerOpti
   server->service_ = std::make_unique<Service>(options, std::move(state), std::move(token));
   grpc::EnableDefaultHealthCheckService(true);
   grpc::reflection::InitProtoReflectionServerBuilderPlugin();
+  std::shared_ptr<grpc::ServerCredentials> credentials = grpc::InsecureServerCredentials();
+  if (!options.tls_cert_file.empty()) {
+    grpc::SslServerCredentialsOptions tls(
+        options.client_ca_file.empty()
+            ? GRPC_SSL_DONT_REQUEST_CLIENT_CERTIFICATE
+            : GRPC_SSL_REQUEST_AND_REQUIRE_CLIENT_CERTIFICATE_AND_VERIFY);
+    grpc::SslServerCredentialsOptions::PemKeyCertPair pair;
+    DMASK_ASSIGN_OR_RETURN(pair.private_key, ReadFile(options.tls_key_file, 1 << 20));
+    DMASK_ASSIGN_OR_RETURN(pair.cert_chain, ReadFile(options.tls_cert_file, 1 << 20));
+    tls.pem_key_cert_pairs.push_back(pair);
+    if (!options.client_ca_file.empty()) {
+      DMASK_ASSIGN_OR_RETURN(tls.pem_root_certs, ReadFile(options.client_ca_file, 1 << 20));
+    }
+    credentials = grpc::SslServerCredentials(tls);
+  }
   grpc::ServerBuilder builder;
-  builder.AddListeningPort(options.listen, grpc::InsecureServerCredentials(), &server->port_);
+  builder.AddListeningPort(options.listen, credentials, &server->port_);
   builder.SetMaxReceiveMessageSize(options.max_message_bytes);
   builder.SetMaxSendMessageSize(options.max_message_bytes);
   builder.RegisterService(server->service_.get());

@@ -7,10 +7,11 @@
 // swap fails no call. Shutdown() stops accepting calls and lets those in
 // flight finish. Thread safe.
 //
-// Security: without TLS (not yet supported) or a bearer token the server
-// refuses to listen beyond loopback unless `insecure` is set. With a token
-// file, every call must carry "authorization: Bearer <token>" (compared in
-// constant time), else UNAUTHENTICATED.
+// Security: TLS with a certificate and key, optionally requiring client
+// certificates signed by `client_ca_file` (mTLS); with a token file, every
+// call must carry "authorization: Bearer <token>" (compared in constant
+// time), else UNAUTHENTICATED. Without TLS or a token the server refuses to
+// listen beyond loopback unless `insecure` is set.
 
 #include <memory>
 #include <string>
@@ -26,9 +27,12 @@ namespace dmask {
 struct ServerOptions {
   std::string listen = "127.0.0.1:50051";  // host:port; port 0 picks a free one
   std::string cache_path;
-  std::string index_path;  // empty: CACHE.index when it exists, else exact retrieval only
-  std::string token_file;  // empty: no token required
-  bool insecure = false;   // allow a non-loopback address without TLS or token
+  std::string index_path;     // empty: CACHE.index when it exists, else exact retrieval only
+  std::string token_file;     // empty: no token required
+  std::string tls_cert_file;  // PEM; with tls_key_file, serve TLS
+  std::string tls_key_file;
+  std::string client_ca_file;  // PEM; require client certificates it signed
+  bool insecure = false;       // allow a non-loopback address without TLS or token
   int max_message_bytes = 64 << 20;
   int retrieval_threads = 2;  // for exact retrieval
 

@@ -299,6 +299,67 @@ TEST_F(ServerTest, BearerTokensAreCheckedAndAddressesBeyondLoopbackNeedOne) {
   EXPECT_FALSE(IsLoopbackAddress("10.0.0.1:5"));
 }
 
+// A CA, a server certificate for 127.0.0.1 and a client certificate, made by
+// openssl into `dir`.
+void MakeCertificates(const std::string& dir) {
+  const std::string script =
+      "cd " + dir +
+      " && openssl req -x509 -newkey rsa:2048 -nodes -days 2 -subj /CN=test-ca"
+      " -keyout ca.key -out ca.pem"
+      " && openssl req -newkey rsa:2048 -nodes -subj /CN=localhost -keyout server.key"
+      " -out server.csr"
+      " && printf 'subjectAltName=IP:127.0.0.1,DNS:localhost' > san.ext"
+      " && openssl x509 -req -in server.csr -CA ca.pem -CAkey ca.key -CAcreateserial -days 2"
+      " -extfile san.ext -out server.pem"
+      " && openssl req -newkey rsa:2048 -nodes -subj /CN=client -keyout client.key"
+      " -out client.csr"
+      " && openssl x509 -req -in client.csr -CA ca.pem -CAkey ca.key -CAcreateserial -days 2"
+      " -out client.pem";
+  std::string output;
+  ASSERT_EQ(testing::RunCommand(script, &output), 0) << output;
+}
+
+TEST_F(ServerTest, TlsAndClientCertificates) {
+  MakeCertificates(dir_.path());
+  ServerOptions tls;
+  tls.tls_cert_file = dir_ / "server.pem";
+  tls.tls_key_file = dir_ / "server.key";
+  auto server = StartServer(tls);
+  ASSERT_NE(server, nullptr);
+  ClientOptions options;
+  options.server = "127.0.0.1:" + std::to_string(server->port());
+  options.deadline_seconds = 5;
+  options.retries = 0;
+  auto plain = DMaskClient::Connect(options);
+  EXPECT_FALSE((*plain)->GetServerInfo().ok());  // plaintext to a TLS port
+  options.tls_ca_file = dir_ / "ca.pem";
+  auto verified = DMaskClient::Connect(options);
+  ASSERT_TRUE(verified.ok());
+  EXPECT_TRUE((*verified)->GetServerInfo().ok()) << (*verified)->GetServerInfo().status();
+  server.reset();
+
+  tls.client_ca_file = dir_ / "ca.pem";
+  auto mutual = StartServer(tls);
+  ASSERT_NE(mutual, nullptr);
+  options.server = "127.0.0.1:" + std::to_string(mutual->port());
+  auto anonymous = DMaskClient::Connect(options);
+  EXPECT_FALSE((*anonymous)->GetServerInfo().ok());  // no client certificate
+  options.tls_cert_file = dir_ / "client.pem";
+  options.tls_key_file = dir_ / "client.key";
+  auto known = DMaskClient::Connect(options);
+  ASSERT_TRUE(known.ok());
+  EXPECT_TRUE((*known)->GetServerInfo().ok()) << (*known)->GetServerInfo().status();
+
+  ServerOptions open;
+  open.cache_path = cache_path();
+  open.listen = "0.0.0.0:0";
+  open.tls_cert_file = dir_ / "server.pem";
+  open.tls_key_file = dir_ / "server.key";
+  EXPECT_TRUE(open.Check().ok());  // TLS is enough beyond loopback
+  open.tls_key_file.clear();
+  EXPECT_FALSE(open.Check().ok());
+}
+
 TEST_F(ServerTest, ReloadSwapsTheCacheWhileCallsRunWithNoFailedCall) {
   auto server = StartServer();
   ASSERT_NE(server, nullptr);
