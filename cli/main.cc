@@ -559,8 +559,8 @@ absl::Status RunServe(const Args& args) {
   options.tls_key_file = args.Get("tls-key");
   options.client_ca_file = args.Get("client-ca");
   options.insecure = args.Has("insecure");
-  DMASK_ASSIGN_OR_RETURN(options.retrieval_threads,
-                         args.GetInt("jobs", HardwareThreads(), 1, 1024));
+  options.enable_render = !args.Has("no-render");
+  DMASK_ASSIGN_OR_RETURN(options.worker_threads, args.GetInt("jobs", HardwareThreads(), 1, 1024));
   DMASK_ASSIGN_OR_RETURN(const int max_message_mib, args.GetInt("max-message-mib", 64, 1, 2047));
   options.max_message_bytes = max_message_mib << 20;
   DMASK_ASSIGN_OR_RETURN(const double grace, args.GetDouble("grace", 10, 0, 3600));
@@ -712,12 +712,13 @@ const std::map<std::string, Command>& Commands() {
         "  --tls-cert F --tls-key F   serve TLS with this PEM certificate and key\n"
         "  --client-ca F        require client certificates signed by this PEM CA (mTLS)\n"
         "  --insecure           allow a non-loopback address without TLS or a token\n"
+        "  --no-render          switch RenderDMasks (mesh uploads) off\n"
         "  --max-message-mib N  largest request or reply (default 64)\n"
         "  --grace S            seconds to let calls finish on SIGTERM (default 10)\n"
         "  --jobs N             threads for exact retrieval (default: all cores)\n",
         {"cache", "index", "listen", "token-file", "tls-cert", "tls-key", "client-ca",
          "max-message-mib", "grace", "jobs"},
-        {"insecure", "json"},
+        {"insecure", "no-render", "json"},
         RunServe}},
       {"sheet",
        {"dmask sheet --cache FILE [--model ID] --out PNG [--json]",

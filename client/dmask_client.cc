@@ -115,4 +115,10 @@ absl::StatusOr<v1::RetrieveResponse> DMaskClient::Retrieve(const v1::RetrieveReq
                                                          &v1::DMaskService::Stub::Retrieve);
 }
 
+absl::StatusOr<v1::RenderDMasksResponse> DMaskClient::RenderDMasks(
+    const v1::RenderDMasksRequest& request) {
+  return Call<v1::RenderDMasksRequest, v1::RenderDMasksResponse>(
+      request, &v1::DMaskService::Stub::RenderDMasks);
+}
+
 }  // namespace dmask

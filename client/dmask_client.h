@@ -38,6 +38,7 @@ class DMaskClient {
   absl::StatusOr<v1::Model> GetModel(const std::string& id);
   absl::StatusOr<v1::GetDMasksResponse> GetDMasks(const v1::GetDMasksRequest& request);
   absl::StatusOr<v1::RetrieveResponse> Retrieve(const v1::RetrieveRequest& request);
+  absl::StatusOr<v1::RenderDMasksResponse> RenderDMasks(const v1::RenderDMasksRequest& request);
 
  private:
   DMaskClient(const ClientOptions& options, std::shared_ptr<grpc::ChannelCredentials> credentials);

@@ -7,6 +7,7 @@
 //     get-model ID
 //     get-dmasks ID [--bins A:E,A:E...] [--out DIR]  (PNGs azimuth_{a}_Elevation{e}.png)
 //     retrieve --mask PNG [--category C] [--top K] [--exact]
+//     render MESH [--out DIR]                        (the server renders an uploaded mesh)
 // Exit status: 0 success, 2 bad command line, 1 any other failure (the
 // server's code and message on stderr).
 
@@ -38,7 +39,8 @@ constexpr char kUsage[] =
     "  list-models [--category C] [--page-size N]\n"
     "  get-model ID\n"
     "  get-dmasks ID [--bins A:E,...] [--out DIR]   writes DIR/azimuth_{a}_Elevation{e}.png\n"
-    "  retrieve --mask PNG [--category C] [--top K] [--exact]\n";
+    "  retrieve --mask PNG [--category C] [--top K] [--exact]\n"
+    "  render MESH [--out DIR]                the mesh's D-mask grid, rendered by the server\n";
 
 nlohmann::json ModelJson(const v1::Model& model) {
   return {{"id", model.id()},
@@ -57,6 +59,24 @@ nlohmann::json HitsJson(const google::protobuf::RepeatedPtrField<v1::RetrievalHi
                     {"score", hit.score()}});
   }
   return json;
+}
+
+// Writes PNG masks as DIR/azimuth_{a}_Elevation{e}.png (nothing without DIR).
+absl::StatusOr<nlohmann::json> WriteMasks(
+    const google::protobuf::RepeatedPtrField<v1::DMask>& masks, const std::string& out) {
+  nlohmann::json files = nlohmann::json::array();
+  if (out.empty()) return files;
+  ::mkdir(out.c_str(), 0755);
+  for (const v1::DMask& mask : masks) {
+    const std::string path = absl::StrCat(out, "/azimuth_", mask.bin().azimuth(), "_Elevation",
+                                          mask.bin().elevation(), ".png");
+    AtomicFileWriter writer;
+    DMASK_RETURN_IF_ERROR(writer.Open(path));
+    DMASK_RETURN_IF_ERROR(writer.Write(mask.data()));
+    DMASK_RETURN_IF_ERROR(writer.Commit());
+    files.push_back(path);
+  }
+  return files;
 }
 
 void Print(const Args& args, const nlohmann::json& json, const std::string& text) {
@@ -151,18 +171,7 @@ absl::Status Run(const Args& args) {
     }
     DMASK_ASSIGN_OR_RETURN(const v1::GetDMasksResponse reply, client->GetDMasks(request));
     const std::string out = args.Get("out");
-    if (!out.empty()) ::mkdir(out.c_str(), 0755);
-    nlohmann::json files = nlohmann::json::array();
-    for (const v1::DMask& mask : reply.masks()) {
-      if (out.empty()) continue;
-      const std::string path = absl::StrCat(out, "/azimuth_", mask.bin().azimuth(), "_Elevation",
-                                            mask.bin().elevation(), ".png");
-      AtomicFileWriter writer;
-      DMASK_RETURN_IF_ERROR(writer.Open(path));
-      DMASK_RETURN_IF_ERROR(writer.Write(mask.data()));
-      DMASK_RETURN_IF_ERROR(writer.Commit());
-      files.push_back(path);
-    }
+    DMASK_ASSIGN_OR_RETURN(const nlohmann::json files, WriteMasks(reply.masks(), out));
     Print(args, {{"model_id", reply.model_id()}, {"masks", reply.masks_size()}, {"files", files}},
           absl::StrCat(reply.masks_size(), " D-masks of ", reply.model_id(),
                        out.empty() ? "" : absl::StrCat(" written to ", out), "\n"));
@@ -184,6 +193,24 @@ absl::Status Run(const Args& args) {
                                              hit.azimuth_bin(), hit.elevation_bin()));
     }
     Print(args, {{"hits", HitsJson(reply.hits())}, {"models", HitsJson(reply.models())}}, text);
+    return absl::OkStatus();
+  }
+  if (command == "render") {
+    if (operands.size() != 1) return UsageError("render takes one MESH file");
+    v1::RenderDMasksRequest request;
+    DMASK_ASSIGN_OR_RETURN(*request.mutable_mesh(), ReadFile(operands[0]));
+    const size_t dot = operands[0].rfind('.');
+    request.set_format(dot == std::string::npos ? "" : operands[0].substr(dot + 1));
+    request.set_encoding(v1::PNG);
+    DMASK_ASSIGN_OR_RETURN(const v1::RenderDMasksResponse reply, client->RenderDMasks(request));
+    DMASK_ASSIGN_OR_RETURN(const nlohmann::json files, WriteMasks(reply.masks(), args.Get("out")));
+    Print(args,
+          {{"mesh", operands[0]},
+           {"triangles", reply.triangles()},
+           {"masks", reply.masks_size()},
+           {"files", files}},
+          absl::StrCat(reply.masks_size(), " D-masks of ", operands[0], " (", reply.triangles(),
+                       " triangles)\n"));
     return absl::OkStatus();
   }
   return UsageError(absl::StrCat("unknown subcommand '", command, "'\n", kUsage));

@@ -18,7 +18,10 @@
 #include "index/exact_retrieval.h"
 #include "index/mask_index.h"
 #include "index/query_mask.h"
+#include "renderer/dmask_renderer.h"
+#include "renderer/library.h"
 #include "renderer/mask.h"
+#include "renderer/mesh_io.h"
 #include "util/file.h"
 #include "util/status.h"
 
@@ -50,9 +53,9 @@ absl::StatusOr<std::shared_ptr<const ServingState>> LoadState(const ServerOption
                            MaskIndex::LoadForCache(index_path, *state->cache, MaskIndexOptions()));
     state->index_path = index_path;
   } else {
-    DMASK_ASSIGN_OR_RETURN(state->exact_gallery,
-                           GalleryFromCache(*state->cache, TemplateMatchOptions().match_size,
-                                            options.retrieval_threads));
+    DMASK_ASSIGN_OR_RETURN(
+        state->exact_gallery,
+        GalleryFromCache(*state->cache, TemplateMatchOptions().match_size, options.worker_threads));
   }
   std::set<std::string> categories;
   for (int64_t i = 0; i < state->cache->model_count(); ++i) {
@@ -80,6 +83,29 @@ bool ConstantTimeEquals(const std::string& a, const std::string& b) {
     difference |= static_cast<unsigned char>(a[i] ^ b[i]);
   }
   return difference == 0;
+}
+
+// One packed D-mask into a reply, in the requested encoding.
+void FillMask(const uint8_t* packed, int mask_size, int azimuth, int elevation,
+              v1::MaskEncoding encoding, v1::DMask* mask) {
+  mask->mutable_bin()->set_azimuth(azimuth);
+  mask->mutable_bin()->set_elevation(elevation);
+  if (encoding == v1::PACKED) {
+    mask->set_data(packed, PackedMaskBytes(mask_size));
+  } else {
+    std::vector<uint8_t> png;
+    cv::imencode(".png", UnpackMask(packed, mask_size), png);
+    mask->set_data(png.data(), png.size());
+  }
+}
+
+// PACKED when unspecified; an unknown value is an error.
+absl::StatusOr<v1::MaskEncoding> EncodingOf(v1::MaskEncoding encoding) {
+  if (encoding == v1::MASK_ENCODING_UNSPECIFIED) return v1::PACKED;
+  if (encoding != v1::PACKED && encoding != v1::PNG) {
+    return absl::InvalidArgumentError(absl::StrCat("encoding: unknown value ", encoding));
+  }
+  return encoding;
 }
 
 void FillHit(const RetrievalHit& hit, v1::RetrievalHit* out) {
@@ -182,11 +208,8 @@ class DMaskServer::Service final : public v1::DMaskService::CallbackService {
       if (!model) return NoModel(request->model_id(), "model_id");
       const DMaskOptions& options = state.cache->options();
       const GridSpec& grid = options.grid;
-      const v1::MaskEncoding encoding =
-          request->encoding() == v1::MASK_ENCODING_UNSPECIFIED ? v1::PACKED : request->encoding();
-      if (encoding != v1::PACKED && encoding != v1::PNG) {
-        return Invalid(absl::StrCat("encoding: unknown value ", request->encoding()));
-      }
+      const absl::StatusOr<v1::MaskEncoding> encoding = EncodingOf(request->encoding());
+      if (!encoding.ok()) return ToGrpc(encoding.status());
       std::vector<std::pair<int, int>> bins;
       for (int i = 0; i < request->bins_size(); ++i) {
         const v1::Bin& bin = request->bins(i);
@@ -207,20 +230,11 @@ class DMaskServer::Service final : public v1::DMaskService::CallbackService {
       }
       reply->set_model_id(request->model_id());
       reply->set_mask_size(options.mask_size);
-      reply->set_encoding(encoding);
+      reply->set_encoding(*encoding);
       for (const auto& [azimuth, elevation] : bins) {
         auto packed = state.cache->Mask(*model, grid.ViewIndex(azimuth, elevation));
         if (!packed.ok()) return ToGrpc(packed.status());  // damaged cache: DATA_LOSS
-        v1::DMask* mask = reply->add_masks();
-        mask->mutable_bin()->set_azimuth(azimuth);
-        mask->mutable_bin()->set_elevation(elevation);
-        if (encoding == v1::PACKED) {
-          mask->set_data(*packed, options.mask_bytes());
-        } else {
-          std::vector<uint8_t> png;
-          cv::imencode(".png", UnpackMask(*packed, options.mask_size), png);
-          mask->set_data(png.data(), png.size());
-        }
+        FillMask(*packed, options.mask_size, azimuth, elevation, *encoding, reply->add_masks());
       }
       return grpc::Status::OK;
     });
@@ -293,7 +307,7 @@ class DMaskServer::Service final : public v1::DMaskService::CallbackService {
       if (context->IsCancelled()) return grpc::Status(grpc::StatusCode::CANCELLED, "cancelled");
       absl::StatusOr<RetrievalResult> result =
           request->exact() ? RetrieveExact(state.gallery(), retrieval, TemplateMatchOptions(),
-                                           options_.retrieval_threads)
+                                           options_.worker_threads)
                            : state.index->Retrieve(retrieval);
       if (!result.ok()) return ToGrpc(result.status());
       if (context->deadline() < std::chrono::system_clock::now()) {
@@ -302,6 +316,73 @@ class DMaskServer::Service final : public v1::DMaskService::CallbackService {
       }
       for (const RetrievalHit& hit : result->hits) FillHit(hit, reply->add_hits());
       for (const RetrievalHit& hit : result->per_model) FillHit(hit, reply->add_models());
+      return grpc::Status::OK;
+    });
+  }
+
+  grpc::ServerUnaryReactor* RenderDMasks(grpc::CallbackServerContext* context,
+                                         const v1::RenderDMasksRequest* request,
+                                         v1::RenderDMasksResponse* reply) override {
+    return Answer(context, [&](const ServingState& state) {
+      if (!options_.enable_render) {
+        return grpc::Status(grpc::StatusCode::PERMISSION_DENIED,
+                            "RenderDMasks is switched off on this server");
+      }
+      if (static_cast<int64_t>(request->mesh().size()) > options_.max_upload_bytes) {
+        return grpc::Status(grpc::StatusCode::RESOURCE_EXHAUSTED,
+                            absl::StrCat("mesh: ", request->mesh().size(), " bytes is over the ",
+                                         options_.max_upload_bytes, "-byte upload limit"));
+      }
+      if (request->mesh().empty()) return Invalid("mesh: empty");
+      static const std::set<std::string> kFormats = {"obj", "ply", "stl", "off", "gltf",
+                                                     "glb", "fbx", "dae", "3ds"};
+      const std::string format = absl::AsciiStrToLower(request->format());
+      if (kFormats.count(format) == 0) {
+        return Invalid(absl::StrCat("format: '", request->format(), "' is not one of ",
+                                    absl::StrJoin(kFormats, ", ")));
+      }
+      const absl::StatusOr<v1::MaskEncoding> encoding = EncodingOf(request->encoding());
+      if (!encoding.ok()) return ToGrpc(encoding.status());
+      DMaskOptions options = state.cache->options();
+      if (request->has_grid()) {
+        options.grid.azimuth_bins = request->grid().azimuth_bins();
+        options.grid.elevation_bins = request->grid().elevation_bins();
+        if (options.grid.azimuth_bins < 1 || options.grid.azimuth_bins > 72 ||
+            options.grid.elevation_bins < 1 || options.grid.elevation_bins > 36) {
+          return Invalid(absl::StrCat("grid: ", options.grid.azimuth_bins, "x",
+                                      options.grid.elevation_bins,
+                                      " bins; at most 72 azimuths and 36 elevations"));
+        }
+      }
+      if (request->mask_size() != 0) {
+        if (request->mask_size() < 8 || request->mask_size() > 512) {
+          return Invalid(absl::StrCat("mask_size must be in 8..512, got ", request->mask_size()));
+        }
+        options.mask_size = request->mask_size();
+      }
+      MeshImportOptions import;
+      import.timeout_seconds = options_.import_timeout_seconds;
+      import.max_file_bytes = static_cast<uint64_t>(options_.max_upload_bytes);
+      absl::StatusOr<ImportedMesh> imported = ImportMeshFromMemory(request->mesh(), format, import);
+      if (!imported.ok()) return Invalid(absl::StrCat("mesh: ", imported.status().message()));
+      const LoadedModel model = FinishLoad(std::move(imported).value(), Hash128{});
+      if (context->IsCancelled()) return grpc::Status(grpc::StatusCode::CANCELLED, "cancelled");
+      std::vector<uint8_t> grid;
+      if (absl::Status status =
+              RenderDMaskGrid(model.mesh, options, options_.worker_threads, &grid);
+          !status.ok()) {
+        return Invalid(absl::StrCat("mesh: ", status.message()));
+      }
+      reply->set_mask_size(options.mask_size);
+      reply->set_encoding(*encoding);
+      reply->set_triangles(model.stats.triangles);
+      for (int a = 0; a < options.grid.azimuth_bins; ++a) {
+        for (int e = 0; e < options.grid.elevation_bins; ++e) {
+          const size_t view = static_cast<size_t>(options.grid.ViewIndex(a, e));
+          FillMask(grid.data() + options.mask_bytes() * view, options.mask_size, a, e, *encoding,
+                   reply->add_masks());
+        }
+      }
       return grpc::Status::OK;
     });
   }
@@ -359,8 +440,7 @@ absl::Status ServerOptions::Check() const {
   if (max_message_bytes < 1024) {
     return absl::InvalidArgumentError("max_message_bytes must be at least 1024");
   }
-  if (retrieval_threads < 1)
-    return absl::InvalidArgumentError("retrieval_threads must be positive");
+  if (worker_threads < 1) return absl::InvalidArgumentError("worker_threads must be positive");
   if (tls_cert_file.empty() != tls_key_file.empty()) {
     return absl::InvalidArgumentError("TLS needs both a certificate and its key");
   }

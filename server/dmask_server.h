@@ -34,7 +34,10 @@ struct ServerOptions {
   std::string client_ca_file;  // PEM; require client certificates it signed
   bool insecure = false;       // allow a non-loopback address without TLS or token
   int max_message_bytes = 64 << 20;
-  int retrieval_threads = 2;  // for exact retrieval
+  int worker_threads = 2;               // for exact retrieval and rendering
+  bool enable_render = true;            // RenderDMasks
+  int64_t max_upload_bytes = 32 << 20;  // RenderDMasks meshes
+  double import_timeout_seconds = 30;
 
   absl::Status Check() const;
 };

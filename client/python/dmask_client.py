@@ -72,3 +72,10 @@ class DMaskClient:
             mask=dmask_pb2.ObjectMask(png=png_bytes), category=category, top_k=top_k, exact=exact
         )
         return self._call(self._stub.Retrieve, request)
+
+    def render(self, mesh_bytes, format, png=False):
+        """The D-mask grid of an uploaded mesh (`format`: its file extension)."""
+        request = dmask_pb2.RenderDMasksRequest(
+            mesh=mesh_bytes, format=format, encoding=dmask_pb2.PNG if png else dmask_pb2.PACKED
+        )
+        return self._call(self._stub.RenderDMasks, request)

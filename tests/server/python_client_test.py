@@ -61,6 +61,10 @@ class PythonClientTest(unittest.TestCase):
             result = client.retrieve(png.masks[0].data, category="chair")
             self.assertEqual(result.hits[0].model_id, chairs[0].id)
             self.assertEqual(result.hits[0].azimuth_bin, 2)
+            mesh = open(os.path.join(ASSETS, "chair", "chair2.obj"), "rb").read()
+            rendered = client.render(mesh, "obj")
+            self.assertEqual(len(rendered.masks), 45)
+            self.assertGreater(rendered.triangles, 0)
 
     def test_errors_keep_their_codes(self):
         with DMaskClient(self.address) as client:

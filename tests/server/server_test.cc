@@ -256,6 +256,59 @@ TEST_F(ServerTest, RandomBytesInEveryFieldGetAnErrorNotACrash) {
   EXPECT_TRUE(client->GetServerInfo().ok());  // still serving
 }
 
+TEST_F(ServerTest, RenderDMasksRendersAnUploadOrSaysWhyNot) {
+  ServerOptions options;
+  options.max_upload_bytes = 1 << 20;
+  auto server = StartServer(options);
+  ASSERT_NE(server, nullptr);
+  auto client = Connect(*server);
+  v1::RenderDMasksRequest request;
+  request.set_mesh(*ReadFile(library_ + "/chair/chair.obj"));
+  request.set_format("OBJ");
+  auto rendered = client->RenderDMasks(request);
+  ASSERT_TRUE(rendered.ok()) << rendered.status();
+  ASSERT_EQ(rendered->masks_size(), 45);
+  EXPECT_EQ(rendered->mask_size(), 64);
+  // The same bytes as the cache's D-masks of that mesh.
+  auto cache = CacheReader::Open(cache_path());
+  const int64_t chair = *(*cache)->Find("chair/chair.obj");
+  EXPECT_EQ(rendered->masks(13).data(),
+            std::string(reinterpret_cast<const char*>(*(*cache)->Mask(chair, 13)), 512));
+  request.mutable_grid()->set_azimuth_bins(4);
+  request.mutable_grid()->set_elevation_bins(2);
+  request.set_mask_size(32);
+  request.set_encoding(v1::PNG);
+  auto small = client->RenderDMasks(request);
+  ASSERT_TRUE(small.ok()) << small.status();
+  EXPECT_EQ(small->masks_size(), 8);
+
+  auto expect = [&](const v1::RenderDMasksRequest& bad, absl::StatusCode code,
+                    const std::string& text) {
+    const absl::Status status = client->RenderDMasks(bad).status();
+    EXPECT_EQ(status.code(), code) << status;
+    EXPECT_NE(std::string(status.message()).find(text), std::string::npos) << status;
+  };
+  v1::RenderDMasksRequest bad = request;
+  bad.set_format("exe");
+  expect(bad, absl::StatusCode::kInvalidArgument, "format: 'exe'");
+  bad = request;
+  bad.set_mesh("v 1 2 3\nf 1 9 9\n");
+  expect(bad, absl::StatusCode::kInvalidArgument, "mesh:");
+  bad = request;
+  bad.set_mesh(std::string(2 << 20, 'v'));
+  expect(bad, absl::StatusCode::kResourceExhausted, "upload limit");
+  bad = request;
+  bad.mutable_grid()->set_azimuth_bins(1000);
+  expect(bad, absl::StatusCode::kInvalidArgument, "grid:");
+  server.reset();
+
+  options.enable_render = false;
+  auto locked = StartServer(options);
+  ASSERT_NE(locked, nullptr);
+  EXPECT_EQ(Connect(*locked)->RenderDMasks(request).status().code(),
+            absl::StatusCode::kPermissionDenied);
+}
+
 TEST_F(ServerTest, WithoutAnIndexRetrieveNeedsExact) {
   ASSERT_EQ(::unlink(DefaultIndexPath(cache_path()).c_str()), 0);
   auto server = StartServer();
