@@ -6,3 +6,6 @@ dmask_add_executable(dmask_retrieval_bench SRCS retrieval_bench.cc
 dmask_add_executable(dmask_index_scaling_bench SRCS index_scaling_bench.cc
   DEPS dmask_index dmask_cache dmask_renderer dmask_util nlohmann_json::nlohmann_json
        opencv_imgproc absl::strings)
+dmask_add_executable(dmask_grpc_load_bench SRCS grpc_load_bench.cc
+  DEPS dmask_proto dmask_index dmask_cache dmask_util gRPC::grpc++ nlohmann_json::nlohmann_json
+       absl::strings)

@@ -560,6 +560,8 @@ absl::Status RunServe(const Args& args) {
   options.client_ca_file = args.Get("client-ca");
   options.insecure = args.Has("insecure");
   options.enable_render = !args.Has("no-render");
+  options.metrics_listen = args.Get("metrics-listen");
+  options.log_requests = args.Has("log-requests");
   DMASK_ASSIGN_OR_RETURN(options.worker_threads, args.GetInt("jobs", HardwareThreads(), 1, 1024));
   DMASK_ASSIGN_OR_RETURN(const int max_message_mib, args.GetInt("max-message-mib", 64, 1, 2047));
   options.max_message_bytes = max_message_mib << 20;
@@ -576,7 +578,8 @@ absl::Status RunServe(const Args& args) {
   const std::string host = options.listen.substr(0, options.listen.rfind(':'));
   if (args.Has("json")) {
     std::cout << nlohmann::json({{"listening", absl::StrCat(host, ":", server->port())},
-                                 {"port", server->port()}})
+                                 {"port", server->port()},
+                                 {"metrics_port", server->metrics_port()}})
                      .dump()
               << std::endl;
   } else {
@@ -713,12 +716,14 @@ const std::map<std::string, Command>& Commands() {
         "  --client-ca F        require client certificates signed by this PEM CA (mTLS)\n"
         "  --insecure           allow a non-loopback address without TLS or a token\n"
         "  --no-render          switch RenderDMasks (mesh uploads) off\n"
+        "  --metrics-listen HOST:PORT  Prometheus metrics over HTTP at /metrics (default off)\n"
+        "  --log-requests       one JSON line per call on stderr\n"
         "  --max-message-mib N  largest request or reply (default 64)\n"
         "  --grace S            seconds to let calls finish on SIGTERM (default 10)\n"
         "  --jobs N             threads for exact retrieval (default: all cores)\n",
         {"cache", "index", "listen", "token-file", "tls-cert", "tls-key", "client-ca",
-         "max-message-mib", "grace", "jobs"},
-        {"insecure", "no-render", "json"},
+         "metrics-listen", "max-message-mib", "grace", "jobs"},
+        {"insecure", "no-render", "log-requests", "json"},
         RunServe}},
       {"sheet",
        {"dmask sheet --cache FILE [--model ID] --out PNG [--json]",

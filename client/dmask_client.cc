@@ -25,13 +25,13 @@ absl::Status ClientOptions::Check() const {
 }
 
 DMaskClient::DMaskClient(const ClientOptions& options,
-                         std::shared_ptr<grpc::ChannelCredentials> credentials)
+                         const std::shared_ptr<grpc::ChannelCredentials>& credentials)
     : options_(options) {
   grpc::ChannelArguments arguments;
   arguments.SetMaxReceiveMessageSize(options.max_message_bytes);
   arguments.SetMaxSendMessageSize(options.max_message_bytes);
-  stub_ = v1::DMaskService::NewStub(
-      grpc::CreateCustomChannel(options.server, std::move(credentials), arguments));
+  stub_ =
+      v1::DMaskService::NewStub(grpc::CreateCustomChannel(options.server, credentials, arguments));
 }
 
 absl::StatusOr<std::unique_ptr<DMaskClient>> DMaskClient::Connect(const ClientOptions& options) {
@@ -41,8 +41,9 @@ absl::StatusOr<std::unique_ptr<DMaskClient>> DMaskClient::Connect(const ClientOp
     grpc::SslCredentialsOptions tls;
     auto read = [](const std::string& path, std::string* out) {
       auto text = ReadFile(path, 1 << 20);
-      if (text.ok()) *out = std::move(text).value();
-      return text.status();
+      if (!text.ok()) return text.status();
+      *out = std::move(text).value();
+      return absl::OkStatus();
     };
     if (absl::Status status = read(options.tls_ca_file, &tls.pem_root_certs); !status.ok()) {
       return status;
@@ -57,7 +58,7 @@ absl::StatusOr<std::unique_ptr<DMaskClient>> DMaskClient::Connect(const ClientOp
     }
     credentials = grpc::SslCredentials(tls);
   }
-  return std::unique_ptr<DMaskClient>(new DMaskClient(options, std::move(credentials)));
+  return std::unique_ptr<DMaskClient>(new DMaskClient(options, credentials));
 }
 
 template <typename Request, typename Reply, typename Method>

@@ -41,7 +41,8 @@ class DMaskClient {
   absl::StatusOr<v1::RenderDMasksResponse> RenderDMasks(const v1::RenderDMasksRequest& request);
 
  private:
-  DMaskClient(const ClientOptions& options, std::shared_ptr<grpc::ChannelCredentials> credentials);
+  DMaskClient(const ClientOptions& options,
+              const std::shared_ptr<grpc::ChannelCredentials>& credentials);
   template <typename Request, typename Reply, typename Method>
   absl::StatusOr<Reply> Call(const Request& request, Method method);
 

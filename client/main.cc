@@ -219,14 +219,18 @@ absl::Status Run(const Args& args) {
 }  // namespace
 }  // namespace dmask
 
-int main(int argc, char** argv) {
+int main(int argc, char** argv) try {
   const std::vector<std::string> argv_list(argv + 1, argv + argc);
-  auto args = dmask::Args::Parse(
-      argv_list,
-      {"server", "token-file", "deadline", "category", "page-size", "bins", "out", "mask", "top"},
-      {"json", "exact"});
+  auto args =
+      dmask::Args::Parse(argv_list,
+                         {"server", "token-file", "tls-ca", "tls-cert", "tls-key", "deadline",
+                          "category", "page-size", "bins", "out", "mask", "top"},
+                         {"json", "exact"});
   absl::Status status = args.ok() ? dmask::Run(*args) : args.status();
   if (status.ok()) return 0;
   std::fprintf(stderr, "dmask-client: %s\n", std::string(status.message()).c_str());
   return dmask::IsUsageError(status) ? 2 : 1;
+} catch (const std::exception& error) {
+  std::fprintf(stderr, "dmask-client: %s\n", error.what());
+  return 1;
 }

@@ -4,7 +4,9 @@
 #include <grpcpp/grpcpp.h>
 #include <grpcpp/health_check_service_interface.h>
 
+#include <iostream>
 #include <mutex>
+#include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <set>
 
@@ -22,6 +24,7 @@
 #include "renderer/library.h"
 #include "renderer/mask.h"
 #include "renderer/mesh_io.h"
+#include "server/metrics.h"
 #include "util/file.h"
 #include "util/status.h"
 
@@ -125,6 +128,7 @@ class DMaskServer::Service final : public v1::DMaskService::CallbackService {
       : options_(options), state_(std::move(state)), token_(std::move(token)) {}
 
   const ServerOptions& options() const { return options_; }
+  const Metrics& metrics() const { return metrics_; }
   std::shared_ptr<const ServingState> state() const {
     std::lock_guard<std::mutex> lock(mutex_);
     return state_;
@@ -137,7 +141,7 @@ class DMaskServer::Service final : public v1::DMaskService::CallbackService {
   grpc::ServerUnaryReactor* GetServerInfo(grpc::CallbackServerContext* context,
                                           const v1::GetServerInfoRequest* /*request*/,
                                           v1::ServerInfo* reply) override {
-    return Answer(context, [&](const ServingState& state) {
+    return Answer(context, "GetServerInfo", [&](const ServingState& state) {
       reply->set_version(DMASK_VERSION);
       reply->set_cache_path(state.cache->path());
       reply->set_cache_content_hash(state.cache->content_hash().ToHex());
@@ -155,7 +159,7 @@ class DMaskServer::Service final : public v1::DMaskService::CallbackService {
   grpc::ServerUnaryReactor* ListModels(grpc::CallbackServerContext* context,
                                        const v1::ListModelsRequest* request,
                                        v1::ListModelsResponse* reply) override {
-    return Answer(context, [&](const ServingState& state) {
+    return Answer(context, "ListModels", [&](const ServingState& state) {
       if (request->page_size() < 0) {
         return Invalid(absl::StrCat("page_size must not be negative, got ", request->page_size()));
       }
@@ -192,7 +196,7 @@ class DMaskServer::Service final : public v1::DMaskService::CallbackService {
   grpc::ServerUnaryReactor* GetModel(grpc::CallbackServerContext* context,
                                      const v1::GetModelRequest* request,
                                      v1::Model* reply) override {
-    return Answer(context, [&](const ServingState& state) {
+    return Answer(context, "GetModel", [&](const ServingState& state) {
       const std::optional<int64_t> model = state.cache->Find(request->id());
       if (!model) return NoModel(request->id(), "id");
       FillModel(state.cache->model(*model), reply);
@@ -203,7 +207,7 @@ class DMaskServer::Service final : public v1::DMaskService::CallbackService {
   grpc::ServerUnaryReactor* GetDMasks(grpc::CallbackServerContext* context,
                                       const v1::GetDMasksRequest* request,
                                       v1::GetDMasksResponse* reply) override {
-    return Answer(context, [&](const ServingState& state) {
+    return Answer(context, "GetDMasks", [&](const ServingState& state) {
       const std::optional<int64_t> model = state.cache->Find(request->model_id());
       if (!model) return NoModel(request->model_id(), "model_id");
       const DMaskOptions& options = state.cache->options();
@@ -243,7 +247,7 @@ class DMaskServer::Service final : public v1::DMaskService::CallbackService {
   grpc::ServerUnaryReactor* Retrieve(grpc::CallbackServerContext* context,
                                      const v1::RetrieveRequest* request,
                                      v1::RetrieveResponse* reply) override {
-    return Answer(context, [&](const ServingState& state) {
+    return Answer(context, "Retrieve", [&](const ServingState& state) {
       QueryMaskOptions query_options;
       query_options.mask_size = state.cache->options().mask_size;
       absl::StatusOr<std::vector<uint8_t>> query;
@@ -323,7 +327,7 @@ class DMaskServer::Service final : public v1::DMaskService::CallbackService {
   grpc::ServerUnaryReactor* RenderDMasks(grpc::CallbackServerContext* context,
                                          const v1::RenderDMasksRequest* request,
                                          v1::RenderDMasksResponse* reply) override {
-    return Answer(context, [&](const ServingState& state) {
+    return Answer(context, "RenderDMasks", [&](const ServingState& state) {
       if (!options_.enable_render) {
         return grpc::Status(grpc::StatusCode::PERMISSION_DENIED,
                             "RenderDMasks is switched off on this server");
@@ -389,12 +393,27 @@ class DMaskServer::Service final : public v1::DMaskService::CallbackService {
 
  private:
   template <typename Body>
-  grpc::ServerUnaryReactor* Answer(grpc::CallbackServerContext* context, const Body& body) {
+  grpc::ServerUnaryReactor* Answer(grpc::CallbackServerContext* context, const char* method,
+                                   const Body& body) {
+    const auto start = std::chrono::steady_clock::now();
     grpc::ServerUnaryReactor* reactor = context->DefaultReactor();
     grpc::Status status = Authorize(*context);
     if (status.ok()) {
       const std::shared_ptr<const ServingState> serving = state();
       status = body(*serving);
+    }
+    const double seconds =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    metrics_.Record(method, status.error_code(), seconds);
+    if (options_.log_requests) {
+      // One line per call; messages are escaped by the JSON encoder.
+      std::cerr << nlohmann::json({{"method", method},
+                                   {"code", static_cast<int>(status.error_code())},
+                                   {"ms", seconds * 1000},
+                                   {"peer", context->peer()},
+                                   {"error", status.error_message()}})
+                       .dump()
+                << "\n";
     }
     reactor->Finish(status);
     return reactor;
@@ -430,6 +449,7 @@ class DMaskServer::Service final : public v1::DMaskService::CallbackService {
   }
 
   const ServerOptions options_;
+  Metrics metrics_;
   mutable std::mutex mutex_;
   std::shared_ptr<const ServingState> state_;
   const std::string token_;
@@ -510,6 +530,11 @@ absl::StatusOr<std::unique_ptr<DMaskServer>> DMaskServer::Start(const ServerOpti
     return absl::UnavailableError(absl::StrCat("cannot listen on '", options.listen, "'"));
   }
   server->server_->GetHealthCheckService()->SetServingStatus(true);
+  if (!options.metrics_listen.empty()) {
+    DMASK_ASSIGN_OR_RETURN(
+        server->metrics_server_,
+        MetricsHttpServer::Start(options.metrics_listen, &server->service_->metrics()));
+  }
   return server;
 }
 
@@ -526,6 +551,8 @@ void DMaskServer::Shutdown(double grace_seconds) {
   server_->Shutdown(std::chrono::system_clock::now() +
                     std::chrono::milliseconds(static_cast<int64_t>(grace_seconds * 1000)));
 }
+
+int DMaskServer::metrics_port() const { return metrics_server_ ? metrics_server_->port() : 0; }
 
 void DMaskServer::Wait() {
   if (server_) server_->Wait();

@@ -24,6 +24,8 @@ class Server;
 
 namespace dmask {
 
+class MetricsHttpServer;
+
 struct ServerOptions {
   std::string listen = "127.0.0.1:50051";  // host:port; port 0 picks a free one
   std::string cache_path;
@@ -38,6 +40,8 @@ struct ServerOptions {
   bool enable_render = true;            // RenderDMasks
   int64_t max_upload_bytes = 32 << 20;  // RenderDMasks meshes
   double import_timeout_seconds = 30;
+  std::string metrics_listen;  // host:port for Prometheus metrics over HTTP; empty: off
+  bool log_requests = false;   // one JSON line per call on stderr
 
   absl::Status Check() const;
 };
@@ -49,6 +53,7 @@ class DMaskServer {
   static absl::StatusOr<std::unique_ptr<DMaskServer>> Start(const ServerOptions& options);
 
   int port() const { return port_; }
+  int metrics_port() const;  // 0 without metrics
   // Reloads the cache and its index from their paths.
   absl::Status Reload();
   // Stops accepting calls; waits up to `grace_seconds` for those in flight.
@@ -62,6 +67,7 @@ class DMaskServer {
 
   std::unique_ptr<Service> service_;
   std::unique_ptr<grpc::Server> server_;
+  std::unique_ptr<MetricsHttpServer> metrics_server_;
   int port_ = 0;
 };
 

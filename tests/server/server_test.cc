@@ -1,6 +1,9 @@
 // The real server on loopback, through the C++ client and the CLI.
 
+#include <arpa/inet.h>
 #include <gtest/gtest.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
@@ -307,6 +310,49 @@ TEST_F(ServerTest, RenderDMasksRendersAnUploadOrSaysWhyNot) {
   ASSERT_NE(locked, nullptr);
   EXPECT_EQ(Connect(*locked)->RenderDMasks(request).status().code(),
             absl::StatusCode::kPermissionDenied);
+}
+
+// GET a path from an HTTP server on loopback.
+std::string HttpGet(int port, const std::string& path) {
+  const int connection = socket(AF_INET, SOCK_STREAM, 0);
+  sockaddr_in address{};
+  address.sin_family = AF_INET;
+  address.sin_port = htons(static_cast<uint16_t>(port));
+  address.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  std::string reply;
+  if (connect(connection, reinterpret_cast<sockaddr*>(&address), sizeof(address)) == 0) {
+    const std::string request = "GET " + path + " HTTP/1.0\r\n\r\n";
+    (void)send(connection, request.data(), request.size(), 0);
+    char buffer[4096];
+    for (ssize_t got; (got = recv(connection, buffer, sizeof(buffer), 0)) > 0;) {
+      reply.append(buffer, static_cast<size_t>(got));
+    }
+  }
+  close(connection);
+  return reply;
+}
+
+TEST_F(ServerTest, MetricsCountCallsByMethodAndCode) {
+  ServerOptions options;
+  options.metrics_listen = "127.0.0.1:0";
+  auto server = StartServer(options);
+  ASSERT_NE(server, nullptr);
+  ASSERT_GT(server->metrics_port(), 0);
+  auto client = Connect(*server);
+  ASSERT_TRUE(client->GetModel("chair/chair.obj").ok());
+  ASSERT_FALSE(client->GetModel("nothing").ok());
+  ASSERT_FALSE(client->GetModel("nothing either").ok());
+  const std::string metrics = HttpGet(server->metrics_port(), "/metrics");
+  EXPECT_NE(metrics.find("200 OK"), std::string::npos) << metrics;
+  EXPECT_NE(metrics.find("dmask_requests_total{method=\"GetModel\",code=\"OK\"} 1"),
+            std::string::npos)
+      << metrics;
+  EXPECT_NE(metrics.find("dmask_requests_total{method=\"GetModel\",code=\"NOT_FOUND\"} 2"),
+            std::string::npos)
+      << metrics;
+  EXPECT_NE(metrics.find("dmask_request_errors_total{method=\"GetModel\"} 2"), std::string::npos);
+  EXPECT_NE(metrics.find("dmask_request_seconds_count{method=\"GetModel\"} 3"), std::string::npos);
+  EXPECT_NE(HttpGet(server->metrics_port(), "/other").find("404"), std::string::npos);
 }
 
 TEST_F(ServerTest, WithoutAnIndexRetrieveNeedsExact) {
