@@ -2,6 +2,7 @@
 
 #include <sys/resource.h>
 
+#include <atomic>
 #include <chrono>
 #include <cstring>
 #include <map>
@@ -169,6 +170,12 @@ absl::StatusOr<PrecomputeSummary> Precompute(const std::vector<std::string>& lib
   }
   std::mutex journal_error_mutex;
   absl::Status journal_error;
+  std::atomic<int64_t> finished{0};
+  auto model_done = [&](const std::string& id) {
+    if (progress) progress->Advance();
+    const int64_t done = ++finished;
+    if (options.on_model_done) options.on_model_done(done, static_cast<int64_t>(jobs.size()), id);
+  };
 
   ParallelFor(static_cast<int64_t>(jobs.size()), workers, [&](int64_t index, int worker) {
     const Job& job = jobs[static_cast<size_t>(index)];
@@ -192,7 +199,7 @@ absl::StatusOr<PrecomputeSummary> Precompute(const std::vector<std::string>& lib
         outcome.grid.assign(found->second.grid, found->second.grid + options.dmask.grid_bytes());
         outcome.ok = true;
         outcome.reused = true;
-        if (progress) progress->Advance();
+        model_done(source.id);
         return;
       }
     }
@@ -201,7 +208,7 @@ absl::StatusOr<PrecomputeSummary> Precompute(const std::vector<std::string>& lib
     load_seconds[static_cast<size_t>(worker)] += SecondsSince(load_start);
     if (!loaded.ok()) {
       outcome.reason = std::string(loaded.status().message());
-      if (progress) progress->Advance();
+      model_done(source.id);
       return;
     }
     const Clock::time_point bvh_start = Clock::now();
@@ -209,7 +216,7 @@ absl::StatusOr<PrecomputeSummary> Precompute(const std::vector<std::string>& lib
     bvh_seconds[static_cast<size_t>(worker)] += SecondsSince(bvh_start);
     if (!caster.ok()) {
       outcome.reason = absl::StrCat(source.id, ": ", caster.status().message());
-      if (progress) progress->Advance();
+      model_done(source.id);
       return;
     }
     const Clock::time_point trace_start = Clock::now();
@@ -224,7 +231,7 @@ absl::StatusOr<PrecomputeSummary> Precompute(const std::vector<std::string>& lib
       std::lock_guard<std::mutex> lock(journal_error_mutex);
       journal_error = status;
     }
-    if (progress) progress->Advance();
+    model_done(source.id);
   });
   progress.reset();
   DMASK_RETURN_IF_ERROR(journal_error);

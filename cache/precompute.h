@@ -5,6 +5,7 @@
 // existing cache or from the journal of an interrupted run). A model that
 // fails to load or render is skipped with its reason; the rest still render.
 
+#include <functional>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
@@ -22,6 +23,9 @@ struct PrecomputeOptions {
   int shard_index = 0;  // render only models with ShardOf(id) == shard_index
   int shard_count = 1;
   bool progress = true;  // a progress bar when stderr is a terminal
+  // Called as each model is done (rendered, reused or skipped), from worker
+  // threads, with the count done so far, the total and the model's id.
+  std::function<void(int64_t done, int64_t total, const std::string& id)> on_model_done;
 
   absl::Status Check() const;
 };

@@ -561,6 +561,9 @@ absl::Status RunServe(const Args& args) {
   options.insecure = args.Has("insecure");
   options.enable_render = !args.Has("no-render");
   options.metrics_listen = args.Get("metrics-listen");
+  if (args.Has("library-root")) {
+    options.library_roots = absl::StrSplit(args.Get("library-root"), ',', absl::SkipEmpty());
+  }
   options.log_requests = args.Has("log-requests");
   DMASK_ASSIGN_OR_RETURN(options.worker_threads, args.GetInt("jobs", HardwareThreads(), 1, 1024));
   DMASK_ASSIGN_OR_RETURN(const int max_message_mib, args.GetInt("max-message-mib", 64, 1, 2047));
@@ -716,6 +719,8 @@ const std::map<std::string, Command>& Commands() {
         "  --client-ca F        require client certificates signed by this PEM CA (mTLS)\n"
         "  --insecure           allow a non-loopback address without TLS or a token\n"
         "  --no-render          switch RenderDMasks (mesh uploads) off\n"
+        "  --library-root D,... Precompute may read libraries under these folders (default: none,\n"
+        "                       Precompute switched off)\n"
         "  --metrics-listen HOST:PORT  Prometheus metrics over HTTP at /metrics (default off)\n"
         "  --log-requests       one JSON line per call on stderr\n"
         "  --max-message-mib N  largest request or reply (default 64)\n"

@@ -122,4 +122,28 @@ absl::StatusOr<v1::RenderDMasksResponse> DMaskClient::RenderDMasks(
       request, &v1::DMaskService::Stub::RenderDMasks);
 }
 
+absl::StatusOr<v1::PrecomputeProgress> DMaskClient::Precompute(
+    const v1::PrecomputeRequest& request,
+    const std::function<void(const v1::PrecomputeProgress&)>& on_progress) {
+  grpc::ClientContext context;
+  context.set_deadline(
+      std::chrono::system_clock::now() +
+      std::chrono::microseconds(static_cast<int64_t>(options_.deadline_seconds * 1e6)));
+  if (!options_.token.empty()) {
+    context.AddMetadata("authorization", absl::StrCat("Bearer ", options_.token));
+  }
+  std::unique_ptr<grpc::ClientReader<v1::PrecomputeProgress>> reader =
+      stub_->Precompute(&context, request);
+  v1::PrecomputeProgress message, last;
+  while (reader->Read(&message)) {
+    if (on_progress) on_progress(message);
+    last = message;
+  }
+  const grpc::Status status = reader->Finish();
+  if (!status.ok()) {
+    return absl::Status(static_cast<absl::StatusCode>(status.error_code()), status.error_message());
+  }
+  return last;
+}
+
 }  // namespace dmask

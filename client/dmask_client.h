@@ -8,6 +8,7 @@
 
 #include <grpcpp/security/credentials.h>
 
+#include <functional>
 #include <memory>
 #include <string>
 
@@ -39,6 +40,12 @@ class DMaskClient {
   absl::StatusOr<v1::GetDMasksResponse> GetDMasks(const v1::GetDMasksRequest& request);
   absl::StatusOr<v1::RetrieveResponse> Retrieve(const v1::RetrieveRequest& request);
   absl::StatusOr<v1::RenderDMasksResponse> RenderDMasks(const v1::RenderDMasksRequest& request);
+  // Streams the job's progress to `on_progress`; returns the last message.
+  // Not retried: a job is long and the server finishes it even if the call
+  // breaks.
+  absl::StatusOr<v1::PrecomputeProgress> Precompute(
+      const v1::PrecomputeRequest& request,
+      const std::function<void(const v1::PrecomputeProgress&)>& on_progress);
 
  private:
   DMaskClient(const ClientOptions& options,

@@ -8,10 +8,12 @@
 //     get-dmasks ID [--bins A:E,A:E...] [--out DIR]  (PNGs azimuth_{a}_Elevation{e}.png)
 //     retrieve --mask PNG [--category C] [--top K] [--exact]
 //     render MESH [--out DIR]                        (the server renders an uploaded mesh)
+//     precompute LIBRARY... [--wait]                 (server-side paths, under its roots)
 // Exit status: 0 success, 2 bad command line, 1 any other failure (the
 // server's code and message on stderr).
 
 #include <sys/stat.h>
+#include <unistd.h>
 
 #include <cstdio>
 #include <iostream>
@@ -40,7 +42,8 @@ constexpr char kUsage[] =
     "  get-model ID\n"
     "  get-dmasks ID [--bins A:E,...] [--out DIR]   writes DIR/azimuth_{a}_Elevation{e}.png\n"
     "  retrieve --mask PNG [--category C] [--top K] [--exact]\n"
-    "  render MESH [--out DIR]                the mesh's D-mask grid, rendered by the server\n";
+    "  render MESH [--out DIR]                the mesh's D-mask grid, rendered by the server\n"
+    "  precompute LIBRARY... [--wait]         update the served cache from server-side paths\n";
 
 nlohmann::json ModelJson(const v1::Model& model) {
   return {{"id", model.id()},
@@ -211,6 +214,32 @@ absl::Status Run(const Args& args) {
            {"files", files}},
           absl::StrCat(reply.masks_size(), " D-masks of ", operands[0], " (", reply.triangles(),
                        " triangles)\n"));
+    return absl::OkStatus();
+  }
+  if (command == "precompute") {
+    if (operands.empty()) return UsageError("precompute takes LIBRARY paths on the server");
+    v1::PrecomputeRequest request;
+    for (const std::string& library : operands) request.add_libraries(library);
+    request.set_wait(args.Has("wait"));
+    const bool terminal = isatty(STDERR_FILENO) != 0;
+    DMASK_ASSIGN_OR_RETURN(
+        const v1::PrecomputeProgress last,
+        client->Precompute(request, [terminal](const v1::PrecomputeProgress& message) {
+          if (terminal && !message.finished()) {
+            std::fprintf(stderr, "\rprecompute %lld/%lld %-40.40s",
+                         static_cast<long long>(message.done()),
+                         static_cast<long long>(message.total()), message.model_id().c_str());
+          }
+        }));
+    if (terminal) std::fprintf(stderr, "\n");
+    Print(args,
+          {{"models", last.models()},
+           {"rendered", last.rendered()},
+           {"reused", last.reused()},
+           {"skipped", last.skipped()},
+           {"cache_content_hash", last.cache_content_hash()}},
+          absl::StrCat("served cache now holds ", last.models(), " models (", last.rendered(),
+                       " rendered, ", last.reused(), " reused, ", last.skipped(), " skipped)\n"));
     return absl::OkStatus();
   }
   return UsageError(absl::StrCat("unknown subcommand '", command, "'\n", kUsage));

@@ -4,18 +4,25 @@
 #include <grpcpp/grpcpp.h>
 #include <grpcpp/health_check_service_interface.h>
 
+#include <climits>
+#include <deque>
+#include <functional>
 #include <iostream>
 #include <mutex>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
+#include <optional>
 #include <set>
+#include <thread>
 
 #include "absl/strings/ascii.h"
 #include "absl/strings/match.h"
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
+#include "absl/strings/str_split.h"
 #include "cache/cache.h"
+#include "cache/precompute.h"
 #include "dmask/v1/dmask.grpc.pb.h"
 #include "index/exact_retrieval.h"
 #include "index/mask_index.h"
@@ -391,6 +398,16 @@ class DMaskServer::Service final : public v1::DMaskService::CallbackService {
     });
   }
 
+  grpc::ServerWriteReactor<v1::PrecomputeProgress>* Precompute(
+      grpc::CallbackServerContext* context, const v1::PrecomputeRequest* request) override;
+
+  // Runs one precompute job to the end, then serves its cache; `progress`
+  // gets each message. Returns the status the call ends with.
+  grpc::Status RunPrecompute(const v1::PrecomputeRequest& request,
+                             const std::function<void(const v1::PrecomputeProgress&)>& progress);
+  grpc::Status Authorize(const grpc::CallbackServerContext& context) const;
+  Metrics& mutable_metrics() { return metrics_; }
+
  private:
   template <typename Body>
   grpc::ServerUnaryReactor* Answer(grpc::CallbackServerContext* context, const char* method,
@@ -419,23 +436,6 @@ class DMaskServer::Service final : public v1::DMaskService::CallbackService {
     return reactor;
   }
 
-  grpc::Status Authorize(const grpc::CallbackServerContext& context) const {
-    if (token_.empty()) return grpc::Status::OK;
-    const auto& metadata = context.client_metadata();
-    const auto found = metadata.find("authorization");
-    if (found == metadata.end()) {
-      return grpc::Status(grpc::StatusCode::UNAUTHENTICATED,
-                          "missing 'authorization: Bearer <token>' metadata");
-    }
-    const std::string value(found->second.data(), found->second.size());
-    const std::string prefix = "Bearer ";
-    if (value.compare(0, prefix.size(), prefix) != 0 ||
-        !ConstantTimeEquals(value.substr(prefix.size()), token_)) {
-      return grpc::Status(grpc::StatusCode::UNAUTHENTICATED, "wrong bearer token");
-    }
-    return grpc::Status::OK;
-  }
-
   static grpc::Status NoModel(const std::string& id, const std::string& field) {
     return grpc::Status(grpc::StatusCode::NOT_FOUND,
                         absl::StrCat(field, ": the cache has no model '", id, "'"));
@@ -453,7 +453,216 @@ class DMaskServer::Service final : public v1::DMaskService::CallbackService {
   mutable std::mutex mutex_;
   std::shared_ptr<const ServingState> state_;
   const std::string token_;
+  std::mutex precompute_mutex_;  // one job at a time
 };
+
+grpc::Status DMaskServer::Service::Authorize(const grpc::CallbackServerContext& context) const {
+  if (token_.empty()) return grpc::Status::OK;
+  const auto& metadata = context.client_metadata();
+  const auto found = metadata.find("authorization");
+  if (found == metadata.end()) {
+    return grpc::Status(grpc::StatusCode::UNAUTHENTICATED,
+                        "missing 'authorization: Bearer <token>' metadata");
+  }
+  const std::string value(found->second.data(), found->second.size());
+  const std::string prefix = "Bearer ";
+  if (value.compare(0, prefix.size(), prefix) != 0 ||
+      !ConstantTimeEquals(value.substr(prefix.size()), token_)) {
+    return grpc::Status(grpc::StatusCode::UNAUTHENTICATED, "wrong bearer token");
+  }
+  return grpc::Status::OK;
+}
+
+namespace {
+
+// `path` resolved, when it lies under one of `roots` (no "..", no symlink
+// out of them).
+// Whether `path` resolves to a place under one of `roots`.
+bool UnderRoots(const std::string& path, const std::vector<std::string>& roots) {
+  char resolved[PATH_MAX];
+  if (realpath(path.c_str(), resolved) == nullptr) return false;
+  const std::string target = resolved;
+  for (const std::string& root : roots) {
+    char resolved_root[PATH_MAX];
+    if (realpath(root.c_str(), resolved_root) == nullptr) continue;
+    const std::string prefix = resolved_root;
+    if (target == prefix || absl::StartsWith(target, prefix + "/")) return true;
+  }
+  return false;
+}
+
+absl::StatusOr<std::string> ResolveLibrary(const std::string& path,
+                                           const std::vector<std::string>& roots) {
+  for (const absl::string_view part : absl::StrSplit(path, '/')) {
+    if (part == "..") {
+      return absl::PermissionDeniedError(absl::StrCat("libraries: '", path, "' holds '..'"));
+    }
+  }
+  char resolved[PATH_MAX];
+  if (realpath(path.c_str(), resolved) == nullptr) {
+    return absl::NotFoundError(absl::StrCat("libraries: no '", path, "' on the server"));
+  }
+  if (!UnderRoots(resolved, roots)) {
+    return absl::PermissionDeniedError(
+        absl::StrCat("libraries: '", path, "' is outside the server's library roots"));
+  }
+  // A folder may link out of the roots: every model's file must be inside.
+  DMASK_ASSIGN_OR_RETURN(auto library, Library::Open(resolved, LibraryOptions()));
+  for (const ModelSource& source : library->models()) {
+    const std::string file =
+        source.source_path.substr(0, source.source_path.find(".sh3f:") == std::string::npos
+                                         ? std::string::npos
+                                         : source.source_path.find(".sh3f:") + 5);
+    if (!UnderRoots(file, roots)) {
+      return absl::PermissionDeniedError(absl::StrCat("libraries: '", path, "' reaches '",
+                                                      source.source_path,
+                                                      "', outside the server's library roots"));
+    }
+  }
+  return std::string(resolved);
+}
+
+// Streams a precompute job's progress: the job runs on its own thread and
+// queues messages; they are written one at a time.
+class PrecomputeReactor : public grpc::ServerWriteReactor<v1::PrecomputeProgress> {
+ public:
+  PrecomputeReactor(DMaskServer::Service* service, grpc::CallbackServerContext* context,
+                    const v1::PrecomputeRequest& request)
+      : service_(service), start_(std::chrono::steady_clock::now()) {
+    grpc::Status authorized = service->Authorize(*context);
+    if (!authorized.ok()) {
+      Complete(authorized);
+      return;
+    }
+    job_ = std::thread([this, request] {
+      const grpc::Status status =
+          service_->RunPrecompute(request, [this](const v1::PrecomputeProgress& message) {
+            std::lock_guard<std::mutex> lock(mutex_);
+            queue_.push_back(message);
+            WriteNextLocked();
+          });
+      Complete(status);
+    });
+  }
+
+  void OnWriteDone(bool /*ok*/) override {
+    std::lock_guard<std::mutex> lock(mutex_);
+    writing_ = false;
+    WriteNextLocked();
+  }
+
+  void OnDone() override {
+    if (job_.joinable()) job_.join();
+    delete this;
+  }
+
+ private:
+  void Complete(const grpc::Status& status) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    final_status_ = status;
+    service_->mutable_metrics().Record(
+        "Precompute", status.error_code(),
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count());
+    WriteNextLocked();
+  }
+
+  void WriteNextLocked() {
+    if (writing_ || finished_) return;
+    if (!queue_.empty()) {
+      current_ = std::move(queue_.front());
+      queue_.pop_front();
+      writing_ = true;
+      StartWrite(&current_);
+    } else if (final_status_) {
+      finished_ = true;
+      Finish(*final_status_);
+    }
+  }
+
+  DMaskServer::Service* service_;
+  const std::chrono::steady_clock::time_point start_;
+  std::mutex mutex_;
+  std::deque<v1::PrecomputeProgress> queue_;
+  v1::PrecomputeProgress current_;
+  bool writing_ = false;
+  bool finished_ = false;
+  std::optional<grpc::Status> final_status_;
+  std::thread job_;
+};
+
+}  // namespace
+
+grpc::ServerWriteReactor<v1::PrecomputeProgress>* DMaskServer::Service::Precompute(
+    grpc::CallbackServerContext* context, const v1::PrecomputeRequest* request) {
+  return new PrecomputeReactor(this, context, *request);
+}
+
+grpc::Status DMaskServer::Service::RunPrecompute(
+    const v1::PrecomputeRequest& request,
+    const std::function<void(const v1::PrecomputeProgress&)>& progress) {
+  if (options_.library_roots.empty()) {
+    return grpc::Status(grpc::StatusCode::PERMISSION_DENIED,
+                        "Precompute is switched off on this server (no library roots)");
+  }
+  if (request.libraries().empty()) return Invalid("libraries: give at least one");
+  std::vector<std::string> libraries;
+  for (const std::string& library : request.libraries()) {
+    absl::StatusOr<std::string> resolved = ResolveLibrary(library, options_.library_roots);
+    if (!resolved.ok()) return ToGrpc(resolved.status());
+    libraries.push_back(*resolved);
+  }
+  std::unique_lock<std::mutex> job(precompute_mutex_, std::defer_lock);
+  if (request.wait()) {
+    job.lock();
+  } else if (!job.try_lock()) {
+    return grpc::Status(grpc::StatusCode::ABORTED,
+                        "another Precompute is running on this cache; ask with wait");
+  }
+  const std::shared_ptr<const ServingState> current = state();
+  PrecomputeOptions precompute;
+  precompute.dmask = current->cache->options();
+  precompute.jobs = options_.worker_threads;
+  precompute.progress = false;
+  precompute.on_model_done = [&progress](int64_t done, int64_t total, const std::string& id) {
+    v1::PrecomputeProgress message;
+    message.set_done(done);
+    message.set_total(total);
+    message.set_model_id(id);
+    progress(message);
+  };
+  absl::StatusOr<PrecomputeSummary> summary =
+      dmask::Precompute(libraries, options_.cache_path, precompute);
+  if (!summary.ok()) return ToGrpc(summary.status());
+  // The index of the new cache, then serve both.
+  const std::string index_path =
+      options_.index_path.empty() ? DefaultIndexPath(options_.cache_path) : options_.index_path;
+  absl::Status indexed = [&]() -> absl::Status {
+    DMASK_ASSIGN_OR_RETURN(auto cache, CacheReader::Open(options_.cache_path));
+    DMASK_ASSIGN_OR_RETURN(
+        Gallery gallery,
+        GalleryFromCache(*cache, TemplateMatchOptions().match_size, options_.worker_threads));
+    DMASK_ASSIGN_OR_RETURN(auto index, MaskIndex::Create(std::move(gallery), MaskIndexOptions(),
+                                                         options_.worker_threads));
+    return index->Save(index_path);
+  }();
+  if (!indexed.ok()) return ToGrpc(indexed);
+  ServerOptions reload = options_;
+  reload.index_path = index_path;
+  absl::StatusOr<std::shared_ptr<const ServingState>> loaded = LoadState(reload);
+  if (!loaded.ok()) return ToGrpc(loaded.status());
+  set_state(*loaded);
+  v1::PrecomputeProgress last;
+  last.set_finished(true);
+  last.set_done(summary->models + static_cast<int64_t>(summary->skipped.size()));
+  last.set_total(last.done());
+  last.set_models(summary->models);
+  last.set_rendered(summary->rendered);
+  last.set_reused(summary->reused);
+  last.set_skipped(static_cast<int64_t>(summary->skipped.size()));
+  last.set_cache_content_hash(summary->content_hash);
+  progress(last);
+  return grpc::Status::OK;
+}
 
 absl::Status ServerOptions::Check() const {
   if (cache_path.empty()) return absl::InvalidArgumentError("the server needs a cache");

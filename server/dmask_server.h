@@ -15,6 +15,7 @@
 
 #include <memory>
 #include <string>
+#include <vector>
 
 #include "absl/status/statusor.h"
 
@@ -40,6 +41,8 @@ struct ServerOptions {
   bool enable_render = true;            // RenderDMasks
   int64_t max_upload_bytes = 32 << 20;  // RenderDMasks meshes
   double import_timeout_seconds = 30;
+  // Precompute reads libraries only under these folders; none: switched off.
+  std::vector<std::string> library_roots;
   std::string metrics_listen;  // host:port for Prometheus metrics over HTTP; empty: off
   bool log_requests = false;   // one JSON line per call on stderr
 
@@ -61,8 +64,10 @@ class DMaskServer {
   // Blocks until Shutdown() has finished.
   void Wait();
 
- private:
+  // The service implementation; defined in the .cc only.
   class Service;
+
+ private:
   DMaskServer() = default;
 
   std::unique_ptr<Service> service_;

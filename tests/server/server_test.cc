@@ -355,6 +355,91 @@ TEST_F(ServerTest, MetricsCountCallsByMethodAndCode) {
   EXPECT_NE(HttpGet(server->metrics_port(), "/other").find("404"), std::string::npos);
 }
 
+TEST_F(ServerTest, PrecomputeUpdatesTheServedCacheWhileRetrievesRun) {
+  ServerOptions options;
+  options.library_roots = {library_};
+  auto server = StartServer(options);
+  ASSERT_NE(server, nullptr);
+  const std::string query = MaskPng("chair/chair.obj", 11);
+  std::atomic<bool> stop{false};
+  std::atomic<int> calls{0}, failures{0};
+  std::vector<std::thread> callers;
+  for (int t = 0; t < 3; ++t) {
+    callers.emplace_back([&] {
+      auto client = Connect(*server);
+      v1::RetrieveRequest retrieve;
+      retrieve.mutable_mask()->set_png(query);
+      while (!stop) {
+        auto hits = client->Retrieve(retrieve);
+        if (!hits.ok() || hits->hits(0).model_id() != "chair/chair.obj") ++failures;
+        ++calls;
+      }
+    });
+  }
+  testing::WriteObj(testing::MakeBox({0.4f, 0.4f, 0.8f}), library_ + "/table/new.obj");
+  auto client = Connect(*server);
+  v1::PrecomputeRequest request;
+  request.add_libraries(library_);
+  request.set_wait(true);
+  std::vector<v1::PrecomputeProgress> messages;
+  auto last = client->Precompute(
+      request, [&](const v1::PrecomputeProgress& message) { messages.push_back(message); });
+  stop = true;
+  for (std::thread& caller : callers) caller.join();
+  ASSERT_TRUE(last.ok()) << last.status();
+  EXPECT_TRUE(last->finished());
+  EXPECT_EQ(last->models(), 4);
+  EXPECT_EQ(last->rendered(), 1);
+  EXPECT_EQ(last->reused(), 3);
+  ASSERT_GE(messages.size(), 5u);  // one per model, then the summary
+  EXPECT_EQ(messages[0].total(), 4);
+  EXPECT_EQ(failures.load(), 0) << calls.load() << " calls";
+  auto info = client->GetServerInfo();
+  ASSERT_TRUE(info.ok());
+  EXPECT_EQ(info->model_count(), 4);
+  EXPECT_EQ(info->cache_content_hash(), last->cache_content_hash());
+  EXPECT_TRUE(client->GetModel("table/new.obj").ok());
+}
+
+TEST_F(ServerTest, PrecomputeReadsOnlyUnderItsRoots) {
+  auto off = StartServer();
+  ASSERT_NE(off, nullptr);
+  v1::PrecomputeRequest request;
+  request.add_libraries(library_);
+  EXPECT_EQ(Connect(*off)->Precompute(request, nullptr).status().code(),
+            absl::StatusCode::kPermissionDenied);
+  off.reset();
+
+  ServerOptions options;
+  options.library_roots = {library_ + "/chair"};
+  auto server = StartServer(options);
+  ASSERT_NE(server, nullptr);
+  auto client = Connect(*server);
+  auto expect = [&](const std::string& path, absl::StatusCode code, const std::string& text) {
+    v1::PrecomputeRequest bad;
+    bad.add_libraries(path);
+    const absl::Status status = client->Precompute(bad, nullptr).status();
+    EXPECT_EQ(status.code(), code) << path << ": " << status;
+    EXPECT_NE(std::string(status.message()).find(text), std::string::npos) << status;
+  };
+  expect(library_, absl::StatusCode::kPermissionDenied, "outside the server's library roots");
+  expect(library_ + "/chair/../table", absl::StatusCode::kPermissionDenied, "'..'");
+  ASSERT_EQ(::symlink((library_ + "/table").c_str(), (library_ + "/chair/escape").c_str()), 0);
+  expect(library_ + "/chair/escape", absl::StatusCode::kPermissionDenied, "outside");
+  // The root itself now links out of it: refused too.
+  expect(library_ + "/chair", absl::StatusCode::kPermissionDenied, "reaches");
+  ASSERT_EQ(::unlink((library_ + "/chair/escape").c_str()), 0);
+  expect(library_ + "/chair/missing", absl::StatusCode::kNotFound, "no '");
+  EXPECT_EQ(client->Precompute(v1::PrecomputeRequest(), nullptr).status().code(),
+            absl::StatusCode::kInvalidArgument);
+  // Inside the root it runs (the cache then holds only the chair).
+  v1::PrecomputeRequest good;
+  good.add_libraries(library_ + "/chair");
+  auto last = client->Precompute(good, nullptr);
+  ASSERT_TRUE(last.ok()) << last.status();
+  EXPECT_EQ(last->models(), 1);
+}
+
 TEST_F(ServerTest, WithoutAnIndexRetrieveNeedsExact) {
   ASSERT_EQ(::unlink(DefaultIndexPath(cache_path()).c_str()), 0);
   auto server = StartServer();
