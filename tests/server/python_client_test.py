@@ -76,6 +76,17 @@ class PythonClientTest(unittest.TestCase):
             self.assertEqual(bad.exception.code(), grpc.StatusCode.INVALID_ARGUMENT)
             self.assertIn("mask.png", bad.exception.details())
 
+    def test_health_and_reflection_answer_generic_tools(self):
+        # Hand-encoded protobuf, as a generic tool would send without dmask's stubs.
+        channel = grpc.insecure_channel(self.address)
+        check = channel.unary_unary("/grpc.health.v1.Health/Check")
+        self.assertEqual(check(b"", timeout=10), b"\x08\x01")  # status: SERVING
+        reflection = channel.stream_stream(
+            "/grpc.reflection.v1alpha.ServerReflection/ServerReflectionInfo")
+        replies = list(reflection(iter([b"\x3a\x00"]), timeout=10))  # list_services: ""
+        self.assertTrue(any(b"dmask.v1.DMaskService" in reply for reply in replies), replies)
+        channel.close()
+
     def test_example_script_runs(self):
         example = os.path.join(os.path.dirname(__file__), "..", "..", "client", "python",
                                "example.py")
