@@ -104,7 +104,7 @@ nlohmann::json RunLoad(const Request& request, int callers, int64_t calls, doubl
     auto* call = new Call();
     call->start = Clock::now();
     call->context.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(30));
-    issue(&call->context, &request, &call->reply, [&, call](grpc::Status status) {
+    issue(&call->context, &request, &call->reply, [&, call](const grpc::Status& status) {
       const double ms =
           std::chrono::duration<double, std::milli>(Clock::now() - call->start).count();
       delete call;

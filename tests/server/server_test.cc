@@ -364,6 +364,7 @@ TEST_F(ServerTest, PrecomputeUpdatesTheServedCacheWhileRetrievesRun) {
   std::atomic<bool> stop{false};
   std::atomic<int> calls{0}, failures{0};
   std::vector<std::thread> callers;
+  callers.reserve(3);
   for (int t = 0; t < 3; ++t) {
     callers.emplace_back([&] {
       auto client = Connect(*server);
@@ -551,6 +552,7 @@ TEST_F(ServerTest, ReloadSwapsTheCacheWhileCallsRunWithNoFailedCall) {
   std::atomic<bool> stop{false};
   std::atomic<int> calls{0}, failures{0};
   std::vector<std::thread> callers;
+  callers.reserve(4);
   for (int t = 0; t < 4; ++t) {
     callers.emplace_back([&] {
       auto client = Connect(*server);
