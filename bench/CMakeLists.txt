@@ -8,4 +8,4 @@ dmask_add_executable(dmask_index_scaling_bench SRCS index_scaling_bench.cc
        opencv_imgproc absl::strings)
 dmask_add_executable(dmask_grpc_load_bench SRCS grpc_load_bench.cc
   DEPS dmask_proto dmask_index dmask_cache dmask_util gRPC::grpc++ nlohmann_json::nlohmann_json
-       absl::strings)
+       absl::strings absl::synchronization)

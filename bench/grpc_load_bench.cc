@@ -26,6 +26,7 @@
 
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_split.h"
+#include "absl/synchronization/mutex.h"
 #include "cache/cache.h"
 #include "dmask/v1/dmask.grpc.pb.h"
 #include "index/mask_index.h"
@@ -185,6 +186,7 @@ int Run(int argc, char** argv) {
     std::cerr << "--rpc must be get-dmasks or retrieve\n";
     return 2;
   }
+  absl::SetMutexDeadlockDetectionMode(absl::OnDeadlockCycle::kIgnore);  // as the server does
   grpc::ChannelArguments arguments;
   arguments.SetMaxReceiveMessageSize(64 << 20);
   auto channel = grpc::CreateCustomChannel(server, grpc::InsecureChannelCredentials(), arguments);

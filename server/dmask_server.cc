@@ -21,6 +21,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
 #include "absl/strings/str_split.h"
+#include "absl/synchronization/mutex.h"
 #include "cache/cache.h"
 #include "cache/precompute.h"
 #include "dmask/v1/dmask.grpc.pb.h"
@@ -710,6 +711,9 @@ absl::StatusOr<std::unique_ptr<DMaskServer>> DMaskServer::Start(const ServerOpti
     }
   }
   DMASK_ASSIGN_OR_RETURN(std::shared_ptr<const ServingState> state, LoadState(options));
+  // Debian's abseil checks every absl::Mutex (gRPC's included) for lock-order
+  // cycles, a few per cent of a busy server's time: not in production.
+  absl::SetMutexDeadlockDetectionMode(absl::OnDeadlockCycle::kIgnore);
   auto server = std::unique_ptr<DMaskServer>(new DMaskServer());
   server->service_ = std::make_unique<Service>(options, std::move(state), std::move(token));
   grpc::EnableDefaultHealthCheckService(true);
