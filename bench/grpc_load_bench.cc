@@ -3,8 +3,8 @@
 // duration, against a dmask server on loopback. Reports throughput, latency
 // percentiles, errors, and the server's CPU time and RSS (from /proc/PID).
 // With --cache, also the same Retrieve work in process (decode, normalize,
-// index) on every core, which the server's Retrieve throughput is compared
-// with.
+// index) on every core, just before and after each Retrieve run, which the
+// server's Retrieve throughput is compared with.
 //
 //   dmask_grpc_load_bench --server ADDR [--server-pid PID] --rpc get-dmasks|retrieve
 //       [--callers 1,8,64] [--calls N] [--seconds S] [--bins K] [--cache C] [--json-out F]
@@ -225,6 +225,44 @@ int Run(int argc, char** argv) {
     retrieve.mutable_mask()->set_png(reply.masks(0).data());
     retrieve.set_category("chair");
   }
+  // With --cache: the same Retrieve work in process (decode, normalize, index)
+  // on every core, measured just before and just after each gRPC run, since
+  // this machine's speed drifts.
+  std::unique_ptr<CacheReader> cache;
+  std::unique_ptr<MaskIndex> index;
+  if (rpc == "retrieve" && !cache_path.empty()) {
+    auto opened = CacheReader::Open(cache_path);
+    if (!opened.ok()) {
+      std::cerr << opened.status() << "\n";
+      return 1;
+    }
+    cache = std::move(opened).value();
+    auto loaded = MaskIndex::LoadForCache(DefaultIndexPath(cache_path), *cache, MaskIndexOptions());
+    if (!loaded.ok()) {
+      std::cerr << loaded.status() << "\n";
+      return 1;
+    }
+    index = std::move(loaded).value();
+  }
+  auto in_process = [&]() {
+    QueryMaskOptions query_options;
+    query_options.mask_size = cache->options().mask_size;
+    const int threads = HardwareThreads();
+    const int64_t per_thread = 1500;
+    const Clock::time_point start = Clock::now();
+    ParallelFor(threads, threads, [&](int64_t, int) {
+      for (int64_t i = 0; i < per_thread; ++i) {
+        auto query = DecodeAndNormalizeMask(retrieve.mask().png(), "query", query_options);
+        RetrievalRequest request;
+        request.packed_query = query->data();
+        request.mask_size = query_options.mask_size;
+        request.category = "chair";
+        (void)index->Retrieve(request);
+      }
+    });
+    return static_cast<double>(per_thread * threads) /
+           std::chrono::duration<double>(Clock::now() - start).count();
+  };
   nlohmann::json report = {{"rpc", rpc}, {"server", server}, {"runs", nlohmann::json::array()}};
   std::printf(
       "| rpc | callers | calls | errors | calls/s | p50 ms | p99 ms | p99.9 ms | server CPU s "
@@ -239,12 +277,18 @@ int Run(int argc, char** argv) {
             stub->async()->GetDMasks(context, request, reply, std::move(callback));
           });
     } else {
+      const double before = index ? in_process() : 0;
       run = RunLoad<v1::RetrieveRequest, v1::RetrieveResponse>(
           retrieve, callers, calls, seconds, server_pid,
           [&](grpc::ClientContext* context, const v1::RetrieveRequest* request,
               v1::RetrieveResponse* reply, std::function<void(grpc::Status)> callback) {
             stub->async()->Retrieve(context, request, reply, std::move(callback));
           });
+      if (index) {
+        const double around = (before + in_process()) / 2;
+        run["in_process_calls_per_second"] = around;
+        run["fraction_of_in_process"] = run["calls_per_second"].get<double>() / around;
+      }
     }
     report["runs"].push_back(run);
     std::printf("| %s | %d | %lld | %lld | %.0f | %.3f | %.3f | %.3f | %.1f | %.0f → %.0f |\n",
@@ -254,37 +298,12 @@ int Run(int argc, char** argv) {
                 run["p99_ms"].get<double>(), run["p999_ms"].get<double>(),
                 run["server_cpu_seconds"].get<double>(), run["server_rss_mib_before"].get<double>(),
                 run["server_rss_mib_after"].get<double>());
-    std::fflush(stdout);
-  }
-  if (rpc == "retrieve" && !cache_path.empty()) {
-    // The same work in process, every core: decode + normalize + index.
-    auto cache = CacheReader::Open(cache_path);
-    auto index = cache.ok() ? MaskIndex::LoadForCache(DefaultIndexPath(cache_path), **cache,
-                                                      MaskIndexOptions())
-                            : absl::StatusOr<std::unique_ptr<MaskIndex>>(cache.status());
-    if (!index.ok()) {
-      std::cerr << index.status() << "\n";
-      return 1;
+    if (run.contains("fraction_of_in_process")) {
+      std::printf("|  | in process, just before and after: %.0f/s; gRPC = %.0f %% of it |\n",
+                  run["in_process_calls_per_second"].get<double>(),
+                  100 * run["fraction_of_in_process"].get<double>());
     }
-    QueryMaskOptions query_options;
-    query_options.mask_size = (*cache)->options().mask_size;
-    const int threads = HardwareThreads();
-    const int64_t per_thread = 2000;
-    const Clock::time_point start = Clock::now();
-    ParallelFor(threads, threads, [&](int64_t, int) {
-      for (int64_t i = 0; i < per_thread; ++i) {
-        auto query = DecodeAndNormalizeMask(retrieve.mask().png(), "query", query_options);
-        RetrievalRequest request;
-        request.packed_query = query->data();
-        request.mask_size = query_options.mask_size;
-        request.category = "chair";
-        (void)(*index)->Retrieve(request);
-      }
-    });
-    const double per_second = static_cast<double>(per_thread * threads) /
-                              std::chrono::duration<double>(Clock::now() - start).count();
-    report["in_process_calls_per_second"] = per_second;
-    std::printf("\nin process, %d threads: %.0f retrievals/s\n", threads, per_second);
+    std::fflush(stdout);
   }
   if (!json_out.empty()) std::ofstream(json_out) << report.dump(2) << "\n";
   return 0;
