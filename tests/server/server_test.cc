@@ -441,6 +441,63 @@ TEST_F(ServerTest, PrecomputeReadsOnlyUnderItsRoots) {
   EXPECT_EQ(last->models(), 1);
 }
 
+TEST_F(ServerTest, OversizedMessagesAndPassedDeadlinesGetTheirCodes) {
+  ServerOptions options;
+  options.max_message_bytes = 64 << 10;
+  auto server = StartServer(options);
+  ASSERT_NE(server, nullptr);
+  auto client = Connect(*server);
+  v1::RetrieveRequest retrieve;
+  retrieve.mutable_mask()->set_png(std::string(100 << 10, 'x'));
+  EXPECT_EQ(client->Retrieve(retrieve).status().code(), absl::StatusCode::kResourceExhausted);
+  // A deadline that passes during a long call: the caller gets
+  // DEADLINE_EXCEEDED; the server still finishes the job.
+  ServerOptions precompute;
+  precompute.library_roots = {library_};
+  auto busy = StartServer(precompute);
+  ASSERT_NE(busy, nullptr);
+  for (int i = 0; i < 4; ++i) {
+    testing::WriteObj(testing::MakeBox({0.3f + 0.1f * i, 0.6f, 0.4f}),
+                      library_ + "/table/slow" + std::to_string(i) + ".obj");
+  }
+  ClientOptions hurried;
+  hurried.server = "127.0.0.1:" + std::to_string(busy->port());
+  hurried.deadline_seconds = 0.02;
+  auto rushed = DMaskClient::Connect(hurried);
+  ASSERT_TRUE(rushed.ok());
+  v1::PrecomputeRequest request;
+  request.add_libraries(library_);
+  EXPECT_EQ((*rushed)->Precompute(request, nullptr).status().code(),
+            absl::StatusCode::kDeadlineExceeded);
+}
+
+TEST_F(ServerTest, ShutdownLetsACallInFlightFinish) {
+  ServerOptions options;
+  options.library_roots = {library_};
+  auto server = StartServer(options);
+  ASSERT_NE(server, nullptr);
+  for (int i = 0; i < 4; ++i) {
+    testing::WriteObj(testing::MakeBox({0.3f + 0.1f * i, 0.5f, 0.4f}),
+                      library_ + "/table/more" + std::to_string(i) + ".obj");
+  }
+  auto client = Connect(*server);
+  v1::PrecomputeRequest request;
+  request.add_libraries(library_);
+  std::atomic<bool> started{false};
+  absl::StatusOr<v1::PrecomputeProgress> last;
+  std::thread job([&] {
+    last = client->Precompute(request, [&](const v1::PrecomputeProgress&) { started = true; });
+  });
+  while (!started) std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  server->Shutdown(30);  // as SIGTERM does
+  job.join();
+  ASSERT_TRUE(last.ok()) << last.status();
+  EXPECT_TRUE(last->finished());
+  EXPECT_EQ(last->models(), 7);
+  // New calls are refused once it has stopped.
+  EXPECT_FALSE(Connect(*server)->GetServerInfo().ok());
+}
+
 TEST_F(ServerTest, WithoutAnIndexRetrieveNeedsExact) {
   ASSERT_EQ(::unlink(DefaultIndexPath(cache_path()).c_str()), 0);
   auto server = StartServer();
