@@ -178,6 +178,7 @@ absl::StatusOr<PrecomputeSummary> Precompute(const std::vector<std::string>& lib
   };
 
   ParallelFor(static_cast<int64_t>(jobs.size()), workers, [&](int64_t index, int worker) {
+    if (options.cancelled != nullptr && options.cancelled->load()) return;
     const Job& job = jobs[static_cast<size_t>(index)];
     Outcome& outcome = outcomes[static_cast<size_t>(index)];
     const ModelSource& source = *job.model;
@@ -235,6 +236,11 @@ absl::StatusOr<PrecomputeSummary> Precompute(const std::vector<std::string>& lib
   });
   progress.reset();
   DMASK_RETURN_IF_ERROR(journal_error);
+  if (options.cancelled != nullptr && options.cancelled->load()) {
+    return absl::CancelledError(absl::StrCat(
+        "precompute of ", cache_path, " cancelled after ", finished.load(), " of ", jobs.size(),
+        " models; the rendered ones are kept in its journal for the next run"));
+  }
 
   CacheWriter writer(options.dmask);
   for (Outcome& outcome : outcomes) {

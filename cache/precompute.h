@@ -5,6 +5,7 @@
 // existing cache or from the journal of an interrupted run). A model that
 // fails to load or render is skipped with its reason; the rest still render.
 
+#include <atomic>
 #include <functional>
 #include <nlohmann/json.hpp>
 #include <string>
@@ -26,6 +27,10 @@ struct PrecomputeOptions {
   // Called as each model is done (rendered, reused or skipped), from worker
   // threads, with the count done so far, the total and the model's id.
   std::function<void(int64_t done, int64_t total, const std::string& id)> on_model_done;
+  // When set (and it turns true), models not yet started are left alone and
+  // Precompute returns CANCELLED without touching the cache; the models
+  // finished so far stay in the journal for the next run.
+  const std::atomic<bool>* cancelled = nullptr;
 
   absl::Status Check() const;
 };

@@ -564,7 +564,11 @@ absl::Status RunServe(const Args& args) {
   if (args.Has("library-root")) {
     options.library_roots = absl::StrSplit(args.Get("library-root"), ',', absl::SkipEmpty());
   }
-  options.log_requests = args.Has("log-requests");
+  const std::string log_level = args.Get("log-level", "info");
+  if (log_level != "info" && log_level != "debug") {
+    return UsageError(absl::StrCat("--log-level must be info or debug, got '", log_level, "'"));
+  }
+  options.log_requests = log_level == "debug";
   DMASK_ASSIGN_OR_RETURN(options.worker_threads, args.GetInt("jobs", HardwareThreads(), 1, 1024));
   DMASK_ASSIGN_OR_RETURN(const int max_message_mib, args.GetInt("max-message-mib", 64, 1, 2047));
   options.max_message_bytes = max_message_mib << 20;
@@ -722,13 +726,14 @@ const std::map<std::string, Command>& Commands() {
         "  --library-root D,... Precompute may read libraries under these folders (default: none,\n"
         "                       Precompute switched off)\n"
         "  --metrics-listen HOST:PORT  Prometheus metrics over HTTP at /metrics (default off)\n"
-        "  --log-requests       one JSON line per call on stderr\n"
+        "  --log-level L        info (default: start, reloads, drain) or debug (also one JSON\n"
+        "                       line per call on stderr: method, code, ms, peer, error)\n"
         "  --max-message-mib N  largest request or reply (default 64)\n"
         "  --grace S            seconds to let calls finish on SIGTERM (default 10)\n"
         "  --jobs N             threads for exact retrieval (default: all cores)\n",
         {"cache", "index", "listen", "token-file", "tls-cert", "tls-key", "client-ca",
          "metrics-listen", "max-message-mib", "grace", "jobs"},
-        {"insecure", "no-render", "log-requests", "json"},
+        {"insecure", "no-render", "json"},
         RunServe}},
       {"sheet",
        {"dmask sheet --cache FILE [--model ID] --out PNG [--json]",

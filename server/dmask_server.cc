@@ -4,6 +4,7 @@
 #include <grpcpp/grpcpp.h>
 #include <grpcpp/health_check_service_interface.h>
 
+#include <atomic>
 #include <climits>
 #include <deque>
 #include <functional>
@@ -405,7 +406,8 @@ class DMaskServer::Service final : public v1::DMaskService::CallbackService {
   // Runs one precompute job to the end, then serves its cache; `progress`
   // gets each message. Returns the status the call ends with.
   grpc::Status RunPrecompute(const v1::PrecomputeRequest& request,
-                             const std::function<void(const v1::PrecomputeProgress&)>& progress);
+                             const std::function<void(const v1::PrecomputeProgress&)>& progress,
+                             const std::atomic<bool>* cancelled);
   grpc::Status Authorize(const grpc::CallbackServerContext& context) const;
   Metrics& mutable_metrics() { return metrics_; }
 
@@ -536,12 +538,14 @@ class PrecomputeReactor : public grpc::ServerWriteReactor<v1::PrecomputeProgress
       return;
     }
     job_ = std::thread([this, request] {
-      const grpc::Status status =
-          service_->RunPrecompute(request, [this](const v1::PrecomputeProgress& message) {
+      const grpc::Status status = service_->RunPrecompute(
+          request,
+          [this](const v1::PrecomputeProgress& message) {
             std::lock_guard<std::mutex> lock(mutex_);
             queue_.push_back(message);
             WriteNextLocked();
-          });
+          },
+          &cancelled_);
       Complete(status);
     });
   }
@@ -551,6 +555,9 @@ class PrecomputeReactor : public grpc::ServerWriteReactor<v1::PrecomputeProgress
     writing_ = false;
     WriteNextLocked();
   }
+
+  // The caller went away (or its deadline passed): stop before the next model.
+  void OnCancel() override { cancelled_ = true; }
 
   void OnDone() override {
     if (job_.joinable()) job_.join();
@@ -588,6 +595,7 @@ class PrecomputeReactor : public grpc::ServerWriteReactor<v1::PrecomputeProgress
   bool writing_ = false;
   bool finished_ = false;
   std::optional<grpc::Status> final_status_;
+  std::atomic<bool> cancelled_{false};
   std::thread job_;
 };
 
@@ -600,7 +608,8 @@ grpc::ServerWriteReactor<v1::PrecomputeProgress>* DMaskServer::Service::Precompu
 
 grpc::Status DMaskServer::Service::RunPrecompute(
     const v1::PrecomputeRequest& request,
-    const std::function<void(const v1::PrecomputeProgress&)>& progress) {
+    const std::function<void(const v1::PrecomputeProgress&)>& progress,
+    const std::atomic<bool>* cancelled) {
   if (options_.library_roots.empty()) {
     return grpc::Status(grpc::StatusCode::PERMISSION_DENIED,
                         "Precompute is switched off on this server (no library roots)");
@@ -624,6 +633,7 @@ grpc::Status DMaskServer::Service::RunPrecompute(
   precompute.dmask = current->cache->options();
   precompute.jobs = options_.worker_threads;
   precompute.progress = false;
+  precompute.cancelled = cancelled;
   precompute.on_model_done = [&progress](int64_t done, int64_t total, const std::string& id) {
     v1::PrecomputeProgress message;
     message.set_done(done);

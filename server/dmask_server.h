@@ -44,7 +44,7 @@ struct ServerOptions {
   // Precompute reads libraries only under these folders; none: switched off.
   std::vector<std::string> library_roots;
   std::string metrics_listen;  // host:port for Prometheus metrics over HTTP; empty: off
-  bool log_requests = false;   // one JSON line per call on stderr
+  bool log_requests = false;   // one JSON line per call on stderr (log level "debug")
 
   absl::Status Check() const;
 };

@@ -451,7 +451,7 @@ TEST_F(ServerTest, OversizedMessagesAndPassedDeadlinesGetTheirCodes) {
   retrieve.mutable_mask()->set_png(std::string(100 << 10, 'x'));
   EXPECT_EQ(client->Retrieve(retrieve).status().code(), absl::StatusCode::kResourceExhausted);
   // A deadline that passes during a long call: the caller gets
-  // DEADLINE_EXCEEDED; the server still finishes the job.
+  // DEADLINE_EXCEEDED, and the server stops the job.
   ServerOptions precompute;
   precompute.library_roots = {library_};
   auto busy = StartServer(precompute);
@@ -469,6 +469,15 @@ TEST_F(ServerTest, OversizedMessagesAndPassedDeadlinesGetTheirCodes) {
   request.add_libraries(library_);
   EXPECT_EQ((*rushed)->Precompute(request, nullptr).status().code(),
             absl::StatusCode::kDeadlineExceeded);
+  // The cancelled job stopped without touching the cache; the next one (which
+  // waits for it) finishes the work, reusing what the first one rendered.
+  auto patient = Connect(*busy);
+  EXPECT_EQ(patient->GetServerInfo()->model_count(), 3);
+  request.set_wait(true);
+  auto finished = patient->Precompute(request, nullptr);
+  ASSERT_TRUE(finished.ok()) << finished.status();
+  EXPECT_EQ(finished->models(), 7);
+  EXPECT_EQ(finished->rendered() + finished->reused(), 7);
 }
 
 TEST_F(ServerTest, ShutdownLetsACallInFlightFinish) {
