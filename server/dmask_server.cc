@@ -207,6 +207,7 @@ class DMaskServer::Service final : public v1::DMaskService::CallbackService {
                                      v1::Model* reply) override {
     return Answer(context, "GetModel", [&](const ServingState& state) {
       const std::optional<int64_t> model = state.cache->Find(request->id());
+      metrics_.CountCacheLookup(model.has_value());
       if (!model) return NoModel(request->id(), "id");
       FillModel(state.cache->model(*model), reply);
       return grpc::Status::OK;
@@ -218,6 +219,7 @@ class DMaskServer::Service final : public v1::DMaskService::CallbackService {
                                       v1::GetDMasksResponse* reply) override {
     return Answer(context, "GetDMasks", [&](const ServingState& state) {
       const std::optional<int64_t> model = state.cache->Find(request->model_id());
+      metrics_.CountCacheLookup(model.has_value());
       if (!model) return NoModel(request->model_id(), "model_id");
       const DMaskOptions& options = state.cache->options();
       const GridSpec& grid = options.grid;

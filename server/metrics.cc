@@ -51,6 +51,8 @@ void Metrics::Record(const std::string& method, int code, double seconds) {
   histogram.sum += seconds;
 }
 
+void Metrics::CountCacheLookup(bool hit) { ++(hit ? cache_hits_ : cache_misses_); }
+
 std::string Metrics::Render() const {
   std::lock_guard<std::mutex> lock(mutex_);
   std::string text =
@@ -83,6 +85,11 @@ std::string Metrics::Render() const {
                     absl::StrFormat("%.9g", histogram.sum), "\n",
                     "dmask_request_seconds_count{method=\"", method, "\"} ", histogram.count, "\n");
   }
+  absl::StrAppend(&text,
+                  "# HELP dmask_cache_lookups_total Models looked up in the served cache.\n"
+                  "# TYPE dmask_cache_lookups_total counter\n",
+                  "dmask_cache_lookups_total{result=\"hit\"} ", cache_hits_.load(), "\n",
+                  "dmask_cache_lookups_total{result=\"miss\"} ", cache_misses_.load(), "\n");
   return text;
 }
 

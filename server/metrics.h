@@ -1,7 +1,8 @@
 #pragma once
 
 // Request metrics of the server in the Prometheus text format: calls and
-// errors by method and status code, and latency histograms by method,
+// errors by method and status code, latency histograms by method, and
+// cache lookups that found their model or not,
 // served on an HTTP port of their own (GET /metrics). Thread safe.
 
 #include <array>
@@ -23,6 +24,8 @@ class Metrics {
                                                       0.01,   0.025,   0.05,   0.1,   0.5,    2.5};
 
   void Record(const std::string& method, int code, double seconds);
+  // A model looked up in the served cache (GetModel, GetDMasks): found or not.
+  void CountCacheLookup(bool hit);
   std::string Render() const;
 
  private:
@@ -34,6 +37,8 @@ class Metrics {
   mutable std::mutex mutex_;
   std::map<std::pair<std::string, int>, int64_t> calls_;  // (method, code) → calls
   std::map<std::string, Histogram> latency_;
+  std::atomic<int64_t> cache_hits_{0};
+  std::atomic<int64_t> cache_misses_{0};
 };
 
 // A minimal HTTP/1.0 server answering GET /metrics from `metrics`, on its

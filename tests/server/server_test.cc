@@ -352,6 +352,8 @@ TEST_F(ServerTest, MetricsCountCallsByMethodAndCode) {
       << metrics;
   EXPECT_NE(metrics.find("dmask_request_errors_total{method=\"GetModel\"} 2"), std::string::npos);
   EXPECT_NE(metrics.find("dmask_request_seconds_count{method=\"GetModel\"} 3"), std::string::npos);
+  EXPECT_NE(metrics.find("dmask_cache_lookups_total{result=\"hit\"} 1"), std::string::npos);
+  EXPECT_NE(metrics.find("dmask_cache_lookups_total{result=\"miss\"} 2"), std::string::npos);
   EXPECT_NE(HttpGet(server->metrics_port(), "/other").find("404"), std::string::npos);
 }
 
