@@ -27,6 +27,7 @@
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_split.h"
 #include "absl/synchronization/mutex.h"
+#include "bench/bench_stats.h"
 #include "cache/cache.h"
 #include "dmask/v1/dmask.grpc.pb.h"
 #include "index/mask_index.h"
@@ -69,12 +70,6 @@ ProcessStats ReadProcess(int pid) {
     if (line.rfind("VmRSS:", 0) == 0) stats.rss_mib = std::stod(line.substr(6)) / 1024.0;
   }
   return stats;
-}
-
-double Percentile(std::vector<double> values, double p) {
-  if (values.empty()) return 0;
-  std::sort(values.begin(), values.end());
-  return values[std::min(values.size() - 1, static_cast<size_t>(p * values.size()))];
 }
 
 // One closed-loop run: `callers` calls in flight until `calls` are done or

@@ -29,6 +29,7 @@
 #include <vector>
 
 #include "absl/strings/str_cat.h"
+#include "bench/bench_stats.h"
 #include "cache/cache.h"
 #include "cache/export.h"
 #include "dataset/pix3d.h"
@@ -119,12 +120,6 @@ cv::Mat1b Degrade(const cv::Mat1b& silhouette, const Level& level, std::mt19937*
     CutAway(&mask, 0.10 + 0.10 * unit(*random), side * M_PI / 2);
   }
   return mask;
-}
-
-double Percentile(std::vector<double> values, double p) {
-  if (values.empty()) return 0;
-  std::sort(values.begin(), values.end());
-  return values[std::min(values.size() - 1, static_cast<size_t>(p * values.size()))];
 }
 
 struct Query {

@@ -9,6 +9,7 @@
 
 #include <atomic>
 #include <fstream>
+#include <functional>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <random>
@@ -84,6 +85,40 @@ class ServerTest : public ::testing::Test {
 
   TempDir dir_;
   std::string library_;
+};
+
+// Clients retrieving the chair's own D-mask in a loop until Stop(): every
+// answer must be the chair.
+class RetrieveLoad {
+ public:
+  RetrieveLoad(const std::function<std::unique_ptr<DMaskClient>()>& connect,
+               const std::string& query, int callers) {
+    callers_.reserve(static_cast<size_t>(callers));
+    for (int t = 0; t < callers; ++t) {
+      callers_.emplace_back([this, connect, query] {
+        auto client = connect();
+        v1::RetrieveRequest retrieve;
+        retrieve.mutable_mask()->set_png(query);
+        while (!stop_) {
+          auto hits = client->Retrieve(retrieve);
+          if (!hits.ok() || hits->hits(0).model_id() != "chair/chair.obj") ++failures_;
+          ++calls_;
+        }
+      });
+    }
+  }
+  // Stops the callers; returns the calls that failed or answered wrongly.
+  int Stop() {
+    stop_ = true;
+    for (std::thread& caller : callers_) caller.join();
+    return failures_;
+  }
+  int calls() const { return calls_; }
+
+ private:
+  std::atomic<bool> stop_{false};
+  std::atomic<int> calls_{0}, failures_{0};
+  std::vector<std::thread> callers_;
 };
 
 TEST_F(ServerTest, EveryRpcAnswers) {
@@ -362,23 +397,7 @@ TEST_F(ServerTest, PrecomputeUpdatesTheServedCacheWhileRetrievesRun) {
   options.library_roots = {library_};
   auto server = StartServer(options);
   ASSERT_NE(server, nullptr);
-  const std::string query = MaskPng("chair/chair.obj", 11);
-  std::atomic<bool> stop{false};
-  std::atomic<int> calls{0}, failures{0};
-  std::vector<std::thread> callers;
-  callers.reserve(3);
-  for (int t = 0; t < 3; ++t) {
-    callers.emplace_back([&] {
-      auto client = Connect(*server);
-      v1::RetrieveRequest retrieve;
-      retrieve.mutable_mask()->set_png(query);
-      while (!stop) {
-        auto hits = client->Retrieve(retrieve);
-        if (!hits.ok() || hits->hits(0).model_id() != "chair/chair.obj") ++failures;
-        ++calls;
-      }
-    });
-  }
+  RetrieveLoad load([&] { return Connect(*server); }, MaskPng("chair/chair.obj", 11), 3);
   testing::WriteObj(testing::MakeBox({0.4f, 0.4f, 0.8f}), library_ + "/table/new.obj");
   auto client = Connect(*server);
   v1::PrecomputeRequest request;
@@ -387,8 +406,7 @@ TEST_F(ServerTest, PrecomputeUpdatesTheServedCacheWhileRetrievesRun) {
   std::vector<v1::PrecomputeProgress> messages;
   auto last = client->Precompute(
       request, [&](const v1::PrecomputeProgress& message) { messages.push_back(message); });
-  stop = true;
-  for (std::thread& caller : callers) caller.join();
+  const int failures = load.Stop();
   ASSERT_TRUE(last.ok()) << last.status();
   EXPECT_TRUE(last->finished());
   EXPECT_EQ(last->models(), 4);
@@ -396,7 +414,7 @@ TEST_F(ServerTest, PrecomputeUpdatesTheServedCacheWhileRetrievesRun) {
   EXPECT_EQ(last->reused(), 3);
   ASSERT_GE(messages.size(), 5u);  // one per model, then the summary
   EXPECT_EQ(messages[0].total(), 4);
-  EXPECT_EQ(failures.load(), 0) << calls.load() << " calls";
+  EXPECT_EQ(failures, 0) << load.calls() << " calls";
   auto info = client->GetServerInfo();
   ASSERT_TRUE(info.ok());
   EXPECT_EQ(info->model_count(), 4);
@@ -616,33 +634,16 @@ TEST_F(ServerTest, TlsAndClientCertificates) {
 TEST_F(ServerTest, ReloadSwapsTheCacheWhileCallsRunWithNoFailedCall) {
   auto server = StartServer();
   ASSERT_NE(server, nullptr);
-  const std::string query = MaskPng("chair/chair.obj", 11);
-  std::atomic<bool> stop{false};
-  std::atomic<int> calls{0}, failures{0};
-  std::vector<std::thread> callers;
-  callers.reserve(4);
-  for (int t = 0; t < 4; ++t) {
-    callers.emplace_back([&] {
-      auto client = Connect(*server);
-      v1::RetrieveRequest retrieve;
-      retrieve.mutable_mask()->set_png(query);
-      while (!stop) {
-        auto hits = client->Retrieve(retrieve);
-        if (!hits.ok() || hits->hits(0).model_id() != "chair/chair.obj") ++failures;
-        ++calls;
-      }
-    });
-  }
+  RetrieveLoad load([&] { return Connect(*server); }, MaskPng("chair/chair.obj", 11), 4);
   for (int round = 0; round < 3; ++round) {
     testing::WriteObj(testing::MakeBox({0.5f, 0.5f, 0.2f + 0.1f * round}),
                       library_ + "/table/extra" + std::to_string(round) + ".obj");
     BuildCache(/*with_index=*/true);
     ASSERT_TRUE(server->Reload().ok());
   }
-  stop = true;
-  for (std::thread& caller : callers) caller.join();
-  EXPECT_GT(calls.load(), 0);
-  EXPECT_EQ(failures.load(), 0);
+  const int failures = load.Stop();
+  EXPECT_GT(load.calls(), 0);
+  EXPECT_EQ(failures, 0);
   auto info = Connect(*server)->GetServerInfo();
   ASSERT_TRUE(info.ok());
   EXPECT_EQ(info->model_count(), 6);
