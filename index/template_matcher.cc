@@ -13,13 +13,10 @@ namespace {
 
 // Area resampling of `from` pixels to `to` in integers: an input pixel is
 // `to` units wide and an output pixel `from` units, so every overlap is a
-// whole number of units. kTaps overlaps per output pixel are enough for any
-// ratio the options allow (from/to ≤ 2·128/8 + 2).
-constexpr int kTaps = 34;
-
+// whole number of units.
 struct AreaTaps {
-  int first = 0;                // first input pixel
-  int32_t overlap[kTaps] = {};  // units of input pixels first, first + 1, ...
+  int first = 0;                 // first input pixel
+  std::vector<int32_t> overlap;  // units of input pixels first, first + 1, ...; all > 0
 };
 
 std::vector<AreaTaps> AreaWeights(int from, int to) {
@@ -28,10 +25,11 @@ std::vector<AreaTaps> AreaWeights(int from, int to) {
     const int64_t start = static_cast<int64_t>(i) * from, end = start + from;  // output units
     AreaTaps& tap = taps[static_cast<size_t>(i)];
     tap.first = static_cast<int>(start / to);
-    for (int t = 0; t < kTaps; ++t) {
-      const int64_t pixel_start = static_cast<int64_t>(tap.first + t) * to;
-      const int64_t overlap = std::min(end, pixel_start + to) - std::max(start, pixel_start);
-      if (tap.first + t < from && overlap > 0) tap.overlap[t] = static_cast<int32_t>(overlap);
+    for (int pixel = tap.first; pixel < from; ++pixel) {
+      const int64_t pixel_start = static_cast<int64_t>(pixel) * to;
+      if (pixel_start >= end) break;
+      tap.overlap.push_back(
+          static_cast<int32_t>(std::min(end, pixel_start + to) - std::max(start, pixel_start)));
     }
   }
   return taps;
@@ -43,23 +41,21 @@ std::vector<AreaTaps> AreaWeights(int from, int to) {
 cv::Mat1b ReduceMask(const cv::Mat1b& full, int side) {
   const int from = full.cols;
   const std::vector<AreaTaps> taps = AreaWeights(from, side);
-  std::vector<int32_t> column(static_cast<size_t>(from));
-  // Pad each reduced row so that unused taps read zeros.
-  std::vector<int32_t> down(static_cast<size_t>(from + kTaps));
+  std::vector<int32_t> down(static_cast<size_t>(from));
   const int64_t whole = static_cast<int64_t>(from) * from;  // 2·area ≥ from² ⇔ half covered
   cv::Mat1b bits(side, side);
   for (int y = 0; y < side; ++y) {
     const AreaTaps& tap = taps[static_cast<size_t>(y)];
     std::fill(down.begin(), down.end(), 0);
-    for (int t = 0; t < kTaps && tap.overlap[t] > 0; ++t) {
-      const uint8_t* pixels = full.ptr<uint8_t>(tap.first + t);
+    for (size_t t = 0; t < tap.overlap.size(); ++t) {
+      const uint8_t* pixels = full.ptr<uint8_t>(tap.first + static_cast<int>(t));
       const int32_t weight = tap.overlap[t];
       for (int x = 0; x < from; ++x) down[x] += pixels[x] != 0 ? weight : 0;
     }
     for (int x = 0; x < side; ++x) {
       const AreaTaps& across = taps[static_cast<size_t>(x)];
       int64_t area = 0;
-      for (int t = 0; t < kTaps && across.overlap[t] > 0; ++t) {
+      for (size_t t = 0; t < across.overlap.size(); ++t) {
         area += static_cast<int64_t>(across.overlap[t]) * down[across.first + t];
       }
       bits(y, x) = 2 * area >= whole ? 1 : 0;
