@@ -23,7 +23,7 @@ absl::Status CheckRetrievalRequest(const Gallery& gallery, const RetrievalReques
   const std::vector<std::string> categories = gallery.Categories();
   if (!std::binary_search(categories.begin(), categories.end(), request.category)) {
     return absl::InvalidArgumentError(
-        absl::StrCat("unknown category '", request.category,
+        absl::StrCat("category: unknown '", request.category,
                      "'; the gallery has: ", absl::StrJoin(categories, ", ")));
   }
   return absl::OkStatus();

@@ -308,12 +308,7 @@ class DMaskServer::Service final : public v1::DMaskService::CallbackService {
       retrieval.mask_size = query_options.mask_size;
       retrieval.category = request->category();
       retrieval.top_k = request->top_k() == 0 ? 5 : request->top_k();
-      if (!request->category().empty() &&
-          !std::binary_search(state.categories.begin(), state.categories.end(),
-                              request->category())) {
-        return Invalid(absl::StrCat("category: unknown '", request->category(),
-                                    "'; the cache has: ", absl::StrJoin(state.categories, ", ")));
-      }
+      // The category is checked by the retrieval itself (INVALID_ARGUMENT, listing the valid ones).
       if (!request->exact() && !state.index) {
         return grpc::Status(grpc::StatusCode::FAILED_PRECONDITION,
                             "the server has no retrieval index: build it with dmask index build, "
