@@ -27,7 +27,7 @@
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_split.h"
 #include "absl/synchronization/mutex.h"
-#include "bench/bench_stats.h"
+#include "bench/bench_util.h"
 #include "cache/cache.h"
 #include "dmask/v1/dmask.grpc.pb.h"
 #include "index/mask_index.h"
@@ -141,42 +141,26 @@ nlohmann::json RunLoad(const Request& request, int callers, int64_t calls, doubl
 }
 
 int Run(int argc, char** argv) {
-  std::string server = "127.0.0.1:50051", rpc = "get-dmasks", cache_path, json_out;
-  std::vector<int> callers_list = {1, 8, 64};
-  int64_t calls = 100000;
-  double seconds = 20;
-  int server_pid = 0, bins = 3;
-  for (int i = 1; i < argc; ++i) {
-    const std::string arg = argv[i];
-    auto next = [&]() -> std::string { return i + 1 < argc ? argv[++i] : ""; };
-    if (arg == "--server") {
-      server = next();
-    } else if (arg == "--server-pid") {
-      server_pid = std::stoi(next());
-    } else if (arg == "--rpc") {
-      rpc = next();
-    } else if (arg == "--callers") {
-      callers_list.clear();
-      for (const absl::string_view part : absl::StrSplit(next(), ',')) {
-        int callers = 0;
-        if (!absl::SimpleAtoi(part, &callers) || callers < 1) return 2;
-        callers_list.push_back(callers);
-      }
-    } else if (arg == "--calls") {
-      calls = std::stoll(next());
-    } else if (arg == "--seconds") {
-      seconds = std::stod(next());
-    } else if (arg == "--bins") {
-      bins = std::stoi(next());
-    } else if (arg == "--cache") {
-      cache_path = next();
-    } else if (arg == "--json-out") {
-      json_out = next();
-    } else {
-      std::cerr << "unknown argument " << arg << "\n";
+  const Args args = ParseArgsOrExit(
+      argc, argv,
+      {"server", "server-pid", "rpc", "callers", "calls", "seconds", "bins", "cache", "json-out"},
+      {});
+  const std::string server = args.Get("server", "127.0.0.1:50051");
+  const std::string rpc = args.Get("rpc", "get-dmasks"), cache_path = args.Get("cache");
+  const std::string json_out = args.Get("json-out");
+  std::vector<int> callers_list;
+  for (const absl::string_view part : absl::StrSplit(args.Get("callers", "1,8,64"), ',')) {
+    int callers = 0;
+    if (!absl::SimpleAtoi(part, &callers) || callers < 1) {
+      std::cerr << "--callers: expected positive integers, got '" << part << "'\n";
       return 2;
     }
+    callers_list.push_back(callers);
   }
+  const int64_t calls = OrExit(args.GetInt("calls", 100000, 1, 2000000000));
+  const double seconds = OrExit(args.GetDouble("seconds", 20, 0.001, 86400));
+  const int server_pid = OrExit(args.GetInt("server-pid", 0, 0, 1 << 30));
+  const int bins = OrExit(args.GetInt("bins", 3, 1, 45));
   if (rpc != "get-dmasks" && rpc != "retrieve") {
     std::cerr << "--rpc must be get-dmasks or retrieve\n";
     return 2;

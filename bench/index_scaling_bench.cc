@@ -27,7 +27,7 @@
 
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_split.h"
-#include "bench/bench_stats.h"
+#include "bench/bench_util.h"
 #include "cache/cache.h"
 #include "index/exact_retrieval.h"
 #include "index/gallery.h"
@@ -71,41 +71,25 @@ std::vector<uint8_t> Augment(const uint8_t* packed, int size, double degrees, in
 }
 
 int Run(int argc, char** argv) {
-  std::string cache_path, json_out;
-  std::vector<int64_t> sizes = {10000, 100000, 1000000};
-  std::vector<std::string> backends = {"auto", "flann-linear", "flann-kdtree", "faiss-hnsw"};
-  int query_count = 300, exact_queries = 20;
-  unsigned seed = 3;
-  for (int i = 1; i < argc; ++i) {
-    const std::string arg = argv[i];
-    auto next = [&]() -> std::string { return i + 1 < argc ? argv[++i] : ""; };
-    if (arg == "--cache") {
-      cache_path = next();
-    } else if (arg == "--sizes") {
-      sizes.clear();
-      for (const absl::string_view part : absl::StrSplit(next(), ',')) {
-        int64_t size = 0;
-        if (!absl::SimpleAtoi(part, &size) || size < 1) {
-          std::cerr << "bad --sizes\n";
-          return 2;
-        }
-        sizes.push_back(size);
-      }
-    } else if (arg == "--backends") {
-      backends = absl::StrSplit(next(), ',');
-    } else if (arg == "--queries") {
-      query_count = std::stoi(next());
-    } else if (arg == "--exact-queries") {
-      exact_queries = std::stoi(next());
-    } else if (arg == "--seed") {
-      seed = static_cast<unsigned>(std::stoul(next()));
-    } else if (arg == "--json-out") {
-      json_out = next();
-    } else {
-      std::cerr << "unknown argument " << arg << "\n";
+  const Args args = ParseArgsOrExit(
+      argc, argv, {"cache", "sizes", "backends", "queries", "exact-queries", "seed", "json-out"},
+      {});
+  const std::string cache_path = args.Get("cache"), json_out = args.Get("json-out");
+  std::vector<int64_t> sizes;
+  for (const absl::string_view part :
+       absl::StrSplit(args.Get("sizes", "10000,100000,1000000"), ',')) {
+    int64_t size = 0;
+    if (!absl::SimpleAtoi(part, &size) || size < 1) {
+      std::cerr << "--sizes: expected positive integers, got '" << part << "'\n";
       return 2;
     }
+    sizes.push_back(size);
   }
+  const std::vector<std::string> backends =
+      absl::StrSplit(args.Get("backends", "auto,flann-linear,flann-kdtree,faiss-hnsw"), ',');
+  const int query_count = OrExit(args.GetInt("queries", 300, 1, 10000000));
+  const int exact_queries = OrExit(args.GetInt("exact-queries", 20, 0, 10000000));
+  const unsigned seed = static_cast<unsigned>(OrExit(args.GetInt("seed", 3, 0, 1 << 30)));
   auto cache = CacheReader::Open(cache_path);
   if (!cache.ok()) {
     std::cerr << cache.status() << "\n";

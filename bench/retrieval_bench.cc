@@ -29,7 +29,7 @@
 #include <vector>
 
 #include "absl/strings/str_cat.h"
-#include "bench/bench_stats.h"
+#include "bench/bench_util.h"
 #include "cache/cache.h"
 #include "cache/export.h"
 #include "dataset/pix3d.h"
@@ -179,35 +179,15 @@ struct Method {
 };
 
 int Run(int argc, char** argv) {
-  std::string cache_path, pix3d_path, json_out, sheet_out;
-  std::vector<std::string> query_libraries;
-  int per_level = 100;
-  unsigned seed = 1;
-  bool study = false;
-  for (int i = 1; i < argc; ++i) {
-    const std::string arg = argv[i];
-    auto next = [&]() -> std::string { return i + 1 < argc ? argv[++i] : ""; };
-    if (arg == "--cache") {
-      cache_path = next();
-    } else if (arg == "--pix3d") {
-      pix3d_path = next();
-    } else if (arg == "--query-library") {
-      query_libraries.push_back(next());
-    } else if (arg == "--per-level") {
-      per_level = std::stoi(next());
-    } else if (arg == "--seed") {
-      seed = static_cast<unsigned>(std::stoul(next()));
-    } else if (arg == "--study") {
-      study = true;
-    } else if (arg == "--json-out") {
-      json_out = next();
-    } else if (arg == "--sheet-out") {
-      sheet_out = next();
-    } else {
-      std::cerr << "unknown argument " << arg << "\n";
-      return 2;
-    }
-  }
+  const Args args = ParseArgsOrExit(
+      argc, argv, {"cache", "pix3d", "query-library", "per-level", "seed", "json-out", "sheet-out"},
+      {"study"});
+  const std::string cache_path = args.Get("cache"), pix3d_path = args.Get("pix3d");
+  const std::string json_out = args.Get("json-out"), sheet_out = args.Get("sheet-out");
+  const std::vector<std::string> query_libraries = args.GetAll("query-library");
+  const int per_level = OrExit(args.GetInt("per-level", 100, 1, 1000000));
+  const unsigned seed = static_cast<unsigned>(OrExit(args.GetInt("seed", 1, 0, 1 << 30)));
+  const bool study = args.Has("study");
   auto cache = CacheReader::Open(cache_path);
   if (!cache.ok()) {
     std::cerr << cache.status() << "\n";

@@ -56,6 +56,7 @@ absl::StatusOr<Args> Args::Parse(const std::vector<std::string>& argv,
       value = argv[++i];
     }
     args.values_[name] = value;
+    args.all_values_[name].push_back(value);
   }
   return args;
 }
@@ -67,6 +68,11 @@ bool Args::Has(const std::string& name) const {
 std::string Args::Get(const std::string& name, const std::string& fallback) const {
   auto it = values_.find(name);
   return it == values_.end() ? fallback : it->second;
+}
+
+std::vector<std::string> Args::GetAll(const std::string& name) const {
+  auto it = all_values_.find(name);
+  return it == all_values_.end() ? std::vector<std::string>() : it->second;
 }
 
 absl::StatusOr<int> Args::GetInt(const std::string& name, int fallback, int min, int max) const {

@@ -26,7 +26,10 @@ class Args {
 
   const std::vector<std::string>& positionals() const { return positionals_; }
   bool Has(const std::string& name) const;
+  // The last value given for --name.
   std::string Get(const std::string& name, const std::string& fallback = "") const;
+  // Every value given for a repeatable --name, in order.
+  std::vector<std::string> GetAll(const std::string& name) const;
   absl::StatusOr<int> GetInt(const std::string& name, int fallback, int min, int max) const;
   absl::StatusOr<double> GetDouble(const std::string& name, double fallback, double min,
                                    double max) const;
@@ -34,6 +37,7 @@ class Args {
  private:
   std::vector<std::string> positionals_;
   std::map<std::string, std::string> values_;
+  std::map<std::string, std::vector<std::string>> all_values_;
   std::set<std::string> flags_;
 };
 
