@@ -134,6 +134,11 @@ absl::StatusOr<std::vector<Pix3dSample>> ReadMeshRcnnSplit(const Json& split,
 
 absl::StatusOr<std::vector<Pix3dSample>> ReadPix3dAnnotations(const std::string& path) {
   DMASK_ASSIGN_OR_RETURN(const std::string text, ReadFile(path));
+  return ParsePix3dAnnotations(text, path);
+}
+
+absl::StatusOr<std::vector<Pix3dSample>> ParsePix3dAnnotations(const std::string& text,
+                                                               const std::string& path) {
   const Json json = Json::parse(text, nullptr, /*allow_exceptions=*/false);
   if (json.is_discarded()) return absl::InvalidArgumentError(path + " is not valid JSON");
   if (json.is_array()) return ReadPix3dList(json, path);

@@ -32,5 +32,8 @@ struct Pix3dSample {
 // Reads either format; an error names the file and the record and field at
 // fault.
 absl::StatusOr<std::vector<Pix3dSample>> ReadPix3dAnnotations(const std::string& path);
+// The same, from the file's text; `path` names it in errors.
+absl::StatusOr<std::vector<Pix3dSample>> ParsePix3dAnnotations(const std::string& text,
+                                                               const std::string& path);
 
 }  // namespace dmask

@@ -71,8 +71,9 @@ absl::StatusOr<Gallery> GalleryFromAnnotations(const std::string& annotation_pat
   DMASK_RETURN_IF_ERROR(CheckMatchSize(match_size));
   DMASK_RETURN_IF_ERROR(grid.Check());
   DMASK_RETURN_IF_ERROR(mask_options.Check());
+  DMASK_ASSIGN_OR_RETURN(const std::string annotation, ReadFile(annotation_path));
   DMASK_ASSIGN_OR_RETURN(const std::vector<Pix3dSample> samples,
-                         ReadPix3dAnnotations(annotation_path));
+                         ParsePix3dAnnotations(annotation, annotation_path));
   if (samples.empty()) {
     return absl::InvalidArgumentError(absl::StrCat(annotation_path, " has no annotations"));
   }
@@ -116,7 +117,6 @@ absl::StatusOr<Gallery> GalleryFromAnnotations(const std::string& annotation_pat
   });
   DMASK_RETURN_IF_ERROR(failure);
   Hasher128 source;
-  DMASK_ASSIGN_OR_RETURN(const std::string annotation, ReadFile(annotation_path));
   source.Update(annotation);
   for (const Hash128& hash : mask_hashes) source.UpdatePod(hash);
   source.UpdatePod(grid.azimuth_bins);
