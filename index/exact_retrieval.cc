@@ -20,13 +20,14 @@ absl::Status CheckRetrievalRequest(const Gallery& gallery, const RetrievalReques
     return absl::InvalidArgumentError(absl::StrCat("top must be positive, got ", request.top_k));
   }
   if (request.category.empty()) return absl::OkStatus();
-  const std::vector<std::string> categories = gallery.Categories();
-  if (!std::binary_search(categories.begin(), categories.end(), request.category)) {
-    return absl::InvalidArgumentError(
-        absl::StrCat("category: unknown '", request.category,
-                     "'; the gallery has: ", absl::StrJoin(categories, ", ")));
+  // Every query comes here: a scan that stops at the first match, and the
+  // sorted list only for the error.
+  for (const GalleryModel& model : gallery.models) {
+    if (model.category == request.category) return absl::OkStatus();
   }
-  return absl::OkStatus();
+  return absl::InvalidArgumentError(
+      absl::StrCat("category: unknown '", request.category,
+                   "'; the gallery has: ", absl::StrJoin(gallery.Categories(), ", ")));
 }
 
 RetrievalResult RankScoredEntries(const Gallery& gallery, std::vector<ScoredEntry> scored,
