@@ -32,12 +32,14 @@
 #include "bench/bench_util.h"
 #include "cache/cache.h"
 #include "cache/export.h"
+#include "dataset/mask_degradation.h"
 #include "dataset/pix3d.h"
 #include "index/exact_retrieval.h"
 #include "index/gallery.h"
 #include "index/mask_index.h"
 #include "index/query_mask.h"
 #include "index/retrieval_sheet.h"
+#include "renderer/image_io.h"
 #include "renderer/library.h"
 #include "renderer/raycaster.h"
 
@@ -45,82 +47,6 @@ namespace dmask {
 namespace {
 
 using Clock = std::chrono::steady_clock;
-
-struct Level {
-  std::string name;
-  int noise_px;          // boundary noise amplitude
-  int morph_px;          // erosion or dilation radius, chosen at random
-  double occlusion_low;  // fraction of the object cut away by an occluder
-  double occlusion_high;
-  double truncation_prob;  // chance that the image border cuts 10-20 %
-};
-
-const std::vector<Level>& Levels() {
-  static const auto* const kLevels = new std::vector<Level>{
-      {"clean", 0, 0, 0, 0, 0},
-      {"light", 1, 1, 0, 0, 0},
-      {"medium", 2, 2, 0.10, 0.20, 0},
-      {"heavy", 3, 3, 0.20, 0.30, 0.5},
-  };
-  return *kLevels;
-}
-
-// Removes the fraction `fraction` of the object beyond a line of direction
-// `angle` (an occluder's edge, or the image border when axis-aligned).
-void CutAway(cv::Mat1b* mask, double fraction, double angle) {
-  std::vector<cv::Point> points;
-  cv::findNonZero(*mask, points);
-  if (points.empty() || fraction <= 0) return;
-  const double dx = std::cos(angle), dy = std::sin(angle);
-  std::vector<double> along;
-  along.reserve(points.size());
-  for (const cv::Point& p : points) along.push_back(p.x * dx + p.y * dy);
-  std::vector<double> sorted = along;
-  const size_t cut = static_cast<size_t>((1.0 - fraction) * static_cast<double>(sorted.size()));
-  std::nth_element(sorted.begin(), sorted.begin() + static_cast<std::ptrdiff_t>(cut), sorted.end());
-  const double threshold = sorted[cut];
-  for (size_t i = 0; i < points.size(); ++i) {
-    if (along[i] >= threshold) (*mask)(points[i]) = 0;
-  }
-}
-
-cv::Mat1b Degrade(const cv::Mat1b& silhouette, const Level& level, std::mt19937* random) {
-  cv::Mat1b mask = silhouette.clone();
-  std::uniform_real_distribution<double> unit(0, 1);
-  if (level.noise_px > 0) {
-    // A smooth random field added to a blurred mask, thresholded: a ragged
-    // boundary that moves by about noise_px.
-    cv::Mat1f noise(mask.size());
-    cv::randn(noise, 0, 1);
-    cv::GaussianBlur(noise, noise, cv::Size(0, 0), 2.0);
-    cv::normalize(noise, noise, -1, 1, cv::NORM_MINMAX);
-    cv::Mat1f soft;
-    mask.convertTo(soft, CV_32F, 1.0 / 255);
-    cv::GaussianBlur(soft, soft, cv::Size(0, 0), level.noise_px);
-    soft += 0.35f * noise;
-    mask = soft > 0.5f;
-  }
-  if (level.morph_px > 0) {
-    const int radius = 1 + static_cast<int>(unit(*random) * level.morph_px);
-    const cv::Mat kernel =
-        cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(2 * radius + 1, 2 * radius + 1));
-    if (unit(*random) < 0.5) {
-      cv::erode(mask, mask, kernel);
-    } else {
-      cv::dilate(mask, mask, kernel);
-    }
-  }
-  if (level.occlusion_high > 0) {
-    const double fraction =
-        level.occlusion_low + unit(*random) * (level.occlusion_high - level.occlusion_low);
-    CutAway(&mask, fraction, unit(*random) * 2 * M_PI);
-  }
-  if (unit(*random) < level.truncation_prob) {
-    const int side = static_cast<int>(unit(*random) * 4);
-    CutAway(&mask, 0.10 + 0.10 * unit(*random), side * M_PI / 2);
-  }
-  return mask;
-}
 
 struct Query {
   std::vector<uint8_t> packed;
@@ -291,7 +217,7 @@ int Run(int argc, char** argv) {
                "= exact top-1 | exact top-1 in shortlist | p50 ms | p99 ms | p50 ms all | "
                "p99 ms all |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
   std::vector<cv::Mat3b> sheets;
-  for (const Level& level : Levels()) {
+  for (const MaskDegradation& level : RetrievalQueryLevels()) {
     std::vector<Query> queries;
     while (static_cast<int>(queries.size()) < per_level) {
       const QueryModel& model = models[random() % models.size()];
@@ -303,7 +229,7 @@ int Run(int argc, char** argv) {
           CameraFrame::Spec(pose.azimuth_deg, pose.elevation_deg, distance, inplane),
           Intrinsics::FromVerticalFov(fov, 512, 512), false);
       if (!images.ok()) continue;
-      auto packed = NormalizeMask(Degrade(images->silhouette, level, &random), query_options);
+      auto packed = NormalizeMask(DegradeMask(images->silhouette, level, &random), query_options);
       if (!packed.ok()) continue;  // degraded to nothing
       queries.push_back({std::move(packed).value(), model.id, model.category, pose.azimuth_deg});
     }
@@ -376,7 +302,7 @@ int Run(int argc, char** argv) {
   if (!sheets.empty()) {
     cv::Mat3b stacked;
     cv::vconcat(sheets, stacked);
-    if (absl::Status status = WritePng(sheet_out, stacked); !status.ok()) {
+    if (absl::Status status = WriteImage(sheet_out, stacked); !status.ok()) {
       std::cerr << status << "\n";
       return 1;
     }

@@ -9,41 +9,14 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_replace.h"
+#include "renderer/image_io.h"
 #include "renderer/mask.h"
+#include "util/file.h"
 #include "util/status.h"
 
 namespace dmask {
 
 std::string ExportName(const std::string& id) { return absl::StrReplaceAll(id, {{"/", "__"}}); }
-
-absl::Status MakeDirectories(const std::string& path) {
-  std::string partial;
-  for (size_t i = 0; i <= path.size(); ++i) {
-    if (i < path.size() && path[i] != '/') continue;
-    partial = path.substr(0, i);
-    if (partial.empty()) continue;
-    if (::mkdir(partial.c_str(), 0755) != 0 && errno != EEXIST) {
-      return absl::InternalError(
-          absl::StrCat("cannot create directory '", partial, "': ", std::strerror(errno)));
-    }
-  }
-  struct stat info {};
-  if (::stat(path.c_str(), &info) != 0 || !S_ISDIR(info.st_mode)) {
-    return absl::InvalidArgumentError(absl::StrCat("'", path, "' is not a directory"));
-  }
-  return absl::OkStatus();
-}
-
-absl::Status WritePng(const std::string& path, const cv::Mat& image) {
-  bool written = false;
-  try {
-    written = cv::imwrite(path, image);
-  } catch (const cv::Exception& error) {
-    return absl::InternalError(absl::StrCat("cannot write '", path, "': ", error.what()));
-  }
-  if (!written) return absl::InternalError(absl::StrCat("cannot write '", path, "'"));
-  return absl::OkStatus();
-}
 
 absl::Status WriteGridPngs(const uint8_t* grid, const DMaskOptions& options,
                            const std::string& directory) {
@@ -53,8 +26,8 @@ absl::Status WriteGridPngs(const uint8_t* grid, const DMaskOptions& options,
       const uint8_t* mask =
           grid + options.mask_bytes() * static_cast<size_t>(options.grid.ViewIndex(a, e));
       DMASK_RETURN_IF_ERROR(
-          WritePng(absl::StrCat(directory, "/azimuth_", a, "_Elevation", e, ".png"),
-                   UnpackMask(mask, options.mask_size)));
+          WriteImage(absl::StrCat(directory, "/azimuth_", a, "_Elevation", e, ".png"),
+                     UnpackMask(mask, options.mask_size)));
     }
   }
   return absl::OkStatus();

@@ -26,9 +26,4 @@ absl::Status WriteGridPngs(const uint8_t* grid, const DMaskOptions& options,
 // a column per azimuth bin, labelled.
 cv::Mat3b ContactSheet(const uint8_t* grid, const DMaskOptions& options, const std::string& title);
 
-absl::Status WritePng(const std::string& path, const cv::Mat& image);
-
-// mkdir -p.
-absl::Status MakeDirectories(const std::string& path);
-
 }  // namespace dmask

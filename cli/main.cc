@@ -25,10 +25,13 @@
 #include "cache/export.h"
 #include "cache/merge.h"
 #include "cache/precompute.h"
+#include "dataset/pix3d.h"
+#include "dataset/stats.h"
 #include "index/exact_retrieval.h"
 #include "index/mask_index.h"
 #include "index/query_mask.h"
 #include "index/retrieval_sheet.h"
+#include "renderer/image_io.h"
 #include "renderer/library.h"
 #include "renderer/mask.h"
 #include "renderer/mesh_io.h"
@@ -136,7 +139,7 @@ absl::Status RunRender(const Args& args) {
   const std::string out = args.Get("out");
   DMASK_RETURN_IF_ERROR(WriteGridPngs(grid.data(), options, out));
   if (args.Has("sheet")) {
-    DMASK_RETURN_IF_ERROR(WritePng(args.Get("sheet"), ContactSheet(grid.data(), options, path)));
+    DMASK_RETURN_IF_ERROR(WriteImage(args.Get("sheet"), ContactSheet(grid.data(), options, path)));
   }
   const nlohmann::json summary = {{"mesh", path},
                                   {"out", out},
@@ -322,6 +325,35 @@ absl::Status RunMerge(const Args& args) {
   return absl::OkStatus();
 }
 
+absl::Status RunDatasetStats(const Args& args) {
+  if (args.positionals().size() != 2 || args.positionals()[0] != "stats") {
+    return UsageError("usage: dmask dataset stats FILE [--json] [--plot PNG]");
+  }
+  const std::string& path = args.positionals()[1];
+  DatasetStatsOptions options;
+  DMASK_ASSIGN_OR_RETURN(options.grid.azimuth_bins, args.GetInt("azimuth-bins", 9, 1, 360));
+  DMASK_ASSIGN_OR_RETURN(options.grid.elevation_bins, args.GetInt("elevation-bins", 5, 1, 100));
+  DMASK_ASSIGN_OR_RETURN(options.histogram_step_deg, args.GetDouble("step", 10, 1, 90));
+  Pix3dFilter filter;
+  if (args.Has("category")) filter.categories = args.GetAll("category");
+  filter.drop_truncated = args.Has("no-truncated");
+  filter.drop_occluded = args.Has("no-occluded");
+  DMASK_ASSIGN_OR_RETURN(std::vector<Pix3dSample> samples, ReadPix3dAnnotations(path));
+  const DatasetStats stats =
+      ComputeDatasetStats(FilterSamples(std::move(samples), filter), options);
+  if (args.Has("plot")) {
+    DMASK_RETURN_IF_ERROR(WriteImage(args.Get("plot"), PlotStats(stats, path)));
+  }
+  if (args.Has("json")) {
+    nlohmann::json json = StatsToJson(stats);
+    json["file"] = path;
+    PrintJson(json);
+  } else {
+    std::cout << path << ": " << StatsToText(stats);
+  }
+  return absl::OkStatus();
+}
+
 absl::Status RunSheet(const Args& args) {
   DMASK_RETURN_IF_ERROR(NeedOption(args, "out"));
   DMASK_ASSIGN_OR_RETURN(auto cache, OpenCache(args));
@@ -337,7 +369,7 @@ absl::Status RunSheet(const Args& args) {
   }
   const CachedModel& model = cache->model(index);
   DMASK_ASSIGN_OR_RETURN(const uint8_t* grid, cache->Grid(index));
-  DMASK_RETURN_IF_ERROR(WritePng(
+  DMASK_RETURN_IF_ERROR(WriteImage(
       args.Get("out"),
       ContactSheet(grid, cache->options(), absl::StrCat(model.id, " (", model.category, ")"))));
   if (args.Has("json")) {
@@ -479,7 +511,7 @@ absl::Status RunRetrieve(const Args& args) {
     DMASK_ASSIGN_OR_RETURN(RetrievalResult result, retrieve(request));
     if (args.Has("sheet")) {
       DMASK_RETURN_IF_ERROR(
-          WritePng(args.Get("sheet"), RetrievalSheet(query, request.mask_size, result, gallery)));
+          WriteImage(args.Get("sheet"), RetrievalSheet(query, request.mask_size, result, gallery)));
     }
     if (args.Has("json")) {
       PrintJson({{"query", args.Get("mask")},
@@ -735,6 +767,19 @@ const std::map<std::string, Command>& Commands() {
          "metrics-listen", "max-message-mib", "grace", "jobs"},
         {"insecure", "no-render", "json"},
         RunServe}},
+      {"dataset",
+       {"dmask dataset stats FILE [--json] [--plot PNG]",
+        "Statistics of a pose dataset's annotations (a pix3d.json or a Mesh R-CNN split):\n"
+        "samples per category, truncation and occlusion flags, azimuth / elevation / in-plane\n"
+        "histograms (angles by the geometry spec's formulas) and the spec's bins.\n"
+        "  --plot PNG           also draw the histograms\n"
+        "  --step DEG           histogram step (default 10)\n"
+        "  --azimuth-bins N --elevation-bins N   the spec's bins (default 9 and 5)\n"
+        "  --category C         only this category (repeatable)\n"
+        "  --no-truncated --no-occluded   drop flagged samples\n",
+        {"plot", "step", "azimuth-bins", "elevation-bins", "category"},
+        {"json", "no-truncated", "no-occluded"},
+        RunDatasetStats}},
       {"sheet",
        {"dmask sheet --cache FILE [--model ID] --out PNG [--json]",
         "Writes a contact sheet of one model's grid (default: the first model).\n",

@@ -1,9 +1,15 @@
 #include "dataset/pix3d.h"
 
+#include <unistd.h>
+
+#include <algorithm>
+#include <cmath>
 #include <map>
 #include <nlohmann/json.hpp>
+#include <set>
 
 #include "absl/strings/str_cat.h"
+#include "absl/strings/str_join.h"
 #include "util/file.h"
 #include "util/status.h"
 
@@ -53,6 +59,42 @@ absl::StatusOr<std::string> RequiredString(const Json& record, const char* field
   return record[field].get<std::string>();
 }
 
+// An optional number; absent is `fallback`, present but not a finite number
+// is an error.
+absl::StatusOr<double> OptionalNumber(const Json& record, const char* field, double fallback,
+                                      const std::string& where) {
+  if (!record.contains(field) || record[field].is_null()) return fallback;
+  if (!record[field].is_number() || !std::isfinite(record[field].get<double>())) {
+    return absl::InvalidArgumentError(absl::StrCat(where, ": '", field, "' must be a number"));
+  }
+  return record[field].get<double>();
+}
+
+// `count` finite numbers in a list, or nothing when the field is absent.
+absl::StatusOr<std::vector<double>> OptionalNumbers(const Json& record, const char* field,
+                                                    size_t count, const std::string& where) {
+  if (!record.contains(field) || record[field].is_null()) return std::vector<double>{};
+  const Json& value = record[field];
+  const absl::Status bad = absl::InvalidArgumentError(
+      absl::StrCat(where, ": '", field, "' must be ", count, " numbers"));
+  if (!value.is_array() || value.size() != count) return bad;
+  std::vector<double> numbers;
+  for (const Json& item : value) {
+    if (!item.is_number() || !std::isfinite(item.get<double>())) return bad;
+    numbers.push_back(item.get<double>());
+  }
+  return numbers;
+}
+
+absl::Status CheckCamera(const Pix3dSample& sample, const std::string& where) {
+  if (sample.width < 0 || sample.height < 0 || sample.width > 100000 || sample.height > 100000 ||
+      sample.focal_px < 0) {
+    return absl::InvalidArgumentError(
+        absl::StrCat(where, ": the image size or focal length is out of range"));
+  }
+  return absl::OkStatus();
+}
+
 bool Flag(const Json& record, const char* field) {
   if (!record.contains(field)) return false;
   const Json& value = record[field];
@@ -72,6 +114,22 @@ absl::StatusOr<std::vector<Pix3dSample>> ReadPix3dList(const Json& records,
     DMASK_ASSIGN_OR_RETURN(sample.model, RequiredString(record, "model", where));
     DMASK_ASSIGN_OR_RETURN(sample.category, RequiredString(record, "category", where));
     DMASK_RETURN_IF_ERROR(ReadPose(record, where, &sample));
+    DMASK_ASSIGN_OR_RETURN(const std::vector<double> size,
+                           OptionalNumbers(record, "img_size", 2, where));
+    if (!size.empty()) {
+      sample.width = static_cast<int>(size[0]);
+      sample.height = static_cast<int>(size[1]);
+    }
+    DMASK_ASSIGN_OR_RETURN(const double focal_mm, OptionalNumber(record, "focal_length", 0, where));
+    if (focal_mm > 0 && sample.width > 0 && sample.height > 0) {
+      sample.focal_px = FocalMmToPixels(focal_mm, sample.width, sample.height);
+      sample.cx = 0.5 * sample.width;
+      sample.cy = 0.5 * sample.height;
+    }
+    DMASK_ASSIGN_OR_RETURN(const std::vector<double> bbox,
+                           OptionalNumbers(record, "bbox", 4, where));
+    std::copy(bbox.begin(), bbox.end(), sample.bbox);
+    DMASK_RETURN_IF_ERROR(CheckCamera(sample, where));
     sample.truncated = Flag(record, "truncated");
     sample.occluded = Flag(record, "occluded");
     sample.slightly_occluded = Flag(record, "slightly_occluded");
@@ -90,7 +148,12 @@ absl::StatusOr<std::vector<Pix3dSample>> ReadMeshRcnnSplit(const Json& split,
   }
   // Ids are numbers in some files and strings in others.
   auto key = [](const Json& id) { return id.is_string() ? id.get<std::string>() : id.dump(); };
-  std::map<std::string, std::string> categories, images;
+  struct Image {
+    std::string file_name;
+    int width = 0, height = 0;
+  };
+  std::map<std::string, std::string> categories;
+  std::map<std::string, Image> images;
   for (const Json& category : split["categories"]) {
     if (!category.is_object() || !category.contains("id") || !category.contains("name") ||
         !category["name"].is_string()) {
@@ -103,7 +166,11 @@ absl::StatusOr<std::vector<Pix3dSample>> ReadMeshRcnnSplit(const Json& split,
         !image["file_name"].is_string()) {
       return absl::InvalidArgumentError(absl::StrCat(path, ": an image lacks id or file_name"));
     }
-    images[key(image["id"])] = image["file_name"].get<std::string>();
+    const std::string where = absl::StrCat(path, ": image ", image["id"].dump());
+    DMASK_ASSIGN_OR_RETURN(const double width, OptionalNumber(image, "width", 0, where));
+    DMASK_ASSIGN_OR_RETURN(const double height, OptionalNumber(image, "height", 0, where));
+    images[key(image["id"])] = {image["file_name"].get<std::string>(), static_cast<int>(width),
+                                static_cast<int>(height)};
   }
   std::vector<Pix3dSample> samples;
   const Json& annotations = split["annotations"];
@@ -120,17 +187,100 @@ absl::StatusOr<std::vector<Pix3dSample>> ReadMeshRcnnSplit(const Json& split,
     if (category == categories.end()) {
       return absl::InvalidArgumentError(where + ": unknown category_id");
     }
-    sample.image = image->second;
+    sample.image = image->second.file_name;
+    sample.width = image->second.width;
+    sample.height = image->second.height;
     sample.category = category->second;
     DMASK_ASSIGN_OR_RETURN(sample.mask, RequiredString(record, "segmentation", where));
     DMASK_ASSIGN_OR_RETURN(sample.model, RequiredString(record, "model", where));
     DMASK_RETURN_IF_ERROR(ReadPose(record, where, &sample));
+    DMASK_ASSIGN_OR_RETURN(const std::vector<double> k, OptionalNumbers(record, "K", 3, where));
+    if (!k.empty()) {
+      sample.focal_px = k[0];
+      sample.cx = k[1];
+      sample.cy = k[2];
+    }
+    DMASK_ASSIGN_OR_RETURN(const std::vector<double> box,
+                           OptionalNumbers(record, "bbox", 4, where));
+    if (!box.empty()) {  // COCO: x, y, width, height
+      sample.bbox[0] = box[0];
+      sample.bbox[1] = box[1];
+      sample.bbox[2] = box[0] + box[2];
+      sample.bbox[3] = box[1] + box[3];
+    }
+    DMASK_RETURN_IF_ERROR(CheckCamera(sample, where));
     samples.push_back(std::move(sample));
   }
   return samples;
 }
 
 }  // namespace
+
+double FocalMmToPixels(double focal_mm, int width, int height) {
+  return focal_mm / 32.0 * std::max(width, height);
+}
+
+double FocalPixelsToMm(double focal_px, int width, int height) {
+  return focal_px * 32.0 / std::max(width, height);
+}
+
+PoseLabels LabelsFor(const ViewAngles& angles, const GridSpec& grid) {
+  PoseLabels labels;
+  labels.azimuth_bin = grid.AzimuthBin(angles.azimuth_deg);
+  labels.elevation_bin = grid.ElevationBin(angles.elevation_deg);
+  labels.accepted_azimuth_bins.push_back(labels.azimuth_bin);
+  for (const int step : {-1, 1}) {
+    const int neighbour = (labels.azimuth_bin + step + grid.azimuth_bins) % grid.azimuth_bins;
+    if (neighbour != labels.azimuth_bin && grid.AzimuthCorrect(angles.azimuth_deg, neighbour)) {
+      labels.accepted_azimuth_bins.push_back(neighbour);
+    }
+  }
+  return labels;
+}
+
+bool Pix3dFilter::Keeps(const Pix3dSample& sample) const {
+  if (!categories.empty() &&
+      std::find(categories.begin(), categories.end(), sample.category) == categories.end()) {
+    return false;
+  }
+  if (drop_truncated && sample.truncated) return false;
+  if (drop_occluded && (sample.occluded || sample.slightly_occluded)) return false;
+  return true;
+}
+
+std::vector<Pix3dSample> FilterSamples(std::vector<Pix3dSample> samples,
+                                       const Pix3dFilter& filter) {
+  samples.erase(std::remove_if(samples.begin(), samples.end(),
+                               [&](const Pix3dSample& sample) { return !filter.Keeps(sample); }),
+                samples.end());
+  return samples;
+}
+
+absl::StatusOr<Pix3dDataset> OpenPix3dDataset(const std::string& root,
+                                              const std::string& annotations,
+                                              const Pix3dFilter& filter) {
+  const std::string annotation_path = annotations.empty() ? root + "/pix3d.json" : annotations;
+  DMASK_ASSIGN_OR_RETURN(std::vector<Pix3dSample> samples, ReadPix3dAnnotations(annotation_path));
+  Pix3dDataset dataset;
+  dataset.root = root;
+  dataset.samples = FilterSamples(std::move(samples), filter);
+  std::vector<std::string> missing;
+  size_t missing_count = 0;
+  std::set<std::string> checked;
+  for (const Pix3dSample& sample : dataset.samples) {
+    for (const std::string* file : {&sample.image, &sample.mask, &sample.model}) {
+      if (!checked.insert(*file).second) continue;
+      if (::access(dataset.PathOf(*file).c_str(), R_OK) == 0) continue;
+      if (++missing_count <= 5) missing.push_back(*file);
+    }
+  }
+  if (missing_count > 0) {
+    return absl::NotFoundError(
+        absl::StrCat(root, ": ", missing_count, " file(s) named by ", annotation_path,
+                     " are missing or unreadable, first: ", absl::StrJoin(missing, ", ")));
+  }
+  return dataset;
+}
 
 absl::StatusOr<std::vector<Pix3dSample>> ReadPix3dAnnotations(const std::string& path) {
   DMASK_ASSIGN_OR_RETURN(const std::string text, ReadFile(path));

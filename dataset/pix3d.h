@@ -24,10 +24,46 @@ struct Pix3dSample {
   Eigen::Matrix3d rotation = Eigen::Matrix3d::Identity();  // x_cam = R·x_obj + t
   Eigen::Vector3d translation = Eigen::Vector3d::Zero();
   ViewAngles angles;  // by the spec's formulas from rotation and translation
+  // The camera: pix3d.json gives img_size and focal_length in millimetres
+  // (Blender's camera: a 32 mm sensor across the larger image side, principal
+  // point at the centre); the splits give width, height and K = [f, cx, cy].
+  // 0 when the file has none.
+  int width = 0, height = 0;
+  double focal_px = 0, cx = 0, cy = 0;
+  // [x0, y0, x1, y1] of the object in pixels (the splits' COCO [x, y, w, h]
+  // converted); all 0 when absent.
+  double bbox[4] = {0, 0, 0, 0};
   bool truncated = false;
   bool occluded = false;
   bool slightly_occluded = false;
+
+  bool has_camera() const { return width > 0 && height > 0 && focal_px > 0; }
+  Intrinsics intrinsics() const { return IntrinsicsFromPix3d(focal_px, cx, cy, width, height); }
 };
+
+// Pix3D's focal length in millimetres ↔ pixels for a W×H image.
+double FocalMmToPixels(double focal_mm, int width, int height);
+double FocalPixelsToMm(double focal_px, int width, int height);
+
+// The pose labels of the spec for one sample at a bin count.
+struct PoseLabels {
+  int azimuth_bin = 0;  // the plain bin: the training label
+  int elevation_bin = 0;
+  // Every azimuth bin that counts as correct at evaluation (the bin, plus its
+  // neighbour when the azimuth lies within the overlap of their border).
+  std::vector<int> accepted_azimuth_bins;
+};
+PoseLabels LabelsFor(const ViewAngles& angles, const GridSpec& grid);
+
+// Which samples a reader keeps. Defaults keep everything.
+struct Pix3dFilter {
+  std::vector<std::string> categories;  // empty: all
+  bool drop_truncated = false;
+  bool drop_occluded = false;  // `occluded` and `slightly_occluded`
+
+  bool Keeps(const Pix3dSample& sample) const;
+};
+std::vector<Pix3dSample> FilterSamples(std::vector<Pix3dSample> samples, const Pix3dFilter& filter);
 
 // Reads either format; an error names the file and the record and field at
 // fault.
@@ -35,5 +71,19 @@ absl::StatusOr<std::vector<Pix3dSample>> ReadPix3dAnnotations(const std::string&
 // The same, from the file's text; `path` names it in errors.
 absl::StatusOr<std::vector<Pix3dSample>> ParsePix3dAnnotations(const std::string& text,
                                                                const std::string& path);
+
+// A Pix3D root on disk: annotations whose image, mask and model files all
+// exist under `root` (img/, mask/, model/ as the annotations name them).
+struct Pix3dDataset {
+  std::string root;
+  std::vector<Pix3dSample> samples;
+
+  std::string PathOf(const std::string& relative) const { return root + "/" + relative; }
+};
+// Reads `annotations` (default: ROOT/pix3d.json) and checks that every file a
+// kept sample names is there; the error lists the first missing ones.
+absl::StatusOr<Pix3dDataset> OpenPix3dDataset(const std::string& root,
+                                              const std::string& annotations = "",
+                                              const Pix3dFilter& filter = {});
 
 }  // namespace dmask

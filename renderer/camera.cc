@@ -97,7 +97,41 @@ ViewAngles AnglesFromExtrinsics(const Eigen::Matrix3d& rotation,
   angles.azimuth_deg = std::atan2(center.x(), -center.z()) / kDegrees;
   if (angles.azimuth_deg < 0) angles.azimuth_deg += 360.0;
   if (angles.azimuth_deg >= 360.0) angles.azimuth_deg -= 360.0;
+  const Extrinsics view =
+      ExtrinsicsFromCamera(CameraFrame::Spec(angles.azimuth_deg, angles.elevation_deg, 1.0));
+  const Eigen::Matrix3d inplane = rotation * view.rotation.transpose();
+  angles.inplane_deg = std::atan2(-inplane(0, 1), inplane(0, 0)) / kDegrees;
+  if (angles.inplane_deg <= -180.0) angles.inplane_deg += 360.0;
   return angles;
+}
+
+Extrinsics ExtrinsicsFromCamera(const CameraFrame& camera) {
+  Extrinsics extrinsics;
+  extrinsics.rotation.row(0) = -camera.right;
+  extrinsics.rotation.row(1) = camera.up;
+  extrinsics.rotation.row(2) = camera.forward;
+  extrinsics.translation = -extrinsics.rotation * camera.position;
+  return extrinsics;
+}
+
+CameraFrame CameraFromExtrinsics(const Extrinsics& extrinsics) {
+  CameraFrame camera;
+  camera.right = -extrinsics.rotation.row(0).transpose();
+  camera.up = extrinsics.rotation.row(1).transpose();
+  camera.forward = extrinsics.rotation.row(2).transpose();
+  camera.position = -extrinsics.rotation.transpose() * extrinsics.translation;
+  return camera;
+}
+
+Intrinsics IntrinsicsFromPix3d(double focal_px, double cx, double cy, int width, int height) {
+  Intrinsics intrinsics;
+  intrinsics.width = width;
+  intrinsics.height = height;
+  intrinsics.fx = focal_px;
+  intrinsics.fy = focal_px;
+  intrinsics.cx = cx;
+  intrinsics.cy = cy;
+  return intrinsics;
 }
 
 absl::Status GridSpec::Check() const {

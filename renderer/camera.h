@@ -56,13 +56,30 @@ struct GridSpec {
   absl::Status Check() const;
 };
 
-// Azimuth and elevation (degrees) of the camera of a Pix3D annotation,
-// x_cam = R·x_obj + t, by the spec's formulas (camera centre c = −Rᵀ·t).
+// Angles (degrees) of the camera of a Pix3D annotation, x_cam = R·x_obj + t,
+// by the spec's formulas (camera centre c = −Rᵀ·t).
 struct ViewAngles {
   double azimuth_deg = 0;  // in [0, 360)
   double elevation_deg = 0;
+  // ψ of CameraFrame::Spec, from R = R_inplane · R_view(θ, φ); in (−180, 180].
+  double inplane_deg = 0;
 };
 ViewAngles AnglesFromExtrinsics(const Eigen::Matrix3d& rotation,
                                 const Eigen::Vector3d& translation);
+
+// Pix3D's camera coordinates: x to the left of the image, y up, z forward (the
+// projection of Mesh R-CNN: u = cx − f·x/z, v = cy − f·y/z), so a camera at
+// azimuth 0 and elevation 0 has R = I.
+struct Extrinsics {
+  Eigen::Matrix3d rotation = Eigen::Matrix3d::Identity();
+  Eigen::Vector3d translation = Eigen::Vector3d::Zero();
+};
+Extrinsics ExtrinsicsFromCamera(const CameraFrame& camera);
+// The inverse; `rotation` must be a rotation.
+CameraFrame CameraFromExtrinsics(const Extrinsics& extrinsics);
+
+// Pix3D's intrinsics: principal point (cx, cy) and one focal length f in
+// pixels (the `K` = [f, cx, cy] of the Mesh R-CNN splits).
+Intrinsics IntrinsicsFromPix3d(double focal_px, double cx, double cy, int width, int height);
 
 }  // namespace dmask

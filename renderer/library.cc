@@ -19,6 +19,7 @@ LoadedModel FinishLoad(ImportedMesh imported, const Hash128& source_hash) {
   LoadedModel model;
   model.mesh = std::move(imported.mesh);
   model.stats = imported.stats;
+  model.materials = std::move(imported.materials);
   model.normalization = ComputeNormalization(model.mesh);
   ApplyNormalization(model.normalization, &model.mesh);
   model.source_hash = source_hash;

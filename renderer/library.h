@@ -42,6 +42,7 @@ struct LoadedModel {
   MeshStats stats;
   Normalization normalization;  // the last step applied (after any catalog transform)
   Hash128 source_hash;
+  std::vector<SurfaceMaterial> materials;  // with LibraryOptions::import.appearance
 };
 
 struct LibraryOptions {

@@ -9,6 +9,11 @@ namespace dmask {
 
 void CleanMesh(TriangleMesh* mesh, MeshStats* stats) {
   const size_t vertex_count = mesh->vertices.size();
+  const bool has_texcoords = mesh->texcoords.size() == vertex_count && vertex_count > 0;
+  const bool has_materials =
+      mesh->triangle_materials.size() == mesh->triangles.size() && !mesh->triangles.empty();
+  if (!has_texcoords) mesh->texcoords.clear();
+  if (!has_materials) mesh->triangle_materials.clear();
   std::vector<uint8_t> finite(vertex_count);
   for (size_t v = 0; v < vertex_count; ++v) {
     finite[v] = mesh->vertices[v].allFinite() ? 1 : 0;
@@ -16,7 +21,8 @@ void CleanMesh(TriangleMesh* mesh, MeshStats* stats) {
   std::vector<uint32_t> remap(vertex_count, std::numeric_limits<uint32_t>::max());
   uint32_t used = 0;
   size_t kept = 0;
-  for (const auto& triangle : mesh->triangles) {
+  for (size_t t = 0; t < mesh->triangles.size(); ++t) {
+    const std::array<uint32_t, 3> triangle = mesh->triangles[t];
     if (!finite[triangle[0]] || !finite[triangle[1]] || !finite[triangle[2]]) {
       ++stats->dropped_nonfinite;
       continue;
@@ -31,6 +37,7 @@ void CleanMesh(TriangleMesh* mesh, MeshStats* stats) {
       ++stats->dropped_degenerate;
       continue;
     }
+    if (has_materials) mesh->triangle_materials[kept] = mesh->triangle_materials[t];
     auto& out = mesh->triangles[kept++];
     for (int k = 0; k < 3; ++k) {
       uint32_t& index = remap[triangle[k]];
@@ -39,13 +46,17 @@ void CleanMesh(TriangleMesh* mesh, MeshStats* stats) {
     }
   }
   mesh->triangles.resize(kept);
+  if (has_materials) mesh->triangle_materials.resize(kept);
   std::vector<Eigen::Vector3f> vertices(used);
+  std::vector<Eigen::Vector2f> texcoords(has_texcoords ? used : 0);
   for (size_t v = 0; v < vertex_count; ++v) {
     if (remap[v] != std::numeric_limits<uint32_t>::max()) {
       vertices[remap[v]] = mesh->vertices[v];
+      if (has_texcoords) texcoords[remap[v]] = mesh->texcoords[v];
     }
   }
   mesh->vertices = std::move(vertices);
+  mesh->texcoords = std::move(texcoords);
   stats->triangles = static_cast<int64_t>(kept);
 }
 

@@ -1,12 +1,15 @@
 #pragma once
 
-// Triangle meshes as the renderer sees them: positions and index triples, no
-// attributes. Import cleans them (see CleanMesh) and normalizes them into the
-// unit bounding sphere of the geometry spec (shared/spec/geometry.md).
+// Triangle meshes as the renderer sees them: positions and index triples, and
+// for shaded rendering (imported with appearance) texture coordinates and
+// material indices. Import cleans them (see CleanMesh) and normalizes them
+// into the unit bounding sphere of the geometry spec
+// (shared/spec/geometry.md).
 
 #include <Eigen/Core>
 #include <array>
 #include <cstdint>
+#include <string>
 #include <vector>
 
 namespace dmask {
@@ -14,6 +17,17 @@ namespace dmask {
 struct TriangleMesh {
   std::vector<Eigen::Vector3f> vertices;
   std::vector<std::array<uint32_t, 3>> triangles;
+  // Either empty or one per vertex / per triangle.
+  std::vector<Eigen::Vector2f> texcoords;
+  std::vector<uint16_t> triangle_materials;  // index into the import's materials
+};
+
+// A surface's look, as the model file states it (MTL Kd / map_Kd, ...).
+struct SurfaceMaterial {
+  Eigen::Vector3f diffuse = Eigen::Vector3f::Constant(0.7f);  // sRGB in [0, 1]
+  float opacity = 1.0f;
+  std::string texture_name;   // as the file names it; empty: none
+  std::string texture_bytes;  // the encoded image (PNG, JPEG, ...); empty when not found
 };
 
 // What import kept and dropped, reported per model.

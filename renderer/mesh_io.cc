@@ -19,7 +19,10 @@
 #include <cctype>
 #include <cerrno>
 #include <chrono>
+#include <cmath>
+#include <cstdlib>
 #include <cstring>
+#include <functional>
 #include <mutex>
 #include <new>
 #include <optional>
@@ -31,6 +34,7 @@
 #include "absl/strings/str_split.h"
 #include "absl/strings/strip.h"
 #include "renderer/zip_archive.h"
+#include "util/file.h"
 #include "util/status.h"
 
 namespace dmask {
@@ -78,6 +82,11 @@ absl::Status AppendNode(const aiScene& scene, const aiNode& node, const aiMatrix
     for (unsigned v = 0; v < mesh.mNumVertices; ++v) {
       const aiVector3D p = transform * mesh.mVertices[v];
       out->mesh.vertices.emplace_back(p.x, p.y, p.z);
+      if (options.appearance) {
+        const aiVector3D* uv = mesh.mTextureCoords[0];
+        out->mesh.texcoords.emplace_back(uv != nullptr ? uv[v].x : 0.0f,
+                                         uv != nullptr ? uv[v].y : 0.0f);
+      }
     }
     for (unsigned f = 0; f < mesh.mNumFaces; ++f) {
       const aiFace& face = mesh.mFaces[f];
@@ -97,6 +106,10 @@ absl::Status AppendNode(const aiScene& scene, const aiNode& node, const aiMatrix
         continue;
       }
       out->mesh.triangles.push_back(triangle);
+      if (options.appearance) {
+        out->mesh.triangle_materials.push_back(
+            static_cast<uint16_t>(std::min<unsigned>(mesh.mMaterialIndex, 0xFFFF)));
+      }
     }
     if (static_cast<int64_t>(out->mesh.triangles.size()) > options.max_triangles) {
       return absl::ResourceExhaustedError(absl::StrCat("'", display_path, "' has more than ",
@@ -112,6 +125,59 @@ absl::Status AppendNode(const aiScene& scene, const aiNode& node, const aiMatrix
   return absl::OkStatus();
 }
 
+// Finds a texture file's bytes: an embedded texture ("*N"), or a file beside
+// the model (`lookup` reads one by path; names are tried as written, then by
+// their last component, since exporters write absolute Windows paths).
+std::string TextureBytes(const aiScene& scene, const std::string& name,
+                         const std::function<std::string(const std::string&)>& lookup) {
+  constexpr uint32_t kMaxTextureBytes = 32u << 20;
+  if (!name.empty() && name[0] == '*') {
+    const unsigned index = static_cast<unsigned>(std::atoi(name.c_str() + 1));
+    if (index >= scene.mNumTextures || scene.mTextures[index] == nullptr) return "";
+    const aiTexture& texture = *scene.mTextures[index];
+    // Compressed (PNG, JPEG) embedded textures have height 0 and width bytes.
+    if (texture.mHeight != 0 || texture.mWidth > kMaxTextureBytes) return "";
+    return std::string(reinterpret_cast<const char*>(texture.pcData), texture.mWidth);
+  }
+  std::string path = name;
+  std::replace(path.begin(), path.end(), '\\', '/');
+  std::string bytes = lookup(path);
+  if (bytes.empty() && path.find('/') != std::string::npos) {
+    bytes = lookup(path.substr(path.rfind('/') + 1));
+  }
+  return bytes.size() <= kMaxTextureBytes ? bytes : "";
+}
+
+std::vector<SurfaceMaterial> ConvertMaterials(
+    const aiScene& scene, const std::function<std::string(const std::string&)>& lookup) {
+  std::vector<SurfaceMaterial> materials;
+  for (unsigned m = 0; m < scene.mNumMaterials; ++m) {
+    SurfaceMaterial material;
+    const aiMaterial* source = scene.mMaterials[m];
+    if (source == nullptr) {
+      materials.push_back(material);
+      continue;
+    }
+    aiColor3D diffuse;
+    if (source->Get(AI_MATKEY_COLOR_DIFFUSE, diffuse) == AI_SUCCESS && std::isfinite(diffuse.r) &&
+        std::isfinite(diffuse.g) && std::isfinite(diffuse.b)) {
+      material.diffuse = Eigen::Vector3f(diffuse.r, diffuse.g, diffuse.b).cwiseMax(0).cwiseMin(1);
+    }
+    float opacity = 1.0f;
+    if (source->Get(AI_MATKEY_OPACITY, opacity) == AI_SUCCESS && std::isfinite(opacity)) {
+      material.opacity = std::clamp(opacity, 0.0f, 1.0f);
+    }
+    aiString texture;
+    if (source->GetTexture(aiTextureType_DIFFUSE, 0, &texture) == AI_SUCCESS &&
+        texture.length > 0) {
+      material.texture_name = texture.C_Str();
+      material.texture_bytes = TextureBytes(scene, material.texture_name, lookup);
+    }
+    materials.push_back(std::move(material));
+  }
+  return materials;
+}
+
 absl::StatusOr<ImportedMesh> ConvertScene(const aiScene* scene, const Assimp::Importer& importer,
                                           const std::string& display_path,
                                           const MeshImportOptions& options) {
@@ -125,6 +191,13 @@ absl::StatusOr<ImportedMesh> ConvertScene(const aiScene* scene, const Assimp::Im
     DMASK_RETURN_IF_ERROR(
         AppendNode(*scene, *scene->mRootNode, aiMatrix4x4(), 0, options, display_path, &out));
   }
+  if (options.appearance && scene->mNumMaterials > 0) {
+    out.materials.resize(scene->mNumMaterials);  // ImportInProcess fills them in
+  }
+  for (uint16_t& material : out.mesh.triangle_materials) {
+    if (material >= out.materials.size()) material = 0;
+  }
+  if (out.materials.empty()) out.mesh.triangle_materials.clear();
   CleanMesh(&out.mesh, &out.stats);
   if (out.mesh.triangles.empty()) {
     return absl::InvalidArgumentError(absl::StrCat(
@@ -158,7 +231,7 @@ class Reader {
   template <typename T>
   bool Get(T* value) {
     if (data_.size() - offset_ < sizeof(T)) return false;
-    std::memcpy(value, data_.data() + offset_, sizeof(T));
+    std::memcpy(static_cast<void*>(value), data_.data() + offset_, sizeof(T));
     offset_ += sizeof(T);
     return true;
   }
@@ -191,6 +264,7 @@ struct ImportRequest {
   std::string path;     // kFile: the path; kFiles: the main entry; kMemory: the extension
   std::string display;  // for messages
   int64_t max_triangles = 0;
+  uint8_t appearance = 0;
   std::map<std::string, std::string> files;  // kFiles: the entries; kMemory: {"", data}
 };
 
@@ -200,6 +274,7 @@ std::string SerializeRequest(const ImportRequest& request) {
   PutString(request.path, &out);
   PutString(request.display, &out);
   Put(request.max_triangles, &out);
+  Put(request.appearance, &out);
   Put(static_cast<uint64_t>(request.files.size()), &out);
   for (const auto& [name, contents] : request.files) {
     PutString(name, &out);
@@ -214,7 +289,7 @@ bool DeserializeRequest(const std::string& data, ImportRequest* request) {
   uint64_t count = 0;
   if (!reader.Get(&kind) || kind > 2 || !reader.GetString(&request->path) ||
       !reader.GetString(&request->display) || !reader.Get(&request->max_triangles) ||
-      !reader.Get(&count)) {
+      !reader.Get(&request->appearance) || !reader.Get(&count)) {
     return false;
   }
   request->kind = static_cast<ImportRequest::Kind>(kind);
@@ -238,6 +313,19 @@ std::string SerializeResult(const absl::StatusOr<ImportedMesh>& result) {
   Put(static_cast<uint64_t>(result->mesh.triangles.size()), &out);
   out.append(reinterpret_cast<const char*>(result->mesh.triangles.data()),
              result->mesh.triangles.size() * sizeof(std::array<uint32_t, 3>));
+  Put(static_cast<uint64_t>(result->mesh.texcoords.size()), &out);
+  out.append(reinterpret_cast<const char*>(result->mesh.texcoords.data()),
+             result->mesh.texcoords.size() * sizeof(Eigen::Vector2f));
+  Put(static_cast<uint64_t>(result->mesh.triangle_materials.size()), &out);
+  out.append(reinterpret_cast<const char*>(result->mesh.triangle_materials.data()),
+             result->mesh.triangle_materials.size() * sizeof(uint16_t));
+  Put(static_cast<uint64_t>(result->materials.size()), &out);
+  for (const SurfaceMaterial& material : result->materials) {
+    Put(material.diffuse, &out);
+    Put(material.opacity, &out);
+    PutString(material.texture_name, &out);
+    PutString(material.texture_bytes, &out);
+  }
   return out;
 }
 
@@ -251,16 +339,28 @@ absl::StatusOr<ImportedMesh> DeserializeResult(const std::string& data,
   if (!reader.Get(&code) || !reader.GetString(&message)) return garbled;
   if (code != 0) return absl::Status(static_cast<absl::StatusCode>(code), message);
   ImportedMesh mesh;
+  uint64_t materials = 0;
   if (!reader.Get(&mesh.stats) || !reader.GetArray(&mesh.mesh.vertices) ||
-      !reader.GetArray(&mesh.mesh.triangles) || !reader.AtEnd()) {
+      !reader.GetArray(&mesh.mesh.triangles) || !reader.GetArray(&mesh.mesh.texcoords) ||
+      !reader.GetArray(&mesh.mesh.triangle_materials) || !reader.Get(&materials) ||
+      materials > 0xFFFF) {
     return garbled;
   }
+  mesh.materials.resize(materials);
+  for (SurfaceMaterial& material : mesh.materials) {
+    if (!reader.Get(&material.diffuse) || !reader.Get(&material.opacity) ||
+        !reader.GetString(&material.texture_name) || !reader.GetString(&material.texture_bytes)) {
+      return garbled;
+    }
+  }
+  if (!reader.AtEnd()) return garbled;
   return mesh;
 }
 
 absl::StatusOr<ImportedMesh> ImportInProcess(const ImportRequest& request) {
   MeshImportOptions options;
   options.max_triangles = request.max_triangles;
+  options.appearance = request.appearance != 0;
   Assimp::Importer importer;
   const aiScene* scene = nullptr;
   switch (request.kind) {
@@ -278,7 +378,25 @@ absl::StatusOr<ImportedMesh> ImportInProcess(const ImportRequest& request) {
       break;
     }
   }
-  return ConvertScene(scene, importer, request.display, options);
+  absl::StatusOr<ImportedMesh> mesh = ConvertScene(scene, importer, request.display, options);
+  if (!mesh.ok() || mesh->materials.empty()) return mesh;
+  // Side files resolve against the main file's folder, as the importer's do.
+  const std::string& main = request.kind == ImportRequest::kMemory ? std::string() : request.path;
+  const std::string folder =
+      main.find('/') == std::string::npos ? std::string() : main.substr(0, main.rfind('/') + 1);
+  const auto lookup = [&](const std::string& name) -> std::string {
+    if (request.kind == ImportRequest::kFiles) {
+      auto it = request.files.find(NormalizeZipPath(folder + name));
+      return it == request.files.end() ? std::string() : it->second;
+    }
+    if (request.kind == ImportRequest::kFile) {
+      absl::StatusOr<std::string> bytes = ReadFile(folder + name, 32u << 20);
+      return bytes.ok() ? *std::move(bytes) : std::string();
+    }
+    return std::string();
+  };
+  mesh->materials = ConvertMaterials(*scene, lookup);
+  return mesh;
 }
 
 bool WriteAll(int fd, const std::string& data) {
@@ -538,6 +656,7 @@ absl::StatusOr<ImportedMesh> ImportMeshFile(const std::string& path,
   request.path = path;
   request.display = path;
   request.max_triangles = options.max_triangles;
+  request.appearance = options.appearance ? 1 : 0;
   return Import(request, options);
 }
 

@@ -12,6 +12,7 @@
 #include <cstdint>
 #include <map>
 #include <string>
+#include <vector>
 
 #include "absl/status/statusor.h"
 #include "renderer/mesh.h"
@@ -25,6 +26,9 @@ struct MeshImportOptions {
   int64_t max_triangles = 10'000'000;
   // Run assimp in a child process (see above). Off only for fuzzing.
   bool isolate = true;
+  // Also import texture coordinates, materials and the texture images they
+  // name (for shaded rendering); silhouettes need none of it.
+  bool appearance = false;
   // Limits of the child: wall time, and address space beyond the parent's.
   double timeout_seconds = 120;
   uint64_t memory_limit_bytes = uint64_t{8} << 30;
@@ -35,6 +39,7 @@ struct MeshImportOptions {
 struct ImportedMesh {
   TriangleMesh mesh;
   MeshStats stats;
+  std::vector<SurfaceMaterial> materials;  // with `appearance`; indexed by triangle_materials
 };
 
 // Imports `path` from the file system.

@@ -68,4 +68,7 @@ class MappedFile {
 
 bool FileExists(const std::string& path);
 
+// mkdir -p; an error names the part that could not be made.
+absl::Status MakeDirectories(const std::string& path);
+
 }  // namespace dmask

@@ -2,7 +2,9 @@
 
 #include <gtest/gtest.h>
 
+#include <cstdlib>
 #include <fstream>
+#include <map>
 
 #include "tests/support/test_support.h"
 
@@ -29,6 +31,104 @@ TEST(Pix3dTest, RealMeshRcnnSplitLooksAtTheFrontFromSlightlyAbove) {
   EXPECT_EQ((*samples)[0].mask, "mask/chair/0412.png");
   EXPECT_EQ((*samples)[0].image, "img/chair/0412.jpg");
   EXPECT_EQ((*samples)[0].model, "model/chair/SS_042/model.obj");
+  // Per category, as `dmask dataset stats` prints them.
+  std::map<std::string, int> per_category;
+  for (const Pix3dSample& sample : *samples) ++per_category[sample.category];
+  EXPECT_EQ(per_category, (std::map<std::string, int>{{"bed", 213},
+                                                      {"bookcase", 79},
+                                                      {"chair", 1165},
+                                                      {"desk", 154},
+                                                      {"misc", 20},
+                                                      {"sofa", 415},
+                                                      {"table", 419},
+                                                      {"tool", 11},
+                                                      {"wardrobe", 54}}));
+  // Annotation 0 worked out by hand: c = −Rᵀ·t = (0.43708, 0.46047, 0.75025);
+  // elevation = atan2(0.46047, hypot(0.43708, 0.75025) = 0.86828) = 27.938°,
+  // azimuth = atan2(0.43708, −0.75025) = 149.776°.
+  const Pix3dSample& first = (*samples)[0];
+  EXPECT_NEAR(first.angles.azimuth_deg, 149.776, 1e-3);
+  EXPECT_NEAR(first.angles.elevation_deg, 27.938, 1e-3);
+  // Annotation 100: c = (1.78654, 1.49994, −4.63115): azimuth = atan2(1.78654,
+  // 4.63115) = 21.095°, elevation = atan2(1.49994, 4.96381) = 16.814°.
+  EXPECT_NEAR((*samples)[100].angles.azimuth_deg, 21.095, 1e-3);
+  EXPECT_NEAR((*samples)[100].angles.elevation_deg, 16.814, 1e-3);
+  // The camera and box of annotation 0: K = [3549.57, 1512, 2016] of a 3024×4032
+  // image; COCO bbox [231, 446, 2273, 3312] → [231, 446, 2504, 3758].
+  EXPECT_TRUE(first.has_camera());
+  EXPECT_EQ(first.width, 3024);
+  EXPECT_EQ(first.height, 4032);
+  EXPECT_NEAR(first.focal_px, 3549.574, 1e-3);
+  EXPECT_DOUBLE_EQ(first.cx, 1512);
+  EXPECT_DOUBLE_EQ(first.bbox[2], 2504);
+  EXPECT_DOUBLE_EQ(first.bbox[3], 3758);
+}
+
+TEST(Pix3dTest, LabelsUseThePlainBinAndAcceptTheNeighbourWithinTheOverlap) {
+  const GridSpec grid;  // 9 bins of 40°, overlap ±2.5°
+  ViewAngles angles;
+  angles.azimuth_deg = 21.0;  // border of bins 0 and 1 at 20°
+  PoseLabels labels = LabelsFor(angles, grid);
+  EXPECT_EQ(labels.azimuth_bin, 1);
+  EXPECT_EQ(labels.accepted_azimuth_bins, (std::vector<int>{1, 0}));
+  angles.azimuth_deg = 30.0;
+  labels = LabelsFor(angles, grid);
+  EXPECT_EQ(labels.accepted_azimuth_bins, (std::vector<int>{1}));
+  angles.azimuth_deg = 341.0;  // border of bins 8 and 0 at 340°
+  angles.elevation_deg = 45.0;
+  labels = LabelsFor(angles, grid);
+  EXPECT_EQ(labels.azimuth_bin, 0);
+  EXPECT_EQ(labels.accepted_azimuth_bins, (std::vector<int>{0, 8}));
+  EXPECT_EQ(labels.elevation_bin, 2);
+  GridSpec thirteen;
+  thirteen.azimuth_bins = 13;
+  EXPECT_EQ(LabelsFor(angles, thirteen).azimuth_bin, 12);
+}
+
+TEST(Pix3dTest, FiltersKeepCategoriesAndDropFlaggedSamples) {
+  std::vector<Pix3dSample> samples(4);
+  samples[0].category = "chair";
+  samples[1].category = "chair";
+  samples[1].truncated = true;
+  samples[2].category = "bed";
+  samples[2].slightly_occluded = true;
+  samples[3].category = "sofa";
+  Pix3dFilter filter;
+  EXPECT_EQ(FilterSamples(samples, filter).size(), 4u);
+  filter.categories = {"chair", "bed"};
+  EXPECT_EQ(FilterSamples(samples, filter).size(), 3u);
+  filter.drop_truncated = true;
+  filter.drop_occluded = true;
+  const std::vector<Pix3dSample> kept = FilterSamples(samples, filter);
+  ASSERT_EQ(kept.size(), 1u);
+  EXPECT_EQ(kept[0].category, "chair");
+  EXPECT_FALSE(kept[0].truncated);
+}
+
+TEST(Pix3dTest, ARootWithAMissingImageIsRefusedByName) {
+  TempDir dir;
+  testing::WriteFile(dir / "pix3d.json", R"([
+    {"img": "img/bed/0001.png", "mask": "mask/bed/0001.png", "model": "model/bed/A/model.obj",
+     "category": "bed", "rot_mat": [[1,0,0],[0,1,0],[0,0,1]], "trans_mat": [0,0,2],
+     "img_size": [640, 480], "focal_length": 35, "bbox": [10, 20, 300, 400]}])");
+  ASSERT_EQ(::system(("mkdir -p " + (dir / "img/bed") + " " + (dir / "mask/bed") + " " +
+                      (dir / "model/bed/A"))
+                         .c_str()),
+            0);
+  testing::WriteFile(dir / "mask/bed/0001.png", "x");
+  testing::WriteFile(dir / "model/bed/A/model.obj", "x");
+  auto dataset = OpenPix3dDataset(dir.path());
+  ASSERT_FALSE(dataset.ok());
+  EXPECT_NE(dataset.status().message().find("img/bed/0001.png"), std::string::npos)
+      << dataset.status();
+  testing::WriteFile(dir / "img/bed/0001.png", "x");
+  dataset = OpenPix3dDataset(dir.path());
+  ASSERT_TRUE(dataset.ok()) << dataset.status();
+  const Pix3dSample& sample = dataset->samples.at(0);
+  // 35 mm on Blender's 32 mm sensor across the larger side (640 px).
+  EXPECT_NEAR(sample.focal_px, 35.0 / 32.0 * 640, 1e-9);
+  EXPECT_DOUBLE_EQ(sample.cy, 240);
+  EXPECT_DOUBLE_EQ(sample.bbox[3], 400);
 }
 
 TEST(Pix3dTest, ReadsThePix3dListFormat) {

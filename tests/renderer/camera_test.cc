@@ -89,6 +89,39 @@ TEST(CameraTest, AnglesFromExtrinsicsInvertTheSpecCamera) {
   }
 }
 
+TEST(CameraTest, Pix3dExtrinsicsRoundTripWithTheInplaneAngle) {
+  // The front view is R = I in Pix3D's camera (x left, y up, z forward).
+  const Extrinsics front = ExtrinsicsFromCamera(CameraFrame::Spec(0, 0, 2.5));
+  EXPECT_TRUE(front.rotation.isApprox(Eigen::Matrix3d::Identity(), 1e-12));
+  EXPECT_TRUE(front.translation.isApprox(Eigen::Vector3d(0, 0, 2.5), 1e-12));
+  for (const double azimuth : {0.0, 40.0, 200.0}) {
+    for (const double inplane : {-30.0, 0.0, 12.5, 170.0}) {
+      const CameraFrame camera = CameraFrame::Spec(azimuth, 25.0, 3.0, inplane);
+      const Extrinsics extrinsics = ExtrinsicsFromCamera(camera);
+      const ViewAngles angles = AnglesFromExtrinsics(extrinsics.rotation, extrinsics.translation);
+      EXPECT_NEAR(angles.azimuth_deg, azimuth, 1e-9);
+      EXPECT_NEAR(angles.elevation_deg, 25.0, 1e-9);
+      EXPECT_NEAR(angles.inplane_deg, inplane, 1e-9);
+      const CameraFrame back = CameraFromExtrinsics(extrinsics);
+      EXPECT_TRUE(back.position.isApprox(camera.position, 1e-12));
+      EXPECT_TRUE(back.right.isApprox(camera.right, 1e-12));
+      EXPECT_TRUE(back.up.isApprox(camera.up, 1e-12));
+    }
+  }
+}
+
+TEST(CameraTest, Pix3dIntrinsicsProjectLikeMeshRcnn) {
+  // A point left of the axis (x > 0 in Pix3D's camera) lands left of cx.
+  const Intrinsics k = IntrinsicsFromPix3d(100, 50, 40, 100, 80);
+  const CameraFrame camera = CameraFromExtrinsics(Extrinsics());
+  const Eigen::Vector3d point(0.2, 0.1, 1.0);  // object = camera coordinates here
+  // Pixel (u, v) looks along forward + ((u − cx)/f)·right + ((cy − v)/f)·up.
+  const double u = k.cx + k.fx * point.dot(camera.right) / point.z();
+  const double v = k.cy - k.fy * point.dot(camera.up) / point.z();
+  EXPECT_NEAR(u, 50 - 100 * 0.2, 1e-12);
+  EXPECT_NEAR(v, 40 - 100 * 0.1, 1e-12);
+}
+
 TEST(MaskTest, PackAndUnpackRoundTripMostSignificantBitFirst) {
   cv::Mat1b image(10, 10, uint8_t{0});
   image(0, 0) = 255;

@@ -256,5 +256,40 @@ TEST(MeshIoTest, ImportsFromMemory) {
   EXPECT_FALSE(ImportMeshFromMemory("", "obj", MeshImportOptions()).ok());
 }
 
+TEST(MeshIoTest, AppearanceBringsTexcoordsMaterialsAndTextureBytes) {
+  TempDir dir;
+  WriteFile(dir / "model.obj",
+            "mtllib model.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\nvt 0 0\nvt 1 0\nvt 0 1\n"
+            "vt 1 1\nusemtl red\nf 1/1 2/2 3/3\nusemtl wood\nf 2/2 4/4 3/3\n");
+  WriteFile(dir / "model.mtl",
+            "newmtl red\nKd 0.9 0.1 0.1\nnewmtl wood\nKd 1 1 1\nmap_Kd C:\\textures\\wood.png\n");
+  WriteFile(dir / "wood.png", "not really a png");
+  MeshImportOptions options;
+  options.appearance = true;
+  auto imported = ImportMeshFile(dir / "model.obj", options);
+  ASSERT_TRUE(imported.ok()) << imported.status();
+  const TriangleMesh& mesh = imported->mesh;
+  ASSERT_EQ(mesh.triangles.size(), 2u);
+  ASSERT_EQ(mesh.texcoords.size(), mesh.vertices.size());
+  ASSERT_EQ(mesh.triangle_materials.size(), 2u);
+  const SurfaceMaterial& first = imported->materials.at(mesh.triangle_materials[0]);
+  const SurfaceMaterial& second = imported->materials.at(mesh.triangle_materials[1]);
+  EXPECT_NEAR(first.diffuse.x(), 0.9f, 1e-6);
+  EXPECT_TRUE(first.texture_name.empty());
+  // A Windows path in the MTL still finds the file beside the model.
+  EXPECT_EQ(second.texture_bytes, "not really a png");
+  // A vertex at (1, 1) carries texture coordinate (1, 1).
+  for (size_t v = 0; v < mesh.vertices.size(); ++v) {
+    if (mesh.vertices[v].x() == 1 && mesh.vertices[v].y() == 1) {
+      EXPECT_EQ(mesh.texcoords[v], Eigen::Vector2f(1, 1));
+    }
+  }
+  // Without appearance, nothing of it is carried.
+  auto plain = ImportMeshFile(dir / "model.obj", MeshImportOptions());
+  ASSERT_TRUE(plain.ok()) << plain.status();
+  EXPECT_TRUE(plain->mesh.texcoords.empty());
+  EXPECT_TRUE(plain->materials.empty());
+}
+
 }  // namespace
 }  // namespace dmask
