@@ -18,6 +18,7 @@
 #include "absl/strings/ascii.h"
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
 #include "absl/strings/str_join.h"
 #include "absl/strings/str_split.h"
 #include "absl/strings/strip.h"
@@ -36,6 +37,9 @@
 #include "renderer/mask.h"
 #include "renderer/mesh_io.h"
 #include "server/dmask_server.h"
+#include "synth/camera_prior.h"
+#include "synth/dataset_sheet.h"
+#include "synth/synth.h"
 #include "util/args.h"
 #include "util/file.h"
 #include "util/parallel.h"
@@ -325,9 +329,30 @@ absl::Status RunMerge(const Args& args) {
   return absl::OkStatus();
 }
 
-absl::Status RunDatasetStats(const Args& args) {
+absl::Status RunDatasetSheet(const Args& args) {
+  DMASK_RETURN_IF_ERROR(NeedOption(args, "out"));
+  DMASK_ASSIGN_OR_RETURN(const int count, args.GetInt("count", 8, 1, 200));
+  DMASK_ASSIGN_OR_RETURN(const int tile, args.GetInt("tile", 160, 32, 1024));
+  DMASK_ASSIGN_OR_RETURN(const cv::Mat3b sheet,
+                         DatasetContactSheet(args.positionals()[1], count, tile));
+  DMASK_RETURN_IF_ERROR(WriteImage(args.Get("out"), sheet));
+  if (args.Has("json")) {
+    PrintJson({{"dataset", args.positionals()[1]}, {"out", args.Get("out")}, {"images", count}});
+  } else {
+    std::cout << "wrote a contact sheet of " << args.positionals()[1] << " to " << args.Get("out")
+              << "\n";
+  }
+  return absl::OkStatus();
+}
+
+absl::Status RunDataset(const Args& args) {
+  if (args.positionals().size() == 2 && args.positionals()[0] == "sheet") {
+    return RunDatasetSheet(args);
+  }
   if (args.positionals().size() != 2 || args.positionals()[0] != "stats") {
-    return UsageError("usage: dmask dataset stats FILE [--json] [--plot PNG]");
+    return UsageError(
+        "usage: dmask dataset stats FILE [--json] [--plot PNG] | dmask dataset sheet DIR --out "
+        "PNG");
   }
   const std::string& path = args.positionals()[1];
   DatasetStatsOptions options;
@@ -339,10 +364,14 @@ absl::Status RunDatasetStats(const Args& args) {
   filter.drop_truncated = args.Has("no-truncated");
   filter.drop_occluded = args.Has("no-occluded");
   DMASK_ASSIGN_OR_RETURN(std::vector<Pix3dSample> samples, ReadPix3dAnnotations(path));
-  const DatasetStats stats =
-      ComputeDatasetStats(FilterSamples(std::move(samples), filter), options);
+  samples = FilterSamples(std::move(samples), filter);
+  const DatasetStats stats = ComputeDatasetStats(samples, options);
   if (args.Has("plot")) {
     DMASK_RETURN_IF_ERROR(WriteImage(args.Get("plot"), PlotStats(stats, path)));
+  }
+  if (args.Has("cameras-out")) {
+    DMASK_RETURN_IF_ERROR(
+        WriteFileAtomically(args.Get("cameras-out"), CameraPriorTsv(samples, path)));
   }
   if (args.Has("json")) {
     nlohmann::json json = StatsToJson(stats);
@@ -350,6 +379,57 @@ absl::Status RunDatasetStats(const Args& args) {
     PrintJson(json);
   } else {
     std::cout << path << ": " << StatsToText(stats);
+  }
+  return absl::OkStatus();
+}
+
+absl::Status RunSynthCommand(const Args& args) {
+  SynthOptions options;
+  options.libraries = args.GetAll("library");
+  if (options.libraries.empty()) return UsageError("--library is required (repeatable)");
+  DMASK_RETURN_IF_ERROR(NeedOption(args, "out"));
+  DMASK_RETURN_IF_ERROR(NeedOption(args, "images"));
+  options.out = args.Get("out");
+  DMASK_ASSIGN_OR_RETURN(options.images, args.GetInt("images", 0, 1, 100'000'000));
+  DMASK_ASSIGN_OR_RETURN(const int64_t seed, args.GetInt("seed", 1, 0, 2147483647));
+  options.seed = static_cast<uint64_t>(seed);
+  DMASK_ASSIGN_OR_RETURN(options.image_size, args.GetInt("size", 256, 32, 4096));
+  DMASK_ASSIGN_OR_RETURN(options.domain, SynthDomain::Preset(args.Get("domain", "pix3d")));
+  DMASK_ASSIGN_OR_RETURN(options.domain.max_occluders,
+                         args.GetInt("max-occluders", options.domain.max_occluders, 0, 8));
+  options.domain.min_occluders =
+      std::min(options.domain.min_occluders, options.domain.max_occluders);
+  DMASK_ASSIGN_OR_RETURN(options.domain.truncation,
+                         args.GetDouble("truncation", options.domain.truncation, 0, 1));
+  if (args.Has("category")) options.categories = args.GetAll("category");
+  options.camera_prior = args.Get("camera-prior", "");
+  options.uniform_pose = args.Has("uniform-pose");
+  DMASK_ASSIGN_OR_RETURN(options.supersampling, args.GetInt("supersampling", 2, 1, 8));
+  DMASK_ASSIGN_OR_RETURN(options.test_images, args.GetDouble("test-images", 0.25, 0, 1));
+  DMASK_ASSIGN_OR_RETURN(options.test_models, args.GetDouble("test-models", 0.25, 0, 1));
+  DMASK_ASSIGN_OR_RETURN(options.jobs, args.GetInt("jobs", 0, 0, 1024));
+  DMASK_ASSIGN_OR_RETURN(options.library.import, ImportOptions(args));
+  if (absl::Status status = options.Check(); !status.ok()) return UsageError(status.message());
+  DMASK_ASSIGN_OR_RETURN(const SynthSummary summary, RunSynth(options));
+  if (args.Has("json")) {
+    PrintJson({{"out", options.out},
+               {"images", summary.images},
+               {"rendered", summary.rendered},
+               {"per_category", summary.per_category},
+               {"models", summary.models},
+               {"unusable_models", summary.unusable_models},
+               {"seconds", summary.seconds}});
+  } else {
+    std::cout << "dataset " << options.out << ": " << summary.images << " images ("
+              << summary.rendered << " rendered now, " << summary.images - summary.rendered
+              << " already there) from " << summary.models << " models in "
+              << absl::StrFormat("%.1f", summary.seconds) << " s\n";
+    for (const auto& [category, count] : summary.per_category) {
+      std::cout << "  " << category << ": " << count << "\n";
+    }
+    for (const std::string& reason : summary.unusable_models) {
+      std::cout << "  left out: " << reason << "\n";
+    }
   }
   return absl::OkStatus();
 }
@@ -768,7 +848,8 @@ const std::map<std::string, Command>& Commands() {
         {"insecure", "no-render", "json"},
         RunServe}},
       {"dataset",
-       {"dmask dataset stats FILE [--json] [--plot PNG]",
+       {"dmask dataset (stats FILE [--json] [--plot PNG] [--cameras-out TSV] | sheet DIR --out "
+        "PNG)",
         "Statistics of a pose dataset's annotations (a pix3d.json or a Mesh R-CNN split):\n"
         "samples per category, truncation and occlusion flags, azimuth / elevation / in-plane\n"
         "histograms (angles by the geometry spec's formulas) and the spec's bins.\n"
@@ -776,10 +857,45 @@ const std::map<std::string, Command>& Commands() {
         "  --step DEG           histogram step (default 10)\n"
         "  --azimuth-bins N --elevation-bins N   the spec's bins (default 9 and 5)\n"
         "  --category C         only this category (repeatable)\n"
-        "  --no-truncated --no-occluded   drop flagged samples\n",
-        {"plot", "step", "azimuth-bins", "elevation-bins", "category"},
+        "  --no-truncated --no-occluded   drop flagged samples\n"
+        "  --cameras-out TSV    write the camera table `dmask synth --camera-prior` reads\n"
+        "                       (azimuth, elevation, in-plane, field of view, box fill)\n"
+        "dmask dataset sheet DIR --out PNG: a contact sheet of a synthetic dataset (photo,\n"
+        "masks, normals, re-shading, depth per row)\n"
+        "  --count N            rows, spread over the dataset (default 8)\n"
+        "  --tile S             tile side in pixels (default 160)\n",
+        {"plot", "step", "azimuth-bins", "elevation-bins", "category", "cameras-out", "out",
+         "count", "tile"},
         {"json", "no-truncated", "no-occluded"},
-        RunDatasetStats}},
+        RunDataset}},
+      {"synth",
+       {"dmask synth --library L [--library L ...] --out DIR --images N [--seed S] [--json]",
+        "Renders a Pix3D-style dataset: photographs of one target model of a Pix3D category\n"
+        "in a simple room with other furniture, lights and shadows, from cameras drawn from\n"
+        "real Pix3D cameras, with visible / amodal / predicted masks, normals, re-shading,\n"
+        "depth, pix3d.json and Mesh R-CNN splits by image (s1) and by model (s2); see\n"
+        "docs/datasets.md. The same seed and options give the same dataset for any --jobs;\n"
+        "rerun the same command after an interruption to finish it (or with more --images\n"
+        "to extend it).\n"
+        "  --library L          .sh3f catalog, Pix3D root or mesh folder (repeatable)\n"
+        "  --size S             image side in pixels (default 256)\n"
+        "  --domain D           pix3d (default) or active-vision: a second look (darker,\n"
+        "                       harsher light, lower and farther cameras, more clutter)\n"
+        "  --max-occluders N    other models in the room, up to N (default 3)\n"
+        "  --truncation P       chance that the border cuts the target (default 0.15)\n"
+        "  --category C         targets of this Pix3D category only (repeatable)\n"
+        "  --camera-prior TSV   cameras from `dmask dataset stats --cameras-out` (default:\n"
+        "                       the built-in table of Pix3D S1 test)\n"
+        "  --uniform-pose       azimuth uniform in [0, 360), elevation in [0, 60)\n"
+        "  --supersampling N    N x N colour samples per pixel (default 2)\n"
+        "  --test-images F      s1: share of images in test (default 0.25)\n"
+        "  --test-models F      s2: share of each category's models held out (default 0.25)\n"
+        "  --jobs N             threads (default: all cores)\n",
+        {"library", "out", "images", "seed", "size", "domain", "max-occluders", "truncation",
+         "category", "camera-prior", "supersampling", "test-images", "test-models", "jobs",
+         "max-triangles", "import-timeout"},
+        {"uniform-pose", "json"},
+        RunSynthCommand}},
       {"sheet",
        {"dmask sheet --cache FILE [--model ID] --out PNG [--json]",
         "Writes a contact sheet of one model's grid (default: the first model).\n",

@@ -48,9 +48,9 @@ const std::vector<MaskDegradation>& PredictedMaskLevels() {
   // Occlusion and truncation are real in a synthetic scene, so the predicted
   // masks add only what a detector gets wrong.
   static const auto* const kLevels = new std::vector<MaskDegradation>{
-      {"light", 1, 1, 0, 0, 0, 1, 0.04, 0},
-      {"medium", 2, 2, 0, 0, 0, 2, 0.06, 1},
-      {"heavy", 3, 3, 0, 0, 0, 3, 0.08, 2},
+      {"light", 1, 1, 0, 0, 0, 0, 0.03, 0, true},
+      {"medium", 2, 2, 0, 0, 0, 1, 0.03, 1, true},
+      {"heavy", 3, 3, 0, 0, 0, 2, 0.04, 2, true},
   };
   return *kLevels;
 }
@@ -69,6 +69,14 @@ cv::Mat1b DegradeMask(const cv::Mat1b& silhouette, const MaskDegradation& level,
                       std::mt19937* random) {
   cv::Mat1b mask = silhouette.clone();
   std::uniform_real_distribution<double> unit(0, 1);
+  double scale = 1.0;
+  if (level.relative_to_box) {
+    const cv::Rect box = cv::boundingRect(mask);
+    scale = std::clamp(std::max(box.width, box.height) / 128.0, 0.25, 4.0);
+  }
+  auto pixels = [scale](int amount) {
+    return amount > 0 ? std::max(1, static_cast<int>(std::lround(amount * scale))) : 0;
+  };
   if (level.noise_px > 0) {
     // A smooth random field added to a blurred mask, thresholded: a ragged
     // boundary that moves by about noise_px.
@@ -79,12 +87,12 @@ cv::Mat1b DegradeMask(const cv::Mat1b& silhouette, const MaskDegradation& level,
     cv::normalize(noise, noise, -1, 1, cv::NORM_MINMAX);
     cv::Mat1f soft;
     mask.convertTo(soft, CV_32F, 1.0 / 255);
-    cv::GaussianBlur(soft, soft, cv::Size(0, 0), level.noise_px);
+    cv::GaussianBlur(soft, soft, cv::Size(0, 0), level.noise_px * scale);
     soft += 0.35f * noise;
     mask = soft > 0.5f;
   }
   if (level.morph_px > 0) {
-    const int radius = 1 + static_cast<int>(unit(*random) * level.morph_px);
+    const int radius = 1 + static_cast<int>(unit(*random) * pixels(level.morph_px));
     if (unit(*random) < 0.5) {
       cv::erode(mask, mask, Disc(radius));
     } else {
@@ -102,7 +110,7 @@ cv::Mat1b DegradeMask(const cv::Mat1b& silhouette, const MaskDegradation& level,
   }
   if (level.thin_part_px > 0) {
     cv::Mat1b opened;
-    cv::morphologyEx(mask, opened, cv::MORPH_OPEN, Disc(level.thin_part_px));
+    cv::morphologyEx(mask, opened, cv::MORPH_OPEN, Disc(pixels(level.thin_part_px)));
     if (cv::countNonZero(opened) > cv::countNonZero(mask) / 2) mask = opened;
   }
   if (level.max_holes > 0) {

@@ -29,6 +29,9 @@ struct MaskDegradation {
   // Parts thinner than about 2·thin_part_px + 1 pixels are lost (a morphological
   // opening, with the mask's bulk kept), as detectors miss chair legs.
   int thin_part_px = 0;
+  // Pixel amounts above are for an object 128 pixels across; scale them with
+  // the mask's box (clamped to [0.25, 4]) so small objects keep their shape.
+  bool relative_to_box = false;
 };
 
 // The retrieval benchmark's query levels: clean, light, medium, heavy.

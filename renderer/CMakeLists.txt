@@ -7,6 +7,6 @@ configure_file(data/category_map_data.cc.in ${CMAKE_CURRENT_BINARY_DIR}/category
 dmask_add_library(dmask_renderer
   SRCS camera.cc category_map.cc ${CMAKE_CURRENT_BINARY_DIR}/category_map_data.cc
        dmask_renderer.cc image_io.cc java_properties.cc library.cc mask.cc mesh.cc mesh_io.cc
-       raycaster.cc sh3f_catalog.cc zip_archive.cc
+       raycaster.cc scene_renderer.cc sh3f_catalog.cc zip_archive.cc
   DEPS dmask_util embree assimp::assimp opencv_core opencv_imgproc opencv_imgcodecs Eigen3::Eigen
        PkgConfig::LIBZIP absl::strings absl::status absl::statusor)

@@ -676,6 +676,7 @@ absl::StatusOr<ImportedMesh> ImportMeshFromFiles(const std::map<std::string, std
   request.path = NormalizeZipPath(main);
   request.display = display_path;
   request.max_triangles = options.max_triangles;
+  request.appearance = options.appearance ? 1 : 0;
   request.files = files;
   return Import(request, options);
 }
@@ -694,6 +695,7 @@ absl::StatusOr<ImportedMesh> ImportMeshFromMemory(const std::string& data,
   request.path = extension;
   request.display = name;
   request.max_triangles = options.max_triangles;
+  request.appearance = options.appearance ? 1 : 0;
   request.files[""] = data;
   return Import(request, options);
 }

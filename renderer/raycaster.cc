@@ -8,27 +8,34 @@
 #include <string>
 
 #include "absl/strings/str_cat.h"
+#include "renderer/embree_device.h"
 
 namespace dmask {
+namespace internal {
 namespace {
 
-thread_local std::string last_embree_error;
-
 void RecordEmbreeError(void*, RTCError code, const char* message) {
-  last_embree_error = absl::StrCat("Embree error ", static_cast<int>(code), ": ",
+  LastEmbreeError() = absl::StrCat("Embree error ", static_cast<int>(code), ": ",
                                    message != nullptr ? message : "");
+}
+
+}  // namespace
+
+std::string& LastEmbreeError() {
+  thread_local std::string error;
+  return error;
 }
 
 RTCDevice EmbreeDevice() {
   static RTCDevice device = [] {
     RTCDevice created = rtcNewDevice("verbose=0");
-    rtcSetDeviceErrorFunction(created, RecordEmbreeError, nullptr);
+    if (created != nullptr) rtcSetDeviceErrorFunction(created, RecordEmbreeError, nullptr);
     return created;
   }();
   return device;
 }
 
-}  // namespace
+}  // namespace internal
 
 RayCaster::~RayCaster() { rtcReleaseScene(scene_); }
 
@@ -37,9 +44,9 @@ absl::StatusOr<std::unique_ptr<RayCaster>> RayCaster::Create(const TriangleMesh&
   if (mesh.triangles.empty()) {
     return absl::InvalidArgumentError("cannot build a ray-casting scene of an empty mesh");
   }
-  RTCDevice device = EmbreeDevice();
+  RTCDevice device = internal::EmbreeDevice();
   if (device == nullptr) return absl::InternalError("cannot create an Embree device");
-  last_embree_error.clear();
+  internal::LastEmbreeError().clear();
   RTCScene scene = rtcNewScene(device);
   rtcSetSceneFlags(scene, RTC_SCENE_FLAG_ROBUST);
   switch (options.build_quality) {
@@ -64,7 +71,7 @@ absl::StatusOr<std::unique_ptr<RayCaster>> RayCaster::Create(const TriangleMesh&
     rtcReleaseGeometry(geometry);
     rtcReleaseScene(scene);
     return absl::ResourceExhaustedError(
-        absl::StrCat("cannot allocate Embree buffers: ", last_embree_error));
+        absl::StrCat("cannot allocate Embree buffers: ", internal::LastEmbreeError()));
   }
   for (size_t v = 0; v < mesh.vertices.size(); ++v) {
     for (int axis = 0; axis < 3; ++axis) vertices[3 * v + axis] = mesh.vertices[v][axis];
@@ -74,10 +81,10 @@ absl::StatusOr<std::unique_ptr<RayCaster>> RayCaster::Create(const TriangleMesh&
   rtcAttachGeometry(scene, geometry);
   rtcReleaseGeometry(geometry);
   rtcCommitScene(scene);
-  if (rtcGetDeviceError(device) != RTC_ERROR_NONE || !last_embree_error.empty()) {
+  if (rtcGetDeviceError(device) != RTC_ERROR_NONE || !internal::LastEmbreeError().empty()) {
     rtcReleaseScene(scene);
     return absl::ResourceExhaustedError(
-        absl::StrCat("cannot build the Embree scene: ", last_embree_error));
+        absl::StrCat("cannot build the Embree scene: ", internal::LastEmbreeError()));
   }
   return std::unique_ptr<RayCaster>(new RayCaster(scene));
 }

@@ -176,6 +176,13 @@ absl::StatusOr<MappedFile> MappedFile::Open(const std::string& path) {
   return file;
 }
 
+absl::Status WriteFileAtomically(const std::string& path, std::string_view data) {
+  AtomicFileWriter writer;
+  if (absl::Status status = writer.Open(path); !status.ok()) return status;
+  if (absl::Status status = writer.Write(data); !status.ok()) return status;
+  return writer.Commit();
+}
+
 absl::Status MakeDirectories(const std::string& path) {
   std::string partial;
   for (size_t i = 0; i <= path.size(); ++i) {

@@ -41,6 +41,9 @@ class AtomicFileWriter {
   uint64_t bytes_written_ = 0;
 };
 
+// Writes `data` to `path` through an AtomicFileWriter.
+absl::Status WriteFileAtomically(const std::string& path, std::string_view data);
+
 // A read-only shared mapping of a whole file; many processes mapping the same
 // file share one copy in the page cache. Thread safe once open.
 class MappedFile {

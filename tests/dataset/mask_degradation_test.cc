@@ -10,8 +10,8 @@ namespace {
 // A block with a thin (3 px) leg below it.
 cv::Mat1b BlockWithLeg() {
   cv::Mat1b mask(128, 128, uint8_t{0});
-  cv::rectangle(mask, cv::Rect(30, 20, 60, 50), cv::Scalar(255), cv::FILLED);
-  cv::rectangle(mask, cv::Rect(40, 70, 3, 40), cv::Scalar(255), cv::FILLED);
+  cv::rectangle(mask, cv::Rect(14, 10, 100, 60), cv::Scalar(255), cv::FILLED);
+  cv::rectangle(mask, cv::Rect(40, 70, 3, 50), cv::Scalar(255), cv::FILLED);
   return mask;
 }
 
@@ -47,8 +47,8 @@ TEST(MaskDegradationTest, HeavyLosesThinPartsAndUnknownLevelsAreNamed) {
   heavy->max_holes = 0;
   std::mt19937 random(1);
   const cv::Mat1b degraded = DegradeMask(BlockWithLeg(), *heavy, &random);
-  EXPECT_EQ(cv::countNonZero(degraded(cv::Rect(38, 80, 8, 25))), 0);  // the leg is gone
-  EXPECT_GT(cv::countNonZero(degraded(cv::Rect(30, 20, 60, 50))), 2900);
+  EXPECT_EQ(cv::countNonZero(degraded(cv::Rect(38, 80, 8, 35))), 0);  // the leg is gone
+  EXPECT_GT(cv::countNonZero(degraded(cv::Rect(14, 10, 100, 60))), 5400);
   auto unknown = PredictedMaskLevel("extreme");
   ASSERT_FALSE(unknown.ok());
   EXPECT_NE(unknown.status().message().find("light, medium, heavy"), std::string::npos);

@@ -1,0 +1,11 @@
+# The camera table is data: it is embedded from the .tsv at build time.
+set(DMASK_CAMERA_TSV ${CMAKE_CURRENT_SOURCE_DIR}/data/pix3d_s1_test_cameras.tsv)
+set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${DMASK_CAMERA_TSV})
+file(READ ${DMASK_CAMERA_TSV} DMASK_CAMERA_TSV_TEXT)
+configure_file(data/camera_prior_data.cc.in ${CMAKE_CURRENT_BINARY_DIR}/camera_prior_data.cc @ONLY)
+
+dmask_add_library(dmask_synth
+  SRCS camera_prior.cc ${CMAKE_CURRENT_BINARY_DIR}/camera_prior_data.cc dataset_sheet.cc synth.cc
+  DEPS dmask_dataset dmask_renderer dmask_util nlohmann_json::nlohmann_json opencv_core
+       opencv_imgproc opencv_imgcodecs Eigen3::Eigen absl::strings absl::str_format
+       absl::status absl::statusor)

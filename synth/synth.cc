@@ -1,0 +1,1069 @@
+#include "synth/synth.h"
+
+#include <fcntl.h>
+#include <unistd.h>
+
+#include <Eigen/Geometry>
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <fstream>
+#include <memory>
+#include <mutex>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+#include <random>
+#include <set>
+
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
+#include "dataset/mask_degradation.h"
+#include "dataset/pix3d.h"
+#include "renderer/category_map.h"
+#include "renderer/image_io.h"
+#include "renderer/mesh_io.h"
+#include "renderer/raycaster.h"
+#include "renderer/scene_renderer.h"
+#include "synth/camera_prior.h"
+#include "util/file.h"
+#include "util/hash.h"
+#include "util/parallel.h"
+#include "util/progress.h"
+#include "util/status.h"
+
+namespace dmask {
+namespace {
+
+using Json = nlohmann::json;
+constexpr double kDegrees = M_PI / 180.0;
+constexpr uint8_t kRoomLabel = 0, kTargetLabel = 1, kFirstOccluderLabel = 2;
+constexpr double kDepthScale = 0.001;  // depth PNG units, in target bounding-sphere radii
+constexpr int kMaxAttempts = 20;       // scenes redrawn when the target is hardly visible
+
+// ---- Models ---------------------------------------------------------------
+
+// A model ready for scenes: normalized mesh with its materials, real size
+// when the library knows it, and its own ray caster for the amodal mask.
+struct ModelAsset {
+  TriangleMesh mesh;
+  std::vector<SceneMaterial> materials;
+  double radius_cm = 0;         // bounding-sphere radius in centimetres; 0: unknown
+  double footprint_radius = 1;  // max over vertices of hypot(x, z)
+  double min_y = -1, max_y = 1;
+  std::unique_ptr<RayCaster> caster;
+  std::vector<std::shared_ptr<const cv::Mat3f>> textures;  // for room surfaces
+};
+
+struct EligibleModel {
+  const Library* library = nullptr;
+  ModelSource source;
+  std::string dataset_path;  // model/{category}/{folder}/model.obj
+};
+
+// Decoded once per model; textures over 512 pixels a side are shrunk.
+std::shared_ptr<const cv::Mat3f> DecodeTexture(const std::string& bytes) {
+  if (bytes.empty()) return nullptr;
+  cv::Mat encoded(1, static_cast<int>(bytes.size()), CV_8U, const_cast<char*>(bytes.data()));
+  cv::Mat decoded;
+  try {
+    decoded = cv::imdecode(encoded, cv::IMREAD_COLOR);
+  } catch (const cv::Exception&) {
+    return nullptr;
+  }
+  if (decoded.empty()) return nullptr;
+  const int side = std::max(decoded.cols, decoded.rows);
+  if (side > 512) {
+    const double scale = 512.0 / side;
+    cv::resize(decoded, decoded, cv::Size(), scale, scale, cv::INTER_AREA);
+  }
+  auto texture = std::make_shared<cv::Mat3f>(decoded.rows, decoded.cols);
+  for (int r = 0; r < decoded.rows; ++r) {
+    for (int c = 0; c < decoded.cols; ++c) {
+      const cv::Vec3b bgr = decoded.at<cv::Vec3b>(r, c);
+      (*texture)(r, c) = cv::Vec3f(SrgbToLinear(bgr[2] / 255.0f), SrgbToLinear(bgr[1] / 255.0f),
+                                   SrgbToLinear(bgr[0] / 255.0f));
+    }
+  }
+  return texture;
+}
+
+absl::StatusOr<std::unique_ptr<ModelAsset>> LoadAsset(const EligibleModel& model) {
+  DMASK_ASSIGN_OR_RETURN(LoadedModel loaded, model.library->Load(model.source));
+  auto asset = std::make_unique<ModelAsset>();
+  asset->mesh = std::move(loaded.mesh);
+  // Catalog models are stretched to their size in centimetres before the
+  // normalization, so its scale gives their real size.
+  if (model.source.source_path.find(".sh3f:") != std::string::npos) {
+    asset->radius_cm = 1.0 / loaded.normalization.scale;
+  }
+  for (const SurfaceMaterial& material : loaded.materials) {
+    SceneMaterial scene_material;
+    std::shared_ptr<const cv::Mat3f> texture = DecodeTexture(material.texture_bytes);
+    const bool dark = material.diffuse.sum() < 0.05f;
+    // Kd is linear (as Blender and SweetHome3D write it); a texture
+    // multiplies it, unless Kd is black (exporters that leave it out).
+    scene_material.albedo = texture != nullptr && dark ? Eigen::Vector3f::Ones() : material.diffuse;
+    if (material.opacity < 0.5f) {  // glass: a pale, bluish surface
+      scene_material.albedo = 0.5f * scene_material.albedo + Eigen::Vector3f(0.35f, 0.4f, 0.45f);
+    }
+    scene_material.texture = texture;
+    if (texture != nullptr) asset->textures.push_back(texture);
+    asset->materials.push_back(std::move(scene_material));
+  }
+  asset->min_y = 1e9;
+  asset->max_y = -1e9;
+  asset->footprint_radius = 0;
+  for (const Eigen::Vector3f& vertex : asset->mesh.vertices) {
+    asset->min_y = std::min<double>(asset->min_y, vertex.y());
+    asset->max_y = std::max<double>(asset->max_y, vertex.y());
+    asset->footprint_radius =
+        std::max<double>(asset->footprint_radius, std::hypot(vertex.x(), vertex.z()));
+  }
+  DMASK_ASSIGN_OR_RETURN(asset->caster, RayCaster::Create(asset->mesh));
+  return asset;
+}
+
+// Loads models on first use and keeps them; a failure is kept too, so every
+// image sees the same outcome. Thread safe.
+class AssetCache {
+ public:
+  explicit AssetCache(const std::vector<EligibleModel>* models) : models_(models) {}
+
+  absl::StatusOr<const ModelAsset*> Get(size_t index) {
+    Slot* slot;
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      slot = &slots_[index];
+    }
+    std::call_once(slot->once, [&] {
+      auto loaded = LoadAsset((*models_)[index]);
+      if (loaded.ok()) {
+        slot->asset = *std::move(loaded);
+      } else {
+        slot->status = loaded.status();
+      }
+    });
+    if (!slot->status.ok()) return slot->status;
+    return slot->asset.get();
+  }
+
+ private:
+  struct Slot {
+    std::once_flag once;
+    std::unique_ptr<ModelAsset> asset;
+    absl::Status status;
+  };
+  const std::vector<EligibleModel>* models_;
+  std::mutex mutex_;
+  std::map<size_t, Slot> slots_;
+};
+
+std::string FolderName(const std::string& id) {
+  std::string folder;
+  for (const char c : id) {
+    folder += (std::isalnum(static_cast<unsigned char>(c)) || c == '-' || c == '.') ? c : '_';
+  }
+  if (folder.size() > 80) folder.resize(80);
+  return folder;
+}
+
+// ---- Randomness -------------------------------------------------------------
+
+uint64_t Mix(uint64_t seed, uint64_t value) {
+  uint64_t x = seed ^ (value + 0x9E3779B97F4A7C15ull + (seed << 6) + (seed >> 2));
+  x = (x ^ (x >> 30)) * 0xBF58476D1CE4E5B9ull;
+  x = (x ^ (x >> 27)) * 0x94D049BB133111EBull;
+  return x ^ (x >> 31);
+}
+
+double Uniform(std::mt19937_64* random, double low, double high) {
+  return std::uniform_real_distribution<double>(low, high)(*random);
+}
+
+bool Chance(std::mt19937_64* random, double probability) {
+  return Uniform(random, 0, 1) < probability;
+}
+
+// ---- Scenes -------------------------------------------------------------------
+
+// A quad a-b-c-d (counter-clockwise) with texture coordinates in `tile` units.
+void AddQuad(const Eigen::Vector3f& a, const Eigen::Vector3f& b, const Eigen::Vector3f& c,
+             const Eigen::Vector3f& d, float tile, TriangleMesh* mesh) {
+  const auto base = static_cast<uint32_t>(mesh->vertices.size());
+  const float width = (b - a).norm() / tile, height = (d - a).norm() / tile;
+  for (const auto& [vertex, uv] :
+       {std::pair{a, Eigen::Vector2f(0, 0)}, std::pair{b, Eigen::Vector2f(width, 0)},
+        std::pair{c, Eigen::Vector2f(width, height)}, std::pair{d, Eigen::Vector2f(0, height)}}) {
+    mesh->vertices.push_back(vertex);
+    mesh->texcoords.push_back(uv);
+  }
+  mesh->triangles.push_back({base, base + 1, base + 2});
+  mesh->triangles.push_back({base, base + 2, base + 3});
+}
+
+Eigen::Vector3f RandomColour(std::mt19937_64* random, double lightness_low, double lightness_high,
+                             double saturation) {
+  const double lightness = Uniform(random, lightness_low, lightness_high);
+  Eigen::Vector3f colour;
+  for (int c = 0; c < 3; ++c) {
+    colour[c] = static_cast<float>(
+        std::clamp(lightness * (1 + saturation * Uniform(random, -1, 1)), 0.0, 1.0));
+  }
+  for (int c = 0; c < 3; ++c) colour[c] = SrgbToLinear(colour[c]);
+  return colour;
+}
+
+struct Placement {
+  size_t model = 0;
+  double scale = 1;
+  double yaw_deg = 0;
+  Eigen::Vector3d position = Eigen::Vector3d::Zero();
+};
+
+TriangleMesh Transformed(const ModelAsset& asset, const Placement& placement) {
+  TriangleMesh mesh = asset.mesh;
+  const Eigen::Matrix3f rotation =
+      Eigen::AngleAxisf(static_cast<float>(placement.yaw_deg * kDegrees), Eigen::Vector3f::UnitY())
+          .toRotationMatrix();
+  for (Eigen::Vector3f& vertex : mesh.vertices) {
+    vertex = static_cast<float>(placement.scale) * (rotation * vertex) +
+             placement.position.cast<float>();
+  }
+  return mesh;
+}
+
+// Turns `camera` (about its centre) so that the world origin, now on its
+// axis, shows at pixel offset (dx, dy) from the image centre.
+CameraFrame AimOffCentre(const CameraFrame& camera, double dx, double dy, double focal) {
+  const Eigen::Vector3d through_pixel =
+      (camera.forward + (dx / focal) * camera.right - (dy / focal) * camera.up).normalized();
+  const Eigen::Quaterniond turn = Eigen::Quaterniond::FromTwoVectors(through_pixel, camera.forward);
+  CameraFrame turned = camera;
+  turned.forward = (turn * camera.forward).normalized();
+  turned.right = (turn * camera.right).normalized();
+  turned.up = (turn * camera.up).normalized();
+  return turned;
+}
+
+// Projected box of `mesh` in pixels: (x0, y0, x1, y1); vertices behind the
+// camera are skipped.
+std::array<double, 4> ProjectedBox(const TriangleMesh& mesh, const CameraFrame& camera,
+                                   const Intrinsics& intrinsics) {
+  std::array<double, 4> box = {1e18, 1e18, -1e18, -1e18};
+  for (const Eigen::Vector3f& vertex : mesh.vertices) {
+    const Eigen::Vector3d p = vertex.cast<double>() - camera.position;
+    const double z = p.dot(camera.forward);
+    if (z <= 1e-6) continue;
+    const double u = intrinsics.cx + intrinsics.fx * p.dot(camera.right) / z;
+    const double v = intrinsics.cy - intrinsics.fy * p.dot(camera.up) / z;
+    box = {std::min(box[0], u), std::min(box[1], v), std::max(box[2], u), std::max(box[3], v)};
+  }
+  return box;
+}
+
+// ---- Output -------------------------------------------------------------------
+
+cv::Mat3b ToSrgbBgr(const cv::Mat3f& linear, double exposure) {
+  cv::Mat3b out(linear.size());
+  for (int r = 0; r < linear.rows; ++r) {
+    for (int c = 0; c < linear.cols; ++c) {
+      const cv::Vec3f& p = linear(r, c);
+      for (int k = 0; k < 3; ++k) {
+        out(r, c)[2 - k] = cv::saturate_cast<uint8_t>(
+            255.0f * LinearToSrgb(static_cast<float>(p[k] * exposure)) + 0.5f);
+      }
+    }
+  }
+  return out;
+}
+
+double Percentile95Luminance(const cv::Mat3f& linear) {
+  std::vector<float> luminance;
+  luminance.reserve(linear.total());
+  for (const cv::Vec3f& p : cv::Mat_<cv::Vec3f>(linear)) {
+    luminance.push_back(0.2126f * p[0] + 0.7152f * p[1] + 0.0722f * p[2]);
+  }
+  const size_t k = luminance.size() * 95 / 100;
+  std::nth_element(luminance.begin(), luminance.begin() + static_cast<std::ptrdiff_t>(k),
+                   luminance.end());
+  return std::max(1e-4f, luminance[k]);
+}
+
+struct ImagePaths {
+  std::string image, mask, amodal, predicted, normal, reshading, depth;
+};
+
+ImagePaths PathsFor(const std::string& category, int64_t index) {
+  const std::string name = absl::StrFormat("%06d", index);
+  const std::string tail = absl::StrCat("/", category, "/", name);
+  return {"img" + tail + ".jpg",       "mask" + tail + ".png",   "amodal" + tail + ".png",
+          "predicted" + tail + ".png", "normal" + tail + ".png", "reshading" + tail + ".png",
+          "depth" + tail + ".png"};
+}
+
+Json MatrixJson(const Eigen::Matrix3d& m) {
+  return Json::array({Json::array({m(0, 0), m(0, 1), m(0, 2)}),
+                      Json::array({m(1, 0), m(1, 1), m(1, 2)}),
+                      Json::array({m(2, 0), m(2, 1), m(2, 2)})});
+}
+
+absl::Status WriteObj(const TriangleMesh& mesh, const std::string& path) {
+  std::string text = "# Normalized to the unit bounding sphere in the Pix3D frame (dmask synth)\n";
+  text.reserve(mesh.vertices.size() * 40 + mesh.triangles.size() * 30);
+  for (const Eigen::Vector3f& v : mesh.vertices) {
+    absl::StrAppendFormat(&text, "v %.6f %.6f %.6f\n", v.x(), v.y(), v.z());
+  }
+  for (const auto& t : mesh.triangles) {
+    absl::StrAppend(&text, "f ", t[0] + 1, " ", t[1] + 1, " ", t[2] + 1, "\n");
+  }
+  return WriteFileAtomically(path, text);
+}
+
+// ---- The engine -----------------------------------------------------------------
+
+class Engine {
+ public:
+  Engine(const SynthOptions& options, const CameraPrior* prior)
+      : options_(options), prior_(prior) {}
+
+  absl::Status Prepare(SynthSummary* summary);
+  // Renders image `index` and writes its files; returns its record.
+  absl::StatusOr<Json> Make(int64_t index);
+  const std::vector<EligibleModel>& models() const { return models_; }
+  std::vector<std::string> UnusableModels();
+  bool IsTestModel(const std::string& dataset_path) const {
+    return test_models_.count(dataset_path) > 0;
+  }
+
+ private:
+  absl::StatusOr<Json> Attempt(int64_t index, std::mt19937_64* random, bool* retry);
+  absl::Status EnsureModelFile(size_t model, const ModelAsset& asset);
+  size_t PickModel(const std::string& category, std::mt19937_64* random) const;
+
+  const SynthOptions& options_;
+  const CameraPrior* prior_;
+  std::vector<std::unique_ptr<Library>> libraries_;
+  std::vector<EligibleModel> models_;
+  std::map<std::string, std::vector<size_t>> by_category_;
+  std::vector<std::string> categories_;  // those with models, wanted
+  std::set<std::string> test_models_;    // dataset paths held out in S2
+  std::unique_ptr<AssetCache> assets_;
+  std::vector<std::shared_ptr<const cv::Mat3f>> room_textures_;
+  std::mutex model_files_mutex_;
+  std::set<size_t> model_files_written_;
+  std::mutex unusable_mutex_;
+  std::map<size_t, std::string> unusable_;
+};
+
+absl::Status Engine::Prepare(SynthSummary* summary) {
+  LibraryOptions library_options = options_.library;
+  library_options.import.appearance = true;
+  std::set<std::string> folders;
+  for (const std::string& path : options_.libraries) {
+    DMASK_ASSIGN_OR_RETURN(std::unique_ptr<Library> library, Library::Open(path, library_options));
+    for (const ModelSource& source : library->models()) {
+      if (!IsPix3dCategory(source.category)) continue;
+      EligibleModel model;
+      model.library = library.get();
+      model.source = source;
+      std::string folder = FolderName(source.id);
+      for (int k = 2; !folders.insert(source.category + "/" + folder).second; ++k) {
+        folder = absl::StrCat(FolderName(source.id), "_", k);
+      }
+      model.dataset_path = absl::StrCat("model/", source.category, "/", folder, "/model.obj");
+      models_.push_back(std::move(model));
+    }
+    libraries_.push_back(std::move(library));
+  }
+  for (size_t i = 0; i < models_.size(); ++i) {
+    const std::string& category = models_[i].source.category;
+    if (options_.categories.empty() ||
+        std::count(options_.categories.begin(), options_.categories.end(), category) > 0) {
+      by_category_[category].push_back(i);
+    }
+  }
+  if (by_category_.empty()) {
+    std::string libraries;
+    for (const std::string& path : options_.libraries) {
+      absl::StrAppend(&libraries, libraries.empty() ? "" : ", ", path);
+    }
+    return absl::InvalidArgumentError(
+        absl::StrCat("the libraries (", libraries, ") hold no model of ",
+                     options_.categories.empty() ? std::string("a Pix3D category")
+                                                 : absl::StrCat("the categories asked for")));
+  }
+  for (const auto& [category, members] : by_category_) categories_.push_back(category);
+  // S2: per category, the models with the lowest seeded hashes are held out
+  // (at least one on each side when there are two or more).
+  for (const auto& [category, members] : by_category_) {
+    std::vector<std::pair<uint64_t, std::string>> ranked;
+    for (const size_t m : members) {
+      const std::string& id = models_[m].source.id;
+      ranked.emplace_back(Mix(options_.seed, Checksum64(id.data(), id.size())),
+                          models_[m].dataset_path);
+    }
+    std::sort(ranked.begin(), ranked.end());
+    size_t held_out = static_cast<size_t>(std::lround(options_.test_models * ranked.size()));
+    if (ranked.size() >= 2) held_out = std::clamp<size_t>(held_out, 1, ranked.size() - 1);
+    for (size_t k = 0; k < held_out && k < ranked.size(); ++k)
+      test_models_.insert(ranked[k].second);
+  }
+  summary->models = static_cast<int64_t>(models_.size());
+  assets_ = std::make_unique<AssetCache>(&models_);
+  // Room textures: those of a few models fixed by the seed, loaded up front
+  // so that every image draws from the same pool.
+  std::mt19937_64 random(Mix(options_.seed, 0x7E87u));
+  for (int k = 0; k < 6 && !models_.empty(); ++k) {
+    const size_t m = std::uniform_int_distribution<size_t>(0, models_.size() - 1)(random);
+    absl::StatusOr<const ModelAsset*> asset = assets_->Get(m);
+    if (!asset.ok()) continue;
+    for (const auto& texture : (*asset)->textures) room_textures_.push_back(texture);
+  }
+  return absl::OkStatus();
+}
+
+std::vector<std::string> Engine::UnusableModels() {
+  std::lock_guard<std::mutex> lock(unusable_mutex_);
+  std::vector<std::string> out;
+  for (const auto& [model, reason] : unusable_) out.push_back(reason);
+  return out;
+}
+
+size_t Engine::PickModel(const std::string& category, std::mt19937_64* random) const {
+  const std::vector<size_t>& members = by_category_.at(category);
+  return members[std::uniform_int_distribution<size_t>(0, members.size() - 1)(*random)];
+}
+
+absl::Status Engine::EnsureModelFile(size_t model, const ModelAsset& asset) {
+  std::lock_guard<std::mutex> lock(model_files_mutex_);
+  if (model_files_written_.count(model) > 0) return absl::OkStatus();
+  const std::string path = options_.out + "/" + models_[model].dataset_path;
+  DMASK_RETURN_IF_ERROR(MakeDirectories(path.substr(0, path.rfind('/'))));
+  DMASK_RETURN_IF_ERROR(WriteObj(asset.mesh, path));
+  model_files_written_.insert(model);
+  return absl::OkStatus();
+}
+
+absl::StatusOr<Json> Engine::Make(int64_t index) {
+  std::mt19937_64 random(Mix(options_.seed, static_cast<uint64_t>(index) + 1));
+  for (int attempt = 0; attempt < kMaxAttempts; ++attempt) {
+    bool retry = false;
+    absl::StatusOr<Json> record = Attempt(index, &random, &retry);
+    if (!record.ok() || !retry) return record;
+  }
+  return absl::InternalError(absl::StrCat("image ", index, ": no usable scene in ", kMaxAttempts,
+                                          " attempts (the target was always hidden)"));
+}
+
+absl::StatusOr<Json> Engine::Attempt(int64_t index, std::mt19937_64* random, bool* retry) {
+  const SynthDomain& domain = options_.domain;
+  DMASK_ASSIGN_OR_RETURN(CameraDraw draw, prior_->Draw(categories_, options_.uniform_pose, random));
+  const size_t target_index = PickModel(draw.category, random);
+  absl::StatusOr<const ModelAsset*> target_asset = assets_->Get(target_index);
+  if (!target_asset.ok()) {
+    std::lock_guard<std::mutex> lock(unusable_mutex_);
+    unusable_[target_index] = std::string(target_asset.status().message());
+    *retry = true;
+    return Json();
+  }
+  const ModelAsset& target = **target_asset;
+  const EligibleModel& target_model = models_[target_index];
+  const double floor_y = target.min_y - 1e-3;
+
+  // Camera: the prior's angles, a focal length from its field of view, a
+  // distance at which the target fills the prior's share of the image.
+  const int size = options_.image_size;
+  const double focal = 0.5 * size / std::tan(0.5 * draw.fov_deg * kDegrees);
+  const Intrinsics intrinsics = IntrinsicsFromPix3d(focal, 0.5 * size, 0.5 * size, size, size);
+  const double elevation = std::clamp(draw.elevation_deg * domain.elevation_scale, -10.0, 89.0);
+  const double fill = std::clamp(draw.fill * domain.fill_scale, 0.08, 1.0);
+  double distance = 1.0 / std::sin(std::atan(fill * std::tan(0.5 * draw.fov_deg * kDegrees)));
+  CameraFrame camera;
+  for (int refine = 0; refine < 2; ++refine) {
+    camera = CameraFrame::Spec(draw.azimuth_deg, elevation, distance, draw.inplane_deg);
+    const auto box = ProjectedBox(target.mesh, camera, intrinsics);
+    const double side = std::max(box[2] - box[0], box[3] - box[1]) / size;
+    if (side > 0) distance = std::max(1.05, distance * side / fill);
+  }
+  camera = CameraFrame::Spec(draw.azimuth_deg, elevation, distance, draw.inplane_deg);
+  if (camera.position.y() < floor_y + 0.05) {
+    *retry = true;  // under the floor
+    return Json();
+  }
+  // Aim: a little off centre always; far enough for the border to cut the
+  // target sometimes.
+  const double reach = Chance(random, domain.truncation) ? Uniform(random, 0.3, 0.55) : 0.06;
+  const double aim_angle = Uniform(random, 0, 2 * M_PI);
+  camera = AimOffCentre(camera, reach * size * std::cos(aim_angle),
+                        reach * size * std::sin(aim_angle), focal);
+
+  // Room around target and camera, in target radii (real sizes when known).
+  const double to_radii = target.radius_cm > 0 ? 1.0 / target.radius_cm : 1.0 / 60.0;
+  const double camera_reach = std::hypot(camera.position.x(), camera.position.z());
+  const double half =
+      std::max(camera_reach + Uniform(random, 0.5, 1.5),
+               std::max(target.footprint_radius + 1.0, Uniform(random, 180, 350) * to_radii));
+  const double ceiling =
+      std::max(camera.position.y() + 0.5, floor_y + Uniform(random, 240, 300) * to_radii);
+  const Eigen::Vector2d room_shift(Uniform(random, -0.3, 0.3) * half,
+                                   Uniform(random, -0.3, 0.3) * half);
+  const float x0 = static_cast<float>(room_shift.x() - half - 0.0),
+              x1 = static_cast<float>(room_shift.x() + half);
+  const float z0 = static_cast<float>(room_shift.y() - half),
+              z1 = static_cast<float>(room_shift.y() + half);
+  // Keep the camera inside.
+  const float cx = static_cast<float>(camera.position.x()),
+              cz = static_cast<float>(camera.position.z());
+  const float lx0 = std::min(x0, cx - 0.3f), lx1 = std::max(x1, cx + 0.3f);
+  const float lz0 = std::min(z0, cz - 0.3f), lz1 = std::max(z1, cz + 0.3f);
+  const float fy = static_cast<float>(floor_y), cy = static_cast<float>(ceiling);
+  std::vector<SceneMesh> meshes;
+  auto surface = [&](bool textured, double lightness_low, double lightness_high, float tile) {
+    SceneMesh mesh;
+    mesh.label = kRoomLabel;
+    SceneMaterial material;
+    material.albedo = RandomColour(random, lightness_low, lightness_high, 0.15);
+    if (textured && !room_textures_.empty()) {
+      material.texture = room_textures_[std::uniform_int_distribution<size_t>(
+          0, room_textures_.size() - 1)(*random)];
+      material.albedo = Eigen::Vector3f::Constant(static_cast<float>(Uniform(random, 0.7, 1.0)));
+    }
+    material.texture_scale = 1.0f;
+    mesh.materials.push_back(material);
+    (void)tile;
+    return mesh;
+  };
+  const float floor_tile = static_cast<float>(Uniform(random, 60, 140) * to_radii);
+  SceneMesh floor = surface(Chance(random, 0.8), 0.3, 0.7, floor_tile);
+  AddQuad({lx0, fy, lz0}, {lx1, fy, lz0}, {lx1, fy, lz1}, {lx0, fy, lz1}, floor_tile, &floor.mesh);
+  meshes.push_back(std::move(floor));
+  const bool textured_walls = Chance(random, domain.textured_walls);
+  SceneMesh walls =
+      surface(textured_walls, domain.wall_lightness_low, domain.wall_lightness_high, 0);
+  const float wall_tile = static_cast<float>(Uniform(random, 80, 200) * to_radii);
+  AddQuad({lx0, fy, lz1}, {lx1, fy, lz1}, {lx1, cy, lz1}, {lx0, cy, lz1}, wall_tile, &walls.mesh);
+  AddQuad({lx1, fy, lz0}, {lx0, fy, lz0}, {lx0, cy, lz0}, {lx1, cy, lz0}, wall_tile, &walls.mesh);
+  AddQuad({lx0, fy, lz0}, {lx0, fy, lz1}, {lx0, cy, lz1}, {lx0, cy, lz0}, wall_tile, &walls.mesh);
+  AddQuad({lx1, fy, lz1}, {lx1, fy, lz0}, {lx1, cy, lz0}, {lx1, cy, lz1}, wall_tile, &walls.mesh);
+  meshes.push_back(std::move(walls));
+  SceneMesh top = surface(false, 0.85, 0.97, 0);
+  AddQuad({lx0, cy, lz0}, {lx1, cy, lz0}, {lx1, cy, lz1}, {lx0, cy, lz1}, 1.0f, &top.mesh);
+  meshes.push_back(std::move(top));
+
+  SceneMesh target_mesh;
+  target_mesh.mesh = target.mesh;
+  target_mesh.materials = target.materials;
+  target_mesh.label = kTargetLabel;
+  meshes.push_back(std::move(target_mesh));
+
+  // Other furniture on the floor, not overlapping the target or the camera.
+  const int occluder_count =
+      std::uniform_int_distribution<int>(domain.min_occluders, domain.max_occluders)(*random);
+  Json occluder_ids = Json::array();
+  std::vector<std::pair<Eigen::Vector2d, double>> footprints = {
+      {Eigen::Vector2d::Zero(), target.footprint_radius}};
+  for (int k = 0; k < occluder_count; ++k) {
+    const size_t other = std::uniform_int_distribution<size_t>(0, models_.size() - 1)(*random);
+    if (other == target_index) continue;
+    absl::StatusOr<const ModelAsset*> other_asset = assets_->Get(other);
+    if (!other_asset.ok()) continue;
+    const ModelAsset& asset = **other_asset;
+    Placement placement;
+    placement.model = other;
+    placement.scale = target.radius_cm > 0 && asset.radius_cm > 0
+                          ? std::clamp(asset.radius_cm / target.radius_cm, 0.3, 3.0)
+                          : Uniform(random, 0.5, 1.5);
+    placement.yaw_deg = Uniform(random, 0, 360);
+    const double radius = asset.footprint_radius * placement.scale;
+    const Eigen::Vector2d camera_xz(camera.position.x(), camera.position.z());
+    bool placed = false;
+    for (int tries = 0; tries < 10 && !placed; ++tries) {
+      Eigen::Vector2d centre;
+      if (Chance(random, domain.occluder_in_front)) {
+        // Somewhere on the way to the camera, off the line a little.
+        const double along = Uniform(random, 0.3, 0.75);
+        const Eigen::Vector2d side(-camera_xz.y(), camera_xz.x());
+        centre = along * camera_xz +
+                 Uniform(random, -0.8, 0.8) * target.footprint_radius * side.normalized();
+      } else {
+        const double angle = Uniform(random, 0, 2 * M_PI);
+        const double reach_out = target.footprint_radius + radius + Uniform(random, 0.1, 1.5);
+        centre = reach_out * Eigen::Vector2d(std::cos(angle), std::sin(angle));
+      }
+      bool clear = (centre - camera_xz).norm() > radius + 0.3;
+      for (const auto& [other_centre, other_radius] : footprints) {
+        clear = clear && (centre - other_centre).norm() > radius + other_radius;
+      }
+      clear = clear && centre.x() - radius > lx0 && centre.x() + radius < lx1 &&
+              centre.y() - radius > lz0 && centre.y() + radius < lz1;
+      if (!clear) continue;
+      placement.position =
+          Eigen::Vector3d(centre.x(), floor_y + 1e-3 - placement.scale * asset.min_y, centre.y());
+      footprints.emplace_back(centre, radius);
+      placed = true;
+    }
+    if (!placed) continue;
+    SceneMesh mesh;
+    mesh.mesh = Transformed(asset, placement);
+    mesh.materials = asset.materials;
+    mesh.label = static_cast<uint8_t>(kFirstOccluderLabel + occluder_ids.size());
+    meshes.push_back(std::move(mesh));
+    occluder_ids.push_back(models_[other].source.id);
+  }
+
+  // Lights: ambient and 1..max point lights high in the room.
+  std::vector<PointLight> lights;
+  const int light_count = std::uniform_int_distribution<int>(1, domain.max_lights)(*random);
+  for (int k = 0; k < light_count; ++k) {
+    PointLight light;
+    const double angle = Uniform(random, 0, 2 * M_PI),
+                 reach_out = Uniform(random, 0.2, 0.85) * half;
+    light.position = Eigen::Vector3d(room_shift.x() + reach_out * std::cos(angle),
+                                     floor_y + Uniform(random, 0.6, 0.95) * (ceiling - floor_y),
+                                     room_shift.y() + reach_out * std::sin(angle));
+    const double warmth = Uniform(random, 0, 1);
+    const Eigen::Vector3f warm(1.0f, 0.82f, 0.62f), cool(0.78f, 0.88f, 1.0f);
+    light.colour = static_cast<float>(Uniform(random, 0.6, 1.2) / light_count) *
+                   (static_cast<float>(warmth) * warm + static_cast<float>(1 - warmth) * cool);
+    lights.push_back(light);
+  }
+  ShadingOptions shading;
+  shading.supersampling = options_.supersampling;
+  shading.ambient = static_cast<float>(Uniform(random, domain.ambient_low, domain.ambient_high)) *
+                    Eigen::Vector3f(static_cast<float>(Uniform(random, 0.9, 1.0)), 1.0f,
+                                    static_cast<float>(Uniform(random, 0.9, 1.1)));
+  DMASK_ASSIGN_OR_RETURN(std::unique_ptr<SceneRenderer> renderer,
+                         SceneRenderer::Create(std::move(meshes)));
+  DMASK_ASSIGN_OR_RETURN(ShadedImages shaded,
+                         renderer->Render(camera, intrinsics, lights, shading));
+  DMASK_ASSIGN_OR_RETURN(RenderedImages amodal_render,
+                         target.caster->Render(camera, intrinsics, /*depth_and_normals=*/false));
+  const cv::Mat1b visible = shaded.labels == kTargetLabel;
+  const cv::Mat1b& amodal = amodal_render.silhouette;
+  const int visible_pixels = cv::countNonZero(visible);
+  const int amodal_pixels = cv::countNonZero(amodal);
+  if (visible_pixels < 0.005 * size * size || visible_pixels < 0.25 * amodal_pixels) {
+    *retry = true;
+    return Json();
+  }
+
+  // Camera effects, then the photograph.
+  const double exposure = Uniform(random, domain.exposure_low, domain.exposure_high) /
+                          Percentile95Luminance(shaded.colour);
+  cv::Mat3b photo = ToSrgbBgr(shaded.colour, exposure);
+  if (Chance(random, domain.blur)) {
+    cv::GaussianBlur(photo, photo, cv::Size(0, 0), Uniform(random, 0.4, 1.2));
+  }
+  const double noise_sigma = Uniform(random, 0, domain.noise_max) * 255;
+  if (noise_sigma > 0.01) {
+    cv::Mat noise(photo.size(), CV_32FC3);
+    cv::RNG noise_random(static_cast<uint64_t>((*random)()));
+    noise_random.fill(noise, cv::RNG::NORMAL, 0, noise_sigma);
+    cv::Mat noisy;
+    photo.convertTo(noisy, CV_32FC3);
+    noisy += noise;
+    noisy.convertTo(photo, CV_8UC3);
+  }
+  const int quality = std::uniform_int_distribution<int>(domain.jpeg_quality_low,
+                                                         domain.jpeg_quality_high)(*random);
+  // The predicted mask.
+  const double level_draw = Uniform(random, 0, 1);
+  const std::vector<MaskDegradation>& levels = PredictedMaskLevels();
+  const MaskDegradation& level =
+      level_draw < domain.predicted_light
+          ? levels[0]
+          : (level_draw < domain.predicted_light + domain.predicted_medium ? levels[1] : levels[2]);
+  std::mt19937 mask_random(static_cast<uint32_t>((*random)()));
+  cv::Mat1b predicted = DegradeMask(visible, level, &mask_random);
+
+  // Proxy-task targets.
+  cv::Mat3b normals(size, size), reshading_bgr;
+  cv::Mat1b reshading(size, size);
+  cv::Mat1w depth(size, size);
+  for (int r = 0; r < size; ++r) {
+    for (int c = 0; c < size; ++c) {
+      const cv::Vec3f n = shaded.normals(r, c);
+      const bool hit = shaded.labels(r, c) != ShadedImages::kNoHit;
+      for (int k = 0; k < 3; ++k) {
+        normals(r, c)[2 - k] =
+            hit ? cv::saturate_cast<uint8_t>(127.5f * (n[k] + 1.0f)) : uint8_t{0};
+      }
+      reshading(r, c) = cv::saturate_cast<uint8_t>(255.0f * shaded.reshading(r, c));
+      depth(r, c) = cv::saturate_cast<uint16_t>(shaded.depth(r, c) / kDepthScale + 0.5);
+    }
+  }
+
+  // Labels from the camera as built.
+  const Extrinsics extrinsics = ExtrinsicsFromCamera(camera);
+  const ViewAngles angles = AnglesFromExtrinsics(extrinsics.rotation, extrinsics.translation);
+  const cv::Rect box = cv::boundingRect(visible);
+  const auto projected = ProjectedBox(target.mesh, camera, intrinsics);
+  const bool truncated =
+      projected[0] < 0 || projected[1] < 0 || projected[2] > size || projected[3] > size;
+  const double hidden =
+      amodal_pixels > 0 ? 1.0 - static_cast<double>(visible_pixels) / amodal_pixels : 0;
+  const ImagePaths paths = PathsFor(target_model.source.category, index);
+  for (const std::string* path : {&paths.image, &paths.mask, &paths.amodal, &paths.predicted,
+                                  &paths.normal, &paths.reshading, &paths.depth}) {
+    const std::string full = options_.out + "/" + *path;
+    DMASK_RETURN_IF_ERROR(MakeDirectories(full.substr(0, full.rfind('/'))));
+  }
+  const std::string& out = options_.out;
+  DMASK_RETURN_IF_ERROR(
+      WriteImage(out + "/" + paths.image, photo, {cv::IMWRITE_JPEG_QUALITY, quality}));
+  DMASK_RETURN_IF_ERROR(WriteImage(out + "/" + paths.mask, visible));
+  DMASK_RETURN_IF_ERROR(WriteImage(out + "/" + paths.amodal, amodal));
+  DMASK_RETURN_IF_ERROR(WriteImage(out + "/" + paths.predicted, predicted));
+  DMASK_RETURN_IF_ERROR(WriteImage(out + "/" + paths.normal, normals));
+  DMASK_RETURN_IF_ERROR(WriteImage(out + "/" + paths.reshading, reshading));
+  DMASK_RETURN_IF_ERROR(WriteImage(out + "/" + paths.depth, depth));
+  DMASK_RETURN_IF_ERROR(EnsureModelFile(target_index, target));
+
+  const Eigen::Vector3d centre = camera.position;
+  Json record = {
+      {"index", index},
+      {"img", paths.image},
+      {"mask", paths.mask},
+      {"model", target_model.dataset_path},
+      {"category", target_model.source.category},
+      {"img_size", {size, size}},
+      {"focal_length", FocalPixelsToMm(focal, size, size)},
+      {"K", {focal, intrinsics.cx, intrinsics.cy}},
+      {"bbox", {box.x, box.y, box.x + box.width, box.y + box.height}},
+      {"rot_mat", MatrixJson(extrinsics.rotation)},
+      {"trans_mat",
+       {extrinsics.translation.x(), extrinsics.translation.y(), extrinsics.translation.z()}},
+      {"cam_position", {centre.x(), centre.y(), centre.z()}},
+      {"inplane_rotation", angles.inplane_deg * kDegrees},
+      {"truncated", truncated},
+      {"occluded", hidden > 0.2},
+      {"slightly_occluded", hidden > 0.02 && hidden <= 0.2},
+      {"azimuth", angles.azimuth_deg},
+      {"elevation", angles.elevation_deg},
+      {"inplane", angles.inplane_deg},
+      {"amodal_mask", paths.amodal},
+      {"predicted_mask", paths.predicted},
+      {"predicted_mask_level", level.name},
+      {"normal", paths.normal},
+      {"reshading", paths.reshading},
+      {"depth", paths.depth},
+      {"depth_scale", kDepthScale},
+      {"visible_fraction", 1.0 - hidden},
+      {"occluders", occluder_ids},
+      {"source_model", target_model.source.id},
+      {"domain", domain.name},
+  };
+  return record;
+}
+
+// ---- Journal and final files ------------------------------------------------------
+
+// Reads the journal's complete records; a torn last line (a kill mid-write)
+// is cut off so appends continue cleanly.
+absl::StatusOr<std::map<int64_t, Json>> ReadJournal(const std::string& path) {
+  std::map<int64_t, Json> records;
+  std::ifstream in(path, std::ios::binary);
+  if (!in) return records;
+  std::string line;
+  int64_t good_bytes = 0, offset = 0;
+  while (std::getline(in, line)) {
+    const bool complete = !in.eof();
+    offset += static_cast<int64_t>(line.size()) + 1;
+    if (!complete) break;
+    Json record = Json::parse(line, nullptr, /*allow_exceptions=*/false);
+    if (record.is_discarded() || !record.contains("index")) break;
+    records[record["index"].get<int64_t>()] = std::move(record);
+    good_bytes = offset;
+  }
+  in.close();
+  if (::truncate(path.c_str(), good_bytes) != 0) {
+    return absl::InternalError(absl::StrCat("cannot trim the journal '", path, "'"));
+  }
+  return records;
+}
+
+// Whether every file a record names is there (a journaled image whose files
+// were deleted is made again).
+bool FilesPresent(const std::string& root, const Json& record) {
+  for (const char* field :
+       {"img", "mask", "amodal_mask", "predicted_mask", "normal", "reshading", "depth", "model"}) {
+    if (!FileExists(root + "/" + record[field].get<std::string>())) return false;
+  }
+  return true;
+}
+
+Json SplitJson(const std::vector<const Json*>& records) {
+  Json images = Json::array(), annotations = Json::array(), categories = Json::array();
+  const std::vector<std::string>& names = Pix3dCategories();
+  std::map<std::string, int> category_ids;
+  for (size_t i = 0; i < names.size(); ++i) {
+    category_ids[names[i]] = static_cast<int>(i) + 1;
+    categories.push_back({{"id", i + 1}, {"name", names[i]}});
+  }
+  int id = 0;
+  for (const Json* record : records) {
+    ++id;
+    const Json& size = (*record)["img_size"];
+    images.push_back(
+        {{"id", id}, {"file_name", (*record)["img"]}, {"width", size[0]}, {"height", size[1]}});
+    const Json& box = (*record)["bbox"];
+    const double width = box[2].get<double>() - box[0].get<double>();
+    const double height = box[3].get<double>() - box[1].get<double>();
+    annotations.push_back({{"id", id},
+                           {"image_id", id},
+                           {"category_id", category_ids.at((*record)["category"])},
+                           {"bbox", {box[0], box[1], width, height}},
+                           {"area", width * height},
+                           {"iscrowd", 0},
+                           {"segmentation", (*record)["mask"]},
+                           {"model", (*record)["model"]},
+                           {"K", (*record)["K"]},
+                           {"rot_mat", (*record)["rot_mat"]},
+                           {"trans_mat", (*record)["trans_mat"]}});
+  }
+  return {{"info", {{"description", "dmask synth split"}}},
+          {"licenses", Json::array()},
+          {"images", images},
+          {"annotations", annotations},
+          {"categories", categories}};
+}
+
+}  // namespace
+
+absl::StatusOr<SynthDomain> SynthDomain::Preset(const std::string& name) {
+  SynthDomain domain;
+  if (name == "pix3d") return domain;
+  if (name == "active-vision") {
+    // A robot's view of cluttered homes: low cameras farther away, darker and
+    // harsher light (one strong lamp), more and closer clutter, more cut by
+    // the border, noisier and softer pictures, worse masks.
+    domain.name = name;
+    domain.min_occluders = 1;
+    domain.max_occluders = 3;
+    domain.occluder_in_front = 0.75;
+    domain.truncation = 0.35;
+    domain.textured_walls = 0.7;
+    domain.wall_lightness_low = 0.25;
+    domain.wall_lightness_high = 0.7;
+    domain.max_lights = 1;
+    domain.ambient_low = 0.03;
+    domain.ambient_high = 0.1;
+    domain.exposure_low = 0.45;
+    domain.exposure_high = 0.75;
+    domain.elevation_scale = 0.5;
+    domain.fill_scale = 0.65;
+    domain.blur = 0.6;
+    domain.noise_max = 0.05;
+    domain.jpeg_quality_low = 55;
+    domain.jpeg_quality_high = 85;
+    domain.predicted_light = 0.2;
+    domain.predicted_medium = 0.4;
+    return domain;
+  }
+  return absl::InvalidArgumentError(
+      absl::StrCat("domain: unknown '", name, "'; the presets are pix3d, active-vision"));
+}
+
+absl::Status SynthDomain::Check() const {
+  auto probability = [](double p) { return p >= 0 && p <= 1; };
+  if (min_occluders < 0 || max_occluders > 8 || min_occluders > max_occluders) {
+    return absl::InvalidArgumentError("domain: occluders must satisfy 0 <= min <= max <= 8");
+  }
+  if (!probability(occluder_in_front) || !probability(truncation) || !probability(textured_walls) ||
+      !probability(blur) || !probability(predicted_light) || !probability(predicted_medium) ||
+      predicted_light + predicted_medium > 1) {
+    return absl::InvalidArgumentError("domain: chances must lie in [0, 1]");
+  }
+  if (max_lights < 1 || max_lights > 8) {
+    return absl::InvalidArgumentError("domain: max_lights must be in 1..8");
+  }
+  if (!(ambient_low >= 0 && ambient_low <= ambient_high) ||
+      !(exposure_low > 0 && exposure_low <= exposure_high) ||
+      !(wall_lightness_low >= 0 && wall_lightness_low <= wall_lightness_high &&
+        wall_lightness_high <= 1)) {
+    return absl::InvalidArgumentError("domain: a range has low above high or is out of bounds");
+  }
+  if (!(elevation_scale >= 0) || !(fill_scale > 0) || !(noise_max >= 0 && noise_max < 1)) {
+    return absl::InvalidArgumentError("domain: elevation_scale, fill_scale or noise_max is bad");
+  }
+  if (jpeg_quality_low < 1 || jpeg_quality_high > 100 || jpeg_quality_low > jpeg_quality_high) {
+    return absl::InvalidArgumentError(
+        "domain: JPEG qualities must satisfy 1 <= low <= high <= 100");
+  }
+  return absl::OkStatus();
+}
+
+Json SynthDomain::ToJson() const {
+  return {{"name", name},
+          {"occluders", {min_occluders, max_occluders}},
+          {"occluder_in_front", occluder_in_front},
+          {"truncation", truncation},
+          {"textured_walls", textured_walls},
+          {"wall_lightness", {wall_lightness_low, wall_lightness_high}},
+          {"max_lights", max_lights},
+          {"ambient", {ambient_low, ambient_high}},
+          {"exposure", {exposure_low, exposure_high}},
+          {"elevation_scale", elevation_scale},
+          {"fill_scale", fill_scale},
+          {"blur", blur},
+          {"noise_max", noise_max},
+          {"jpeg_quality", {jpeg_quality_low, jpeg_quality_high}},
+          {"predicted_mask_levels",
+           {predicted_light, predicted_medium, 1 - predicted_light - predicted_medium}}};
+}
+
+absl::Status SynthOptions::Check() const {
+  if (libraries.empty()) return absl::InvalidArgumentError("synth needs at least one --library");
+  if (out.empty()) return absl::InvalidArgumentError("synth needs --out DIR");
+  if (images < 1 || images > 100'000'000) {
+    return absl::InvalidArgumentError(absl::StrCat("images must be in 1..1e8, got ", images));
+  }
+  if (image_size < 32 || image_size > 4096) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("image size must be in 32..4096, got ", image_size));
+  }
+  if (supersampling < 1 || supersampling > 8) {
+    return absl::InvalidArgumentError("supersampling must be in 1..8");
+  }
+  if (!(test_images >= 0 && test_images <= 1) || !(test_models >= 0 && test_models <= 1)) {
+    return absl::InvalidArgumentError("test shares must lie in [0, 1]");
+  }
+  for (const std::string& category : categories) {
+    if (!IsPix3dCategory(category)) {
+      return absl::InvalidArgumentError(
+          absl::StrCat("category: '", category, "' is not one of Pix3D's"));
+    }
+  }
+  return domain.Check();
+}
+
+Json SynthOptions::ToJson() const {
+  return {{"libraries", libraries},
+          {"images", images},
+          {"seed", seed},
+          {"image_size", image_size},
+          {"domain", domain.ToJson()},
+          {"categories", categories},
+          {"camera_prior", camera_prior.empty() ? "built-in" : camera_prior},
+          {"uniform_pose", uniform_pose},
+          {"supersampling", supersampling},
+          {"test_images", test_images},
+          {"test_models", test_models},
+          {"format", 1}};
+}
+
+absl::StatusOr<SynthSummary> RunSynth(const SynthOptions& options) {
+  DMASK_RETURN_IF_ERROR(options.Check());
+  const auto start = std::chrono::steady_clock::now();
+  CameraPrior custom_prior;
+  const CameraPrior* prior = &CameraPrior::BuiltIn();
+  if (!options.camera_prior.empty()) {
+    DMASK_ASSIGN_OR_RETURN(custom_prior, CameraPrior::Read(options.camera_prior));
+    prior = &custom_prior;
+  }
+  SynthSummary summary;
+  Engine engine(options, prior);
+  DMASK_RETURN_IF_ERROR(engine.Prepare(&summary));
+
+  // The options a folder was made with must match; a different seed or
+  // library in the same folder would mix two datasets.
+  DMASK_RETURN_IF_ERROR(MakeDirectories(options.out));
+  const std::string config_path = options.out + "/synth.json";
+  const Json config = options.ToJson();
+  if (FileExists(config_path)) {
+    DMASK_ASSIGN_OR_RETURN(const std::string text, ReadFile(config_path));
+    const Json existing = Json::parse(text, nullptr, /*allow_exceptions=*/false);
+    if (existing.is_discarded()) {
+      return absl::DataLossError(absl::StrCat(config_path, " is not valid JSON"));
+    }
+    for (const auto& [key, value] : config.items()) {
+      if (key == "images") continue;  // more images extend a dataset
+      if (!existing.contains(key) || existing[key] != value) {
+        return absl::FailedPreconditionError(
+            absl::StrCat(options.out, " holds a dataset made with other options ('", key, "' was ",
+                         existing.contains(key) ? existing[key].dump() : "absent", ", now ",
+                         value.dump(), "); use another --out or the same options"));
+      }
+    }
+  }
+  DMASK_RETURN_IF_ERROR(WriteFileAtomically(config_path, config.dump(2) + "\n"));
+
+  const std::string journal_path = options.out + "/journal.jsonl";
+  using Records = std::map<int64_t, Json>;
+  DMASK_ASSIGN_OR_RETURN(Records records, ReadJournal(journal_path));
+  std::vector<int64_t> missing;
+  for (int64_t i = 0; i < options.images; ++i) {
+    auto it = records.find(i);
+    if (it == records.end() || !FilesPresent(options.out, it->second)) missing.push_back(i);
+  }
+  const int journal = ::open(journal_path.c_str(), O_WRONLY | O_APPEND | O_CREAT | O_CLOEXEC, 0644);
+  if (journal < 0) {
+    return absl::InternalError(absl::StrCat("cannot open the journal '", journal_path, "'"));
+  }
+  std::mutex mutex;
+  absl::Status first_error;
+  std::atomic<bool> failed{false};
+  std::unique_ptr<ProgressBar> progress;
+  if (options.progress) {
+    progress = std::make_unique<ProgressBar>("synth", static_cast<int64_t>(missing.size()));
+  }
+  const int threads = options.jobs > 0 ? options.jobs : HardwareThreads();
+  ParallelFor(static_cast<int64_t>(missing.size()), threads, [&](int64_t k, int) {
+    if (failed.load()) return;
+    const int64_t index = missing[static_cast<size_t>(k)];
+    absl::StatusOr<Json> record = engine.Make(index);
+    std::lock_guard<std::mutex> lock(mutex);
+    if (!record.ok()) {
+      if (!failed.exchange(true)) first_error = record.status();
+      return;
+    }
+    const std::string line = record->dump() + "\n";
+    if (::write(journal, line.data(), line.size()) != static_cast<ssize_t>(line.size()) ||
+        ::fdatasync(journal) != 0) {
+      if (!failed.exchange(true)) {
+        first_error = absl::InternalError(absl::StrCat("cannot append to '", journal_path, "'"));
+      }
+      return;
+    }
+    records[index] = *std::move(record);
+    ++summary.rendered;
+    if (progress) progress->Advance();
+  });
+  progress.reset();
+  ::close(journal);
+  if (failed.load()) return first_error;
+
+  // The dataset's annotation files, from every record up to `images`.
+  std::vector<const Json*> all, s1_train, s1_test, s2_train, s2_test;
+  Json list = Json::array();
+  for (int64_t i = 0; i < options.images; ++i) {
+    const Json& record = records.at(i);
+    all.push_back(&record);
+    list.push_back(record);
+    ++summary.per_category[record["category"].get<std::string>()];
+    const bool test_image = static_cast<double>(Mix(options.seed ^ 0x5151u, i) >> 11) /
+                                static_cast<double>(uint64_t{1} << 53) <
+                            options.test_images;
+    (test_image ? s1_test : s1_train).push_back(&record);
+    (engine.IsTestModel(record["model"].get<std::string>()) ? s2_test : s2_train)
+        .push_back(&record);
+  }
+  DMASK_RETURN_IF_ERROR(WriteFileAtomically(options.out + "/pix3d.json", list.dump() + "\n"));
+  DMASK_RETURN_IF_ERROR(MakeDirectories(options.out + "/splits"));
+  const std::pair<const char*, const std::vector<const Json*>*> splits[] = {
+      {"pix3d_s1_train.json", &s1_train},
+      {"pix3d_s1_test.json", &s1_test},
+      {"pix3d_s2_train.json", &s2_train},
+      {"pix3d_s2_test.json", &s2_test}};
+  for (const auto& [name, members] : splits) {
+    DMASK_RETURN_IF_ERROR(
+        WriteFileAtomically(options.out + "/splits/" + name, SplitJson(*members).dump() + "\n"));
+  }
+  summary.images = options.images;
+  summary.unusable_models = engine.UnusableModels();
+  summary.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  return summary;
+}
+
+}  // namespace dmask
