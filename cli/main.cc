@@ -394,7 +394,9 @@ absl::Status RunSynthCommand(const Args& args) {
   DMASK_ASSIGN_OR_RETURN(const int64_t seed, args.GetInt("seed", 1, 0, 2147483647));
   options.seed = static_cast<uint64_t>(seed);
   DMASK_ASSIGN_OR_RETURN(options.image_size, args.GetInt("size", 256, 32, 4096));
-  DMASK_ASSIGN_OR_RETURN(options.domain, SynthDomain::Preset(args.Get("domain", "pix3d")));
+  absl::StatusOr<SynthDomain> domain = SynthDomain::Preset(args.Get("domain", "pix3d"));
+  if (!domain.ok()) return UsageError(domain.status().message());
+  options.domain = *std::move(domain);
   DMASK_ASSIGN_OR_RETURN(options.domain.max_occluders,
                          args.GetInt("max-occluders", options.domain.max_occluders, 0, 8));
   options.domain.min_occluders =

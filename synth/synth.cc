@@ -772,8 +772,11 @@ absl::StatusOr<std::map<int64_t, Json>> ReadJournal(const std::string& path) {
     offset += static_cast<int64_t>(line.size()) + 1;
     if (!complete) break;
     Json record = Json::parse(line, nullptr, /*allow_exceptions=*/false);
-    if (record.is_discarded() || !record.contains("index")) break;
-    records[record["index"].get<int64_t>()] = std::move(record);
+    if (record.is_discarded() || !record.contains("index") || !record["index"].is_number()) {
+      break;
+    }
+    const int64_t index = record["index"].get<int64_t>();
+    records[index] = std::move(record);
     good_bytes = offset;
   }
   in.close();

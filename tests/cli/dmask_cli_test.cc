@@ -23,7 +23,7 @@ int Dmask(const std::string& arguments, std::string* output) {
 TEST(DmaskCliTest, EverySubcommandHasHelp) {
   std::string output;
   for (const char* command :
-       {"render", "precompute", "verify", "info", "export", "merge", "sheet"}) {
+       {"render", "precompute", "verify", "info", "export", "merge", "sheet", "dataset", "synth"}) {
     EXPECT_EQ(Dmask(std::string(command) + " --help", &output), 0) << command;
     EXPECT_NE(output.find("usage: dmask " + std::string(command)), std::string::npos) << output;
   }
@@ -148,6 +148,53 @@ TEST(DmaskCliTest, PrecomputeInfoVerifyExportSheetMerge) {
       Dmask("merge --out " + dir / "m.dmask " + dir / "s0.dmask " + dir / "s1.dmask", &output), 0)
       << output;
   EXPECT_TRUE(*ReadFile(dir / "m.dmask") == *ReadFile(cache));
+}
+
+TEST(DmaskCliTest, DatasetStatsOfTheRealS1Split) {
+  const std::string path = "../shared/pix3d/pix3d_s1_test.json";
+  if (!FileExists(path)) GTEST_SKIP() << path << " not found";
+  TempDir dir;
+  std::string output;
+  ASSERT_EQ(Dmask("dataset stats " + path + " --json --plot " + dir / "plot.png", &output), 0)
+      << output;
+  const auto stats = nlohmann::json::parse(output);
+  EXPECT_EQ(stats["samples"], 2530);
+  EXPECT_EQ(stats["per_category"]["chair"], 1165);
+  EXPECT_GT(stats["front_fraction"].get<double>(), 0.5);
+  EXPECT_TRUE(FileExists(dir / "plot.png"));
+  ASSERT_EQ(Dmask("dataset stats " + path + " --category bed", &output), 0) << output;
+  EXPECT_NE(output.find("213 samples"), std::string::npos) << output;
+  EXPECT_EQ(Dmask("dataset stats " + dir / "missing.json", &output), 1);
+  EXPECT_NE(output.find("missing.json"), std::string::npos);
+}
+
+TEST(DmaskCliTest, SynthThenPrecomputeAndStatsOnTheDatasetAsAPix3dRoot) {
+  TempDir dir;
+  const std::string library = dir / "library";
+  ::mkdir(library.c_str(), 0755);
+  ::mkdir((library + "/chair").c_str(), 0755);
+  testing::WriteObj(testing::MakeSymmetricChair(), library + "/chair/a.obj");
+  std::string output;
+  ASSERT_EQ(Dmask("synth --library " + library + " --out " + dir / "data" +
+                      " --images 3 --size 64 --supersampling 1 --json",
+                  &output),
+            0)
+      << output;
+  EXPECT_EQ(nlohmann::json::parse(output)["images"], 3);
+  ASSERT_EQ(Dmask("dataset stats " + dir / "data/splits/pix3d_s1_train.json --json", &output), 0)
+      << output;
+  ASSERT_EQ(Dmask("dataset sheet " + dir / "data --out " + dir / "sheet.png", &output), 0)
+      << output;
+  EXPECT_TRUE(FileExists(dir / "sheet.png"));
+  // The dataset is a Pix3D root: its models precompute like Pix3D's.
+  ASSERT_EQ(
+      Dmask("precompute " + dir / "data --cache " + dir / "c.dmask --size 32 --json", &output), 0)
+      << output;
+  EXPECT_EQ(nlohmann::json::parse(output)["models"], 1);
+  EXPECT_EQ(
+      Dmask("synth --library " + library + " --out " + dir / "x --images 1 --domain moon", &output),
+      2);
+  EXPECT_NE(output.find("unknown 'moon'"), std::string::npos) << output;
 }
 
 TEST(DmaskCliTest, RetrieveExactFindsTheModelOfAnExportedMask) {

@@ -1,0 +1,287 @@
+#include "synth/synth.h"
+
+#include <gtest/gtest.h>
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <opencv2/core.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+#include <set>
+#include <thread>
+
+#include "dataset/pix3d.h"
+#include "renderer/image_io.h"
+#include "renderer/library.h"
+#include "renderer/raycaster.h"
+#include "synth/camera_prior.h"
+#include "tests/support/test_support.h"
+#include "util/file.h"
+
+namespace dmask {
+namespace {
+
+using testing::TempDir;
+
+// A library of generated furniture: chairs, a table, a sofa, in category
+// folders (a folder library), with colours in an MTL.
+std::string MakeLibrary(const TempDir& dir) {
+  const std::string root = dir / "library";
+  for (const char* folder : {"chair", "table", "sofa"}) {
+    EXPECT_TRUE(MakeDirectories(root + "/" + folder).ok());
+  }
+  testing::WriteObj(testing::MakeSymmetricChair(), root + "/chair/chair_a.obj");
+  TriangleMesh wide_chair = testing::MakeSymmetricChair();
+  for (Eigen::Vector3f& v : wide_chair.vertices) v.x() *= 1.6f;
+  testing::WriteObj(wide_chair, root + "/chair/chair_b.obj");
+  TriangleMesh table = testing::MakeBox({0.8f, 0.05f, 0.5f}, {0, 0.7f, 0});
+  for (const float x : {-0.7f, 0.7f}) {
+    for (const float z : {-0.4f, 0.4f}) {
+      testing::Append(testing::MakeBox({0.05f, 0.35f, 0.05f}, {x, 0.35f, z}), &table);
+    }
+  }
+  testing::WriteObj(table, root + "/table/table.obj");
+  TriangleMesh sofa = testing::MakeBox({1.0f, 0.25f, 0.45f}, {0, 0.25f, 0});
+  testing::Append(testing::MakeBox({1.0f, 0.35f, 0.1f}, {0, 0.6f, 0.35f}), &sofa);
+  testing::WriteObj(sofa, root + "/sofa/sofa.obj");
+  return root;
+}
+
+SynthOptions SmallOptions(const std::string& library, const std::string& out) {
+  SynthOptions options;
+  options.libraries = {library};
+  options.out = out;
+  options.images = 8;
+  options.seed = 11;
+  options.image_size = 96;
+  options.supersampling = 1;
+  options.jobs = 2;
+  options.progress = false;
+  return options;
+}
+
+double IoU(const cv::Mat1b& a, const cv::Mat1b& b) {
+  const int both = cv::countNonZero(a & b), either = cv::countNonZero(a | b);
+  return either == 0 ? 1.0 : static_cast<double>(both) / either;
+}
+
+std::string Slurp(const std::string& path) {
+  auto text = ReadFile(path);
+  return text.ok() ? *text : "<missing " + path + ">";
+}
+
+TEST(CameraPriorTest, BuiltInTableIsPix3dS1AndDrawsHonourCategories) {
+  const CameraPrior& prior = CameraPrior::BuiltIn();
+  EXPECT_EQ(prior.rows().size(), 2433u);  // 2,530 less 97 with focal lengths of metres
+  std::mt19937_64 random(3);
+  int front = 0;
+  for (int i = 0; i < 500; ++i) {
+    auto draw = prior.Draw({"sofa"}, false, &random);
+    ASSERT_TRUE(draw.ok()) << draw.status();
+    EXPECT_EQ(draw->category, "sofa");
+    EXPECT_GE(draw->azimuth_deg, 0);
+    EXPECT_LT(draw->azimuth_deg, 360);
+    if (draw->azimuth_deg <= 60 || draw->azimuth_deg >= 300) ++front;
+  }
+  EXPECT_GT(front, 250);  // Pix3D's cameras face the front
+  EXPECT_FALSE(prior.Draw({"lamp"}, false, &random).ok());
+  auto bad = CameraPrior::Parse("chair\t1\t2\t3\t0.5\t0.4\n", "t.tsv");
+  ASSERT_FALSE(bad.ok());
+  EXPECT_NE(bad.status().message().find("t.tsv:1"), std::string::npos);
+}
+
+TEST(SynthTest, AnnotationsReproduceTheirMasksAndCameras) {
+  TempDir dir;
+  SynthOptions options = SmallOptions(MakeLibrary(dir), dir / "data");
+  options.domain.min_occluders = 0;
+  options.domain.max_occluders = 0;
+  options.domain.truncation = 0;
+  auto summary = RunSynth(options);
+  ASSERT_TRUE(summary.ok()) << summary.status();
+  EXPECT_EQ(summary->images, 8);
+  EXPECT_EQ(summary->rendered, 8);
+
+  // The dataset is a Pix3D root: its annotations, files and models all load.
+  auto dataset = OpenPix3dDataset(dir / "data");
+  ASSERT_TRUE(dataset.ok()) << dataset.status();
+  ASSERT_EQ(dataset->samples.size(), 8u);
+  auto library = Library::Open(dir / "data", LibraryOptions());
+  ASSERT_TRUE(library.ok()) << library.status();
+  std::map<std::string, const ModelSource*> models;
+  for (const ModelSource& model : (*library)->models()) models[model.id] = &model;
+  const std::string text = Slurp(dir / "data/pix3d.json");
+  const nlohmann::json records = nlohmann::json::parse(text);
+  for (size_t i = 0; i < dataset->samples.size(); ++i) {
+    const Pix3dSample& sample = dataset->samples[i];
+    const nlohmann::json& record = records[i];
+    ASSERT_TRUE(sample.has_camera());
+    ASSERT_EQ(models.count(sample.model), 1u) << sample.model;
+    auto model = (*library)->Load(*models[sample.model]);
+    ASSERT_TRUE(model.ok()) << model.status();
+    auto caster = RayCaster::Create(model->mesh);
+    ASSERT_TRUE(caster.ok());
+    Extrinsics extrinsics;
+    extrinsics.rotation = sample.rotation;
+    extrinsics.translation = sample.translation;
+    auto rendered = (*caster)->Render(CameraFromExtrinsics(extrinsics), sample.intrinsics(), false);
+    ASSERT_TRUE(rendered.ok()) << rendered.status();
+    auto mask = ReadImage(dataset->PathOf(sample.mask), cv::IMREAD_GRAYSCALE);
+    ASSERT_TRUE(mask.ok()) << mask.status();
+    EXPECT_GE(IoU(rendered->silhouette, *mask > 127), 0.99) << sample.image;
+    // The labels are the generating camera's: its centre is at the annotated
+    // azimuth and elevation, and the record's angles are the spec's formulas.
+    const Eigen::Vector3d centre = -sample.rotation.transpose() * sample.translation;
+    const CameraFrame spec =
+        CameraFrame::Spec(sample.angles.azimuth_deg, sample.angles.elevation_deg, centre.norm());
+    EXPECT_LT((spec.position - centre).norm(), 1e-6 * centre.norm());
+    EXPECT_NEAR(record["azimuth"].get<double>(), sample.angles.azimuth_deg, 1e-6);
+    EXPECT_NEAR(record["elevation"].get<double>(), sample.angles.elevation_deg, 1e-6);
+    EXPECT_NEAR(record["inplane"].get<double>(), sample.angles.inplane_deg, 1e-6);
+    // bbox is the visible mask's.
+    const cv::Rect box = cv::boundingRect(*mask > 127);
+    EXPECT_EQ(sample.bbox[0], box.x);
+    EXPECT_EQ(sample.bbox[3], box.y + box.height);
+    for (const char* field : {"amodal_mask", "predicted_mask", "normal", "reshading", "depth"}) {
+      EXPECT_TRUE(FileExists(dir / ("data/" + record[field].get<std::string>()))) << field;
+    }
+  }
+
+  // Splits: by image, every image once; by model, no model on both sides.
+  std::set<std::string> s1, train_models, test_models;
+  for (const char* name : {"pix3d_s1_train.json", "pix3d_s1_test.json"}) {
+    auto split = ReadPix3dAnnotations(dir / (std::string("data/splits/") + name));
+    ASSERT_TRUE(split.ok()) << split.status();
+    for (const Pix3dSample& sample : *split) EXPECT_TRUE(s1.insert(sample.image).second);
+  }
+  EXPECT_EQ(s1.size(), 8u);
+  auto s2_train = ReadPix3dAnnotations(dir / "data/splits/pix3d_s2_train.json");
+  auto s2_test = ReadPix3dAnnotations(dir / "data/splits/pix3d_s2_test.json");
+  ASSERT_TRUE(s2_train.ok() && s2_test.ok());
+  for (const Pix3dSample& sample : *s2_train) train_models.insert(sample.model);
+  for (const Pix3dSample& sample : *s2_test) {
+    test_models.insert(sample.model);
+    EXPECT_TRUE(sample.has_camera());
+  }
+  for (const std::string& model : test_models) EXPECT_EQ(train_models.count(model), 0u) << model;
+  EXPECT_EQ(s2_train->size() + s2_test->size(), 8u);
+}
+
+TEST(SynthTest, TheSameSeedGivesTheSameDatasetForAnyJobs) {
+  TempDir dir;
+  const std::string library = MakeLibrary(dir);
+  SynthOptions one = SmallOptions(library, dir / "one");
+  one.jobs = 1;
+  SynthOptions two = SmallOptions(library, dir / "two");
+  ASSERT_TRUE(RunSynth(one).ok());
+  ASSERT_TRUE(RunSynth(two).ok());
+  const std::string annotations = Slurp(dir / "one/pix3d.json");
+  ASSERT_EQ(annotations, Slurp(dir / "two/pix3d.json"));
+  for (const nlohmann::json& record : nlohmann::json::parse(annotations)) {
+    for (const char* field : {"img", "mask", "predicted_mask", "normal", "depth"}) {
+      const std::string path = record[field].get<std::string>();
+      EXPECT_EQ(Slurp(dir / ("one/" + path)), Slurp(dir / ("two/" + path))) << path;
+    }
+  }
+  SynthOptions other = SmallOptions(library, dir / "three");
+  other.seed = 12;
+  ASSERT_TRUE(RunSynth(other).ok());
+  EXPECT_NE(annotations, Slurp(dir / "three/pix3d.json"));
+}
+
+TEST(SynthTest, AKilledRunResumesToTheSameDataset) {
+  TempDir dir;
+  const std::string library = MakeLibrary(dir);
+  constexpr int kImages = 120;
+  const std::string command = testing::DmaskBinary() + " synth --library " + library + " --out " +
+                              (dir / "killed") + " --images " + std::to_string(kImages) +
+                              " --seed 5 --size 96 --jobs 2";
+  const pid_t child = ::fork();
+  ASSERT_GE(child, 0);
+  if (child == 0) {
+    ::execl("/bin/sh", "sh", "-c", ("exec " + command + " > /dev/null 2>&1").c_str(), nullptr);
+    ::_exit(127);
+  }
+  // Kill it once a few images are journaled.
+  int journaled = 0;
+  for (int wait = 0; wait < 3000 && journaled < 5; ++wait) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    std::ifstream journal(dir / "killed/journal.jsonl");
+    std::string line;
+    journaled = 0;
+    while (std::getline(journal, line)) ++journaled;
+  }
+  ::kill(child, SIGKILL);
+  int status = 0;
+  ::waitpid(child, &status, 0);
+  ASSERT_TRUE(WIFSIGNALED(status)) << "the run finished before it was killed";
+  ASSERT_FALSE(FileExists(dir / "killed/pix3d.json"));
+  // A torn last line, as a kill mid-write leaves, is cut off too.
+  {
+    std::ofstream journal(dir / "killed/journal.jsonl", std::ios::app);
+    journal << "{\"index\": 3, \"img\": \"img/ch";
+  }
+  std::string output;
+  ASSERT_EQ(testing::RunCommand(command + " --json", &output), 0) << output;
+  const nlohmann::json summary = nlohmann::json::parse(output);
+  EXPECT_EQ(summary["images"], kImages);
+  EXPECT_LT(summary["rendered"].get<int>(), kImages);
+
+  SynthOptions whole = SmallOptions(library, dir / "whole");
+  whole.images = kImages;
+  whole.seed = 5;
+  whole.supersampling = 2;
+  ASSERT_TRUE(RunSynth(whole).ok());
+  const std::string annotations = Slurp(dir / "whole/pix3d.json");
+  ASSERT_EQ(Slurp(dir / "killed/pix3d.json"), annotations);
+  for (const nlohmann::json& record : nlohmann::json::parse(annotations)) {
+    const std::string path = record["img"].get<std::string>();
+    EXPECT_EQ(Slurp(dir / ("killed/" + path)), Slurp(dir / ("whole/" + path))) << path;
+  }
+}
+
+TEST(SynthTest, BadInputsGiveClearErrors) {
+  TempDir dir;
+  // A library with nothing of Pix3D's categories.
+  ASSERT_TRUE(MakeDirectories(dir / "lamps/lamp").ok());
+  testing::WriteObj(testing::MakeIcosphere(1), dir / "lamps/lamp/globe.obj");
+  auto result = RunSynth(SmallOptions(dir / "lamps", dir / "out"));
+  ASSERT_FALSE(result.ok());
+  EXPECT_NE(result.status().message().find("no model of a Pix3D category"), std::string::npos)
+      << result.status();
+  // An output folder made with other options is refused, naming the field.
+  const std::string library = MakeLibrary(dir);
+  SynthOptions options = SmallOptions(library, dir / "data");
+  options.images = 2;
+  ASSERT_TRUE(RunSynth(options).ok());
+  options.seed = 99;
+  result = RunSynth(options);
+  ASSERT_FALSE(result.ok());
+  EXPECT_NE(result.status().message().find("'seed'"), std::string::npos) << result.status();
+  // A missing library, a corrupt annotation file, a missing image.
+  options.libraries = {dir / "nowhere"};
+  EXPECT_FALSE(RunSynth(options).ok());
+  testing::WriteFile(dir / "data/pix3d.json", "[{\"img\": ");
+  auto opened = OpenPix3dDataset(dir / "data");
+  ASSERT_FALSE(opened.ok());
+  EXPECT_NE(opened.status().message().find("pix3d.json"), std::string::npos);
+  options.seed = 11;
+  options.libraries = {library};
+  ASSERT_TRUE(RunSynth(options).ok());  // rewrites the annotations
+  const nlohmann::json records = nlohmann::json::parse(Slurp(dir / "data/pix3d.json"));
+  ASSERT_EQ(::unlink((dir / ("data/" + records[0]["img"].get<std::string>())).c_str()), 0);
+  opened = OpenPix3dDataset(dir / "data");
+  ASSERT_FALSE(opened.ok());
+  EXPECT_NE(opened.status().message().find(records[0]["img"].get<std::string>()),
+            std::string::npos);
+  // ...which a rerun makes again.
+  auto rerun = RunSynth(options);
+  ASSERT_TRUE(rerun.ok());
+  EXPECT_EQ(rerun->rendered, 1);
+  EXPECT_TRUE(OpenPix3dDataset(dir / "data").ok());
+}
+
+}  // namespace
+}  // namespace dmask
