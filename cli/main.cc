@@ -406,6 +406,7 @@ absl::Status RunSynthCommand(const Args& args) {
   if (args.Has("category")) options.categories = args.GetAll("category");
   options.camera_prior = args.Get("camera-prior", "");
   options.uniform_pose = args.Has("uniform-pose");
+  options.square = args.Has("square");
   DMASK_ASSIGN_OR_RETURN(options.supersampling, args.GetInt("supersampling", 2, 1, 8));
   DMASK_ASSIGN_OR_RETURN(options.test_images, args.GetDouble("test-images", 0.25, 0, 1));
   DMASK_ASSIGN_OR_RETURN(options.test_models, args.GetDouble("test-models", 0.25, 0, 1));
@@ -861,7 +862,7 @@ const std::map<std::string, Command>& Commands() {
         "  --category C         only this category (repeatable)\n"
         "  --no-truncated --no-occluded   drop flagged samples\n"
         "  --cameras-out TSV    write the camera table `dmask synth --camera-prior` reads\n"
-        "                       (azimuth, elevation, in-plane, field of view, box fill)\n"
+        "                       (azimuth, elevation, in-plane, field of view, box fill, aspect)\n"
         "dmask dataset sheet DIR --out PNG: a contact sheet of a synthetic dataset (photo,\n"
         "masks, normals, re-shading, depth per row)\n"
         "  --count N            rows, spread over the dataset (default 8)\n"
@@ -880,7 +881,9 @@ const std::map<std::string, Command>& Commands() {
         "rerun the same command after an interruption to finish it (or with more --images\n"
         "to extend it).\n"
         "  --library L          .sh3f catalog, Pix3D root or mesh folder (repeatable)\n"
-        "  --size S             image side in pixels (default 256)\n"
+        "  --size S             larger image side in pixels (default 256); the aspect ratio\n"
+        "                       comes with the camera, from real Pix3D images\n"
+        "  --square             square images (S x S) instead\n"
         "  --domain D           pix3d (default) or active-vision: a second look (darker,\n"
         "                       harsher light, lower and farther cameras, more clutter)\n"
         "  --max-occluders N    other models in the room, up to N (default 3)\n"
@@ -896,7 +899,7 @@ const std::map<std::string, Command>& Commands() {
         {"library", "out", "images", "seed", "size", "domain", "max-occluders", "truncation",
          "category", "camera-prior", "supersampling", "test-images", "test-models", "jobs",
          "max-triangles", "import-timeout"},
-        {"uniform-pose", "json"},
+        {"uniform-pose", "square", "json"},
         RunSynthCommand}},
       {"sheet",
        {"dmask sheet --cache FILE [--model ID] --out PNG [--json]",

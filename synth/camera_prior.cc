@@ -33,16 +33,18 @@ std::string CameraPriorTsv(const std::vector<Pix3dSample>& samples, const std::s
       continue;
     }
     ++kept;
-    absl::StrAppendFormat(&rows, "%s\t%.2f\t%.2f\t%.2f\t%.2f\t%.3f\n", sample.category,
+    absl::StrAppendFormat(&rows, "%s\t%.2f\t%.2f\t%.2f\t%.2f\t%.3f\t%.4f\n", sample.category,
                           sample.angles.azimuth_deg, sample.angles.elevation_deg,
-                          sample.angles.inplane_deg, fov, std::min(1.0, box_side / side));
+                          sample.angles.inplane_deg, fov, std::min(1.0, box_side / side),
+                          static_cast<double>(sample.width) / sample.height);
   }
-  return absl::StrCat("# Cameras of ", source, " (dmask dataset stats --cameras-out): ", kept,
-                      " kept; left out ", no_camera, " without camera or box and ", odd_lens,
-                      " with a field of view outside [", kMinFovDeg, ", ", kMaxFovDeg,
-                      "] degrees.\n"
-                      "# category\tazimuth_deg\televation_deg\tinplane_deg\tfov_deg\tfill\n",
-                      rows);
+  return absl::StrCat(
+      "# Cameras of ", source, " (dmask dataset stats --cameras-out): ", kept, " kept; left out ",
+      no_camera, " without camera or box and ", odd_lens, " with a field of view outside [",
+      kMinFovDeg, ", ", kMaxFovDeg,
+      "] degrees.\n"
+      "# category\tazimuth_deg\televation_deg\tinplane_deg\tfov_deg\tfill\taspect\n",
+      rows);
 }
 
 absl::StatusOr<CameraPrior> CameraPrior::Parse(const std::string& tsv, const std::string& path) {
@@ -53,17 +55,17 @@ absl::StatusOr<CameraPrior> CameraPrior::Parse(const std::string& tsv, const std
     if (line.empty() || line[0] == '#') continue;
     const std::vector<std::string> fields = absl::StrSplit(line, '\t');
     CameraDraw row;
-    double* numbers[] = {&row.azimuth_deg, &row.elevation_deg, &row.inplane_deg, &row.fov_deg,
-                         &row.fill};
-    bool ok = fields.size() == 6 && !fields[0].empty();
-    for (size_t i = 0; ok && i < 5; ++i) {
+    double* numbers[] = {&row.azimuth_deg, &row.elevation_deg, &row.inplane_deg,
+                         &row.fov_deg,     &row.fill,          &row.aspect};
+    bool ok = fields.size() == 7 && !fields[0].empty();
+    for (size_t i = 0; ok && i < 6; ++i) {
       ok = absl::SimpleAtod(fields[i + 1], numbers[i]) && std::isfinite(*numbers[i]);
     }
     if (!ok || row.fov_deg < kMinFovDeg || row.fov_deg > kMaxFovDeg || row.fill <= 0 ||
-        row.fill > 1) {
+        row.fill > 1 || row.aspect < 0.1 || row.aspect > 10) {
       return absl::InvalidArgumentError(absl::StrCat(
           path, ":", line_number, ": expected 'category azimuth elevation inplane fov(", kMinFovDeg,
-          "..", kMaxFovDeg, ") fill(0..1]' separated by tabs"));
+          "..", kMaxFovDeg, ") fill(0..1] aspect(0.1..10)' separated by tabs"));
     }
     row.category = fields[0];
     prior.rows_.push_back(std::move(row));

@@ -2,7 +2,8 @@
 
 // Where synthetic cameras come from: a table of real Pix3D cameras (category,
 // azimuth, elevation, in-plane angle, field of view across the larger image
-// side, and how much of that side the object's box fills), estimated from
+// side, how much of that side the object's box fills, and the image's aspect
+// ratio), estimated from
 // annotation files by `dmask dataset stats FILE --cameras-out TSV`. The
 // built-in table is the one of ../shared/pix3d/pix3d_s1_test.json (2,530
 // cameras). Draws pick a row and jitter it; thread safe once built.
@@ -26,6 +27,7 @@ struct CameraDraw {
   double inplane_deg = 0;
   double fov_deg = 50;  // across the larger image side
   double fill = 0.7;    // box's larger side / image's larger side
+  double aspect = 1.0;  // image width / height
 };
 
 // The table's text for `samples` (those with a camera and a box); `source`

@@ -20,8 +20,14 @@ cv::Mat3b Tile(const cv::Mat& image, int tile) {
   } else {
     colour = image;
   }
-  cv::Mat3b out;
-  cv::resize(colour, out, cv::Size(tile, tile), 0, 0, cv::INTER_AREA);
+  // Fit, keeping the aspect ratio, on grey.
+  const double scale = static_cast<double>(tile) / std::max(colour.cols, colour.rows);
+  cv::Mat3b fitted;
+  cv::resize(colour, fitted, cv::Size(), scale, scale, cv::INTER_AREA);
+  cv::Mat3b out(tile, tile, cv::Vec3b(235, 235, 235));
+  const cv::Rect area((tile - fitted.cols) / 2, (tile - fitted.rows) / 2,
+                      std::min(tile, fitted.cols), std::min(tile, fitted.rows));
+  fitted(cv::Rect(0, 0, area.width, area.height)).copyTo(out(area));
   return out;
 }
 

@@ -473,9 +473,15 @@ absl::StatusOr<Json> Engine::Attempt(int64_t index, std::mt19937_64* random, boo
 
   // Camera: the prior's angles, a focal length from its field of view, a
   // distance at which the target fills the prior's share of the image.
+  // The image: --size across its larger side, the table's aspect ratio.
   const int size = options_.image_size;
+  const double aspect = options_.square ? 1.0 : std::clamp(draw.aspect, 0.25, 4.0);
+  const int width = aspect >= 1 ? size : std::max(32, static_cast<int>(std::lround(size * aspect)));
+  const int height =
+      aspect >= 1 ? std::max(32, static_cast<int>(std::lround(size / aspect))) : size;
   const double focal = 0.5 * size / std::tan(0.5 * draw.fov_deg * kDegrees);
-  const Intrinsics intrinsics = IntrinsicsFromPix3d(focal, 0.5 * size, 0.5 * size, size, size);
+  const Intrinsics intrinsics =
+      IntrinsicsFromPix3d(focal, 0.5 * width, 0.5 * height, width, height);
   const double elevation = std::clamp(draw.elevation_deg * domain.elevation_scale, -10.0, 89.0);
   const double fill = std::clamp(draw.fill * domain.fill_scale, 0.08, 1.0);
   double distance = 1.0 / std::sin(std::atan(fill * std::tan(0.5 * draw.fov_deg * kDegrees)));
@@ -643,7 +649,7 @@ absl::StatusOr<Json> Engine::Attempt(int64_t index, std::mt19937_64* random, boo
   const cv::Mat1b& amodal = amodal_render.silhouette;
   const int visible_pixels = cv::countNonZero(visible);
   const int amodal_pixels = cv::countNonZero(amodal);
-  if (visible_pixels < 0.005 * size * size || visible_pixels < 0.25 * amodal_pixels) {
+  if (visible_pixels < 0.005 * width * height || visible_pixels < 0.25 * amodal_pixels) {
     *retry = true;
     return Json();
   }
@@ -678,11 +684,11 @@ absl::StatusOr<Json> Engine::Attempt(int64_t index, std::mt19937_64* random, boo
   cv::Mat1b predicted = DegradeMask(visible, level, &mask_random);
 
   // Proxy-task targets.
-  cv::Mat3b normals(size, size), reshading_bgr;
-  cv::Mat1b reshading(size, size);
-  cv::Mat1w depth(size, size);
-  for (int r = 0; r < size; ++r) {
-    for (int c = 0; c < size; ++c) {
+  cv::Mat3b normals(height, width);
+  cv::Mat1b reshading(height, width);
+  cv::Mat1w depth(height, width);
+  for (int r = 0; r < height; ++r) {
+    for (int c = 0; c < width; ++c) {
       const cv::Vec3f n = shaded.normals(r, c);
       const bool hit = shaded.labels(r, c) != ShadedImages::kNoHit;
       for (int k = 0; k < 3; ++k) {
@@ -700,7 +706,7 @@ absl::StatusOr<Json> Engine::Attempt(int64_t index, std::mt19937_64* random, boo
   const cv::Rect box = cv::boundingRect(visible);
   const auto projected = ProjectedBox(target.mesh, camera, intrinsics);
   const bool truncated =
-      projected[0] < 0 || projected[1] < 0 || projected[2] > size || projected[3] > size;
+      projected[0] < 0 || projected[1] < 0 || projected[2] > width || projected[3] > height;
   const double hidden =
       amodal_pixels > 0 ? 1.0 - static_cast<double>(visible_pixels) / amodal_pixels : 0;
   const ImagePaths paths = PathsFor(target_model.source.category, index);
@@ -727,8 +733,8 @@ absl::StatusOr<Json> Engine::Attempt(int64_t index, std::mt19937_64* random, boo
       {"mask", paths.mask},
       {"model", target_model.dataset_path},
       {"category", target_model.source.category},
-      {"img_size", {size, size}},
-      {"focal_length", FocalPixelsToMm(focal, size, size)},
+      {"img_size", {width, height}},
+      {"focal_length", FocalPixelsToMm(focal, width, height)},
       {"K", {focal, intrinsics.cx, intrinsics.cy}},
       {"bbox", {box.x, box.y, box.x + box.width, box.y + box.height}},
       {"rot_mat", MatrixJson(extrinsics.rotation)},
@@ -946,6 +952,7 @@ Json SynthOptions::ToJson() const {
           {"images", images},
           {"seed", seed},
           {"image_size", image_size},
+          {"square", square},
           {"domain", domain.ToJson()},
           {"categories", categories},
           {"camera_prior", camera_prior.empty() ? "built-in" : camera_prior},

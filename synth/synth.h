@@ -70,7 +70,8 @@ struct SynthOptions {
   std::string out;                     // output folder
   int64_t images = 0;
   uint64_t seed = 1;
-  int image_size = 256;  // square images
+  int image_size = 256;  // the larger image side, in pixels
+  bool square = false;   // square images instead of the camera table's aspect ratios
   SynthDomain domain;
   std::vector<std::string> categories;  // Pix3D categories to draw targets from; empty: all
   std::string camera_prior;             // TSV of CameraPrior; empty: the built-in table

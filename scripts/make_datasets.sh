@@ -1,0 +1,28 @@
+#!/usr/bin/env bash
+# The synthetic datasets the pose work uses (docs/datasets.md), each made by
+# one `dmask synth` command, deterministic for its seed and resumable:
+#   train     tuning catalogs (Scopia, BlendSwap-CC-0), Pix3D look, sized like
+#             Pix3D S1 (7,500 train + 2,500 test images by splits/pix3d_s1_*)
+#   heldout   the catalogs never tuned on (BlendSwap-CC-BY, KatorLegaz), Pix3D
+#             look: pose results are reported on its model split (s2 test)
+#   transfer  the held-out catalogs in the second domain (active-vision)
+#   bash scripts/make_datasets.sh [OUT_DIR] [NAME ...]   (default: out/datasets, all three)
+set -euo pipefail
+cd "$(dirname "$0")/.."
+out="${1:-out/datasets}"
+shift || true
+names=("$@")
+[[ ${#names[@]} -gt 0 ]] || names=(train heldout transfer)
+bash scripts/setup.sh >/dev/null
+catalogs=/usr/share/sweethome3d/furniture
+tuning=(--library "$catalogs/Scopia.sh3f" --library "$catalogs/BlendSwap-CC-0.sh3f")
+held_out=(--library "$catalogs/BlendSwap-CC-BY.sh3f" --library "$catalogs/KatorLegaz.sh3f")
+for name in "${names[@]}"; do
+  case "$name" in
+    train) args=("${tuning[@]}" --images 10000 --seed 1) ;;
+    heldout) args=("${held_out[@]}" --images 2500 --seed 2) ;;
+    transfer) args=("${held_out[@]}" --images 2500 --seed 3 --domain active-vision) ;;
+    *) echo "unknown dataset '$name' (train, heldout, transfer)" >&2; exit 2 ;;
+  esac
+  build/cli/dmask synth "${args[@]}" --out "$out/$name" --jobs "$(nproc)"
+done
