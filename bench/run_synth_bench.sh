@@ -2,7 +2,7 @@
 # Synthetic data engine throughput (bench/RESULTS.md): images per second with
 # every output, on the tuning catalogs, 2 jobs, at 256x256 and 512x512; with
 # `full`, also the time to make the default training set
-# (scripts/make_datasets.sh train: 10,000 images at 256x256).
+# (scripts/make_datasets.sh train: 10,000 images, larger side 256).
 #   bash bench/run_synth_bench.sh [full]
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -33,5 +33,5 @@ done
 if [[ ${1:-} == full ]]; then
   start=$(date +%s)
   bash scripts/make_datasets.sh "$scratch/datasets" train
-  echo "default training set (10,000 images at 256x256): $(( $(date +%s) - start )) s"
+  echo "default training set (10,000 images, larger side 256, real aspect ratios): $(( $(date +%s) - start )) s"
 fi

@@ -486,23 +486,57 @@ absl::StatusOr<Json> Engine::Attempt(int64_t index, std::mt19937_64* random, boo
   const double fill = std::clamp(draw.fill * domain.fill_scale, 0.08, 1.0);
   double distance = 1.0 / std::sin(std::atan(fill * std::tan(0.5 * draw.fov_deg * kDegrees)));
   CameraFrame camera;
-  for (int refine = 0; refine < 2; ++refine) {
+  std::array<double, 4> target_box{};
+  for (int refine = 0; refine < 3; ++refine) {
     camera = CameraFrame::Spec(draw.azimuth_deg, elevation, distance, draw.inplane_deg);
-    const auto box = ProjectedBox(target.mesh, camera, intrinsics);
-    const double side = std::max(box[2] - box[0], box[3] - box[1]) / size;
-    if (side > 0) distance = std::max(1.05, distance * side / fill);
+    target_box = ProjectedBox(target.mesh, camera, intrinsics);
+    const double box_width = target_box[2] - target_box[0],
+                 box_height = target_box[3] - target_box[1];
+    if (!(box_width > 0 && box_height > 0)) break;
+    // The table's share of the larger side, and never more than the frame
+    // holds (a tall wardrobe in a wide image).
+    const double scale = std::max({std::max(box_width, box_height) / (fill * size),
+                                   box_width / (0.96 * width), box_height / (0.96 * height)});
+    distance = std::max(1.05, distance * scale);
   }
   camera = CameraFrame::Spec(draw.azimuth_deg, elevation, distance, draw.inplane_deg);
+  target_box = ProjectedBox(target.mesh, camera, intrinsics);
   if (camera.position.y() < floor_y + 0.05) {
     *retry = true;  // under the floor
     return Json();
   }
-  // Aim: a little off centre always; far enough for the border to cut the
-  // target sometimes.
-  const double reach = Chance(random, domain.truncation) ? Uniform(random, 0.3, 0.55) : 0.06;
+  // Aim so that the target's box sits a little off centre, inside the
+  // frame; with the domain's truncation chance, far enough for the border
+  // to cut it. Turning the camera moves the box by about the pixel offset.
   const double aim_angle = Uniform(random, 0, 2 * M_PI);
-  camera = AimOffCentre(camera, reach * size * std::cos(aim_angle),
-                        reach * size * std::sin(aim_angle), focal);
+  const double box_width = target_box[2] - target_box[0];
+  const double box_height = target_box[3] - target_box[1];
+  double offset_x, offset_y;  // of the box centre from the image centre
+  const bool truncating = Chance(random, domain.truncation);
+  if (truncating) {
+    const double reach = Uniform(random, 0.3, 0.55) * size;
+    offset_x = reach * std::cos(aim_angle);
+    offset_y = reach * std::sin(aim_angle);
+  } else {
+    const double slack_x = std::max(0.0, 0.5 * (width - box_width) - 1);
+    const double slack_y = std::max(0.0, 0.5 * (height - box_height) - 1);
+    offset_x = std::clamp(0.06 * size * std::cos(aim_angle), -slack_x, slack_x);
+    offset_y = std::clamp(0.06 * size * std::sin(aim_angle), -slack_y, slack_y);
+  }
+  double aim_x = offset_x - (0.5 * (target_box[0] + target_box[2]) - 0.5 * width);
+  double aim_y = offset_y - (0.5 * (target_box[1] + target_box[3]) - 0.5 * height);
+  const CameraFrame centred = camera;
+  camera = AimOffCentre(centred, aim_x, aim_y, focal);
+  // Perspective reshapes the box as the camera turns: nudge it back in.
+  for (int nudge = 0; nudge < 4 && !truncating; ++nudge) {
+    const auto aimed = ProjectedBox(target.mesh, camera, intrinsics);
+    const double dx = aimed[0] < 0 ? 1 - aimed[0] : (aimed[2] > width ? width - 1 - aimed[2] : 0);
+    const double dy = aimed[1] < 0 ? 1 - aimed[1] : (aimed[3] > height ? height - 1 - aimed[3] : 0);
+    if (dx == 0 && dy == 0) break;
+    aim_x += dx;
+    aim_y += dy;
+    camera = AimOffCentre(centred, aim_x, aim_y, focal);
+  }
 
   // Room around target and camera, in target radii (real sizes when known).
   const double to_radii = target.radius_cm > 0 ? 1.0 / target.radius_cm : 1.0 / 60.0;
