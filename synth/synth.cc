@@ -514,9 +514,10 @@ absl::StatusOr<Json> Engine::Attempt(int64_t index, std::mt19937_64* random, boo
   double offset_x, offset_y;  // of the box centre from the image centre
   const bool truncating = Chance(random, domain.truncation);
   if (truncating) {
-    const double reach = Uniform(random, 0.3, 0.55) * size;
-    offset_x = reach * std::cos(aim_angle);
-    offset_y = reach * std::sin(aim_angle);
+    // Past the border by 10-40 % of the box's extent, toward aim_angle.
+    const double cut = Uniform(random, 0.1, 0.4);
+    offset_x = std::cos(aim_angle) * (0.5 * (width - box_width) + cut * box_width);
+    offset_y = std::sin(aim_angle) * (0.5 * (height - box_height) + cut * box_height);
   } else {
     const double slack_x = std::max(0.0, 0.5 * (width - box_width) - 1);
     const double slack_y = std::max(0.0, 0.5 * (height - box_height) - 1);
@@ -683,7 +684,14 @@ absl::StatusOr<Json> Engine::Attempt(int64_t index, std::mt19937_64* random, boo
   const cv::Mat1b& amodal = amodal_render.silhouette;
   const int visible_pixels = cv::countNonZero(visible);
   const int amodal_pixels = cv::countNonZero(amodal);
-  if (visible_pixels < 0.005 * width * height || visible_pixels < 0.25 * amodal_pixels) {
+  // Redrawn: a target hardly visible, mostly hidden, or mostly out of frame.
+  const auto framed = ProjectedBox(target.mesh, camera, intrinsics);
+  const double framed_area =
+      std::max(0.0, std::min<double>(framed[2], width) - std::max(0.0, framed[0])) *
+      std::max(0.0, std::min<double>(framed[3], height) - std::max(0.0, framed[1]));
+  const double box_area = (framed[2] - framed[0]) * (framed[3] - framed[1]);
+  if (visible_pixels < 0.005 * width * height || visible_pixels < 0.25 * amodal_pixels ||
+      framed_area < 0.5 * box_area) {
     *retry = true;
     return Json();
   }
