@@ -41,7 +41,7 @@ absl::StatusOr<cv::Mat3b> DatasetContactSheet(const std::string& root, int count
   }
   count = std::max(1, std::min<int>(count, static_cast<int>(records.size())));
   const char* titles[] = {
-      "photo", "visible (fill), amodal (line)", "predicted mask", "normals", "re-shading", "depth"};
+      "photo", "visible, amodal outline", "predicted mask", "normals", "re-shading", "depth"};
   constexpr int kColumns = 6, kHeader = 22, kCaption = 18;
   cv::Mat3b sheet(kHeader + count * (tile + kCaption), kColumns * tile, cv::Vec3b(255, 255, 255));
   for (int c = 0; c < kColumns; ++c) {
