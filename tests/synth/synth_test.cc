@@ -29,7 +29,7 @@ using testing::TempDir;
 // A library of generated furniture: chairs, a table, a sofa, in category
 // folders (a folder library), with colours in an MTL.
 std::string MakeLibrary(const TempDir& dir) {
-  const std::string root = dir / "library";
+  std::string root = dir / "library";
   for (const char* folder : {"chair", "table", "sofa"}) {
     EXPECT_TRUE(MakeDirectories(root + "/" + folder).ok());
   }
