@@ -1,0 +1,127 @@
+#include "midlevel/feature_extractor.h"
+
+#include <torch/script.h>
+
+#include <mutex>
+
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_join.h"
+#include "util/file.h"
+#include "util/status.h"
+
+namespace dmask {
+namespace {
+
+std::string ShapeText(const torch::Tensor& tensor) {
+  return absl::StrCat("[", absl::StrJoin(tensor.sizes(), ", "), "]");
+}
+
+// A TorchScript module, run in inference mode. A module's forward() may keep
+// state, so calls are serialised; libtorch parallelises inside each call.
+class TorchScriptExtractor : public FeatureExtractor {
+ public:
+  TorchScriptExtractor(EncoderSpec spec, torch::jit::Module module)
+      : FeatureExtractor(std::move(spec)), module_(std::move(module)) {}
+
+  absl::StatusOr<torch::Tensor> Extract(const torch::Tensor& crops) const override {
+    const std::string what = absl::StrCat("encoder '", spec().task, "' (", spec().path, ")");
+    const int64_t size = spec().input_size;
+    if (crops.dim() != 4 || crops.size(0) < 1 || crops.size(1) != 3 || crops.size(2) != size ||
+        crops.size(3) != size || crops.scalar_type() != torch::kFloat) {
+      return absl::InvalidArgumentError(absl::StrCat(what, ": input must be float N×3×", size, "×",
+                                                     size, ", got ", ShapeText(crops)));
+    }
+    try {
+      torch::InferenceMode inference;
+      std::lock_guard<std::mutex> lock(mutex_);
+      const torch::IValue result = module_.forward({crops});
+      if (!result.isTensor()) {
+        return absl::InvalidArgumentError(
+            absl::StrCat(what, ": forward() returned a ", result.tagKind(), ", not a tensor"));
+      }
+      torch::Tensor output = result.toTensor();
+      DMASK_RETURN_IF_ERROR(CheckOutput(output, crops.size(0), what));
+      return output.contiguous();
+    } catch (const c10::Error& error) {
+      return absl::InvalidArgumentError(
+          absl::StrCat(what, " failed: ", error.what_without_backtrace()));
+    } catch (const std::exception& error) {
+      return absl::InternalError(absl::StrCat(what, " failed: ", error.what()));
+    }
+  }
+
+ private:
+  mutable torch::jit::Module module_;
+  mutable std::mutex mutex_;
+};
+
+}  // namespace
+
+absl::Status EncoderSpec::Check() const {
+  if (task.empty()) return absl::InvalidArgumentError("an encoder needs a task name");
+  if (path.empty()) {
+    return absl::InvalidArgumentError(absl::StrCat("encoder '", task, "' needs a file"));
+  }
+  if (input_size < 16 || input_size > 1024) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("encoder '", task, "': input size must be in 16..1024, got ", input_size));
+  }
+  return absl::OkStatus();
+}
+
+absl::StatusOr<EncoderSpec> ParseEncoderFlag(const std::string& flag) {
+  const size_t equals = flag.find('=');
+  if (equals == std::string::npos || equals == 0 || equals + 1 == flag.size()) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("--encoder takes TASK=PATH (normal=enc.pt), got '", flag, "'"));
+  }
+  EncoderSpec spec;
+  spec.task = flag.substr(0, equals);
+  spec.path = flag.substr(equals + 1);
+  return spec;
+}
+
+absl::Status FeatureExtractor::CheckOutput(const torch::Tensor& output, int64_t batch,
+                                           const std::string& what) {
+  if (output.scalar_type() != torch::kFloat) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        what, ": output dtype is ", c10::toString(output.scalar_type()), ", expected float32"));
+  }
+  if (output.dim() != 4 || output.size(0) != batch || output.size(1) != kFeatureChannels ||
+      output.size(2) != kFeatureSide || output.size(3) != kFeatureSide) {
+    return absl::InvalidArgumentError(absl::StrCat(what, ": output shape is ", ShapeText(output),
+                                                   ", expected [", batch, ", ", kFeatureChannels,
+                                                   ", ", kFeatureSide, ", ", kFeatureSide, "]"));
+  }
+  if (!torch::isfinite(output).all().item<bool>()) {
+    return absl::InvalidArgumentError(absl::StrCat(what, ": output holds NaN or infinity"));
+  }
+  return absl::OkStatus();
+}
+
+absl::StatusOr<std::unique_ptr<FeatureExtractor>> FeatureExtractor::Create(
+    const EncoderSpec& spec) {
+  DMASK_RETURN_IF_ERROR(spec.Check());
+  const std::string what = absl::StrCat("encoder '", spec.task, "' (", spec.path, ")");
+  if (!FileExists(spec.path)) {
+    return absl::NotFoundError(absl::StrCat(what, ": the file does not exist"));
+  }
+  torch::jit::Module module;
+  try {
+    module = torch::jit::load(spec.path, torch::kCPU);
+    module.eval();
+  } catch (const c10::Error& error) {
+    return absl::InvalidArgumentError(
+        absl::StrCat(what, " is not a TorchScript module: ", error.what_without_backtrace()));
+  } catch (const std::exception& error) {
+    return absl::InvalidArgumentError(
+        absl::StrCat(what, " is not a TorchScript module: ", error.what()));
+  }
+  auto extractor = std::make_unique<TorchScriptExtractor>(spec, std::move(module));
+  // The probe: the contract is checked once, at load.
+  const torch::Tensor probe = torch::zeros({1, 3, spec.input_size, spec.input_size});
+  DMASK_RETURN_IF_ERROR(extractor->Extract(probe).status());
+  return extractor;
+}
+
+}  // namespace dmask

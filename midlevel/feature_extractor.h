@@ -1,0 +1,58 @@
+#pragma once
+
+// Frozen mid-level feature extractors: an encoder maps object crops (N×3×S×S,
+// RGB in [−1, 1], from CropObject) to feature maps N×8×16×16, as the
+// Taskonomy encoders do. Backends:
+//   - "torchscript": a TorchScript module file, e.g. a Taskonomy encoder
+//     exported by scripts/export_taskonomy_encoders.py;
+//   - dmask's own encoders (trained by `dmask train-midlevel`; later).
+// Create() loads and probes the module (a zero batch must give float
+// N×8×16×16), so a bad file fails there with its name, never later.
+// Extract() is thread safe; libtorch's exceptions never leave this module.
+
+#include <memory>
+#include <string>
+
+#include "absl/status/statusor.h"
+#include "torch/types.h"
+
+namespace dmask {
+
+// The paper's feature shape per encoder.
+constexpr int kFeatureChannels = 8;
+constexpr int kFeatureSide = 16;
+
+struct EncoderSpec {
+  std::string task;      // "normal", "reshading", ... (names the encoder in errors)
+  std::string path;      // the module file
+  int input_size = 256;  // S the module expects
+
+  absl::Status Check() const;
+};
+
+// Parses "--encoder TASK=PATH".
+absl::StatusOr<EncoderSpec> ParseEncoderFlag(const std::string& flag);
+
+class FeatureExtractor {
+ public:
+  virtual ~FeatureExtractor() = default;
+
+  static absl::StatusOr<std::unique_ptr<FeatureExtractor>> Create(const EncoderSpec& spec);
+
+  const EncoderSpec& spec() const { return spec_; }
+
+  // `crops`: float N×3×S×S (N ≥ 1). Returns float N×8×16×16 on the CPU.
+  virtual absl::StatusOr<torch::Tensor> Extract(const torch::Tensor& crops) const = 0;
+
+ protected:
+  explicit FeatureExtractor(EncoderSpec spec) : spec_(std::move(spec)) {}
+
+  // Checks a module's output against the contract; `what` names it.
+  static absl::Status CheckOutput(const torch::Tensor& output, int64_t batch,
+                                  const std::string& what);
+
+ private:
+  EncoderSpec spec_;
+};
+
+}  // namespace dmask

@@ -1,0 +1,31 @@
+#pragma once
+
+// The one preprocessing every mid-level encoder sees, as the paper uses it:
+// a square crop around the object's box (its larger side times a context
+// margin, centred on the box, the image's border replicated where the square
+// leaves the image), resized to S×S by area, as RGB in [−1, 1] — the
+// Taskonomy encoders' input.
+
+#include <opencv2/core.hpp>
+
+#include "absl/status/statusor.h"
+
+namespace dmask {
+
+struct ObjectCropOptions {
+  int size = 256;        // S: the encoders' input side
+  double margin = 1.15;  // the square's side over the box's larger side; >= 1
+
+  absl::Status Check() const;
+};
+
+// `image` is 8-bit BGR (as OpenCV reads it); `box` the object's box in its
+// pixels, [x0, x1) × [y0, y1). Returns S×S CV_32FC3, channels R, G, B in
+// [−1, 1]. An empty box, or one that misses the image, is an error.
+absl::StatusOr<cv::Mat3f> CropObject(const cv::Mat3b& image, const cv::Rect2d& box,
+                                     const ObjectCropOptions& options);
+
+// The square (in image pixels) that CropObject() resamples.
+cv::Rect2d CropSquare(const cv::Rect2d& box, const ObjectCropOptions& options);
+
+}  // namespace dmask

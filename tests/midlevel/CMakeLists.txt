@@ -1,0 +1,3 @@
+dmask_add_test(feature_extractor_test SRCS feature_extractor_test.cc
+  DEPS dmask_midlevel dmask_test_support torch)
+dmask_add_test(object_crop_test SRCS object_crop_test.cc DEPS dmask_midlevel opencv_imgproc)
