@@ -32,6 +32,7 @@
 #include "index/mask_index.h"
 #include "index/query_mask.h"
 #include "index/retrieval_sheet.h"
+#include "midlevel/compute_features.h"
 #include "renderer/image_io.h"
 #include "renderer/library.h"
 #include "renderer/mask.h"
@@ -433,6 +434,35 @@ absl::Status RunSynthCommand(const Args& args) {
     for (const std::string& reason : summary.unusable_models) {
       std::cout << "  left out: " << reason << "\n";
     }
+  }
+  return absl::OkStatus();
+}
+
+absl::Status RunFeatures(const Args& args) {
+  DMASK_RETURN_IF_ERROR(NeedOption(args, "dataset"));
+  DMASK_RETURN_IF_ERROR(NeedOption(args, "out"));
+  FeatureComputeOptions options;
+  for (const std::string& flag : args.GetAll("encoder")) {
+    absl::StatusOr<EncoderSpec> spec = ParseEncoderFlag(flag);
+    if (!spec.ok()) return UsageError(spec.status().message());
+    options.encoders.push_back(*std::move(spec));
+  }
+  options.annotations = args.Get("annotations", "");
+  DMASK_ASSIGN_OR_RETURN(options.crop.size, args.GetInt("input-size", 256, 16, 1024));
+  DMASK_ASSIGN_OR_RETURN(options.crop.margin, args.GetDouble("margin", 1.15, 1, 4));
+  DMASK_ASSIGN_OR_RETURN(options.batch, args.GetInt("batch", 16, 1, 1024));
+  if (absl::Status status = options.Check(); !status.ok()) return UsageError(status.message());
+  DMASK_ASSIGN_OR_RETURN(const FeatureComputeSummary summary,
+                         ComputeFeatures(args.Get("dataset"), options, args.Get("out")));
+  if (args.Has("json")) {
+    PrintJson({{"out", args.Get("out")},
+               {"images", summary.images},
+               {"channels", summary.channels},
+               {"seconds", summary.seconds}});
+  } else {
+    std::cout << "wrote " << summary.images << " feature records (" << summary.channels
+              << "x16x16) to " << args.Get("out") << " in "
+              << absl::StrFormat("%.1f", summary.seconds) << " s\n";
   }
   return absl::OkStatus();
 }
@@ -871,6 +901,20 @@ const std::map<std::string, Command>& Commands() {
          "count", "tile"},
         {"json", "no-truncated", "no-occluded"},
         RunDataset}},
+      {"features",
+       {"dmask features --dataset DIR --encoder TASK=PATH [--encoder TASK=PATH ...] --out FILE",
+        "Computes the frozen mid-level features of every image of a dataset (a Pix3D root)\n"
+        "once: each image cropped square around its object's box, resized, RGB in [-1, 1], run\n"
+        "through each TorchScript encoder (float N x 8 x 16 x 16, checked at load); the\n"
+        "encoders' channels are concatenated in the order given (normal, reshading: the\n"
+        "paper's 16 x 16 x 16). One checksummed, random-access file (docs/midlevel.md).\n"
+        "  --annotations FILE   a split file instead of DIR/pix3d.json\n"
+        "  --input-size S       the encoders' input side (default 256)\n"
+        "  --margin M           crop side over the box's larger side (default 1.15)\n"
+        "  --batch N            crops per encoder call (default 16)\n",
+        {"dataset", "encoder", "out", "annotations", "input-size", "margin", "batch"},
+        {"json"},
+        RunFeatures}},
       {"synth",
        {"dmask synth --library L [--library L ...] --out DIR --images N [--seed S] [--json]",
         "Renders a Pix3D-style dataset: photographs of one target model of a Pix3D category\n"

@@ -22,8 +22,8 @@ int Dmask(const std::string& arguments, std::string* output) {
 
 TEST(DmaskCliTest, EverySubcommandHasHelp) {
   std::string output;
-  for (const char* command :
-       {"render", "precompute", "verify", "info", "export", "merge", "sheet", "dataset", "synth"}) {
+  for (const char* command : {"render", "precompute", "verify", "info", "export", "merge", "sheet",
+                              "dataset", "synth", "features"}) {
     EXPECT_EQ(Dmask(std::string(command) + " --help", &output), 0) << command;
     EXPECT_NE(output.find("usage: dmask " + std::string(command)), std::string::npos) << output;
   }

@@ -1,0 +1,115 @@
+#include "midlevel/compute_features.h"
+
+#include <chrono>
+#include <cstring>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "absl/strings/str_cat.h"
+#include "dataset/pix3d.h"
+#include "midlevel/feature_file.h"
+#include "renderer/image_io.h"
+#include "util/hash.h"
+#include "util/progress.h"
+#include "util/status.h"
+
+namespace dmask {
+namespace {
+
+// The object's box: the annotation's, else its mask's.
+absl::StatusOr<cv::Rect2d> ObjectBox(const Pix3dDataset& dataset, const Pix3dSample& sample) {
+  if (sample.bbox[2] > sample.bbox[0] && sample.bbox[3] > sample.bbox[1]) {
+    return cv::Rect2d(sample.bbox[0], sample.bbox[1], sample.bbox[2] - sample.bbox[0],
+                      sample.bbox[3] - sample.bbox[1]);
+  }
+  DMASK_ASSIGN_OR_RETURN(const cv::Mat mask,
+                         ReadImage(dataset.PathOf(sample.mask), cv::IMREAD_GRAYSCALE));
+  const cv::Rect box = cv::boundingRect(mask > 127);
+  if (box.area() == 0) {
+    return absl::InvalidArgumentError(absl::StrCat(sample.mask, ": the object mask is empty"));
+  }
+  return cv::Rect2d(box);
+}
+
+}  // namespace
+
+absl::Status FeatureComputeOptions::Check() const {
+  if (encoders.empty()) return absl::InvalidArgumentError("features need at least one --encoder");
+  if (batch < 1 || batch > 1024) return absl::InvalidArgumentError("batch must be in 1..1024");
+  return crop.Check();
+}
+
+absl::StatusOr<FeatureComputeSummary> ComputeFeatures(const std::string& dataset_root,
+                                                      const FeatureComputeOptions& options,
+                                                      const std::string& out) {
+  DMASK_RETURN_IF_ERROR(options.Check());
+  const auto start = std::chrono::steady_clock::now();
+  DMASK_ASSIGN_OR_RETURN(const Pix3dDataset dataset,
+                         OpenPix3dDataset(dataset_root, options.annotations));
+  std::vector<std::unique_ptr<FeatureExtractor>> extractors;
+  FeatureFileHeader header;
+  for (EncoderSpec spec : options.encoders) {
+    spec.input_size = options.crop.size;
+    DMASK_ASSIGN_OR_RETURN(auto extractor, FeatureExtractor::Create(spec));
+    DMASK_ASSIGN_OR_RETURN(const std::string bytes, ReadFile(spec.path));
+    Hasher128 hasher;
+    hasher.Update(bytes);
+    header.tasks.push_back(spec.task);
+    header.encoders.push_back(
+        {{"task", spec.task}, {"path", spec.path}, {"hash", hasher.Finish().ToHex()}});
+    extractors.push_back(std::move(extractor));
+  }
+  header.channels = kFeatureChannels * static_cast<int>(extractors.size());
+  header.side = kFeatureSide;
+  header.source = absl::StrCat(
+      dataset_root, " (", options.annotations.empty() ? "pix3d.json" : options.annotations, ")");
+  for (const Pix3dSample& sample : dataset.samples) header.images.push_back(sample.image);
+  FeatureFileWriter writer;
+  DMASK_RETURN_IF_ERROR(writer.Open(out, header));
+
+  const int64_t count = static_cast<int64_t>(dataset.samples.size());
+  const int size = options.crop.size;
+  std::unique_ptr<ProgressBar> progress;
+  if (options.progress) progress = std::make_unique<ProgressBar>("features", count);
+  std::vector<float> record(header.record_floats());
+  for (int64_t first = 0; first < count; first += options.batch) {
+    const int64_t n = std::min<int64_t>(options.batch, count - first);
+    torch::Tensor crops = torch::empty({n, 3, size, size});
+    for (int64_t k = 0; k < n; ++k) {
+      const Pix3dSample& sample = dataset.samples[static_cast<size_t>(first + k)];
+      DMASK_ASSIGN_OR_RETURN(const cv::Mat image,
+                             ReadImage(dataset.PathOf(sample.image), cv::IMREAD_COLOR));
+      DMASK_ASSIGN_OR_RETURN(const cv::Rect2d box, ObjectBox(dataset, sample));
+      absl::StatusOr<cv::Mat3f> crop = CropObject(image, box, options.crop);
+      if (!crop.ok()) {
+        return absl::InvalidArgumentError(
+            absl::StrCat(sample.image, ": ", crop.status().message()));
+      }
+      // HWC → CHW.
+      std::vector<cv::Mat1f> planes;
+      cv::split(*crop, planes);
+      for (int c = 0; c < 3; ++c) {
+        std::memcpy(crops[k][c].data_ptr<float>(), planes[static_cast<size_t>(c)].ptr<float>(),
+                    sizeof(float) * size * size);
+      }
+    }
+    std::vector<torch::Tensor> outputs;
+    for (const auto& extractor : extractors) {
+      DMASK_ASSIGN_OR_RETURN(torch::Tensor features, extractor->Extract(crops));
+      outputs.push_back(std::move(features));
+    }
+    const torch::Tensor all = torch::cat(outputs, 1).contiguous();
+    for (int64_t k = 0; k < n; ++k) {
+      DMASK_RETURN_IF_ERROR(writer.Append(all[k].data_ptr<float>()));
+    }
+    if (progress) progress->Advance(n);
+  }
+  DMASK_RETURN_IF_ERROR(writer.Commit());
+  FeatureComputeSummary summary;
+  summary.images = count;
+  summary.channels = header.channels;
+  summary.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  return summary;
+}
+
+}  // namespace dmask

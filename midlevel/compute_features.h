@@ -1,0 +1,39 @@
+#pragma once
+
+// `dmask features`: every image of a dataset through the frozen encoders,
+// once, into a feature file (midlevel/feature_file.h). Each image is cropped
+// around its object's box (CropObject; the annotation's bbox, else the box
+// of its mask), run through every encoder in batches, and the encoders'
+// 8 channels are concatenated in the order given (normal then reshading is
+// the paper's 16×16×16).
+
+#include <string>
+#include <vector>
+
+#include "absl/status/statusor.h"
+#include "midlevel/feature_extractor.h"
+#include "midlevel/object_crop.h"
+
+namespace dmask {
+
+struct FeatureComputeOptions {
+  std::vector<EncoderSpec> encoders;  // their input_size is set from `crop`
+  ObjectCropOptions crop;             // size 256, margin 1.15
+  std::string annotations;            // default: ROOT/pix3d.json; or a split file
+  int batch = 16;                     // crops per encoder call
+  bool progress = true;               // a progress bar when stderr is a terminal
+
+  absl::Status Check() const;
+};
+
+struct FeatureComputeSummary {
+  int64_t images = 0;
+  int channels = 0;
+  double seconds = 0;
+};
+
+absl::StatusOr<FeatureComputeSummary> ComputeFeatures(const std::string& dataset_root,
+                                                      const FeatureComputeOptions& options,
+                                                      const std::string& out);
+
+}  // namespace dmask
