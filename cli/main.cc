@@ -33,6 +33,7 @@
 #include "index/query_mask.h"
 #include "index/retrieval_sheet.h"
 #include "midlevel/compute_features.h"
+#include "midlevel/own_encoder.h"
 #include "renderer/image_io.h"
 #include "renderer/library.h"
 #include "renderer/mask.h"
@@ -463,6 +464,45 @@ absl::Status RunFeatures(const Args& args) {
     std::cout << "wrote " << summary.images << " feature records (" << summary.channels
               << "x16x16) to " << args.Get("out") << " in "
               << absl::StrFormat("%.1f", summary.seconds) << " s\n";
+  }
+  return absl::OkStatus();
+}
+
+absl::Status RunTrainMidlevel(const Args& args) {
+  DMASK_RETURN_IF_ERROR(NeedOption(args, "task"));
+  DMASK_RETURN_IF_ERROR(NeedOption(args, "dataset"));
+  DMASK_RETURN_IF_ERROR(NeedOption(args, "out"));
+  MidlevelTrainingOptions options;
+  options.encoder.task = args.Get("task");
+  options.dataset = args.Get("dataset");
+  options.annotations = args.Get("annotations", "");
+  options.out = args.Get("out");
+  DMASK_ASSIGN_OR_RETURN(options.encoder.input_size, args.GetInt("input-size", 128, 32, 512));
+  DMASK_ASSIGN_OR_RETURN(options.encoder.width, args.GetInt("width", 32, 4, 256));
+  DMASK_ASSIGN_OR_RETURN(options.epochs, args.GetInt("epochs", 10, 1, 1000));
+  DMASK_ASSIGN_OR_RETURN(options.batch, args.GetInt("batch", 16, 1, 1024));
+  DMASK_ASSIGN_OR_RETURN(options.learning_rate, args.GetDouble("learning-rate", 1e-3, 1e-7, 0.5));
+  DMASK_ASSIGN_OR_RETURN(const int seed, args.GetInt("seed", 1, 0, 2147483647));
+  options.seed = static_cast<uint64_t>(seed);
+  DMASK_ASSIGN_OR_RETURN(options.threads, args.GetInt("jobs", 0, 0, 1024));
+  if (absl::Status status = options.Check(); !status.ok()) return UsageError(status.message());
+  DMASK_ASSIGN_OR_RETURN(const MidlevelTrainingSummary summary, TrainMidlevelEncoder(options));
+  if (args.Has("json")) {
+    PrintJson({{"out", options.out},
+               {"task", options.encoder.task},
+               {"train_images", summary.train_images},
+               {"validation_images", summary.validation_images},
+               {"train_loss", summary.train_loss},
+               {"validation_loss", summary.validation_loss},
+               {"seconds", summary.seconds}});
+  } else {
+    std::cout << options.encoder.task << " encoder: " << options.out << " (" << summary.train_images
+              << " train, " << summary.validation_images << " validation images, "
+              << absl::StrFormat("%.0f", summary.seconds) << " s)\n";
+    for (size_t e = 0; e < summary.train_loss.size(); ++e) {
+      std::cout << absl::StrFormat("  epoch %2d  train L1 %.4f  validation L1 %.4f\n", e + 1,
+                                   summary.train_loss[e], summary.validation_loss[e]);
+    }
   }
   return absl::OkStatus();
 }
@@ -915,6 +955,23 @@ const std::map<std::string, Command>& Commands() {
         {"dataset", "encoder", "out", "annotations", "input-size", "margin", "batch"},
         {"json"},
         RunFeatures}},
+      {"train-midlevel",
+       {"dmask train-midlevel --task normal|reshading --dataset DIR --out PATH [--epochs N]",
+        "Trains one of dmask's own mid-level encoders on a synthetic dataset's proxy targets\n"
+        "(no pose labels): an encoder RGB crop -> 8 x 16 x 16 with a decoder to the task's\n"
+        "image, L1 loss, Adam; keeps the encoder of the epoch with the lowest validation loss\n"
+        "(a seeded 10 % of the images). Writes PATH (libtorch archive) and PATH.json (config\n"
+        "and loss curves); `dmask features --encoder TASK=PATH` loads it. Deterministic for a\n"
+        "seed and --jobs (docs/midlevel.md).\n"
+        "  --annotations FILE   a split file instead of DIR/pix3d.json\n"
+        "  --input-size S       crop side, a power of two (default 128)\n"
+        "  --width W            first layer's channels, doubled at each stride (default 32)\n"
+        "  --epochs N --batch N --learning-rate LR --seed S   (defaults 10, 16, 0.001, 1)\n"
+        "  --jobs N             threads (default: all cores)\n",
+        {"task", "dataset", "annotations", "out", "input-size", "width", "epochs", "batch",
+         "learning-rate", "seed", "jobs"},
+        {"json"},
+        RunTrainMidlevel}},
       {"synth",
        {"dmask synth --library L [--library L ...] --out DIR --images N [--seed S] [--json]",
         "Renders a Pix3D-style dataset: photographs of one target model of a Pix3D category\n"

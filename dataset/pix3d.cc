@@ -95,6 +95,16 @@ absl::Status CheckCamera(const Pix3dSample& sample, const std::string& where) {
   return absl::OkStatus();
 }
 
+// String fields a reader does not consume, kept for whoever knows them.
+void KeepExtras(const Json& record, Pix3dSample* sample) {
+  static const std::set<std::string>* const kConsumed =
+      new std::set<std::string>{"img", "mask", "model", "category", "segmentation", "file_name"};
+  for (const auto& [key, value] : record.items()) {
+    if (value.is_string() && kConsumed->count(key) == 0)
+      sample->extra[key] = value.get<std::string>();
+  }
+}
+
 bool Flag(const Json& record, const char* field) {
   if (!record.contains(field)) return false;
   const Json& value = record[field];
@@ -133,6 +143,7 @@ absl::StatusOr<std::vector<Pix3dSample>> ReadPix3dList(const Json& records,
     sample.truncated = Flag(record, "truncated");
     sample.occluded = Flag(record, "occluded");
     sample.slightly_occluded = Flag(record, "slightly_occluded");
+    KeepExtras(record, &sample);
     samples.push_back(std::move(sample));
   }
   return samples;
@@ -209,6 +220,7 @@ absl::StatusOr<std::vector<Pix3dSample>> ReadMeshRcnnSplit(const Json& split,
       sample.bbox[3] = box[1] + box[3];
     }
     DMASK_RETURN_IF_ERROR(CheckCamera(sample, where));
+    KeepExtras(record, &sample);
     samples.push_back(std::move(sample));
   }
   return samples;

@@ -8,6 +8,7 @@
 // to the dataset root.
 
 #include <Eigen/Core>
+#include <map>
 #include <string>
 #include <vector>
 
@@ -36,6 +37,9 @@ struct Pix3dSample {
   bool truncated = false;
   bool occluded = false;
   bool slightly_occluded = false;
+  // The record's other string fields (a synthetic dataset's amodal_mask,
+  // predicted_mask, normal, reshading, depth, ...).
+  std::map<std::string, std::string> extra;
 
   bool has_camera() const { return width > 0 && height > 0 && focal_px > 0; }
   Intrinsics intrinsics() const { return IntrinsicsFromPix3d(focal_px, cx, cy, width, height); }

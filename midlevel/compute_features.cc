@@ -14,25 +14,6 @@
 #include "util/status.h"
 
 namespace dmask {
-namespace {
-
-// The object's box: the annotation's, else its mask's.
-absl::StatusOr<cv::Rect2d> ObjectBox(const Pix3dDataset& dataset, const Pix3dSample& sample) {
-  if (sample.bbox[2] > sample.bbox[0] && sample.bbox[3] > sample.bbox[1]) {
-    return cv::Rect2d(sample.bbox[0], sample.bbox[1], sample.bbox[2] - sample.bbox[0],
-                      sample.bbox[3] - sample.bbox[1]);
-  }
-  DMASK_ASSIGN_OR_RETURN(const cv::Mat mask,
-                         ReadImage(dataset.PathOf(sample.mask), cv::IMREAD_GRAYSCALE));
-  const cv::Rect box = cv::boundingRect(mask > 127);
-  if (box.area() == 0) {
-    return absl::InvalidArgumentError(absl::StrCat(sample.mask, ": the object mask is empty"));
-  }
-  return cv::Rect2d(box);
-}
-
-}  // namespace
-
 absl::Status FeatureComputeOptions::Check() const {
   if (encoders.empty()) return absl::InvalidArgumentError("features need at least one --encoder");
   if (batch < 1 || batch > 1024) return absl::InvalidArgumentError("batch must be in 1..1024");
@@ -77,21 +58,9 @@ absl::StatusOr<FeatureComputeSummary> ComputeFeatures(const std::string& dataset
     torch::Tensor crops = torch::empty({n, 3, size, size});
     for (int64_t k = 0; k < n; ++k) {
       const Pix3dSample& sample = dataset.samples[static_cast<size_t>(first + k)];
-      DMASK_ASSIGN_OR_RETURN(const cv::Mat image,
-                             ReadImage(dataset.PathOf(sample.image), cv::IMREAD_COLOR));
-      DMASK_ASSIGN_OR_RETURN(const cv::Rect2d box, ObjectBox(dataset, sample));
-      absl::StatusOr<cv::Mat3f> crop = CropObject(image, box, options.crop);
-      if (!crop.ok()) {
-        return absl::InvalidArgumentError(
-            absl::StrCat(sample.image, ": ", crop.status().message()));
-      }
-      // HWC → CHW.
-      std::vector<cv::Mat1f> planes;
-      cv::split(*crop, planes);
-      for (int c = 0; c < 3; ++c) {
-        std::memcpy(crops[k][c].data_ptr<float>(), planes[static_cast<size_t>(c)].ptr<float>(),
-                    sizeof(float) * size * size);
-      }
+      DMASK_ASSIGN_OR_RETURN(const cv::Mat3f crop,
+                             CropSampleImage(dataset, sample, sample.image, options.crop));
+      CropToChannels(crop, crops[k]);
     }
     std::vector<torch::Tensor> outputs;
     for (const auto& extractor : extractors) {

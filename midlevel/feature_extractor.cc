@@ -2,10 +2,13 @@
 
 #include <torch/script.h>
 
+#include <cstring>
 #include <mutex>
+#include <opencv2/core.hpp>
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
+#include "midlevel/own_encoder.h"
 #include "util/file.h"
 #include "util/status.h"
 
@@ -55,7 +58,45 @@ class TorchScriptExtractor : public FeatureExtractor {
   mutable std::mutex mutex_;
 };
 
+// One of dmask's own encoders (midlevel/own_encoder.h).
+class OwnExtractor : public FeatureExtractor {
+ public:
+  OwnExtractor(EncoderSpec spec, OwnEncoder encoder)
+      : FeatureExtractor(std::move(spec)), encoder_(std::move(encoder)) {}
+
+  absl::StatusOr<torch::Tensor> Extract(const torch::Tensor& crops) const override {
+    const std::string what = absl::StrCat("encoder '", spec().task, "' (", spec().path, ")");
+    const int64_t size = spec().input_size;
+    if (crops.dim() != 4 || crops.size(0) < 1 || crops.size(1) != 3 || crops.size(2) != size ||
+        crops.size(3) != size || crops.scalar_type() != torch::kFloat) {
+      return absl::InvalidArgumentError(absl::StrCat(what, ": input must be float N×3×", size, "×",
+                                                     size, ", got ", ShapeText(crops)));
+    }
+    try {
+      torch::InferenceMode inference;
+      torch::Tensor output = encoder_->forward(crops);
+      DMASK_RETURN_IF_ERROR(CheckOutput(output, crops.size(0), what));
+      return output.contiguous();
+    } catch (const c10::Error& error) {
+      return absl::InvalidArgumentError(
+          absl::StrCat(what, " failed: ", error.what_without_backtrace()));
+    }
+  }
+
+ private:
+  mutable OwnEncoder encoder_;
+};
+
 }  // namespace
+
+void CropToChannels(const cv::Mat3f& crop, torch::Tensor out) {
+  std::vector<cv::Mat1f> planes;
+  cv::split(crop, planes);
+  const size_t bytes = sizeof(float) * crop.total();
+  for (int c = 0; c < 3; ++c) {
+    std::memcpy(out[c].data_ptr<float>(), planes[static_cast<size_t>(c)].ptr<float>(), bytes);
+  }
+}
 
 absl::Status EncoderSpec::Check() const {
   if (task.empty()) return absl::InvalidArgumentError("an encoder needs a task name");
@@ -105,6 +146,16 @@ absl::StatusOr<std::unique_ptr<FeatureExtractor>> FeatureExtractor::Create(
   const std::string what = absl::StrCat("encoder '", spec.task, "' (", spec.path, ")");
   if (!FileExists(spec.path)) {
     return absl::NotFoundError(absl::StrCat(what, ": the file does not exist"));
+  }
+  if (IsOwnEncoder(spec.path)) {
+    OwnEncoderConfig config;
+    DMASK_ASSIGN_OR_RETURN(OwnEncoder encoder, LoadOwnEncoder(spec.path, &config));
+    if (config.input_size != spec.input_size) {
+      return absl::InvalidArgumentError(absl::StrCat(what, " takes ", config.input_size, "×",
+                                                     config.input_size, " crops, not ",
+                                                     spec.input_size, " (--input-size)"));
+    }
+    return std::unique_ptr<FeatureExtractor>(new OwnExtractor(spec, std::move(encoder)));
   }
   torch::jit::Module module;
   try {

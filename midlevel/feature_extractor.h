@@ -5,12 +5,14 @@
 // Taskonomy encoders do. Backends:
 //   - "torchscript": a TorchScript module file, e.g. a Taskonomy encoder
 //     exported by scripts/export_taskonomy_encoders.py;
-//   - dmask's own encoders (trained by `dmask train-midlevel`; later).
+//   - "own": dmask's own encoders, trained by `dmask train-midlevel`
+//     (midlevel/own_encoder.h), recognised by the PATH.json beside them.
 // Create() loads and probes the module (a zero batch must give float
 // N×8×16×16), so a bad file fails there with its name, never later.
 // Extract() is thread safe; libtorch's exceptions never leave this module.
 
 #include <memory>
+#include <opencv2/core.hpp>
 #include <string>
 
 #include "absl/status/statusor.h"
@@ -29,6 +31,10 @@ struct EncoderSpec {
 
   absl::Status Check() const;
 };
+
+// Copies a crop (S×S, RGB float, from CropObject) into `out`, a float
+// 3×S×S tensor (channels first, as the encoders take them).
+void CropToChannels(const cv::Mat3f& crop, torch::Tensor out);
 
 // Parses "--encoder TASK=PATH".
 absl::StatusOr<EncoderSpec> ParseEncoderFlag(const std::string& flag);

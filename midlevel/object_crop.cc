@@ -2,9 +2,12 @@
 
 #include <algorithm>
 #include <cmath>
+#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include "absl/strings/str_cat.h"
+#include "renderer/image_io.h"
+#include "util/status.h"
 
 namespace dmask {
 
@@ -60,6 +63,32 @@ absl::StatusOr<cv::Mat3f> CropObject(const cv::Mat3b& image, const cv::Rect2d& b
           cv::Vec3f(bgr[2] / 127.5f - 1.0f, bgr[1] / 127.5f - 1.0f, bgr[0] / 127.5f - 1.0f);
     }
   }
+  return crop;
+}
+
+absl::StatusOr<cv::Rect2d> SampleBox(const Pix3dDataset& dataset, const Pix3dSample& sample) {
+  if (sample.bbox[2] > sample.bbox[0] && sample.bbox[3] > sample.bbox[1]) {
+    return cv::Rect2d(sample.bbox[0], sample.bbox[1], sample.bbox[2] - sample.bbox[0],
+                      sample.bbox[3] - sample.bbox[1]);
+  }
+  DMASK_ASSIGN_OR_RETURN(const cv::Mat mask,
+                         ReadImage(dataset.PathOf(sample.mask), cv::IMREAD_GRAYSCALE));
+  const cv::Rect box = cv::boundingRect(mask > 127);
+  if (box.area() == 0) {
+    return absl::InvalidArgumentError(absl::StrCat(sample.mask, ": the object mask is empty"));
+  }
+  return cv::Rect2d(box);
+}
+
+absl::StatusOr<cv::Mat3f> CropSampleImage(const Pix3dDataset& dataset, const Pix3dSample& sample,
+                                          const std::string& relative,
+                                          const ObjectCropOptions& options) {
+  DMASK_ASSIGN_OR_RETURN(const cv::Mat image,
+                         ReadImage(dataset.PathOf(relative), cv::IMREAD_COLOR));
+  DMASK_ASSIGN_OR_RETURN(const cv::Rect2d box, SampleBox(dataset, sample));
+  absl::StatusOr<cv::Mat3f> crop = CropObject(image, box, options);
+  if (!crop.ok())
+    return absl::InvalidArgumentError(absl::StrCat(relative, ": ", crop.status().message()));
   return crop;
 }
 

@@ -9,6 +9,7 @@
 #include <opencv2/core.hpp>
 
 #include "absl/status/statusor.h"
+#include "dataset/pix3d.h"
 
 namespace dmask {
 
@@ -27,5 +28,15 @@ absl::StatusOr<cv::Mat3f> CropObject(const cv::Mat3b& image, const cv::Rect2d& b
 
 // The square (in image pixels) that CropObject() resamples.
 cv::Rect2d CropSquare(const cv::Rect2d& box, const ObjectCropOptions& options);
+
+// The object's box in a dataset sample: its annotation's bbox, else the box
+// of its mask.
+absl::StatusOr<cv::Rect2d> SampleBox(const Pix3dDataset& dataset, const Pix3dSample& sample);
+
+// Reads `relative` (the sample's image, or one of its targets: normals,
+// re-shading) under the dataset root and crops it around the sample's box.
+absl::StatusOr<cv::Mat3f> CropSampleImage(const Pix3dDataset& dataset, const Pix3dSample& sample,
+                                          const std::string& relative,
+                                          const ObjectCropOptions& options);
 
 }  // namespace dmask

@@ -872,6 +872,9 @@ Json SplitJson(const std::vector<const Json*>& records) {
                            {"K", (*record)["K"]},
                            {"rot_mat", (*record)["rot_mat"]},
                            {"trans_mat", (*record)["trans_mat"]}});
+    for (const char* field : {"amodal_mask", "predicted_mask", "normal", "reshading", "depth"}) {
+      annotations.back()[field] = (*record)[field];
+    }
   }
   return {{"info", {{"description", "dmask synth split"}}},
           {"licenses", Json::array()},

@@ -1,0 +1,76 @@
+#pragma once
+
+// dmask's own mid-level encoders, trained the Taskonomy way: an encoder
+// (RGB object crop → 8×16×16) with a decoder used only while training
+// (→ the proxy task's image: surface normals or re-shading, from a synthetic
+// dataset's targets), no pose labels; frozen afterwards. Saved as a libtorch
+// archive PATH (encoder weights) with PATH.json beside it (the config);
+// FeatureExtractor::Create loads such a pair as the "own" backend.
+
+#include <cstdint>
+#include <string>
+
+#include "absl/status/statusor.h"
+#include "torch/nn.h"
+
+namespace dmask {
+
+struct OwnEncoderConfig {
+  std::string task = "normal";  // normal (3 channels) or reshading (1)
+  int input_size = 128;         // S; a power of two ≥ 32, S/16 per feature cell
+  int width = 32;               // channels of the first layer; doubled at each stride
+
+  absl::Status Check() const;
+  int target_channels() const { return task == "normal" ? 3 : 1; }
+};
+
+// Conv stack S → 16×16×8 (tanh, as Taskonomy's features are bounded).
+struct OwnEncoderImpl : torch::nn::Module {
+  explicit OwnEncoderImpl(const OwnEncoderConfig& config);
+  torch::Tensor forward(const torch::Tensor& crops);
+  torch::nn::Sequential layers{nullptr};
+};
+TORCH_MODULE(OwnEncoder);
+
+// 8×16×16 → target_channels × S × S, in [−1, 1].
+struct ProxyDecoderImpl : torch::nn::Module {
+  explicit ProxyDecoderImpl(const OwnEncoderConfig& config);
+  torch::Tensor forward(const torch::Tensor& features);
+  torch::nn::Sequential layers{nullptr};
+};
+TORCH_MODULE(ProxyDecoder);
+
+struct MidlevelTrainingOptions {
+  OwnEncoderConfig encoder;
+  std::string dataset;      // a synthetic dataset root (with normal/ and reshading/)
+  std::string annotations;  // default: DATASET/pix3d.json; or a split file
+  std::string out;          // the encoder archive; OUT.json is written beside it
+  int epochs = 10;
+  int batch = 16;
+  double learning_rate = 1e-3;
+  double validation = 0.1;  // share of images held out for the validation loss
+  uint64_t seed = 1;
+  int threads = 0;  // 0: all cores
+  bool progress = true;
+
+  absl::Status Check() const;
+};
+
+struct MidlevelTrainingSummary {
+  std::vector<double> train_loss, validation_loss;  // per epoch, L1 on [−1, 1]
+  int64_t train_images = 0, validation_images = 0;
+  double seconds = 0;
+};
+
+// Trains encoder + decoder on the proxy task; keeps the encoder of the epoch
+// with the lowest validation loss. Deterministic for a seed and thread count.
+absl::StatusOr<MidlevelTrainingSummary> TrainMidlevelEncoder(
+    const MidlevelTrainingOptions& options);
+
+// Loads an encoder written by TrainMidlevelEncoder (PATH and PATH.json).
+absl::StatusOr<OwnEncoder> LoadOwnEncoder(const std::string& path, OwnEncoderConfig* config);
+
+// Whether PATH.json says PATH is one of dmask's own encoders.
+bool IsOwnEncoder(const std::string& path);
+
+}  // namespace dmask
