@@ -19,38 +19,22 @@ std::string ShapeText(const torch::Tensor& tensor) {
   return absl::StrCat("[", absl::StrJoin(tensor.sizes(), ", "), "]");
 }
 
-// A TorchScript module, run in inference mode. A module's forward() may keep
-// state, so calls are serialised; libtorch parallelises inside each call.
+// A TorchScript module. Its forward() may keep state, so calls are
+// serialised; libtorch parallelises inside each call.
 class TorchScriptExtractor : public FeatureExtractor {
  public:
   TorchScriptExtractor(EncoderSpec spec, torch::jit::Module module)
       : FeatureExtractor(std::move(spec)), module_(std::move(module)) {}
 
-  absl::StatusOr<torch::Tensor> Extract(const torch::Tensor& crops) const override {
-    const std::string what = absl::StrCat("encoder '", spec().task, "' (", spec().path, ")");
-    const int64_t size = spec().input_size;
-    if (crops.dim() != 4 || crops.size(0) < 1 || crops.size(1) != 3 || crops.size(2) != size ||
-        crops.size(3) != size || crops.scalar_type() != torch::kFloat) {
-      return absl::InvalidArgumentError(absl::StrCat(what, ": input must be float N×3×", size, "×",
-                                                     size, ", got ", ShapeText(crops)));
-    }
-    try {
-      torch::InferenceMode inference;
-      std::lock_guard<std::mutex> lock(mutex_);
-      const torch::IValue result = module_.forward({crops});
-      if (!result.isTensor()) {
-        return absl::InvalidArgumentError(
-            absl::StrCat(what, ": forward() returned a ", result.tagKind(), ", not a tensor"));
-      }
-      torch::Tensor output = result.toTensor();
-      DMASK_RETURN_IF_ERROR(CheckOutput(output, crops.size(0), what));
-      return output.contiguous();
-    } catch (const c10::Error& error) {
+ protected:
+  absl::StatusOr<torch::Tensor> Forward(const torch::Tensor& crops) const override {
+    std::lock_guard<std::mutex> lock(mutex_);
+    const torch::IValue result = module_.forward({crops});
+    if (!result.isTensor()) {
       return absl::InvalidArgumentError(
-          absl::StrCat(what, " failed: ", error.what_without_backtrace()));
-    } catch (const std::exception& error) {
-      return absl::InternalError(absl::StrCat(what, " failed: ", error.what()));
+          absl::StrCat("forward() returned a ", result.tagKind(), ", not a tensor"));
     }
+    return result.toTensor();
   }
 
  private:
@@ -64,28 +48,32 @@ class OwnExtractor : public FeatureExtractor {
   OwnExtractor(EncoderSpec spec, OwnEncoder encoder)
       : FeatureExtractor(std::move(spec)), encoder_(std::move(encoder)) {}
 
-  absl::StatusOr<torch::Tensor> Extract(const torch::Tensor& crops) const override {
-    const std::string what = absl::StrCat("encoder '", spec().task, "' (", spec().path, ")");
-    const int64_t size = spec().input_size;
-    if (crops.dim() != 4 || crops.size(0) < 1 || crops.size(1) != 3 || crops.size(2) != size ||
-        crops.size(3) != size || crops.scalar_type() != torch::kFloat) {
-      return absl::InvalidArgumentError(absl::StrCat(what, ": input must be float N×3×", size, "×",
-                                                     size, ", got ", ShapeText(crops)));
-    }
-    try {
-      torch::InferenceMode inference;
-      torch::Tensor output = encoder_->forward(crops);
-      DMASK_RETURN_IF_ERROR(CheckOutput(output, crops.size(0), what));
-      return output.contiguous();
-    } catch (const c10::Error& error) {
-      return absl::InvalidArgumentError(
-          absl::StrCat(what, " failed: ", error.what_without_backtrace()));
-    }
+ protected:
+  absl::StatusOr<torch::Tensor> Forward(const torch::Tensor& crops) const override {
+    return encoder_->forward(crops);
   }
 
  private:
   mutable OwnEncoder encoder_;
 };
+
+// Checks a module's output against the contract.
+absl::Status CheckOutput(const torch::Tensor& output, int64_t batch) {
+  if (output.scalar_type() != torch::kFloat) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "output dtype is ", c10::toString(output.scalar_type()), ", expected float32"));
+  }
+  if (output.dim() != 4 || output.size(0) != batch || output.size(1) != kFeatureChannels ||
+      output.size(2) != kFeatureSide || output.size(3) != kFeatureSide) {
+    return absl::InvalidArgumentError(absl::StrCat("output shape is ", ShapeText(output),
+                                                   ", expected [", batch, ", ", kFeatureChannels,
+                                                   ", ", kFeatureSide, ", ", kFeatureSide, "]"));
+  }
+  if (!torch::isfinite(output).all().item<bool>()) {
+    return absl::InvalidArgumentError("output holds NaN or infinity");
+  }
+  return absl::OkStatus();
+}
 
 }  // namespace
 
@@ -122,22 +110,26 @@ absl::StatusOr<EncoderSpec> ParseEncoderFlag(const std::string& flag) {
   return spec;
 }
 
-absl::Status FeatureExtractor::CheckOutput(const torch::Tensor& output, int64_t batch,
-                                           const std::string& what) {
-  if (output.scalar_type() != torch::kFloat) {
-    return absl::InvalidArgumentError(absl::StrCat(
-        what, ": output dtype is ", c10::toString(output.scalar_type()), ", expected float32"));
+absl::StatusOr<torch::Tensor> FeatureExtractor::Extract(const torch::Tensor& crops) const {
+  const std::string what = absl::StrCat("encoder '", spec_.task, "' (", spec_.path, ")");
+  const int64_t size = spec_.input_size;
+  if (crops.dim() != 4 || crops.size(0) < 1 || crops.size(1) != 3 || crops.size(2) != size ||
+      crops.size(3) != size || crops.scalar_type() != torch::kFloat) {
+    return absl::InvalidArgumentError(absl::StrCat(what, ": input must be float N×3×", size, "×",
+                                                   size, ", got ", ShapeText(crops)));
   }
-  if (output.dim() != 4 || output.size(0) != batch || output.size(1) != kFeatureChannels ||
-      output.size(2) != kFeatureSide || output.size(3) != kFeatureSide) {
-    return absl::InvalidArgumentError(absl::StrCat(what, ": output shape is ", ShapeText(output),
-                                                   ", expected [", batch, ", ", kFeatureChannels,
-                                                   ", ", kFeatureSide, ", ", kFeatureSide, "]"));
+  try {
+    torch::InferenceMode inference;
+    absl::StatusOr<torch::Tensor> output = Forward(crops);
+    absl::Status status = output.ok() ? CheckOutput(*output, crops.size(0)) : output.status();
+    if (!status.ok()) return absl::InvalidArgumentError(absl::StrCat(what, ": ", status.message()));
+    return output->contiguous();
+  } catch (const c10::Error& error) {
+    return absl::InvalidArgumentError(
+        absl::StrCat(what, " failed: ", error.what_without_backtrace()));
+  } catch (const std::exception& error) {
+    return absl::InternalError(absl::StrCat(what, " failed: ", error.what()));
   }
-  if (!torch::isfinite(output).all().item<bool>()) {
-    return absl::InvalidArgumentError(absl::StrCat(what, ": output holds NaN or infinity"));
-  }
-  return absl::OkStatus();
 }
 
 absl::StatusOr<std::unique_ptr<FeatureExtractor>> FeatureExtractor::Create(

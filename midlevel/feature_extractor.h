@@ -47,15 +47,15 @@ class FeatureExtractor {
 
   const EncoderSpec& spec() const { return spec_; }
 
-  // `crops`: float N×3×S×S (N ≥ 1). Returns float N×8×16×16 on the CPU.
-  virtual absl::StatusOr<torch::Tensor> Extract(const torch::Tensor& crops) const = 0;
+  // `crops`: float N×3×S×S (N ≥ 1). Returns float N×8×16×16 on the CPU;
+  // the input and the output are checked against the contract.
+  absl::StatusOr<torch::Tensor> Extract(const torch::Tensor& crops) const;
 
  protected:
   explicit FeatureExtractor(EncoderSpec spec) : spec_(std::move(spec)) {}
 
-  // Checks a module's output against the contract; `what` names it.
-  static absl::Status CheckOutput(const torch::Tensor& output, int64_t batch,
-                                  const std::string& what);
+  // The backend's forward pass on checked input; may throw libtorch's errors.
+  virtual absl::StatusOr<torch::Tensor> Forward(const torch::Tensor& crops) const = 0;
 
  private:
   EncoderSpec spec_;

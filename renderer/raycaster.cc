@@ -35,6 +35,38 @@ RTCDevice EmbreeDevice() {
   return device;
 }
 
+absl::Status AttachTriangleMesh(RTCScene scene, const TriangleMesh& mesh, unsigned geometry_id) {
+  RTCGeometry geometry = rtcNewGeometry(EmbreeDevice(), RTC_GEOMETRY_TYPE_TRIANGLE);
+  auto* vertices = static_cast<float*>(rtcSetNewGeometryBuffer(geometry, RTC_BUFFER_TYPE_VERTEX, 0,
+                                                               RTC_FORMAT_FLOAT3, 3 * sizeof(float),
+                                                               mesh.vertices.size()));
+  auto* indices = static_cast<uint32_t*>(
+      rtcSetNewGeometryBuffer(geometry, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3,
+                              3 * sizeof(uint32_t), mesh.triangles.size()));
+  if (vertices == nullptr || indices == nullptr) {
+    rtcReleaseGeometry(geometry);
+    return absl::ResourceExhaustedError(
+        absl::StrCat("cannot allocate Embree buffers: ", LastEmbreeError()));
+  }
+  for (size_t v = 0; v < mesh.vertices.size(); ++v) {
+    for (int axis = 0; axis < 3; ++axis) vertices[3 * v + axis] = mesh.vertices[v][axis];
+  }
+  std::memcpy(indices, mesh.triangles.data(), mesh.triangles.size() * 3 * sizeof(uint32_t));
+  rtcCommitGeometry(geometry);
+  rtcAttachGeometryByID(scene, geometry, geometry_id);
+  rtcReleaseGeometry(geometry);
+  return absl::OkStatus();
+}
+
+absl::Status CommitScene(RTCScene scene) {
+  rtcCommitScene(scene);
+  if (rtcGetDeviceError(EmbreeDevice()) != RTC_ERROR_NONE || !LastEmbreeError().empty()) {
+    return absl::ResourceExhaustedError(
+        absl::StrCat("cannot build the Embree scene: ", LastEmbreeError()));
+  }
+  return absl::OkStatus();
+}
+
 }  // namespace internal
 
 RayCaster::~RayCaster() { rtcReleaseScene(scene_); }
@@ -60,31 +92,11 @@ absl::StatusOr<std::unique_ptr<RayCaster>> RayCaster::Create(const TriangleMesh&
       rtcSetSceneBuildQuality(scene, RTC_BUILD_QUALITY_HIGH);
       break;
   }
-  RTCGeometry geometry = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_TRIANGLE);
-  auto* vertices = static_cast<float*>(rtcSetNewGeometryBuffer(geometry, RTC_BUFFER_TYPE_VERTEX, 0,
-                                                               RTC_FORMAT_FLOAT3, 3 * sizeof(float),
-                                                               mesh.vertices.size()));
-  auto* indices = static_cast<uint32_t*>(
-      rtcSetNewGeometryBuffer(geometry, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3,
-                              3 * sizeof(uint32_t), mesh.triangles.size()));
-  if (vertices == nullptr || indices == nullptr) {
-    rtcReleaseGeometry(geometry);
+  absl::Status status = internal::AttachTriangleMesh(scene, mesh, 0);
+  if (status.ok()) status = internal::CommitScene(scene);
+  if (!status.ok()) {
     rtcReleaseScene(scene);
-    return absl::ResourceExhaustedError(
-        absl::StrCat("cannot allocate Embree buffers: ", internal::LastEmbreeError()));
-  }
-  for (size_t v = 0; v < mesh.vertices.size(); ++v) {
-    for (int axis = 0; axis < 3; ++axis) vertices[3 * v + axis] = mesh.vertices[v][axis];
-  }
-  std::memcpy(indices, mesh.triangles.data(), mesh.triangles.size() * 3 * sizeof(uint32_t));
-  rtcCommitGeometry(geometry);
-  rtcAttachGeometry(scene, geometry);
-  rtcReleaseGeometry(geometry);
-  rtcCommitScene(scene);
-  if (rtcGetDeviceError(device) != RTC_ERROR_NONE || !internal::LastEmbreeError().empty()) {
-    rtcReleaseScene(scene);
-    return absl::ResourceExhaustedError(
-        absl::StrCat("cannot build the Embree scene: ", internal::LastEmbreeError()));
+    return status;
   }
   return std::unique_ptr<RayCaster>(new RayCaster(scene));
 }

@@ -94,33 +94,16 @@ absl::StatusOr<std::unique_ptr<SceneRenderer>> SceneRenderer::Create(
     for (uint16_t& material : item.mesh.triangle_materials) {
       if (material >= item.materials.size()) material = 0;
     }
-    RTCGeometry geometry = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_TRIANGLE);
-    auto* vertices = static_cast<float*>(
-        rtcSetNewGeometryBuffer(geometry, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3,
-                                3 * sizeof(float), item.mesh.vertices.size()));
-    auto* indices = static_cast<uint32_t*>(
-        rtcSetNewGeometryBuffer(geometry, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3,
-                                3 * sizeof(uint32_t), item.mesh.triangles.size()));
-    if (vertices == nullptr || indices == nullptr) {
-      rtcReleaseGeometry(geometry);
+    if (absl::Status status =
+            internal::AttachTriangleMesh(scene, item.mesh, static_cast<unsigned>(m));
+        !status.ok()) {
       rtcReleaseScene(scene);
-      return absl::ResourceExhaustedError(
-          absl::StrCat("cannot allocate Embree buffers: ", internal::LastEmbreeError()));
+      return status;
     }
-    for (size_t v = 0; v < item.mesh.vertices.size(); ++v) {
-      for (int axis = 0; axis < 3; ++axis) vertices[3 * v + axis] = item.mesh.vertices[v][axis];
-    }
-    std::memcpy(indices, item.mesh.triangles.data(),
-                item.mesh.triangles.size() * 3 * sizeof(uint32_t));
-    rtcCommitGeometry(geometry);
-    rtcAttachGeometryByID(scene, geometry, static_cast<unsigned>(m));
-    rtcReleaseGeometry(geometry);
   }
-  rtcCommitScene(scene);
-  if (rtcGetDeviceError(device) != RTC_ERROR_NONE || !internal::LastEmbreeError().empty()) {
+  if (absl::Status status = internal::CommitScene(scene); !status.ok()) {
     rtcReleaseScene(scene);
-    return absl::ResourceExhaustedError(
-        absl::StrCat("cannot build the Embree scene: ", internal::LastEmbreeError()));
+    return status;
   }
   return std::unique_ptr<SceneRenderer>(new SceneRenderer(scene, std::move(meshes)));
 }
