@@ -23,8 +23,8 @@ std::string ShapeText(const torch::Tensor& tensor) {
 // serialised; libtorch parallelises inside each call.
 class TorchScriptExtractor : public FeatureExtractor {
  public:
-  TorchScriptExtractor(EncoderSpec spec, torch::jit::Module module)
-      : FeatureExtractor(std::move(spec)), module_(std::move(module)) {}
+  TorchScriptExtractor(EncoderSpec spec, const torch::jit::Module& module)
+      : FeatureExtractor(std::move(spec)), module_(module) {}
 
  protected:
   absl::StatusOr<torch::Tensor> Forward(const torch::Tensor& crops) const override {
@@ -77,7 +77,7 @@ absl::Status CheckOutput(const torch::Tensor& output, int64_t batch) {
 
 }  // namespace
 
-void CropToChannels(const cv::Mat3f& crop, torch::Tensor out) {
+void CropToChannels(const cv::Mat3f& crop, const torch::Tensor& out) {
   std::vector<cv::Mat1f> planes;
   cv::split(crop, planes);
   const size_t bytes = sizeof(float) * crop.total();

@@ -34,7 +34,7 @@ struct EncoderSpec {
 
 // Copies a crop (S×S, RGB float, from CropObject) into `out`, a float
 // 3×S×S tensor (channels first, as the encoders take them).
-void CropToChannels(const cv::Mat3f& crop, torch::Tensor out);
+void CropToChannels(const cv::Mat3f& crop, const torch::Tensor& out);
 
 // Parses "--encoder TASK=PATH".
 absl::StatusOr<EncoderSpec> ParseEncoderFlag(const std::string& flag);
