@@ -131,10 +131,11 @@ def forward(self, x):
   // Channels 8..15 are the second encoder: −2× the first's input, so of the
   // opposite sign wherever the first is not zero.
   int opposite = 0, nonzero = 0;
-  for (int k = 0; k < 8 * 256; ++k) {
-    if (std::abs(record[static_cast<size_t>(k)]) < 1e-3f) continue;
+  constexpr size_t kChannels8 = 8 * 256;
+  for (size_t k = 0; k < kChannels8; ++k) {
+    if (std::abs(record[k]) < 1e-3f) continue;
     ++nonzero;
-    if (record[static_cast<size_t>(k)] * record[static_cast<size_t>(k + 8 * 256)] < 0) ++opposite;
+    if (record[k] * record[k + kChannels8] < 0) ++opposite;
   }
   EXPECT_GT(nonzero, 100);
   EXPECT_EQ(opposite, nonzero);
