@@ -250,7 +250,6 @@ absl::StatusOr<MidlevelTrainingSummary> TrainMidlevelEncoder(
     std::vector<int64_t> order(train.size());
     for (size_t i = 0; i < order.size(); ++i) order[i] = static_cast<int64_t>(i);
     double best = std::numeric_limits<double>::infinity();
-    MidlevelTrainingOptions quiet = options;
     std::unique_ptr<ProgressBar> progress;
     if (options.progress) {
       progress = std::make_unique<ProgressBar>(absl::StrCat("train ", options.encoder.task),

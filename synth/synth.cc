@@ -549,7 +549,7 @@ absl::StatusOr<Json> Engine::Attempt(int64_t index, std::mt19937_64* random, boo
       std::max(camera.position.y() + 0.5, floor_y + Uniform(random, 240, 300) * to_radii);
   const Eigen::Vector2d room_shift(Uniform(random, -0.3, 0.3) * half,
                                    Uniform(random, -0.3, 0.3) * half);
-  const float x0 = static_cast<float>(room_shift.x() - half - 0.0),
+  const float x0 = static_cast<float>(room_shift.x() - half),
               x1 = static_cast<float>(room_shift.x() + half);
   const float z0 = static_cast<float>(room_shift.y() - half),
               z1 = static_cast<float>(room_shift.y() + half);
@@ -560,7 +560,7 @@ absl::StatusOr<Json> Engine::Attempt(int64_t index, std::mt19937_64* random, boo
   const float lz0 = std::min(z0, cz - 0.3f), lz1 = std::max(z1, cz + 0.3f);
   const float fy = static_cast<float>(floor_y), cy = static_cast<float>(ceiling);
   std::vector<SceneMesh> meshes;
-  auto surface = [&](bool textured, double lightness_low, double lightness_high, float tile) {
+  auto surface = [&](bool textured, double lightness_low, double lightness_high) {
     SceneMesh mesh;
     mesh.label = kRoomLabel;
     SceneMaterial material;
@@ -570,25 +570,22 @@ absl::StatusOr<Json> Engine::Attempt(int64_t index, std::mt19937_64* random, boo
           0, room_textures_.size() - 1)(*random)];
       material.albedo = Eigen::Vector3f::Constant(static_cast<float>(Uniform(random, 0.7, 1.0)));
     }
-    material.texture_scale = 1.0f;
     mesh.materials.push_back(material);
-    (void)tile;
     return mesh;
   };
   const float floor_tile = static_cast<float>(Uniform(random, 60, 140) * to_radii);
-  SceneMesh floor = surface(Chance(random, 0.8), 0.3, 0.7, floor_tile);
+  SceneMesh floor = surface(Chance(random, 0.8), 0.3, 0.7);
   AddQuad({lx0, fy, lz0}, {lx1, fy, lz0}, {lx1, fy, lz1}, {lx0, fy, lz1}, floor_tile, &floor.mesh);
   meshes.push_back(std::move(floor));
   const bool textured_walls = Chance(random, domain.textured_walls);
-  SceneMesh walls =
-      surface(textured_walls, domain.wall_lightness_low, domain.wall_lightness_high, 0);
+  SceneMesh walls = surface(textured_walls, domain.wall_lightness_low, domain.wall_lightness_high);
   const float wall_tile = static_cast<float>(Uniform(random, 80, 200) * to_radii);
   AddQuad({lx0, fy, lz1}, {lx1, fy, lz1}, {lx1, cy, lz1}, {lx0, cy, lz1}, wall_tile, &walls.mesh);
   AddQuad({lx1, fy, lz0}, {lx0, fy, lz0}, {lx0, cy, lz0}, {lx1, cy, lz0}, wall_tile, &walls.mesh);
   AddQuad({lx0, fy, lz0}, {lx0, fy, lz1}, {lx0, cy, lz1}, {lx0, cy, lz0}, wall_tile, &walls.mesh);
   AddQuad({lx1, fy, lz1}, {lx1, fy, lz0}, {lx1, cy, lz0}, {lx1, cy, lz1}, wall_tile, &walls.mesh);
   meshes.push_back(std::move(walls));
-  SceneMesh top = surface(false, 0.85, 0.97, 0);
+  SceneMesh top = surface(false, 0.85, 0.97);
   AddQuad({lx0, cy, lz0}, {lx1, cy, lz0}, {lx1, cy, lz1}, {lx0, cy, lz1}, 1.0f, &top.mesh);
   meshes.push_back(std::move(top));
 
