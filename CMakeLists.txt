@@ -48,6 +48,7 @@ if(DMASK_BUILD_FUZZERS)
 endif()
 
 add_subdirectory(util)
+add_subdirectory(plot)
 add_subdirectory(renderer)
 add_subdirectory(cache)
 add_subdirectory(dataset)

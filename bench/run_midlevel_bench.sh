@@ -1,26 +1,62 @@
 #!/usr/bin/env bash
-# Mid-level encoder training cost on this CPU (bench/RESULTS.md): one epoch of
-# `dmask train-midlevel --task normal` per input size and width, on a
-# 1,000-image dataset of the tuning catalogs (made once, seed 11), 2 threads.
-#   bash bench/run_midlevel_bench.sh
+# Mid-level encoders on this CPU (bench/RESULTS.md), 2 threads throughout:
+#   bash bench/run_midlevel_bench.sh cost     training time per input size and width:
+#                                             2 epochs of `--task normal` on a 1,000-image
+#                                             dataset of the tuning catalogs (seed 11)
+#   bash bench/run_midlevel_bench.sh choice   proxy quality per input size and width at equal
+#                                             epochs (3) on the default training set's s1 train
+#                                             split, measured on the held-out dataset
+# Datasets: scripts/make_datasets.sh (train, heldout) into bench/out/synth/datasets.
 set -euo pipefail
 cd "$(dirname "$0")/.."
+mode="${1:-cost}"
 bash scripts/setup.sh >/dev/null
 catalogs=/usr/share/sweethome3d/furniture
-data=bench/out/midlevel/data
-mkdir -p bench/out/midlevel
-build/cli/dmask synth --library "$catalogs/Scopia.sh3f" --library "$catalogs/BlendSwap-CC-0.sh3f" \
-  --images 1000 --seed 11 --out "$data" --jobs 2 >/dev/null
-for config in "64 16" "64 32" "128 16" "128 32" "256 16"; do
-  read -r size width <<<"$config"
-  build/cli/dmask train-midlevel --task normal --dataset "$data" --out bench/out/midlevel/e.pt \
-    --input-size "$size" --width "$width" --epochs 2 --jobs 2 --json >bench/out/midlevel/run.json
-  /usr/bin/python3 - "$size" "$width" bench/out/midlevel/run.json <<'PY'
+datasets=bench/out/synth/datasets
+out=bench/out/midlevel
+mkdir -p "$out"
+summary() {
+  /usr/bin/python3 - "$@" <<'PY'
 import json, sys
-size, width, path = sys.argv[1], sys.argv[2], sys.argv[3]
-run = json.load(open(path))
-print(f"input {size}, width {width}: {run['seconds']:.1f} s for 2 epochs of "
-      f"{run['train_images']} images (with loading the crops); validation L1 "
-      f"{run['validation_loss'][0]:.4f} -> {run['validation_loss'][1]:.4f}")
+size, width, train_path = sys.argv[1], sys.argv[2], sys.argv[3]
+run = json.load(open(train_path))
+epochs = len(run["train_loss"])
+line = (f"input {size}, width {width}: {run['seconds']:.1f} s for {epochs} epochs of "
+        f"{run['train_images']} images (with loading the crops); validation L1 "
+        + " -> ".join(f"{v:.4f}" for v in run["validation_loss"]))
+if len(sys.argv) > 4:
+    ev = json.load(open(sys.argv[4]))
+    a = ev["angular_object"]
+    line += (f"; held-out ({ev['images']} images, at {ev['eval_size']}): object angular error "
+             f"mean {a['mean_deg']:.2f}, median {a['median_deg']:.2f} deg, "
+             f"{100 * a['under_11_25']:.1f} % < 11.25; L1 crop {ev['l1_all']:.4f}")
+print(line, flush=True)
 PY
-done
+}
+case "$mode" in
+  cost)
+    data="$out/data"
+    build/cli/dmask synth --library "$catalogs/Scopia.sh3f" --library "$catalogs/BlendSwap-CC-0.sh3f" \
+      --images 1000 --seed 11 --out "$data" --jobs 2 >/dev/null
+    for config in "64 16" "64 32" "128 16" "128 32" "256 16"; do
+      read -r size width <<<"$config"
+      build/cli/dmask train-midlevel --task normal --dataset "$data" --out "$out/e.pt" \
+        --input-size "$size" --width "$width" --epochs 2 --jobs 2 --json >"$out/run.json"
+      summary "$size" "$width" "$out/run.json"
+    done
+    ;;
+  choice)
+    bash scripts/make_datasets.sh "$datasets" train heldout >/dev/null
+    for config in "64 16" "64 32" "128 16"; do
+      read -r size width <<<"$config"
+      name="$out/choice_${size}_${width}"
+      build/cli/dmask train-midlevel --task normal --dataset "$datasets/train" \
+        --annotations "$datasets/train/splits/pix3d_s1_train.json" --out "$name.pt" \
+        --input-size "$size" --width "$width" --epochs 3 --jobs 2 --json >"$name.train.json"
+      build/cli/dmask eval-midlevel --encoder "$name.pt" --dataset "$datasets/heldout" \
+        --jobs 2 --json >"$name.eval.json"
+      summary "$size" "$width" "$name.train.json" "$name.eval.json"
+    done
+    ;;
+  *) echo "unknown mode '$mode' (cost, choice)" >&2; exit 2 ;;
+esac

@@ -34,6 +34,7 @@
 #include "index/retrieval_sheet.h"
 #include "midlevel/compute_features.h"
 #include "midlevel/own_encoder.h"
+#include "midlevel/proxy_eval.h"
 #include "renderer/image_io.h"
 #include "renderer/library.h"
 #include "renderer/mask.h"
@@ -477,11 +478,14 @@ absl::Status RunTrainMidlevel(const Args& args) {
   options.dataset = args.Get("dataset");
   options.annotations = args.Get("annotations", "");
   options.out = args.Get("out");
-  DMASK_ASSIGN_OR_RETURN(options.encoder.input_size, args.GetInt("input-size", 128, 32, 512));
-  DMASK_ASSIGN_OR_RETURN(options.encoder.width, args.GetInt("width", 32, 4, 256));
-  DMASK_ASSIGN_OR_RETURN(options.epochs, args.GetInt("epochs", 10, 1, 1000));
-  DMASK_ASSIGN_OR_RETURN(options.batch, args.GetInt("batch", 16, 1, 1024));
-  DMASK_ASSIGN_OR_RETURN(options.learning_rate, args.GetDouble("learning-rate", 1e-3, 1e-7, 0.5));
+  DMASK_ASSIGN_OR_RETURN(options.encoder.input_size,
+                         args.GetInt("input-size", options.encoder.input_size, 32, 512));
+  DMASK_ASSIGN_OR_RETURN(options.encoder.width,
+                         args.GetInt("width", options.encoder.width, 4, 256));
+  DMASK_ASSIGN_OR_RETURN(options.epochs, args.GetInt("epochs", options.epochs, 1, 1000));
+  DMASK_ASSIGN_OR_RETURN(options.batch, args.GetInt("batch", options.batch, 1, 1024));
+  DMASK_ASSIGN_OR_RETURN(options.learning_rate,
+                         args.GetDouble("learning-rate", options.learning_rate, 1e-7, 0.5));
   DMASK_ASSIGN_OR_RETURN(const int seed, args.GetInt("seed", 1, 0, 2147483647));
   options.seed = static_cast<uint64_t>(seed);
   DMASK_ASSIGN_OR_RETURN(options.threads, args.GetInt("jobs", 0, 0, 1024));
@@ -503,6 +507,35 @@ absl::Status RunTrainMidlevel(const Args& args) {
       std::cout << absl::StrFormat("  epoch %2d  train L1 %.4f  validation L1 %.4f\n", e + 1,
                                    summary.train_loss[e], summary.validation_loss[e]);
     }
+  }
+  return absl::OkStatus();
+}
+
+absl::Status RunEvalMidlevel(const Args& args) {
+  DMASK_RETURN_IF_ERROR(NeedOption(args, "encoder"));
+  DMASK_RETURN_IF_ERROR(NeedOption(args, "dataset"));
+  ProxyEvalOptions options;
+  options.encoder = args.Get("encoder");
+  options.dataset = args.Get("dataset");
+  options.annotations = args.Get("annotations", "");
+  DMASK_ASSIGN_OR_RETURN(options.eval_size, args.GetInt("eval-size", options.eval_size, 16, 1024));
+  DMASK_ASSIGN_OR_RETURN(const int limit, args.GetInt("limit", 0, 0, 100000000));
+  options.limit = limit;
+  DMASK_ASSIGN_OR_RETURN(options.pictures, args.GetInt("pictures", options.pictures, 0, 64));
+  DMASK_ASSIGN_OR_RETURN(options.threads, args.GetInt("jobs", 0, 0, 1024));
+  if (absl::Status status = options.Check(); !status.ok()) return UsageError(status.message());
+  DMASK_ASSIGN_OR_RETURN(const ProxyEvalReport report, EvaluateProxyTask(options));
+  if (args.Has("sheet") && !report.sheet.empty()) {
+    DMASK_RETURN_IF_ERROR(WriteImage(args.Get("sheet"), report.sheet));
+  }
+  if (args.Has("curves")) {
+    DMASK_ASSIGN_OR_RETURN(const cv::Mat3b curves, PlotTrainingCurves(options.encoder));
+    DMASK_RETURN_IF_ERROR(WriteImage(args.Get("curves"), curves));
+  }
+  if (args.Has("json")) {
+    PrintJson(ProxyEvalToJson(report));
+  } else {
+    std::cout << ProxyEvalToText(report);
   }
   return absl::OkStatus();
 }
@@ -955,14 +988,32 @@ const std::map<std::string, Command>& Commands() {
         {"dataset", "encoder", "out", "annotations", "input-size", "margin", "batch"},
         {"json"},
         RunFeatures}},
+      {"eval-midlevel",
+       {"dmask eval-midlevel --encoder PATH --dataset DIR [--sheet PNG] [--curves PNG] [--json]",
+        "Measures one of dmask's own encoders (with the decoder trained beside it) on its proxy\n"
+        "task on a dataset it was not trained on: L1 over the crop and over the object; for\n"
+        "normals the angular error (mean, median, share under 11.25 / 22.5 / 30 degrees).\n"
+        "Predictions are resized to --eval-size and compared with targets cropped at that size,\n"
+        "so encoders of any input size compare alike (docs/midlevel.md).\n"
+        "  --annotations FILE   a split file instead of DIR/pix3d.json\n"
+        "  --eval-size E        comparison side (default 128)\n"
+        "  --limit N            the first N images only\n"
+        "  --sheet PNG          input | prediction | target for --pictures images (default 6)\n"
+        "  --curves PNG         the training's loss curves (from PATH.json)\n"
+        "  --jobs N             threads (default: all cores)\n",
+        {"encoder", "dataset", "annotations", "eval-size", "limit", "sheet", "pictures", "curves",
+         "jobs"},
+        {"json"},
+        RunEvalMidlevel}},
       {"train-midlevel",
-       {"dmask train-midlevel --task normal|reshading --dataset DIR --out PATH [--epochs N]",
+       {"dmask train-midlevel --task T --dataset DIR --out PATH [--epochs N]",
         "Trains one of dmask's own mid-level encoders on a synthetic dataset's proxy targets\n"
         "(no pose labels): an encoder RGB crop -> 8 x 16 x 16 with a decoder to the task's\n"
         "image, L1 loss, Adam; keeps the encoder of the epoch with the lowest validation loss\n"
-        "(a seeded 10 % of the images). Writes PATH (libtorch archive) and PATH.json (config\n"
-        "and loss curves); `dmask features --encoder TASK=PATH` loads it. Deterministic for a\n"
-        "seed and --jobs (docs/midlevel.md).\n"
+        "(a seeded 10 % of the images). Tasks: normal, reshading, depth, edges (occlusion),\n"
+        "autoencoding. Writes PATH and PATH.decoder (libtorch archives) and PATH.json (config\n"
+        "and loss curves); `dmask features --encoder TASK=PATH` loads it, `dmask\n"
+        "eval-midlevel` measures it. Deterministic for a seed and --jobs (docs/midlevel.md).\n"
         "  --annotations FILE   a split file instead of DIR/pix3d.json\n"
         "  --input-size S       crop side, a power of two (default 128)\n"
         "  --width W            first layer's channels, doubled at each stride (default 32)\n"

@@ -95,13 +95,18 @@ absl::Status CheckCamera(const Pix3dSample& sample, const std::string& where) {
   return absl::OkStatus();
 }
 
-// String fields a reader does not consume, kept for whoever knows them.
+// String and number fields a reader does not consume, kept (numbers as their
+// JSON text) for whoever knows them.
 void KeepExtras(const Json& record, Pix3dSample* sample) {
   static const std::set<std::string>* const kConsumed =
       new std::set<std::string>{"img", "mask", "model", "category", "segmentation", "file_name"};
   for (const auto& [key, value] : record.items()) {
-    if (value.is_string() && kConsumed->count(key) == 0)
+    if (kConsumed->count(key) > 0) continue;
+    if (value.is_string()) {
       sample->extra[key] = value.get<std::string>();
+    } else if (value.is_number()) {
+      sample->extra[key] = value.dump();
+    }
   }
 }
 

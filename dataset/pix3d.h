@@ -37,8 +37,9 @@ struct Pix3dSample {
   bool truncated = false;
   bool occluded = false;
   bool slightly_occluded = false;
-  // The record's other string fields (a synthetic dataset's amodal_mask,
-  // predicted_mask, normal, reshading, depth, ...).
+  // The record's other string and number fields, numbers as their JSON text
+  // (a synthetic dataset's amodal_mask, predicted_mask, normal, reshading,
+  // depth, depth_scale, ...).
   std::map<std::string, std::string> extra;
 
   bool has_camera() const { return width > 0 && height > 0 && focal_px > 0; }

@@ -9,6 +9,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
 #include "midlevel/own_encoder.h"
+#include "util/check.h"
 #include "util/file.h"
 #include "util/status.h"
 
@@ -77,11 +78,13 @@ absl::Status CheckOutput(const torch::Tensor& output, int64_t batch) {
 
 }  // namespace
 
-void CropToChannels(const cv::Mat3f& crop, const torch::Tensor& out) {
+void CropToChannels(const cv::Mat& crop, const torch::Tensor& out) {
+  DMASK_CHECK(crop.depth() == CV_32F && out.dim() == 3 && out.size(0) == crop.channels() &&
+              out.size(1) == crop.rows && out.size(2) == crop.cols && out.is_contiguous());
   std::vector<cv::Mat1f> planes;
   cv::split(crop, planes);
   const size_t bytes = sizeof(float) * crop.total();
-  for (int c = 0; c < 3; ++c) {
+  for (int c = 0; c < crop.channels(); ++c) {
     std::memcpy(out[c].data_ptr<float>(), planes[static_cast<size_t>(c)].ptr<float>(), bytes);
   }
 }

@@ -32,9 +32,10 @@ struct EncoderSpec {
   absl::Status Check() const;
 };
 
-// Copies a crop (S×S, RGB float, from CropObject) into `out`, a float
-// 3×S×S tensor (channels first, as the encoders take them).
-void CropToChannels(const cv::Mat3f& crop, const torch::Tensor& out);
+// Copies a float crop (S×S with C channels: CropObject's RGB, a proxy
+// target) into `out`, a contiguous float C×S×S tensor (channels first, as the
+// encoders take them).
+void CropToChannels(const cv::Mat& crop, const torch::Tensor& out);
 
 // Parses "--encoder TASK=PATH".
 absl::StatusOr<EncoderSpec> ParseEncoderFlag(const std::string& flag);

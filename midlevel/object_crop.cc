@@ -27,8 +27,11 @@ cv::Rect2d CropSquare(const cv::Rect2d& box, const ObjectCropOptions& options) {
   return {cx - 0.5 * side, cy - 0.5 * side, side, side};
 }
 
-absl::StatusOr<cv::Mat3f> CropObject(const cv::Mat3b& image, const cv::Rect2d& box,
-                                     const ObjectCropOptions& options) {
+namespace {
+
+// The square around `box` resampled to S×S, for any pixel type.
+absl::StatusOr<cv::Mat> WarpSquare(const cv::Mat& image, const cv::Rect2d& box,
+                                   const ObjectCropOptions& options) {
   if (absl::Status status = options.Check(); !status.ok()) return status;
   if (image.empty()) return absl::InvalidArgumentError("the image is empty");
   if (!(box.width > 0 && box.height > 0) || !std::isfinite(box.x) || !std::isfinite(box.y) ||
@@ -52,9 +55,18 @@ absl::StatusOr<cv::Mat3f> CropObject(const cv::Mat3b& image, const cv::Rect2d& b
   }
   const cv::Matx23d warp(scale, 0, -square.x * scale + 0.5 * scale - 0.5, 0, scale,
                          -square.y * scale + 0.5 * scale - 0.5);
-  cv::Mat3b warped;
+  cv::Mat warped;
   cv::warpAffine(source, warped, warp, cv::Size(options.size, options.size), cv::INTER_LINEAR,
                  cv::BORDER_REPLICATE);
+  return warped;
+}
+
+}  // namespace
+
+absl::StatusOr<cv::Mat3f> CropObject(const cv::Mat3b& image, const cv::Rect2d& box,
+                                     const ObjectCropOptions& options) {
+  DMASK_ASSIGN_OR_RETURN(const cv::Mat warped_any, WarpSquare(image, box, options));
+  const cv::Mat3b warped = warped_any;
   cv::Mat3f crop(options.size, options.size);
   for (int r = 0; r < options.size; ++r) {
     for (int c = 0; c < options.size; ++c) {
@@ -64,6 +76,14 @@ absl::StatusOr<cv::Mat3f> CropObject(const cv::Mat3b& image, const cv::Rect2d& b
     }
   }
   return crop;
+}
+
+absl::StatusOr<cv::Mat> CropPlanes(const cv::Mat& image, const cv::Rect2d& box,
+                                   const ObjectCropOptions& options) {
+  if (image.depth() != CV_32F) {
+    return absl::InvalidArgumentError("CropPlanes takes float images");
+  }
+  return WarpSquare(image, box, options);
 }
 
 absl::StatusOr<cv::Rect2d> SampleBox(const Pix3dDataset& dataset, const Pix3dSample& sample) {

@@ -26,6 +26,11 @@ struct ObjectCropOptions {
 absl::StatusOr<cv::Mat3f> CropObject(const cv::Mat3b& image, const cv::Rect2d& box,
                                      const ObjectCropOptions& options);
 
+// The same square and resampling for a float image of any channel count
+// (proxy-task targets, masks), values kept as they are.
+absl::StatusOr<cv::Mat> CropPlanes(const cv::Mat& image, const cv::Rect2d& box,
+                                   const ObjectCropOptions& options);
+
 // The square (in image pixels) that CropObject() resamples.
 cv::Rect2d CropSquare(const cv::Rect2d& box, const ObjectCropOptions& options);
 

@@ -13,6 +13,8 @@
 #include "dataset/pix3d.h"
 #include "midlevel/feature_extractor.h"
 #include "midlevel/object_crop.h"
+#include "midlevel/proxy_tasks.h"
+#include "util/check.h"
 #include "util/file.h"
 #include "util/hash.h"
 #include "util/parallel.h"
@@ -45,30 +47,18 @@ absl::StatusOr<ProxyData> LoadProxyData(const Pix3dDataset& dataset,
   data.targets = torch::empty({count, config.target_channels(), size, size});
   ObjectCropOptions crop;
   crop.size = size;
-  const char* field = config.task == "normal" ? "normal" : "reshading";
   std::unique_ptr<ProgressBar> progress;
   if (progress_bar) progress = std::make_unique<ProgressBar>("crops", count);
   std::mutex mutex;
   absl::Status failure;
   ParallelFor(count, threads, [&](int64_t k, int) {
     const Pix3dSample& sample = dataset.samples[members[static_cast<size_t>(k)]];
-    const std::string target = sample.extra.count(field) > 0 ? sample.extra.at(field) : "";
-    absl::Status status;
-    if (target.empty()) {
-      status = absl::InvalidArgumentError(
-          absl::StrCat(sample.image, ": the annotation has no '", field,
-                       "' target (proxy tasks need a synthetic dataset, made by dmask synth)"));
-    } else {
-      absl::StatusOr<cv::Mat3f> image = CropSampleImage(dataset, sample, sample.image, crop);
-      absl::StatusOr<cv::Mat3f> proxy = CropSampleImage(dataset, sample, target, crop);
-      status = image.ok() ? proxy.status() : image.status();
-      if (status.ok()) {
-        CropToChannels(*image, data.inputs[k]);
-        torch::Tensor channels = torch::empty({3, size, size});
-        CropToChannels(*proxy, channels);
-        // Normals: x, y, z in [−1, 1] as encoded; re-shading: any channel.
-        data.targets[k].copy_(channels.slice(0, 0, config.target_channels()));
-      }
+    absl::StatusOr<cv::Mat3f> image = CropSampleImage(dataset, sample, sample.image, crop);
+    absl::StatusOr<cv::Mat> target = CropProxyTarget(dataset, sample, config.task, crop);
+    absl::Status status = image.ok() ? target.status() : image.status();
+    if (status.ok()) {
+      CropToChannels(*image, data.inputs[k]);
+      CropToChannels(*target, data.targets[k]);
     }
     if (!status.ok()) {
       std::lock_guard<std::mutex> lock(mutex);
@@ -95,6 +85,16 @@ double Loss(OwnEncoder& encoder, ProxyDecoder& decoder, const ProxyData& data, i
   return count > 0 ? total / count : 0;
 }
 
+template <typename Module>
+absl::Status SaveAtomically(const Module& module, const std::string& path) {
+  const std::string temporary = path + ".partial";
+  torch::save(module, temporary);
+  if (std::rename(temporary.c_str(), path.c_str()) != 0) {
+    return absl::InternalError(absl::StrCat("cannot write '", path, "'"));
+  }
+  return absl::OkStatus();
+}
+
 nlohmann::json ConfigJson(const OwnEncoderConfig& config) {
   return {{"kind", "dmask-encoder"},
           {"version", 1},
@@ -106,10 +106,7 @@ nlohmann::json ConfigJson(const OwnEncoderConfig& config) {
 }  // namespace
 
 absl::Status OwnEncoderConfig::Check() const {
-  if (task != "normal" && task != "reshading") {
-    return absl::InvalidArgumentError(
-        absl::StrCat("task: unknown '", task, "'; dmask trains normal and reshading"));
-  }
+  DMASK_RETURN_IF_ERROR(ProxyTaskChannels(task).status());
   if (input_size < 32 || input_size > 512 || (input_size & (input_size - 1)) != 0) {
     return absl::InvalidArgumentError(
         absl::StrCat("input size must be a power of two in 32..512, got ", input_size));
@@ -118,6 +115,12 @@ absl::Status OwnEncoderConfig::Check() const {
     return absl::InvalidArgumentError(absl::StrCat("width must be in 4..256, got ", width));
   }
   return absl::OkStatus();
+}
+
+int OwnEncoderConfig::target_channels() const {
+  const absl::StatusOr<int> channels = ProxyTaskChannels(task);
+  DMASK_CHECK(channels.ok());  // Check() first
+  return *channels;
 }
 
 OwnEncoderImpl::OwnEncoderImpl(const OwnEncoderConfig& config) {
@@ -209,6 +212,26 @@ absl::StatusOr<OwnEncoder> LoadOwnEncoder(const std::string& path, OwnEncoderCon
   return encoder;
 }
 
+absl::StatusOr<ProxyDecoder> LoadProxyDecoder(const std::string& path,
+                                              const OwnEncoderConfig& config) {
+  DMASK_RETURN_IF_ERROR(config.Check());
+  ProxyDecoder decoder(config);
+  const std::string file = path + ".decoder";
+  if (!FileExists(file)) {
+    return absl::NotFoundError(absl::StrCat(
+        file,
+        " is missing: the proxy decoder is written by dmask train-midlevel beside the encoder"));
+  }
+  try {
+    torch::load(decoder, file);
+  } catch (const c10::Error& error) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("cannot load the decoder '", file, "': ", error.what_without_backtrace()));
+  }
+  decoder->eval();
+  return decoder;
+}
+
 absl::StatusOr<MidlevelTrainingSummary> TrainMidlevelEncoder(
     const MidlevelTrainingOptions& options) {
   DMASK_RETURN_IF_ERROR(options.Check());
@@ -277,11 +300,8 @@ absl::StatusOr<MidlevelTrainingSummary> TrainMidlevelEncoder(
       summary.validation_loss.push_back(Loss(encoder, decoder, validation_data, options.batch));
       if (summary.validation_loss.back() < best) {
         best = summary.validation_loss.back();
-        const std::string temporary = options.out + ".partial";
-        torch::save(encoder, temporary);
-        if (std::rename(temporary.c_str(), options.out.c_str()) != 0) {
-          return absl::InternalError(absl::StrCat("cannot write the encoder '", options.out, "'"));
-        }
+        DMASK_RETURN_IF_ERROR(SaveAtomically(encoder, options.out));
+        DMASK_RETURN_IF_ERROR(SaveAtomically(decoder, options.out + ".decoder"));
       }
       if (progress) progress->Advance();
     }

@@ -2,10 +2,11 @@
 
 // dmask's own mid-level encoders, trained the Taskonomy way: an encoder
 // (RGB object crop → 8×16×16) with a decoder used only while training
-// (→ the proxy task's image: surface normals or re-shading, from a synthetic
-// dataset's targets), no pose labels; frozen afterwards. Saved as a libtorch
-// archive PATH (encoder weights) with PATH.json beside it (the config);
-// FeatureExtractor::Create loads such a pair as the "own" backend.
+// (→ the proxy task's image, from a synthetic dataset's targets:
+// midlevel/proxy_tasks.h), no pose labels; frozen afterwards. Saved as
+// libtorch archives PATH (encoder) and PATH.decoder (kept to measure the
+// proxy task) with PATH.json beside them (the config and loss curves);
+// FeatureExtractor::Create loads PATH as the "own" backend.
 
 #include <cstdint>
 #include <string>
@@ -16,12 +17,12 @@
 namespace dmask {
 
 struct OwnEncoderConfig {
-  std::string task = "normal";  // normal (3 channels) or reshading (1)
+  std::string task = "normal";  // one of ProxyTasks()
   int input_size = 128;         // S; a power of two ≥ 32, S/16 per feature cell
   int width = 32;               // channels of the first layer; doubled at each stride
 
   absl::Status Check() const;
-  int target_channels() const { return task == "normal" ? 3 : 1; }
+  int target_channels() const;  // of the task's target image
 };
 
 // Conv stack S → 16×16×8 (tanh, as Taskonomy's features are bounded).
@@ -42,7 +43,7 @@ TORCH_MODULE(ProxyDecoder);
 
 struct MidlevelTrainingOptions {
   OwnEncoderConfig encoder;
-  std::string dataset;      // a synthetic dataset root (with normal/ and reshading/)
+  std::string dataset;      // a synthetic dataset root (made by dmask synth)
   std::string annotations;  // default: DATASET/pix3d.json; or a split file
   std::string out;          // the encoder archive; OUT.json is written beside it
   int epochs = 10;
@@ -67,8 +68,13 @@ struct MidlevelTrainingSummary {
 absl::StatusOr<MidlevelTrainingSummary> TrainMidlevelEncoder(
     const MidlevelTrainingOptions& options);
 
-// Loads an encoder written by TrainMidlevelEncoder (PATH and PATH.json).
+// Loads an encoder written by TrainMidlevelEncoder (PATH and PATH.json), in
+// eval mode.
 absl::StatusOr<OwnEncoder> LoadOwnEncoder(const std::string& path, OwnEncoderConfig* config);
+
+// Loads the decoder trained with it (PATH.decoder), in eval mode.
+absl::StatusOr<ProxyDecoder> LoadProxyDecoder(const std::string& path,
+                                              const OwnEncoderConfig& config);
 
 // Whether PATH.json says PATH is one of dmask's own encoders.
 bool IsOwnEncoder(const std::string& path);

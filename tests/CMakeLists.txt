@@ -1,6 +1,7 @@
 include(GoogleTest)
 dmask_add_library(dmask_test_support SRCS support/test_support.cc DEPS dmask_renderer)
 add_subdirectory(util)
+add_subdirectory(plot)
 add_subdirectory(renderer)
 add_subdirectory(cache)
 add_subdirectory(dataset)

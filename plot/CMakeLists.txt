@@ -1,0 +1,2 @@
+dmask_add_library(dmask_plot SRCS line_plot.cc
+  DEPS opencv_core opencv_imgproc absl::strings absl::str_format)

@@ -1,0 +1,1 @@
+dmask_add_test(line_plot_test SRCS line_plot_test.cc DEPS dmask_plot)
