@@ -450,8 +450,9 @@ absl::Status RunFeatures(const Args& args) {
     options.encoders.push_back(*std::move(spec));
   }
   options.annotations = args.Get("annotations", "");
-  DMASK_ASSIGN_OR_RETURN(options.crop.size, args.GetInt("input-size", 256, 16, 1024));
-  DMASK_ASSIGN_OR_RETURN(options.crop.margin, args.GetDouble("margin", 1.15, 1, 4));
+  DMASK_ASSIGN_OR_RETURN(const int input_size, args.GetInt("input-size", 0, 16, 1024));
+  for (EncoderSpec& spec : options.encoders) spec.input_size = input_size;
+  DMASK_ASSIGN_OR_RETURN(options.margin, args.GetDouble("margin", options.margin, 1, 4));
   DMASK_ASSIGN_OR_RETURN(options.batch, args.GetInt("batch", 16, 1, 1024));
   if (absl::Status status = options.Check(); !status.ok()) return UsageError(status.message());
   DMASK_ASSIGN_OR_RETURN(const FeatureComputeSummary summary,
@@ -978,11 +979,13 @@ const std::map<std::string, Command>& Commands() {
        {"dmask features --dataset DIR --encoder TASK=PATH [--encoder TASK=PATH ...] --out FILE",
         "Computes the frozen mid-level features of every image of a dataset (a Pix3D root)\n"
         "once: each image cropped square around its object's box, resized, RGB in [-1, 1], run\n"
-        "through each TorchScript encoder (float N x 8 x 16 x 16, checked at load); the\n"
+        "through each encoder (TorchScript or dmask's own; float N x 8 x 16 x 16, checked at\n"
+        "load); the\n"
         "encoders' channels are concatenated in the order given (normal, reshading: the\n"
         "paper's 16 x 16 x 16). One checksummed, random-access file (docs/midlevel.md).\n"
         "  --annotations FILE   a split file instead of DIR/pix3d.json\n"
-        "  --input-size S       the encoders' input side (default 256)\n"
+        "  --input-size S       the encoders' input side (default: each encoder's own: an own\n"
+        "                       encoder's config, 256 for TorchScript modules)\n"
         "  --margin M           crop side over the box's larger side (default 1.15)\n"
         "  --batch N            crops per encoder call (default 16)\n",
         {"dataset", "encoder", "out", "annotations", "input-size", "margin", "batch"},

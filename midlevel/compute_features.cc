@@ -2,6 +2,7 @@
 
 #include <chrono>
 #include <cstring>
+#include <map>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
@@ -17,6 +18,8 @@ namespace dmask {
 absl::Status FeatureComputeOptions::Check() const {
   if (encoders.empty()) return absl::InvalidArgumentError("features need at least one --encoder");
   if (batch < 1 || batch > 1024) return absl::InvalidArgumentError("batch must be in 1..1024");
+  ObjectCropOptions crop;
+  crop.margin = margin;
   return crop.Check();
 }
 
@@ -29,8 +32,7 @@ absl::StatusOr<FeatureComputeSummary> ComputeFeatures(const std::string& dataset
                          OpenPix3dDataset(dataset_root, options.annotations));
   std::vector<std::unique_ptr<FeatureExtractor>> extractors;
   FeatureFileHeader header;
-  for (EncoderSpec spec : options.encoders) {
-    spec.input_size = options.crop.size;
+  for (const EncoderSpec& spec : options.encoders) {
     DMASK_ASSIGN_OR_RETURN(auto extractor, FeatureExtractor::Create(spec));
     DMASK_ASSIGN_OR_RETURN(const std::string bytes, ReadFile(spec.path));
     Hasher128 hasher;
@@ -49,21 +51,27 @@ absl::StatusOr<FeatureComputeSummary> ComputeFeatures(const std::string& dataset
   DMASK_RETURN_IF_ERROR(writer.Open(out, header));
 
   const int64_t count = static_cast<int64_t>(dataset.samples.size());
-  const int size = options.crop.size;
   std::unique_ptr<ProgressBar> progress;
   if (options.progress) progress = std::make_unique<ProgressBar>("features", count);
-  std::vector<float> record(header.record_floats());
   for (int64_t first = 0; first < count; first += options.batch) {
     const int64_t n = std::min<int64_t>(options.batch, count - first);
-    torch::Tensor crops = torch::empty({n, 3, size, size});
-    for (int64_t k = 0; k < n; ++k) {
-      const Pix3dSample& sample = dataset.samples[static_cast<size_t>(first + k)];
-      DMASK_ASSIGN_OR_RETURN(const cv::Mat3f crop,
-                             CropSampleImage(dataset, sample, sample.image, options.crop));
-      CropToChannels(crop, crops[k]);
-    }
+    std::map<int, torch::Tensor> crops_by_size;  // encoders of one size share their crops
     std::vector<torch::Tensor> outputs;
     for (const auto& extractor : extractors) {
+      const int size = extractor->spec().input_size;
+      torch::Tensor& crops = crops_by_size[size];
+      if (!crops.defined()) {
+        ObjectCropOptions crop_options;
+        crop_options.size = size;
+        crop_options.margin = options.margin;
+        crops = torch::empty({n, 3, size, size});
+        for (int64_t k = 0; k < n; ++k) {
+          const Pix3dSample& sample = dataset.samples[static_cast<size_t>(first + k)];
+          DMASK_ASSIGN_OR_RETURN(const cv::Mat3f crop,
+                                 CropSampleImage(dataset, sample, sample.image, crop_options));
+          CropToChannels(crop, crops[k]);
+        }
+      }
       DMASK_ASSIGN_OR_RETURN(torch::Tensor features, extractor->Extract(crops));
       outputs.push_back(std::move(features));
     }

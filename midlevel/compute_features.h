@@ -17,11 +17,11 @@
 namespace dmask {
 
 struct FeatureComputeOptions {
-  std::vector<EncoderSpec> encoders;  // their input_size is set from `crop`
-  ObjectCropOptions crop;             // size 256, margin 1.15
-  std::string annotations;            // default: ROOT/pix3d.json; or a split file
-  int batch = 16;                     // crops per encoder call
-  bool progress = true;               // a progress bar when stderr is a terminal
+  std::vector<EncoderSpec> encoders;           // each cropped at its own input size
+  double margin = ObjectCropOptions().margin;  // crop side over the box's larger side
+  std::string annotations;                     // default: ROOT/pix3d.json; or a split file
+  int batch = 16;                              // crops per encoder call
+  bool progress = true;                        // a progress bar when stderr is a terminal
 
   absl::Status Check() const;
 };

@@ -94,9 +94,9 @@ absl::Status EncoderSpec::Check() const {
   if (path.empty()) {
     return absl::InvalidArgumentError(absl::StrCat("encoder '", task, "' needs a file"));
   }
-  if (input_size < 16 || input_size > 1024) {
-    return absl::InvalidArgumentError(
-        absl::StrCat("encoder '", task, "': input size must be in 16..1024, got ", input_size));
+  if (input_size != 0 && (input_size < 16 || input_size > 1024)) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "encoder '", task, "': input size must be 0 (its own) or in 16..1024, got ", input_size));
   }
   return absl::OkStatus();
 }
@@ -136,8 +136,9 @@ absl::StatusOr<torch::Tensor> FeatureExtractor::Extract(const torch::Tensor& cro
 }
 
 absl::StatusOr<std::unique_ptr<FeatureExtractor>> FeatureExtractor::Create(
-    const EncoderSpec& spec) {
-  DMASK_RETURN_IF_ERROR(spec.Check());
+    const EncoderSpec& requested) {
+  DMASK_RETURN_IF_ERROR(requested.Check());
+  EncoderSpec spec = requested;
   const std::string what = absl::StrCat("encoder '", spec.task, "' (", spec.path, ")");
   if (!FileExists(spec.path)) {
     return absl::NotFoundError(absl::StrCat(what, ": the file does not exist"));
@@ -145,6 +146,7 @@ absl::StatusOr<std::unique_ptr<FeatureExtractor>> FeatureExtractor::Create(
   if (IsOwnEncoder(spec.path)) {
     OwnEncoderConfig config;
     DMASK_ASSIGN_OR_RETURN(OwnEncoder encoder, LoadOwnEncoder(spec.path, &config));
+    if (spec.input_size == 0) spec.input_size = config.input_size;
     if (config.input_size != spec.input_size) {
       return absl::InvalidArgumentError(absl::StrCat(what, " takes ", config.input_size, "×",
                                                      config.input_size, " crops, not ",
@@ -152,6 +154,7 @@ absl::StatusOr<std::unique_ptr<FeatureExtractor>> FeatureExtractor::Create(
     }
     return std::unique_ptr<FeatureExtractor>(new OwnExtractor(spec, std::move(encoder)));
   }
+  if (spec.input_size == 0) spec.input_size = kTaskonomyInputSize;
   torch::jit::Module module;
   try {
     module = torch::jit::load(spec.path, torch::kCPU);

@@ -23,11 +23,14 @@ namespace dmask {
 // The paper's feature shape per encoder.
 constexpr int kFeatureChannels = 8;
 constexpr int kFeatureSide = 16;
+constexpr int kTaskonomyInputSize = 256;
 
 struct EncoderSpec {
-  std::string task;      // "normal", "reshading", ... (names the encoder in errors)
-  std::string path;      // the module file
-  int input_size = 256;  // S the module expects
+  std::string task;  // "normal", "reshading", ... (names the encoder in errors)
+  std::string path;  // the module file
+  // S the module expects; 0: the encoder's own (an own encoder's config,
+  // kTaskonomyInputSize for TorchScript modules).
+  int input_size = 0;
 
   absl::Status Check() const;
 };
@@ -46,6 +49,7 @@ class FeatureExtractor {
 
   static absl::StatusOr<std::unique_ptr<FeatureExtractor>> Create(const EncoderSpec& spec);
 
+  // The spec as loaded: input_size is the one the encoder takes.
   const EncoderSpec& spec() const { return spec_; }
 
   // `crops`: float N×3×S×S (N ≥ 1). Returns float N×8×16×16 on the CPU;

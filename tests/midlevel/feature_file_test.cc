@@ -113,8 +113,7 @@ def forward(self, x):
     module.save(dir / (std::string(task) + ".pt"));
   }
   FeatureComputeOptions options;
-  options.encoders = {{"normal", dir / "normal.pt"}, {"reshading", dir / "reshading.pt"}};
-  options.crop.size = 64;
+  options.encoders = {{"normal", dir / "normal.pt", 64}, {"reshading", dir / "reshading.pt", 64}};
   options.batch = 2;  // batches of 2, 2, 1
   options.progress = false;
   auto summary = ComputeFeatures(dir / "data", options, dir / "features.bin");

@@ -71,6 +71,10 @@ TEST(OwnEncoderTest, TrainingIsDeterministicForASeedAndTheEncoderLoads) {
   torch::manual_seed(5);
   const torch::Tensor crops = torch::rand({1, 3, 32, 32});
   EXPECT_TRUE(torch::equal(*(*extractor)->Extract(crops), *(*other)->Extract(crops)));
+  // Without a size, an own encoder takes the one it was trained at.
+  auto own_size = FeatureExtractor::Create({"normal", dir / "a.pt"});
+  ASSERT_TRUE(own_size.ok()) << own_size.status();
+  EXPECT_EQ((*own_size)->spec().input_size, 32);
   // The wrong crop size is refused by name.
   auto wrong = FeatureExtractor::Create({"normal", dir / "a.pt", 64});
   ASSERT_FALSE(wrong.ok());

@@ -1,0 +1,23 @@
+#!/usr/bin/env bash
+# The recipe of dmask's own mid-level encoders (docs/midlevel.md): one
+# `dmask train-midlevel` per proxy task on the s1 train split of the default
+# training dataset (scripts/make_datasets.sh train: tuning catalogs, seed 1),
+# kept apart from every pose test set. Deterministic for the seed and --jobs.
+# Prints one JSON line per task (losses, images, seconds).
+#   bash scripts/train_encoders.sh [OUT_DIR] [TASK ...]
+#   (default: models/midlevel; normal reshading depth edges autoencoding)
+set -euo pipefail
+cd "$(dirname "$0")/.."
+out="${1:-models/midlevel}"
+shift || true
+tasks=("$@")
+[[ ${#tasks[@]} -gt 0 ]] || tasks=(normal reshading depth edges autoencoding)
+datasets="${DMASK_DATASETS:-out/datasets}"
+bash scripts/setup.sh >/dev/null
+bash scripts/make_datasets.sh "$datasets" train >/dev/null
+mkdir -p "$out"
+for task in "${tasks[@]}"; do
+  build/cli/dmask train-midlevel --task "$task" --dataset "$datasets/train" \
+    --annotations "$datasets/train/splits/pix3d_s1_train.json" --out "$out/$task.pt" \
+    --epochs 10 --seed 1 --jobs 2 --json | tr -d '\n' && echo
+done
