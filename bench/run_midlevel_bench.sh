@@ -6,6 +6,9 @@
 #   bash bench/run_midlevel_bench.sh choice   proxy quality per input size and width at equal
 #                                             epochs (3) on the default training set's s1 train
 #                                             split, measured on the held-out dataset
+#   bash bench/run_midlevel_bench.sh full     the shipped recipe (scripts/train_encoders.sh) for
+#                                             every task, timed, with peak memory; each encoder
+#                                             measured on the held-out dataset; extraction speed
 # Datasets: scripts/make_datasets.sh (train, heldout) into bench/out/synth/datasets.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -58,5 +61,44 @@ case "$mode" in
       summary "$size" "$width" "$name.train.json" "$name.eval.json"
     done
     ;;
-  *) echo "unknown mode '$mode' (cost, choice)" >&2; exit 2 ;;
+  full)
+    # The shipped recipe (scripts/train_encoders.sh), timed per task, then each
+    # encoder measured on the held-out dataset, then feature extraction.
+    bash scripts/make_datasets.sh "$datasets" train heldout >/dev/null
+    full="$out/full"
+    mkdir -p "$full"
+    for task in normal reshading depth edges autoencoding; do
+      /usr/bin/time -f "%e %M" -o "$full/$task.time" env DMASK_DATASETS="$datasets" \
+        bash scripts/train_encoders.sh "$full" "$task" >"$full/$task.train.json"
+      build/cli/dmask eval-midlevel --encoder "$full/$task.pt" --dataset "$datasets/heldout" \
+        --jobs 2 --sheet "$full/$task.sheet.png" --curves "$full/$task.curves.png" \
+        --json >"$full/$task.eval.json"
+    done
+    /usr/bin/time -f "%e %M" -o "$full/features.time" build/cli/dmask features \
+      --dataset "$datasets/heldout" --encoder "normal=$full/normal.pt" \
+      --encoder "reshading=$full/reshading.pt" --out "$full/heldout.features" \
+      --json >"$full/features.json"
+    /usr/bin/python3 - "$full" <<'PY'
+import json, sys
+full = sys.argv[1]
+print("| task | training (10 epochs) | peak memory | best validation L1 | held-out L1 crop / object | normal angular error on the object: mean, median, < 11.25° / 22.5° / 30° |")
+print("|---|---|---|---|---|---|")
+for task in ["normal", "reshading", "depth", "edges", "autoencoding"]:
+    train = json.load(open(f"{full}/{task}.train.json"))
+    ev = json.load(open(f"{full}/{task}.eval.json"))
+    rss = int(open(f"{full}/{task}.time").read().split()[1]) / 1024
+    angular = "–"
+    if "angular_object" in ev:
+        a = ev["angular_object"]
+        angular = (f"{a['mean_deg']:.1f}°, {a['median_deg']:.1f}°, {100 * a['under_11_25']:.1f} / "
+                   f"{100 * a['under_22_5']:.1f} / {100 * a['under_30']:.1f} %")
+    print(f"| {task} | {train['seconds'] / 60:.1f} min | {rss:.0f} MiB | "
+          f"{min(train['validation_loss']):.4f} | {ev['l1_all']:.4f} / {ev['l1_object']:.4f} | {angular} |")
+feats = json.load(open(f"{full}/features.json"))
+seconds, rss = open(f"{full}/features.time").read().split()
+print(f"\nfeatures (normal + reshading) of {feats['images']} held-out images: {feats['seconds']:.1f} s, "
+      f"{feats['images'] / feats['seconds']:.0f} images/s with reading and cropping, peak {int(rss) / 1024:.0f} MiB")
+PY
+    ;;
+  *) echo "unknown mode '$mode' (cost, choice, full)" >&2; exit 2 ;;
 esac

@@ -1018,7 +1018,7 @@ const std::map<std::string, Command>& Commands() {
         "and loss curves); `dmask features --encoder TASK=PATH` loads it, `dmask\n"
         "eval-midlevel` measures it. Deterministic for a seed and --jobs (docs/midlevel.md).\n"
         "  --annotations FILE   a split file instead of DIR/pix3d.json\n"
-        "  --input-size S       crop side, a power of two (default 128)\n"
+        "  --input-size S       crop side, a power of two (default 64)\n"
         "  --width W            first layer's channels, doubled at each stride (default 32)\n"
         "  --epochs N --batch N --learning-rate LR --seed S   (defaults 10, 16, 0.001, 1)\n"
         "  --jobs N             threads (default: all cores)\n",

@@ -24,6 +24,9 @@
 namespace dmask {
 namespace {
 
+// Version 2: batch normalization after every hidden convolution.
+constexpr int kConfigVersion = 2;
+
 int Strides(const OwnEncoderConfig& config) {
   return static_cast<int>(std::lround(std::log2(config.input_size / kFeatureSide)));
 }
@@ -97,7 +100,7 @@ absl::Status SaveAtomically(const Module& module, const std::string& path) {
 
 nlohmann::json ConfigJson(const OwnEncoderConfig& config) {
   return {{"kind", "dmask-encoder"},
-          {"version", 1},
+          {"version", kConfigVersion},
           {"task", config.task},
           {"input_size", config.input_size},
           {"width", config.width}};
@@ -128,10 +131,13 @@ OwnEncoderImpl::OwnEncoderImpl(const OwnEncoderConfig& config) {
   int channels = 3;
   for (int level = 0; level < Strides(config); ++level) {
     const int out = WidthAt(config, level);
-    stack->push_back(
-        torch::nn::Conv2d(torch::nn::Conv2dOptions(channels, out, 3).stride(2).padding(1)));
+    stack->push_back(torch::nn::Conv2d(
+        torch::nn::Conv2dOptions(channels, out, 3).stride(2).padding(1).bias(false)));
+    stack->push_back(torch::nn::BatchNorm2d(out));
     stack->push_back(torch::nn::ReLU());
-    stack->push_back(torch::nn::Conv2d(torch::nn::Conv2dOptions(out, out, 3).padding(1)));
+    stack->push_back(
+        torch::nn::Conv2d(torch::nn::Conv2dOptions(out, out, 3).padding(1).bias(false)));
+    stack->push_back(torch::nn::BatchNorm2d(out));
     stack->push_back(torch::nn::ReLU());
     channels = out;
   }
@@ -145,15 +151,18 @@ torch::Tensor OwnEncoderImpl::forward(const torch::Tensor& crops) { return layer
 ProxyDecoderImpl::ProxyDecoderImpl(const OwnEncoderConfig& config) {
   torch::nn::Sequential stack;
   int channels = WidthAt(config, Strides(config) - 1);
-  stack->push_back(
-      torch::nn::Conv2d(torch::nn::Conv2dOptions(kFeatureChannels, channels, 3).padding(1)));
+  stack->push_back(torch::nn::Conv2d(
+      torch::nn::Conv2dOptions(kFeatureChannels, channels, 3).padding(1).bias(false)));
+  stack->push_back(torch::nn::BatchNorm2d(channels));
   stack->push_back(torch::nn::ReLU());
   for (int level = Strides(config) - 1; level >= 0; --level) {
     const int out = level > 0 ? WidthAt(config, level - 1) : config.width;
     stack->push_back(torch::nn::Upsample(torch::nn::UpsampleOptions()
                                              .scale_factor(std::vector<double>{2, 2})
                                              .mode(torch::kNearest)));
-    stack->push_back(torch::nn::Conv2d(torch::nn::Conv2dOptions(channels, out, 3).padding(1)));
+    stack->push_back(
+        torch::nn::Conv2d(torch::nn::Conv2dOptions(channels, out, 3).padding(1).bias(false)));
+    stack->push_back(torch::nn::BatchNorm2d(out));
     stack->push_back(torch::nn::ReLU());
     channels = out;
   }
@@ -194,6 +203,11 @@ absl::StatusOr<OwnEncoder> LoadOwnEncoder(const std::string& path, OwnEncoderCon
   const nlohmann::json json = nlohmann::json::parse(text, nullptr, false);
   if (!json.is_object() || json.value("kind", "") != "dmask-encoder") {
     return absl::InvalidArgumentError(absl::StrCat(path, ".json is not a dmask encoder config"));
+  }
+  if (json.value("version", 0) != kConfigVersion) {
+    return absl::InvalidArgumentError(
+        absl::StrCat(path, ".json: encoder version ", json.value("version", 0), ", this dmask reads ",
+                     kConfigVersion, " (retrain it with dmask train-midlevel)"));
   }
   config->task = json.value("task", "");
   config->input_size = json.value("input_size", 0);

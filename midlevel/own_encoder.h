@@ -18,14 +18,19 @@ namespace dmask {
 
 struct OwnEncoderConfig {
   std::string task = "normal";  // one of ProxyTasks()
-  int input_size = 128;         // S; a power of two ≥ 32, S/16 per feature cell
-  int width = 32;               // channels of the first layer; doubled at each stride
+  // S, a power of two ≥ 32; 64 by measurement on 2 CPU cores (bench/RESULTS.md,
+  // "Mid-level encoders"): better held-out normals than 128 at equal epochs,
+  // at a third of the training time.
+  int input_size = 64;
+  int width = 32;  // channels of the first layer; doubled at each stride
 
   absl::Status Check() const;
   int target_channels() const;  // of the task's target image
 };
 
-// Conv stack S → 16×16×8 (tanh, as Taskonomy's features are bounded).
+// Conv stack S → 16×16×8: per stride a stride-2 and a plain 3×3 convolution,
+// each with batch norm and ReLU; a 1×1 convolution and tanh at the end (as
+// Taskonomy's features are bounded).
 struct OwnEncoderImpl : torch::nn::Module {
   explicit OwnEncoderImpl(const OwnEncoderConfig& config);
   torch::Tensor forward(const torch::Tensor& crops);
