@@ -6,8 +6,9 @@
 #   bash bench/run_midlevel_bench.sh choice   proxy quality per input size and width at equal
 #                                             epochs (3) on the default training set's s1 train
 #                                             split, measured on the held-out dataset
-#   bash bench/run_midlevel_bench.sh full     the shipped recipe (scripts/train_encoders.sh) for
-#                                             every task, timed, with peak memory; each encoder
+#   bash bench/run_midlevel_bench.sh full [TASK ...]
+#                                             the shipped recipe (scripts/train_encoders.sh) per
+#                                             task (default: all), timed, with peak memory; each encoder
 #                                             measured on the held-out dataset; extraction speed
 # Datasets: scripts/make_datasets.sh (train, heldout) into bench/out/synth/datasets.
 set -euo pipefail
@@ -67,7 +68,10 @@ case "$mode" in
     bash scripts/make_datasets.sh "$datasets" train heldout >/dev/null
     full="$out/full"
     mkdir -p "$full"
-    for task in normal reshading depth edges autoencoding; do
+    shift
+    tasks=("$@")
+    [[ ${#tasks[@]} -gt 0 ]] || tasks=(normal reshading depth edges autoencoding)
+    for task in "${tasks[@]}"; do
       /usr/bin/time -f "%e %M" -o "$full/$task.time" env DMASK_DATASETS="$datasets" \
         bash scripts/train_encoders.sh "$full" "$task" >"$full/$task.train.json"
       build/cli/dmask eval-midlevel --encoder "$full/$task.pt" --dataset "$datasets/heldout" \
@@ -79,11 +83,13 @@ case "$mode" in
       --encoder "reshading=$full/reshading.pt" --out "$full/heldout.features" \
       --json >"$full/features.json"
     /usr/bin/python3 - "$full" <<'PY'
-import json, sys
+import json, os, sys
 full = sys.argv[1]
 print("| task | training (10 epochs) | peak memory | best validation L1 | held-out L1 crop / object | normal angular error on the object: mean, median, < 11.25° / 22.5° / 30° |")
 print("|---|---|---|---|---|---|")
 for task in ["normal", "reshading", "depth", "edges", "autoencoding"]:
+    if not os.path.exists(f"{full}/{task}.eval.json"):
+        continue
     train = json.load(open(f"{full}/{task}.train.json"))
     ev = json.load(open(f"{full}/{task}.eval.json"))
     rss = int(open(f"{full}/{task}.time").read().split()[1]) / 1024

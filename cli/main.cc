@@ -35,6 +35,7 @@
 #include "midlevel/compute_features.h"
 #include "midlevel/own_encoder.h"
 #include "midlevel/proxy_eval.h"
+#include "pose/stage1.h"
 #include "renderer/image_io.h"
 #include "renderer/library.h"
 #include "renderer/mask.h"
@@ -541,6 +542,106 @@ absl::Status RunEvalMidlevel(const Args& args) {
   return absl::OkStatus();
 }
 
+absl::Status RunTrain(const Args& args) {
+  DMASK_RETURN_IF_ERROR(NeedOption(args, "stage"));
+  for (const char* name : {"dataset", "features", "out"})
+    DMASK_RETURN_IF_ERROR(NeedOption(args, name));
+  if (args.Get("stage") != "1") {
+    return UsageError(absl::StrCat("--stage: this dmask trains stage 1; got '", args.Get("stage"),
+                                   "' (stage 2 is not built yet)"));
+  }
+  Stage1TrainingOptions options;
+  options.dataset = args.Get("dataset");
+  options.annotations = args.Get("annotations", "");
+  options.features = args.Get("features");
+  options.out = args.Get("out");
+  options.net.variant = args.Get("variant", options.net.variant);
+  DMASK_ASSIGN_OR_RETURN(options.net.input_channels,
+                         args.GetInt("channels", options.net.input_channels, 1, 256));
+  DMASK_ASSIGN_OR_RETURN(options.net.azimuth_bins,
+                         args.GetInt("azimuth-bins", options.net.azimuth_bins, 1, 360));
+  DMASK_ASSIGN_OR_RETURN(options.net.elevation_bins,
+                         args.GetInt("elevation-bins", options.net.elevation_bins, 1, 90));
+  DMASK_ASSIGN_OR_RETURN(options.epochs, args.GetInt("epochs", options.epochs, 1, 1000));
+  DMASK_ASSIGN_OR_RETURN(options.batch, args.GetInt("batch", options.batch, 2, 4096));
+  DMASK_ASSIGN_OR_RETURN(options.learning_rate,
+                         args.GetDouble("learning-rate", options.learning_rate, 1e-7, 0.5));
+  DMASK_ASSIGN_OR_RETURN(options.fraction, args.GetDouble("fraction", options.fraction, 1e-4, 1));
+  DMASK_ASSIGN_OR_RETURN(const int seed, args.GetInt("seed", 1, 0, 2147483647));
+  options.seed = static_cast<uint64_t>(seed);
+  DMASK_ASSIGN_OR_RETURN(options.threads, args.GetInt("jobs", 0, 0, 1024));
+  if (absl::Status status = options.Check(); !status.ok()) return UsageError(status.message());
+  DMASK_ASSIGN_OR_RETURN(const Stage1TrainingSummary summary, TrainStage1(options));
+  nlohmann::json epochs = nlohmann::json::array();
+  for (const Stage1Epoch& e : summary.epochs) {
+    epochs.push_back({{"train_loss", e.train_loss},
+                      {"validation_azimuth", e.validation_azimuth},
+                      {"validation_elevation", e.validation_elevation}});
+  }
+  if (args.Has("json")) {
+    PrintJson({{"out", options.out},
+               {"stage", 1},
+               {"train_samples", summary.train_samples},
+               {"validation_samples", summary.validation_samples},
+               {"epochs", epochs},
+               {"best_epoch", summary.best_epoch},
+               {"stopped_early", summary.stopped_early},
+               {"resumed", summary.resumed},
+               {"seconds", summary.seconds}});
+  } else {
+    std::cout << "stage 1 (" << options.net.variant << "): " << options.out << " ("
+              << summary.train_samples << " train, " << summary.validation_samples
+              << " validation samples, " << absl::StrFormat("%.0f", summary.seconds) << " s"
+              << (summary.resumed ? ", resumed" : "") << ")\n";
+    for (size_t e = 0; e < summary.epochs.size(); ++e) {
+      std::cout << absl::StrFormat(
+          "  epoch %2d  train loss %.4f  validation azimuth %.1f %%  elevation %.1f %%%s\n", e + 1,
+          summary.epochs[e].train_loss, 100 * summary.epochs[e].validation_azimuth,
+          100 * summary.epochs[e].validation_elevation,
+          static_cast<int>(e + 1) == summary.best_epoch ? "  (kept)" : "");
+    }
+  }
+  return absl::OkStatus();
+}
+
+absl::Status RunEval(const Args& args) {
+  for (const char* name : {"dataset", "features", "model"})
+    DMASK_RETURN_IF_ERROR(NeedOption(args, name));
+  PoseNetConfig config;
+  DMASK_ASSIGN_OR_RETURN(Stage1Net net, LoadStage1(args.Get("model"), &config));
+  GridSpec grid;
+  grid.azimuth_bins = config.azimuth_bins;
+  grid.elevation_bins = config.elevation_bins;
+  DMASK_ASSIGN_OR_RETURN(const PoseSamples samples,
+                         LoadPoseSamples(args.Get("dataset"), args.Get("annotations", ""),
+                                         args.Get("features"), grid));
+  DMASK_ASSIGN_OR_RETURN(const Stage1Predictions predictions, PredictStage1(net, samples));
+  const PoseAccuracyReport top1 = ScoreStage1(predictions, samples, 1);
+  const PoseAccuracyReport top2 = ScoreStage1(predictions, samples, 2);
+  if (args.Has("json")) {
+    nlohmann::json stage1 = PoseAccuracyToJson(top1);
+    stage1["top2"] = PoseAccuracyToJson(top2);
+    PrintJson({{"model", args.Get("model")},
+               {"azimuth_bins", grid.azimuth_bins},
+               {"elevation_bins", grid.elevation_bins},
+               {"stage1", stage1}});
+    return absl::OkStatus();
+  }
+  std::cout
+      << absl::StrFormat("## stage1 (%d azimuth bins, ±%.2f° overlap; %d elevation bins)\n\n",
+                         grid.azimuth_bins, grid.AzimuthOverlap(), grid.elevation_bins)
+      << "| category | samples | azimuth | elevation | azimuth top-2 |\n|---|---|---|---|---|\n";
+  for (const auto& [category, accuracy] : top1.per_category) {
+    std::cout << absl::StrFormat("| %s | %d | %.2f | %.2f | %.2f |\n", category, accuracy.samples,
+                                 100 * accuracy.azimuth, 100 * accuracy.elevation,
+                                 100 * top2.per_category.at(category).azimuth);
+  }
+  std::cout << absl::StrFormat("| **mean** | %d | %.2f | %.2f | %.2f |\n", top1.all.samples,
+                               100 * top1.mean_azimuth, 100 * top1.mean_elevation,
+                               100 * top2.mean_azimuth);
+  return absl::OkStatus();
+}
+
 absl::Status RunSheet(const Args& args) {
   DMASK_RETURN_IF_ERROR(NeedOption(args, "out"));
   DMASK_ASSIGN_OR_RETURN(auto cache, OpenCache(args));
@@ -1008,6 +1109,35 @@ const std::map<std::string, Command>& Commands() {
          "jobs"},
         {"json"},
         RunEvalMidlevel}},
+      {"train",
+       {"dmask train --stage 1 --dataset DIR --features FILE --out DIR [--json]",
+        "Trains stage 1 of the paper's pose model on a dataset's frozen mid-level features\n"
+        "(dmask features; normal + reshading: 16 channels): azimuth and elevation bins by\n"
+        "cross-entropy, one model for every category. Adam, step decay (x0.1 every 3 epochs),\n"
+        "early stopping on a seeded 10 % validation part (patience 3); keeps the best epoch in\n"
+        "DIR/stage1.pt with DIR/stage1.json. Checkpoints every epoch: rerun the same command\n"
+        "to resume. Deterministic for a seed and --jobs.\n"
+        "  --annotations FILE   a split file instead of DIR/pix3d.json (the training split)\n"
+        "  --variant V          compact (default; for 2 CPU cores) or paper (the paper's\n"
+        "                       16 x 63 x 63 -> 512 layer, ~33 M weights)\n"
+        "  --channels C         feature channels (default 16)\n"
+        "  --azimuth-bins N --elevation-bins N   (defaults 9, 5)\n"
+        "  --epochs N --batch N --learning-rate LR --seed S   (defaults 10, 20, 0.001, 1)\n"
+        "  --fraction F         train on this seeded share of the training samples (low data)\n"
+        "  --jobs N             threads (default: all cores)\n",
+        {"stage", "dataset", "annotations", "features", "out", "variant", "channels",
+         "azimuth-bins", "elevation-bins", "epochs", "batch", "learning-rate", "fraction", "seed",
+         "jobs"},
+        {"json"},
+        RunTrain}},
+      {"eval",
+       {"dmask eval --dataset DIR --features FILE --model DIR [--annotations FILE] [--json]",
+        "Scores a trained pose model on a dataset (its test split via --annotations): per\n"
+        "category azimuth accuracy by the spec's overlap rule, elevation accuracy, top-2, and\n"
+        "the means over categories, as Markdown (or JSON: one section per method).\n",
+        {"dataset", "annotations", "features", "model"},
+        {"json"},
+        RunEval}},
       {"train-midlevel",
        {"dmask train-midlevel --task T --dataset DIR --out PATH [--epochs N]",
         "Trains one of dmask's own mid-level encoders on a synthetic dataset's proxy targets\n"

@@ -205,9 +205,9 @@ absl::StatusOr<OwnEncoder> LoadOwnEncoder(const std::string& path, OwnEncoderCon
     return absl::InvalidArgumentError(absl::StrCat(path, ".json is not a dmask encoder config"));
   }
   if (json.value("version", 0) != kConfigVersion) {
-    return absl::InvalidArgumentError(
-        absl::StrCat(path, ".json: encoder version ", json.value("version", 0), ", this dmask reads ",
-                     kConfigVersion, " (retrain it with dmask train-midlevel)"));
+    return absl::InvalidArgumentError(absl::StrCat(
+        path, ".json: encoder version ", json.value("version", 0), ", this dmask reads ",
+        kConfigVersion, " (retrain it with dmask train-midlevel)"));
   }
   config->task = json.value("task", "");
   config->input_size = json.value("input_size", 0);

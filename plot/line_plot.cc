@@ -14,11 +14,19 @@ namespace {
 const cv::Scalar kColours[] = {{178, 114, 0},   {0, 94, 213},  {115, 158, 0},
                                {167, 121, 204}, {0, 159, 230}, {233, 180, 86}};
 
-std::string Tick(double value, double span) {
-  if (span >= 10) return absl::StrFormat("%.0f", value);
-  if (span >= 1) return absl::StrFormat("%.1f", value);
-  if (span >= 0.1) return absl::StrFormat("%.2f", value);
-  return absl::StrFormat("%.3g", value);
+// A round tick step (1, 2 or 5 × 10^k) giving about five ticks over `span`.
+double NiceStep(double span) {
+  const double raw = span / 5;
+  const double power = std::pow(10.0, std::floor(std::log10(raw)));
+  for (const double factor : {1.0, 2.0, 5.0}) {
+    if (raw <= factor * power) return factor * power;
+  }
+  return 10 * power;
+}
+
+std::string Tick(double value, double step) {
+  const int decimals = std::max(0, static_cast<int>(-std::floor(std::log10(step) + 1e-9)));
+  return absl::StrFormat("%.*f", decimals, value);
 }
 
 }  // namespace
@@ -52,15 +60,17 @@ cv::Mat3b LinePlot(const std::vector<LineSeries>& series, const LinePlotOptions&
   };
   cv::putText(image, options.title, {area.x, 22}, cv::FONT_HERSHEY_SIMPLEX, 0.55, ink, 1,
               cv::LINE_AA);
-  constexpr int kTicks = 5;
-  for (int t = 0; t <= kTicks; ++t) {
-    const double y = y0 + (y1 - y0) * t / kTicks, x = x0 + (x1 - x0) * t / kTicks;
-    const cv::Point py = to_pixel(x0, y), px = to_pixel(x, y0);
-    cv::line(image, py, {area.x + area.width, py.y}, grid);
-    cv::line(image, px, {px.x, area.y}, grid);
-    cv::putText(image, Tick(y, y1 - y0), {8, py.y + 4}, cv::FONT_HERSHEY_SIMPLEX, 0.4, ink, 1,
+  const double y_step = NiceStep(y1 - y0), x_step = NiceStep(x1 - x0);
+  for (double y = std::ceil(y0 / y_step) * y_step; y <= y1 + 1e-9 * y_step; y += y_step) {
+    const cv::Point p = to_pixel(x0, y);
+    cv::line(image, p, {area.x + area.width, p.y}, grid);
+    cv::putText(image, Tick(y, y_step), {8, p.y + 4}, cv::FONT_HERSHEY_SIMPLEX, 0.4, ink, 1,
                 cv::LINE_AA);
-    cv::putText(image, Tick(x, x1 - x0), {px.x - 10, area.y + area.height + 16},
+  }
+  for (double x = std::ceil(x0 / x_step) * x_step; x <= x1 + 1e-9 * x_step; x += x_step) {
+    const cv::Point p = to_pixel(x, y0);
+    cv::line(image, p, {p.x, area.y}, grid);
+    cv::putText(image, Tick(x, x_step), {p.x - 10, area.y + area.height + 16},
                 cv::FONT_HERSHEY_SIMPLEX, 0.4, ink, 1, cv::LINE_AA);
   }
   cv::rectangle(image, area, ink);

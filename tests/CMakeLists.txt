@@ -8,6 +8,7 @@ add_subdirectory(dataset)
 add_subdirectory(index)
 add_subdirectory(synth)
 add_subdirectory(midlevel)
+add_subdirectory(pose)
 add_subdirectory(server)
 add_subdirectory(cli)
 add_test(NAME clang_format COMMAND bash ${PROJECT_SOURCE_DIR}/scripts/lint.sh

@@ -1,0 +1,36 @@
+#pragma once
+
+// The pose work's view of a dataset: each sample's frozen features (from a
+// feature file made by `dmask features`, matched by image name) with its
+// labels under a bin grid, held in memory as tensors.
+
+#include <string>
+#include <vector>
+
+#include "absl/status/statusor.h"
+#include "dataset/pix3d.h"
+#include "torch/types.h"
+
+namespace dmask {
+
+struct PoseSamples {
+  torch::Tensor features;                          // N×C×16×16 float
+  torch::Tensor azimuth;                           // N long: the plain bins (training labels)
+  torch::Tensor elevation;                         // N long
+  std::vector<std::vector<int>> accepted_azimuth;  // per sample: bins correct at evaluation
+  std::vector<std::string> images, categories;
+  GridSpec grid;
+
+  int64_t size() const { return static_cast<int64_t>(images.size()); }
+  // The samples at `rows`, in that order.
+  PoseSamples Select(const std::vector<int64_t>& rows) const;
+};
+
+// Reads the annotations (`annotations`, default ROOT/pix3d.json) of a dataset
+// and every sample's record in `features`. A sample without a record, or a
+// damaged record, is an error naming the image.
+absl::StatusOr<PoseSamples> LoadPoseSamples(const std::string& dataset_root,
+                                            const std::string& annotations,
+                                            const std::string& features, const GridSpec& grid);
+
+}  // namespace dmask

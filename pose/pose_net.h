@@ -1,0 +1,51 @@
+#pragma once
+
+// The paper's pose networks (Section III), in libtorch. Stage 1 reads the
+// frozen mid-level features (C×16×16, C = 8 per encoder: 16 for normal +
+// re-shading) and classifies the azimuth and elevation bins, one model for
+// every category. Two variants:
+//   paper    as the paper draws it: transposed convolutions up to 8×128×128,
+//            a stride-2 3×3 convolution to 16×63×63, fully connected layers
+//            63 504 → 512 → 256 → 128 with batch norm, ReLU and dropout, and
+//            the two heads (about 33 M weights, almost all in the first layer);
+//   compact  the same heads and fully connected stack on a small convolutional
+//            trunk at the features' own 16×16 (about 1.2 M weights), for 2 CPU
+//            cores.
+// Modules are not thread safe for training; eval-mode forward passes under
+// torch::NoGradGuard may run concurrently.
+
+#include <string>
+
+#include "absl/status/status.h"
+#include "torch/nn.h"
+
+namespace dmask {
+
+struct PoseNetConfig {
+  std::string variant = "compact";  // "paper" or "compact"
+  int input_channels = 16;          // of the feature maps (8 per encoder)
+  int azimuth_bins = 9;
+  int elevation_bins = 5;
+  double dropout = 0.5;  // before each fully connected layer after the first
+
+  absl::Status Check() const;
+};
+
+struct Stage1Logits {
+  torch::Tensor azimuth;    // N×azimuth_bins
+  torch::Tensor elevation;  // N×elevation_bins
+};
+
+struct Stage1NetImpl : torch::nn::Module {
+  explicit Stage1NetImpl(PoseNetConfig net_config);
+  // `features`: float N×C×16×16.
+  Stage1Logits forward(const torch::Tensor& features);
+
+  PoseNetConfig config;
+  torch::nn::Sequential trunk{nullptr};  // features → flat embedding input
+  torch::nn::Sequential fully_connected{nullptr};
+  torch::nn::Linear azimuth_head{nullptr}, elevation_head{nullptr};
+};
+TORCH_MODULE(Stage1Net);
+
+}  // namespace dmask

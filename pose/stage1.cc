@@ -1,0 +1,375 @@
+#include "pose/stage1.h"
+
+#include <torch/optim.h>
+#include <torch/serialize.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <random>
+
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
+#include "util/file.h"
+#include "util/hash.h"
+#include "util/parallel.h"
+#include "util/progress.h"
+#include "util/status.h"
+
+namespace dmask {
+namespace {
+
+constexpr int kVersion = 1;
+
+// A seeded draw in [0, 1) from an image name: the same image gets the same
+// draw for a seed and salt, so subsets are stable and nested.
+double Draw(const std::string& image, uint64_t seed, uint64_t salt) {
+  const uint64_t hash = Checksum64(image.data(), image.size()) ^ (seed * 0x9E3779B97F4A7C15ull) ^
+                        (salt * 0xC2B2AE3D27D4EB4Full);
+  return static_cast<double>(Checksum64(&hash, sizeof(hash))) / 18446744073709551616.0;
+}
+
+nlohmann::json NetJson(const PoseNetConfig& net) {
+  return {{"variant", net.variant},
+          {"input_channels", net.input_channels},
+          {"azimuth_bins", net.azimuth_bins},
+          {"elevation_bins", net.elevation_bins},
+          {"dropout", net.dropout}};
+}
+
+// What a checkpoint must agree with to be resumed (not epochs, threads or
+// progress: more epochs continue a run).
+nlohmann::json RunJson(const Stage1TrainingOptions& options) {
+  return {{"kind", "dmask-pose-stage1"},
+          {"version", kVersion},
+          {"net", NetJson(options.net)},
+          {"dataset", options.dataset},
+          {"annotations", options.annotations},
+          {"features", options.features},
+          {"batch", options.batch},
+          {"learning_rate", options.learning_rate},
+          {"decay_every", options.decay_every},
+          {"decay", options.decay},
+          {"patience", options.patience},
+          {"validation", options.validation},
+          {"fraction", options.fraction},
+          {"seed", options.seed}};
+}
+
+nlohmann::json EpochsJson(const std::vector<Stage1Epoch>& epochs) {
+  nlohmann::json json = nlohmann::json::array();
+  for (const Stage1Epoch& e : epochs) {
+    json.push_back({{"train_loss", e.train_loss},
+                    {"validation_azimuth", e.validation_azimuth},
+                    {"validation_elevation", e.validation_elevation}});
+  }
+  return json;
+}
+
+std::vector<Stage1Epoch> EpochsFromJson(const nlohmann::json& json) {
+  std::vector<Stage1Epoch> epochs;
+  for (const auto& e : json) {
+    epochs.push_back({e.value("train_loss", 0.0), e.value("validation_azimuth", 0.0),
+                      e.value("validation_elevation", 0.0)});
+  }
+  return epochs;
+}
+
+template <typename Saved>
+absl::Status SaveAtomically(const Saved& saved, const std::string& path) {
+  const std::string temporary = path + ".partial";
+  torch::save(saved, temporary);
+  if (std::rename(temporary.c_str(), path.c_str()) != 0) {
+    return absl::InternalError(absl::StrCat("cannot write '", path, "'"));
+  }
+  return absl::OkStatus();
+}
+
+absl::StatusOr<nlohmann::json> ReadJson(const std::string& path) {
+  DMASK_ASSIGN_OR_RETURN(const std::string text, ReadFile(path, 1 << 24));
+  nlohmann::json json = nlohmann::json::parse(text, nullptr, false);
+  if (json.is_discarded() || !json.is_object()) {
+    return absl::DataLossError(absl::StrCat(path, " is not a JSON object"));
+  }
+  return json;
+}
+
+double Score(const PoseAccuracyReport& report) {
+  return (report.all.azimuth + report.all.elevation) / 2;
+}
+
+}  // namespace
+
+absl::Status Stage1TrainingOptions::Check() const {
+  DMASK_RETURN_IF_ERROR(net.Check());
+  if (dataset.empty()) return absl::InvalidArgumentError("training needs --dataset DIR");
+  if (features.empty()) return absl::InvalidArgumentError("training needs --features FILE");
+  if (out.empty()) return absl::InvalidArgumentError("training needs --out DIR");
+  if (epochs < 1 || epochs > 1000) return absl::InvalidArgumentError("epochs must be in 1..1000");
+  if (batch < 2 || batch > 4096) return absl::InvalidArgumentError("batch must be in 2..4096");
+  if (!(learning_rate > 0 && learning_rate < 1)) {
+    return absl::InvalidArgumentError("learning rate must be in (0, 1)");
+  }
+  if (decay_every < 1 || !(decay > 0 && decay <= 1)) {
+    return absl::InvalidArgumentError("decay: every ≥ 1 epochs, factor in (0, 1]");
+  }
+  if (patience < 1) return absl::InvalidArgumentError("patience must be ≥ 1");
+  if (!(validation > 0 && validation < 1)) {
+    return absl::InvalidArgumentError("validation share must be in (0, 1)");
+  }
+  if (!(fraction > 0 && fraction <= 1)) {
+    return absl::InvalidArgumentError("fraction must be in (0, 1]");
+  }
+  return absl::OkStatus();
+}
+
+absl::StatusOr<Stage1Net> LoadStage1(const std::string& model_dir, PoseNetConfig* config) {
+  const std::string json_path = model_dir + "/stage1.json";
+  DMASK_ASSIGN_OR_RETURN(const nlohmann::json json, ReadJson(json_path));
+  if (json.value("kind", "") != "dmask-pose-stage1" || json.value("version", 0) != kVersion ||
+      !json.contains("net") || !json["net"].is_object()) {
+    return absl::InvalidArgumentError(
+        absl::StrCat(json_path, " is not a stage-1 model of this dmask (kind, version)"));
+  }
+  const nlohmann::json& net = json["net"];
+  config->variant = net.value("variant", "");
+  config->input_channels = net.value("input_channels", 0);
+  config->azimuth_bins = net.value("azimuth_bins", 0);
+  config->elevation_bins = net.value("elevation_bins", 0);
+  config->dropout = net.value("dropout", 0.0);
+  if (absl::Status status = config->Check(); !status.ok()) {
+    return absl::InvalidArgumentError(absl::StrCat(json_path, ": ", status.message()));
+  }
+  Stage1Net model(*config);
+  try {
+    torch::load(model, model_dir + "/stage1.pt");
+  } catch (const c10::Error& error) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("cannot load ", model_dir, "/stage1.pt: ", error.what_without_backtrace()));
+  }
+  model->eval();
+  return model;
+}
+
+absl::StatusOr<Stage1Predictions> PredictStage1(Stage1Net& net, const PoseSamples& samples,
+                                                int batch) {
+  if (samples.features.dim() != 4 || samples.features.size(1) != net->config.input_channels) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("stage 1 takes ", net->config.input_channels, " feature channels, got ",
+                     samples.features.dim() == 4 ? samples.features.size(1) : 0));
+  }
+  Stage1Predictions out;
+  try {
+    torch::NoGradGuard no_grad;
+    net->eval();
+    std::vector<torch::Tensor> azimuth, elevation;
+    for (int64_t first = 0; first < samples.size(); first += batch) {
+      const int64_t n = std::min<int64_t>(batch, samples.size() - first);
+      const Stage1Logits logits = net->forward(samples.features.slice(0, first, first + n));
+      azimuth.push_back(torch::softmax(logits.azimuth, 1));
+      elevation.push_back(torch::softmax(logits.elevation, 1));
+    }
+    out.azimuth = torch::cat(azimuth);
+    out.elevation = torch::cat(elevation);
+  } catch (const c10::Error& error) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("stage 1 failed: ", error.what_without_backtrace()));
+  }
+  return out;
+}
+
+PoseAccuracyReport ScoreStage1(const Stage1Predictions& predictions, const PoseSamples& samples,
+                               int top_k) {
+  PoseAccuracyReport report;
+  const int64_t k_az = std::min<int64_t>(top_k, predictions.azimuth.size(1));
+  const int64_t k_el = std::min<int64_t>(top_k, predictions.elevation.size(1));
+  const torch::Tensor azimuth = std::get<1>(predictions.azimuth.topk(k_az, 1)).contiguous();
+  const torch::Tensor elevation = std::get<1>(predictions.elevation.topk(k_el, 1)).contiguous();
+  const auto* az = azimuth.data_ptr<int64_t>();
+  const auto* el = elevation.data_ptr<int64_t>();
+  const auto* true_el = samples.elevation.data_ptr<int64_t>();
+  for (int64_t i = 0; i < samples.size(); ++i) {
+    const std::vector<int>& accepted = samples.accepted_azimuth[static_cast<size_t>(i)];
+    bool azimuth_ok = false, elevation_ok = false;
+    for (int64_t k = 0; k < k_az; ++k) {
+      azimuth_ok |= std::find(accepted.begin(), accepted.end(), az[i * k_az + k]) != accepted.end();
+    }
+    for (int64_t k = 0; k < k_el; ++k) elevation_ok |= el[i * k_el + k] == true_el[i];
+    for (PoseAccuracy* accuracy :
+         {&report.per_category[samples.categories[static_cast<size_t>(i)]], &report.all}) {
+      ++accuracy->samples;
+      accuracy->azimuth += azimuth_ok;
+      accuracy->elevation += elevation_ok;
+    }
+  }
+  if (report.all.samples > 0) {
+    report.all.azimuth /= static_cast<double>(report.all.samples);
+    report.all.elevation /= static_cast<double>(report.all.samples);
+  }
+  for (auto& [category, accuracy] : report.per_category) {
+    accuracy.azimuth /= static_cast<double>(accuracy.samples);
+    accuracy.elevation /= static_cast<double>(accuracy.samples);
+    report.mean_azimuth += accuracy.azimuth / static_cast<double>(report.per_category.size());
+    report.mean_elevation += accuracy.elevation / static_cast<double>(report.per_category.size());
+  }
+  return report;
+}
+
+nlohmann::json PoseAccuracyToJson(const PoseAccuracyReport& report) {
+  nlohmann::json categories = nlohmann::json::object();
+  for (const auto& [category, accuracy] : report.per_category) {
+    categories[category] = {{"samples", accuracy.samples},
+                            {"azimuth", accuracy.azimuth},
+                            {"elevation", accuracy.elevation}};
+  }
+  return {{"per_category", categories},          {"samples", report.all.samples},
+          {"azimuth", report.all.azimuth},       {"elevation", report.all.elevation},
+          {"mean_azimuth", report.mean_azimuth}, {"mean_elevation", report.mean_elevation}};
+}
+
+absl::StatusOr<Stage1TrainingSummary> TrainStage1(const Stage1TrainingOptions& options) {
+  DMASK_RETURN_IF_ERROR(options.Check());
+  const auto start = std::chrono::steady_clock::now();
+  torch::set_num_threads(options.threads > 0 ? options.threads : HardwareThreads());
+  GridSpec grid;
+  grid.azimuth_bins = options.net.azimuth_bins;
+  grid.elevation_bins = options.net.elevation_bins;
+  DMASK_ASSIGN_OR_RETURN(
+      const PoseSamples all,
+      LoadPoseSamples(options.dataset, options.annotations, options.features, grid));
+  if (all.features.size(1) != options.net.input_channels) {
+    return absl::InvalidArgumentError(
+        absl::StrCat(options.features, " holds ", all.features.size(1),
+                     " feature channels; the network takes ", options.net.input_channels));
+  }
+  std::vector<int64_t> train_rows, validation_rows;
+  for (int64_t i = 0; i < all.size(); ++i) {
+    const std::string& image = all.images[static_cast<size_t>(i)];
+    if (Draw(image, options.seed, 1) < options.validation) {
+      validation_rows.push_back(i);
+    } else if (Draw(image, options.seed, 2) < options.fraction) {
+      train_rows.push_back(i);
+    }
+  }
+  if (train_rows.size() < 2 || validation_rows.empty()) {
+    return absl::InvalidArgumentError(
+        absl::StrCat(options.dataset, ": ", all.size(), " samples are too few to train on (",
+                     train_rows.size(), " train, ", validation_rows.size(), " validation)"));
+  }
+  const PoseSamples train = all.Select(train_rows);
+  const PoseSamples validation = all.Select(validation_rows);
+
+  DMASK_RETURN_IF_ERROR(MakeDirectories(options.out));
+  const std::string model_path = options.out + "/stage1.pt";
+  const std::string checkpoint_json = options.out + "/stage1.checkpoint.json";
+  // The weights and optimizer state after epoch E; the JSON, written last,
+  // names the newest complete pair, so a kill at any point resumes cleanly.
+  const auto checkpoint = [&](int epoch, const char* what) {
+    return absl::StrCat(options.out, "/stage1.", what, "-", epoch);
+  };
+  const nlohmann::json run = RunJson(options);
+
+  Stage1TrainingSummary summary;
+  summary.train_samples = train.size();
+  summary.validation_samples = validation.size();
+  try {
+    torch::manual_seed(options.seed);
+    Stage1Net net(options.net);
+    torch::optim::Adam optimizer(net->parameters(),
+                                 torch::optim::AdamOptions(options.learning_rate));
+    double best = -1;
+    int stale = 0;
+    if (FileExists(checkpoint_json)) {
+      DMASK_ASSIGN_OR_RETURN(const nlohmann::json saved, ReadJson(checkpoint_json));
+      if (saved.value("run", nlohmann::json()) != run) {
+        return absl::FailedPreconditionError(
+            absl::StrCat(options.out, " holds a stage-1 run with other options (", checkpoint_json,
+                         "); use another --out or remove the folder"));
+      }
+      summary.epochs = EpochsFromJson(saved.value("epochs", nlohmann::json::array()));
+      const int done = static_cast<int>(summary.epochs.size());
+      torch::load(net, checkpoint(done, "weights"));
+      torch::load(optimizer, checkpoint(done, "optimizer"));
+      summary.best_epoch = saved.value("best_epoch", 0);
+      best = saved.value("best", -1.0);
+      stale = saved.value("stale", 0);
+      summary.stopped_early = saved.value("stopped_early", false);
+      summary.resumed = true;
+    }
+    std::unique_ptr<ProgressBar> progress;
+    if (options.progress) progress = std::make_unique<ProgressBar>("stage 1", options.epochs);
+    if (progress) progress->Advance(static_cast<int64_t>(summary.epochs.size()));
+    std::vector<int64_t> order(static_cast<size_t>(train.size()));
+    for (int epoch = static_cast<int>(summary.epochs.size());
+         epoch < options.epochs && !summary.stopped_early; ++epoch) {
+      // Per-epoch seeds: a resumed run draws what an uninterrupted one does.
+      torch::manual_seed(options.seed * 1000003 + static_cast<uint64_t>(epoch));
+      std::mt19937_64 random(options.seed * 7919 + static_cast<uint64_t>(epoch));
+      for (size_t i = 0; i < order.size(); ++i) order[i] = static_cast<int64_t>(i);
+      std::shuffle(order.begin(), order.end(), random);
+      const double rate =
+          options.learning_rate * std::pow(options.decay, epoch / options.decay_every);
+      for (auto& group : optimizer.param_groups()) {
+        static_cast<torch::optim::AdamOptions&>(group.options()).lr(rate);
+      }
+      net->train();
+      double loss_sum = 0;
+      int64_t seen = 0;
+      for (size_t first = 0; first < order.size(); first += static_cast<size_t>(options.batch)) {
+        const size_t n = std::min(order.size() - first, static_cast<size_t>(options.batch));
+        if (n < 2) break;  // batch norm needs two samples
+        const torch::Tensor index =
+            torch::from_blob(order.data() + first, {static_cast<int64_t>(n)}, torch::kLong).clone();
+        const Stage1Logits logits = net->forward(train.features.index_select(0, index));
+        const torch::Tensor loss =
+            torch::cross_entropy_loss(logits.azimuth, train.azimuth.index_select(0, index)) +
+            torch::cross_entropy_loss(logits.elevation, train.elevation.index_select(0, index));
+        optimizer.zero_grad();
+        loss.backward();
+        optimizer.step();
+        loss_sum += loss.item<double>() * static_cast<double>(n);
+        seen += static_cast<int64_t>(n);
+      }
+      DMASK_ASSIGN_OR_RETURN(const Stage1Predictions predictions, PredictStage1(net, validation));
+      const PoseAccuracyReport scores = ScoreStage1(predictions, validation);
+      summary.epochs.push_back({loss_sum / static_cast<double>(std::max<int64_t>(seen, 1)),
+                                scores.all.azimuth, scores.all.elevation});
+      if (Score(scores) > best) {
+        best = Score(scores);
+        summary.best_epoch = epoch + 1;
+        stale = 0;
+        DMASK_RETURN_IF_ERROR(SaveAtomically(net, model_path));
+      } else if (++stale >= options.patience) {
+        summary.stopped_early = true;
+      }
+      DMASK_RETURN_IF_ERROR(SaveAtomically(net, checkpoint(epoch + 1, "weights")));
+      DMASK_RETURN_IF_ERROR(SaveAtomically(optimizer, checkpoint(epoch + 1, "optimizer")));
+      DMASK_RETURN_IF_ERROR(WriteFileAtomically(
+          checkpoint_json, nlohmann::json{{"run", run},
+                                          {"epochs", EpochsJson(summary.epochs)},
+                                          {"best_epoch", summary.best_epoch},
+                                          {"best", best},
+                                          {"stale", stale},
+                                          {"stopped_early", summary.stopped_early}}
+                               .dump(2)));
+      std::remove(checkpoint(epoch, "weights").c_str());
+      std::remove(checkpoint(epoch, "optimizer").c_str());
+      if (progress) progress->Advance();
+    }
+  } catch (const c10::Error& error) {
+    return absl::InternalError(
+        absl::StrCat("stage-1 training failed: ", error.what_without_backtrace()));
+  }
+  nlohmann::json model = run;
+  model["epochs"] = EpochsJson(summary.epochs);
+  model["best_epoch"] = summary.best_epoch;
+  model["train_samples"] = summary.train_samples;
+  model["validation_samples"] = summary.validation_samples;
+  model["stopped_early"] = summary.stopped_early;
+  DMASK_RETURN_IF_ERROR(WriteFileAtomically(options.out + "/stage1.json", model.dump(2) + "\n"));
+  summary.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  return summary;
+}
+
+}  // namespace dmask

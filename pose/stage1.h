@@ -1,0 +1,90 @@
+#pragma once
+
+// Stage 1 of the paper's pose model: training (Adam, step decay, early
+// stopping on a validation part of the training split, cross-entropy on
+// azimuth + elevation) and evaluation (the spec's overlap-aware azimuth
+// accuracy and elevation accuracy, per category).
+//
+// A model folder holds stage1.pt (the best epoch, a libtorch archive),
+// stage1.json (the config, options and curves) and, while training runs,
+// stage1.checkpoint + stage1.checkpoint.json (the last finished epoch, with
+// the optimizer's state): rerunning the same command resumes from there and
+// ends with the same model as an uninterrupted run.
+
+#include <map>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "absl/status/statusor.h"
+#include "pose/pose_data.h"
+#include "pose/pose_net.h"
+
+namespace dmask {
+
+struct Stage1TrainingOptions {
+  PoseNetConfig net;
+  std::string dataset;      // a Pix3D root
+  std::string annotations;  // default: DATASET/pix3d.json; or a split file
+  std::string features;     // its feature file (dmask features)
+  std::string out;          // the model folder
+  int epochs = 10;
+  int batch = 20;
+  double learning_rate = 1e-3;
+  int decay_every = 3;      // epochs per step of the learning rate
+  double decay = 0.1;       // its factor
+  int patience = 3;         // stop after this many epochs without a better validation accuracy
+  double validation = 0.1;  // share of the training samples held out, by a seeded hash of the image
+  double fraction = 1.0;    // share of the rest used (the low-data experiments)
+  uint64_t seed = 1;
+  int threads = 0;  // 0: all cores
+  bool progress = true;
+
+  absl::Status Check() const;
+};
+
+struct Stage1Epoch {
+  double train_loss = 0;
+  double validation_azimuth = 0, validation_elevation = 0;  // accuracies in [0, 1]
+};
+
+struct Stage1TrainingSummary {
+  std::vector<Stage1Epoch> epochs;
+  int best_epoch = 0;  // 1-based
+  int64_t train_samples = 0, validation_samples = 0;
+  bool resumed = false;
+  bool stopped_early = false;
+  double seconds = 0;
+};
+
+absl::StatusOr<Stage1TrainingSummary> TrainStage1(const Stage1TrainingOptions& options);
+
+// Loads stage1.pt of a model folder, in eval mode.
+absl::StatusOr<Stage1Net> LoadStage1(const std::string& model_dir, PoseNetConfig* config);
+
+// Stage 1's probabilities for every sample (softmax of the logits).
+struct Stage1Predictions {
+  torch::Tensor azimuth;    // N×azimuth_bins
+  torch::Tensor elevation;  // N×elevation_bins
+};
+absl::StatusOr<Stage1Predictions> PredictStage1(Stage1Net& net, const PoseSamples& samples,
+                                                int batch = 256);
+
+// Accuracies of predicted bins, per category and over all samples: azimuth by
+// the spec's overlap-aware rule, elevation exact. `top_k` > 1 counts a sample
+// as correct when any of its k most probable bins is.
+struct PoseAccuracy {
+  int64_t samples = 0;
+  double azimuth = 0, elevation = 0;
+};
+struct PoseAccuracyReport {
+  std::map<std::string, PoseAccuracy> per_category;
+  PoseAccuracy all;
+  // The paper's "mean": the mean over categories of the per-category figures.
+  double mean_azimuth = 0, mean_elevation = 0;
+};
+PoseAccuracyReport ScoreStage1(const Stage1Predictions& predictions, const PoseSamples& samples,
+                               int top_k = 1);
+nlohmann::json PoseAccuracyToJson(const PoseAccuracyReport& report);
+
+}  // namespace dmask

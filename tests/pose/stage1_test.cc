@@ -1,0 +1,165 @@
+#include "pose/stage1.h"
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cstdio>
+#include <random>
+
+#include "midlevel/feature_file.h"
+#include "tests/support/test_support.h"
+#include "util/file.h"
+
+namespace dmask {
+namespace {
+
+using testing::TempDir;
+
+// A dataset of `count` annotations (no images: stage 1 reads features only)
+// and a feature file whose 16 channels carry the pose, under noise: channel
+// a is lit for azimuth bin a, channel 9 + e for elevation bin e.
+void WritePoseDataset(const TempDir& dir, int count, int channels = 16) {
+  std::mt19937 random(3);
+  std::uniform_int_distribution<int> azimuth_bin(0, 8), elevation_bin(0, 4);
+  std::uniform_real_distribution<double> jitter(-1, 1);
+  std::normal_distribution<float> noise(0, 0.3f);
+  nlohmann::json records = nlohmann::json::array();
+  FeatureFileHeader header;
+  header.tasks = {"synthetic"};
+  header.channels = channels;
+  std::vector<std::vector<float>> features;
+  for (int i = 0; i < count; ++i) {
+    const int a = azimuth_bin(random), e = elevation_bin(random);
+    // Elevations stay off the pole, where the azimuth stops being defined.
+    const double azimuth = a * 40.0 + 15 * jitter(random);
+    const double elevation = std::min(10 + 20 * e + 7 * jitter(random), 85.0);
+    const Extrinsics extrinsics = ExtrinsicsFromCamera(CameraFrame::Spec(azimuth, elevation, 3.0));
+    nlohmann::json rotation = nlohmann::json::array();
+    for (int r = 0; r < 3; ++r) {
+      rotation.push_back(
+          {extrinsics.rotation(r, 0), extrinsics.rotation(r, 1), extrinsics.rotation(r, 2)});
+    }
+    const std::string image = "img/chair/" + std::to_string(i) + ".png";
+    records.push_back(
+        {{"img", image},
+         {"mask", "mask/chair/" + std::to_string(i) + ".png"},
+         {"model", "model/chair/a/model.obj"},
+         {"category", i % 3 == 0 ? "table" : "chair"},
+         {"rot_mat", rotation},
+         {"trans_mat",
+          {extrinsics.translation.x(), extrinsics.translation.y(), extrinsics.translation.z()}}});
+    header.images.push_back(image);
+    std::vector<float> record(header.record_floats());
+    for (float& value : record) value = noise(random);
+    for (int k = 0; k < 256; ++k) {
+      if (a < channels) record[static_cast<size_t>(a * 256 + k)] += 0.8f;
+      if (9 + e < channels) record[static_cast<size_t>((9 + e) * 256 + k)] += 0.8f;
+    }
+    features.push_back(record);
+  }
+  testing::WriteFile(dir / "data/pix3d.json", records.dump());
+  FeatureFileWriter writer;
+  ASSERT_TRUE(writer.Open(dir / "data.features", header).ok());
+  for (const auto& record : features) ASSERT_TRUE(writer.Append(record.data()).ok());
+  ASSERT_TRUE(writer.Commit().ok());
+}
+
+Stage1TrainingOptions Options(const TempDir& dir, const std::string& out, int epochs) {
+  Stage1TrainingOptions options;
+  options.dataset = dir / "data";
+  options.features = dir / "data.features";
+  options.out = dir / out;
+  options.epochs = epochs;
+  options.patience = 10;
+  options.threads = 1;
+  options.progress = false;
+  return options;
+}
+
+TEST(Stage1Test, LearnsThePoseFromTheFeaturesDeterministically) {
+  TempDir dir;
+  ASSERT_TRUE(MakeDirectories(dir / "data").ok());
+  WritePoseDataset(dir, 400);
+  Stage1TrainingOptions options = Options(dir, "a", 6);
+  options.learning_rate = 0.003;
+  auto first = TrainStage1(options);
+  ASSERT_TRUE(first.ok()) << first.status();
+  EXPECT_GT(first->validation_samples, 20);
+  ASSERT_EQ(first->epochs.size(), 6u);
+  const Stage1Epoch& best = first->epochs[static_cast<size_t>(first->best_epoch - 1)];
+  EXPECT_GT(best.validation_azimuth, 0.9);
+  EXPECT_GT(best.validation_elevation, 0.9);
+  options.out = dir / "b";
+  auto second = TrainStage1(options);
+  ASSERT_TRUE(second.ok());
+  for (size_t e = 0; e < 6; ++e) {
+    EXPECT_EQ(first->epochs[e].train_loss, second->epochs[e].train_loss);
+  }
+  // The saved model scores the whole set like the training saw it.
+  PoseNetConfig config;
+  auto net = LoadStage1(dir / "a", &config);
+  ASSERT_TRUE(net.ok()) << net.status();
+  EXPECT_EQ(config.variant, "compact");
+  auto samples = LoadPoseSamples(dir / "data", "", dir / "data.features", GridSpec());
+  ASSERT_TRUE(samples.ok()) << samples.status();
+  auto predictions = PredictStage1(*net, *samples);
+  ASSERT_TRUE(predictions.ok()) << predictions.status();
+  const PoseAccuracyReport top1 = ScoreStage1(*predictions, *samples);
+  const PoseAccuracyReport top2 = ScoreStage1(*predictions, *samples, 2);
+  EXPECT_GT(top1.all.azimuth, 0.9);
+  EXPECT_GE(top2.all.azimuth, top1.all.azimuth);
+  ASSERT_EQ(top1.per_category.size(), 2u);
+  EXPECT_EQ(top1.per_category.at("table").samples + top1.per_category.at("chair").samples, 400);
+  EXPECT_NEAR(top1.mean_azimuth,
+              (top1.per_category.at("table").azimuth + top1.per_category.at("chair").azimuth) / 2,
+              1e-12);
+}
+
+TEST(Stage1Test, AnInterruptedRunResumesToTheSameModel) {
+  TempDir dir;
+  ASSERT_TRUE(MakeDirectories(dir / "data").ok());
+  WritePoseDataset(dir, 120);
+  auto straight = TrainStage1(Options(dir, "straight", 4));
+  ASSERT_TRUE(straight.ok()) << straight.status();
+  ASSERT_TRUE(TrainStage1(Options(dir, "resumed", 2)).ok());
+  auto resumed = TrainStage1(Options(dir, "resumed", 4));  // as after a kill at epoch 2
+  ASSERT_TRUE(resumed.ok()) << resumed.status();
+  EXPECT_TRUE(resumed->resumed);
+  ASSERT_EQ(resumed->epochs.size(), 4u);
+  for (size_t e = 0; e < 4; ++e) {
+    EXPECT_EQ(straight->epochs[e].train_loss, resumed->epochs[e].train_loss) << e;
+  }
+  EXPECT_EQ(ReadFile(dir / "straight/stage1.pt").value(),
+            ReadFile(dir / "resumed/stage1.pt").value());
+  // Other options in the same folder are refused, naming it.
+  Stage1TrainingOptions other = Options(dir, "resumed", 4);
+  other.learning_rate = 0.01;
+  auto refused = TrainStage1(other);
+  ASSERT_FALSE(refused.ok());
+  EXPECT_NE(refused.status().message().find("other options"), std::string::npos);
+}
+
+TEST(Stage1Test, BadInputsGiveClearErrors) {
+  TempDir dir;
+  ASSERT_TRUE(MakeDirectories(dir / "data").ok());
+  WritePoseDataset(dir, 30, /*channels=*/8);
+  Stage1TrainingOptions options = Options(dir, "m", 1);
+  auto channels = TrainStage1(options);
+  ASSERT_FALSE(channels.ok());
+  EXPECT_NE(channels.status().message().find("holds 8 feature channels; the network takes 16"),
+            std::string::npos);
+  // An annotation without features is named.
+  nlohmann::json records = nlohmann::json::parse(ReadFile(dir / "data/pix3d.json").value());
+  records[0]["img"] = "img/chair/unknown.png";
+  testing::WriteFile(dir / "data/pix3d.json", records.dump());
+  options.net.input_channels = 8;
+  auto missing = TrainStage1(options);
+  ASSERT_FALSE(missing.ok());
+  EXPECT_NE(missing.status().message().find("has no features of img/chair/unknown.png"),
+            std::string::npos);
+  options.net.variant = "resnet";
+  EXPECT_FALSE(TrainStage1(options).ok());
+}
+
+}  // namespace
+}  // namespace dmask
