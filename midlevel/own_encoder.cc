@@ -323,6 +323,7 @@ absl::StatusOr<MidlevelTrainingSummary> TrainMidlevelEncoder(
     config["train_loss"] = summary.train_loss;
     config["validation_loss"] = summary.validation_loss;
     config["dataset"] = options.dataset;
+    config["annotations"] = options.annotations;
     config["seed"] = options.seed;
     DMASK_RETURN_IF_ERROR(WriteFileAtomically(options.out + ".json", config.dump(2) + "\n"));
   } catch (const c10::Error& error) {

@@ -869,7 +869,8 @@ Json SplitJson(const std::vector<const Json*>& records) {
                            {"K", (*record)["K"]},
                            {"rot_mat", (*record)["rot_mat"]},
                            {"trans_mat", (*record)["trans_mat"]}});
-    for (const char* field : {"amodal_mask", "predicted_mask", "normal", "reshading", "depth"}) {
+    for (const char* field :
+         {"amodal_mask", "predicted_mask", "normal", "reshading", "depth", "depth_scale"}) {
       annotations.back()[field] = (*record)[field];
     }
   }

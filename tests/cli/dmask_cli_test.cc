@@ -22,8 +22,9 @@ int Dmask(const std::string& arguments, std::string* output) {
 
 TEST(DmaskCliTest, EverySubcommandHasHelp) {
   std::string output;
-  for (const char* command : {"render", "precompute", "verify", "info", "export", "merge", "sheet",
-                              "dataset", "synth", "features"}) {
+  for (const char* command :
+       {"render", "precompute", "verify", "info", "export", "merge", "sheet", "dataset", "synth",
+        "features", "train-midlevel", "eval-midlevel", "train", "eval"}) {
     EXPECT_EQ(Dmask(std::string(command) + " --help", &output), 0) << command;
     EXPECT_NE(output.find("usage: dmask " + std::string(command)), std::string::npos) << output;
   }
@@ -52,6 +53,12 @@ TEST(DmaskCliTest, BadOptionValuesGiveAOneLineReasonAndExitCode2) {
       {"precompute " + mesh + " --cache " + dir / "c" + " --max-triangles 0", "--max-triangles"},
       {"precompute " + mesh, "--cache is required"},
       {"verify", "--cache is required"},
+      {"train --stage 2 --dataset d --features f --out o", "this dmask trains stage 1"},
+      {"train --stage 1 --dataset d --features f --out o --variant resnet", "unknown 'resnet'"},
+      {"train --stage 1 --dataset d --out o", "--features is required"},
+      {"eval --dataset d --features f", "--model is required"},
+      {"train-midlevel --task curvature --dataset d --out o", "unknown 'curvature'"},
+      {"eval-midlevel --dataset d", "--encoder is required"},
   };
   std::string output;
   for (const auto& [arguments, words] : cases) {

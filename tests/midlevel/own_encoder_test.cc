@@ -138,6 +138,12 @@ TEST(ProxyTaskTest, TargetsOfEveryTask) {
       }
     }
   }
+  // The split files carry the targets too.
+  auto split = OpenPix3dDataset(dataset->root, dataset->root + "/splits/pix3d_s1_train.json");
+  ASSERT_TRUE(split.ok()) << split.status();
+  for (const std::string& task : ProxyTasks()) {
+    EXPECT_TRUE(CropProxyTarget(*split, split->samples.front(), task, crop).ok()) << task;
+  }
   Pix3dSample bare = dataset->samples.front();
   bare.extra.erase("depth");
   auto missing = CropProxyTarget(*dataset, bare, "edges", crop);
