@@ -14,6 +14,7 @@
 #include "midlevel/feature_extractor.h"
 #include "midlevel/object_crop.h"
 #include "midlevel/proxy_tasks.h"
+#include "midlevel/torch_file.h"
 #include "util/check.h"
 #include "util/file.h"
 #include "util/hash.h"
@@ -86,16 +87,6 @@ double Loss(OwnEncoder& encoder, ProxyDecoder& decoder, const ProxyData& data, i
     total += torch::l1_loss(prediction, data.targets.slice(0, first, first + n)).item<double>() * n;
   }
   return count > 0 ? total / count : 0;
-}
-
-template <typename Module>
-absl::Status SaveAtomically(const Module& module, const std::string& path) {
-  const std::string temporary = path + ".partial";
-  torch::save(module, temporary);
-  if (std::rename(temporary.c_str(), path.c_str()) != 0) {
-    return absl::InternalError(absl::StrCat("cannot write '", path, "'"));
-  }
-  return absl::OkStatus();
 }
 
 nlohmann::json ConfigJson(const OwnEncoderConfig& config) {
@@ -216,12 +207,7 @@ absl::StatusOr<OwnEncoder> LoadOwnEncoder(const std::string& path, OwnEncoderCon
     return absl::InvalidArgumentError(absl::StrCat(path, ".json: ", status.message()));
   }
   OwnEncoder encoder(*config);
-  try {
-    torch::load(encoder, path);
-  } catch (const c10::Error& error) {
-    return absl::InvalidArgumentError(
-        absl::StrCat("cannot load the encoder '", path, "': ", error.what_without_backtrace()));
-  }
+  DMASK_RETURN_IF_ERROR(LoadTorch(encoder, path, "the encoder"));
   encoder->eval();
   return encoder;
 }
@@ -236,12 +222,7 @@ absl::StatusOr<ProxyDecoder> LoadProxyDecoder(const std::string& path,
         file,
         " is missing: the proxy decoder is written by dmask train-midlevel beside the encoder"));
   }
-  try {
-    torch::load(decoder, file);
-  } catch (const c10::Error& error) {
-    return absl::InvalidArgumentError(
-        absl::StrCat("cannot load the decoder '", file, "': ", error.what_without_backtrace()));
-  }
+  DMASK_RETURN_IF_ERROR(LoadTorch(decoder, file, "the decoder"));
   decoder->eval();
   return decoder;
 }
@@ -314,8 +295,8 @@ absl::StatusOr<MidlevelTrainingSummary> TrainMidlevelEncoder(
       summary.validation_loss.push_back(Loss(encoder, decoder, validation_data, options.batch));
       if (summary.validation_loss.back() < best) {
         best = summary.validation_loss.back();
-        DMASK_RETURN_IF_ERROR(SaveAtomically(encoder, options.out));
-        DMASK_RETURN_IF_ERROR(SaveAtomically(decoder, options.out + ".decoder"));
+        DMASK_RETURN_IF_ERROR(SaveTorchAtomically(encoder, options.out));
+        DMASK_RETURN_IF_ERROR(SaveTorchAtomically(decoder, options.out + ".decoder"));
       }
       if (progress) progress->Advance();
     }

@@ -11,6 +11,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
+#include "midlevel/torch_file.h"
 #include "util/file.h"
 #include "util/hash.h"
 #include "util/parallel.h"
@@ -76,16 +77,6 @@ std::vector<Stage1Epoch> EpochsFromJson(const nlohmann::json& json) {
   return epochs;
 }
 
-template <typename Saved>
-absl::Status SaveAtomically(const Saved& saved, const std::string& path) {
-  const std::string temporary = path + ".partial";
-  torch::save(saved, temporary);
-  if (std::rename(temporary.c_str(), path.c_str()) != 0) {
-    return absl::InternalError(absl::StrCat("cannot write '", path, "'"));
-  }
-  return absl::OkStatus();
-}
-
 absl::StatusOr<nlohmann::json> ReadJson(const std::string& path) {
   DMASK_ASSIGN_OR_RETURN(const std::string text, ReadFile(path, 1 << 24));
   nlohmann::json json = nlohmann::json::parse(text, nullptr, false);
@@ -142,12 +133,7 @@ absl::StatusOr<Stage1Net> LoadStage1(const std::string& model_dir, PoseNetConfig
     return absl::InvalidArgumentError(absl::StrCat(json_path, ": ", status.message()));
   }
   Stage1Net model(*config);
-  try {
-    torch::load(model, model_dir + "/stage1.pt");
-  } catch (const c10::Error& error) {
-    return absl::InvalidArgumentError(
-        absl::StrCat("cannot load ", model_dir, "/stage1.pt: ", error.what_without_backtrace()));
-  }
+  DMASK_RETURN_IF_ERROR(LoadTorch(model, model_dir + "/stage1.pt", "the stage-1 model"));
   model->eval();
   return model;
 }
@@ -289,8 +275,8 @@ absl::StatusOr<Stage1TrainingSummary> TrainStage1(const Stage1TrainingOptions& o
       }
       summary.epochs = EpochsFromJson(saved.value("epochs", nlohmann::json::array()));
       const int done = static_cast<int>(summary.epochs.size());
-      torch::load(net, checkpoint(done, "weights"));
-      torch::load(optimizer, checkpoint(done, "optimizer"));
+      DMASK_RETURN_IF_ERROR(LoadTorch(net, checkpoint(done, "weights"), "a checkpoint"));
+      DMASK_RETURN_IF_ERROR(LoadTorch(optimizer, checkpoint(done, "optimizer"), "a checkpoint"));
       summary.best_epoch = saved.value("best_epoch", 0);
       best = saved.value("best", -1.0);
       stale = saved.value("stale", 0);
@@ -339,12 +325,12 @@ absl::StatusOr<Stage1TrainingSummary> TrainStage1(const Stage1TrainingOptions& o
         best = Score(scores);
         summary.best_epoch = epoch + 1;
         stale = 0;
-        DMASK_RETURN_IF_ERROR(SaveAtomically(net, model_path));
+        DMASK_RETURN_IF_ERROR(SaveTorchAtomically(net, model_path));
       } else if (++stale >= options.patience) {
         summary.stopped_early = true;
       }
-      DMASK_RETURN_IF_ERROR(SaveAtomically(net, checkpoint(epoch + 1, "weights")));
-      DMASK_RETURN_IF_ERROR(SaveAtomically(optimizer, checkpoint(epoch + 1, "optimizer")));
+      DMASK_RETURN_IF_ERROR(SaveTorchAtomically(net, checkpoint(epoch + 1, "weights")));
+      DMASK_RETURN_IF_ERROR(SaveTorchAtomically(optimizer, checkpoint(epoch + 1, "optimizer")));
       DMASK_RETURN_IF_ERROR(WriteFileAtomically(
           checkpoint_json, nlohmann::json{{"run", run},
                                           {"epochs", EpochsJson(summary.epochs)},
