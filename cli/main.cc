@@ -572,18 +572,12 @@ absl::Status RunTrain(const Args& args) {
   DMASK_ASSIGN_OR_RETURN(options.threads, args.GetInt("jobs", 0, 0, 1024));
   if (absl::Status status = options.Check(); !status.ok()) return UsageError(status.message());
   DMASK_ASSIGN_OR_RETURN(const Stage1TrainingSummary summary, TrainStage1(options));
-  nlohmann::json epochs = nlohmann::json::array();
-  for (const Stage1Epoch& e : summary.epochs) {
-    epochs.push_back({{"train_loss", e.train_loss},
-                      {"validation_azimuth", e.validation_azimuth},
-                      {"validation_elevation", e.validation_elevation}});
-  }
   if (args.Has("json")) {
     PrintJson({{"out", options.out},
                {"stage", 1},
                {"train_samples", summary.train_samples},
                {"validation_samples", summary.validation_samples},
-               {"epochs", epochs},
+               {"epochs", EpochsJson(summary.epochs)},
                {"best_epoch", summary.best_epoch},
                {"stopped_early", summary.stopped_early},
                {"resumed", summary.resumed},

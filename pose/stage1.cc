@@ -58,16 +58,6 @@ nlohmann::json RunJson(const Stage1TrainingOptions& options) {
           {"seed", options.seed}};
 }
 
-nlohmann::json EpochsJson(const std::vector<Stage1Epoch>& epochs) {
-  nlohmann::json json = nlohmann::json::array();
-  for (const Stage1Epoch& e : epochs) {
-    json.push_back({{"train_loss", e.train_loss},
-                    {"validation_azimuth", e.validation_azimuth},
-                    {"validation_elevation", e.validation_elevation}});
-  }
-  return json;
-}
-
 std::vector<Stage1Epoch> EpochsFromJson(const nlohmann::json& json) {
   std::vector<Stage1Epoch> epochs;
   for (const auto& e : json) {
@@ -91,6 +81,16 @@ double Score(const PoseAccuracyReport& report) {
 }
 
 }  // namespace
+
+nlohmann::json EpochsJson(const std::vector<Stage1Epoch>& epochs) {
+  nlohmann::json json = nlohmann::json::array();
+  for (const Stage1Epoch& e : epochs) {
+    json.push_back({{"train_loss", e.train_loss},
+                    {"validation_azimuth", e.validation_azimuth},
+                    {"validation_elevation", e.validation_elevation}});
+  }
+  return json;
+}
 
 absl::Status Stage1TrainingOptions::Check() const {
   DMASK_RETURN_IF_ERROR(net.Check());

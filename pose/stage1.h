@@ -59,6 +59,9 @@ struct Stage1TrainingSummary {
 
 absl::StatusOr<Stage1TrainingSummary> TrainStage1(const Stage1TrainingOptions& options);
 
+// The per-epoch curves as stage1.json keeps them.
+nlohmann::json EpochsJson(const std::vector<Stage1Epoch>& epochs);
+
 // Loads stage1.pt of a model folder, in eval mode.
 absl::StatusOr<Stage1Net> LoadStage1(const std::string& model_dir, PoseNetConfig* config);
 
