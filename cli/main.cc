@@ -571,7 +571,7 @@ absl::Status RunTrain(const Args& args) {
   options.seed = static_cast<uint64_t>(seed);
   DMASK_ASSIGN_OR_RETURN(options.threads, args.GetInt("jobs", 0, 0, 1024));
   if (absl::Status status = options.Check(); !status.ok()) return UsageError(status.message());
-  DMASK_ASSIGN_OR_RETURN(const Stage1TrainingSummary summary, TrainStage1(options));
+  DMASK_ASSIGN_OR_RETURN(const PoseTrainingSummary summary, TrainStage1(options));
   if (args.Has("json")) {
     PrintJson({{"out", options.out},
                {"stage", 1},

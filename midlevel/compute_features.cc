@@ -44,6 +44,7 @@ absl::StatusOr<FeatureComputeSummary> ComputeFeatures(const std::string& dataset
   }
   header.channels = kFeatureChannels * static_cast<int>(extractors.size());
   header.side = kFeatureSide;
+  header.margin = options.margin;
   header.source = absl::StrCat(
       dataset_root, " (", options.annotations.empty() ? "pix3d.json" : options.annotations, ")");
   for (const Pix3dSample& sample : dataset.samples) header.images.push_back(sample.image);

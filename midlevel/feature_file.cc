@@ -13,14 +13,18 @@ constexpr char kMagic[8] = {'D', 'M', 'F', 'E', 'A', 'T', '0', '1'};
 constexpr size_t kAlignment = 64;
 constexpr uint32_t kMaxHeaderBytes = 1u << 30;
 
+// 2: the header names the crop margin.
+constexpr int kVersion = 2;
+
 size_t Padded(size_t offset) { return (offset + kAlignment - 1) / kAlignment * kAlignment; }
 
 nlohmann::json HeaderJson(const FeatureFileHeader& header) {
-  return {{"version", 1},
+  return {{"version", kVersion},
           {"tasks", header.tasks},
           {"encoders", header.encoders},
           {"channels", header.channels},
           {"side", header.side},
+          {"margin", header.margin},
           {"count", header.images.size()},
           {"images", header.images},
           {"source", header.source}};
@@ -90,12 +94,19 @@ absl::StatusOr<FeatureFile> FeatureFile::Open(const std::string& path) {
   const nlohmann::json json = nlohmann::json::parse(data + json_offset, data + json_offset + length,
                                                     nullptr, /*allow_exceptions=*/false);
   if (json.is_discarded() || !json.is_object()) return damaged("the header is not JSON");
+  if (json.value("version", 0) != kVersion) {
+    return absl::FailedPreconditionError(
+        absl::StrCat("feature file '", path, "' was made by another dmask (format version ",
+                     json.value("version", 0), ", this one reads ", kVersion,
+                     "); make it again with dmask features"));
+  }
   try {
     FeatureFileHeader& header = file.header_;
     header.tasks = json.at("tasks").get<std::vector<std::string>>();
     header.encoders = json.at("encoders");
     header.channels = json.at("channels").get<int>();
     header.side = json.at("side").get<int>();
+    header.margin = json.at("margin").get<double>();
     header.images = json.at("images").get<std::vector<std::string>>();
     header.source = json.at("source").get<std::string>();
     if (json.at("count").get<size_t>() != header.images.size()) {

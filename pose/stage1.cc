@@ -1,35 +1,22 @@
 #include "pose/stage1.h"
 
 #include <torch/optim.h>
-#include <torch/serialize.h>
 
 #include <algorithm>
 #include <chrono>
-#include <cmath>
-#include <cstdio>
 #include <random>
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "midlevel/torch_file.h"
 #include "util/file.h"
-#include "util/hash.h"
 #include "util/parallel.h"
-#include "util/progress.h"
 #include "util/status.h"
 
 namespace dmask {
 namespace {
 
 constexpr int kVersion = 1;
-
-// A seeded draw in [0, 1) from an image name: the same image gets the same
-// draw for a seed and salt, so subsets are stable and nested.
-double Draw(const std::string& image, uint64_t seed, uint64_t salt) {
-  const uint64_t hash = Checksum64(image.data(), image.size()) ^ (seed * 0x9E3779B97F4A7C15ull) ^
-                        (salt * 0xC2B2AE3D27D4EB4Full);
-  return static_cast<double>(Checksum64(&hash, sizeof(hash))) / 18446744073709551616.0;
-}
 
 nlohmann::json NetJson(const PoseNetConfig& net) {
   return {{"variant", net.variant},
@@ -58,39 +45,7 @@ nlohmann::json RunJson(const Stage1TrainingOptions& options) {
           {"seed", options.seed}};
 }
 
-std::vector<Stage1Epoch> EpochsFromJson(const nlohmann::json& json) {
-  std::vector<Stage1Epoch> epochs;
-  for (const auto& e : json) {
-    epochs.push_back({e.value("train_loss", 0.0), e.value("validation_azimuth", 0.0),
-                      e.value("validation_elevation", 0.0)});
-  }
-  return epochs;
-}
-
-absl::StatusOr<nlohmann::json> ReadJson(const std::string& path) {
-  DMASK_ASSIGN_OR_RETURN(const std::string text, ReadFile(path, 1 << 24));
-  nlohmann::json json = nlohmann::json::parse(text, nullptr, false);
-  if (json.is_discarded() || !json.is_object()) {
-    return absl::DataLossError(absl::StrCat(path, " is not a JSON object"));
-  }
-  return json;
-}
-
-double Score(const PoseAccuracyReport& report) {
-  return (report.all.azimuth + report.all.elevation) / 2;
-}
-
 }  // namespace
-
-nlohmann::json EpochsJson(const std::vector<Stage1Epoch>& epochs) {
-  nlohmann::json json = nlohmann::json::array();
-  for (const Stage1Epoch& e : epochs) {
-    json.push_back({{"train_loss", e.train_loss},
-                    {"validation_azimuth", e.validation_azimuth},
-                    {"validation_elevation", e.validation_elevation}});
-  }
-  return json;
-}
 
 absl::Status Stage1TrainingOptions::Check() const {
   DMASK_RETURN_IF_ERROR(net.Check());
@@ -117,7 +72,7 @@ absl::Status Stage1TrainingOptions::Check() const {
 
 absl::StatusOr<Stage1Net> LoadStage1(const std::string& model_dir, PoseNetConfig* config) {
   const std::string json_path = model_dir + "/stage1.json";
-  DMASK_ASSIGN_OR_RETURN(const nlohmann::json json, ReadJson(json_path));
+  DMASK_ASSIGN_OR_RETURN(const nlohmann::json json, internal::ReadJsonObject(json_path));
   if (json.value("kind", "") != "dmask-pose-stage1" || json.value("version", 0) != kVersion ||
       !json.contains("net") || !json["net"].is_object()) {
     return absl::InvalidArgumentError(
@@ -167,11 +122,18 @@ absl::StatusOr<Stage1Predictions> PredictStage1(Stage1Net& net, const PoseSample
 
 PoseAccuracyReport ScoreStage1(const Stage1Predictions& predictions, const PoseSamples& samples,
                                int top_k) {
-  PoseAccuracyReport report;
   const int64_t k_az = std::min<int64_t>(top_k, predictions.azimuth.size(1));
   const int64_t k_el = std::min<int64_t>(top_k, predictions.elevation.size(1));
-  const torch::Tensor azimuth = std::get<1>(predictions.azimuth.topk(k_az, 1)).contiguous();
-  const torch::Tensor elevation = std::get<1>(predictions.elevation.topk(k_el, 1)).contiguous();
+  return ScorePoseBins(std::get<1>(predictions.azimuth.topk(k_az, 1)),
+                       std::get<1>(predictions.elevation.topk(k_el, 1)), samples);
+}
+
+PoseAccuracyReport ScorePoseBins(const torch::Tensor& azimuth_bins,
+                                 const torch::Tensor& elevation_bins, const PoseSamples& samples) {
+  PoseAccuracyReport report;
+  const torch::Tensor azimuth = azimuth_bins.reshape({samples.size(), -1}).contiguous();
+  const torch::Tensor elevation = elevation_bins.reshape({samples.size(), -1}).contiguous();
+  const int64_t k_az = azimuth.size(1), k_el = elevation.size(1);
   const auto* az = azimuth.data_ptr<int64_t>();
   const auto* el = elevation.data_ptr<int64_t>();
   const auto* true_el = samples.elevation.data_ptr<int64_t>();
@@ -214,7 +176,7 @@ nlohmann::json PoseAccuracyToJson(const PoseAccuracyReport& report) {
           {"mean_azimuth", report.mean_azimuth}, {"mean_elevation", report.mean_elevation}};
 }
 
-absl::StatusOr<Stage1TrainingSummary> TrainStage1(const Stage1TrainingOptions& options) {
+absl::StatusOr<PoseTrainingSummary> TrainStage1(const Stage1TrainingOptions& options) {
   DMASK_RETURN_IF_ERROR(options.Check());
   const auto start = std::chrono::steady_clock::now();
   torch::set_num_threads(options.threads > 0 ? options.threads : HardwareThreads());
@@ -232,9 +194,9 @@ absl::StatusOr<Stage1TrainingSummary> TrainStage1(const Stage1TrainingOptions& o
   std::vector<int64_t> train_rows, validation_rows;
   for (int64_t i = 0; i < all.size(); ++i) {
     const std::string& image = all.images[static_cast<size_t>(i)];
-    if (Draw(image, options.seed, 1) < options.validation) {
+    if (SeededDraw(image, options.seed, 1) < options.validation) {
       validation_rows.push_back(i);
-    } else if (Draw(image, options.seed, 2) < options.fraction) {
+    } else if (SeededDraw(image, options.seed, 2) < options.fraction) {
       train_rows.push_back(i);
     }
   }
@@ -247,16 +209,20 @@ absl::StatusOr<Stage1TrainingSummary> TrainStage1(const Stage1TrainingOptions& o
   const PoseSamples validation = all.Select(validation_rows);
 
   DMASK_RETURN_IF_ERROR(MakeDirectories(options.out));
-  const std::string model_path = options.out + "/stage1.pt";
-  const std::string checkpoint_json = options.out + "/stage1.checkpoint.json";
-  // The weights and optimizer state after epoch E; the JSON, written last,
-  // names the newest complete pair, so a kill at any point resumes cleanly.
-  const auto checkpoint = [&](int epoch, const char* what) {
-    return absl::StrCat(options.out, "/stage1.", what, "-", epoch);
-  };
-  const nlohmann::json run = RunJson(options);
+  internal::EpochLoopOptions loop;
+  loop.out = options.out;
+  loop.name = "stage1";
+  loop.run = RunJson(options);
+  loop.label = "stage 1";
+  loop.epochs = options.epochs;
+  loop.learning_rate = options.learning_rate;
+  loop.decay_every = options.decay_every;
+  loop.decay = options.decay;
+  loop.patience = options.patience;
+  loop.seed = options.seed;
+  loop.progress = options.progress;
 
-  Stage1TrainingSummary summary;
+  PoseTrainingSummary summary;
   summary.train_samples = train.size();
   summary.validation_samples = validation.size();
   try {
@@ -264,42 +230,10 @@ absl::StatusOr<Stage1TrainingSummary> TrainStage1(const Stage1TrainingOptions& o
     Stage1Net net(options.net);
     torch::optim::Adam optimizer(net->parameters(),
                                  torch::optim::AdamOptions(options.learning_rate));
-    double best = -1;
-    int stale = 0;
-    if (FileExists(checkpoint_json)) {
-      DMASK_ASSIGN_OR_RETURN(const nlohmann::json saved, ReadJson(checkpoint_json));
-      if (saved.value("run", nlohmann::json()) != run) {
-        return absl::FailedPreconditionError(
-            absl::StrCat(options.out, " holds a stage-1 run with other options (", checkpoint_json,
-                         "); use another --out or remove the folder"));
-      }
-      summary.epochs = EpochsFromJson(saved.value("epochs", nlohmann::json::array()));
-      const int done = static_cast<int>(summary.epochs.size());
-      DMASK_RETURN_IF_ERROR(LoadTorch(net, checkpoint(done, "weights"), "a checkpoint"));
-      DMASK_RETURN_IF_ERROR(LoadTorch(optimizer, checkpoint(done, "optimizer"), "a checkpoint"));
-      summary.best_epoch = saved.value("best_epoch", 0);
-      best = saved.value("best", -1.0);
-      stale = saved.value("stale", 0);
-      summary.stopped_early = saved.value("stopped_early", false);
-      summary.resumed = true;
-    }
-    std::unique_ptr<ProgressBar> progress;
-    if (options.progress) progress = std::make_unique<ProgressBar>("stage 1", options.epochs);
-    if (progress) progress->Advance(static_cast<int64_t>(summary.epochs.size()));
     std::vector<int64_t> order(static_cast<size_t>(train.size()));
-    for (int epoch = static_cast<int>(summary.epochs.size());
-         epoch < options.epochs && !summary.stopped_early; ++epoch) {
-      // Per-epoch seeds: a resumed run draws what an uninterrupted one does.
-      torch::manual_seed(options.seed * 1000003 + static_cast<uint64_t>(epoch));
-      std::mt19937_64 random(options.seed * 7919 + static_cast<uint64_t>(epoch));
+    const auto train_epoch = [&](std::mt19937_64& random) -> absl::StatusOr<double> {
       for (size_t i = 0; i < order.size(); ++i) order[i] = static_cast<int64_t>(i);
       std::shuffle(order.begin(), order.end(), random);
-      const double rate =
-          options.learning_rate * std::pow(options.decay, epoch / options.decay_every);
-      for (auto& group : optimizer.param_groups()) {
-        static_cast<torch::optim::AdamOptions&>(group.options()).lr(rate);
-      }
-      net->train();
       double loss_sum = 0;
       int64_t seen = 0;
       for (size_t first = 0; first < order.size(); first += static_cast<size_t>(options.batch)) {
@@ -317,37 +251,20 @@ absl::StatusOr<Stage1TrainingSummary> TrainStage1(const Stage1TrainingOptions& o
         loss_sum += loss.item<double>() * static_cast<double>(n);
         seen += static_cast<int64_t>(n);
       }
+      return loss_sum / static_cast<double>(std::max<int64_t>(seen, 1));
+    };
+    const auto validate = [&]() -> absl::StatusOr<PoseEpoch> {
       DMASK_ASSIGN_OR_RETURN(const Stage1Predictions predictions, PredictStage1(net, validation));
       const PoseAccuracyReport scores = ScoreStage1(predictions, validation);
-      summary.epochs.push_back({loss_sum / static_cast<double>(std::max<int64_t>(seen, 1)),
-                                scores.all.azimuth, scores.all.elevation});
-      if (Score(scores) > best) {
-        best = Score(scores);
-        summary.best_epoch = epoch + 1;
-        stale = 0;
-        DMASK_RETURN_IF_ERROR(SaveTorchAtomically(net, model_path));
-      } else if (++stale >= options.patience) {
-        summary.stopped_early = true;
-      }
-      DMASK_RETURN_IF_ERROR(SaveTorchAtomically(net, checkpoint(epoch + 1, "weights")));
-      DMASK_RETURN_IF_ERROR(SaveTorchAtomically(optimizer, checkpoint(epoch + 1, "optimizer")));
-      DMASK_RETURN_IF_ERROR(WriteFileAtomically(
-          checkpoint_json, nlohmann::json{{"run", run},
-                                          {"epochs", EpochsJson(summary.epochs)},
-                                          {"best_epoch", summary.best_epoch},
-                                          {"best", best},
-                                          {"stale", stale},
-                                          {"stopped_early", summary.stopped_early}}
-                               .dump(2)));
-      std::remove(checkpoint(epoch, "weights").c_str());
-      std::remove(checkpoint(epoch, "optimizer").c_str());
-      if (progress) progress->Advance();
-    }
+      return PoseEpoch{0, scores.all.azimuth, scores.all.elevation};
+    };
+    DMASK_RETURN_IF_ERROR(
+        internal::RunEpochLoop(loop, net.ptr(), optimizer, train_epoch, validate, &summary));
   } catch (const c10::Error& error) {
     return absl::InternalError(
         absl::StrCat("stage-1 training failed: ", error.what_without_backtrace()));
   }
-  nlohmann::json model = run;
+  nlohmann::json model = loop.run;
   model["epochs"] = EpochsJson(summary.epochs);
   model["best_epoch"] = summary.best_epoch;
   model["train_samples"] = summary.train_samples;

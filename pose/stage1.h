@@ -6,10 +6,8 @@
 // accuracy and elevation accuracy, per category).
 //
 // A model folder holds stage1.pt (the best epoch, a libtorch archive),
-// stage1.json (the config, options and curves) and, while training runs,
-// stage1.checkpoint + stage1.checkpoint.json (the last finished epoch, with
-// the optimizer's state): rerunning the same command resumes from there and
-// ends with the same model as an uninterrupted run.
+// stage1.json (the config, options and curves) and the checkpoints of
+// pose/training_loop.h.
 
 #include <map>
 #include <nlohmann/json.hpp>
@@ -19,6 +17,7 @@
 #include "absl/status/statusor.h"
 #include "pose/pose_data.h"
 #include "pose/pose_net.h"
+#include "pose/training_loop.h"
 
 namespace dmask {
 
@@ -43,24 +42,7 @@ struct Stage1TrainingOptions {
   absl::Status Check() const;
 };
 
-struct Stage1Epoch {
-  double train_loss = 0;
-  double validation_azimuth = 0, validation_elevation = 0;  // accuracies in [0, 1]
-};
-
-struct Stage1TrainingSummary {
-  std::vector<Stage1Epoch> epochs;
-  int best_epoch = 0;  // 1-based
-  int64_t train_samples = 0, validation_samples = 0;
-  bool resumed = false;
-  bool stopped_early = false;
-  double seconds = 0;
-};
-
-absl::StatusOr<Stage1TrainingSummary> TrainStage1(const Stage1TrainingOptions& options);
-
-// The per-epoch curves as stage1.json keeps them.
-nlohmann::json EpochsJson(const std::vector<Stage1Epoch>& epochs);
+absl::StatusOr<PoseTrainingSummary> TrainStage1(const Stage1TrainingOptions& options);
 
 // Loads stage1.pt of a model folder, in eval mode.
 absl::StatusOr<Stage1Net> LoadStage1(const std::string& model_dir, PoseNetConfig* config);
@@ -88,6 +70,9 @@ struct PoseAccuracyReport {
 };
 PoseAccuracyReport ScoreStage1(const Stage1Predictions& predictions, const PoseSamples& samples,
                                int top_k = 1);
+// The same for chosen bins: N or N×k long tensors (k guesses per sample).
+PoseAccuracyReport ScorePoseBins(const torch::Tensor& azimuth_bins,
+                                 const torch::Tensor& elevation_bins, const PoseSamples& samples);
 nlohmann::json PoseAccuracyToJson(const PoseAccuracyReport& report);
 
 }  // namespace dmask

@@ -86,7 +86,7 @@ TEST(Stage1Test, LearnsThePoseFromTheFeaturesDeterministically) {
   ASSERT_TRUE(first.ok()) << first.status();
   EXPECT_GT(first->validation_samples, 20);
   ASSERT_EQ(first->epochs.size(), 6u);
-  const Stage1Epoch& best = first->epochs[static_cast<size_t>(first->best_epoch - 1)];
+  const PoseEpoch& best = first->epochs[static_cast<size_t>(first->best_epoch - 1)];
   EXPECT_GT(best.validation_azimuth, 0.9);
   EXPECT_GT(best.validation_elevation, 0.9);
   options.out = dir / "b";

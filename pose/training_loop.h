@@ -1,0 +1,77 @@
+#pragma once
+
+// The epoch loop both pose stages train with (the paper's schedule): Adam
+// with a step decay of the learning rate, per-epoch seeds, early stopping on
+// a validation score, the best epoch kept as OUT/NAME.pt, and a checkpoint
+// after every epoch (OUT/NAME.weights-E, OUT/NAME.optimizer-E, then
+// OUT/NAME.checkpoint.json naming them, written last) from which the same
+// command resumes and ends with the same bytes as an uninterrupted run.
+
+#include <cstdint>
+#include <functional>
+#include <nlohmann/json.hpp>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "absl/status/status.h"
+#include "absl/status/statusor.h"
+#include "torch/nn.h"
+#include "torch/optim.h"
+
+namespace dmask {
+
+struct PoseEpoch {
+  double train_loss = 0;
+  double validation_azimuth = 0, validation_elevation = 0;  // accuracies in [0, 1]
+};
+
+struct PoseTrainingSummary {
+  std::vector<PoseEpoch> epochs;
+  int best_epoch = 0;  // 1-based
+  int64_t train_samples = 0, validation_samples = 0;
+  bool resumed = false;
+  bool stopped_early = false;
+  double seconds = 0;
+};
+
+// The per-epoch curves as the model JSON keeps them.
+nlohmann::json EpochsJson(const std::vector<PoseEpoch>& epochs);
+
+// A seeded draw in [0, 1) from an image name: the same image gets the same
+// draw for a seed and salt, so validation parts and training subsets are
+// stable, nested, and the same for both stages.
+double SeededDraw(const std::string& image, uint64_t seed, uint64_t salt);
+
+namespace internal {
+
+struct EpochLoopOptions {
+  std::string out;       // the model folder
+  std::string name;      // "stage1": the files' stem
+  nlohmann::json run;    // what a checkpoint must match to be resumed
+  std::string label;     // of the progress bar
+  int epochs = 10;
+  double learning_rate = 1e-3;
+  int decay_every = 3;
+  double decay = 0.1;
+  int patience = 3;
+  uint64_t seed = 1;
+  bool progress = true;
+};
+
+// Runs the epochs not yet in a checkpoint. `train_epoch` runs one epoch's
+// batches (torch's seed already set for the epoch; `random` shuffles) and
+// returns the mean loss; `validate` returns the validation azimuth and
+// elevation accuracies, whose mean picks the epoch kept. Fills `summary`'s
+// epochs, best_epoch, resumed and stopped_early.
+absl::Status RunEpochLoop(
+    const EpochLoopOptions& options, const std::shared_ptr<torch::nn::Module>& net,
+    torch::optim::Adam& optimizer,
+    const std::function<absl::StatusOr<double>(std::mt19937_64& random)>& train_epoch,
+    const std::function<absl::StatusOr<PoseEpoch>()>& validate, PoseTrainingSummary* summary);
+
+// Reads a JSON object file (model configs, checkpoints).
+absl::StatusOr<nlohmann::json> ReadJsonObject(const std::string& path);
+
+}  // namespace internal
+}  // namespace dmask
