@@ -35,7 +35,10 @@
 #include "midlevel/compute_features.h"
 #include "midlevel/own_encoder.h"
 #include "midlevel/proxy_eval.h"
+#include "plot/confusion_plot.h"
+#include "pose/evaluate.h"
 #include "pose/stage1.h"
+#include "pose/stage2.h"
 #include "renderer/image_io.h"
 #include "renderer/library.h"
 #include "renderer/mask.h"
@@ -542,13 +545,71 @@ absl::Status RunEvalMidlevel(const Args& args) {
   return absl::OkStatus();
 }
 
+void PrintTrainingSummary(const Args& args, int stage, const std::string& what,
+                          const std::string& out, const PoseTrainingSummary& summary) {
+  if (args.Has("json")) {
+    PrintJson({{"out", out},
+               {"stage", stage},
+               {"train_samples", summary.train_samples},
+               {"validation_samples", summary.validation_samples},
+               {"epochs", EpochsJson(summary.epochs)},
+               {"best_epoch", summary.best_epoch},
+               {"stopped_early", summary.stopped_early},
+               {"resumed", summary.resumed},
+               {"seconds", summary.seconds}});
+    return;
+  }
+  std::cout << "stage " << stage << " (" << what << "): " << out << " (" << summary.train_samples
+            << " train, " << summary.validation_samples << " validation samples, "
+            << absl::StrFormat("%.0f", summary.seconds) << " s"
+            << (summary.resumed ? ", resumed" : "") << ")\n";
+  for (size_t e = 0; e < summary.epochs.size(); ++e) {
+    std::cout << absl::StrFormat(
+        "  epoch %2d  train loss %.4f  validation azimuth %.1f %%  elevation %.1f %%%s\n", e + 1,
+        summary.epochs[e].train_loss, 100 * summary.epochs[e].validation_azimuth,
+        100 * summary.epochs[e].validation_elevation,
+        static_cast<int>(e + 1) == summary.best_epoch ? "  (kept)" : "");
+  }
+}
+
+absl::Status RunTrainStage2(const Args& args) {
+  DMASK_RETURN_IF_ERROR(NeedOption(args, "cache"));
+  for (const char* name : {"channels", "azimuth-bins", "elevation-bins", "fraction"}) {
+    if (args.Has(name)) {
+      return UsageError(absl::StrCat("--", name, " is stage 1's; stage 2 takes it from there"));
+    }
+  }
+  Stage2TrainingOptions options;
+  options.dataset = args.Get("dataset");
+  options.annotations = args.Get("annotations", "");
+  options.features = args.Get("features");
+  options.cache = args.Get("cache");
+  options.model = args.Get("out");
+  options.variant = args.Get("variant", options.variant);
+  DMASK_ASSIGN_OR_RETURN(options.candidates, args.GetInt("candidates", options.candidates, 2, 16));
+  DMASK_ASSIGN_OR_RETURN(options.epochs, args.GetInt("epochs", options.epochs, 1, 1000));
+  DMASK_ASSIGN_OR_RETURN(options.batch, args.GetInt("batch", options.batch, 2, 4096));
+  DMASK_ASSIGN_OR_RETURN(options.learning_rate,
+                         args.GetDouble("learning-rate", options.learning_rate, 1e-7, 0.5));
+  DMASK_ASSIGN_OR_RETURN(const int seed, args.GetInt("seed", 1, 0, 2147483647));
+  options.seed = static_cast<uint64_t>(seed);
+  DMASK_ASSIGN_OR_RETURN(options.threads, args.GetInt("jobs", 0, 0, 1024));
+  if (absl::Status status = options.Check(); !status.ok()) return UsageError(status.message());
+  DMASK_ASSIGN_OR_RETURN(const PoseTrainingSummary summary, TrainStage2(options));
+  PrintTrainingSummary(args, 2, options.variant, options.model, summary);
+  return absl::OkStatus();
+}
+
 absl::Status RunTrain(const Args& args) {
   DMASK_RETURN_IF_ERROR(NeedOption(args, "stage"));
   for (const char* name : {"dataset", "features", "out"})
     DMASK_RETURN_IF_ERROR(NeedOption(args, name));
+  if (args.Get("stage") == "2") return RunTrainStage2(args);
   if (args.Get("stage") != "1") {
-    return UsageError(absl::StrCat("--stage: this dmask trains stage 1; got '", args.Get("stage"),
-                                   "' (stage 2 is not built yet)"));
+    return UsageError(absl::StrCat("--stage must be 1 or 2, got '", args.Get("stage"), "'"));
+  }
+  for (const char* name : {"cache", "candidates"}) {
+    if (args.Has(name)) return UsageError(absl::StrCat("--", name, " is for --stage 2"));
   }
   Stage1TrainingOptions options;
   options.dataset = args.Get("dataset");
@@ -572,67 +633,47 @@ absl::Status RunTrain(const Args& args) {
   DMASK_ASSIGN_OR_RETURN(options.threads, args.GetInt("jobs", 0, 0, 1024));
   if (absl::Status status = options.Check(); !status.ok()) return UsageError(status.message());
   DMASK_ASSIGN_OR_RETURN(const PoseTrainingSummary summary, TrainStage1(options));
-  if (args.Has("json")) {
-    PrintJson({{"out", options.out},
-               {"stage", 1},
-               {"train_samples", summary.train_samples},
-               {"validation_samples", summary.validation_samples},
-               {"epochs", EpochsJson(summary.epochs)},
-               {"best_epoch", summary.best_epoch},
-               {"stopped_early", summary.stopped_early},
-               {"resumed", summary.resumed},
-               {"seconds", summary.seconds}});
-  } else {
-    std::cout << "stage 1 (" << options.net.variant << "): " << options.out << " ("
-              << summary.train_samples << " train, " << summary.validation_samples
-              << " validation samples, " << absl::StrFormat("%.0f", summary.seconds) << " s"
-              << (summary.resumed ? ", resumed" : "") << ")\n";
-    for (size_t e = 0; e < summary.epochs.size(); ++e) {
-      std::cout << absl::StrFormat(
-          "  epoch %2d  train loss %.4f  validation azimuth %.1f %%  elevation %.1f %%%s\n", e + 1,
-          summary.epochs[e].train_loss, 100 * summary.epochs[e].validation_azimuth,
-          100 * summary.epochs[e].validation_elevation,
-          static_cast<int>(e + 1) == summary.best_epoch ? "  (kept)" : "");
-    }
-  }
+  PrintTrainingSummary(args, 1, options.net.variant, options.out, summary);
   return absl::OkStatus();
 }
 
 absl::Status RunEval(const Args& args) {
-  for (const char* name : {"dataset", "features", "model"})
-    DMASK_RETURN_IF_ERROR(NeedOption(args, name));
-  PoseNetConfig config;
-  DMASK_ASSIGN_OR_RETURN(Stage1Net net, LoadStage1(args.Get("model"), &config));
-  GridSpec grid;
-  grid.azimuth_bins = config.azimuth_bins;
-  grid.elevation_bins = config.elevation_bins;
-  DMASK_ASSIGN_OR_RETURN(const PoseSamples samples,
-                         LoadPoseSamples(args.Get("dataset"), args.Get("annotations", ""),
-                                         args.Get("features"), grid));
-  DMASK_ASSIGN_OR_RETURN(const Stage1Predictions predictions, PredictStage1(net, samples));
-  const PoseAccuracyReport top1 = ScoreStage1(predictions, samples, 1);
-  const PoseAccuracyReport top2 = ScoreStage1(predictions, samples, 2);
+  PoseEvalOptions options;
+  options.dataset = args.Get("dataset", "");
+  options.annotations = args.Get("annotations", "");
+  options.features = args.Get("features", "");
+  options.model = args.Get("model", "");
+  options.cache = args.Get("cache", "");
+  options.cad = args.Get("cad", options.cad);
+  DMASK_ASSIGN_OR_RETURN(options.threads, args.GetInt("jobs", 0, 0, 1024));
+  if (absl::Status status = options.Check(); !status.ok()) return UsageError(status.message());
+  DMASK_ASSIGN_OR_RETURN(const PoseEvaluation evaluation, EvaluatePose(options));
+  if (args.Has("confusion")) {
+    DMASK_RETURN_IF_ERROR(MakeDirectories(args.Get("confusion")));
+    ConfusionPlotOptions azimuth, elevation;
+    for (int bin = 0; bin < evaluation.grid.azimuth_bins; ++bin) {
+      azimuth.labels.push_back(absl::StrFormat("%.0f", evaluation.grid.AzimuthCenter(bin)));
+    }
+    for (int bin = 0; bin < evaluation.grid.elevation_bins; ++bin) {
+      elevation.labels.push_back(absl::StrFormat("%.0f", evaluation.grid.ElevationCenter(bin)));
+    }
+    for (const PoseEvalSection& section : evaluation.sections) {
+      azimuth.title = absl::StrCat(section.name, ": azimuth bin (centre, degrees)");
+      elevation.title = absl::StrCat(section.name, ": elevation bin (centre, degrees)");
+      const std::string stem = absl::StrCat(args.Get("confusion"), "/", section.name);
+      DMASK_RETURN_IF_ERROR(
+          WriteImage(stem + "_azimuth.png", ConfusionPlot(section.azimuth_confusion, azimuth)));
+      DMASK_RETURN_IF_ERROR(WriteImage(stem + "_elevation.png",
+                                       ConfusionPlot(section.elevation_confusion, elevation)));
+    }
+  }
   if (args.Has("json")) {
-    nlohmann::json stage1 = PoseAccuracyToJson(top1);
-    stage1["top2"] = PoseAccuracyToJson(top2);
-    PrintJson({{"model", args.Get("model")},
-               {"azimuth_bins", grid.azimuth_bins},
-               {"elevation_bins", grid.elevation_bins},
-               {"stage1", stage1}});
-    return absl::OkStatus();
+    nlohmann::json json = PoseEvaluationToJson(evaluation);
+    json["model"] = options.model;
+    PrintJson(json);
+  } else {
+    std::cout << PoseEvaluationToMarkdown(evaluation);
   }
-  std::cout
-      << absl::StrFormat("## stage1 (%d azimuth bins, ±%.2f° overlap; %d elevation bins)\n\n",
-                         grid.azimuth_bins, grid.AzimuthOverlap(), grid.elevation_bins)
-      << "| category | samples | azimuth | elevation | azimuth top-2 |\n|---|---|---|---|---|\n";
-  for (const auto& [category, accuracy] : top1.per_category) {
-    std::cout << absl::StrFormat("| %s | %d | %.2f | %.2f | %.2f |\n", category, accuracy.samples,
-                                 100 * accuracy.azimuth, 100 * accuracy.elevation,
-                                 100 * top2.per_category.at(category).azimuth);
-  }
-  std::cout << absl::StrFormat("| **mean** | %d | %.2f | %.2f | %.2f |\n", top1.all.samples,
-                               100 * top1.mean_azimuth, 100 * top1.mean_elevation,
-                               100 * top2.mean_azimuth);
   return absl::OkStatus();
 }
 
@@ -1104,14 +1145,19 @@ const std::map<std::string, Command>& Commands() {
         {"json"},
         RunEvalMidlevel}},
       {"train",
-       {"dmask train --stage 1 --dataset DIR --features FILE --out DIR [--json]",
-        "Trains stage 1 of the paper's pose model on a dataset's frozen mid-level features\n"
-        "(dmask features; normal + reshading: 16 channels): azimuth and elevation bins by\n"
-        "cross-entropy, one model for every category. Adam, step decay (x0.1 every 3 epochs),\n"
-        "early stopping on a seeded 10 % validation part (patience 3); keeps the best epoch in\n"
-        "DIR/stage1.pt with DIR/stage1.json. Checkpoints every epoch: rerun the same command\n"
-        "to resume. Deterministic for a seed and --jobs.\n"
+       {"dmask train --stage 1|2 --dataset DIR --features FILE --out DIR [--cache FILE] [--json]",
+        "Trains a stage of the paper's pose model on a dataset's frozen mid-level features\n"
+        "(dmask features; normal + reshading: 16 channels), one model for every category.\n"
+        "Stage 1: azimuth and elevation bins by cross-entropy. Stage 2 (after stage 1, into\n"
+        "the same DIR): whether a candidate D-mask (stage 1's top azimuth bins at its elevation\n"
+        "bin, from --cache, the D-masks of the dataset's CAD models) shows the pose, by binary\n"
+        "cross-entropy. Adam, step decay (x0.1 every 3 epochs), early stopping on a seeded 10 %\n"
+        "validation part (patience 3); keeps the best epoch in DIR/stageN.pt with\n"
+        "DIR/stageN.json. Checkpoints every epoch: rerun the same command to resume.\n"
+        "Deterministic for a seed and --jobs.\n"
         "  --annotations FILE   a split file instead of DIR/pix3d.json (the training split)\n"
+        "  --cache FILE         stage 2: the D-mask cache of the dataset (dmask precompute DIR)\n"
+        "  --candidates K       stage 2: stage 1's top azimuth bins it weighs (default 3)\n"
         "  --variant V          compact (default; for 2 CPU cores) or paper (the paper's\n"
         "                       16 x 63 x 63 -> 512 layer, ~33 M weights)\n"
         "  --channels C         feature channels (default 16)\n"
@@ -1121,15 +1167,23 @@ const std::map<std::string, Command>& Commands() {
         "  --jobs N             threads (default: all cores)\n",
         {"stage", "dataset", "annotations", "features", "out", "variant", "channels",
          "azimuth-bins", "elevation-bins", "epochs", "batch", "learning-rate", "fraction", "seed",
-         "jobs"},
+         "jobs", "cache", "candidates"},
         {"json"},
         RunTrain}},
       {"eval",
-       {"dmask eval --dataset DIR --features FILE --model DIR [--annotations FILE] [--json]",
+       {"dmask eval --dataset DIR --features FILE --model DIR [--cache FILE] [--json]",
         "Scores a trained pose model on a dataset (its test split via --annotations): per\n"
         "category azimuth accuracy by the spec's overlap rule, elevation accuracy, top-2, and\n"
-        "the means over categories, as Markdown (or JSON: one section per method).\n",
-        {"dataset", "annotations", "features", "model"},
+        "the means over categories, as Markdown (or JSON), one section per method: stage1;\n"
+        "with --cache (the D-masks of the dataset's CAD models) also retrieval (the view of\n"
+        "the best-matching D-mask) and, when DIR holds a stage 2, two_stage (default rule),\n"
+        "two_stage_accepted and two_stage_soft.\n"
+        "  --annotations FILE   a split file instead of DIR/pix3d.json (the test split)\n"
+        "  --cad C              the CAD model stage 2 sees: retrieved (default: the index's\n"
+        "                       best model of the sample's category for its mask) or annotated\n"
+        "  --confusion DIR      confusion matrices as pictures: DIR/SECTION_azimuth.png, ...\n"
+        "  --jobs N             threads (default: all cores)\n",
+        {"dataset", "annotations", "features", "model", "cache", "cad", "confusion", "jobs"},
         {"json"},
         RunEval}},
       {"train-midlevel",

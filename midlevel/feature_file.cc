@@ -19,15 +19,9 @@ constexpr int kVersion = 2;
 size_t Padded(size_t offset) { return (offset + kAlignment - 1) / kAlignment * kAlignment; }
 
 nlohmann::json HeaderJson(const FeatureFileHeader& header) {
-  return {{"version", kVersion},
-          {"tasks", header.tasks},
-          {"encoders", header.encoders},
-          {"channels", header.channels},
-          {"side", header.side},
-          {"margin", header.margin},
-          {"count", header.images.size()},
-          {"images", header.images},
-          {"source", header.source}};
+  return {{"version", kVersion},           {"tasks", header.tasks},   {"encoders", header.encoders},
+          {"channels", header.channels},   {"side", header.side},     {"margin", header.margin},
+          {"count", header.images.size()}, {"images", header.images}, {"source", header.source}};
 }
 
 }  // namespace

@@ -29,7 +29,7 @@ struct FeatureFileHeader {
   nlohmann::json encoders = nlohmann::json::array();  // [{task, path, hash}]
   int channels = 0;                                   // 8 per encoder
   int side = 16;
-  double margin = 1.15;  // the crop's side over the object box's larger side
+  double margin = 1.15;             // the crop's side over the object box's larger side
   std::vector<std::string> images;  // record i's image, as the annotations name it
   std::string source;               // the dataset (root and annotation file)
 

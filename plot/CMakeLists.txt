@@ -1,2 +1,2 @@
-dmask_add_library(dmask_plot SRCS line_plot.cc
+dmask_add_library(dmask_plot SRCS confusion_plot.cc line_plot.cc
   DEPS opencv_core opencv_imgproc absl::strings absl::str_format)

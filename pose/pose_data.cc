@@ -1,9 +1,13 @@
 #include "pose/pose_data.h"
 
+#include <cstring>
 #include <unordered_map>
 
 #include "absl/strings/str_cat.h"
 #include "midlevel/feature_file.h"
+#include "midlevel/object_crop.h"
+#include "midlevel/proxy_tasks.h"
+#include "util/parallel.h"
 #include "util/status.h"
 
 namespace dmask {
@@ -15,11 +19,15 @@ PoseSamples PoseSamples::Select(const std::vector<int64_t>& rows) const {
   out.features = features.index_select(0, index);
   out.azimuth = azimuth.index_select(0, index);
   out.elevation = elevation.index_select(0, index);
+  out.crop_margin = crop_margin;
+  if (masks.defined()) out.masks = masks.index_select(0, index);
   for (const int64_t row : rows) {
     const size_t r = static_cast<size_t>(row);
     out.accepted_azimuth.push_back(accepted_azimuth[r]);
     out.images.push_back(images[r]);
     out.categories.push_back(categories[r]);
+    out.models.push_back(models[r]);
+    if (!mask_paths.empty()) out.mask_paths.push_back(mask_paths[r]);
   }
   return out;
 }
@@ -39,6 +47,7 @@ absl::StatusOr<PoseSamples> LoadPoseSamples(const std::string& dataset_root,
   const FeatureFileHeader& header = file.header();
   PoseSamples out;
   out.grid = grid;
+  out.crop_margin = header.margin;
   out.features = torch::empty({count, header.channels, header.side, header.side});
   out.azimuth = torch::empty({count}, torch::kLong);
   out.elevation = torch::empty({count}, torch::kLong);
@@ -58,8 +67,42 @@ absl::StatusOr<PoseSamples> LoadPoseSamples(const std::string& dataset_root,
     out.accepted_azimuth.push_back(labels.accepted_azimuth_bins);
     out.images.push_back(sample.image);
     out.categories.push_back(sample.category);
+    out.models.push_back(sample.model);
   }
   return out;
+}
+
+absl::Status LoadSampleMasks(const std::string& dataset_root, const std::string& annotations,
+                             int side, int threads, PoseSamples* samples) {
+  DMASK_ASSIGN_OR_RETURN(const Pix3dDataset dataset, OpenPix3dDataset(dataset_root, annotations));
+  if (static_cast<int64_t>(dataset.samples.size()) != samples->size()) {
+    return absl::InvalidArgumentError(
+        absl::StrCat(dataset_root, ": the annotations changed since the samples were loaded"));
+  }
+  ObjectCropOptions crop;
+  crop.size = side;
+  crop.margin = samples->crop_margin;
+  DMASK_RETURN_IF_ERROR(crop.Check());
+  samples->masks = torch::empty({samples->size(), 1, side, side}, torch::kUInt8);
+  samples->mask_paths.assign(dataset.samples.size(), "");
+  std::vector<absl::Status> errors(dataset.samples.size());
+  ParallelFor(static_cast<int64_t>(dataset.samples.size()), threads, [&](int64_t i, int) {
+    Pix3dSample sample = dataset.samples[static_cast<size_t>(i)];
+    const auto predicted = sample.extra.find("predicted_mask");
+    if (predicted != sample.extra.end()) sample.mask = predicted->second;
+    samples->mask_paths[static_cast<size_t>(i)] = dataset.PathOf(sample.mask);
+    absl::StatusOr<cv::Mat1f> mask = CropSampleMask(dataset, sample, crop);
+    if (!mask.ok()) {
+      errors[static_cast<size_t>(i)] = mask.status();
+      return;
+    }
+    cv::Mat1b bytes;
+    mask->convertTo(bytes, CV_8U, 255.0);
+    std::memcpy(samples->masks[i].data_ptr<uint8_t>(), bytes.data,
+                static_cast<size_t>(side) * static_cast<size_t>(side));
+  });
+  for (const absl::Status& error : errors) DMASK_RETURN_IF_ERROR(error);
+  return absl::OkStatus();
 }
 
 }  // namespace dmask

@@ -2,7 +2,8 @@
 
 // The pose work's view of a dataset: each sample's frozen features (from a
 // feature file made by `dmask features`, matched by image name) with its
-// labels under a bin grid, held in memory as tensors.
+// labels under a bin grid, held in memory as tensors; for stage 2 also each
+// sample's object mask, cropped like its features.
 
 #include <string>
 #include <vector>
@@ -19,7 +20,13 @@ struct PoseSamples {
   torch::Tensor elevation;                         // N long
   std::vector<std::vector<int>> accepted_azimuth;  // per sample: bins correct at evaluation
   std::vector<std::string> images, categories;
+  std::vector<std::string> models;  // the annotated CAD models, as pix3d.json names them
   GridSpec grid;
+  double crop_margin = 1.15;  // of the features' crop (the feature file's)
+  // Filled by LoadSampleMasks(): N×1×R×R uint8 (0–255), each sample's object
+  // mask in its feature crop's frame, and that mask's file.
+  torch::Tensor masks;
+  std::vector<std::string> mask_paths;
 
   int64_t size() const { return static_cast<int64_t>(images.size()); }
   // The samples at `rows`, in that order.
@@ -32,5 +39,13 @@ struct PoseSamples {
 absl::StatusOr<PoseSamples> LoadPoseSamples(const std::string& dataset_root,
                                             const std::string& annotations,
                                             const std::string& features, const GridSpec& grid);
+
+// Reads the object mask of every sample of `samples` (loaded from the same
+// annotations) and crops it as its features were cropped, at side R: the
+// annotation's predicted_mask when it has one (a detector's mask: what a
+// query brings at test time), else its mask. A missing or unreadable mask is
+// an error naming it.
+absl::Status LoadSampleMasks(const std::string& dataset_root, const std::string& annotations,
+                             int side, int threads, PoseSamples* samples);
 
 }  // namespace dmask

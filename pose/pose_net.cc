@@ -7,21 +7,44 @@ namespace {
 
 namespace nn = torch::nn;
 
+// 512 → 256 → 128 with batch norm and ReLU, dropout before the second and
+// third layers and after the last.
+nn::Sequential FullyConnectedStack(int width, double dropout) {
+  nn::Sequential stack;
+  bool first = true;
+  for (const int out : {512, 256, 128}) {
+    if (!first) stack->push_back(nn::Dropout(dropout));
+    stack->push_back(nn::Linear(nn::LinearOptions(width, out).bias(false)));
+    stack->push_back(nn::BatchNorm1d(out));
+    stack->push_back(nn::ReLU());
+    width = out;
+    first = false;
+  }
+  stack->push_back(nn::Dropout(dropout));
+  return stack;
+}
+
+void AddConvolution(nn::Sequential& sequence, int in, int out, int stride, int padding) {
+  sequence->push_back(
+      nn::Conv2d(nn::Conv2dOptions(in, out, 3).stride(stride).padding(padding).bias(false)));
+  sequence->push_back(nn::BatchNorm2d(out));
+  sequence->push_back(nn::ReLU());
+}
+
+void AddUpsampling(nn::Sequential& sequence, int in, int out) {
+  sequence->push_back(
+      nn::ConvTranspose2d(nn::ConvTranspose2dOptions(in, out, 4).stride(2).padding(1).bias(false)));
+  sequence->push_back(nn::BatchNorm2d(out));
+  sequence->push_back(nn::ReLU());
+}
+
 // The paper's upsampling: three stride-2 transposed convolutions, 16 → 128.
 nn::Sequential PaperTrunk(const PoseNetConfig& config) {
   nn::Sequential trunk;
-  int channels = config.input_channels;
-  for (const int out : {16, 8, 8}) {
-    trunk->push_back(nn::ConvTranspose2d(
-        nn::ConvTranspose2dOptions(channels, out, 4).stride(2).padding(1).bias(false)));
-    trunk->push_back(nn::BatchNorm2d(out));
-    trunk->push_back(nn::ReLU());
-    channels = out;
-  }
-  // 8×128×128 → 16×63×63.
-  trunk->push_back(nn::Conv2d(nn::Conv2dOptions(channels, 16, 3).stride(2).bias(false)));
-  trunk->push_back(nn::BatchNorm2d(16));
-  trunk->push_back(nn::ReLU());
+  AddUpsampling(trunk, config.input_channels, 16);
+  AddUpsampling(trunk, 16, 8);
+  AddUpsampling(trunk, 8, 8);
+  AddConvolution(trunk, 8, 16, 2, 0);  // 8×128×128 → 16×63×63
   trunk->push_back(nn::Flatten());
   return trunk;
 }
@@ -30,13 +53,8 @@ constexpr int kPaperFlat = 16 * 63 * 63;
 
 nn::Sequential CompactTrunk(const PoseNetConfig& config) {
   nn::Sequential trunk;
-  trunk->push_back(
-      nn::Conv2d(nn::Conv2dOptions(config.input_channels, 32, 3).padding(1).bias(false)));
-  trunk->push_back(nn::BatchNorm2d(32));
-  trunk->push_back(nn::ReLU());
-  trunk->push_back(nn::Conv2d(nn::Conv2dOptions(32, 32, 3).stride(2).padding(1).bias(false)));
-  trunk->push_back(nn::BatchNorm2d(32));
-  trunk->push_back(nn::ReLU());
+  AddConvolution(trunk, config.input_channels, 32, 1, 1);
+  AddConvolution(trunk, 32, 32, 2, 1);
   trunk->push_back(nn::Flatten());
   return trunk;
 }
@@ -66,26 +84,48 @@ absl::Status PoseNetConfig::Check() const {
 Stage1NetImpl::Stage1NetImpl(PoseNetConfig net_config) : config(std::move(net_config)) {
   const bool paper = config.variant == "paper";
   trunk = register_module("trunk", paper ? PaperTrunk(config) : CompactTrunk(config));
-  nn::Sequential stack;
-  int width = paper ? kPaperFlat : kCompactFlat;
-  bool first = true;
-  for (const int out : {512, 256, 128}) {
-    if (!first) stack->push_back(nn::Dropout(config.dropout));
-    stack->push_back(nn::Linear(nn::LinearOptions(width, out).bias(false)));
-    stack->push_back(nn::BatchNorm1d(out));
-    stack->push_back(nn::ReLU());
-    width = out;
-    first = false;
-  }
-  stack->push_back(nn::Dropout(config.dropout));
-  fully_connected = register_module("fully_connected", stack);
-  azimuth_head = register_module("azimuth_head", nn::Linear(width, config.azimuth_bins));
-  elevation_head = register_module("elevation_head", nn::Linear(width, config.elevation_bins));
+  fully_connected = register_module(
+      "fully_connected", FullyConnectedStack(paper ? kPaperFlat : kCompactFlat, config.dropout));
+  azimuth_head = register_module("azimuth_head", nn::Linear(128, config.azimuth_bins));
+  elevation_head = register_module("elevation_head", nn::Linear(128, config.elevation_bins));
 }
 
 Stage1Logits Stage1NetImpl::forward(const torch::Tensor& features) {
   const torch::Tensor embedding = fully_connected->forward(trunk->forward(features));
   return {azimuth_head->forward(embedding), elevation_head->forward(embedding)};
+}
+
+int Stage2Side(const PoseNetConfig& config) { return config.variant == "paper" ? 128 : 32; }
+
+Stage2NetImpl::Stage2NetImpl(PoseNetConfig net_config) : config(std::move(net_config)) {
+  const bool paper = config.variant == "paper";
+  nn::Sequential up;
+  nn::Sequential compare;
+  if (paper) {
+    AddUpsampling(up, config.input_channels, 16);
+    AddUpsampling(up, 16, 8);
+    AddUpsampling(up, 8, 8);
+    AddConvolution(compare, 8 + 1, 16, 2, 0);  // → 16×63×63
+  } else {
+    AddUpsampling(up, config.input_channels, 16);  // → 16×32×32
+    AddConvolution(compare, 16 + 1, 32, 1, 1);
+    AddConvolution(compare, 32, 32, 2, 1);
+    AddConvolution(compare, 32, 32, 2, 1);  // → 32×8×8
+  }
+  compare->push_back(nn::Flatten());
+  upsample = register_module("upsample", up);
+  comparison = register_module("comparison", compare);
+  fully_connected = register_module(
+      "fully_connected", FullyConnectedStack(paper ? kPaperFlat : kCompactFlat, config.dropout));
+  head = register_module("head", nn::Linear(128, 1));
+}
+
+torch::Tensor Stage2NetImpl::forward(const torch::Tensor& features, const torch::Tensor& mask,
+                                     const torch::Tensor& dmask) {
+  const torch::Tensor masked = upsample->forward(features) * mask;
+  return head
+      ->forward(fully_connected->forward(comparison->forward(torch::cat({masked, dmask}, 1))))
+      .squeeze(1);
 }
 
 }  // namespace dmask

@@ -11,6 +11,7 @@
 //   compact  the same heads and fully connected stack on a small convolutional
 //            trunk at the features' own 16×16 (about 1.2 M weights), for 2 CPU
 //            cores.
+// Stage 2 (below) scores candidate poses against their D-masks.
 // Modules are not thread safe for training; eval-mode forward passes under
 // torch::NoGradGuard may run concurrently.
 
@@ -47,5 +48,24 @@ struct Stage1NetImpl : torch::nn::Module {
   torch::nn::Linear azimuth_head{nullptr}, elevation_head{nullptr};
 };
 TORCH_MODULE(Stage1Net);
+
+// Stage 2 looks at one candidate pose: the features upsampled (to 8×128×128
+// in `paper`, 16×32×32 in `compact`), multiplied by the object's mask and
+// stacked with the candidate's D-mask, both R×R in the feature crop's frame
+// (R = Stage2Side()), then convolutions, the same fully connected stack and
+// one logit: "this D-mask shows the object's pose".
+int Stage2Side(const PoseNetConfig& config);
+
+struct Stage2NetImpl : torch::nn::Module {
+  explicit Stage2NetImpl(PoseNetConfig net_config);
+  // `features` N×C×16×16; `mask`, `dmask` N×1×R×R in [0, 1]. Returns N logits.
+  torch::Tensor forward(const torch::Tensor& features, const torch::Tensor& mask,
+                        const torch::Tensor& dmask);
+
+  PoseNetConfig config;  // the bins are stage 1's; stage 2 has no heads per bin
+  torch::nn::Sequential upsample{nullptr}, comparison{nullptr}, fully_connected{nullptr};
+  torch::nn::Linear head{nullptr};
+};
+TORCH_MODULE(Stage2Net);
 
 }  // namespace dmask

@@ -46,10 +46,10 @@ double SeededDraw(const std::string& image, uint64_t seed, uint64_t salt);
 namespace internal {
 
 struct EpochLoopOptions {
-  std::string out;       // the model folder
-  std::string name;      // "stage1": the files' stem
-  nlohmann::json run;    // what a checkpoint must match to be resumed
-  std::string label;     // of the progress bar
+  std::string out;     // the model folder
+  std::string name;    // "stage1": the files' stem
+  nlohmann::json run;  // what a checkpoint must match to be resumed
+  std::string label;   // of the progress bar
   int epochs = 10;
   double learning_rate = 1e-3;
   int decay_every = 3;

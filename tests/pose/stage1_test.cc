@@ -7,6 +7,7 @@
 #include <random>
 
 #include "midlevel/feature_file.h"
+#include "tests/pose/pose_test_data.h"
 #include "tests/support/test_support.h"
 #include "util/file.h"
 
@@ -33,21 +34,10 @@ void WritePoseDataset(const TempDir& dir, int count, int channels = 16) {
     // Elevations stay off the pole, where the azimuth stops being defined.
     const double azimuth = a * 40.0 + 15 * jitter(random);
     const double elevation = std::min(10 + 20 * e + 7 * jitter(random), 85.0);
-    const Extrinsics extrinsics = ExtrinsicsFromCamera(CameraFrame::Spec(azimuth, elevation, 3.0));
-    nlohmann::json rotation = nlohmann::json::array();
-    for (int r = 0; r < 3; ++r) {
-      rotation.push_back(
-          {extrinsics.rotation(r, 0), extrinsics.rotation(r, 1), extrinsics.rotation(r, 2)});
-    }
     const std::string image = "img/chair/" + std::to_string(i) + ".png";
-    records.push_back(
-        {{"img", image},
-         {"mask", "mask/chair/" + std::to_string(i) + ".png"},
-         {"model", "model/chair/a/model.obj"},
-         {"category", i % 3 == 0 ? "table" : "chair"},
-         {"rot_mat", rotation},
-         {"trans_mat",
-          {extrinsics.translation.x(), extrinsics.translation.y(), extrinsics.translation.z()}}});
+    records.push_back(testing::PoseRecord(image, "mask/chair/" + std::to_string(i) + ".png",
+                                          "model/chair/a/model.obj", i % 3 == 0 ? "table" : "chair",
+                                          azimuth, elevation));
     header.images.push_back(image);
     std::vector<float> record(header.record_floats());
     for (float& value : record) value = noise(random);

@@ -1,0 +1,61 @@
+#pragma once
+
+// `dmask eval`: the paper's pose tables for one model folder on one dataset,
+// one section per method, each with per-category and mean accuracies:
+//   stage1              stage 1's top bins;
+//   two_stage           stage 2 over stage 1's candidates by the default rule,
+//   two_stage_accepted  ... by the paper's rule (Ŷ·P),
+//   two_stage_soft      ... by σ·P;
+//   retrieval           the bins of the best-matching D-mask of the retrieval
+//                       index (the query mask against its category's models).
+// The two-stage sections need a stage 2 in the folder and the D-mask cache of
+// the dataset's CAD models; stage 2 shows it the CAD model the retrieval
+// index finds for the sample's mask in its category (`cad` = "retrieved", as
+// at test time) or the annotated one ("annotated").
+
+#include <map>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "absl/status/statusor.h"
+#include "pose/stage1.h"
+
+namespace dmask {
+
+struct PoseEvalOptions {
+  std::string dataset;            // a Pix3D root
+  std::string annotations;        // default: DATASET/pix3d.json; or a split file
+  std::string features;           // its feature file
+  std::string model;              // the model folder
+  std::string cache;              // D-masks of the dataset's CAD models; empty: stage 1 only
+  std::string cad = "retrieved";  // or "annotated": the CAD model stage 2 sees
+  int threads = 0;                // 0: all cores
+
+  absl::Status Check() const;
+};
+
+struct PoseEvalSection {
+  std::string name;  // "stage1", "two_stage", ...
+  PoseAccuracyReport top1;
+  PoseAccuracyReport top2;  // stage 1 only: either of its two most probable bins
+  bool has_top2 = false;
+  // Counts by true (row) and answered (column) bin.
+  std::vector<std::vector<int64_t>> azimuth_confusion, elevation_confusion;
+};
+
+struct PoseEvaluation {
+  GridSpec grid;
+  std::string cad;            // what stage 2 saw; empty without stage 2
+  std::string default_rule;   // which rule "two_stage" is
+  double cad_agreement = -1;  // share of retrieved CAD models that are the annotated one
+  std::vector<PoseEvalSection> sections;
+};
+
+absl::StatusOr<PoseEvaluation> EvaluatePose(const PoseEvalOptions& options);
+
+nlohmann::json PoseEvaluationToJson(const PoseEvaluation& evaluation);
+std::string PoseEvaluationToMarkdown(const PoseEvaluation& evaluation);
+
+}  // namespace dmask

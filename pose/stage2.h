@@ -1,0 +1,82 @@
+#pragma once
+
+// Stage 2 of the paper's pose model and the two-stage answer. Stage 1's most
+// probable azimuth bins are the candidates (3 by default), each shown as the
+// CAD model's D-mask at that azimuth bin and stage 1's elevation bin; stage 2
+// says for each whether it is the object's pose, and the answer is
+//   accepted (the paper's):  argmax_i Ŷ_i·P(i), Ŷ_i = [σ(logit_i) > 0.5],
+//                            stage 1's top bin when no candidate is accepted;
+//   soft:                    argmax_i σ(logit_i)·P(i).
+//
+// Training (binary cross-entropy; the schedule and checkpoints of
+// pose/training_loop.h) reads the candidates from the trained stage 1 of the
+// same model folder and labels a candidate right when the spec's overlap rule
+// accepts its bin; it holds out the images stage 1 held out. The folder gets
+// stage2.pt and stage2.json, which names the stage 1 it was trained on:
+// a stage 2 whose stage 1 has changed since is refused.
+
+#include <nlohmann/json.hpp>
+#include <string>
+
+#include "absl/status/statusor.h"
+#include "pose/dmask_bank.h"
+#include "pose/pose_data.h"
+#include "pose/pose_net.h"
+#include "pose/stage1.h"
+#include "pose/training_loop.h"
+
+namespace dmask {
+
+enum class CandidateRule { kAccepted, kSoft };
+const char* CandidateRuleName(CandidateRule rule);  // "accepted", "soft"
+// The rule two-stage answers use unless told (chosen by measurement:
+// bench/RESULTS.md, "Two-stage pose").
+constexpr CandidateRule kDefaultCandidateRule = CandidateRule::kSoft;
+
+struct Stage2TrainingOptions {
+  std::string variant = "compact";  // "paper" or "compact"; channels and bins are stage 1's
+  std::string dataset;              // a Pix3D root
+  std::string annotations;          // default: DATASET/pix3d.json; or a split file
+  std::string features;             // its feature file
+  std::string cache;                // D-masks of its CAD models (dmask precompute DATASET)
+  std::string model;                // the model folder, holding stage 1
+  int candidates = 3;
+  int epochs = 10;
+  int batch = 20;
+  double learning_rate = 1e-3;
+  int decay_every = 3;
+  double decay = 0.1;
+  int patience = 3;
+  double dropout = 0.5;
+  uint64_t seed = 1;
+  int threads = 0;  // 0: all cores
+  bool progress = true;
+
+  absl::Status Check() const;
+};
+
+absl::StatusOr<PoseTrainingSummary> TrainStage2(const Stage2TrainingOptions& options);
+
+// Loads stage2.pt of a model folder, in eval mode, after checking that it was
+// trained on the folder's stage 1. `candidates` gets its candidate count.
+absl::StatusOr<Stage2Net> LoadStage2(const std::string& model_dir, int* candidates);
+
+struct TwoStagePredictions {
+  torch::Tensor candidates;     // N×k long: stage 1's most probable azimuth bins, best first
+  torch::Tensor probabilities;  // N×k: their stage-1 probabilities
+  torch::Tensor scores;         // N×k: stage 2's σ(logit)
+  torch::Tensor elevation;      // N long: stage 1's elevation bin (the D-masks')
+
+  // N long: the azimuth bin each sample's answer takes.
+  torch::Tensor Choose(CandidateRule rule) const;
+};
+
+// `samples` need their masks (LoadSampleMasks at the bank's side);
+// `model_rows` (N long) picks each sample's CAD model in `bank`.
+absl::StatusOr<TwoStagePredictions> PredictTwoStage(Stage2Net& net, const Stage1Predictions& stage1,
+                                                    const PoseSamples& samples,
+                                                    const DMaskBank& bank,
+                                                    const torch::Tensor& model_rows, int candidates,
+                                                    int batch = 256);
+
+}  // namespace dmask

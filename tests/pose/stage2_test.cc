@@ -1,0 +1,247 @@
+#include "pose/stage2.h"
+
+#include <gtest/gtest.h>
+
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+#include <random>
+
+#include "cache/cache.h"
+#include "midlevel/feature_file.h"
+#include "midlevel/object_crop.h"
+#include "pose/dmask_bank.h"
+#include "pose/evaluate.h"
+#include "renderer/mask.h"
+#include "tests/pose/pose_test_data.h"
+#include "tests/support/test_support.h"
+#include "util/file.h"
+
+namespace dmask {
+namespace {
+
+using testing::TempDir;
+
+constexpr int kMaskSize = 64;
+const char kModel[] = "model/chair/a/model.obj";
+
+// The silhouette of azimuth bin a: a bar kMaskSize tall and 10 + 6a wide.
+int BarWidth(int azimuth_bin) { return 10 + 6 * azimuth_bin; }
+
+cv::Mat1b CenteredBar(int side, int height, int width) {
+  cv::Mat1b image(side, side, uint8_t{0});
+  image(cv::Rect((side - width) / 2, (side - height) / 2, width, height)).setTo(255);
+  return image;
+}
+
+// A cache holding one CAD model whose D-mask at azimuth bin a is the bar of
+// BarWidth(a), at every elevation.
+void WriteCache(const std::string& path) {
+  DMaskOptions options;
+  options.mask_size = kMaskSize;
+  std::vector<uint8_t> grid(options.grid_bytes());
+  for (int a = 0; a < options.grid.azimuth_bins; ++a) {
+    for (int e = 0; e < options.grid.elevation_bins; ++e) {
+      PackMask(CenteredBar(kMaskSize, kMaskSize, BarWidth(a)),
+               grid.data() + options.grid.ViewIndex(a, e) * options.mask_bytes());
+    }
+  }
+  CacheWriter writer(options);
+  CachedModel model;
+  model.id = kModel;
+  model.category = "chair";
+  model.name = "bars";
+  ASSERT_TRUE(writer.Add(model, grid).ok());
+  ASSERT_TRUE(writer.Write(path).ok());
+}
+
+// Samples whose features tell stage 1 only the pair of azimuth bins
+// ({0, 1}, {2, 3}, ...: channel a / 2) and the elevation bin (channel 9 + e),
+// and whose masks tell the bin exactly (the bar of the bin, 64 px tall in a
+// 96 px image): stage 1 alone is right about half the time, stage 2 should
+// settle the pair.
+void WriteAmbiguousDataset(const TempDir& dir, int count) {
+  std::mt19937 random(5);
+  std::uniform_int_distribution<int> azimuth_bin(0, 8), elevation_bin(0, 3);
+  std::uniform_real_distribution<double> jitter(-1, 1);
+  std::normal_distribution<float> noise(0, 0.3f);
+  ASSERT_TRUE(MakeDirectories(dir / "data/img/chair").ok());
+  ASSERT_TRUE(MakeDirectories(dir / "data/mask/chair").ok());
+  ASSERT_TRUE(MakeDirectories(dir / "data/model/chair/a").ok());
+  testing::WriteFile(dir / "data" + "/" + kModel, "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n");
+  FeatureFileHeader header;
+  header.tasks = {"synthetic"};
+  header.channels = 16;
+  FeatureFileWriter writer;
+  nlohmann::json records = nlohmann::json::array();
+  std::vector<std::vector<float>> features;
+  for (int i = 0; i < count; ++i) {
+    const int a = azimuth_bin(random), e = elevation_bin(random);
+    const std::string image = "img/chair/" + std::to_string(i) + ".png";
+    const std::string mask = "mask/chair/" + std::to_string(i) + ".png";
+    nlohmann::json record =
+        testing::PoseRecord(image, mask, kModel, "chair", a * 40.0 + 10 * jitter(random),
+                            10 + 20 * e + 5 * jitter(random));
+    const cv::Mat1b bar = CenteredBar(96, 64, BarWidth(a));
+    const int x0 = (96 - BarWidth(a)) / 2;
+    record["bbox"] = {x0, 16, x0 + BarWidth(a), 80};
+    records.push_back(record);
+    ASSERT_TRUE(cv::imwrite(dir / "data" + "/" + mask, bar));
+    ASSERT_TRUE(cv::imwrite(dir / "data" + "/" + image, cv::Mat3b(96, 96, cv::Vec3b(90, 90, 90))));
+    header.images.push_back(image);
+    std::vector<float> values(header.record_floats());
+    for (float& value : values) value = noise(random);
+    for (int k = 0; k < 256; ++k) {
+      values[static_cast<size_t>((a / 2) * 256 + k)] += 1.0f;
+      values[static_cast<size_t>((9 + e) * 256 + k)] += 1.0f;
+    }
+    features.push_back(values);
+  }
+  testing::WriteFile(dir / "data/pix3d.json", records.dump());
+  ASSERT_TRUE(writer.Open(dir / "data.features", header).ok());
+  for (const auto& values : features) ASSERT_TRUE(writer.Append(values.data()).ok());
+  ASSERT_TRUE(writer.Commit().ok());
+  WriteCache(dir / "data.dmask");
+}
+
+double Overlap(const cv::Mat1f& a, const cv::Mat1f& b) {
+  return cv::sum(cv::min(a, b))[0] / cv::sum(cv::max(a, b))[0];
+}
+
+TEST(DMaskBankTest, PlacesADMaskWhereTheObjectLiesInItsFeatureCrop) {
+  // A 30 × 60 object in a 100 × 100 image, cropped as the features are ...
+  cv::Mat1f image(100, 100, 0.0f);
+  image(cv::Rect(20, 10, 30, 60)).setTo(1.0f);
+  ObjectCropOptions crop;
+  crop.size = 32;
+  auto object = CropPlanes(image, cv::Rect2d(20, 10, 30, 60), crop);
+  ASSERT_TRUE(object.ok()) << object.status();
+  // ... and its D-mask (the silhouette's box padded to a square, 64 px).
+  const cv::Mat1f placed = PlaceDMaskInCrop(CenteredBar(64, 64, 32), 32, crop.margin);
+  EXPECT_GT(Overlap(cv::Mat1f(*object), placed), 0.9);
+  // Shifted by a few pixels it no longer lines up.
+  cv::Mat1f shifted(32, 32, 0.0f);
+  placed(cv::Rect(0, 0, 28, 32)).copyTo(shifted(cv::Rect(4, 0, 28, 32)));
+  EXPECT_LT(Overlap(cv::Mat1f(*object), shifted), 0.8);
+}
+
+TEST(DMaskBankTest, GathersViewsByBinAndNamesMissingModels) {
+  TempDir dir;
+  WriteCache(dir / "bars.dmask");
+  auto cache = CacheReader::Open(dir / "bars.dmask");
+  ASSERT_TRUE(cache.ok()) << cache.status();
+  auto bank = DMaskBank::Create(**cache, {kModel, kModel}, 32, 1.15, 1);
+  ASSERT_TRUE(bank.ok()) << bank.status();
+  EXPECT_EQ(bank->model_count(), 1);
+  const torch::Tensor masks =
+      bank->Gather(torch::tensor({0, 0}, torch::kLong), torch::tensor({0, 8}, torch::kLong),
+                   torch::tensor({2, 4}, torch::kLong));
+  ASSERT_EQ(masks.sizes(), (std::vector<int64_t>{2, 1, 32, 32}));
+  // The wider bar of bin 8 covers more of the frame, in proportion.
+  const double narrow = masks[0].sum().item<double>(), wide = masks[1].sum().item<double>();
+  EXPECT_NEAR(wide / narrow, BarWidth(8) / static_cast<double>(BarWidth(0)), 0.25);
+  auto missing = DMaskBank::Create(**cache, {"model/chair/b/model.obj"}, 32, 1.15, 1);
+  ASSERT_FALSE(missing.ok());
+  EXPECT_NE(missing.status().message().find("'model/chair/b/model.obj' is not in cache"),
+            std::string::npos);
+}
+
+Stage1TrainingOptions Stage1Options(const TempDir& dir) {
+  Stage1TrainingOptions options;
+  options.dataset = dir / "data";
+  options.features = dir / "data.features";
+  options.out = dir / "model";
+  options.epochs = 4;
+  options.learning_rate = 0.003;
+  options.threads = 1;
+  options.progress = false;
+  return options;
+}
+
+Stage2TrainingOptions Stage2Options(const TempDir& dir, int epochs) {
+  Stage2TrainingOptions options;
+  options.dataset = dir / "data";
+  options.features = dir / "data.features";
+  options.cache = dir / "data.dmask";
+  options.model = dir / "model";
+  options.epochs = epochs;
+  options.learning_rate = 0.003;
+  options.threads = 1;
+  options.progress = false;
+  return options;
+}
+
+const PoseEvalSection& SectionNamed(const PoseEvaluation& evaluation, const std::string& name) {
+  for (const PoseEvalSection& section : evaluation.sections) {
+    if (section.name == name) return section;
+  }
+  ADD_FAILURE() << "no section " << name;
+  return evaluation.sections.front();
+}
+
+TEST(Stage2Test, SettlesWhatStageOneCannotTellApart) {
+  TempDir dir;
+  WriteAmbiguousDataset(dir, 360);
+  ASSERT_TRUE(TrainStage1(Stage1Options(dir)).ok());
+  auto trained = TrainStage2(Stage2Options(dir, 4));
+  ASSERT_TRUE(trained.ok()) << trained.status();
+  ASSERT_EQ(trained->epochs.size(), 4u);
+
+  PoseEvalOptions eval;
+  eval.dataset = dir / "data";
+  eval.features = dir / "data.features";
+  eval.model = dir / "model";
+  eval.cache = dir / "data.dmask";
+  eval.threads = 1;
+  for (const char* cad : {"annotated", "retrieved"}) {
+    eval.cad = cad;
+    auto evaluation = EvaluatePose(eval);
+    ASSERT_TRUE(evaluation.ok()) << evaluation.status();
+    const double stage1 = SectionNamed(*evaluation, "stage1").top1.all.azimuth;
+    const double two_stage = SectionNamed(*evaluation, "two_stage").top1.all.azimuth;
+    EXPECT_LT(stage1, 0.8) << cad;
+    EXPECT_GT(two_stage, stage1 + 0.15) << cad;
+    EXPECT_GT(SectionNamed(*evaluation, "two_stage_accepted").top1.all.azimuth, stage1) << cad;
+    // Retrieval alone reads the bar's width, so it knows the azimuth too.
+    EXPECT_GT(SectionNamed(*evaluation, "retrieval").top1.all.azimuth, 0.9) << cad;
+    EXPECT_EQ(evaluation->cad_agreement, 1.0);
+    const nlohmann::json json = PoseEvaluationToJson(*evaluation);
+    EXPECT_EQ(json.at("cad"), cad);
+    EXPECT_EQ(json.at("two_stage").at("azimuth_confusion").size(), 9u);
+  }
+}
+
+TEST(Stage2Test, ResumesAndRefusesAStaleStageOne) {
+  TempDir dir;
+  WriteAmbiguousDataset(dir, 90);
+  ASSERT_TRUE(TrainStage1(Stage1Options(dir)).ok());
+  auto straight = TrainStage2(Stage2Options(dir, 2));
+  ASSERT_TRUE(straight.ok()) << straight.status();
+  const std::string straight_model = ReadFile(dir / "model/stage2.pt").value();
+  ASSERT_EQ(std::system(("rm " + dir / "model/stage2.*").c_str()), 0);
+  ASSERT_TRUE(TrainStage2(Stage2Options(dir, 1)).ok());
+  auto resumed = TrainStage2(Stage2Options(dir, 2));
+  ASSERT_TRUE(resumed.ok()) << resumed.status();
+  EXPECT_TRUE(resumed->resumed);
+  EXPECT_EQ(ReadFile(dir / "model/stage2.pt").value(), straight_model);
+  int candidates = 0;
+  EXPECT_TRUE(LoadStage2(dir / "model", &candidates).ok());
+  EXPECT_EQ(candidates, 3);
+
+  // Stage 1 trained again (another seed): the old stage 2 is refused.
+  ASSERT_EQ(std::system(("rm " + dir / "model/stage1.*").c_str()), 0);
+  Stage1TrainingOptions other = Stage1Options(dir);
+  other.seed = 2;
+  ASSERT_TRUE(TrainStage1(other).ok());
+  auto stale = LoadStage2(dir / "model", &candidates);
+  ASSERT_FALSE(stale.ok());
+  EXPECT_NE(stale.status().message().find("trained on another stage 1"), std::string::npos);
+
+  Stage2TrainingOptions bad = Stage2Options(dir, 1);
+  bad.cache = dir / "missing.dmask";
+  auto no_cache = TrainStage2(bad);
+  ASSERT_FALSE(no_cache.ok());
+  EXPECT_NE(no_cache.status().message().find("missing.dmask"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace dmask
