@@ -9,3 +9,5 @@ dmask_add_executable(dmask_index_scaling_bench SRCS index_scaling_bench.cc
 dmask_add_executable(dmask_grpc_load_bench SRCS grpc_load_bench.cc
   DEPS dmask_proto dmask_index dmask_cache dmask_util gRPC::grpc++ nlohmann_json::nlohmann_json
        absl::strings absl::synchronization)
+dmask_add_executable(dmask_pose_net_bench SRCS pose_net_bench.cc
+  DEPS dmask_pose dmask_util torch nlohmann_json::nlohmann_json)

@@ -36,6 +36,7 @@
 #include "midlevel/own_encoder.h"
 #include "midlevel/proxy_eval.h"
 #include "plot/confusion_plot.h"
+#include "plot/line_plot.h"
 #include "pose/evaluate.h"
 #include "pose/stage1.h"
 #include "pose/stage2.h"
@@ -574,7 +575,7 @@ void PrintTrainingSummary(const Args& args, int stage, const std::string& what,
 
 absl::Status RunTrainStage2(const Args& args) {
   DMASK_RETURN_IF_ERROR(NeedOption(args, "cache"));
-  for (const char* name : {"channels", "azimuth-bins", "elevation-bins", "fraction"}) {
+  for (const char* name : {"channels", "azimuth-bins", "elevation-bins", "fraction", "input"}) {
     if (args.Has(name)) {
       return UsageError(absl::StrCat("--", name, " is stage 1's; stage 2 takes it from there"));
     }
@@ -602,8 +603,11 @@ absl::Status RunTrainStage2(const Args& args) {
 
 absl::Status RunTrain(const Args& args) {
   DMASK_RETURN_IF_ERROR(NeedOption(args, "stage"));
-  for (const char* name : {"dataset", "features", "out"})
-    DMASK_RETURN_IF_ERROR(NeedOption(args, name));
+  for (const char* name : {"dataset", "out"}) DMASK_RETURN_IF_ERROR(NeedOption(args, name));
+  const std::string input = args.Get("input", "features");
+  if (input == "features" || args.Get("stage") == "2") {
+    DMASK_RETURN_IF_ERROR(NeedOption(args, "features"));
+  }
   if (args.Get("stage") == "2") return RunTrainStage2(args);
   if (args.Get("stage") != "1") {
     return UsageError(absl::StrCat("--stage must be 1 or 2, got '", args.Get("stage"), "'"));
@@ -614,11 +618,13 @@ absl::Status RunTrain(const Args& args) {
   Stage1TrainingOptions options;
   options.dataset = args.Get("dataset");
   options.annotations = args.Get("annotations", "");
-  options.features = args.Get("features");
+  options.features = args.Get("features", "");
   options.out = args.Get("out");
   options.net.variant = args.Get("variant", options.net.variant);
-  DMASK_ASSIGN_OR_RETURN(options.net.input_channels,
-                         args.GetInt("channels", options.net.input_channels, 1, 256));
+  options.net.input = input;
+  DMASK_ASSIGN_OR_RETURN(
+      options.net.input_channels,
+      args.GetInt("channels", input == "rgb" ? 3 : options.net.input_channels, 1, 256));
   DMASK_ASSIGN_OR_RETURN(options.net.azimuth_bins,
                          args.GetInt("azimuth-bins", options.net.azimuth_bins, 1, 360));
   DMASK_ASSIGN_OR_RETURN(options.net.elevation_bins,
@@ -674,6 +680,41 @@ absl::Status RunEval(const Args& args) {
   } else {
     std::cout << PoseEvaluationToMarkdown(evaluation);
   }
+  return absl::OkStatus();
+}
+
+absl::Status RunPlot(const Args& args) {
+  for (const char* name : {"series", "out"}) DMASK_RETURN_IF_ERROR(NeedOption(args, name));
+  DMASK_ASSIGN_OR_RETURN(const std::string text, ReadFile(args.Get("series"), 1 << 24));
+  const nlohmann::json json = nlohmann::json::parse(text, nullptr, false);
+  if (!json.is_array()) {
+    return absl::InvalidArgumentError(
+        absl::StrCat(args.Get("series"), ": not a JSON array of {name, x, y}"));
+  }
+  std::vector<LineSeries> series;
+  for (const nlohmann::json& entry : json) {
+    LineSeries line;
+    try {
+      line.name = entry.at("name").get<std::string>();
+      line.x = entry.at("x").get<std::vector<double>>();
+      line.y = entry.at("y").get<std::vector<double>>();
+    } catch (const nlohmann::json::exception&) {
+      return absl::InvalidArgumentError(absl::StrCat(args.Get("series"), ": series ", series.size(),
+                                                     " needs name, x and y (numbers)"));
+    }
+    if (line.x.size() != line.y.size()) {
+      return absl::InvalidArgumentError(absl::StrCat(args.Get("series"), ": series '", line.name,
+                                                     "' has ", line.x.size(), " x and ",
+                                                     line.y.size(), " y values"));
+    }
+    series.push_back(std::move(line));
+  }
+  LinePlotOptions options;
+  options.title = args.Get("title", "");
+  options.x_label = args.Get("x-label", "");
+  options.y_label = args.Get("y-label", "");
+  DMASK_RETURN_IF_ERROR(WriteImage(args.Get("out"), LinePlot(series, options)));
+  if (args.Has("json")) PrintJson({{"out", args.Get("out")}, {"series", series.size()}});
   return absl::OkStatus();
 }
 
@@ -916,6 +957,9 @@ absl::Status RunServe(const Args& args) {
   options.insecure = args.Has("insecure");
   options.enable_render = !args.Has("no-render");
   options.metrics_listen = args.Get("metrics-listen");
+  options.model_dir = args.Get("model", "");
+  DMASK_ASSIGN_OR_RETURN(options.max_pose_batch,
+                         args.GetInt("max-pose-batch", options.max_pose_batch, 1, 4096));
   if (args.Has("library-root")) {
     options.library_roots = absl::StrSplit(args.Get("library-root"), ',', absl::SkipEmpty());
   }
@@ -1081,13 +1125,16 @@ const std::map<std::string, Command>& Commands() {
         "  --library-root D,... Precompute may read libraries under these folders (default: none,\n"
         "                       Precompute switched off)\n"
         "  --metrics-listen HOST:PORT  Prometheus metrics over HTTP at /metrics (default off)\n"
+        "  --model DIR          a pose model folder (stage 1 + stage 2 and their encoders):\n"
+        "                       EstimatePose and EstimatePoses (default: off)\n"
+        "  --max-pose-batch N   queries per EstimatePoses call (default 64)\n"
         "  --log-level L        info (default: start, reloads, drain) or debug (also one JSON\n"
         "                       line per call on stderr: method, code, ms, peer, error)\n"
         "  --max-message-mib N  largest request or reply (default 64)\n"
         "  --grace S            seconds to let calls finish on SIGTERM (default 10)\n"
         "  --jobs N             threads for exact retrieval (default: all cores)\n",
         {"cache", "index", "listen", "token-file", "tls-cert", "tls-key", "client-ca",
-         "metrics-listen", "max-message-mib", "grace", "jobs"},
+         "metrics-listen", "max-message-mib", "grace", "jobs", "model", "max-pose-batch"},
         {"insecure", "no-render", "json"},
         RunServe}},
       {"dataset",
@@ -1161,13 +1208,15 @@ const std::map<std::string, Command>& Commands() {
         "  --variant V          compact (default; for 2 CPU cores) or paper (the paper's\n"
         "                       16 x 63 x 63 -> 512 layer, ~33 M weights)\n"
         "  --channels C         feature channels (default 16)\n"
+        "  --input rgb          stage 1 on the RGB crops (64 x 64) through an encoder trained\n"
+        "                       with it from scratch, no --features: the paper's Baseline\n"
         "  --azimuth-bins N --elevation-bins N   (defaults 9, 5)\n"
         "  --epochs N --batch N --learning-rate LR --seed S   (defaults 10, 20, 0.001, 1)\n"
         "  --fraction F         train on this seeded share of the training samples (low data)\n"
         "  --jobs N             threads (default: all cores)\n",
         {"stage", "dataset", "annotations", "features", "out", "variant", "channels",
          "azimuth-bins", "elevation-bins", "epochs", "batch", "learning-rate", "fraction", "seed",
-         "jobs", "cache", "candidates"},
+         "jobs", "cache", "candidates", "input"},
         {"json"},
         RunTrain}},
       {"eval",
@@ -1234,6 +1283,13 @@ const std::map<std::string, Command>& Commands() {
          "max-triangles", "import-timeout"},
         {"uniform-pose", "square", "json"},
         RunSynthCommand}},
+      {"plot",
+       {"dmask plot --series FILE --out PNG [--title T] [--x-label L] [--y-label L]",
+        "Draws line series (a JSON array of {\"name\", \"x\": [...], \"y\": [...]}) as one\n"
+        "chart: the benchmarks' curves (accuracy against training-set share, losses).\n",
+        {"series", "out", "title", "x-label", "y-label"},
+        {"json"},
+        RunPlot}},
       {"sheet",
        {"dmask sheet --cache FILE [--model ID] --out PNG [--json]",
         "Writes a contact sheet of one model's grid (default: the first model).\n",

@@ -111,6 +111,17 @@ absl::StatusOr<v1::GetDMasksResponse> DMaskClient::GetDMasks(const v1::GetDMasks
                                                            &v1::DMaskService::Stub::GetDMasks);
 }
 
+absl::StatusOr<v1::PoseEstimate> DMaskClient::EstimatePose(const v1::EstimatePoseRequest& request) {
+  return Call<v1::EstimatePoseRequest, v1::PoseEstimate>(request,
+                                                         &v1::DMaskService::Stub::EstimatePose);
+}
+
+absl::StatusOr<v1::EstimatePosesResponse> DMaskClient::EstimatePoses(
+    const v1::EstimatePosesRequest& request) {
+  return Call<v1::EstimatePosesRequest, v1::EstimatePosesResponse>(
+      request, &v1::DMaskService::Stub::EstimatePoses);
+}
+
 absl::StatusOr<v1::RetrieveResponse> DMaskClient::Retrieve(const v1::RetrieveRequest& request) {
   return Call<v1::RetrieveRequest, v1::RetrieveResponse>(request,
                                                          &v1::DMaskService::Stub::Retrieve);

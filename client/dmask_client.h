@@ -39,6 +39,8 @@ class DMaskClient {
   absl::StatusOr<v1::Model> GetModel(const std::string& id);
   absl::StatusOr<v1::GetDMasksResponse> GetDMasks(const v1::GetDMasksRequest& request);
   absl::StatusOr<v1::RetrieveResponse> Retrieve(const v1::RetrieveRequest& request);
+  absl::StatusOr<v1::PoseEstimate> EstimatePose(const v1::EstimatePoseRequest& request);
+  absl::StatusOr<v1::EstimatePosesResponse> EstimatePoses(const v1::EstimatePosesRequest& request);
   absl::StatusOr<v1::RenderDMasksResponse> RenderDMasks(const v1::RenderDMasksRequest& request);
   // Streams the job's progress to `on_progress`; returns the last message.
   // Not retried: a job is long and the server finishes it even if the call

@@ -7,6 +7,7 @@
 //     get-model ID
 //     get-dmasks ID [--bins A:E,A:E...] [--out DIR]  (PNGs azimuth_{a}_Elevation{e}.png)
 //     retrieve --mask PNG [--category C] [--top K] [--exact]
+//     pose --image IMG --mask PNG [--box X,Y,W,H] [--category C] [--cad ID] [--out PNG]
 //     render MESH [--out DIR]                        (the server renders an uploaded mesh)
 //     precompute LIBRARY... [--wait]                 (server-side paths, under its roots)
 // Exit status: 0 success, 2 bad command line, 1 any other failure (the
@@ -42,6 +43,9 @@ constexpr char kUsage[] =
     "  get-model ID\n"
     "  get-dmasks ID [--bins A:E,...] [--out DIR]   writes DIR/azimuth_{a}_Elevation{e}.png\n"
     "  retrieve --mask PNG [--category C] [--top K] [--exact]\n"
+    "  pose --image IMG --mask PNG [--box X,Y,W,H] [--category C] [--cad ID] [--out PNG]\n"
+    "                                         azimuth and elevation by the server's pose model;\n"
+    "                                         --out writes the chosen D-mask\n"
     "  render MESH [--out DIR]                the mesh's D-mask grid, rendered by the server\n"
     "  precompute LIBRARY... [--wait]         update the served cache from server-side paths\n";
 
@@ -198,6 +202,57 @@ absl::Status Run(const Args& args) {
     Print(args, {{"hits", HitsJson(reply.hits())}, {"models", HitsJson(reply.models())}}, text);
     return absl::OkStatus();
   }
+  if (command == "pose") {
+    if (!args.Has("image") || !args.Has("mask")) return UsageError("pose needs --image and --mask");
+    v1::EstimatePoseRequest request;
+    DMASK_ASSIGN_OR_RETURN(*request.mutable_image(), ReadFile(args.Get("image")));
+    DMASK_ASSIGN_OR_RETURN(*request.mutable_mask()->mutable_png(), ReadFile(args.Get("mask")));
+    if (args.Has("box")) {
+      const std::vector<std::string> parts = absl::StrSplit(args.Get("box"), ',');
+      double values[4];
+      if (parts.size() != 4 || !absl::SimpleAtod(parts[0], &values[0]) ||
+          !absl::SimpleAtod(parts[1], &values[1]) || !absl::SimpleAtod(parts[2], &values[2]) ||
+          !absl::SimpleAtod(parts[3], &values[3])) {
+        return UsageError(absl::StrCat("--box: expected X,Y,W,H, got '", args.Get("box"), "'"));
+      }
+      request.mutable_box()->set_x(values[0]);
+      request.mutable_box()->set_y(values[1]);
+      request.mutable_box()->set_width(values[2]);
+      request.mutable_box()->set_height(values[3]);
+    }
+    request.set_category(args.Get("category"));
+    request.set_cad_id(args.Get("cad"));
+    request.set_dmask_encoding(v1::PNG);
+    DMASK_ASSIGN_OR_RETURN(const v1::PoseEstimate reply, client->EstimatePose(request));
+    if (args.Has("out")) {
+      DMASK_RETURN_IF_ERROR(WriteFileAtomically(args.Get("out"), reply.dmask().data()));
+    }
+    nlohmann::json candidates = nlohmann::json::array();
+    for (const v1::PoseCandidate& candidate : reply.candidates()) {
+      candidates.push_back({{"azimuth_bin", candidate.azimuth_bin()},
+                            {"probability", candidate.probability()},
+                            {"score", candidate.score()}});
+    }
+    Print(args,
+          {{"azimuth_bin", reply.bin().azimuth()},
+           {"elevation_bin", reply.bin().elevation()},
+           {"azimuth_deg", reply.azimuth_deg()},
+           {"elevation_deg", reply.elevation_deg()},
+           {"azimuth_probabilities", std::vector<float>(reply.azimuth_probabilities().begin(),
+                                                        reply.azimuth_probabilities().end())},
+           {"elevation_probabilities", std::vector<float>(reply.elevation_probabilities().begin(),
+                                                          reply.elevation_probabilities().end())},
+           {"candidates", candidates},
+           {"cad_id", reply.cad_id()},
+           {"category", reply.category()},
+           {"cad_retrieved", reply.cad_retrieved()},
+           {"retrieval_score", reply.retrieval_score()}},
+          absl::StrFormat("azimuth %.0f° (bin %d), elevation %.0f° (bin %d); CAD %s (%s, %s)\n",
+                          reply.azimuth_deg(), reply.bin().azimuth(), reply.elevation_deg(),
+                          reply.bin().elevation(), reply.cad_id(), reply.category(),
+                          reply.cad_retrieved() ? "retrieved" : "given"));
+    return absl::OkStatus();
+  }
   if (command == "render") {
     if (operands.size() != 1) return UsageError("render takes one MESH file");
     v1::RenderDMasksRequest request;
@@ -250,11 +305,11 @@ absl::Status Run(const Args& args) {
 
 int main(int argc, char** argv) try {
   const std::vector<std::string> argv_list(argv + 1, argv + argc);
-  auto args =
-      dmask::Args::Parse(argv_list,
-                         {"server", "token-file", "tls-ca", "tls-cert", "tls-key", "deadline",
-                          "category", "page-size", "bins", "out", "mask", "top"},
-                         {"json", "exact"});
+  auto args = dmask::Args::Parse(
+      argv_list,
+      {"server", "token-file", "tls-ca", "tls-cert", "tls-key", "deadline", "category", "page-size",
+       "bins", "out", "mask", "top", "image", "box", "cad"},
+      {"json", "exact"});
   absl::Status status = args.ok() ? dmask::Run(*args) : args.status();
   if (status.ok()) return 0;
   std::fprintf(stderr, "dmask-client: %s\n", std::string(status.message()).c_str());

@@ -115,9 +115,8 @@ absl::StatusOr<std::vector<uint8_t>> NormalizeMask(const cv::Mat& image,
   return packed;
 }
 
-absl::StatusOr<std::vector<uint8_t>> DecodeAndNormalizeMask(const std::string& encoded,
-                                                            const std::string& name,
-                                                            const QueryMaskOptions& options) {
+absl::StatusOr<cv::Mat> DecodeImage(const std::string& encoded, const std::string& name,
+                                    const QueryMaskOptions& options, int flags) {
   if (encoded.empty()) return absl::InvalidArgumentError(absl::StrCat("'", name, "' is empty"));
   if (encoded.size() > options.max_file_bytes) {
     return absl::ResourceExhaustedError(absl::StrCat(
@@ -133,7 +132,7 @@ absl::StatusOr<std::vector<uint8_t>> DecodeAndNormalizeMask(const std::string& e
   try {
     image = cv::imdecode(
         cv::Mat(1, static_cast<int>(encoded.size()), CV_8U, const_cast<char*>(encoded.data())),
-        cv::IMREAD_UNCHANGED);
+        flags);
   } catch (const cv::Exception& error) {
     return absl::InvalidArgumentError(absl::StrCat("cannot decode '", name, "': ", error.what()));
   }
@@ -141,7 +140,20 @@ absl::StatusOr<std::vector<uint8_t>> DecodeAndNormalizeMask(const std::string& e
     return absl::InvalidArgumentError(
         absl::StrCat("cannot decode '", name, "': not an image OpenCV reads, or damaged"));
   }
+  if (static_cast<int64_t>(image.cols) * image.rows > options.max_pixels) {
+    return absl::ResourceExhaustedError(absl::StrCat("'", name, "' is ", image.cols, "x",
+                                                     image.rows, ", over the limit of ",
+                                                     options.max_pixels, " pixels"));
+  }
   if (image.depth() == CV_16U) image.convertTo(image, CV_8U, 1.0 / 257);
+  return image;
+}
+
+absl::StatusOr<std::vector<uint8_t>> DecodeAndNormalizeMask(const std::string& encoded,
+                                                            const std::string& name,
+                                                            const QueryMaskOptions& options) {
+  DMASK_ASSIGN_OR_RETURN(const cv::Mat image,
+                         DecodeImage(encoded, name, options, cv::IMREAD_UNCHANGED));
   auto normalized = NormalizeMask(image, options);
   if (!normalized.ok()) {
     return absl::Status(normalized.status().code(),

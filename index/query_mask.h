@@ -29,6 +29,12 @@ struct QueryMaskOptions {
 absl::StatusOr<std::vector<uint8_t>> NormalizeMask(const cv::Mat& image,
                                                    const QueryMaskOptions& options);
 
+// Decodes an encoded image (PNG, JPEG, ...) with cv::imdecode `flags`,
+// within the size limits of `options` (a PNG's checked before decoding);
+// 16-bit images come back 8-bit. `name` names it in errors.
+absl::StatusOr<cv::Mat> DecodeImage(const std::string& encoded, const std::string& name,
+                                    const QueryMaskOptions& options, int flags);
+
 // Decodes an encoded image (PNG, JPEG, ...) after checking its size, and
 // normalizes it. `name` names it in errors.
 absl::StatusOr<std::vector<uint8_t>> DecodeAndNormalizeMask(const std::string& encoded,

@@ -38,8 +38,10 @@ absl::StatusOr<FeatureComputeSummary> ComputeFeatures(const std::string& dataset
     Hasher128 hasher;
     hasher.Update(bytes);
     header.tasks.push_back(spec.task);
-    header.encoders.push_back(
-        {{"task", spec.task}, {"path", spec.path}, {"hash", hasher.Finish().ToHex()}});
+    header.encoders.push_back({{"task", spec.task},
+                               {"path", spec.path},
+                               {"hash", hasher.Finish().ToHex()},
+                               {"input_size", extractor->spec().input_size}});
     extractors.push_back(std::move(extractor));
   }
   header.channels = kFeatureChannels * static_cast<int>(extractors.size());

@@ -99,9 +99,8 @@ nlohmann::json ConfusionJson(const std::vector<std::vector<int64_t>>& counts) {
 }  // namespace
 
 absl::Status PoseEvalOptions::Check() const {
-  for (const auto& [value, flag] : {std::pair{&dataset, "--dataset DIR"},
-                                    {&features, "--features FILE"},
-                                    {&model, "--model DIR"}}) {
+  for (const auto& [value, flag] :
+       {std::pair{&dataset, "--dataset DIR"}, {&model, "--model DIR"}}) {
     if (value->empty()) return absl::InvalidArgumentError(absl::StrCat("eval needs ", flag));
   }
   if (cad != "retrieved" && cad != "annotated") {
@@ -120,8 +119,13 @@ absl::StatusOr<PoseEvaluation> EvaluatePose(const PoseEvalOptions& options) {
   PoseEvaluation evaluation;
   evaluation.grid.azimuth_bins = config.azimuth_bins;
   evaluation.grid.elevation_bins = config.elevation_bins;
-  DMASK_ASSIGN_OR_RETURN(PoseSamples samples, LoadPoseSamples(options.dataset, options.annotations,
-                                                              options.features, evaluation.grid));
+  if (config.input == "features" && options.features.empty()) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("eval needs --features FILE: ", options.model, " reads mid-level features"));
+  }
+  DMASK_ASSIGN_OR_RETURN(
+      PoseSamples samples,
+      LoadStage1Samples(config, options.dataset, options.annotations, options.features, threads));
   DMASK_ASSIGN_OR_RETURN(const Stage1Predictions predictions, PredictStage1(stage1, samples));
   PoseEvalSection first =
       Section("stage1", predictions.azimuth.argmax(1), predictions.elevation.argmax(1), samples);

@@ -4,6 +4,7 @@
 #include <unordered_map>
 
 #include "absl/strings/str_cat.h"
+#include "midlevel/feature_extractor.h"
 #include "midlevel/feature_file.h"
 #include "midlevel/object_crop.h"
 #include "midlevel/proxy_tasks.h"
@@ -20,6 +21,7 @@ PoseSamples PoseSamples::Select(const std::vector<int64_t>& rows) const {
   out.azimuth = azimuth.index_select(0, index);
   out.elevation = elevation.index_select(0, index);
   out.crop_margin = crop_margin;
+  out.encoders = encoders;
   if (masks.defined()) out.masks = masks.index_select(0, index);
   for (const int64_t row : rows) {
     const size_t r = static_cast<size_t>(row);
@@ -32,35 +34,19 @@ PoseSamples PoseSamples::Select(const std::vector<int64_t>& rows) const {
   return out;
 }
 
-absl::StatusOr<PoseSamples> LoadPoseSamples(const std::string& dataset_root,
-                                            const std::string& annotations,
-                                            const std::string& features, const GridSpec& grid) {
-  const std::string annotation_file =
-      annotations.empty() ? dataset_root + "/pix3d.json" : annotations;
-  DMASK_ASSIGN_OR_RETURN(const std::vector<Pix3dSample> samples,
-                         ReadPix3dAnnotations(annotation_file));
-  DMASK_ASSIGN_OR_RETURN(const FeatureFile file, FeatureFile::Open(features));
-  std::unordered_map<std::string, size_t> record_of;
-  for (size_t i = 0; i < file.header().images.size(); ++i) record_of[file.header().images[i]] = i;
+namespace {
+
+// The labels and names of every sample; the inputs are the caller's.
+PoseSamples Labelled(const std::vector<Pix3dSample>& samples, const GridSpec& grid) {
   const int64_t count = static_cast<int64_t>(samples.size());
-  if (count == 0) return absl::InvalidArgumentError(absl::StrCat(annotation_file, ": no samples"));
-  const FeatureFileHeader& header = file.header();
   PoseSamples out;
   out.grid = grid;
-  out.crop_margin = header.margin;
-  out.features = torch::empty({count, header.channels, header.side, header.side});
   out.azimuth = torch::empty({count}, torch::kLong);
   out.elevation = torch::empty({count}, torch::kLong);
   auto azimuth = out.azimuth.accessor<int64_t, 1>();
   auto elevation = out.elevation.accessor<int64_t, 1>();
   for (int64_t i = 0; i < count; ++i) {
     const Pix3dSample& sample = samples[static_cast<size_t>(i)];
-    const auto it = record_of.find(sample.image);
-    if (it == record_of.end()) {
-      return absl::NotFoundError(absl::StrCat(features, " has no features of ", sample.image,
-                                              " (made from ", header.source, ")"));
-    }
-    DMASK_RETURN_IF_ERROR(file.Read(it->second, out.features[i].data_ptr<float>()));
     const PoseLabels labels = LabelsFor(sample.angles, grid);
     azimuth[i] = labels.azimuth_bin;
     elevation[i] = labels.elevation_bin;
@@ -69,6 +55,64 @@ absl::StatusOr<PoseSamples> LoadPoseSamples(const std::string& dataset_root,
     out.categories.push_back(sample.category);
     out.models.push_back(sample.model);
   }
+  return out;
+}
+
+}  // namespace
+
+absl::StatusOr<PoseSamples> LoadPoseSamples(const std::string& dataset_root,
+                                            const std::string& annotations,
+                                            const std::string& features, const GridSpec& grid) {
+  const std::string annotation_file =
+      annotations.empty() ? dataset_root + "/pix3d.json" : annotations;
+  DMASK_ASSIGN_OR_RETURN(const std::vector<Pix3dSample> samples,
+                         ReadPix3dAnnotations(annotation_file));
+  if (samples.empty())
+    return absl::InvalidArgumentError(absl::StrCat(annotation_file, ": no samples"));
+  DMASK_ASSIGN_OR_RETURN(const FeatureFile file, FeatureFile::Open(features));
+  std::unordered_map<std::string, size_t> record_of;
+  for (size_t i = 0; i < file.header().images.size(); ++i) record_of[file.header().images[i]] = i;
+  const FeatureFileHeader& header = file.header();
+  PoseSamples out = Labelled(samples, grid);
+  out.crop_margin = header.margin;
+  out.encoders = header.encoders;
+  out.features = torch::empty({out.size(), header.channels, header.side, header.side});
+  for (int64_t i = 0; i < out.size(); ++i) {
+    const std::string& image = samples[static_cast<size_t>(i)].image;
+    const auto it = record_of.find(image);
+    if (it == record_of.end()) {
+      return absl::NotFoundError(absl::StrCat(features, " has no features of ", image,
+                                              " (made from ", header.source, ")"));
+    }
+    DMASK_RETURN_IF_ERROR(file.Read(it->second, out.features[i].data_ptr<float>()));
+  }
+  return out;
+}
+
+absl::StatusOr<PoseSamples> LoadRgbPoseSamples(const std::string& dataset_root,
+                                               const std::string& annotations, const GridSpec& grid,
+                                               int size, int threads) {
+  DMASK_ASSIGN_OR_RETURN(const Pix3dDataset dataset, OpenPix3dDataset(dataset_root, annotations));
+  if (dataset.samples.empty()) {
+    return absl::InvalidArgumentError(absl::StrCat(dataset_root, ": no samples"));
+  }
+  ObjectCropOptions crop;
+  crop.size = size;
+  DMASK_RETURN_IF_ERROR(crop.Check());
+  PoseSamples out = Labelled(dataset.samples, grid);
+  out.crop_margin = crop.margin;
+  out.features = torch::empty({out.size(), 3, size, size});
+  std::vector<absl::Status> errors(dataset.samples.size());
+  ParallelFor(out.size(), threads, [&](int64_t i, int) {
+    const Pix3dSample& sample = dataset.samples[static_cast<size_t>(i)];
+    absl::StatusOr<cv::Mat3f> rgb = CropSampleImage(dataset, sample, sample.image, crop);
+    if (!rgb.ok()) {
+      errors[static_cast<size_t>(i)] = rgb.status();
+      return;
+    }
+    CropToChannels(*rgb, out.features[i]);
+  });
+  for (const absl::Status& error : errors) DMASK_RETURN_IF_ERROR(error);
   return out;
 }
 

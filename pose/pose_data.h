@@ -5,6 +5,7 @@
 // labels under a bin grid, held in memory as tensors; for stage 2 also each
 // sample's object mask, cropped like its features.
 
+#include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
 
@@ -15,7 +16,7 @@
 namespace dmask {
 
 struct PoseSamples {
-  torch::Tensor features;                          // N×C×16×16 float
+  torch::Tensor features;                          // N×C×16×16 float (RGB: N×3×S×S)
   torch::Tensor azimuth;                           // N long: the plain bins (training labels)
   torch::Tensor elevation;                         // N long
   std::vector<std::vector<int>> accepted_azimuth;  // per sample: bins correct at evaluation
@@ -23,6 +24,8 @@ struct PoseSamples {
   std::vector<std::string> models;  // the annotated CAD models, as pix3d.json names them
   GridSpec grid;
   double crop_margin = 1.15;  // of the features' crop (the feature file's)
+  // The feature file's encoders ([{task, path, hash, input_size}]); empty for RGB.
+  nlohmann::json encoders = nlohmann::json::array();
   // Filled by LoadSampleMasks(): N×1×R×R uint8 (0–255), each sample's object
   // mask in its feature crop's frame, and that mask's file.
   torch::Tensor masks;
@@ -39,6 +42,13 @@ struct PoseSamples {
 absl::StatusOr<PoseSamples> LoadPoseSamples(const std::string& dataset_root,
                                             const std::string& annotations,
                                             const std::string& features, const GridSpec& grid);
+
+// The same samples with their RGB crops (3×S×S, the mid-level encoders'
+// crop: midlevel/object_crop.h) in place of features: the input of the
+// scratch baseline. An unreadable image is an error naming it.
+absl::StatusOr<PoseSamples> LoadRgbPoseSamples(const std::string& dataset_root,
+                                               const std::string& annotations, const GridSpec& grid,
+                                               int size, int threads);
 
 // Reads the object mask of every sample of `samples` (loaded from the same
 // annotations) and crops it as its features were cropped, at side R: the

@@ -1,6 +1,7 @@
 #include "pose/pose_net.h"
 
 #include "absl/strings/str_cat.h"
+#include "midlevel/feature_extractor.h"
 
 namespace dmask {
 namespace {
@@ -39,9 +40,9 @@ void AddUpsampling(nn::Sequential& sequence, int in, int out) {
 }
 
 // The paper's upsampling: three stride-2 transposed convolutions, 16 → 128.
-nn::Sequential PaperTrunk(const PoseNetConfig& config) {
+nn::Sequential PaperTrunk(int channels) {
   nn::Sequential trunk;
-  AddUpsampling(trunk, config.input_channels, 16);
+  AddUpsampling(trunk, channels, 16);
   AddUpsampling(trunk, 16, 8);
   AddUpsampling(trunk, 8, 8);
   AddConvolution(trunk, 8, 16, 2, 0);  // 8×128×128 → 16×63×63
@@ -51,9 +52,9 @@ nn::Sequential PaperTrunk(const PoseNetConfig& config) {
 
 constexpr int kPaperFlat = 16 * 63 * 63;
 
-nn::Sequential CompactTrunk(const PoseNetConfig& config) {
+nn::Sequential CompactTrunk(int channels) {
   nn::Sequential trunk;
-  AddConvolution(trunk, config.input_channels, 32, 1, 1);
+  AddConvolution(trunk, channels, 32, 1, 1);
   AddConvolution(trunk, 32, 32, 2, 1);
   trunk->push_back(nn::Flatten());
   return trunk;
@@ -61,9 +62,21 @@ nn::Sequential CompactTrunk(const PoseNetConfig& config) {
 
 constexpr int kCompactFlat = 32 * 8 * 8;
 
+// What the trunk sees: the features, or the encoder's 8 channels.
+int TrunkChannels(const PoseNetConfig& config) {
+  return config.input == "rgb" ? kFeatureChannels : config.input_channels;
+}
+
 }  // namespace
 
 absl::Status PoseNetConfig::Check() const {
+  if (input != "features" && input != "rgb") {
+    return absl::InvalidArgumentError(
+        absl::StrCat("input: unknown '", input, "' (features or rgb)"));
+  }
+  if (input == "rgb" && input_channels != 3) {
+    return absl::InvalidArgumentError("rgb input has 3 channels");
+  }
   if (variant != "paper" && variant != "compact") {
     return absl::InvalidArgumentError(
         absl::StrCat("variant: unknown '", variant, "' (paper or compact)"));
@@ -83,7 +96,13 @@ absl::Status PoseNetConfig::Check() const {
 
 Stage1NetImpl::Stage1NetImpl(PoseNetConfig net_config) : config(std::move(net_config)) {
   const bool paper = config.variant == "paper";
-  trunk = register_module("trunk", paper ? PaperTrunk(config) : CompactTrunk(config));
+  if (config.input == "rgb") {
+    OwnEncoderConfig encoder;
+    encoder.input_size = kRgbInputSize;
+    rgb_encoder = register_module("rgb_encoder", OwnEncoder(encoder));
+  }
+  const int channels = TrunkChannels(config);
+  trunk = register_module("trunk", paper ? PaperTrunk(channels) : CompactTrunk(channels));
   fully_connected = register_module(
       "fully_connected", FullyConnectedStack(paper ? kPaperFlat : kCompactFlat, config.dropout));
   azimuth_head = register_module("azimuth_head", nn::Linear(128, config.azimuth_bins));
@@ -91,7 +110,8 @@ Stage1NetImpl::Stage1NetImpl(PoseNetConfig net_config) : config(std::move(net_co
 }
 
 Stage1Logits Stage1NetImpl::forward(const torch::Tensor& features) {
-  const torch::Tensor embedding = fully_connected->forward(trunk->forward(features));
+  const torch::Tensor input = rgb_encoder ? rgb_encoder->forward(features) : features;
+  const torch::Tensor embedding = fully_connected->forward(trunk->forward(input));
   return {azimuth_head->forward(embedding), elevation_head->forward(embedding)};
 }
 

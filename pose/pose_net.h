@@ -12,25 +12,34 @@
 //            trunk at the features' own 16×16 (about 1.2 M weights), for 2 CPU
 //            cores.
 // Stage 2 (below) scores candidate poses against their D-masks.
+// `input` "rgb" puts a trainable encoder in front (the scratch baseline).
 // Modules are not thread safe for training; eval-mode forward passes under
 // torch::NoGradGuard may run concurrently.
 
 #include <string>
 
 #include "absl/status/status.h"
+#include "midlevel/own_encoder.h"
 #include "torch/nn.h"
 
 namespace dmask {
 
 struct PoseNetConfig {
   std::string variant = "compact";  // "paper" or "compact"
-  int input_channels = 16;          // of the feature maps (8 per encoder)
+  // "features": frozen feature maps; "rgb": RGB crops (3×64×64) through an
+  // encoder of the mid-level architecture trained with the rest from
+  // scratch (the paper's Baseline).
+  std::string input = "features";
+  int input_channels = 16;  // of the feature maps (8 per encoder); 3 for rgb
   int azimuth_bins = 9;
   int elevation_bins = 5;
   double dropout = 0.5;  // before each fully connected layer after the first
 
   absl::Status Check() const;
 };
+
+// The side of the RGB crops an "rgb" stage 1 takes.
+constexpr int kRgbInputSize = 64;
 
 struct Stage1Logits {
   torch::Tensor azimuth;    // N×azimuth_bins
@@ -39,10 +48,11 @@ struct Stage1Logits {
 
 struct Stage1NetImpl : torch::nn::Module {
   explicit Stage1NetImpl(PoseNetConfig net_config);
-  // `features`: float N×C×16×16.
+  // `features`: float N×C×16×16 (rgb: N×3×64×64 crops in [−1, 1]).
   Stage1Logits forward(const torch::Tensor& features);
 
   PoseNetConfig config;
+  OwnEncoder rgb_encoder{nullptr};       // rgb input only
   torch::nn::Sequential trunk{nullptr};  // features → flat embedding input
   torch::nn::Sequential fully_connected{nullptr};
   torch::nn::Linear azimuth_head{nullptr}, elevation_head{nullptr};

@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <filesystem>
 #include <random>
 
 #include "absl/strings/str_cat.h"
@@ -20,6 +21,7 @@ constexpr int kVersion = 1;
 
 nlohmann::json NetJson(const PoseNetConfig& net) {
   return {{"variant", net.variant},
+          {"input", net.input},
           {"input_channels", net.input_channels},
           {"azimuth_bins", net.azimuth_bins},
           {"elevation_bins", net.elevation_bins},
@@ -50,7 +52,11 @@ nlohmann::json RunJson(const Stage1TrainingOptions& options) {
 absl::Status Stage1TrainingOptions::Check() const {
   DMASK_RETURN_IF_ERROR(net.Check());
   if (dataset.empty()) return absl::InvalidArgumentError("training needs --dataset DIR");
-  if (features.empty()) return absl::InvalidArgumentError("training needs --features FILE");
+  if (features.empty() == (net.input == "features")) {
+    return absl::InvalidArgumentError(net.input == "features"
+                                          ? "training needs --features FILE"
+                                          : "rgb input reads the images; give no --features");
+  }
   if (out.empty()) return absl::InvalidArgumentError("training needs --out DIR");
   if (epochs < 1 || epochs > 1000) return absl::InvalidArgumentError("epochs must be in 1..1000");
   if (batch < 2 || batch > 4096) return absl::InvalidArgumentError("batch must be in 2..4096");
@@ -70,6 +76,18 @@ absl::Status Stage1TrainingOptions::Check() const {
   return absl::OkStatus();
 }
 
+absl::StatusOr<PoseSamples> LoadStage1Samples(const PoseNetConfig& net, const std::string& dataset,
+                                              const std::string& annotations,
+                                              const std::string& features, int threads) {
+  GridSpec grid;
+  grid.azimuth_bins = net.azimuth_bins;
+  grid.elevation_bins = net.elevation_bins;
+  if (net.input == "rgb") {
+    return LoadRgbPoseSamples(dataset, annotations, grid, kRgbInputSize, threads);
+  }
+  return LoadPoseSamples(dataset, annotations, features, grid);
+}
+
 absl::StatusOr<Stage1Net> LoadStage1(const std::string& model_dir, PoseNetConfig* config) {
   const std::string json_path = model_dir + "/stage1.json";
   DMASK_ASSIGN_OR_RETURN(const nlohmann::json json, internal::ReadJsonObject(json_path));
@@ -80,6 +98,7 @@ absl::StatusOr<Stage1Net> LoadStage1(const std::string& model_dir, PoseNetConfig
   }
   const nlohmann::json& net = json["net"];
   config->variant = net.value("variant", "");
+  config->input = net.value("input", "features");
   config->input_channels = net.value("input_channels", 0);
   config->azimuth_bins = net.value("azimuth_bins", 0);
   config->elevation_bins = net.value("elevation_bins", 0);
@@ -179,27 +198,19 @@ nlohmann::json PoseAccuracyToJson(const PoseAccuracyReport& report) {
 absl::StatusOr<PoseTrainingSummary> TrainStage1(const Stage1TrainingOptions& options) {
   DMASK_RETURN_IF_ERROR(options.Check());
   const auto start = std::chrono::steady_clock::now();
-  torch::set_num_threads(options.threads > 0 ? options.threads : HardwareThreads());
-  GridSpec grid;
-  grid.azimuth_bins = options.net.azimuth_bins;
-  grid.elevation_bins = options.net.elevation_bins;
-  DMASK_ASSIGN_OR_RETURN(
-      const PoseSamples all,
-      LoadPoseSamples(options.dataset, options.annotations, options.features, grid));
+  const int threads = options.threads > 0 ? options.threads : HardwareThreads();
+  torch::set_num_threads(threads);
+  DMASK_ASSIGN_OR_RETURN(const PoseSamples all,
+                         LoadStage1Samples(options.net, options.dataset, options.annotations,
+                                           options.features, threads));
   if (all.features.size(1) != options.net.input_channels) {
     return absl::InvalidArgumentError(
         absl::StrCat(options.features, " holds ", all.features.size(1),
                      " feature channels; the network takes ", options.net.input_channels));
   }
   std::vector<int64_t> train_rows, validation_rows;
-  for (int64_t i = 0; i < all.size(); ++i) {
-    const std::string& image = all.images[static_cast<size_t>(i)];
-    if (SeededDraw(image, options.seed, 1) < options.validation) {
-      validation_rows.push_back(i);
-    } else if (SeededDraw(image, options.seed, 2) < options.fraction) {
-      train_rows.push_back(i);
-    }
-  }
+  internal::SplitForTraining(all.images, options.seed, options.validation, options.fraction,
+                             &train_rows, &validation_rows);
   if (train_rows.size() < 2 || validation_rows.empty()) {
     return absl::InvalidArgumentError(
         absl::StrCat(options.dataset, ": ", all.size(), " samples are too few to train on (",
@@ -265,6 +276,19 @@ absl::StatusOr<PoseTrainingSummary> TrainStage1(const Stage1TrainingOptions& opt
         absl::StrCat("stage-1 training failed: ", error.what_without_backtrace()));
   }
   nlohmann::json model = loop.run;
+  // What serving needs to make the features again: the encoders (paths
+  // relative to the model folder, checked by hash) and the crop.
+  model["encoders"] = nlohmann::json::array();
+  for (nlohmann::json encoder : all.encoders) {
+    const std::filesystem::path path = encoder.value("path", "");
+    std::error_code error;
+    const std::filesystem::path relative =
+        std::filesystem::relative(std::filesystem::absolute(path, error),
+                                  std::filesystem::absolute(options.out, error), error);
+    if (!error && !relative.empty()) encoder["path"] = relative.string();
+    model["encoders"].push_back(encoder);
+  }
+  model["crop_margin"] = all.crop_margin;
   model["epochs"] = EpochsJson(summary.epochs);
   model["best_epoch"] = summary.best_epoch;
   model["train_samples"] = summary.train_samples;

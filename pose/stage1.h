@@ -25,7 +25,7 @@ struct Stage1TrainingOptions {
   PoseNetConfig net;
   std::string dataset;      // a Pix3D root
   std::string annotations;  // default: DATASET/pix3d.json; or a split file
-  std::string features;     // its feature file (dmask features)
+  std::string features;     // its feature file (dmask features); none for rgb input
   std::string out;          // the model folder
   int epochs = 10;
   int batch = 20;
@@ -43,6 +43,12 @@ struct Stage1TrainingOptions {
 };
 
 absl::StatusOr<PoseTrainingSummary> TrainStage1(const Stage1TrainingOptions& options);
+
+// The samples of a dataset as a stage 1 of `net` reads them: their features
+// from `features`, or (rgb input) their RGB crops.
+absl::StatusOr<PoseSamples> LoadStage1Samples(const PoseNetConfig& net, const std::string& dataset,
+                                              const std::string& annotations,
+                                              const std::string& features, int threads);
 
 // Loads stage1.pt of a model folder, in eval mode.
 absl::StatusOr<Stage1Net> LoadStage1(const std::string& model_dir, PoseNetConfig* config);

@@ -180,6 +180,10 @@ absl::StatusOr<PoseTrainingSummary> TrainStage2(const Stage2TrainingOptions& opt
   PoseNetConfig config;
   DMASK_ASSIGN_OR_RETURN(Stage1Net stage1, LoadStage1(options.model, &config));
   DMASK_ASSIGN_OR_RETURN(const std::string stage1_hash, FileHash(options.model + "/stage1.pt"));
+  if (config.input != "features") {
+    return absl::InvalidArgumentError(absl::StrCat(
+        stage1_json, ": stage 2 compares mid-level features; this stage 1 reads ", config.input));
+  }
   config.variant = options.variant;
   config.dropout = options.dropout;
   const int side = Stage2Side(config);
@@ -201,16 +205,12 @@ absl::StatusOr<PoseTrainingSummary> TrainStage2(const Stage2TrainingOptions& opt
   DMASK_ASSIGN_OR_RETURN(const DMaskBank bank,
                          DMaskBank::Create(*cache, all.models, side, all.crop_margin, threads));
 
-  // Stage 1's held-out images stay held out.
-  const uint64_t split_seed = stage1_run.value("seed", uint64_t{1});
-  const double validation_share = stage1_run.value("validation", 0.1);
+  // Stage 1's held-out images stay held out, and its share of the rest (the
+  // low-data runs) is stage 2's.
   std::vector<int64_t> train_rows, validation_rows;
-  for (int64_t i = 0; i < all.size(); ++i) {
-    (SeededDraw(all.images[static_cast<size_t>(i)], split_seed, 1) < validation_share
-         ? validation_rows
-         : train_rows)
-        .push_back(i);
-  }
+  internal::SplitForTraining(all.images, stage1_run.value("seed", uint64_t{1}),
+                             stage1_run.value("validation", 0.1), stage1_run.value("fraction", 1.0),
+                             &train_rows, &validation_rows);
   if (train_rows.size() < 2 || validation_rows.empty()) {
     return absl::InvalidArgumentError(
         absl::StrCat(options.dataset, ": ", all.size(), " samples are too few to train on"));

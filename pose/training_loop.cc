@@ -45,6 +45,18 @@ double SeededDraw(const std::string& image, uint64_t seed, uint64_t salt) {
 
 namespace internal {
 
+void SplitForTraining(const std::vector<std::string>& images, uint64_t seed, double validation,
+                      double fraction, std::vector<int64_t>* train_rows,
+                      std::vector<int64_t>* validation_rows) {
+  for (size_t i = 0; i < images.size(); ++i) {
+    if (SeededDraw(images[i], seed, 1) < validation) {
+      validation_rows->push_back(static_cast<int64_t>(i));
+    } else if (SeededDraw(images[i], seed, 2) < fraction) {
+      train_rows->push_back(static_cast<int64_t>(i));
+    }
+  }
+}
+
 absl::StatusOr<nlohmann::json> ReadJsonObject(const std::string& path) {
   DMASK_ASSIGN_OR_RETURN(const std::string text, ReadFile(path, 1 << 24));
   nlohmann::json json = nlohmann::json::parse(text, nullptr, false);

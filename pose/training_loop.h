@@ -45,6 +45,12 @@ double SeededDraw(const std::string& image, uint64_t seed, uint64_t salt);
 
 namespace internal {
 
+// Rows of `images` held out for validation (a seeded `validation` share) and
+// rows trained on (a seeded `fraction` of the rest, nested across fractions).
+void SplitForTraining(const std::vector<std::string>& images, uint64_t seed, double validation,
+                      double fraction, std::vector<int64_t>* train_rows,
+                      std::vector<int64_t>* validation_rows);
+
 struct EpochLoopOptions {
   std::string out;     // the model folder
   std::string name;    // "stage1": the files' stem

@@ -29,6 +29,7 @@
 #include "index/exact_retrieval.h"
 #include "index/mask_index.h"
 #include "index/query_mask.h"
+#include "pose/pose_estimator.h"
 #include "renderer/dmask_renderer.h"
 #include "renderer/library.h"
 #include "renderer/mask.h"
@@ -120,6 +121,47 @@ absl::StatusOr<v1::MaskEncoding> EncodingOf(v1::MaskEncoding encoding) {
   return encoding;
 }
 
+// An object mask of a request at full resolution, 0 or 255; errors name `field`.
+absl::StatusOr<cv::Mat1b> DecodeObjectMask(const v1::ObjectMask& mask,
+                                           const QueryMaskOptions& limits,
+                                           const std::string& field) {
+  switch (mask.mask_case()) {
+    case v1::ObjectMask::kPng: {
+      DMASK_ASSIGN_OR_RETURN(const cv::Mat image,
+                             DecodeImage(mask.png(), field + ".png", limits, cv::IMREAD_GRAYSCALE));
+      return cv::Mat1b(image >= 128);
+    }
+    case v1::ObjectMask::kPacked: {
+      const v1::PackedMask& packed = mask.packed();
+      const int64_t pixels = static_cast<int64_t>(packed.width()) * packed.height();
+      if (packed.width() < 1 || packed.height() < 1) {
+        return absl::InvalidArgumentError(
+            absl::StrCat(field, ".packed: width and height must be positive, got ", packed.width(),
+                         "x", packed.height()));
+      }
+      if (pixels > limits.max_pixels) {
+        return absl::ResourceExhaustedError(absl::StrCat(field, ".packed: ", packed.width(), "x",
+                                                         packed.height(), " is over the limit of ",
+                                                         limits.max_pixels, " pixels"));
+      }
+      if (static_cast<int64_t>(packed.bits().size()) != (pixels + 7) / 8) {
+        return absl::InvalidArgumentError(absl::StrCat(
+            field, ".packed.bits: ", packed.bits().size(), " bytes for ", packed.width(), "x",
+            packed.height(), " pixels, expected ", (pixels + 7) / 8));
+      }
+      cv::Mat1b image(packed.height(), packed.width());
+      const auto* bits = reinterpret_cast<const uint8_t*>(packed.bits().data());
+      for (int64_t i = 0; i < pixels; ++i) {
+        image(static_cast<int>(i / packed.width()), static_cast<int>(i % packed.width())) =
+            ((bits[i >> 3] >> (7 - (i & 7))) & 1) ? 255 : 0;
+      }
+      return image;
+    }
+    default:
+      return absl::InvalidArgumentError(absl::StrCat(field, ": give png or packed"));
+  }
+}
+
 void FillHit(const RetrievalHit& hit, v1::RetrievalHit* out) {
   out->set_model_id(hit.model_id);
   out->set_category(hit.category);
@@ -133,8 +175,11 @@ void FillHit(const RetrievalHit& hit, v1::RetrievalHit* out) {
 class DMaskServer::Service final : public v1::DMaskService::CallbackService {
  public:
   Service(const ServerOptions& options, std::shared_ptr<const ServingState> state,
-          std::string token)
-      : options_(options), state_(std::move(state)), token_(std::move(token)) {}
+          std::string token, std::unique_ptr<PoseEstimator> pose)
+      : options_(options),
+        state_(std::move(state)),
+        token_(std::move(token)),
+        pose_(std::move(pose)) {}
 
   const ServerOptions& options() const { return options_; }
   const Metrics& metrics() const { return metrics_; }
@@ -161,7 +206,36 @@ class DMaskServer::Service final : public v1::DMaskService::CallbackService {
       reply->set_mask_size(state.cache->options().mask_size);
       reply->set_model_count(state.cache->model_count());
       for (const std::string& category : state.categories) reply->add_categories(category);
+      if (pose_) reply->set_pose_model(pose_->model_dir());
       return grpc::Status::OK;
+    });
+  }
+
+  grpc::ServerUnaryReactor* EstimatePose(grpc::CallbackServerContext* context,
+                                         const v1::EstimatePoseRequest* request,
+                                         v1::PoseEstimate* reply) override {
+    return Answer(context, "EstimatePose", [&](const ServingState& state) {
+      return Estimate(state, {request}, {reply}, "");
+    });
+  }
+
+  grpc::ServerUnaryReactor* EstimatePoses(grpc::CallbackServerContext* context,
+                                          const v1::EstimatePosesRequest* request,
+                                          v1::EstimatePosesResponse* reply) override {
+    return Answer(context, "EstimatePoses", [&](const ServingState& state) {
+      if (request->queries_size() > options_.max_pose_batch) {
+        return grpc::Status(
+            grpc::StatusCode::RESOURCE_EXHAUSTED,
+            absl::StrCat("queries: ", request->queries_size(), " are over the limit of ",
+                         options_.max_pose_batch, " per call"));
+      }
+      std::vector<const v1::EstimatePoseRequest*> queries;
+      std::vector<v1::PoseEstimate*> replies;
+      for (const v1::EstimatePoseRequest& query : request->queries()) {
+        queries.push_back(&query);
+        replies.push_back(reply->add_estimates());
+      }
+      return Estimate(state, queries, replies, "queries");
     });
   }
 
@@ -261,43 +335,12 @@ class DMaskServer::Service final : public v1::DMaskService::CallbackService {
     return Answer(context, "Retrieve", [&](const ServingState& state) {
       QueryMaskOptions query_options;
       query_options.mask_size = state.cache->options().mask_size;
-      absl::StatusOr<std::vector<uint8_t>> query;
-      switch (request->mask().mask_case()) {
-        case v1::ObjectMask::kPng:
-          query = DecodeAndNormalizeMask(request->mask().png(), "mask.png", query_options);
-          break;
-        case v1::ObjectMask::kPacked: {
-          const v1::PackedMask& packed = request->mask().packed();
-          const int64_t pixels = static_cast<int64_t>(packed.width()) * packed.height();
-          if (packed.width() < 1 || packed.height() < 1) {
-            return Invalid(absl::StrCat("mask.packed: width and height must be positive, got ",
-                                        packed.width(), "x", packed.height()));
-          }
-          if (pixels > query_options.max_pixels) {
-            return grpc::Status(
-                grpc::StatusCode::RESOURCE_EXHAUSTED,
-                absl::StrCat("mask.packed: ", packed.width(), "x", packed.height(),
-                             " is over the limit of ", query_options.max_pixels, " pixels"));
-          }
-          if (static_cast<int64_t>(packed.bits().size()) != (pixels + 7) / 8) {
-            return Invalid(absl::StrCat("mask.packed.bits: ", packed.bits().size(), " bytes for ",
-                                        packed.width(), "x", packed.height(), " pixels, expected ",
-                                        (pixels + 7) / 8));
-          }
-          cv::Mat1b image(packed.height(), packed.width());
-          const auto* bits = reinterpret_cast<const uint8_t*>(packed.bits().data());
-          for (int64_t i = 0; i < pixels; ++i) {
-            image(static_cast<int>(i / packed.width()), static_cast<int>(i % packed.width())) =
-                ((bits[i >> 3] >> (7 - (i & 7))) & 1) ? 255 : 0;
-          }
-          query = NormalizeMask(image, query_options);
-          if (!query.ok()) {
-            return Invalid(absl::StrCat("mask.packed: ", query.status().message()));
-          }
-          break;
-        }
-        default:
-          return Invalid("mask: give png or packed");
+      absl::StatusOr<cv::Mat1b> image = DecodeObjectMask(request->mask(), query_options, "mask");
+      if (!image.ok()) return ToGrpc(image.status());
+      absl::StatusOr<std::vector<uint8_t>> query = NormalizeMask(*image, query_options);
+      if (!query.ok()) {
+        return Invalid(absl::StrCat(request->mask().has_packed() ? "mask.packed: " : "'mask.png': ",
+                                    query.status().message()));
       }
       if (!query.ok()) return ToGrpc(query.status());
       if (request->top_k() < 0 || request->top_k() > 1000) {
@@ -409,6 +452,87 @@ class DMaskServer::Service final : public v1::DMaskService::CallbackService {
   Metrics& mutable_metrics() { return metrics_; }
 
  private:
+  // Decodes the requests (errors name the field, under `prefix`[i] for the
+  // batch form), runs the estimator and fills the replies.
+  grpc::Status Estimate(const ServingState& state,
+                        const std::vector<const v1::EstimatePoseRequest*>& requests,
+                        const std::vector<v1::PoseEstimate*>& replies, const std::string& prefix) {
+    if (!pose_) {
+      return grpc::Status(grpc::StatusCode::FAILED_PRECONDITION,
+                          "this server has no pose model: start it with dmask serve --model DIR");
+    }
+    QueryMaskOptions limits;
+    std::vector<PoseQuery> queries;
+    std::vector<v1::MaskEncoding> encodings;
+    for (size_t i = 0; i < requests.size(); ++i) {
+      const v1::EstimatePoseRequest& request = *requests[i];
+      const std::string field = prefix.empty() ? "" : absl::StrCat(prefix, "[", i, "].");
+      PoseQuery query;
+      absl::StatusOr<cv::Mat> image =
+          DecodeImage(request.image(), field + "image", limits, cv::IMREAD_COLOR);
+      if (!image.ok()) return ToGrpc(image.status());
+      query.image = *image;
+      absl::StatusOr<cv::Mat1b> mask = DecodeObjectMask(request.mask(), limits, field + "mask");
+      if (!mask.ok()) return ToGrpc(mask.status());
+      query.mask = *mask;
+      if (request.has_box()) {
+        query.box = cv::Rect2d(request.box().x(), request.box().y(), request.box().width(),
+                               request.box().height());
+        if (!(query.box.width > 0 && query.box.height > 0)) {
+          return Invalid(absl::StrCat(field, "box: width and height must be positive numbers"));
+        }
+      }
+      query.category = request.category();
+      query.cad_id = request.cad_id();
+      absl::StatusOr<v1::MaskEncoding> encoding = EncodingOf(request.dmask_encoding());
+      if (!encoding.ok())
+        return Invalid(absl::StrCat(field, "dmask_", encoding.status().message()));
+      encodings.push_back(*encoding);
+      queries.push_back(std::move(query));
+    }
+    const RetrieveFunction retrieve = [&](const RetrievalRequest& retrieval) {
+      return state.index ? state.index->Retrieve(retrieval)
+                         : RetrieveExact(state.gallery(), retrieval, TemplateMatchOptions(),
+                                         options_.worker_threads);
+    };
+    absl::StatusOr<std::vector<PoseAnswer>> answers =
+        pose_->Estimate(queries, *state.cache, retrieve);
+    if (!answers.ok()) {
+      if (prefix.empty() || answers.status().code() != absl::StatusCode::kInvalidArgument) {
+        return ToGrpc(answers.status());
+      }
+      return Invalid(absl::StrCat(prefix, ": ", answers.status().message()));
+    }
+    const int mask_size = state.cache->options().mask_size;
+    for (size_t i = 0; i < answers->size(); ++i) {
+      const PoseAnswer& answer = (*answers)[i];
+      v1::PoseEstimate* reply = replies[i];
+      reply->mutable_bin()->set_azimuth(answer.azimuth_bin);
+      reply->mutable_bin()->set_elevation(answer.elevation_bin);
+      reply->set_azimuth_deg(answer.azimuth_deg);
+      reply->set_elevation_deg(answer.elevation_deg);
+      for (const double p : answer.azimuth_probabilities) reply->add_azimuth_probabilities(p);
+      for (const double p : answer.elevation_probabilities) reply->add_elevation_probabilities(p);
+      for (const PoseCandidate& candidate : answer.candidates) {
+        v1::PoseCandidate* out = reply->add_candidates();
+        out->set_azimuth_bin(candidate.azimuth_bin);
+        out->set_probability(static_cast<float>(candidate.probability));
+        out->set_score(static_cast<float>(candidate.score));
+      }
+      reply->set_cad_id(answer.cad_id);
+      reply->set_category(answer.category);
+      reply->set_cad_retrieved(answer.cad_retrieved);
+      reply->set_retrieval_score(static_cast<float>(answer.retrieval_score));
+      reply->set_mask_size(mask_size);
+      absl::StatusOr<const uint8_t*> dmask =
+          state.cache->Mask(*state.cache->Find(answer.cad_id), answer.dmask_view);
+      if (!dmask.ok()) return ToGrpc(dmask.status());
+      FillMask(*dmask, mask_size, answer.azimuth_bin, answer.elevation_bin, encodings[i],
+               reply->mutable_dmask());
+    }
+    return grpc::Status::OK;
+  }
+
   template <typename Body>
   grpc::ServerUnaryReactor* Answer(grpc::CallbackServerContext* context, const char* method,
                                    const Body& body) {
@@ -453,7 +577,8 @@ class DMaskServer::Service final : public v1::DMaskService::CallbackService {
   mutable std::mutex mutex_;
   std::shared_ptr<const ServingState> state_;
   const std::string token_;
-  std::mutex precompute_mutex_;  // one job at a time
+  const std::unique_ptr<PoseEstimator> pose_;  // null: no pose model
+  std::mutex precompute_mutex_;                // one job at a time
 };
 
 grpc::Status DMaskServer::Service::Authorize(const grpc::CallbackServerContext& context) const {
@@ -722,7 +847,12 @@ absl::StatusOr<std::unique_ptr<DMaskServer>> DMaskServer::Start(const ServerOpti
   // cycles, a few per cent of a busy server's time: not in production.
   absl::SetMutexDeadlockDetectionMode(absl::OnDeadlockCycle::kIgnore);
   auto server = std::unique_ptr<DMaskServer>(new DMaskServer());
-  server->service_ = std::make_unique<Service>(options, std::move(state), std::move(token));
+  std::unique_ptr<PoseEstimator> pose;
+  if (!options.model_dir.empty()) {
+    DMASK_ASSIGN_OR_RETURN(pose, PoseEstimator::Load(options.model_dir, options.worker_threads));
+  }
+  server->service_ =
+      std::make_unique<Service>(options, std::move(state), std::move(token), std::move(pose));
   grpc::EnableDefaultHealthCheckService(true);
   grpc::reflection::InitProtoReflectionServerBuilderPlugin();
   std::shared_ptr<grpc::ServerCredentials> credentials = grpc::InsecureServerCredentials();

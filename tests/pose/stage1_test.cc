@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cstdio>
+#include <opencv2/imgcodecs.hpp>
 #include <random>
 
 #include "midlevel/feature_file.h"
@@ -127,6 +128,48 @@ TEST(Stage1Test, AnInterruptedRunResumesToTheSameModel) {
   auto refused = TrainStage1(other);
   ASSERT_FALSE(refused.ok());
   EXPECT_NE(refused.status().message().find("other options"), std::string::npos);
+}
+
+// The scratch baseline reads the images: here each azimuth bin has its own
+// colour, which the encoder trained with stage 1 must pick up.
+TEST(Stage1Test, RgbInputLearnsFromTheImagesThemselves) {
+  TempDir dir;
+  for (const char* folder : {"data/img/chair", "data/mask/chair", "data/model/chair/a"}) {
+    ASSERT_TRUE(MakeDirectories(dir / folder).ok());
+  }
+  testing::WriteFile(dir / "data/model/chair/a/model.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n");
+  nlohmann::json records = nlohmann::json::array();
+  for (int i = 0; i < 180; ++i) {
+    const int a = i % 9;
+    const std::string image = "img/chair/" + std::to_string(i) + ".png";
+    const std::string mask = "mask/chair/" + std::to_string(i) + ".png";
+    ASSERT_TRUE(cv::imwrite(dir / "data/" + image,
+                            cv::Mat3b(48, 48,
+                                      cv::Vec3b(static_cast<uint8_t>(28 * a), 128,
+                                                static_cast<uint8_t>(250 - 28 * a)))));
+    ASSERT_TRUE(cv::imwrite(dir / "data/" + mask, cv::Mat1b(48, 48, uint8_t{255})));
+    records.push_back(
+        testing::PoseRecord(image, mask, "model/chair/a/model.obj", "chair", a * 40.0, 30));
+  }
+  testing::WriteFile(dir / "data/pix3d.json", records.dump());
+  Stage1TrainingOptions options = Options(dir, "rgb", 5);
+  options.features.clear();
+  options.net.input = "rgb";
+  options.net.input_channels = 3;
+  options.learning_rate = 0.003;
+  auto trained = TrainStage1(options);
+  ASSERT_TRUE(trained.ok()) << trained.status();
+  EXPECT_GT(trained->epochs[static_cast<size_t>(trained->best_epoch - 1)].validation_azimuth, 0.8);
+  PoseNetConfig config;
+  auto net = LoadStage1(dir / "rgb", &config);
+  ASSERT_TRUE(net.ok()) << net.status();
+  EXPECT_EQ(config.input, "rgb");
+  auto samples = LoadStage1Samples(config, dir / "data", "", "", 1);
+  ASSERT_TRUE(samples.ok()) << samples.status();
+  EXPECT_EQ(samples->features.sizes(), (std::vector<int64_t>{180, 3, 64, 64}));
+  // RGB with features is refused: one input or the other.
+  options.features = dir / "data.features";
+  EXPECT_FALSE(TrainStage1(options).ok());
 }
 
 TEST(Stage1Test, BadInputsGiveClearErrors) {

@@ -2,7 +2,6 @@
 
 #include <gtest/gtest.h>
 
-#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <random>
 
@@ -11,7 +10,6 @@
 #include "midlevel/object_crop.h"
 #include "pose/dmask_bank.h"
 #include "pose/evaluate.h"
-#include "renderer/mask.h"
 #include "tests/pose/pose_test_data.h"
 #include "tests/support/test_support.h"
 #include "util/file.h"
@@ -21,86 +19,36 @@ namespace {
 
 using testing::TempDir;
 
-constexpr int kMaskSize = 64;
-const char kModel[] = "model/chair/a/model.obj";
+using testing::BarWidth;
+using testing::CenteredBar;
+using testing::kBarsModel;
 
-// The silhouette of azimuth bin a: a bar kMaskSize tall and 10 + 6a wide.
-int BarWidth(int azimuth_bin) { return 10 + 6 * azimuth_bin; }
-
-cv::Mat1b CenteredBar(int side, int height, int width) {
-  cv::Mat1b image(side, side, uint8_t{0});
-  image(cv::Rect((side - width) / 2, (side - height) / 2, width, height)).setTo(255);
-  return image;
-}
-
-// A cache holding one CAD model whose D-mask at azimuth bin a is the bar of
-// BarWidth(a), at every elevation.
-void WriteCache(const std::string& path) {
-  DMaskOptions options;
-  options.mask_size = kMaskSize;
-  std::vector<uint8_t> grid(options.grid_bytes());
-  for (int a = 0; a < options.grid.azimuth_bins; ++a) {
-    for (int e = 0; e < options.grid.elevation_bins; ++e) {
-      PackMask(CenteredBar(kMaskSize, kMaskSize, BarWidth(a)),
-               grid.data() + options.grid.ViewIndex(a, e) * options.mask_bytes());
-    }
-  }
-  CacheWriter writer(options);
-  CachedModel model;
-  model.id = kModel;
-  model.category = "chair";
-  model.name = "bars";
-  ASSERT_TRUE(writer.Add(model, grid).ok());
-  ASSERT_TRUE(writer.Write(path).ok());
-}
-
-// Samples whose features tell stage 1 only the pair of azimuth bins
-// ({0, 1}, {2, 3}, ...: channel a / 2) and the elevation bin (channel 9 + e),
-// and whose masks tell the bin exactly (the bar of the bin, 64 px tall in a
-// 96 px image): stage 1 alone is right about half the time, stage 2 should
-// settle the pair.
+// Bars samples (tests/pose/pose_test_data.h) whose features tell stage 1
+// only the pair of azimuth bins ({0, 1}, {2, 3}, ...: channel a / 2) and the
+// elevation bin (channel 9 + e), while their masks tell the bin exactly:
+// stage 1 alone is right about half the time, stage 2 should settle the pair.
 void WriteAmbiguousDataset(const TempDir& dir, int count) {
+  auto samples = testing::WriteBarsDataset(dir / "data", count, 5);
+  ASSERT_TRUE(samples.ok()) << samples.status();
   std::mt19937 random(5);
-  std::uniform_int_distribution<int> azimuth_bin(0, 8), elevation_bin(0, 3);
-  std::uniform_real_distribution<double> jitter(-1, 1);
   std::normal_distribution<float> noise(0, 0.3f);
-  ASSERT_TRUE(MakeDirectories(dir / "data/img/chair").ok());
-  ASSERT_TRUE(MakeDirectories(dir / "data/mask/chair").ok());
-  ASSERT_TRUE(MakeDirectories(dir / "data/model/chair/a").ok());
-  testing::WriteFile(dir / "data" + "/" + kModel, "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n");
   FeatureFileHeader header;
   header.tasks = {"synthetic"};
   header.channels = 16;
+  for (const testing::BarsSample& sample : *samples) header.images.push_back(sample.image);
   FeatureFileWriter writer;
-  nlohmann::json records = nlohmann::json::array();
-  std::vector<std::vector<float>> features;
-  for (int i = 0; i < count; ++i) {
-    const int a = azimuth_bin(random), e = elevation_bin(random);
-    const std::string image = "img/chair/" + std::to_string(i) + ".png";
-    const std::string mask = "mask/chair/" + std::to_string(i) + ".png";
-    nlohmann::json record =
-        testing::PoseRecord(image, mask, kModel, "chair", a * 40.0 + 10 * jitter(random),
-                            10 + 20 * e + 5 * jitter(random));
-    const cv::Mat1b bar = CenteredBar(96, 64, BarWidth(a));
-    const int x0 = (96 - BarWidth(a)) / 2;
-    record["bbox"] = {x0, 16, x0 + BarWidth(a), 80};
-    records.push_back(record);
-    ASSERT_TRUE(cv::imwrite(dir / "data" + "/" + mask, bar));
-    ASSERT_TRUE(cv::imwrite(dir / "data" + "/" + image, cv::Mat3b(96, 96, cv::Vec3b(90, 90, 90))));
-    header.images.push_back(image);
+  ASSERT_TRUE(writer.Open(dir / "data.features", header).ok());
+  for (const testing::BarsSample& sample : *samples) {
     std::vector<float> values(header.record_floats());
     for (float& value : values) value = noise(random);
     for (int k = 0; k < 256; ++k) {
-      values[static_cast<size_t>((a / 2) * 256 + k)] += 1.0f;
-      values[static_cast<size_t>((9 + e) * 256 + k)] += 1.0f;
+      values[static_cast<size_t>((sample.azimuth_bin / 2) * 256 + k)] += 1.0f;
+      values[static_cast<size_t>((9 + sample.elevation_bin) * 256 + k)] += 1.0f;
     }
-    features.push_back(values);
+    ASSERT_TRUE(writer.Append(values.data()).ok());
   }
-  testing::WriteFile(dir / "data/pix3d.json", records.dump());
-  ASSERT_TRUE(writer.Open(dir / "data.features", header).ok());
-  for (const auto& values : features) ASSERT_TRUE(writer.Append(values.data()).ok());
   ASSERT_TRUE(writer.Commit().ok());
-  WriteCache(dir / "data.dmask");
+  ASSERT_TRUE(testing::WriteBarsCache(dir / "data.dmask").ok());
 }
 
 double Overlap(const cv::Mat1f& a, const cv::Mat1f& b) {
@@ -126,10 +74,10 @@ TEST(DMaskBankTest, PlacesADMaskWhereTheObjectLiesInItsFeatureCrop) {
 
 TEST(DMaskBankTest, GathersViewsByBinAndNamesMissingModels) {
   TempDir dir;
-  WriteCache(dir / "bars.dmask");
+  ASSERT_TRUE(testing::WriteBarsCache(dir / "bars.dmask").ok());
   auto cache = CacheReader::Open(dir / "bars.dmask");
   ASSERT_TRUE(cache.ok()) << cache.status();
-  auto bank = DMaskBank::Create(**cache, {kModel, kModel}, 32, 1.15, 1);
+  auto bank = DMaskBank::Create(**cache, {kBarsModel, kBarsModel}, 32, 1.15, 1);
   ASSERT_TRUE(bank.ok()) << bank.status();
   EXPECT_EQ(bank->model_count(), 1);
   const torch::Tensor masks =

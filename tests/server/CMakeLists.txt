@@ -9,3 +9,6 @@ add_test(NAME python_client_test
          WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
 set_tests_properties(python_client_test PROPERTIES ENVIRONMENT
   "DMASK_BINARY=$<TARGET_FILE:dmask>;PYTHONPATH=${PROJECT_BINARY_DIR}/python:${PROJECT_SOURCE_DIR}/client/python")
+dmask_add_test(pose_server_test SRCS pose_server_test.cc
+  DEPS dmask_server dmask_client dmask_pose dmask_pose_test_data dmask_midlevel dmask_test_support
+       opencv_imgcodecs opencv_core)

@@ -1,0 +1,108 @@
+#!/usr/bin/python3
+"""Tables of bench/run_pose_bench.sh's evaluations (bench/out/pose/eval/*.json).
+
+  pose_summary.py OUT            Markdown: per method, mean azimuth / elevation accuracy on the
+                                 tuning split (train s2 test) and the report split (heldout s2
+                                 test), the per-category table of the report split, and the
+                                 low-data table when those runs exist
+  pose_summary.py OUT --series   the low-data curves as `dmask plot --series` reads them
+"""
+import json
+import os
+import sys
+
+FRACTIONS = [0.1, 0.25, 0.5, 1.0]
+# (label, model folder stem, section in its evaluation)
+METHODS = [
+    ("two-stage (mid-level)", "midlevel", "two_stage"),
+    ("stage 1 (mid-level)", "midlevel", "stage1"),
+    ("stage 1 (generic: autoencoder features)", "generic", "stage1"),
+    ("stage 1 (scratch RGB)", "scratch", "stage1"),
+    ("retrieval only", "midlevel", "retrieval"),
+]
+
+
+def load(out, model, split):
+    path = os.path.join(out, "eval", f"{model}.{split}.json")
+    return json.load(open(path)) if os.path.exists(path) else None
+
+
+def pct(value):
+    return f"{100 * value:.2f}"
+
+
+def model_name(stem, fraction):
+    return stem if fraction == 1.0 else f"{stem}-{fraction:g}"
+
+
+def main_tables(out):
+    lines = ["| method | tuning: mean azimuth | mean elevation | report: mean azimuth | "
+             "mean elevation | report: all-sample azimuth |", "|---|---|---|---|---|---|"]
+    for label, model, section in METHODS:
+        tuning, report = load(out, model, "train"), load(out, model, "heldout")
+        if not report or section not in report:
+            continue
+        t = tuning[section] if tuning and section in tuning else None
+        r = report[section]
+        lines.append(f"| {label} | {pct(t['mean_azimuth']) if t else '–'} | "
+                     f"{pct(t['mean_elevation']) if t else '–'} | {pct(r['mean_azimuth'])} | "
+                     f"{pct(r['mean_elevation'])} | {pct(r['azimuth'])} |")
+    report = load(out, "midlevel", "heldout")
+    if report:
+        lines += ["", f"two_stage rule: {report.get('two_stage_rule')}; CAD model seen by stage 2: "
+                  f"{report.get('cad')}; retrieved CAD = annotated for "
+                  f"{pct(report.get('retrieved_cad_agreement', 0))} %", ""]
+        for name in ["two_stage_accepted", "two_stage_soft"]:
+            if name in report:
+                lines.append(f"- {name}: mean azimuth {pct(report[name]['mean_azimuth'])}")
+        categories = sorted(report["stage1"]["per_category"])
+        lines += ["", "| category (report split) | samples | " +
+                  " | ".join(label for label, _, _ in METHODS) + " |",
+                  "|---|---|" + "---|" * len(METHODS)]
+        for category in categories:
+            cells = []
+            for _, model, section in METHODS:
+                evaluation = load(out, model, "heldout")
+                per = evaluation[section]["per_category"] if evaluation and section in evaluation \
+                    else {}
+                cells.append(pct(per[category]["azimuth"]) if category in per else "–")
+            samples = report["stage1"]["per_category"][category]["samples"]
+            lines.append(f"| {category} | {samples} | " + " | ".join(cells) + " |")
+    return lines
+
+
+def lowdata(out):
+    rows = []
+    for label, model, section in METHODS[:4]:
+        values = []
+        for fraction in FRACTIONS:
+            evaluation = load(out, model_name(model, fraction), "heldout")
+            values.append(evaluation[section]["mean_azimuth"]
+                          if evaluation and section in evaluation else None)
+        rows.append((label, values))
+    return rows
+
+
+def main():
+    out = sys.argv[1]
+    if "--series" in sys.argv:
+        series = [{"name": label,
+                   "x": [100 * f for f, v in zip(FRACTIONS, values) if v is not None],
+                   "y": [100 * v for v in values if v is not None]}
+                  for label, values in lowdata(out)]
+        print(json.dumps(series))
+        return
+    lines = main_tables(out)
+    rows = lowdata(out)
+    if any(v is not None for _, values in rows for v in values[:3]):
+        lines += ["", "| method (report: mean azimuth) | " +
+                  " | ".join(f"{100 * f:g} %" for f in FRACTIONS) + " |",
+                  "|---|" + "---|" * len(FRACTIONS)]
+        for label, values in rows:
+            lines.append(f"| {label} | " +
+                         " | ".join(pct(v) if v is not None else "–" for v in values) + " |")
+    print("\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,114 @@
+#!/usr/bin/env bash
+# The pose model's figures (bench/RESULTS.md, "Two-stage pose"), 2 threads throughout.
+# Train on the default training dataset's s2 train split (tuning catalogs), choose on its s2
+# test split, report on the held-out dataset's s2 test split (catalogs never tuned on):
+#   bash bench/run_pose_bench.sh main       features, D-mask caches, stage 1 and stage 2
+#                                           (compact), the baselines (generic autoencoder
+#                                           features, scratch RGB), every method evaluated
+#   bash bench/run_pose_bench.sh lowdata    every model at 10 / 25 / 50 / 100 % of the
+#                                           training split, with a plot
+#   bash bench/run_pose_bench.sh summary    the tables (Markdown) from what has run
+# Each step is skipped when its output exists, so an interrupted run goes on where it stopped.
+# Datasets: scripts/make_datasets.sh train heldout into bench/out/synth/datasets.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+mode="${1:-main}"
+bash scripts/setup.sh >/dev/null
+data=bench/out/synth/datasets
+out=bench/out/pose
+dmask=build/cli/dmask
+mkdir -p "$out/eval"
+bash scripts/make_datasets.sh "$data" train heldout >/dev/null
+
+features() {  # NAME ENCODER...: features of train and heldout
+  local name=$1
+  shift
+  local encoders=()
+  for task in "$@"; do encoders+=(--encoder "$task=models/midlevel/$task.pt"); done
+  for set in train heldout; do
+    [[ -f "$out/$set.$name.features" ]] ||
+      $dmask features --dataset "$data/$set" "${encoders[@]}" \
+        --out "$out/$set.$name.features" --json >/dev/null
+  done
+}
+
+stage1() {  # MODEL FEATURES FRACTION [train options]
+  local model=$1 feature_set=$2 fraction=$3
+  shift 3
+  local input=(--features "$out/train.$feature_set.features")
+  [[ "$feature_set" == rgb ]] && input=(--input rgb)
+  [[ -f "$out/$model/stage1.json" ]] ||
+    /usr/bin/time -f '%e s, %M KiB peak' -o "$out/$model.stage1.time" \
+      $dmask train --stage 1 --dataset "$data/train" \
+      --annotations "$data/train/splits/pix3d_s2_train.json" "${input[@]}" \
+      --fraction "$fraction" --out "$out/$model" --jobs 2 --json "$@" >"$out/$model.stage1.json"
+}
+
+stage2() {  # MODEL FEATURES
+  [[ -f "$out/$1/stage2.json" ]] ||
+    /usr/bin/time -f '%e s, %M KiB peak' -o "$out/$1.stage2.time" \
+      $dmask train --stage 2 --dataset "$data/train" \
+      --annotations "$data/train/splits/pix3d_s2_train.json" \
+      --features "$out/train.$2.features" --cache "$out/train.dmask" --out "$out/$1" \
+      --jobs 2 --json >"$out/$1.stage2.json"
+}
+
+evaluate() {  # MODEL FEATURES: on train's s2 test (tuning) and heldout's s2 test (report)
+  local model=$1 feature_set=$2
+  for set in train heldout; do
+    local input=(--features "$out/$set.$feature_set.features")
+    [[ "$feature_set" == rgb ]] && input=()
+    local cache=()
+    [[ "$feature_set" == rgb ]] || cache=(--cache "$out/$set.dmask")
+    [[ -f "$out/eval/$model.$set.json" ]] ||
+      $dmask eval --dataset "$data/$set" --annotations "$data/$set/splits/pix3d_s2_test.json" \
+        "${input[@]}" "${cache[@]}" --model "$out/$model" --jobs 2 --json \
+        >"$out/eval/$model.$set.json"
+  done
+}
+
+caches() {
+  for set in train heldout; do
+    [[ -f "$out/$set.dmask" ]] ||
+      $dmask precompute "$data/$set" --cache "$out/$set.dmask" --json >"$out/$set.precompute.json"
+  done
+}
+
+case "$mode" in
+  main)
+    caches
+    features midlevel normal reshading
+    features generic autoencoding
+    stage1 midlevel midlevel 1
+    stage2 midlevel midlevel
+    evaluate midlevel midlevel
+    $dmask eval --dataset "$data/heldout" --annotations "$data/heldout/splits/pix3d_s2_test.json" \
+      --features "$out/heldout.midlevel.features" --cache "$out/heldout.dmask" \
+      --model "$out/midlevel" --cad annotated --confusion "$out/confusion" --jobs 2 --json \
+      >"$out/eval/midlevel.heldout.annotated.json"
+    stage1 generic generic 1 --channels 8
+    evaluate generic generic
+    stage1 scratch rgb 1
+    evaluate scratch rgb
+    ;;
+  lowdata)
+    for fraction in 0.1 0.25 0.5; do
+      stage1 "midlevel-$fraction" midlevel "$fraction"
+      stage2 "midlevel-$fraction" midlevel
+      evaluate "midlevel-$fraction" midlevel
+      stage1 "generic-$fraction" generic "$fraction" --channels 8
+      evaluate "generic-$fraction" generic
+      stage1 "scratch-$fraction" rgb "$fraction"
+      evaluate "scratch-$fraction" rgb
+    done
+    /usr/bin/python3 bench/pose_summary.py "$out" --series >"$out/lowdata.series.json"
+    $dmask plot --series "$out/lowdata.series.json" --out docs/images/pose_lowdata.png \
+      --title "Mean azimuth accuracy on held-out models (heldout s2 test)" \
+      --x-label "share of the training split (%)" --y-label "mean azimuth accuracy (%)"
+    ;;
+  summary) /usr/bin/python3 bench/pose_summary.py "$out" ;;
+  *)
+    echo "usage: bench/run_pose_bench.sh main|lowdata|summary" >&2
+    exit 2
+    ;;
+esac

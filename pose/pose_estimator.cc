@@ -1,0 +1,228 @@
+#include "pose/pose_estimator.h"
+
+#include <cmath>
+#include <cstring>
+#include <filesystem>
+#include <map>
+#include <opencv2/imgproc.hpp>
+
+#include "absl/strings/str_cat.h"
+#include "index/query_mask.h"
+#include "midlevel/object_crop.h"
+#include "pose/dmask_bank.h"
+#include "pose/training_loop.h"
+#include "util/file.h"
+#include "util/hash.h"
+#include "util/status.h"
+
+namespace dmask {
+namespace {
+
+absl::Status QueryError(size_t query, const std::string& what) {
+  return absl::InvalidArgumentError(absl::StrCat("query ", query, ": ", what));
+}
+
+// The query's box, checked: finite, inside the image, not empty.
+absl::StatusOr<cv::Rect2d> CheckedBox(const PoseQuery& query, size_t index) {
+  if (query.image.empty()) return QueryError(index, "the image is empty");
+  if (query.mask.size() != query.image.size()) {
+    return QueryError(index, absl::StrCat("the mask is ", query.mask.cols, "x", query.mask.rows,
+                                          ", the image ", query.image.cols, "x", query.image.rows));
+  }
+  if (cv::countNonZero(query.mask) == 0) return QueryError(index, "the mask is empty");
+  cv::Rect2d box = query.box;
+  for (const double value : {box.x, box.y, box.width, box.height}) {
+    if (!std::isfinite(value)) return QueryError(index, "the box is not finite");
+  }
+  if (box.width <= 0 || box.height <= 0) box = cv::boundingRect(query.mask);
+  const cv::Rect2d image(0, 0, query.image.cols, query.image.rows);
+  if ((box & image).area() <= 0) {
+    return QueryError(index, absl::StrCat("the box [", box.x, ", ", box.y, ", ", box.width, "x",
+                                          box.height, "] misses the image"));
+  }
+  return box;
+}
+
+}  // namespace
+
+absl::StatusOr<std::unique_ptr<PoseEstimator>> PoseEstimator::Load(const std::string& model_dir,
+                                                                   int threads) {
+  std::unique_ptr<PoseEstimator> estimator(new PoseEstimator());
+  estimator->model_dir_ = model_dir;
+  torch::set_num_threads(threads);
+  PoseNetConfig config;
+  DMASK_ASSIGN_OR_RETURN(estimator->stage1_, LoadStage1(model_dir, &config));
+  if (config.input != "features") {
+    return absl::InvalidArgumentError(
+        absl::StrCat(model_dir, ": this stage 1 reads ", config.input, ", not mid-level features"));
+  }
+  DMASK_ASSIGN_OR_RETURN(estimator->stage2_, LoadStage2(model_dir, &estimator->candidates_));
+  estimator->grid_.azimuth_bins = config.azimuth_bins;
+  estimator->grid_.elevation_bins = config.elevation_bins;
+  const std::string json_path = model_dir + "/stage1.json";
+  DMASK_ASSIGN_OR_RETURN(const nlohmann::json json, internal::ReadJsonObject(json_path));
+  estimator->crop_margin_ = json.value("crop_margin", 0.0);
+  const nlohmann::json encoders = json.value("encoders", nlohmann::json::array());
+  if (encoders.empty() || estimator->crop_margin_ < 1) {
+    return absl::InvalidArgumentError(
+        absl::StrCat(json_path, " names no encoders or crop: train stage 1 again with this dmask"));
+  }
+  int channels = 0;
+  for (const nlohmann::json& entry : encoders) {
+    EncoderSpec spec;
+    spec.task = entry.value("task", "");
+    const std::filesystem::path path = entry.value("path", "");
+    spec.path =
+        path.is_absolute() ? path.string() : (std::filesystem::path(model_dir) / path).string();
+    spec.input_size = entry.value("input_size", 0);
+    DMASK_ASSIGN_OR_RETURN(const std::string bytes, ReadFile(spec.path));
+    Hasher128 hasher;
+    hasher.Update(bytes);
+    if (hasher.Finish().ToHex() != entry.value("hash", "")) {
+      return absl::FailedPreconditionError(
+          absl::StrCat("encoder '", spec.task, "' (", spec.path,
+                       ") is not the file stage 1 was trained on (", json_path, ")"));
+    }
+    DMASK_ASSIGN_OR_RETURN(auto extractor, FeatureExtractor::Create(spec));
+    estimator->encoders_.push_back(std::move(extractor));
+    channels += kFeatureChannels;
+  }
+  if (channels != config.input_channels) {
+    return absl::InvalidArgumentError(absl::StrCat(json_path, ": the encoders give ", channels,
+                                                   " channels, stage 1 takes ",
+                                                   config.input_channels));
+  }
+  return estimator;
+}
+
+absl::StatusOr<std::vector<PoseAnswer>> PoseEstimator::Estimate(
+    const std::vector<PoseQuery>& queries, const CacheReader& cache,
+    const RetrieveFunction& retrieve) const {
+  if (queries.empty()) return std::vector<PoseAnswer>();
+  if (cache.options().grid.azimuth_bins != grid_.azimuth_bins ||
+      cache.options().grid.elevation_bins != grid_.elevation_bins) {
+    return absl::FailedPreconditionError(
+        absl::StrCat("the cache's grid (", cache.options().grid.azimuth_bins, "x",
+                     cache.options().grid.elevation_bins, ") is not the model's (",
+                     grid_.azimuth_bins, "x", grid_.elevation_bins, ")"));
+  }
+  const int64_t n = static_cast<int64_t>(queries.size());
+  const int side = Stage2Side(stage2_->config);
+  std::vector<cv::Rect2d> boxes;
+  for (size_t i = 0; i < queries.size(); ++i) {
+    DMASK_ASSIGN_OR_RETURN(const cv::Rect2d box, CheckedBox(queries[i], i));
+    boxes.push_back(box);
+  }
+
+  // The CAD model of each query: given, or the best match of its mask.
+  std::vector<PoseAnswer> answers(queries.size());
+  QueryMaskOptions mask_options;
+  mask_options.mask_size = cache.options().mask_size;
+  for (size_t i = 0; i < queries.size(); ++i) {
+    PoseAnswer& answer = answers[i];
+    if (!queries[i].cad_id.empty()) {
+      const std::optional<int64_t> model = cache.Find(queries[i].cad_id);
+      if (!model)
+        return QueryError(i,
+                          absl::StrCat("CAD model '", queries[i].cad_id, "' is not in the cache"));
+      answer.cad_id = queries[i].cad_id;
+      answer.category = cache.model(*model).category;
+      continue;
+    }
+    absl::StatusOr<std::vector<uint8_t>> packed = NormalizeMask(queries[i].mask, mask_options);
+    if (!packed.ok()) return QueryError(i, std::string(packed.status().message()));
+    RetrievalRequest request;
+    request.packed_query = packed->data();
+    request.mask_size = mask_options.mask_size;
+    request.category = queries[i].category;
+    request.top_k = 1;
+    absl::StatusOr<RetrievalResult> found = retrieve(request);
+    if (!found.ok()) {
+      return absl::Status(found.status().code(),
+                          absl::StrCat("query ", i, ": retrieval: ", found.status().message()));
+    }
+    if (found->hits.empty()) return QueryError(i, "retrieval found no CAD model");
+    answer.cad_id = found->hits.front().model_id;
+    answer.category = found->hits.front().category;
+    answer.cad_retrieved = true;
+    answer.retrieval_score = found->hits.front().score;
+  }
+
+  try {
+    torch::NoGradGuard no_grad;
+    // Features: each encoder at its input size, encoders of one size sharing crops.
+    std::map<int, torch::Tensor> crops_by_size;
+    std::vector<torch::Tensor> features;
+    for (const auto& encoder : encoders_) {
+      const int size = encoder->spec().input_size;
+      if (!crops_by_size.count(size)) {
+        ObjectCropOptions crop;
+        crop.size = size;
+        crop.margin = crop_margin_;
+        torch::Tensor crops = torch::empty({n, 3, size, size});
+        for (int64_t i = 0; i < n; ++i) {
+          const size_t q = static_cast<size_t>(i);
+          absl::StatusOr<cv::Mat3f> rgb = CropObject(queries[q].image, boxes[q], crop);
+          if (!rgb.ok()) return QueryError(q, std::string(rgb.status().message()));
+          CropToChannels(*rgb, crops[i]);
+        }
+        crops_by_size[size] = crops;
+      }
+      DMASK_ASSIGN_OR_RETURN(torch::Tensor out, encoder->Extract(crops_by_size[size]));
+      features.push_back(out);
+    }
+    PoseSamples samples;
+    samples.grid = grid_;
+    samples.crop_margin = crop_margin_;
+    samples.features = torch::cat(features, 1);
+    samples.masks = torch::empty({n, 1, side, side}, torch::kUInt8);
+    ObjectCropOptions mask_crop;
+    mask_crop.size = side;
+    mask_crop.margin = crop_margin_;
+    for (int64_t i = 0; i < n; ++i) {
+      const size_t q = static_cast<size_t>(i);
+      const cv::Mat1b object = queries[q].mask > 0;
+      cv::Mat1f mask;
+      object.convertTo(mask, CV_32F, 1.0 / 255.0);
+      DMASK_ASSIGN_OR_RETURN(const cv::Mat cropped, CropPlanes(mask, boxes[q], mask_crop));
+      cv::Mat1b bytes;
+      cropped.convertTo(bytes, CV_8U, 255.0);
+      std::memcpy(samples.masks[i].data_ptr<uint8_t>(), bytes.data,
+                  static_cast<size_t>(side) * static_cast<size_t>(side));
+      samples.images.push_back(absl::StrCat("query ", i));
+    }
+    DMASK_ASSIGN_OR_RETURN(const Stage1Predictions stage1, PredictStage1(stage1_, samples));
+    std::vector<std::string> models;
+    for (const PoseAnswer& answer : answers) models.push_back(answer.cad_id);
+    DMASK_ASSIGN_OR_RETURN(const DMaskBank bank,
+                           DMaskBank::Create(cache, models, side, crop_margin_, 1));
+    DMASK_ASSIGN_OR_RETURN(const torch::Tensor rows, bank.Rows(models));
+    DMASK_ASSIGN_OR_RETURN(const TwoStagePredictions chosen,
+                           PredictTwoStage(stage2_, stage1, samples, bank, rows, candidates_));
+    const torch::Tensor azimuth = chosen.Choose(kDefaultCandidateRule);
+    for (int64_t i = 0; i < n; ++i) {
+      PoseAnswer& answer = answers[static_cast<size_t>(i)];
+      answer.azimuth_bin = static_cast<int>(azimuth[i].item<int64_t>());
+      answer.elevation_bin = static_cast<int>(chosen.elevation[i].item<int64_t>());
+      answer.azimuth_deg = grid_.AzimuthCenter(answer.azimuth_bin);
+      answer.elevation_deg = grid_.ElevationCenter(answer.elevation_bin);
+      answer.dmask_view = grid_.ViewIndex(answer.azimuth_bin, answer.elevation_bin);
+      const torch::Tensor az = stage1.azimuth[i].contiguous(),
+                          el = stage1.elevation[i].contiguous();
+      answer.azimuth_probabilities.assign(az.data_ptr<float>(), az.data_ptr<float>() + az.numel());
+      answer.elevation_probabilities.assign(el.data_ptr<float>(),
+                                            el.data_ptr<float>() + el.numel());
+      for (int64_t c = 0; c < chosen.candidates.size(1); ++c) {
+        answer.candidates.push_back({static_cast<int>(chosen.candidates[i][c].item<int64_t>()),
+                                     chosen.probabilities[i][c].item<double>(),
+                                     chosen.scores[i][c].item<double>()});
+      }
+    }
+  } catch (const c10::Error& error) {
+    return absl::InternalError(
+        absl::StrCat("pose estimation failed: ", error.what_without_backtrace()));
+  }
+  return answers;
+}
+
+}  // namespace dmask

@@ -1,0 +1,218 @@
+// EstimatePose on the real server over loopback: a tiny pose model trained
+// here on the shipped encoders' features of generated "bars" photographs.
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <limits>
+#include <numeric>
+#include <opencv2/imgcodecs.hpp>
+
+#include "client/dmask_client.h"
+#include "midlevel/compute_features.h"
+#include "pose/stage1.h"
+#include "pose/stage2.h"
+#include "server/dmask_server.h"
+#include "tests/pose/pose_test_data.h"
+#include "tests/support/test_support.h"
+
+namespace dmask {
+namespace {
+
+using testing::TempDir;
+
+std::string Png(const cv::Mat& image) {
+  std::vector<uint8_t> bytes;
+  cv::imencode(".png", image, bytes);
+  return std::string(bytes.begin(), bytes.end());
+}
+
+class PoseServerTest : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    dir_ = new TempDir();
+    ASSERT_TRUE(testing::WriteBarsDataset(*dir_ / "data", 60, 7).ok());
+    ASSERT_TRUE(testing::WriteBarsCache(*dir_ / "bars.dmask").ok());
+    FeatureComputeOptions features;
+    features.encoders = {{"normal", "models/midlevel/normal.pt"},
+                         {"reshading", "models/midlevel/reshading.pt"}};
+    features.progress = false;
+    auto computed = ComputeFeatures(*dir_ / "data", features, *dir_ / "data.features");
+    ASSERT_TRUE(computed.ok()) << computed.status();
+    Stage1TrainingOptions stage1;
+    stage1.dataset = *dir_ / "data";
+    stage1.features = *dir_ / "data.features";
+    stage1.out = *dir_ / "model";
+    stage1.epochs = 1;
+    stage1.threads = 1;
+    stage1.progress = false;
+    ASSERT_TRUE(TrainStage1(stage1).ok());
+    Stage2TrainingOptions stage2;
+    stage2.dataset = stage1.dataset;
+    stage2.features = stage1.features;
+    stage2.cache = *dir_ / "bars.dmask";
+    stage2.model = stage1.out;
+    stage2.epochs = 1;
+    stage2.threads = 1;
+    stage2.progress = false;
+    auto trained = TrainStage2(stage2);
+    ASSERT_TRUE(trained.ok()) << trained.status();
+  }
+  static void TearDownTestSuite() { delete dir_; }
+
+  std::unique_ptr<DMaskServer> Start(bool with_model, int max_batch = 64) {
+    ServerOptions options;
+    options.cache_path = *dir_ / "bars.dmask";
+    options.listen = "127.0.0.1:0";
+    options.worker_threads = 1;
+    options.max_pose_batch = max_batch;
+    if (with_model) options.model_dir = *dir_ / "model";
+    auto server = DMaskServer::Start(options);
+    EXPECT_TRUE(server.ok()) << server.status();
+    return server.ok() ? std::move(server).value() : nullptr;
+  }
+
+  static std::unique_ptr<DMaskClient> Connect(const DMaskServer& server) {
+    ClientOptions options;
+    options.server = "127.0.0.1:" + std::to_string(server.port());
+    options.deadline_seconds = 30;
+    return std::move(DMaskClient::Connect(options)).value();
+  }
+
+  // A photograph of azimuth bin 4's bar.
+  static v1::EstimatePoseRequest Query() {
+    v1::EstimatePoseRequest request;
+    request.set_image(Png(cv::Mat3b(96, 96, cv::Vec3b(90, 90, 90))));
+    request.mutable_mask()->set_png(Png(testing::CenteredBar(96, 64, testing::BarWidth(4))));
+    request.set_dmask_encoding(v1::PNG);
+    return request;
+  }
+
+  static TempDir* dir_;
+};
+
+TempDir* PoseServerTest::dir_ = nullptr;
+
+TEST_F(PoseServerTest, AnswersWithTheBinsAndWhatLedThere) {
+  auto server = Start(true);
+  ASSERT_NE(server, nullptr);
+  auto client = Connect(*server);
+  auto info = client->GetServerInfo();
+  ASSERT_TRUE(info.ok()) << info.status();
+  EXPECT_EQ(info->pose_model(), *dir_ / "model");
+
+  auto estimate = client->EstimatePose(Query());
+  ASSERT_TRUE(estimate.ok()) << estimate.status();
+  GridSpec grid;
+  EXPECT_GE(estimate->bin().azimuth(), 0);
+  EXPECT_LT(estimate->bin().azimuth(), grid.azimuth_bins);
+  EXPECT_GE(estimate->bin().elevation(), 0);
+  EXPECT_LT(estimate->bin().elevation(), grid.elevation_bins);
+  EXPECT_DOUBLE_EQ(estimate->azimuth_deg(), grid.AzimuthCenter(estimate->bin().azimuth()));
+  ASSERT_EQ(estimate->azimuth_probabilities_size(), grid.azimuth_bins);
+  ASSERT_EQ(estimate->elevation_probabilities_size(), grid.elevation_bins);
+  EXPECT_NEAR(std::accumulate(estimate->azimuth_probabilities().begin(),
+                              estimate->azimuth_probabilities().end(), 0.0),
+              1.0, 1e-4);
+  ASSERT_EQ(estimate->candidates_size(), 3);
+  EXPECT_GE(estimate->candidates(0).probability(), estimate->candidates(1).probability());
+  bool answer_is_a_candidate = false;
+  for (const v1::PoseCandidate& candidate : estimate->candidates()) {
+    EXPECT_GE(candidate.score(), 0);
+    EXPECT_LE(candidate.score(), 1);
+    answer_is_a_candidate |= candidate.azimuth_bin() == estimate->bin().azimuth();
+  }
+  EXPECT_TRUE(answer_is_a_candidate);
+  EXPECT_EQ(estimate->cad_id(), testing::kBarsModel);
+  EXPECT_EQ(estimate->category(), "chair");
+  EXPECT_TRUE(estimate->cad_retrieved());
+  EXPECT_GT(estimate->retrieval_score(), 0.5);
+  EXPECT_EQ(estimate->dmask().bin().azimuth(), estimate->bin().azimuth());
+  const std::string& png = estimate->dmask().data();
+  const cv::Mat dmask =
+      cv::imdecode(std::vector<uint8_t>(png.begin(), png.end()), cv::IMREAD_GRAYSCALE);
+  ASSERT_EQ(dmask.size(), cv::Size(testing::kBarsMaskSize, testing::kBarsMaskSize));
+  EXPECT_GT(cv::countNonZero(dmask), 0);
+
+  // A named CAD model skips retrieval; the batch form answers each query as
+  // the single form does.
+  v1::EstimatePoseRequest named = Query();
+  named.set_cad_id(testing::kBarsModel);
+  named.mutable_box()->set_x(0);
+  named.mutable_box()->set_y(0);
+  named.mutable_box()->set_width(96);
+  named.mutable_box()->set_height(96);
+  auto given = client->EstimatePose(named);
+  ASSERT_TRUE(given.ok()) << given.status();
+  EXPECT_FALSE(given->cad_retrieved());
+  v1::EstimatePosesRequest batch;
+  *batch.add_queries() = Query();
+  *batch.add_queries() = named;
+  auto both = client->EstimatePoses(batch);
+  ASSERT_TRUE(both.ok()) << both.status();
+  ASSERT_EQ(both->estimates_size(), 2);
+  EXPECT_EQ(both->estimates(0).bin().azimuth(), estimate->bin().azimuth());
+  EXPECT_EQ(both->estimates(1).bin().azimuth(), given->bin().azimuth());
+  EXPECT_NEAR(both->estimates(0).candidates(0).score(), estimate->candidates(0).score(), 1e-5);
+}
+
+TEST_F(PoseServerTest, BadQueriesAreInvalidArgumentsNamingWhatIsWrong) {
+  auto server = Start(true, /*max_batch=*/2);
+  ASSERT_NE(server, nullptr);
+  auto client = Connect(*server);
+  const auto expect = [](const absl::Status& status, absl::StatusCode code,
+                         const std::string& words) {
+    EXPECT_EQ(status.code(), code) << status;
+    EXPECT_NE(status.message().find(words), std::string::npos) << status;
+  };
+  v1::EstimatePoseRequest empty = Query();
+  empty.mutable_mask()->set_png(Png(cv::Mat1b(96, 96, uint8_t{0})));
+  expect(client->EstimatePose(empty).status(), absl::StatusCode::kInvalidArgument,
+         "the mask is empty");
+  v1::EstimatePoseRequest small = Query();
+  small.mutable_mask()->set_png(Png(testing::CenteredBar(50, 30, 20)));
+  expect(client->EstimatePose(small).status(), absl::StatusCode::kInvalidArgument,
+         "the mask is 50x50, the image 96x96");
+  v1::EstimatePoseRequest not_a_number = Query();
+  not_a_number.mutable_box()->set_x(std::numeric_limits<double>::quiet_NaN());
+  not_a_number.mutable_box()->set_width(10);
+  not_a_number.mutable_box()->set_height(10);
+  expect(client->EstimatePose(not_a_number).status(), absl::StatusCode::kInvalidArgument,
+         "the box is not finite");
+  v1::EstimatePoseRequest no_width = Query();
+  no_width.mutable_box()->set_height(10);
+  expect(client->EstimatePose(no_width).status(), absl::StatusCode::kInvalidArgument,
+         "box: width and height");
+  v1::EstimatePoseRequest unknown = Query();
+  unknown.set_cad_id("model/chair/nothing/model.obj");
+  expect(client->EstimatePose(unknown).status(), absl::StatusCode::kInvalidArgument,
+         "'model/chair/nothing/model.obj' is not in the cache");
+  v1::EstimatePoseRequest garbage = Query();
+  garbage.set_image("not an image");
+  expect(client->EstimatePose(garbage).status(), absl::StatusCode::kInvalidArgument,
+         "cannot decode 'image'");
+  v1::EstimatePoseRequest other_category = Query();
+  other_category.set_category("sofa");
+  expect(client->EstimatePose(other_category).status(), absl::StatusCode::kInvalidArgument, "sofa");
+
+  v1::EstimatePosesRequest batch;
+  *batch.add_queries() = Query();
+  *batch.add_queries() = empty;
+  expect(client->EstimatePoses(batch).status(), absl::StatusCode::kInvalidArgument,
+         "queries: query 1: the mask is empty");
+  v1::EstimatePosesRequest bad_field;
+  *bad_field.add_queries() = garbage;
+  expect(client->EstimatePoses(bad_field).status(), absl::StatusCode::kInvalidArgument,
+         "queries[0].image");
+  *batch.add_queries() = Query();
+  expect(client->EstimatePoses(batch).status(), absl::StatusCode::kResourceExhausted,
+         "3 are over the limit of 2");
+
+  auto plain = Start(false);
+  ASSERT_NE(plain, nullptr);
+  expect(Connect(*plain)->EstimatePose(Query()).status(), absl::StatusCode::kFailedPrecondition,
+         "no pose model");
+}
+
+}  // namespace
+}  // namespace dmask
