@@ -11,3 +11,5 @@ dmask_add_executable(dmask_grpc_load_bench SRCS grpc_load_bench.cc
        absl::strings absl::synchronization)
 dmask_add_executable(dmask_pose_net_bench SRCS pose_net_bench.cc
   DEPS dmask_pose dmask_util torch nlohmann_json::nlohmann_json)
+dmask_add_executable(dmask_pose_latency_bench SRCS pose_latency_bench.cc
+  DEPS dmask_client dmask_dataset dmask_util nlohmann_json::nlohmann_json)

@@ -20,6 +20,9 @@ METHODS = [
     ("stage 1 (scratch RGB)", "scratch", "stage1"),
     ("retrieval only", "midlevel", "retrieval"),
 ]
+SHORT = {"two-stage (mid-level)": "two-stage", "stage 1 (mid-level)": "stage 1 mid-level",
+         "stage 1 (generic: autoencoder features)": "stage 1 generic",
+         "stage 1 (scratch RGB)": "stage 1 scratch"}
 
 
 def load(out, model, split):
@@ -86,7 +89,7 @@ def lowdata(out):
 def main():
     out = sys.argv[1]
     if "--series" in sys.argv:
-        series = [{"name": label,
+        series = [{"name": SHORT[label],
                    "x": [100 * f for f, v in zip(FRACTIONS, values) if v is not None],
                    "y": [100 * v for v in values if v is not None]}
                   for label, values in lowdata(out)]

@@ -103,7 +103,7 @@ case "$mode" in
     done
     /usr/bin/python3 bench/pose_summary.py "$out" --series >"$out/lowdata.series.json"
     $dmask plot --series "$out/lowdata.series.json" --out docs/images/pose_lowdata.png \
-      --title "Mean azimuth accuracy on held-out models (heldout s2 test)" \
+      --title "Mean azimuth accuracy, held-out models (heldout s2 test)" \
       --x-label "share of the training split (%)" --y-label "mean azimuth accuracy (%)"
     ;;
   summary) /usr/bin/python3 bench/pose_summary.py "$out" ;;

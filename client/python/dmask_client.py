@@ -79,3 +79,34 @@ class DMaskClient:
             mesh=mesh_bytes, format=format, encoding=dmask_pb2.PNG if png else dmask_pb2.PACKED
         )
         return self._call(self._stub.RenderDMasks, request)
+
+    def estimate_pose(self, image_bytes, mask_png_bytes, box=None, category="", cad_id="",
+                      png=True):
+        """Azimuth and elevation bins of an object by the server's pose model.
+
+        `image_bytes`: PNG or JPEG; `mask_png_bytes`: the object's mask, the image's size;
+        `box`: (x, y, width, height) in pixels, None for the mask's box. The reply carries
+        the bins, stage 1's probabilities, the candidates with stage 2's scores, the CAD model
+        and its D-mask at the answer (PNG unless png=False).
+        """
+        return self._call(self._stub.EstimatePose,
+                          self._pose_request(image_bytes, mask_png_bytes, box, category, cad_id,
+                                             png))
+
+    def estimate_poses(self, queries):
+        """The batch form: `queries` are dicts of estimate_pose's arguments."""
+        request = dmask_pb2.EstimatePosesRequest(
+            queries=[self._pose_request(q["image_bytes"], q["mask_png_bytes"], q.get("box"),
+                                        q.get("category", ""), q.get("cad_id", ""),
+                                        q.get("png", True)) for q in queries])
+        return self._call(self._stub.EstimatePoses, request).estimates
+
+    @staticmethod
+    def _pose_request(image_bytes, mask_png_bytes, box, category, cad_id, png):
+        request = dmask_pb2.EstimatePoseRequest(
+            image=image_bytes, mask=dmask_pb2.ObjectMask(png=mask_png_bytes), category=category,
+            cad_id=cad_id, dmask_encoding=dmask_pb2.PNG if png else dmask_pb2.PACKED)
+        if box is not None:
+            x, y, width, height = box
+            request.box.CopyFrom(dmask_pb2.Box(x=x, y=y, width=width, height=height))
+        return request

@@ -76,6 +76,20 @@ class PythonClientTest(unittest.TestCase):
             self.assertEqual(bad.exception.code(), grpc.StatusCode.INVALID_ARGUMENT)
             self.assertIn("mask.png", bad.exception.details())
 
+    def test_pose_calls_reach_the_server(self):
+        # This server has no pose model (tests/server/pose_server_test.cc serves one): the
+        # requests are built and answered with the server's reason.
+        with DMaskClient(self.address) as client:
+            mask = client.get_dmasks(client.get_model(list(client.list_models())[0].id).id,
+                                     bins=[(0, 0)], png=True).masks[0].data
+            for call in (lambda: client.estimate_pose(mask, mask, box=(0, 0, 64, 64)),
+                         lambda: client.estimate_poses([{"image_bytes": mask,
+                                                         "mask_png_bytes": mask}])):
+                with self.assertRaises(grpc.RpcError) as refused:
+                    call()
+                self.assertEqual(refused.exception.code(), grpc.StatusCode.FAILED_PRECONDITION)
+                self.assertIn("no pose model", refused.exception.details())
+
     def test_health_and_reflection_answer_generic_tools(self):
         # Hand-encoded protobuf, as a generic tool would send without dmask's stubs.
         channel = grpc.insecure_channel(self.address)
