@@ -4,7 +4,7 @@
   pose_summary.py OUT            Markdown: per method, mean azimuth / elevation accuracy on the
                                  tuning split (train s2 test) and the report split (heldout s2
                                  test), the per-category table of the report split, and the
-                                 low-data table when those runs exist
+                                 low-data and transfer tables when those runs exist
   pose_summary.py OUT --series   the low-data curves as `dmask plot --series` reads them
 """
 import json
@@ -104,6 +104,15 @@ def main():
         for label, values in rows:
             lines.append(f"| {label} | " +
                          " | ".join(pct(v) if v is not None else "–" for v in values) + " |")
+    transfer = [(label, load(out, model, "transfer"), section) for label, model, section in METHODS]
+    if any(evaluation for _, evaluation, _ in transfer):
+        lines += ["", "| method (transfer: no fine-tuning) | mean azimuth | mean elevation | "
+                  "all-sample azimuth |", "|---|---|---|---|"]
+        for label, evaluation, section in transfer:
+            if evaluation and section in evaluation:
+                r = evaluation[section]
+                lines.append(f"| {label} | {pct(r['mean_azimuth'])} | {pct(r['mean_elevation'])} "
+                             f"| {pct(r['azimuth'])} |")
     print("\n".join(lines))
 
 

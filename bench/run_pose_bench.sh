@@ -7,6 +7,8 @@
 #                                           features, scratch RGB), every method evaluated
 #   bash bench/run_pose_bench.sh lowdata    every model at 10 / 25 / 50 / 100 % of the
 #                                           training split, with a plot
+#   bash bench/run_pose_bench.sh transfer   the main models, no fine-tuning, on the transfer
+#                                           dataset (held-out catalogs, active-vision domain)
 #   bash bench/run_pose_bench.sh summary    the tables (Markdown) from what has run
 # Each step is skipped when its output exists, so an interrupted run goes on where it stopped.
 # Datasets: scripts/make_datasets.sh train heldout into bench/out/synth/datasets.
@@ -20,12 +22,14 @@ dmask=build/cli/dmask
 mkdir -p "$out/eval"
 bash scripts/make_datasets.sh "$data" train heldout >/dev/null
 
-features() {  # NAME ENCODER...: features of train and heldout
+sets=(train heldout)
+
+features() {  # NAME ENCODER...: features of every set
   local name=$1
   shift
   local encoders=()
   for task in "$@"; do encoders+=(--encoder "$task=models/midlevel/$task.pt"); done
-  for set in train heldout; do
+  for set in "${sets[@]}"; do
     [[ -f "$out/$set.$name.features" ]] ||
       $dmask features --dataset "$data/$set" "${encoders[@]}" \
         --out "$out/$set.$name.features" --json >/dev/null
@@ -68,7 +72,7 @@ evaluate() {  # MODEL FEATURES: on train's s2 test (tuning) and heldout's s2 tes
 }
 
 caches() {
-  for set in train heldout; do
+  for set in "${sets[@]}"; do
     [[ -f "$out/$set.dmask" ]] ||
       $dmask precompute "$data/$set" --cache "$out/$set.dmask" --json >"$out/$set.precompute.json"
   done
@@ -106,9 +110,24 @@ case "$mode" in
       --title "Mean azimuth accuracy, held-out models (heldout s2 test)" \
       --x-label "share of the training split (%)" --y-label "mean azimuth accuracy (%)"
     ;;
+  transfer)
+    bash scripts/make_datasets.sh "$data" transfer >/dev/null
+    sets=(transfer)
+    caches
+    features midlevel normal reshading
+    features generic autoencoding
+    for model in midlevel:midlevel generic:generic scratch:rgb; do
+      name=${model%%:*} feature_set=${model##*:}
+      input=(--features "$out/transfer.$feature_set.features" --cache "$out/transfer.dmask")
+      [[ "$feature_set" == rgb ]] && input=()
+      [[ -f "$out/eval/$name.transfer.json" ]] ||
+        $dmask eval --dataset "$data/transfer" "${input[@]}" --model "$out/$name" --jobs 2 \
+          --json >"$out/eval/$name.transfer.json"
+    done
+    ;;
   summary) /usr/bin/python3 bench/pose_summary.py "$out" ;;
   *)
-    echo "usage: bench/run_pose_bench.sh main|lowdata|summary" >&2
+    echo "usage: bench/run_pose_bench.sh main|lowdata|transfer|summary" >&2
     exit 2
     ;;
 esac

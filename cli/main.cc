@@ -648,7 +648,7 @@ absl::Status RunEval(const Args& args) {
   options.dataset = args.Get("dataset", "");
   options.annotations = args.Get("annotations", "");
   options.features = args.Get("features", "");
-  options.model = args.Get("model", "");
+  options.model = args.Get("model", DMASK_MODELS_DIR "/pose");
   options.cache = args.Get("cache", "");
   options.cad = args.Get("cad", options.cad);
   DMASK_ASSIGN_OR_RETURN(options.threads, args.GetInt("jobs", 0, 0, 1024));
@@ -1220,7 +1220,7 @@ const std::map<std::string, Command>& Commands() {
         {"json"},
         RunTrain}},
       {"eval",
-       {"dmask eval --dataset DIR --features FILE --model DIR [--cache FILE] [--json]",
+       {"dmask eval --dataset DIR --features FILE [--model DIR] [--cache FILE] [--json]",
         "Scores a trained pose model on a dataset (its test split via --annotations): per\n"
         "category azimuth accuracy by the spec's overlap rule, elevation accuracy, top-2, and\n"
         "the means over categories, as Markdown (or JSON), one section per method: stage1;\n"
@@ -1228,6 +1228,7 @@ const std::map<std::string, Command>& Commands() {
         "the best-matching D-mask) and, when DIR holds a stage 2, two_stage (default rule),\n"
         "two_stage_accepted and two_stage_soft.\n"
         "  --annotations FILE   a split file instead of DIR/pix3d.json (the test split)\n"
+        "  --model DIR          the model folder (default: the shipped models/pose)\n"
         "  --cad C              the CAD model stage 2 sees: retrieved (default: the index's\n"
         "                       best model of the sample's category for its mask) or annotated\n"
         "  --confusion DIR      confusion matrices as pictures: DIR/SECTION_azimuth.png, ...\n"

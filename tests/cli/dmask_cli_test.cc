@@ -59,7 +59,7 @@ TEST(DmaskCliTest, BadOptionValuesGiveAOneLineReasonAndExitCode2) {
       {"eval --dataset d --features f --model m --cad guessed", "unknown 'guessed'"},
       {"train --stage 1 --dataset d --features f --out o --variant resnet", "unknown 'resnet'"},
       {"train --stage 1 --dataset d --out o", "--features is required"},
-      {"eval --dataset d --features f", "eval needs --model DIR"},
+      {"eval --features f", "eval needs --dataset DIR"},
       {"train --stage 1 --dataset d --out o --input rgb --features f", "give no --features"},
       {"train-midlevel --task curvature --dataset d --out o", "unknown 'curvature'"},
       {"eval-midlevel --dataset d", "--encoder is required"},
