@@ -220,18 +220,11 @@ absl::StatusOr<PoseTrainingSummary> TrainStage1(const Stage1TrainingOptions& opt
   const PoseSamples validation = all.Select(validation_rows);
 
   DMASK_RETURN_IF_ERROR(MakeDirectories(options.out));
-  internal::EpochLoopOptions loop;
+  internal::EpochLoopOptions loop = internal::ScheduleOf(options);
   loop.out = options.out;
   loop.name = "stage1";
   loop.run = RunJson(options);
   loop.label = "stage 1";
-  loop.epochs = options.epochs;
-  loop.learning_rate = options.learning_rate;
-  loop.decay_every = options.decay_every;
-  loop.decay = options.decay;
-  loop.patience = options.patience;
-  loop.seed = options.seed;
-  loop.progress = options.progress;
 
   PoseTrainingSummary summary;
   summary.train_samples = train.size();
@@ -289,12 +282,7 @@ absl::StatusOr<PoseTrainingSummary> TrainStage1(const Stage1TrainingOptions& opt
     model["encoders"].push_back(encoder);
   }
   model["crop_margin"] = all.crop_margin;
-  model["epochs"] = EpochsJson(summary.epochs);
-  model["best_epoch"] = summary.best_epoch;
-  model["train_samples"] = summary.train_samples;
-  model["validation_samples"] = summary.validation_samples;
-  model["stopped_early"] = summary.stopped_early;
-  DMASK_RETURN_IF_ERROR(WriteFileAtomically(options.out + "/stage1.json", model.dump(2) + "\n"));
+  DMASK_RETURN_IF_ERROR(internal::WriteModelJson(options.out + "/stage1.json", model, summary));
   summary.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return summary;
 }

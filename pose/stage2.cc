@@ -244,18 +244,11 @@ absl::StatusOr<PoseTrainingSummary> TrainStage2(const Stage2TrainingOptions& opt
   const torch::Tensor example_elevation = train_candidates.elevation.repeat_interleave(k);
 
   DMASK_RETURN_IF_ERROR(MakeDirectories(options.model));
-  internal::EpochLoopOptions loop;
+  internal::EpochLoopOptions loop = internal::ScheduleOf(options);
   loop.out = options.model;
   loop.name = "stage2";
   loop.run = RunJson(options, stage1_hash);
   loop.label = "stage 2";
-  loop.epochs = options.epochs;
-  loop.learning_rate = options.learning_rate;
-  loop.decay_every = options.decay_every;
-  loop.decay = options.decay;
-  loop.patience = options.patience;
-  loop.seed = options.seed;
-  loop.progress = options.progress;
 
   PoseTrainingSummary summary;
   summary.train_samples = train.size();
@@ -306,13 +299,8 @@ absl::StatusOr<PoseTrainingSummary> TrainStage2(const Stage2TrainingOptions& opt
     return absl::InternalError(
         absl::StrCat("stage-2 training failed: ", error.what_without_backtrace()));
   }
-  nlohmann::json model = loop.run;
-  model["epochs"] = EpochsJson(summary.epochs);
-  model["best_epoch"] = summary.best_epoch;
-  model["train_samples"] = summary.train_samples;
-  model["validation_samples"] = summary.validation_samples;
-  model["stopped_early"] = summary.stopped_early;
-  DMASK_RETURN_IF_ERROR(WriteFileAtomically(options.model + "/stage2.json", model.dump(2) + "\n"));
+  DMASK_RETURN_IF_ERROR(
+      internal::WriteModelJson(options.model + "/stage2.json", loop.run, summary));
   summary.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return summary;
 }

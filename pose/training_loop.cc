@@ -57,6 +57,16 @@ void SplitForTraining(const std::vector<std::string>& images, uint64_t seed, dou
   }
 }
 
+absl::Status WriteModelJson(const std::string& path, nlohmann::json model,
+                            const PoseTrainingSummary& summary) {
+  model["epochs"] = EpochsJson(summary.epochs);
+  model["best_epoch"] = summary.best_epoch;
+  model["train_samples"] = summary.train_samples;
+  model["validation_samples"] = summary.validation_samples;
+  model["stopped_early"] = summary.stopped_early;
+  return WriteFileAtomically(path, model.dump(2) + "\n");
+}
+
 absl::StatusOr<nlohmann::json> ReadJsonObject(const std::string& path) {
   DMASK_ASSIGN_OR_RETURN(const std::string text, ReadFile(path, 1 << 24));
   nlohmann::json json = nlohmann::json::parse(text, nullptr, false);

@@ -65,6 +65,20 @@ struct EpochLoopOptions {
   bool progress = true;
 };
 
+// The schedule fields of a stage's training options.
+template <typename TrainingOptions>
+EpochLoopOptions ScheduleOf(const TrainingOptions& options) {
+  EpochLoopOptions loop;
+  loop.epochs = options.epochs;
+  loop.learning_rate = options.learning_rate;
+  loop.decay_every = options.decay_every;
+  loop.decay = options.decay;
+  loop.patience = options.patience;
+  loop.seed = options.seed;
+  loop.progress = options.progress;
+  return loop;
+}
+
 // Runs the epochs not yet in a checkpoint. `train_epoch` runs one epoch's
 // batches (torch's seed already set for the epoch; `random` shuffles) and
 // returns the mean loss; `validate` returns the validation azimuth and
@@ -75,6 +89,11 @@ absl::Status RunEpochLoop(
     torch::optim::Adam& optimizer,
     const std::function<absl::StatusOr<double>(std::mt19937_64& random)>& train_epoch,
     const std::function<absl::StatusOr<PoseEpoch>()>& validate, PoseTrainingSummary* summary);
+
+// Writes OUT/NAME.json: `model` (the run and what serving needs) with the
+// curves and counts of `summary`.
+absl::Status WriteModelJson(const std::string& path, nlohmann::json model,
+                            const PoseTrainingSummary& summary);
 
 // Reads a JSON object file (model configs, checkpoints).
 absl::StatusOr<nlohmann::json> ReadJsonObject(const std::string& path);
