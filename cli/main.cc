@@ -573,6 +573,18 @@ void PrintTrainingSummary(const Args& args, int stage, const std::string& what,
   }
 }
 
+// --epochs, --batch, --learning-rate, --seed and --jobs of `dmask train`.
+absl::Status ParseSchedule(const Args& args, PoseSchedule* schedule) {
+  DMASK_ASSIGN_OR_RETURN(schedule->epochs, args.GetInt("epochs", schedule->epochs, 1, 1000));
+  DMASK_ASSIGN_OR_RETURN(schedule->batch, args.GetInt("batch", schedule->batch, 2, 4096));
+  DMASK_ASSIGN_OR_RETURN(schedule->learning_rate,
+                         args.GetDouble("learning-rate", schedule->learning_rate, 1e-7, 0.5));
+  DMASK_ASSIGN_OR_RETURN(const int seed, args.GetInt("seed", 1, 0, 2147483647));
+  schedule->seed = static_cast<uint64_t>(seed);
+  DMASK_ASSIGN_OR_RETURN(schedule->threads, args.GetInt("jobs", 0, 0, 1024));
+  return absl::OkStatus();
+}
+
 absl::Status RunTrainStage2(const Args& args) {
   DMASK_RETURN_IF_ERROR(NeedOption(args, "cache"));
   for (const char* name : {"channels", "azimuth-bins", "elevation-bins", "fraction", "input"}) {
@@ -588,13 +600,7 @@ absl::Status RunTrainStage2(const Args& args) {
   options.model = args.Get("out");
   options.variant = args.Get("variant", options.variant);
   DMASK_ASSIGN_OR_RETURN(options.candidates, args.GetInt("candidates", options.candidates, 2, 16));
-  DMASK_ASSIGN_OR_RETURN(options.epochs, args.GetInt("epochs", options.epochs, 1, 1000));
-  DMASK_ASSIGN_OR_RETURN(options.batch, args.GetInt("batch", options.batch, 2, 4096));
-  DMASK_ASSIGN_OR_RETURN(options.learning_rate,
-                         args.GetDouble("learning-rate", options.learning_rate, 1e-7, 0.5));
-  DMASK_ASSIGN_OR_RETURN(const int seed, args.GetInt("seed", 1, 0, 2147483647));
-  options.seed = static_cast<uint64_t>(seed);
-  DMASK_ASSIGN_OR_RETURN(options.threads, args.GetInt("jobs", 0, 0, 1024));
+  DMASK_RETURN_IF_ERROR(ParseSchedule(args, &options.schedule));
   if (absl::Status status = options.Check(); !status.ok()) return UsageError(status.message());
   DMASK_ASSIGN_OR_RETURN(const PoseTrainingSummary summary, TrainStage2(options));
   PrintTrainingSummary(args, 2, options.variant, options.model, summary);
@@ -629,14 +635,8 @@ absl::Status RunTrain(const Args& args) {
                          args.GetInt("azimuth-bins", options.net.azimuth_bins, 1, 360));
   DMASK_ASSIGN_OR_RETURN(options.net.elevation_bins,
                          args.GetInt("elevation-bins", options.net.elevation_bins, 1, 90));
-  DMASK_ASSIGN_OR_RETURN(options.epochs, args.GetInt("epochs", options.epochs, 1, 1000));
-  DMASK_ASSIGN_OR_RETURN(options.batch, args.GetInt("batch", options.batch, 2, 4096));
-  DMASK_ASSIGN_OR_RETURN(options.learning_rate,
-                         args.GetDouble("learning-rate", options.learning_rate, 1e-7, 0.5));
   DMASK_ASSIGN_OR_RETURN(options.fraction, args.GetDouble("fraction", options.fraction, 1e-4, 1));
-  DMASK_ASSIGN_OR_RETURN(const int seed, args.GetInt("seed", 1, 0, 2147483647));
-  options.seed = static_cast<uint64_t>(seed);
-  DMASK_ASSIGN_OR_RETURN(options.threads, args.GetInt("jobs", 0, 0, 1024));
+  DMASK_RETURN_IF_ERROR(ParseSchedule(args, &options.schedule));
   if (absl::Status status = options.Check(); !status.ok()) return UsageError(status.message());
   DMASK_ASSIGN_OR_RETURN(const PoseTrainingSummary summary, TrainStage1(options));
   PrintTrainingSummary(args, 1, options.net.variant, options.out, summary);

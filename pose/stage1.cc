@@ -37,14 +37,14 @@ nlohmann::json RunJson(const Stage1TrainingOptions& options) {
           {"dataset", options.dataset},
           {"annotations", options.annotations},
           {"features", options.features},
-          {"batch", options.batch},
-          {"learning_rate", options.learning_rate},
-          {"decay_every", options.decay_every},
-          {"decay", options.decay},
-          {"patience", options.patience},
+          {"batch", options.schedule.batch},
+          {"learning_rate", options.schedule.learning_rate},
+          {"decay_every", options.schedule.decay_every},
+          {"decay", options.schedule.decay},
+          {"patience", options.schedule.patience},
           {"validation", options.validation},
           {"fraction", options.fraction},
-          {"seed", options.seed}};
+          {"seed", options.schedule.seed}};
 }
 
 }  // namespace
@@ -58,15 +58,7 @@ absl::Status Stage1TrainingOptions::Check() const {
                                           : "rgb input reads the images; give no --features");
   }
   if (out.empty()) return absl::InvalidArgumentError("training needs --out DIR");
-  if (epochs < 1 || epochs > 1000) return absl::InvalidArgumentError("epochs must be in 1..1000");
-  if (batch < 2 || batch > 4096) return absl::InvalidArgumentError("batch must be in 2..4096");
-  if (!(learning_rate > 0 && learning_rate < 1)) {
-    return absl::InvalidArgumentError("learning rate must be in (0, 1)");
-  }
-  if (decay_every < 1 || !(decay > 0 && decay <= 1)) {
-    return absl::InvalidArgumentError("decay: every ≥ 1 epochs, factor in (0, 1]");
-  }
-  if (patience < 1) return absl::InvalidArgumentError("patience must be ≥ 1");
+  DMASK_RETURN_IF_ERROR(schedule.Check());
   if (!(validation > 0 && validation < 1)) {
     return absl::InvalidArgumentError("validation share must be in (0, 1)");
   }
@@ -198,7 +190,7 @@ nlohmann::json PoseAccuracyToJson(const PoseAccuracyReport& report) {
 absl::StatusOr<PoseTrainingSummary> TrainStage1(const Stage1TrainingOptions& options) {
   DMASK_RETURN_IF_ERROR(options.Check());
   const auto start = std::chrono::steady_clock::now();
-  const int threads = options.threads > 0 ? options.threads : HardwareThreads();
+  const int threads = options.schedule.threads > 0 ? options.schedule.threads : HardwareThreads();
   torch::set_num_threads(threads);
   DMASK_ASSIGN_OR_RETURN(const PoseSamples all,
                          LoadStage1Samples(options.net, options.dataset, options.annotations,
@@ -209,8 +201,8 @@ absl::StatusOr<PoseTrainingSummary> TrainStage1(const Stage1TrainingOptions& opt
                      " feature channels; the network takes ", options.net.input_channels));
   }
   std::vector<int64_t> train_rows, validation_rows;
-  internal::SplitForTraining(all.images, options.seed, options.validation, options.fraction,
-                             &train_rows, &validation_rows);
+  internal::SplitForTraining(all.images, options.schedule.seed, options.validation,
+                             options.fraction, &train_rows, &validation_rows);
   if (train_rows.size() < 2 || validation_rows.empty()) {
     return absl::InvalidArgumentError(
         absl::StrCat(options.dataset, ": ", all.size(), " samples are too few to train on (",
@@ -220,7 +212,8 @@ absl::StatusOr<PoseTrainingSummary> TrainStage1(const Stage1TrainingOptions& opt
   const PoseSamples validation = all.Select(validation_rows);
 
   DMASK_RETURN_IF_ERROR(MakeDirectories(options.out));
-  internal::EpochLoopOptions loop = internal::ScheduleOf(options);
+  internal::EpochLoopOptions loop;
+  loop.schedule = options.schedule;
   loop.out = options.out;
   loop.name = "stage1";
   loop.run = RunJson(options);
@@ -230,40 +223,22 @@ absl::StatusOr<PoseTrainingSummary> TrainStage1(const Stage1TrainingOptions& opt
   summary.train_samples = train.size();
   summary.validation_samples = validation.size();
   try {
-    torch::manual_seed(options.seed);
+    torch::manual_seed(options.schedule.seed);
     Stage1Net net(options.net);
     torch::optim::Adam optimizer(net->parameters(),
-                                 torch::optim::AdamOptions(options.learning_rate));
-    std::vector<int64_t> order(static_cast<size_t>(train.size()));
-    const auto train_epoch = [&](std::mt19937_64& random) -> absl::StatusOr<double> {
-      for (size_t i = 0; i < order.size(); ++i) order[i] = static_cast<int64_t>(i);
-      std::shuffle(order.begin(), order.end(), random);
-      double loss_sum = 0;
-      int64_t seen = 0;
-      for (size_t first = 0; first < order.size(); first += static_cast<size_t>(options.batch)) {
-        const size_t n = std::min(order.size() - first, static_cast<size_t>(options.batch));
-        if (n < 2) break;  // batch norm needs two samples
-        const torch::Tensor index =
-            torch::from_blob(order.data() + first, {static_cast<int64_t>(n)}, torch::kLong).clone();
-        const Stage1Logits logits = net->forward(train.features.index_select(0, index));
-        const torch::Tensor loss =
-            torch::cross_entropy_loss(logits.azimuth, train.azimuth.index_select(0, index)) +
-            torch::cross_entropy_loss(logits.elevation, train.elevation.index_select(0, index));
-        optimizer.zero_grad();
-        loss.backward();
-        optimizer.step();
-        loss_sum += loss.item<double>() * static_cast<double>(n);
-        seen += static_cast<int64_t>(n);
-      }
-      return loss_sum / static_cast<double>(std::max<int64_t>(seen, 1));
+                                 torch::optim::AdamOptions(options.schedule.learning_rate));
+    const auto batch_loss = [&](const torch::Tensor& rows) {
+      const Stage1Logits logits = net->forward(train.features.index_select(0, rows));
+      return torch::cross_entropy_loss(logits.azimuth, train.azimuth.index_select(0, rows)) +
+             torch::cross_entropy_loss(logits.elevation, train.elevation.index_select(0, rows));
     };
     const auto validate = [&]() -> absl::StatusOr<PoseEpoch> {
       DMASK_ASSIGN_OR_RETURN(const Stage1Predictions predictions, PredictStage1(net, validation));
       const PoseAccuracyReport scores = ScoreStage1(predictions, validation);
       return PoseEpoch{0, scores.all.azimuth, scores.all.elevation};
     };
-    DMASK_RETURN_IF_ERROR(
-        internal::RunEpochLoop(loop, net.ptr(), optimizer, train_epoch, validate, &summary));
+    DMASK_RETURN_IF_ERROR(internal::RunEpochLoop(loop, net.ptr(), optimizer, train.size(),
+                                                 batch_loss, validate, &summary));
   } catch (const c10::Error& error) {
     return absl::InternalError(
         absl::StrCat("stage-1 training failed: ", error.what_without_backtrace()));

@@ -27,17 +27,9 @@ struct Stage1TrainingOptions {
   std::string annotations;  // default: DATASET/pix3d.json; or a split file
   std::string features;     // its feature file (dmask features); none for rgb input
   std::string out;          // the model folder
-  int epochs = 10;
-  int batch = 20;
-  double learning_rate = 1e-3;
-  int decay_every = 3;      // epochs per step of the learning rate
-  double decay = 0.1;       // its factor
-  int patience = 3;         // stop after this many epochs without a better validation accuracy
+  PoseSchedule schedule;
   double validation = 0.1;  // share of the training samples held out, by a seeded hash of the image
   double fraction = 1.0;    // share of the rest used (the low-data experiments)
-  uint64_t seed = 1;
-  int threads = 0;  // 0: all cores
-  bool progress = true;
 
   absl::Status Check() const;
 };

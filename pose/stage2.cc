@@ -37,12 +37,12 @@ nlohmann::json RunJson(const Stage2TrainingOptions& options, const std::string& 
           {"features", options.features},
           {"cache", options.cache},
           {"candidates", options.candidates},
-          {"batch", options.batch},
-          {"learning_rate", options.learning_rate},
-          {"decay_every", options.decay_every},
-          {"decay", options.decay},
-          {"patience", options.patience},
-          {"seed", options.seed}};
+          {"batch", options.schedule.batch},
+          {"learning_rate", options.schedule.learning_rate},
+          {"decay_every", options.schedule.decay_every},
+          {"decay", options.schedule.decay},
+          {"patience", options.schedule.patience},
+          {"seed", options.schedule.seed}};
 }
 
 // Every sample's k most probable azimuth bins with their probabilities, and
@@ -89,15 +89,7 @@ absl::Status Stage2TrainingOptions::Check() const {
   if (candidates < 2 || candidates > 16) {
     return absl::InvalidArgumentError("candidates must be in 2..16");
   }
-  if (epochs < 1 || epochs > 1000) return absl::InvalidArgumentError("epochs must be in 1..1000");
-  if (batch < 2 || batch > 4096) return absl::InvalidArgumentError("batch must be in 2..4096");
-  if (!(learning_rate > 0 && learning_rate < 1)) {
-    return absl::InvalidArgumentError("learning rate must be in (0, 1)");
-  }
-  if (decay_every < 1 || !(decay > 0 && decay <= 1)) {
-    return absl::InvalidArgumentError("decay: every ≥ 1 epochs, factor in (0, 1]");
-  }
-  if (patience < 1) return absl::InvalidArgumentError("patience must be ≥ 1");
+  DMASK_RETURN_IF_ERROR(schedule.Check());
   if (!(dropout >= 0 && dropout < 1))
     return absl::InvalidArgumentError("dropout must be in [0, 1)");
   return absl::OkStatus();
@@ -173,7 +165,7 @@ absl::StatusOr<Stage2Net> LoadStage2(const std::string& model_dir, int* candidat
 absl::StatusOr<PoseTrainingSummary> TrainStage2(const Stage2TrainingOptions& options) {
   DMASK_RETURN_IF_ERROR(options.Check());
   const auto start = std::chrono::steady_clock::now();
-  const int threads = options.threads > 0 ? options.threads : HardwareThreads();
+  const int threads = options.schedule.threads > 0 ? options.schedule.threads : HardwareThreads();
   torch::set_num_threads(threads);
   const std::string stage1_json = options.model + "/stage1.json";
   DMASK_ASSIGN_OR_RETURN(const nlohmann::json stage1_run, internal::ReadJsonObject(stage1_json));
@@ -244,7 +236,8 @@ absl::StatusOr<PoseTrainingSummary> TrainStage2(const Stage2TrainingOptions& opt
   const torch::Tensor example_elevation = train_candidates.elevation.repeat_interleave(k);
 
   DMASK_RETURN_IF_ERROR(MakeDirectories(options.model));
-  internal::EpochLoopOptions loop = internal::ScheduleOf(options);
+  internal::EpochLoopOptions loop;
+  loop.schedule = options.schedule;
   loop.out = options.model;
   loop.name = "stage2";
   loop.run = RunJson(options, stage1_hash);
@@ -254,36 +247,19 @@ absl::StatusOr<PoseTrainingSummary> TrainStage2(const Stage2TrainingOptions& opt
   summary.train_samples = train.size();
   summary.validation_samples = validation.size();
   try {
-    torch::manual_seed(options.seed);
+    torch::manual_seed(options.schedule.seed);
     Stage2Net net(config);
     torch::optim::Adam optimizer(net->parameters(),
-                                 torch::optim::AdamOptions(options.learning_rate));
-    std::vector<int64_t> order(static_cast<size_t>(labels.size(0)));
-    const auto train_epoch = [&](std::mt19937_64& random) -> absl::StatusOr<double> {
-      for (size_t i = 0; i < order.size(); ++i) order[i] = static_cast<int64_t>(i);
-      std::shuffle(order.begin(), order.end(), random);
-      double loss_sum = 0;
-      int64_t seen = 0;
-      for (size_t first = 0; first < order.size(); first += static_cast<size_t>(options.batch)) {
-        const size_t n = std::min(order.size() - first, static_cast<size_t>(options.batch));
-        if (n < 2) break;  // batch norm needs two samples
-        const torch::Tensor example =
-            torch::from_blob(order.data() + first, {static_cast<int64_t>(n)}, torch::kLong).clone();
-        const torch::Tensor sample = torch::floor_divide(example, k);
-        const torch::Tensor logits =
-            net->forward(train.features.index_select(0, sample), MasksOf(train, sample),
-                         bank.Gather(train_models.index_select(0, sample),
-                                     example_azimuth.index_select(0, example),
-                                     example_elevation.index_select(0, example)));
-        const torch::Tensor loss =
-            torch::binary_cross_entropy_with_logits(logits, labels.index_select(0, example));
-        optimizer.zero_grad();
-        loss.backward();
-        optimizer.step();
-        loss_sum += loss.item<double>() * static_cast<double>(n);
-        seen += static_cast<int64_t>(n);
-      }
-      return loss_sum / static_cast<double>(std::max<int64_t>(seen, 1));
+                                 torch::optim::AdamOptions(options.schedule.learning_rate));
+    // Rows are examples: sample-major, k candidates per sample.
+    const auto batch_loss = [&](const torch::Tensor& example) {
+      const torch::Tensor sample = torch::floor_divide(example, k);
+      const torch::Tensor logits =
+          net->forward(train.features.index_select(0, sample), MasksOf(train, sample),
+                       bank.Gather(train_models.index_select(0, sample),
+                                   example_azimuth.index_select(0, example),
+                                   example_elevation.index_select(0, example)));
+      return torch::binary_cross_entropy_with_logits(logits, labels.index_select(0, example));
     };
     const auto validate = [&]() -> absl::StatusOr<PoseEpoch> {
       DMASK_ASSIGN_OR_RETURN(const TwoStagePredictions predictions,
@@ -293,8 +269,8 @@ absl::StatusOr<PoseTrainingSummary> TrainStage2(const Stage2TrainingOptions& opt
                                                       predictions.elevation, validation);
       return PoseEpoch{0, scores.all.azimuth, scores.all.elevation};
     };
-    DMASK_RETURN_IF_ERROR(
-        internal::RunEpochLoop(loop, net.ptr(), optimizer, train_epoch, validate, &summary));
+    DMASK_RETURN_IF_ERROR(internal::RunEpochLoop(loop, net.ptr(), optimizer, labels.size(0),
+                                                 batch_loss, validate, &summary));
   } catch (const c10::Error& error) {
     return absl::InternalError(
         absl::StrCat("stage-2 training failed: ", error.what_without_backtrace()));

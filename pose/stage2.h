@@ -41,16 +41,8 @@ struct Stage2TrainingOptions {
   std::string cache;                // D-masks of its CAD models (dmask precompute DATASET)
   std::string model;                // the model folder, holding stage 1
   int candidates = 3;
-  int epochs = 10;
-  int batch = 20;
-  double learning_rate = 1e-3;
-  int decay_every = 3;
-  double decay = 0.1;
-  int patience = 3;
   double dropout = 0.5;
-  uint64_t seed = 1;
-  int threads = 0;  // 0: all cores
-  bool progress = true;
+  PoseSchedule schedule;
 
   absl::Status Check() const;
 };

@@ -2,9 +2,11 @@
 
 #include <torch/serialize.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <memory>
+#include <random>
 
 #include "absl/strings/str_cat.h"
 #include "midlevel/torch_file.h"
@@ -35,6 +37,19 @@ nlohmann::json EpochsJson(const std::vector<PoseEpoch>& epochs) {
                     {"validation_elevation", e.validation_elevation}});
   }
   return json;
+}
+
+absl::Status PoseSchedule::Check() const {
+  if (epochs < 1 || epochs > 1000) return absl::InvalidArgumentError("epochs must be in 1..1000");
+  if (batch < 2 || batch > 4096) return absl::InvalidArgumentError("batch must be in 2..4096");
+  if (!(learning_rate > 0 && learning_rate < 1)) {
+    return absl::InvalidArgumentError("learning rate must be in (0, 1)");
+  }
+  if (decay_every < 1 || !(decay > 0 && decay <= 1)) {
+    return absl::InvalidArgumentError("decay: every ≥ 1 epochs, factor in (0, 1]");
+  }
+  if (patience < 1) return absl::InvalidArgumentError("patience must be ≥ 1");
+  return absl::OkStatus();
 }
 
 double SeededDraw(const std::string& image, uint64_t seed, uint64_t salt) {
@@ -76,11 +91,13 @@ absl::StatusOr<nlohmann::json> ReadJsonObject(const std::string& path) {
   return json;
 }
 
-absl::Status RunEpochLoop(
-    const EpochLoopOptions& options, const std::shared_ptr<torch::nn::Module>& net,
-    torch::optim::Adam& optimizer,
-    const std::function<absl::StatusOr<double>(std::mt19937_64& random)>& train_epoch,
-    const std::function<absl::StatusOr<PoseEpoch>()>& validate, PoseTrainingSummary* summary) {
+absl::Status RunEpochLoop(const EpochLoopOptions& options,
+                          const std::shared_ptr<torch::nn::Module>& net,
+                          torch::optim::Adam& optimizer, int64_t examples,
+                          const std::function<torch::Tensor(const torch::Tensor& rows)>& batch_loss,
+                          const std::function<absl::StatusOr<PoseEpoch>()>& validate,
+                          PoseTrainingSummary* summary) {
+  const PoseSchedule& schedule = options.schedule;
   const std::string stem = absl::StrCat(options.out, "/", options.name);
   const std::string checkpoint_json = stem + ".checkpoint.json";
   const auto checkpoint = [&](int epoch, const char* what) {
@@ -105,24 +122,40 @@ absl::Status RunEpochLoop(
     summary->stopped_early = saved.value("stopped_early", false);
     summary->resumed = true;
   }
+  std::vector<int64_t> order(static_cast<size_t>(examples));
   std::unique_ptr<ProgressBar> progress;
-  if (options.progress) progress = std::make_unique<ProgressBar>(options.label, options.epochs);
+  if (schedule.progress) progress = std::make_unique<ProgressBar>(options.label, schedule.epochs);
   if (progress) progress->Advance(static_cast<int64_t>(summary->epochs.size()));
   for (int epoch = static_cast<int>(summary->epochs.size());
-       epoch < options.epochs && !summary->stopped_early; ++epoch) {
+       epoch < schedule.epochs && !summary->stopped_early; ++epoch) {
     // Per-epoch seeds: a resumed run draws what an uninterrupted one does.
-    torch::manual_seed(options.seed * 1000003 + static_cast<uint64_t>(epoch));
-    std::mt19937_64 random(options.seed * 7919 + static_cast<uint64_t>(epoch));
+    torch::manual_seed(schedule.seed * 1000003 + static_cast<uint64_t>(epoch));
+    std::mt19937_64 random(schedule.seed * 7919 + static_cast<uint64_t>(epoch));
     const double rate =
-        options.learning_rate * std::pow(options.decay, epoch / options.decay_every);
+        schedule.learning_rate * std::pow(schedule.decay, epoch / schedule.decay_every);
     for (auto& group : optimizer.param_groups()) {
       static_cast<torch::optim::AdamOptions&>(group.options()).lr(rate);
     }
     net->train();
-    DMASK_ASSIGN_OR_RETURN(const double loss, train_epoch(random));
+    for (size_t i = 0; i < order.size(); ++i) order[i] = static_cast<int64_t>(i);
+    std::shuffle(order.begin(), order.end(), random);
+    double loss_sum = 0;
+    int64_t seen = 0;
+    for (size_t first = 0; first < order.size(); first += static_cast<size_t>(schedule.batch)) {
+      const size_t n = std::min(order.size() - first, static_cast<size_t>(schedule.batch));
+      if (n < 2) break;  // batch norm needs two samples
+      const torch::Tensor rows =
+          torch::from_blob(order.data() + first, {static_cast<int64_t>(n)}, torch::kLong).clone();
+      const torch::Tensor loss = batch_loss(rows);
+      optimizer.zero_grad();
+      loss.backward();
+      optimizer.step();
+      loss_sum += loss.item<double>() * static_cast<double>(n);
+      seen += static_cast<int64_t>(n);
+    }
     net->eval();
     DMASK_ASSIGN_OR_RETURN(PoseEpoch scores, validate());
-    scores.train_loss = loss;
+    scores.train_loss = loss_sum / static_cast<double>(std::max<int64_t>(seen, 1));
     summary->epochs.push_back(scores);
     const double score = (scores.validation_azimuth + scores.validation_elevation) / 2;
     if (score > best) {
@@ -130,7 +163,7 @@ absl::Status RunEpochLoop(
       summary->best_epoch = epoch + 1;
       stale = 0;
       DMASK_RETURN_IF_ERROR(SaveTorchAtomically(net, stem + ".pt"));
-    } else if (++stale >= options.patience) {
+    } else if (++stale >= schedule.patience) {
       summary->stopped_early = true;
     }
     DMASK_RETURN_IF_ERROR(SaveTorchAtomically(net, checkpoint(epoch + 1, "weights")));

@@ -10,7 +10,6 @@
 #include <cstdint>
 #include <functional>
 #include <nlohmann/json.hpp>
-#include <random>
 #include <string>
 #include <vector>
 
@@ -43,6 +42,22 @@ nlohmann::json EpochsJson(const std::vector<PoseEpoch>& epochs);
 // stable, nested, and the same for both stages.
 double SeededDraw(const std::string& image, uint64_t seed, uint64_t salt);
 
+// The training schedule both stages share (the paper's): Adam, a step decay
+// of the learning rate, early stopping.
+struct PoseSchedule {
+  int epochs = 10;
+  int batch = 20;
+  double learning_rate = 1e-3;
+  int decay_every = 3;  // epochs per step of the learning rate
+  double decay = 0.1;   // its factor
+  int patience = 3;     // stop after this many epochs without a better validation accuracy
+  uint64_t seed = 1;
+  int threads = 0;  // 0: all cores
+  bool progress = true;
+
+  absl::Status Check() const;
+};
+
 namespace internal {
 
 // Rows of `images` held out for validation (a seeded `validation` share) and
@@ -56,39 +71,21 @@ struct EpochLoopOptions {
   std::string name;    // "stage1": the files' stem
   nlohmann::json run;  // what a checkpoint must match to be resumed
   std::string label;   // of the progress bar
-  int epochs = 10;
-  double learning_rate = 1e-3;
-  int decay_every = 3;
-  double decay = 0.1;
-  int patience = 3;
-  uint64_t seed = 1;
-  bool progress = true;
+  PoseSchedule schedule;
 };
 
-// The schedule fields of a stage's training options.
-template <typename TrainingOptions>
-EpochLoopOptions ScheduleOf(const TrainingOptions& options) {
-  EpochLoopOptions loop;
-  loop.epochs = options.epochs;
-  loop.learning_rate = options.learning_rate;
-  loop.decay_every = options.decay_every;
-  loop.decay = options.decay;
-  loop.patience = options.patience;
-  loop.seed = options.seed;
-  loop.progress = options.progress;
-  return loop;
-}
-
-// Runs the epochs not yet in a checkpoint. `train_epoch` runs one epoch's
-// batches (torch's seed already set for the epoch; `random` shuffles) and
-// returns the mean loss; `validate` returns the validation azimuth and
-// elevation accuracies, whose mean picks the epoch kept. Fills `summary`'s
-// epochs, best_epoch, resumed and stopped_early.
-absl::Status RunEpochLoop(
-    const EpochLoopOptions& options, const std::shared_ptr<torch::nn::Module>& net,
-    torch::optim::Adam& optimizer,
-    const std::function<absl::StatusOr<double>(std::mt19937_64& random)>& train_epoch,
-    const std::function<absl::StatusOr<PoseEpoch>()>& validate, PoseTrainingSummary* summary);
+// Runs the epochs not yet in a checkpoint. Each epoch shuffles the
+// `examples` rows (by a per-epoch seed, torch's seed set for the epoch too)
+// into batches of schedule.batch and steps the optimizer on
+// `batch_loss(rows)`, a scalar; `validate` then returns the validation
+// azimuth and elevation accuracies, whose mean picks the epoch kept. Fills
+// `summary`'s epochs, best_epoch, resumed and stopped_early.
+absl::Status RunEpochLoop(const EpochLoopOptions& options,
+                          const std::shared_ptr<torch::nn::Module>& net,
+                          torch::optim::Adam& optimizer, int64_t examples,
+                          const std::function<torch::Tensor(const torch::Tensor& rows)>& batch_loss,
+                          const std::function<absl::StatusOr<PoseEpoch>()>& validate,
+                          PoseTrainingSummary* summary);
 
 // Writes OUT/NAME.json: `model` (the run and what serving needs) with the
 // curves and counts of `summary`.

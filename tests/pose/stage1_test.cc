@@ -60,10 +60,10 @@ Stage1TrainingOptions Options(const TempDir& dir, const std::string& out, int ep
   options.dataset = dir / "data";
   options.features = dir / "data.features";
   options.out = dir / out;
-  options.epochs = epochs;
-  options.patience = 10;
-  options.threads = 1;
-  options.progress = false;
+  options.schedule.epochs = epochs;
+  options.schedule.patience = 10;
+  options.schedule.threads = 1;
+  options.schedule.progress = false;
   return options;
 }
 
@@ -72,7 +72,7 @@ TEST(Stage1Test, LearnsThePoseFromTheFeaturesDeterministically) {
   ASSERT_TRUE(MakeDirectories(dir / "data").ok());
   WritePoseDataset(dir, 400);
   Stage1TrainingOptions options = Options(dir, "a", 6);
-  options.learning_rate = 0.003;
+  options.schedule.learning_rate = 0.003;
   auto first = TrainStage1(options);
   ASSERT_TRUE(first.ok()) << first.status();
   EXPECT_GT(first->validation_samples, 20);
@@ -124,7 +124,7 @@ TEST(Stage1Test, AnInterruptedRunResumesToTheSameModel) {
             ReadFile(dir / "resumed/stage1.pt").value());
   // Other options in the same folder are refused, naming it.
   Stage1TrainingOptions other = Options(dir, "resumed", 4);
-  other.learning_rate = 0.01;
+  other.schedule.learning_rate = 0.01;
   auto refused = TrainStage1(other);
   ASSERT_FALSE(refused.ok());
   EXPECT_NE(refused.status().message().find("other options"), std::string::npos);
@@ -156,7 +156,7 @@ TEST(Stage1Test, RgbInputLearnsFromTheImagesThemselves) {
   options.features.clear();
   options.net.input = "rgb";
   options.net.input_channels = 3;
-  options.learning_rate = 0.003;
+  options.schedule.learning_rate = 0.003;
   auto trained = TrainStage1(options);
   ASSERT_TRUE(trained.ok()) << trained.status();
   EXPECT_GT(trained->epochs[static_cast<size_t>(trained->best_epoch - 1)].validation_azimuth, 0.8);

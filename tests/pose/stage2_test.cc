@@ -98,10 +98,10 @@ Stage1TrainingOptions Stage1Options(const TempDir& dir) {
   options.dataset = dir / "data";
   options.features = dir / "data.features";
   options.out = dir / "model";
-  options.epochs = 4;
-  options.learning_rate = 0.003;
-  options.threads = 1;
-  options.progress = false;
+  options.schedule.epochs = 4;
+  options.schedule.learning_rate = 0.003;
+  options.schedule.threads = 1;
+  options.schedule.progress = false;
   return options;
 }
 
@@ -111,10 +111,10 @@ Stage2TrainingOptions Stage2Options(const TempDir& dir, int epochs) {
   options.features = dir / "data.features";
   options.cache = dir / "data.dmask";
   options.model = dir / "model";
-  options.epochs = epochs;
-  options.learning_rate = 0.003;
-  options.threads = 1;
-  options.progress = false;
+  options.schedule.epochs = epochs;
+  options.schedule.learning_rate = 0.003;
+  options.schedule.threads = 1;
+  options.schedule.progress = false;
   return options;
 }
 
@@ -178,7 +178,7 @@ TEST(Stage2Test, ResumesAndRefusesAStaleStageOne) {
   // Stage 1 trained again (another seed): the old stage 2 is refused.
   ASSERT_EQ(std::system(("rm " + dir / "model/stage1.*").c_str()), 0);
   Stage1TrainingOptions other = Stage1Options(dir);
-  other.seed = 2;
+  other.schedule.seed = 2;
   ASSERT_TRUE(TrainStage1(other).ok());
   auto stale = LoadStage2(dir / "model", &candidates);
   ASSERT_FALSE(stale.ok());

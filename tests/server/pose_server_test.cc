@@ -43,18 +43,18 @@ class PoseServerTest : public ::testing::Test {
     stage1.dataset = *dir_ / "data";
     stage1.features = *dir_ / "data.features";
     stage1.out = *dir_ / "model";
-    stage1.epochs = 1;
-    stage1.threads = 1;
-    stage1.progress = false;
+    stage1.schedule.epochs = 1;
+    stage1.schedule.threads = 1;
+    stage1.schedule.progress = false;
     ASSERT_TRUE(TrainStage1(stage1).ok());
     Stage2TrainingOptions stage2;
     stage2.dataset = stage1.dataset;
     stage2.features = stage1.features;
     stage2.cache = *dir_ / "bars.dmask";
     stage2.model = stage1.out;
-    stage2.epochs = 1;
-    stage2.threads = 1;
-    stage2.progress = false;
+    stage2.schedule.epochs = 1;
+    stage2.schedule.threads = 1;
+    stage2.schedule.progress = false;
     auto trained = TrainStage2(stage2);
     ASSERT_TRUE(trained.ok()) << trained.status();
   }
