@@ -34,13 +34,11 @@ absl::StatusOr<FeatureComputeSummary> ComputeFeatures(const std::string& dataset
   FeatureFileHeader header;
   for (const EncoderSpec& spec : options.encoders) {
     DMASK_ASSIGN_OR_RETURN(auto extractor, FeatureExtractor::Create(spec));
-    DMASK_ASSIGN_OR_RETURN(const std::string bytes, ReadFile(spec.path));
-    Hasher128 hasher;
-    hasher.Update(bytes);
+    DMASK_ASSIGN_OR_RETURN(const Hash128 hash, HashFile(spec.path));
     header.tasks.push_back(spec.task);
     header.encoders.push_back({{"task", spec.task},
                                {"path", spec.path},
-                               {"hash", hasher.Finish().ToHex()},
+                               {"hash", hash.ToHex()},
                                {"input_size", extractor->spec().input_size}});
     extractors.push_back(std::move(extractor));
   }

@@ -75,10 +75,8 @@ absl::StatusOr<std::unique_ptr<PoseEstimator>> PoseEstimator::Load(const std::st
     spec.path =
         path.is_absolute() ? path.string() : (std::filesystem::path(model_dir) / path).string();
     spec.input_size = entry.value("input_size", 0);
-    DMASK_ASSIGN_OR_RETURN(const std::string bytes, ReadFile(spec.path));
-    Hasher128 hasher;
-    hasher.Update(bytes);
-    if (hasher.Finish().ToHex() != entry.value("hash", "")) {
+    DMASK_ASSIGN_OR_RETURN(const Hash128 hash, HashFile(spec.path));
+    if (hash.ToHex() != entry.value("hash", "")) {
       return absl::FailedPreconditionError(
           absl::StrCat("encoder '", spec.task, "' (", spec.path,
                        ") is not the file stage 1 was trained on (", json_path, ")"));

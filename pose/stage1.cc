@@ -31,20 +31,16 @@ nlohmann::json NetJson(const PoseNetConfig& net) {
 // What a checkpoint must agree with to be resumed (not epochs, threads or
 // progress: more epochs continue a run).
 nlohmann::json RunJson(const Stage1TrainingOptions& options) {
-  return {{"kind", "dmask-pose-stage1"},
-          {"version", kVersion},
-          {"net", NetJson(options.net)},
-          {"dataset", options.dataset},
-          {"annotations", options.annotations},
-          {"features", options.features},
-          {"batch", options.schedule.batch},
-          {"learning_rate", options.schedule.learning_rate},
-          {"decay_every", options.schedule.decay_every},
-          {"decay", options.schedule.decay},
-          {"patience", options.schedule.patience},
-          {"validation", options.validation},
-          {"fraction", options.fraction},
-          {"seed", options.schedule.seed}};
+  nlohmann::json run = ScheduleJson(options.schedule);
+  run.update(nlohmann::json{{"kind", "dmask-pose-stage1"},
+                            {"version", kVersion},
+                            {"net", NetJson(options.net)},
+                            {"dataset", options.dataset},
+                            {"annotations", options.annotations},
+                            {"features", options.features},
+                            {"validation", options.validation},
+                            {"fraction", options.fraction}});
+  return run;
 }
 
 }  // namespace

@@ -19,30 +19,19 @@ namespace {
 
 constexpr int kVersion = 1;
 
-absl::StatusOr<std::string> FileHash(const std::string& path) {
-  DMASK_ASSIGN_OR_RETURN(const std::string bytes, ReadFile(path));
-  Hasher128 hasher;
-  hasher.Update(bytes);
-  return hasher.Finish().ToHex();
-}
-
 nlohmann::json RunJson(const Stage2TrainingOptions& options, const std::string& stage1_hash) {
-  return {{"kind", "dmask-pose-stage2"},
-          {"version", kVersion},
-          {"variant", options.variant},
-          {"dropout", options.dropout},
-          {"stage1", stage1_hash},
-          {"dataset", options.dataset},
-          {"annotations", options.annotations},
-          {"features", options.features},
-          {"cache", options.cache},
-          {"candidates", options.candidates},
-          {"batch", options.schedule.batch},
-          {"learning_rate", options.schedule.learning_rate},
-          {"decay_every", options.schedule.decay_every},
-          {"decay", options.schedule.decay},
-          {"patience", options.schedule.patience},
-          {"seed", options.schedule.seed}};
+  nlohmann::json run = ScheduleJson(options.schedule);
+  run.update(nlohmann::json{{"kind", "dmask-pose-stage2"},
+                            {"version", kVersion},
+                            {"variant", options.variant},
+                            {"dropout", options.dropout},
+                            {"stage1", stage1_hash},
+                            {"dataset", options.dataset},
+                            {"annotations", options.annotations},
+                            {"features", options.features},
+                            {"cache", options.cache},
+                            {"candidates", options.candidates}});
+  return run;
 }
 
 // Every sample's k most probable azimuth bins with their probabilities, and
@@ -142,7 +131,8 @@ absl::StatusOr<Stage2Net> LoadStage2(const std::string& model_dir, int* candidat
     return absl::InvalidArgumentError(
         absl::StrCat(json_path, " is not a stage-2 model of this dmask (kind, version)"));
   }
-  DMASK_ASSIGN_OR_RETURN(const std::string stage1_hash, FileHash(model_dir + "/stage1.pt"));
+  DMASK_ASSIGN_OR_RETURN(const Hash128 stage1_file, HashFile(model_dir + "/stage1.pt"));
+  const std::string stage1_hash = stage1_file.ToHex();
   if (json.value("stage1", "") != stage1_hash) {
     return absl::FailedPreconditionError(
         absl::StrCat(json_path, " was trained on another stage 1 than ", model_dir,
@@ -171,7 +161,8 @@ absl::StatusOr<PoseTrainingSummary> TrainStage2(const Stage2TrainingOptions& opt
   DMASK_ASSIGN_OR_RETURN(const nlohmann::json stage1_run, internal::ReadJsonObject(stage1_json));
   PoseNetConfig config;
   DMASK_ASSIGN_OR_RETURN(Stage1Net stage1, LoadStage1(options.model, &config));
-  DMASK_ASSIGN_OR_RETURN(const std::string stage1_hash, FileHash(options.model + "/stage1.pt"));
+  DMASK_ASSIGN_OR_RETURN(const Hash128 stage1_file, HashFile(options.model + "/stage1.pt"));
+  const std::string stage1_hash = stage1_file.ToHex();
   if (config.input != "features") {
     return absl::InvalidArgumentError(absl::StrCat(
         stage1_json, ": stage 2 compares mid-level features; this stage 1 reads ", config.input));

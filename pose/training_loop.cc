@@ -52,6 +52,15 @@ absl::Status PoseSchedule::Check() const {
   return absl::OkStatus();
 }
 
+nlohmann::json ScheduleJson(const PoseSchedule& schedule) {
+  return {{"batch", schedule.batch},
+          {"learning_rate", schedule.learning_rate},
+          {"decay_every", schedule.decay_every},
+          {"decay", schedule.decay},
+          {"patience", schedule.patience},
+          {"seed", schedule.seed}};
+}
+
 double SeededDraw(const std::string& image, uint64_t seed, uint64_t salt) {
   const uint64_t hash = Checksum64(image.data(), image.size()) ^ (seed * 0x9E3779B97F4A7C15ull) ^
                         (salt * 0xC2B2AE3D27D4EB4Full);

@@ -58,6 +58,10 @@ struct PoseSchedule {
   absl::Status Check() const;
 };
 
+// The schedule as a run's JSON names it (not epochs, threads or progress: a
+// run with more epochs continues a checkpoint).
+nlohmann::json ScheduleJson(const PoseSchedule& schedule);
+
 namespace internal {
 
 // Rows of `images` held out for validation (a seeded `validation` share) and

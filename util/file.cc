@@ -77,6 +77,14 @@ absl::StatusOr<std::string> ReadFile(const std::string& path, size_t max_bytes) 
   return contents;
 }
 
+absl::StatusOr<Hash128> HashFile(const std::string& path) {
+  absl::StatusOr<std::string> bytes = ReadFile(path);
+  if (!bytes.ok()) return bytes.status();
+  Hasher128 hasher;
+  hasher.Update(*bytes);
+  return hasher.Finish();
+}
+
 bool FileExists(const std::string& path) {
   struct stat info {};
   return ::stat(path.c_str(), &info) == 0;

@@ -8,12 +8,16 @@
 #include <string_view>
 
 #include "absl/status/statusor.h"
+#include "util/hash.h"
 
 namespace dmask {
 
 // Reads a whole regular file. Fails (naming the path) when it is missing,
 // not a regular file, unreadable, or larger than `max_bytes`.
 absl::StatusOr<std::string> ReadFile(const std::string& path, size_t max_bytes = size_t{1} << 32);
+
+// The XXH3-128 content hash of a whole file (util/hash.h), as ReadFile reads it.
+absl::StatusOr<Hash128> HashFile(const std::string& path);
 
 // Writes a file so that readers see either the old contents or the complete
 // new ones: data goes to a temporary file beside the target, which Commit()
