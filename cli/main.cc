@@ -651,6 +651,8 @@ absl::Status RunEval(const Args& args) {
   options.model = args.Get("model", DMASK_MODELS_DIR "/pose");
   options.cache = args.Get("cache", "");
   options.cad = args.Get("cad", options.cad);
+  options.refine = args.Has("refine");
+  if (options.refine && options.cache.empty()) return UsageError("--refine needs --cache FILE");
   DMASK_ASSIGN_OR_RETURN(options.threads, args.GetInt("jobs", 0, 0, 1024));
   if (absl::Status status = options.Check(); !status.ok()) return UsageError(status.message());
   DMASK_ASSIGN_OR_RETURN(const PoseEvaluation evaluation, EvaluatePose(options));
@@ -1226,15 +1228,19 @@ const std::map<std::string, Command>& Commands() {
         "the means over categories, as Markdown (or JSON), one section per method: stage1;\n"
         "with --cache (the D-masks of the dataset's CAD models) also retrieval (the view of\n"
         "the best-matching D-mask) and, when DIR holds a stage 2, two_stage (default rule),\n"
-        "two_stage_accepted and two_stage_soft.\n"
+        "two_stage_accepted and two_stage_soft. Every section also gives continuous errors\n"
+        "(median azimuth and rotation error, share under 30°; bins answer their centres).\n"
         "  --annotations FILE   a split file instead of DIR/pix3d.json (the test split)\n"
         "  --model DIR          the model folder (default: the shipped models/pose)\n"
         "  --cad C              the CAD model stage 2 sees: retrieved (default: the index's\n"
         "                       best model of the sample's category for its mask) or annotated\n"
         "  --confusion DIR      confusion matrices as pictures: DIR/SECTION_azimuth.png, ...\n"
+        "  --refine             add two_stage_refined: two_stage's answer refined by render\n"
+        "                       and compare with the CAD model's mesh (its source, as the\n"
+        "                       cache names it, must be readable)\n"
         "  --jobs N             threads (default: all cores)\n",
         {"dataset", "annotations", "features", "model", "cache", "cad", "confusion", "jobs"},
-        {"json"},
+        {"json", "refine"},
         RunEval}},
       {"train-midlevel",
        {"dmask train-midlevel --task T --dataset DIR --out PATH [--epochs N]",

@@ -1,10 +1,15 @@
 #include "pose/evaluate.h"
 
+#include <algorithm>
+#include <chrono>
 #include <memory>
+#include <numeric>
+#include <optional>
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "cache/cache.h"
+#include "cache/model_meshes.h"
 #include "index/mask_index.h"
 #include "index/query_mask.h"
 #include "pose/stage2.h"
@@ -27,15 +32,131 @@ std::vector<std::vector<int64_t>> Confusion(const torch::Tensor& truth, const to
   return counts;
 }
 
+double Median(std::vector<double> values) {
+  if (values.empty()) return 0;
+  const size_t middle = values.size() / 2;
+  std::nth_element(values.begin(), values.begin() + static_cast<ptrdiff_t>(middle), values.end());
+  if (values.size() % 2 == 1) return values[middle];
+  const double upper = values[middle];
+  return 0.5 * (upper +
+                *std::max_element(values.begin(), values.begin() + static_cast<ptrdiff_t>(middle)));
+}
+
+ContinuousAccuracy Continuous(const std::vector<double>& azimuth_errors,
+                              const std::vector<double>& rotation_errors) {
+  ContinuousAccuracy accuracy;
+  accuracy.samples = static_cast<int64_t>(rotation_errors.size());
+  accuracy.median_azimuth_error = Median(azimuth_errors);
+  accuracy.median_rotation_error = Median(rotation_errors);
+  const auto within = std::count_if(rotation_errors.begin(), rotation_errors.end(),
+                                    [](double error) { return error < 30.0; });
+  accuracy.accuracy_30 =
+      rotation_errors.empty() ? 0 : static_cast<double>(within) / rotation_errors.size();
+  return accuracy;
+}
+
+ContinuousReport ScoreContinuous(const std::vector<ViewAngles>& answers,
+                                 const PoseSamples& samples) {
+  std::map<std::string, std::pair<std::vector<double>, std::vector<double>>> by_category;
+  std::vector<double> azimuth_errors, rotation_errors;
+  for (size_t i = 0; i < answers.size(); ++i) {
+    const double azimuth =
+        AzimuthErrorDegrees(answers[i].azimuth_deg, samples.angles[i].azimuth_deg);
+    const double rotation = RotationErrorDegrees(answers[i], samples.angles[i]);
+    auto& [category_azimuth, category_rotation] = by_category[samples.categories[i]];
+    category_azimuth.push_back(azimuth);
+    category_rotation.push_back(rotation);
+    azimuth_errors.push_back(azimuth);
+    rotation_errors.push_back(rotation);
+  }
+  ContinuousReport report;
+  report.all = Continuous(azimuth_errors, rotation_errors);
+  for (const auto& [category, errors] : by_category) {
+    report.per_category[category] = Continuous(errors.first, errors.second);
+  }
+  return report;
+}
+
+// A section for answers in bins; `angles` are their continuous answers
+// (default: the bins' centres with no in-plane turn).
 PoseEvalSection Section(const std::string& name, const torch::Tensor& azimuth,
-                        const torch::Tensor& elevation, const PoseSamples& samples) {
+                        const torch::Tensor& elevation, const PoseSamples& samples,
+                        std::vector<ViewAngles> angles = {}) {
   PoseEvalSection section;
   section.name = name;
   section.top1 = ScorePoseBins(azimuth, elevation, samples);
   section.azimuth_confusion = Confusion(samples.azimuth, azimuth, samples.grid.azimuth_bins);
   section.elevation_confusion =
       Confusion(samples.elevation, elevation, samples.grid.elevation_bins);
+  if (angles.empty()) {
+    const torch::Tensor a = azimuth.reshape({-1}).contiguous(),
+                        e = elevation.reshape({-1}).contiguous();
+    for (int64_t i = 0; i < a.size(0); ++i) {
+      angles.push_back({samples.grid.AzimuthCenter(static_cast<int>(a.data_ptr<int64_t>()[i])),
+                        samples.grid.ElevationCenter(static_cast<int>(e.data_ptr<int64_t>()[i])),
+                        0.0});
+    }
+  }
+  section.continuous = ScoreContinuous(angles, samples);
   return section;
+}
+
+// two_stage's answers refined against the meshes of `models` (cache ids).
+absl::StatusOr<PoseEvalSection> RefinedSection(const PoseEvalOptions& options,
+                                               const CacheReader& cache,
+                                               const std::vector<std::string>& models,
+                                               const torch::Tensor& azimuth,
+                                               const torch::Tensor& elevation,
+                                               const PoseSamples& samples, int threads,
+                                               PoseEvaluation* evaluation) {
+  DMASK_RETURN_IF_ERROR(options.refine_options.Check());
+  ModelMeshes meshes(64);
+  std::vector<std::unique_ptr<PoseRefiner>> refiners;
+  for (int t = 0; t < threads; ++t) {
+    refiners.push_back(std::make_unique<PoseRefiner>(options.refine_options));
+  }
+  QueryMaskOptions query;
+  query.mask_size = options.refine_options.mask_size;
+  std::vector<ViewAngles> angles(static_cast<size_t>(samples.size()));
+  std::vector<absl::Status> errors(angles.size());
+  std::vector<int> renders(angles.size(), 0);
+  const torch::Tensor a = azimuth.contiguous(), e = elevation.contiguous();
+  const auto start = std::chrono::steady_clock::now();
+  ParallelFor(samples.size(), threads, [&](int64_t i, int worker) {
+    const size_t s = static_cast<size_t>(i);
+    const absl::Status status = [&]() -> absl::Status {
+      const std::optional<int64_t> record = cache.Find(models[s]);
+      if (!record) return absl::NotFoundError(absl::StrCat("no CAD model '", models[s], "'"));
+      DMASK_ASSIGN_OR_RETURN(const auto mesh, meshes.Get(cache.model(*record)));
+      DMASK_ASSIGN_OR_RETURN(const std::vector<uint8_t> mask,
+                             ReadAndNormalizeMask(samples.mask_paths[s], query));
+      const RefinedPose refined = refiners[static_cast<size_t>(worker)]->Refine(
+          *mesh, mask.data(),
+          samples.grid.AzimuthCenter(static_cast<int>(a.data_ptr<int64_t>()[i])),
+          samples.grid.ElevationCenter(static_cast<int>(e.data_ptr<int64_t>()[i])));
+      angles[s] = refined.angles;
+      renders[s] = refined.renders;
+      return absl::OkStatus();
+    }();
+    if (!status.ok()) {
+      errors[s] =
+          absl::Status(status.code(), absl::StrCat(samples.images[s], ": ", status.message()));
+    }
+  });
+  for (const absl::Status& error : errors) DMASK_RETURN_IF_ERROR(error);
+  const double seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  evaluation->refine_seconds = seconds * threads / static_cast<double>(samples.size());
+  evaluation->refine_renders =
+      std::accumulate(renders.begin(), renders.end(), 0.0) / static_cast<double>(samples.size());
+  torch::Tensor refined_azimuth = torch::empty({samples.size()}, torch::kLong);
+  torch::Tensor refined_elevation = torch::empty({samples.size()}, torch::kLong);
+  for (size_t s = 0; s < angles.size(); ++s) {
+    refined_azimuth[static_cast<int64_t>(s)] = samples.grid.AzimuthBin(angles[s].azimuth_deg);
+    refined_elevation[static_cast<int64_t>(s)] = samples.grid.ElevationBin(angles[s].elevation_deg);
+  }
+  return Section("two_stage_refined", refined_azimuth, refined_elevation, samples,
+                 std::move(angles));
 }
 
 struct Retrieved {
@@ -88,6 +209,13 @@ absl::StatusOr<Retrieved> RetrieveAll(const CacheReader& cache, const PoseSample
   });
   for (const absl::Status& error : errors) DMASK_RETURN_IF_ERROR(error);
   return out;
+}
+
+nlohmann::json ContinuousJson(const ContinuousAccuracy& accuracy) {
+  return {{"samples", accuracy.samples},
+          {"median_azimuth_error", accuracy.median_azimuth_error},
+          {"median_rotation_error", accuracy.median_rotation_error},
+          {"accuracy_30", accuracy.accuracy_30}};
 }
 
 nlohmann::json ConfusionJson(const std::vector<std::vector<int64_t>>& counts) {
@@ -176,6 +304,13 @@ absl::StatusOr<PoseEvaluation> EvaluatePose(const PoseEvalOptions& options) {
        Section("two_stage_accepted", chosen.Choose(CandidateRule::kAccepted), chosen.elevation,
                samples),
        Section("two_stage_soft", chosen.Choose(CandidateRule::kSoft), chosen.elevation, samples)});
+  if (options.refine) {
+    DMASK_ASSIGN_OR_RETURN(
+        PoseEvalSection refined,
+        RefinedSection(options, *cache, models, chosen.Choose(kDefaultCandidateRule),
+                       chosen.elevation, samples, threads, &evaluation));
+    evaluation.sections.insert(evaluation.sections.begin() + 2, std::move(refined));
+  }
   return evaluation;
 }
 
@@ -188,11 +323,20 @@ nlohmann::json PoseEvaluationToJson(const PoseEvaluation& evaluation) {
     json["two_stage_rule"] = evaluation.default_rule;
   }
   if (evaluation.cad_agreement >= 0) json["retrieved_cad_agreement"] = evaluation.cad_agreement;
+  if (evaluation.refine_renders > 0) {
+    json["refine"] = {{"seconds_per_sample", evaluation.refine_seconds},
+                      {"renders_per_sample", evaluation.refine_renders}};
+  }
   for (const PoseEvalSection& section : evaluation.sections) {
     nlohmann::json entry = PoseAccuracyToJson(section.top1);
     if (section.has_top2) entry["top2"] = PoseAccuracyToJson(section.top2);
     entry["azimuth_confusion"] = ConfusionJson(section.azimuth_confusion);
     entry["elevation_confusion"] = ConfusionJson(section.elevation_confusion);
+    nlohmann::json continuous = ContinuousJson(section.continuous.all);
+    for (const auto& [category, accuracy] : section.continuous.per_category) {
+      continuous["per_category"][category] = ContinuousJson(accuracy);
+    }
+    entry["continuous"] = continuous;
     json[section.name] = entry;
   }
   return json;
@@ -206,8 +350,13 @@ std::string PoseEvaluationToMarkdown(const PoseEvaluation& evaluation) {
                           section.name, grid.azimuth_bins, grid.AzimuthOverlap(),
                           grid.elevation_bins);
     absl::StrAppend(&text, "| category | samples | azimuth | elevation |",
-                    section.has_top2 ? " azimuth top-2 |" : "", "\n|---|---|---|---|",
-                    section.has_top2 ? "---|" : "", "\n");
+                    section.has_top2 ? " azimuth top-2 |" : "",
+                    " median azimuth error | median rotation error | rotation < 30° |",
+                    "\n|---|---|---|---|", section.has_top2 ? "---|" : "", "---|---|---|\n");
+    auto append_continuous = [&text](const ContinuousAccuracy& accuracy) {
+      absl::StrAppendFormat(&text, " %.1f° | %.1f° | %.2f |\n", accuracy.median_azimuth_error,
+                            accuracy.median_rotation_error, 100 * accuracy.accuracy_30);
+    };
     for (const auto& [category, accuracy] : section.top1.per_category) {
       absl::StrAppendFormat(&text, "| %s | %d | %.2f | %.2f |", category, accuracy.samples,
                             100 * accuracy.azimuth, 100 * accuracy.elevation);
@@ -215,16 +364,24 @@ std::string PoseEvaluationToMarkdown(const PoseEvaluation& evaluation) {
         absl::StrAppendFormat(&text, " %.2f |",
                               100 * section.top2.per_category.at(category).azimuth);
       }
-      text += "\n";
+      append_continuous(section.continuous.per_category.at(category));
     }
     absl::StrAppendFormat(&text, "| **mean** | %d | %.2f | %.2f |", section.top1.all.samples,
                           100 * section.top1.mean_azimuth, 100 * section.top1.mean_elevation);
     if (section.has_top2) absl::StrAppendFormat(&text, " %.2f |", 100 * section.top2.mean_azimuth);
-    text += "\n\n";
+    append_continuous(section.continuous.all);
+    text += "\n";
   }
   if (!evaluation.cad.empty()) {
     absl::StrAppend(&text, "two_stage: the ", evaluation.default_rule, " rule; stage 2 saw the ",
                     evaluation.cad, " CAD model.\n");
+  }
+  absl::StrAppend(&text,
+                  "Continuous errors are medians (and the share under 30°) over the samples; the "
+                  "mean row's over all samples.\n");
+  if (evaluation.refine_renders > 0) {
+    absl::StrAppendFormat(&text, "Refinement: %.0f silhouettes, %.1f ms per sample.\n",
+                          evaluation.refine_renders, 1000 * evaluation.refine_seconds);
   }
   if (evaluation.cad_agreement >= 0) {
     absl::StrAppendFormat(&text, "The retrieved CAD model is the annotated one for %.1f %%.\n",

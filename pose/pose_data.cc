@@ -26,6 +26,7 @@ PoseSamples PoseSamples::Select(const std::vector<int64_t>& rows) const {
   for (const int64_t row : rows) {
     const size_t r = static_cast<size_t>(row);
     out.accepted_azimuth.push_back(accepted_azimuth[r]);
+    out.angles.push_back(angles[r]);
     out.images.push_back(images[r]);
     out.categories.push_back(categories[r]);
     out.models.push_back(models[r]);
@@ -51,6 +52,7 @@ PoseSamples Labelled(const std::vector<Pix3dSample>& samples, const GridSpec& gr
     azimuth[i] = labels.azimuth_bin;
     elevation[i] = labels.elevation_bin;
     out.accepted_azimuth.push_back(labels.accepted_azimuth_bins);
+    out.angles.push_back(sample.angles);
     out.images.push_back(sample.image);
     out.categories.push_back(sample.category);
     out.models.push_back(sample.model);

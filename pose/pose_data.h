@@ -20,6 +20,7 @@ struct PoseSamples {
   torch::Tensor azimuth;                           // N long: the plain bins (training labels)
   torch::Tensor elevation;                         // N long
   std::vector<std::vector<int>> accepted_azimuth;  // per sample: bins correct at evaluation
+  std::vector<ViewAngles> angles;                  // per sample: the true continuous view
   std::vector<std::string> images, categories;
   std::vector<std::string> models;  // the annotated CAD models, as pix3d.json names them
   GridSpec grid;

@@ -130,17 +130,19 @@ void DMaskRenderer::Prepare(const TriangleMesh& mesh) {
 }
 
 void DMaskRenderer::RenderView(const RayCaster& caster, const TriangleMesh& mesh,
-                               double azimuth_deg, double elevation_deg, uint8_t* packed) {
+                               double azimuth_deg, double elevation_deg, uint8_t* packed,
+                               double inplane_deg) {
   Prepare(mesh);
-  RenderPrepared(caster, azimuth_deg, elevation_deg, packed);
+  RenderPrepared(caster, azimuth_deg, elevation_deg, packed, inplane_deg);
 }
 
 void DMaskRenderer::RenderPrepared(const RayCaster& caster, double azimuth_deg,
-                                   double elevation_deg, uint8_t* packed) {
+                                   double elevation_deg, uint8_t* packed, double inplane_deg) {
   const int size = options_.mask_size;
   std::memset(packed, 0, options_.mask_bytes());
   ++counters_.views;
-  const CameraFrame camera = CameraFrame::Spec(azimuth_deg, elevation_deg, options_.distance);
+  const CameraFrame camera =
+      CameraFrame::Spec(azimuth_deg, elevation_deg, options_.distance, inplane_deg);
   for (int axis = 0; axis < 3; ++axis) {
     origin_[axis] = static_cast<float>(camera.position[axis]);
     forward_[axis] = static_cast<float>(camera.forward[axis]);

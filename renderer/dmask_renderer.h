@@ -47,17 +47,18 @@ class DMaskRenderer {
   const DMaskOptions& options() const { return options_; }
 
   // Renders the view at (azimuth, elevation) degrees into `packed`
-  // (options().mask_bytes() bytes). `mesh` is the normalized mesh `caster`
-  // was built from.
+  // (options().mask_bytes() bytes), the camera turned by `inplane_deg` about
+  // its axis (CameraFrame::Spec; the grid's views have none). `mesh` is the
+  // normalized mesh `caster` was built from.
   void RenderView(const RayCaster& caster, const TriangleMesh& mesh, double azimuth_deg,
-                  double elevation_deg, uint8_t* packed);
+                  double elevation_deg, uint8_t* packed, double inplane_deg = 0.0);
 
   // The same in two steps, for many views of one mesh: Prepare() copies its
   // vertices into structure-of-arrays form (so that the per-view crop, a
   // projection of every vertex, vectorizes); RenderPrepared() renders a view.
   void Prepare(const TriangleMesh& mesh);
   void RenderPrepared(const RayCaster& caster, double azimuth_deg, double elevation_deg,
-                      uint8_t* packed);
+                      uint8_t* packed, double inplane_deg = 0.0);
 
   // Every view of the grid, view index = GridSpec::ViewIndex, into `packed`
   // (options().grid_bytes() bytes).

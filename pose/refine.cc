@@ -1,0 +1,137 @@
+#include "pose/refine.h"
+
+#include <Eigen/Geometry>
+#include <algorithm>
+#include <cmath>
+
+#include "absl/strings/str_cat.h"
+
+namespace dmask {
+namespace {
+
+constexpr double kLowestElevation = -20, kHighestElevation = 89;
+
+DMaskOptions RendererOptions(const RefineOptions& options) {
+  DMaskOptions render;
+  render.mask_size = options.mask_size;
+  render.distance = options.distance;
+  return render;
+}
+
+double WrapAzimuth(double degrees) {
+  const double wrapped = std::fmod(degrees, 360.0);
+  return wrapped < 0 ? wrapped + 360.0 : wrapped;
+}
+
+}  // namespace
+
+absl::Status RefineOptions::Check() const {
+  if (mask_size < 8 || mask_size > 1024 || mask_size % 8 != 0) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("refine mask_size must be a multiple of 8 in [8, 1024], not ", mask_size));
+  }
+  for (const auto& [value, name] : {std::pair{azimuth_step, "azimuth_step"},
+                                    {elevation_step, "elevation_step"},
+                                    {inplane_step, "inplane_step"},
+                                    {final_step, "final_step"}}) {
+    if (!(value > 0)) {
+      return absl::InvalidArgumentError(absl::StrCat("refine ", name, " must be > 0"));
+    }
+  }
+  if (!(azimuth_window >= 0) || !(elevation_window >= 0) || !(inplane_window >= 0)) {
+    return absl::InvalidArgumentError("refine windows must be >= 0");
+  }
+  if (max_renders < 1) return absl::InvalidArgumentError("refine max_renders must be >= 1");
+  if (!(distance > 1)) return absl::InvalidArgumentError("refine distance must be > 1");
+  return absl::OkStatus();
+}
+
+PoseRefiner::PoseRefiner(const RefineOptions& options)
+    : options_(options),
+      renderer_(RendererOptions(options)),
+      rendered_(RendererOptions(options).mask_bytes()) {}
+
+double PoseRefiner::Overlap(const ModelMesh& model, const uint8_t* query,
+                            const ViewAngles& angles) {
+  ++renders_;
+  renderer_.RenderPrepared(*model.caster, angles.azimuth_deg, angles.elevation_deg,
+                           rendered_.data(), angles.inplane_deg);
+  int64_t both = 0, either = 0;
+  for (size_t i = 0; i < rendered_.size(); ++i) {
+    both += __builtin_popcount(rendered_[i] & query[i]);
+    either += __builtin_popcount(rendered_[i] | query[i]);
+  }
+  return either == 0 ? 0.0 : static_cast<double>(both) / static_cast<double>(either);
+}
+
+RefinedPose PoseRefiner::Refine(const ModelMesh& model, const uint8_t* query, double azimuth_deg,
+                                double elevation_deg) {
+  renders_ = 0;
+  renderer_.Prepare(model.mesh);
+  RefinedPose best;
+  best.iou = -1;
+  auto consider = [&](ViewAngles angles) {
+    angles.azimuth_deg = std::clamp(angles.azimuth_deg, azimuth_deg - options_.azimuth_window,
+                                    azimuth_deg + options_.azimuth_window);
+    angles.elevation_deg =
+        std::clamp(std::clamp(angles.elevation_deg, elevation_deg - options_.elevation_window,
+                              elevation_deg + options_.elevation_window),
+                   kLowestElevation, kHighestElevation);
+    angles.inplane_deg =
+        std::clamp(angles.inplane_deg, -options_.inplane_window, options_.inplane_window);
+    const double iou = Overlap(model, query, angles);
+    if (iou <= best.iou) return false;
+    best.angles = angles;
+    best.iou = iou;
+    return true;
+  };
+
+  const int azimuth_steps = static_cast<int>(options_.azimuth_window / options_.azimuth_step);
+  const int elevation_steps = static_cast<int>(options_.elevation_window / options_.elevation_step);
+  for (int a = -azimuth_steps; a <= azimuth_steps; ++a) {
+    for (int e = -elevation_steps; e <= elevation_steps; ++e) {
+      consider({azimuth_deg + a * options_.azimuth_step,
+                elevation_deg + e * options_.elevation_step, 0.0});
+    }
+  }
+
+  double steps[3] = {options_.azimuth_step / 2, options_.elevation_step / 2, options_.inplane_step};
+  while (steps[0] >= options_.final_step && renders_ < options_.max_renders) {
+    bool moved = false;
+    for (int axis = 0; axis < 3 && renders_ < options_.max_renders; ++axis) {
+      for (const double sign : {1.0, -1.0}) {
+        ViewAngles next = best.angles;
+        double* angle[3] = {&next.azimuth_deg, &next.elevation_deg, &next.inplane_deg};
+        *angle[axis] += sign * steps[axis];
+        if (consider(next)) {
+          moved = true;
+          break;
+        }
+      }
+    }
+    if (!moved) {
+      for (double& step : steps) step /= 2;
+    }
+  }
+  best.angles.azimuth_deg = WrapAzimuth(best.angles.azimuth_deg);
+  best.renders = renders_;
+  return best;
+}
+
+double AzimuthErrorDegrees(double a_deg, double b_deg) {
+  const double difference = std::fabs(WrapAzimuth(a_deg - b_deg));
+  return std::min(difference, 360.0 - difference);
+}
+
+double RotationErrorDegrees(const ViewAngles& a, const ViewAngles& b) {
+  const Eigen::Matrix3d ra =
+      ExtrinsicsFromCamera(CameraFrame::Spec(a.azimuth_deg, a.elevation_deg, 1.0, a.inplane_deg))
+          .rotation;
+  const Eigen::Matrix3d rb =
+      ExtrinsicsFromCamera(CameraFrame::Spec(b.azimuth_deg, b.elevation_deg, 1.0, b.inplane_deg))
+          .rotation;
+  // Through the quaternion: exact near 0°, where acos of the trace is not.
+  return Eigen::AngleAxisd(ra.transpose() * rb).angle() * 180.0 / M_PI;
+}
+
+}  // namespace dmask

@@ -1,0 +1,70 @@
+#pragma once
+
+// Continuous pose by render and compare: from a binned answer, the azimuth,
+// elevation and in-plane angle whose silhouette of the CAD model best
+// overlaps the object's mask. Both are compared as D-masks (cropped to their
+// box, centred, resampled to S×S), so only the view matters, not where the
+// object lies or how large it is. The search is a grid around the start
+// (azimuth × elevation, no in-plane turn), then a pattern search over all
+// three angles whose steps halve when no move improves the overlap.
+
+#include <cstdint>
+#include <vector>
+
+#include "absl/status/status.h"
+#include "cache/model_meshes.h"
+#include "renderer/camera.h"
+#include "renderer/dmask_renderer.h"
+
+namespace dmask {
+
+struct RefineOptions {
+  int mask_size = 64;  // S at which silhouettes are compared
+  // The answer stays within the start ± window; the grid spans it in steps.
+  double azimuth_window = 20;
+  double azimuth_step = 10;
+  double elevation_window = 5;
+  double elevation_step = 5;
+  double inplane_window = 15;  // the grid has no in-plane turn
+  double inplane_step = 4;     // the pattern search's first in-plane step
+  double final_step = 0.5;     // the search ends when the azimuth step falls below
+  int max_renders = 250;       // and at the latest after this many silhouettes
+  double distance = 2.5;       // camera distance in bounding-sphere radii, as the cache's
+
+  absl::Status Check() const;
+};
+
+struct RefinedPose {
+  ViewAngles angles;  // azimuth in [0, 360), elevation in [−20, 89]
+  double iou = 0;     // of its silhouette with the object's mask
+  int renders = 0;
+};
+
+// Holds the renderer's scratch: one per thread. Not thread safe.
+class PoseRefiner {
+ public:
+  explicit PoseRefiner(const RefineOptions& options);
+
+  const RefineOptions& options() const { return options_; }
+
+  // `query`: the object's mask normalized as a D-mask at options().mask_size
+  // (index/query_mask.h NormalizeMask); `start`: the binned answer.
+  RefinedPose Refine(const ModelMesh& model, const uint8_t* query, double azimuth_deg,
+                     double elevation_deg);
+
+ private:
+  double Overlap(const ModelMesh& model, const uint8_t* query, const ViewAngles& angles);
+
+  const RefineOptions options_;
+  DMaskRenderer renderer_;
+  std::vector<uint8_t> rendered_;
+  int renders_ = 0;
+};
+
+// |a − b| on the circle, in [0, 180].
+double AzimuthErrorDegrees(double a_deg, double b_deg);
+// The angle of the rotation between two views' cameras (the geodesic distance
+// of Pose-from-Shape's metric), in [0, 180].
+double RotationErrorDegrees(const ViewAngles& a, const ViewAngles& b);
+
+}  // namespace dmask
