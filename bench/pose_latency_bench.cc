@@ -3,7 +3,7 @@
 // sample's image, its predicted mask (else its mask) and its box.
 //
 //   dmask_pose_latency_bench --server ADDR --dataset DIR [--annotations FILE]
-//                            [--queries N] [--batch B]
+//                            [--queries N] [--batch B] [--refine]
 // Prints JSON: single-call p50 / p90 / mean in ms (sequential calls, one in
 // flight) and the batch form's queries per second.
 
@@ -24,8 +24,8 @@ namespace {
 using Clock = std::chrono::steady_clock;
 
 int Run(int argc, char** argv) {
-  const Args args =
-      ParseArgsOrExit(argc, argv, {"server", "dataset", "annotations", "queries", "batch"}, {});
+  const Args args = ParseArgsOrExit(
+      argc, argv, {"server", "dataset", "annotations", "queries", "batch"}, {"refine"});
   const int count = OrExit(args.GetInt("queries", 200, 1, 100000));
   const int batch = OrExit(args.GetInt("batch", 16, 1, 4096));
   const Pix3dDataset dataset =
@@ -44,6 +44,7 @@ int Run(int argc, char** argv) {
       request.mutable_box()->set_width(sample.bbox[2] - sample.bbox[0]);
       request.mutable_box()->set_height(sample.bbox[3] - sample.bbox[1]);
     }
+    request.set_refine(args.Has("refine"));
     queries.push_back(std::move(request));
   }
   ClientOptions options;
@@ -75,6 +76,7 @@ int Run(int argc, char** argv) {
                                {"single_queries_per_second",
                                 1000.0 * static_cast<double>(milliseconds.size()) / total},
                                {"batch", batch},
+                               {"refine", args.Has("refine")},
                                {"batch_queries_per_second",
                                 static_cast<double>(queries.size()) / batch_seconds}})
                    .dump(2)

@@ -9,6 +9,8 @@
 #                                           training split, with a plot
 #   bash bench/run_pose_bench.sh transfer   the main models, no fine-tuning, on the transfer
 #                                           dataset (held-out catalogs, active-vision domain)
+#   bash bench/run_pose_bench.sh grids      stage 1, stage 2 and retrieval with 5 × 3 and
+#                                           13 × 7 bins (caches of those grids)
 #   bash bench/run_pose_bench.sh summary    the tables (Markdown) from what has run
 # Each step is skipped when its output exists, so an interrupted run goes on where it stopped.
 # Datasets: scripts/make_datasets.sh train heldout into bench/out/synth/datasets.
@@ -23,6 +25,8 @@ mkdir -p "$out/eval"
 bash scripts/make_datasets.sh "$data" train heldout >/dev/null
 
 sets=(train heldout)
+grid=""  # a bin grid other than 9 × 5: caches are $set.$grid.dmask
+cache_of() { echo "$out/$1${grid:+.$grid}.dmask"; }
 
 features() {  # NAME ENCODER...: features of every set
   local name=$1
@@ -53,7 +57,7 @@ stage2() {  # MODEL FEATURES
     /usr/bin/time -f '%e s, %M KiB peak' -o "$out/$1.stage2.time" \
       $dmask train --stage 2 --dataset "$data/train" \
       --annotations "$data/train/splits/pix3d_s2_train.json" \
-      --features "$out/train.$2.features" --cache "$out/train.dmask" --out "$out/$1" \
+      --features "$out/train.$2.features" --cache "$(cache_of train)" --out "$out/$1" \
       --jobs 2 --json >"$out/$1.stage2.json"
 }
 
@@ -63,7 +67,7 @@ evaluate() {  # MODEL FEATURES: on train's s2 test (tuning) and heldout's s2 tes
     local input=(--features "$out/$set.$feature_set.features")
     [[ "$feature_set" == rgb ]] && input=()
     local cache=()
-    [[ "$feature_set" == rgb ]] || cache=(--cache "$out/$set.dmask")
+    [[ "$feature_set" == rgb ]] || cache=(--cache "$(cache_of "$set")")
     [[ -f "$out/eval/$model.$set.json" ]] ||
       $dmask eval --dataset "$data/$set" --annotations "$data/$set/splits/pix3d_s2_test.json" \
         "${input[@]}" "${cache[@]}" --model "$out/$model" --jobs 2 --json \
@@ -71,10 +75,11 @@ evaluate() {  # MODEL FEATURES: on train's s2 test (tuning) and heldout's s2 tes
   done
 }
 
-caches() {
+caches() {  # [grid options]
   for set in "${sets[@]}"; do
-    [[ -f "$out/$set.dmask" ]] ||
-      $dmask precompute "$data/$set" --cache "$out/$set.dmask" --json >"$out/$set.precompute.json"
+    [[ -f "$(cache_of "$set")" ]] ||
+      $dmask precompute "$data/$set" --cache "$(cache_of "$set")" "$@" --json \
+        >"$out/$set${grid:+.$grid}.precompute.json"
   done
 }
 
@@ -90,6 +95,10 @@ case "$mode" in
       --features "$out/heldout.midlevel.features" --cache "$out/heldout.dmask" \
       --model "$out/midlevel" --cad annotated --confusion "$out/confusion" --jobs 2 --json \
       >"$out/eval/midlevel.heldout.annotated.json"
+    [[ -f "$out/eval/midlevel.heldout.refined.json" ]] ||
+      $dmask eval --dataset "$data/heldout" --annotations "$data/heldout/splits/pix3d_s2_test.json" \
+        --features "$out/heldout.midlevel.features" --cache "$out/heldout.dmask" \
+        --model "$out/midlevel" --refine --jobs 2 --json >"$out/eval/midlevel.heldout.refined.json"
     stage1 generic generic 1 --channels 8
     evaluate generic generic
     stage1 scratch rgb 1
@@ -125,9 +134,19 @@ case "$mode" in
           --json >"$out/eval/$name.transfer.json"
     done
     ;;
+  grids)
+    for bins in 5:3 13:7; do
+      azimuth=${bins%%:*} elevation=${bins##*:}
+      grid="a${azimuth}e${elevation}"
+      caches --azimuth-bins "$azimuth" --elevation-bins "$elevation"
+      stage1 "midlevel-$grid" midlevel 1 --azimuth-bins "$azimuth" --elevation-bins "$elevation"
+      stage2 "midlevel-$grid" midlevel
+      evaluate "midlevel-$grid" midlevel
+    done
+    ;;
   summary) /usr/bin/python3 bench/pose_summary.py "$out" ;;
   *)
-    echo "usage: bench/run_pose_bench.sh main|lowdata|transfer|summary" >&2
+    echo "usage: bench/run_pose_bench.sh main|lowdata|transfer|grids|summary" >&2
     exit 2
     ;;
 esac

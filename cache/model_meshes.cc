@@ -8,10 +8,11 @@
 namespace dmask {
 
 absl::StatusOr<std::shared_ptr<const ModelMesh>> ModelMeshes::Get(const CachedModel& model) {
+  const std::string key = absl::StrCat(model.id, "@", model.source_hash.ToHex());
   {
     std::lock_guard<std::mutex> lock(mutex_);
     const auto found = std::find_if(recent_.begin(), recent_.end(),
-                                    [&](const auto& entry) { return entry.first == model.id; });
+                                    [&](const auto& entry) { return entry.first == key; });
     if (found != recent_.end()) {
       recent_.splice(recent_.begin(), recent_, found);
       return recent_.front().second;
@@ -19,7 +20,7 @@ absl::StatusOr<std::shared_ptr<const ModelMesh>> ModelMeshes::Get(const CachedMo
   }
   DMASK_ASSIGN_OR_RETURN(std::shared_ptr<const ModelMesh> loaded, Load(model));
   std::lock_guard<std::mutex> lock(mutex_);
-  recent_.emplace_front(model.id, loaded);
+  recent_.emplace_front(key, loaded);
   while (recent_.size() > capacity_) recent_.pop_back();
   return loaded;
 }
@@ -35,6 +36,10 @@ absl::StatusOr<const Library*> ModelMeshes::CatalogFor(const std::string& path) 
 }
 
 absl::StatusOr<std::shared_ptr<const ModelMesh>> ModelMeshes::Load(const CachedModel& model) {
+  if (model.source_path.empty()) {
+    return absl::FailedPreconditionError(
+        absl::StrCat("model '", model.id, "' names no source mesh in its cache"));
+  }
   // A catalog entry is "catalog.sh3f:entry/path"; anything else is a mesh file.
   const size_t catalog_end = model.source_path.find(".sh3f:");
   std::unique_ptr<Library> single_file;

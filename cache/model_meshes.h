@@ -4,7 +4,8 @@
 // model's source (a catalog entry or a mesh file) and checked against its
 // source hash, so that what is rendered now agrees with the cached masks.
 // Each comes with its ray caster. The most recently used `capacity` models are
-// kept; catalogs are opened once. Thread safe: Get() may run concurrently
+// kept (by id and source hash, so one store serves caches swapped under it);
+// catalogs are opened once. Thread safe: Get() may run concurrently
 // (two first calls for one model may both load it).
 
 #include <cstddef>

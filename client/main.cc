@@ -7,7 +7,8 @@
 //     get-model ID
 //     get-dmasks ID [--bins A:E,A:E...] [--out DIR]  (PNGs azimuth_{a}_Elevation{e}.png)
 //     retrieve --mask PNG [--category C] [--top K] [--exact]
-//     pose --image IMG --mask PNG [--box X,Y,W,H] [--category C] [--cad ID] [--out PNG]
+//     pose --image IMG --mask PNG [--box X,Y,W,H] [--category C] [--cad ID] [--refine]
+//          [--out PNG] [--picture PNG]
 //     render MESH [--out DIR]                        (the server renders an uploaded mesh)
 //     precompute LIBRARY... [--wait]                 (server-side paths, under its roots)
 // Exit status: 0 success, 2 bad command line, 1 any other failure (the
@@ -19,6 +20,7 @@
 #include <cstdio>
 #include <iostream>
 #include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
 #include <string>
 #include <vector>
 
@@ -28,6 +30,7 @@
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_split.h"
 #include "client/dmask_client.h"
+#include "client/pose_picture.h"
 #include "util/args.h"
 #include "util/file.h"
 #include "util/status.h"
@@ -43,9 +46,11 @@ constexpr char kUsage[] =
     "  get-model ID\n"
     "  get-dmasks ID [--bins A:E,...] [--out DIR]   writes DIR/azimuth_{a}_Elevation{e}.png\n"
     "  retrieve --mask PNG [--category C] [--top K] [--exact]\n"
-    "  pose --image IMG --mask PNG [--box X,Y,W,H] [--category C] [--cad ID] [--out PNG]\n"
-    "                                         azimuth and elevation by the server's pose model;\n"
-    "                                         --out writes the chosen D-mask\n"
+    "  pose --image IMG --mask PNG [--box X,Y,W,H] [--category C] [--cad ID] [--refine]\n"
+    "       [--out PNG] [--picture PNG]       azimuth and elevation by the server's pose model;\n"
+    "                                         --refine adds continuous angles (render and\n"
+    "                                         compare), --out writes the chosen D-mask,\n"
+    "                                         --picture image, mask, D-mask and angles\n"
     "  render MESH [--out DIR]                the mesh's D-mask grid, rendered by the server\n"
     "  precompute LIBRARY... [--wait]         update the served cache from server-side paths\n";
 
@@ -223,9 +228,32 @@ absl::Status Run(const Args& args) {
     request.set_category(args.Get("category"));
     request.set_cad_id(args.Get("cad"));
     request.set_dmask_encoding(v1::PNG);
+    request.set_refine(args.Has("refine"));
     DMASK_ASSIGN_OR_RETURN(const v1::PoseEstimate reply, client->EstimatePose(request));
     if (args.Has("out")) {
       DMASK_RETURN_IF_ERROR(WriteFileAtomically(args.Get("out"), reply.dmask().data()));
+    }
+    if (args.Has("picture")) {
+      const cv::Rect2d box(request.box().x(), request.box().y(), request.box().width(),
+                           request.box().height());
+      DMASK_ASSIGN_OR_RETURN(const cv::Mat3b picture,
+                             PosePicture(request.image(), request.mask().png(), box, reply));
+      std::vector<uint8_t> png;
+      if (!cv::imencode(".png", picture, png)) return absl::InternalError("cannot encode PNG");
+      DMASK_RETURN_IF_ERROR(
+          WriteFileAtomically(args.Get("picture"), std::string(png.begin(), png.end())));
+    }
+    nlohmann::json refined;
+    std::string refined_text;
+    if (reply.has_refined()) {
+      refined = {{"azimuth_deg", reply.refined().azimuth_deg()},
+                 {"elevation_deg", reply.refined().elevation_deg()},
+                 {"inplane_deg", reply.refined().inplane_deg()},
+                 {"iou", reply.refined().iou()}};
+      refined_text =
+          absl::StrFormat("refined: azimuth %.1f°, elevation %.1f°, in-plane %.1f° (IoU %.3f)\n",
+                          reply.refined().azimuth_deg(), reply.refined().elevation_deg(),
+                          reply.refined().inplane_deg(), reply.refined().iou());
     }
     nlohmann::json candidates = nlohmann::json::array();
     for (const v1::PoseCandidate& candidate : reply.candidates()) {
@@ -233,24 +261,28 @@ absl::Status Run(const Args& args) {
                             {"probability", candidate.probability()},
                             {"score", candidate.score()}});
     }
-    Print(args,
-          {{"azimuth_bin", reply.bin().azimuth()},
-           {"elevation_bin", reply.bin().elevation()},
-           {"azimuth_deg", reply.azimuth_deg()},
-           {"elevation_deg", reply.elevation_deg()},
-           {"azimuth_probabilities", std::vector<float>(reply.azimuth_probabilities().begin(),
-                                                        reply.azimuth_probabilities().end())},
-           {"elevation_probabilities", std::vector<float>(reply.elevation_probabilities().begin(),
-                                                          reply.elevation_probabilities().end())},
-           {"candidates", candidates},
-           {"cad_id", reply.cad_id()},
-           {"category", reply.category()},
-           {"cad_retrieved", reply.cad_retrieved()},
-           {"retrieval_score", reply.retrieval_score()}},
-          absl::StrFormat("azimuth %.0f° (bin %d), elevation %.0f° (bin %d); CAD %s (%s, %s)\n",
-                          reply.azimuth_deg(), reply.bin().azimuth(), reply.elevation_deg(),
-                          reply.bin().elevation(), reply.cad_id(), reply.category(),
-                          reply.cad_retrieved() ? "retrieved" : "given"));
+    nlohmann::json answer = {
+        {"azimuth_bin", reply.bin().azimuth()},
+        {"elevation_bin", reply.bin().elevation()},
+        {"azimuth_deg", reply.azimuth_deg()},
+        {"elevation_deg", reply.elevation_deg()},
+        {"azimuth_probabilities", std::vector<float>(reply.azimuth_probabilities().begin(),
+                                                     reply.azimuth_probabilities().end())},
+        {"elevation_probabilities", std::vector<float>(reply.elevation_probabilities().begin(),
+                                                       reply.elevation_probabilities().end())},
+        {"candidates", candidates},
+        {"cad_id", reply.cad_id()},
+        {"category", reply.category()},
+        {"cad_retrieved", reply.cad_retrieved()},
+        {"retrieval_score", reply.retrieval_score()}};
+    if (reply.has_refined()) answer["refined"] = refined;
+    Print(args, answer,
+          absl::StrCat(
+              absl::StrFormat("azimuth %.0f° (bin %d), elevation %.0f° (bin %d); CAD %s (%s, %s)\n",
+                              reply.azimuth_deg(), reply.bin().azimuth(), reply.elevation_deg(),
+                              reply.bin().elevation(), reply.cad_id(), reply.category(),
+                              reply.cad_retrieved() ? "retrieved" : "given"),
+              refined_text));
     return absl::OkStatus();
   }
   if (command == "render") {
@@ -308,8 +340,8 @@ int main(int argc, char** argv) try {
   auto args = dmask::Args::Parse(
       argv_list,
       {"server", "token-file", "tls-ca", "tls-cert", "tls-key", "deadline", "category", "page-size",
-       "bins", "out", "mask", "top", "image", "box", "cad"},
-      {"json", "exact"});
+       "bins", "out", "mask", "top", "image", "box", "cad", "picture"},
+      {"json", "exact", "refine"});
   absl::Status status = args.ok() ? dmask::Run(*args) : args.status();
   if (status.ok()) return 0;
   std::fprintf(stderr, "dmask-client: %s\n", std::string(status.message()).c_str());

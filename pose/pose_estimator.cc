@@ -1,5 +1,6 @@
 #include "pose/pose_estimator.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <filesystem>
@@ -13,6 +14,7 @@
 #include "pose/training_loop.h"
 #include "util/file.h"
 #include "util/hash.h"
+#include "util/parallel.h"
 #include "util/status.h"
 
 namespace dmask {
@@ -49,6 +51,7 @@ absl::StatusOr<std::unique_ptr<PoseEstimator>> PoseEstimator::Load(const std::st
                                                                    int threads) {
   std::unique_ptr<PoseEstimator> estimator(new PoseEstimator());
   estimator->model_dir_ = model_dir;
+  estimator->threads_ = std::max(1, threads);
   torch::set_num_threads(threads);
   PoseNetConfig config;
   DMASK_ASSIGN_OR_RETURN(estimator->stage1_, LoadStage1(model_dir, &config));
@@ -220,6 +223,36 @@ absl::StatusOr<std::vector<PoseAnswer>> PoseEstimator::Estimate(
     return absl::InternalError(
         absl::StrCat("pose estimation failed: ", error.what_without_backtrace()));
   }
+
+  // Refinement: the queries that ask for it, spread over the threads.
+  QueryMaskOptions refine_mask;
+  refine_mask.mask_size = refine_options_.mask_size;
+  std::vector<absl::Status> errors(queries.size());
+  std::vector<std::unique_ptr<PoseRefiner>> refiners(static_cast<size_t>(threads_));
+  ParallelFor(n, threads_, [&](int64_t index, int worker) {
+    const size_t i = static_cast<size_t>(index);
+    if (!queries[i].refine) return;
+    std::unique_ptr<PoseRefiner>& refiner = refiners[static_cast<size_t>(worker)];
+    if (!refiner) refiner = std::make_unique<PoseRefiner>(refine_options_);
+    PoseAnswer& answer = answers[i];
+    absl::StatusOr<std::shared_ptr<const ModelMesh>> mesh =
+        meshes_.Get(cache.model(*cache.Find(answer.cad_id)));
+    if (!mesh.ok()) {
+      errors[i] =
+          absl::Status(mesh.status().code(),
+                       absl::StrCat("query ", i, ": refinement: ", mesh.status().message()));
+      return;
+    }
+    absl::StatusOr<std::vector<uint8_t>> packed = NormalizeMask(queries[i].mask, refine_mask);
+    if (!packed.ok()) {
+      errors[i] = QueryError(i, std::string(packed.status().message()));
+      return;
+    }
+    answer.refined_pose =
+        refiner->Refine(**mesh, packed->data(), answer.azimuth_deg, answer.elevation_deg);
+    answer.refined = true;
+  });
+  for (const absl::Status& error : errors) DMASK_RETURN_IF_ERROR(error);
   return answers;
 }
 

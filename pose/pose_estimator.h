@@ -19,8 +19,10 @@
 
 #include "absl/status/statusor.h"
 #include "cache/cache.h"
+#include "cache/model_meshes.h"
 #include "index/exact_retrieval.h"
 #include "midlevel/feature_extractor.h"
+#include "pose/refine.h"
 #include "pose/stage1.h"
 #include "pose/stage2.h"
 
@@ -32,6 +34,7 @@ struct PoseQuery {
   cv::Mat1b mask;        // image-sized; nonzero = the object (a detector's mask)
   std::string category;  // optional: retrieval looks only at this category
   std::string cad_id;    // optional: this CAD model of the cache, no retrieval
+  bool refine = false;   // also the continuous angles (render and compare, pose/refine.h)
 };
 
 struct PoseCandidate {
@@ -49,6 +52,8 @@ struct PoseAnswer {
   bool cad_retrieved = false;
   double retrieval_score = 0;  // when retrieved
   int dmask_view = 0;          // the chosen D-mask: GridSpec::ViewIndex of the answer
+  bool refined = false;        // when the query asked for refinement:
+  RefinedPose refined_pose;    // the continuous angles and their silhouette's IoU
 };
 
 // Retrieval as the caller has it (an index, or exact matching): the request
@@ -57,7 +62,8 @@ using RetrieveFunction = std::function<absl::StatusOr<RetrievalResult>(const Ret
 
 class PoseEstimator {
  public:
-  // The model folder holds stage 1 and stage 2; `threads` for libtorch.
+  // The model folder holds stage 1 and stage 2; `threads` for libtorch and
+  // refinement.
   static absl::StatusOr<std::unique_ptr<PoseEstimator>> Load(const std::string& model_dir,
                                                              int threads);
 
@@ -65,7 +71,9 @@ class PoseEstimator {
   const std::string& model_dir() const { return model_dir_; }
 
   // Answers each query (one batch through the networks). A bad query fails
-  // the whole call with INVALID_ARGUMENT naming it ("query 2: ...").
+  // the whole call with INVALID_ARGUMENT naming it ("query 2: ..."); a query
+  // asking for refinement whose CAD mesh cannot be found again (its source,
+  // as the cache names it) fails it with that error.
   absl::StatusOr<std::vector<PoseAnswer>> Estimate(const std::vector<PoseQuery>& queries,
                                                    const CacheReader& cache,
                                                    const RetrieveFunction& retrieve) const;
@@ -80,6 +88,9 @@ class PoseEstimator {
   mutable Stage1Net stage1_{nullptr};
   mutable Stage2Net stage2_{nullptr};
   int candidates_ = 3;
+  int threads_ = 1;
+  RefineOptions refine_options_;
+  mutable ModelMeshes meshes_{64};
 };
 
 }  // namespace dmask

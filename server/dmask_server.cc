@@ -484,6 +484,7 @@ class DMaskServer::Service final : public v1::DMaskService::CallbackService {
       }
       query.category = request.category();
       query.cad_id = request.cad_id();
+      query.refine = request.refine();
       absl::StatusOr<v1::MaskEncoding> encoding = EncodingOf(request.dmask_encoding());
       if (!encoding.ok())
         return Invalid(absl::StrCat(field, "dmask_", encoding.status().message()));
@@ -529,6 +530,13 @@ class DMaskServer::Service final : public v1::DMaskService::CallbackService {
       if (!dmask.ok()) return ToGrpc(dmask.status());
       FillMask(*dmask, mask_size, answer.azimuth_bin, answer.elevation_bin, encodings[i],
                reply->mutable_dmask());
+      if (answer.refined) {
+        v1::ContinuousPose* refined = reply->mutable_refined();
+        refined->set_azimuth_deg(answer.refined_pose.angles.azimuth_deg);
+        refined->set_elevation_deg(answer.refined_pose.angles.elevation_deg);
+        refined->set_inplane_deg(answer.refined_pose.angles.inplane_deg);
+        refined->set_iou(static_cast<float>(answer.refined_pose.iou));
+      }
     }
     return grpc::Status::OK;
   }

@@ -81,31 +81,34 @@ class DMaskClient:
         return self._call(self._stub.RenderDMasks, request)
 
     def estimate_pose(self, image_bytes, mask_png_bytes, box=None, category="", cad_id="",
-                      png=True):
+                      png=True, refine=False):
         """Azimuth and elevation bins of an object by the server's pose model.
 
         `image_bytes`: PNG or JPEG; `mask_png_bytes`: the object's mask, the image's size;
         `box`: (x, y, width, height) in pixels, None for the mask's box. The reply carries
         the bins, stage 1's probabilities, the candidates with stage 2's scores, the CAD model
-        and its D-mask at the answer (PNG unless png=False).
+        and its D-mask at the answer (PNG unless png=False); with refine=True also the
+        continuous angles (`refined`), by render and compare with the CAD model's mesh.
         """
         return self._call(self._stub.EstimatePose,
                           self._pose_request(image_bytes, mask_png_bytes, box, category, cad_id,
-                                             png))
+                                             png, refine))
 
     def estimate_poses(self, queries):
         """The batch form: `queries` are dicts of estimate_pose's arguments."""
         request = dmask_pb2.EstimatePosesRequest(
             queries=[self._pose_request(q["image_bytes"], q["mask_png_bytes"], q.get("box"),
                                         q.get("category", ""), q.get("cad_id", ""),
-                                        q.get("png", True)) for q in queries])
+                                        q.get("png", True), q.get("refine", False))
+                     for q in queries])
         return self._call(self._stub.EstimatePoses, request).estimates
 
     @staticmethod
-    def _pose_request(image_bytes, mask_png_bytes, box, category, cad_id, png):
+    def _pose_request(image_bytes, mask_png_bytes, box, category, cad_id, png, refine):
         request = dmask_pb2.EstimatePoseRequest(
             image=image_bytes, mask=dmask_pb2.ObjectMask(png=mask_png_bytes), category=category,
-            cad_id=cad_id, dmask_encoding=dmask_pb2.PNG if png else dmask_pb2.PACKED)
+            cad_id=cad_id, dmask_encoding=dmask_pb2.PNG if png else dmask_pb2.PACKED,
+            refine=refine)
         if box is not None:
             x, y, width, height = box
             request.box.CopyFrom(dmask_pb2.Box(x=x, y=y, width=width, height=height))

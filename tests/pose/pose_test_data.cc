@@ -6,6 +6,7 @@
 #include "absl/status/statusor.h"
 #include "absl/strings/str_cat.h"
 #include "cache/cache.h"
+#include "renderer/library.h"
 #include "renderer/mask.h"
 #include "util/file.h"
 #include "util/status.h"
@@ -38,7 +39,7 @@ cv::Mat1b CenteredBar(int side, int height, int width) {
   return image;
 }
 
-absl::Status WriteBarsCache(const std::string& path) {
+absl::Status WriteBarsCache(const std::string& path, const std::string& mesh_path) {
   DMaskOptions options;
   options.mask_size = kBarsMaskSize;
   std::vector<uint8_t> grid(options.grid_bytes());
@@ -53,6 +54,11 @@ absl::Status WriteBarsCache(const std::string& path) {
   model.id = kBarsModel;
   model.category = "chair";
   model.name = "bars";
+  if (!mesh_path.empty()) {
+    DMASK_ASSIGN_OR_RETURN(const auto library, Library::Open(mesh_path, LibraryOptions()));
+    DMASK_ASSIGN_OR_RETURN(model.source_hash, library->SourceHash(library->models()[0]));
+    model.source_path = mesh_path;
+  }
   DMASK_RETURN_IF_ERROR(writer.Add(model, grid));
   return writer.Write(path).status();
 }

@@ -28,8 +28,9 @@ constexpr char kBarsModel[] = "model/chair/a/model.obj";
 int BarWidth(int azimuth_bin);
 cv::Mat1b CenteredBar(int side, int height, int width);
 
-// The cache of the bars model (9 × 5 grid, 64 px masks).
-absl::Status WriteBarsCache(const std::string& path);
+// The cache of the bars model (9 × 5 grid, 64 px masks); with `mesh_path`,
+// that file is the model's source (as if its D-masks were rendered from it).
+absl::Status WriteBarsCache(const std::string& path, const std::string& mesh_path = "");
 
 struct BarsSample {
   std::string image;

@@ -10,6 +10,7 @@
 
 #include "client/dmask_client.h"
 #include "midlevel/compute_features.h"
+#include "pose/refine.h"
 #include "pose/stage1.h"
 #include "pose/stage2.h"
 #include "server/dmask_server.h"
@@ -32,7 +33,10 @@ class PoseServerTest : public ::testing::Test {
   static void SetUpTestSuite() {
     dir_ = new TempDir();
     ASSERT_TRUE(testing::WriteBarsDataset(*dir_ / "data", 60, 7).ok());
-    ASSERT_TRUE(testing::WriteBarsCache(*dir_ / "bars.dmask").ok());
+    // A thin box: the bars model's mesh, for refinement.
+    testing::WriteObj(testing::MakeBox({0.1f, 0.6f, 0.1f}), *dir_ / "bar.obj");
+    ASSERT_TRUE(testing::WriteBarsCache(*dir_ / "bars.dmask", *dir_ / "bar.obj").ok());
+    ASSERT_TRUE(testing::WriteBarsCache(*dir_ / "no_mesh.dmask").ok());
     FeatureComputeOptions features;
     features.encoders = {{"normal", "models/midlevel/normal.pt"},
                          {"reshading", "models/midlevel/reshading.pt"}};
@@ -60,9 +64,10 @@ class PoseServerTest : public ::testing::Test {
   }
   static void TearDownTestSuite() { delete dir_; }
 
-  std::unique_ptr<DMaskServer> Start(bool with_model, int max_batch = 64) {
+  std::unique_ptr<DMaskServer> Start(bool with_model, int max_batch = 64,
+                                     const std::string& cache = "bars.dmask") {
     ServerOptions options;
-    options.cache_path = *dir_ / "bars.dmask";
+    options.cache_path = *dir_ / cache;
     options.listen = "127.0.0.1:0";
     options.worker_threads = 1;
     options.max_pose_batch = max_batch;
@@ -154,6 +159,35 @@ TEST_F(PoseServerTest, AnswersWithTheBinsAndWhatLedThere) {
   EXPECT_EQ(both->estimates(0).bin().azimuth(), estimate->bin().azimuth());
   EXPECT_EQ(both->estimates(1).bin().azimuth(), given->bin().azimuth());
   EXPECT_NEAR(both->estimates(0).candidates(0).score(), estimate->candidates(0).score(), 1e-5);
+}
+
+TEST_F(PoseServerTest, RefinesWhenAskedWithTheCadModelsMesh) {
+  auto server = Start(true);
+  ASSERT_NE(server, nullptr);
+  v1::EstimatePoseRequest query = Query();
+  query.set_refine(true);
+  auto estimate = Connect(*server)->EstimatePose(query);
+  ASSERT_TRUE(estimate.ok()) << estimate.status();
+  ASSERT_TRUE(estimate->has_refined());
+  RefineOptions window;
+  EXPECT_LE(AzimuthErrorDegrees(estimate->refined().azimuth_deg(), estimate->azimuth_deg()),
+            window.azimuth_window);
+  EXPECT_LE(std::abs(estimate->refined().elevation_deg() - estimate->elevation_deg()),
+            window.elevation_window);
+  EXPECT_GT(estimate->refined().iou(), 0.3);
+  EXPECT_LE(estimate->refined().iou(), 1.0);
+  auto plain = Connect(*server)->EstimatePose(Query());
+  ASSERT_TRUE(plain.ok());
+  EXPECT_FALSE(plain->has_refined());
+
+  // A cache whose model has no source to render from answers the bins but
+  // refuses to refine, saying why.
+  auto no_mesh = Start(true, 64, "no_mesh.dmask");
+  ASSERT_NE(no_mesh, nullptr);
+  EXPECT_TRUE(Connect(*no_mesh)->EstimatePose(Query()).ok());
+  const auto refused = Connect(*no_mesh)->EstimatePose(query);
+  EXPECT_FALSE(refused.ok());
+  EXPECT_NE(refused.status().message().find("refinement"), std::string::npos) << refused.status();
 }
 
 TEST_F(PoseServerTest, BadQueriesAreInvalidArgumentsNamingWhatIsWrong) {

@@ -82,7 +82,7 @@ class PythonClientTest(unittest.TestCase):
         with DMaskClient(self.address) as client:
             mask = client.get_dmasks(client.get_model(list(client.list_models())[0].id).id,
                                      bins=[(0, 0)], png=True).masks[0].data
-            for call in (lambda: client.estimate_pose(mask, mask, box=(0, 0, 64, 64)),
+            for call in (lambda: client.estimate_pose(mask, mask, box=(0, 0, 64, 64), refine=True),
                          lambda: client.estimate_poses([{"image_bytes": mask,
                                                          "mask_png_bytes": mask}])):
                 with self.assertRaises(grpc.RpcError) as refused:
