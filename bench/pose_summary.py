@@ -4,7 +4,8 @@
   pose_summary.py OUT            Markdown: per method, mean azimuth / elevation accuracy on the
                                  tuning split (train s2 test) and the report split (heldout s2
                                  test), the per-category table of the report split, and the
-                                 low-data and transfer tables when those runs exist
+                                 low-data, transfer, bin-grid and refinement tables when those
+                                 runs exist
   pose_summary.py OUT --series   the low-data curves as `dmask plot --series` reads them
 """
 import json
@@ -86,6 +87,45 @@ def lowdata(out):
     return rows
 
 
+GRIDS = [("5 × 3", "midlevel-a5e3"), ("9 × 5", "midlevel"), ("13 × 7", "midlevel-a13e7")]
+
+
+def grid_table(out):
+    """The paper's bin tables: azimuth with 5 / 9 / 13 bins, elevation with 3 / 5 / 7."""
+    evaluations = [(label, load(out, model, "heldout")) for label, model in GRIDS]
+    if sum(1 for _, e in evaluations if e) < 2:
+        return []
+    lines = ["", "| method (report) | " + " | ".join(
+        f"azimuth, {e['azimuth_bins']} bins (±{e['azimuth_overlap_degrees']:.2f}°)"
+        for _, e in evaluations if e) + " | " + " | ".join(
+        f"elevation, {e['elevation_bins']} bins" for _, e in evaluations if e) + " |",
+        "|---|" + "---|" * (2 * sum(1 for _, e in evaluations if e))]
+    for label, section in [("two-stage", "two_stage"), ("stage 1", "stage1"),
+                           ("retrieval only", "retrieval")]:
+        cells = [pct(e[section]["mean_azimuth"]) if section in e else "–"
+                 for _, e in evaluations if e]
+        cells += [pct(e[section]["mean_elevation"]) if section in e else "–"
+                  for _, e in evaluations if e]
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    return lines
+
+
+def refine_table(out):
+    evaluation = load(out, "midlevel", "heldout.refined")
+    if not evaluation:
+        return []
+    lines = ["", "| method (report) | mean azimuth | mean elevation | median azimuth error | "
+             "median rotation error | rotation < 30° |", "|---|---|---|---|---|---|"]
+    for label, section in [("two-stage + refinement", "two_stage_refined"),
+                           ("two-stage (bin centres)", "two_stage"), ("stage 1", "stage1"),
+                           ("retrieval only", "retrieval")]:
+        r, c = evaluation[section], evaluation[section]["continuous"]
+        lines.append(f"| {label} | {pct(r['mean_azimuth'])} | {pct(r['mean_elevation'])} | "
+                     f"{c['median_azimuth_error']:.1f}° | {c['median_rotation_error']:.1f}° | "
+                     f"{pct(c['accuracy_30'])} |")
+    return lines
+
+
 def main():
     out = sys.argv[1]
     if "--series" in sys.argv:
@@ -113,6 +153,7 @@ def main():
                 r = evaluation[section]
                 lines.append(f"| {label} | {pct(r['mean_azimuth'])} | {pct(r['mean_elevation'])} "
                              f"| {pct(r['azimuth'])} |")
+    lines += grid_table(out) + refine_table(out)
     print("\n".join(lines))
 
 
