@@ -60,6 +60,7 @@ TEST(DmaskCliTest, BadOptionValuesGiveAOneLineReasonAndExitCode2) {
       {"train --stage 1 --dataset d --features f --out o --variant resnet", "unknown 'resnet'"},
       {"train --stage 1 --dataset d --out o", "--features is required"},
       {"eval --features f", "eval needs --dataset DIR"},
+      {"eval --dataset d --features f --model m --refine", "--refine needs --cache FILE"},
       {"train --stage 1 --dataset d --out o --input rgb --features f", "give no --features"},
       {"train-midlevel --task curvature --dataset d --out o", "unknown 'curvature'"},
       {"eval-midlevel --dataset d", "--encoder is required"},

@@ -48,7 +48,9 @@ void WriteAmbiguousDataset(const TempDir& dir, int count) {
     ASSERT_TRUE(writer.Append(values.data()).ok());
   }
   ASSERT_TRUE(writer.Commit().ok());
-  ASSERT_TRUE(testing::WriteBarsCache(dir / "data.dmask").ok());
+  // A thin box as the bars model's mesh, for refinement.
+  testing::WriteObj(testing::MakeBox({0.1f, 0.6f, 0.1f}), dir / "bar.obj");
+  ASSERT_TRUE(testing::WriteBarsCache(dir / "data.dmask", dir / "bar.obj").ok());
 }
 
 double Overlap(const cv::Mat1f& a, const cv::Mat1f& b) {
@@ -155,7 +157,25 @@ TEST(Stage2Test, SettlesWhatStageOneCannotTellApart) {
     const nlohmann::json json = PoseEvaluationToJson(*evaluation);
     EXPECT_EQ(json.at("cad"), cad);
     EXPECT_EQ(json.at("two_stage").at("azimuth_confusion").size(), 9u);
+    // Bin centres are at most half a bin plus the jitter from the truth.
+    const ContinuousAccuracy& binned = SectionNamed(*evaluation, "two_stage").continuous.all;
+    EXPECT_EQ(binned.samples, 360);
+    EXPECT_LT(binned.median_azimuth_error, 20.0);
+    EXPECT_GT(binned.accuracy_30, 0.5);
   }
+
+  // Refinement renders the CAD model's mesh (a box, not the bars the masks
+  // show, so only its bookkeeping is checked here; tests/pose/refine_test.cc
+  // checks its answers).
+  eval.refine = true;
+  auto refined = EvaluatePose(eval);
+  ASSERT_TRUE(refined.ok()) << refined.status();
+  EXPECT_EQ(SectionNamed(*refined, "two_stage_refined").continuous.all.samples, 360);
+  EXPECT_GT(refined->refine_renders, 10);
+  const nlohmann::json json = PoseEvaluationToJson(*refined);
+  EXPECT_TRUE(json.at("two_stage_refined").contains("continuous"));
+  EXPECT_GT(json.at("refine").at("renders_per_sample"), 10);
+  EXPECT_NE(PoseEvaluationToMarkdown(*refined).find("## two_stage_refined"), std::string::npos);
 }
 
 TEST(Stage2Test, ResumesAndRefusesAStaleStageOne) {
