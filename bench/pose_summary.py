@@ -20,6 +20,8 @@ METHODS = [
     ("stage 1 (generic: autoencoder features)", "generic", "stage1"),
     ("stage 1 (scratch RGB)", "scratch", "stage1"),
     ("retrieval only", "midlevel", "retrieval"),
+    ("two-stage (paper variant)", "paper", "two_stage"),
+    ("stage 1 (paper variant)", "paper", "stage1"),
 ]
 SHORT = {"two-stage (mid-level)": "two-stage", "stage 1 (mid-level)": "stage 1 mid-level",
          "stage 1 (generic: autoencoder features)": "stage 1 generic",
@@ -60,12 +62,13 @@ def main_tables(out):
             if name in report:
                 lines.append(f"- {name}: mean azimuth {pct(report[name]['mean_azimuth'])}")
         categories = sorted(report["stage1"]["per_category"])
+        present = [method for method in METHODS if load(out, method[1], "heldout")]
         lines += ["", "| category (report split) | samples | " +
-                  " | ".join(label for label, _, _ in METHODS) + " |",
-                  "|---|---|" + "---|" * len(METHODS)]
+                  " | ".join(label for label, _, _ in present) + " |",
+                  "|---|---|" + "---|" * len(present)]
         for category in categories:
             cells = []
-            for _, model, section in METHODS:
+            for _, model, section in present:
                 evaluation = load(out, model, "heldout")
                 per = evaluation[section]["per_category"] if evaluation and section in evaluation \
                     else {}

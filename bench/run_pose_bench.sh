@@ -11,6 +11,8 @@
 #                                           dataset (held-out catalogs, active-vision domain)
 #   bash bench/run_pose_bench.sh grids      stage 1, stage 2 and retrieval with 5 × 3 and
 #                                           13 × 7 bins (caches of those grids)
+#   bash bench/run_pose_bench.sh paper      the paper variant (32.7 M weights a stage: about
+#                                           15 / 44 min an epoch here); rerun to resume
 #   bash bench/run_pose_bench.sh summary    the tables (Markdown) from what has run
 # Each step is skipped when its output exists, so an interrupted run goes on where it stopped.
 # Datasets: scripts/make_datasets.sh train heldout into bench/out/synth/datasets.
@@ -52,13 +54,15 @@ stage1() {  # MODEL FEATURES FRACTION [train options]
       --fraction "$fraction" --out "$out/$model" --jobs 2 --json "$@" >"$out/$model.stage1.json"
 }
 
-stage2() {  # MODEL FEATURES
-  [[ -f "$out/$1/stage2.json" ]] ||
-    /usr/bin/time -f '%e s, %M KiB peak' -o "$out/$1.stage2.time" \
+stage2() {  # MODEL FEATURES [train options]
+  local model=$1 feature_set=$2
+  shift 2
+  [[ -f "$out/$model/stage2.json" ]] ||
+    /usr/bin/time -f '%e s, %M KiB peak' -o "$out/$model.stage2.time" \
       $dmask train --stage 2 --dataset "$data/train" \
       --annotations "$data/train/splits/pix3d_s2_train.json" \
-      --features "$out/train.$2.features" --cache "$(cache_of train)" --out "$out/$1" \
-      --jobs 2 --json >"$out/$1.stage2.json"
+      --features "$out/train.$feature_set.features" --cache "$(cache_of train)" \
+      --out "$out/$model" --jobs 2 --json "$@" >"$out/$model.stage2.json"
 }
 
 evaluate() {  # MODEL FEATURES: on train's s2 test (tuning) and heldout's s2 test (report)
@@ -144,9 +148,14 @@ case "$mode" in
       evaluate "midlevel-$grid" midlevel
     done
     ;;
+  paper)
+    stage1 paper midlevel 1 --variant paper
+    stage2 paper midlevel --variant paper
+    evaluate paper midlevel
+    ;;
   summary) /usr/bin/python3 bench/pose_summary.py "$out" ;;
   *)
-    echo "usage: bench/run_pose_bench.sh main|lowdata|transfer|grids|summary" >&2
+    echo "usage: bench/run_pose_bench.sh main|lowdata|transfer|grids|paper|summary" >&2
     exit 2
     ;;
 esac
