@@ -51,49 +51,53 @@ std::vector<uint8_t> PhotographedMask(const ModelMesh& model, const ViewAngles& 
   return *mask;
 }
 
-TEST(PoseRefinerTest, FindsTheViewInsideAndBeyondTheStartingBin) {
-  Fixture fixture;
-  ModelMeshes meshes;
-  const auto model = meshes.Get(fixture.record);
-  ASSERT_TRUE(model.ok()) << model.status();
-  RefineOptions options;
-  ASSERT_TRUE(options.Check().ok());
-  PoseRefiner refiner(options);
+class PoseRefinerTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    auto loaded = meshes_.Get(fixture_.record);
+    ASSERT_TRUE(loaded.ok()) << loaded.status();
+    model_ = *std::move(loaded);
+  }
+
+  Fixture fixture_;
+  ModelMeshes meshes_;
+  std::shared_ptr<const ModelMesh> model_;
+  const RefineOptions options_;
+};
+
+TEST_F(PoseRefinerTest, FindsTheViewInsideAndBeyondTheStartingBin) {
+  ASSERT_TRUE(options_.Check().ok());
+  PoseRefiner refiner(options_);
   // Bin centres of the 9 × 5 grid the answers start from (40° and 20° apart).
   for (const auto& [truth, start_azimuth, start_elevation] :
        {std::tuple{ViewAngles{52.5, 27.0, 4.0}, 40.0, 30.0},
         std::tuple{ViewAngles{343.0, 13.0, -3.0}, 0.0, 10.0},
         std::tuple{ViewAngles{186.0, 34.0, 2.0}, 200.0, 30.0}}) {
-    const std::vector<uint8_t> query = PhotographedMask(**model, truth, options.mask_size);
+    const std::vector<uint8_t> query = PhotographedMask(*model_, truth, options_.mask_size);
     const RefinedPose refined =
-        refiner.Refine(**model, query.data(), start_azimuth, start_elevation);
+        refiner.Refine(*model_, query.data(), start_azimuth, start_elevation);
     SCOPED_TRACE(truth.azimuth_deg);
     EXPECT_LT(AzimuthErrorDegrees(refined.angles.azimuth_deg, truth.azimuth_deg), 3.0);
     EXPECT_LT(RotationErrorDegrees(refined.angles, truth), 5.0);
     EXPECT_GT(refined.iou, 0.8);
-    EXPECT_LE(refined.renders, options.max_renders);
+    EXPECT_LE(refined.renders, options_.max_renders);
     // The bin centre alone is much further off.
     EXPECT_GT(RotationErrorDegrees({start_azimuth, start_elevation, 0.0}, truth), 5.0);
   }
 }
 
-TEST(PoseRefinerTest, StaysWithinItsWindows) {
-  Fixture fixture;
-  ModelMeshes meshes;
-  const auto model = meshes.Get(fixture.record);
-  ASSERT_TRUE(model.ok()) << model.status();
-  RefineOptions options;
-  PoseRefiner refiner(options);
+TEST_F(PoseRefinerTest, StaysWithinItsWindows) {
+  PoseRefiner refiner(options_);
   const ViewAngles truth{330.0, 30.0, 0.0};
-  const std::vector<uint8_t> query = PhotographedMask(**model, truth, options.mask_size);
-  const RefinedPose refined = refiner.Refine(**model, query.data(), 0.0, 10.0);
+  const std::vector<uint8_t> query = PhotographedMask(*model_, truth, options_.mask_size);
+  const RefinedPose refined = refiner.Refine(*model_, query.data(), 0.0, 10.0);
   // The truth lies outside: the answer is the best view inside.
-  EXPECT_LE(AzimuthErrorDegrees(refined.angles.azimuth_deg, 0.0), options.azimuth_window);
-  EXPECT_LE(std::abs(refined.angles.elevation_deg - 10.0), options.elevation_window);
-  EXPECT_LE(std::abs(refined.angles.inplane_deg), options.inplane_window);
+  EXPECT_LE(AzimuthErrorDegrees(refined.angles.azimuth_deg, 0.0), options_.azimuth_window);
+  EXPECT_LE(std::abs(refined.angles.elevation_deg - 10.0), options_.elevation_window);
+  EXPECT_LE(std::abs(refined.angles.inplane_deg), options_.inplane_window);
 }
 
-TEST(PoseRefinerTest, OptionsAreChecked) {
+TEST(RefineOptionsTest, AreChecked) {
   RefineOptions options;
   options.mask_size = 60;
   EXPECT_FALSE(options.Check().ok());
