@@ -129,6 +129,24 @@ def refine_table(out):
     return lines
 
 
+def seeds_table(out):
+    """Stage 1 at 25 % of the training data over seeds (the default seed's run is lowdata's)."""
+    rows = []
+    for label, stem in [("stage 1 (mid-level)", "midlevel"), ("stage 1 (scratch RGB)", "scratch")]:
+        values = [load(out, f"{stem}-0.25", "heldout")] + [
+            load(out, f"{stem}-0.25-seed{seed}", "heldout") for seed in range(2, 10)]
+        values = [v["stage1"]["mean_azimuth"] for v in values if v]
+        rows.append((label, values))
+    if min(len(values) for _, values in rows) < 2:
+        return []
+    lines = ["", "| 25 % of the training split (report: mean azimuth) | seeds | each | mean |",
+             "|---|---|---|---|"]
+    for label, values in rows:
+        lines.append(f"| {label} | {len(values)} | {', '.join(pct(v) for v in values)} | "
+                     f"{pct(sum(values) / len(values))} |")
+    return lines
+
+
 def main():
     out = sys.argv[1]
     if "--series" in sys.argv:
@@ -156,7 +174,7 @@ def main():
                 r = evaluation[section]
                 lines.append(f"| {label} | {pct(r['mean_azimuth'])} | {pct(r['mean_elevation'])} "
                              f"| {pct(r['azimuth'])} |")
-    lines += grid_table(out) + refine_table(out)
+    lines += grid_table(out) + refine_table(out) + seeds_table(out)
     print("\n".join(lines))
 
 

@@ -11,6 +11,8 @@
 #                                           dataset (held-out catalogs, active-vision domain)
 #   bash bench/run_pose_bench.sh grids      stage 1, stage 2 and retrieval with 5 × 3 and
 #                                           13 × 7 bins (caches of those grids)
+#   bash bench/run_pose_bench.sh seeds [S...]  stage 1 mid-level and scratch RGB at 25 % of the
+#                                           training split with more seeds (default 2 3)
 #   bash bench/run_pose_bench.sh paper      the paper variant (32.7 M weights a stage: about
 #                                           15 / 44 min an epoch here); rerun to resume
 #   bash bench/run_pose_bench.sh summary    the tables (Markdown) from what has run
@@ -148,6 +150,16 @@ case "$mode" in
       evaluate "midlevel-$grid" midlevel
     done
     ;;
+  seeds)
+    seeds=("${@:2}")
+    ((${#seeds[@]})) || seeds=(2 3)
+    for seed in "${seeds[@]}"; do
+      stage1 "midlevel-0.25-seed$seed" midlevel 0.25 --seed "$seed"
+      evaluate "midlevel-0.25-seed$seed" midlevel
+      stage1 "scratch-0.25-seed$seed" rgb 0.25 --seed "$seed"
+      evaluate "scratch-0.25-seed$seed" rgb
+    done
+    ;;
   paper)
     stage1 paper midlevel 1 --variant paper
     stage2 paper midlevel --variant paper
@@ -155,7 +167,7 @@ case "$mode" in
     ;;
   summary) /usr/bin/python3 bench/pose_summary.py "$out" ;;
   *)
-    echo "usage: bench/run_pose_bench.sh main|lowdata|transfer|grids|paper|summary" >&2
+    echo "usage: bench/run_pose_bench.sh main|lowdata|transfer|grids|seeds|paper|summary" >&2
     exit 2
     ;;
 esac
