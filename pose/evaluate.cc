@@ -60,8 +60,7 @@ ContinuousReport ScoreContinuous(const std::vector<ViewAngles>& answers,
   std::map<std::string, std::pair<std::vector<double>, std::vector<double>>> by_category;
   std::vector<double> azimuth_errors, rotation_errors;
   for (size_t i = 0; i < answers.size(); ++i) {
-    const double azimuth =
-        AzimuthErrorDegrees(answers[i].azimuth_deg, samples.angles[i].azimuth_deg);
+    const double azimuth = AzimuthDistance(answers[i].azimuth_deg, samples.angles[i].azimuth_deg);
     const double rotation = RotationErrorDegrees(answers[i], samples.angles[i]);
     auto& [category_azimuth, category_rotation] = by_category[samples.categories[i]];
     category_azimuth.push_back(azimuth);

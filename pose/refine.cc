@@ -118,11 +118,6 @@ RefinedPose PoseRefiner::Refine(const ModelMesh& model, const uint8_t* query, do
   return best;
 }
 
-double AzimuthErrorDegrees(double a_deg, double b_deg) {
-  const double difference = std::fabs(WrapAzimuth(a_deg - b_deg));
-  return std::min(difference, 360.0 - difference);
-}
-
 double RotationErrorDegrees(const ViewAngles& a, const ViewAngles& b) {
   const Eigen::Matrix3d ra =
       ExtrinsicsFromCamera(CameraFrame::Spec(a.azimuth_deg, a.elevation_deg, 1.0, a.inplane_deg))

@@ -61,8 +61,6 @@ class PoseRefiner {
   int renders_ = 0;
 };
 
-// |a − b| on the circle, in [0, 180].
-double AzimuthErrorDegrees(double a_deg, double b_deg);
 // The angle of the rotation between two views' cameras (the geodesic distance
 // of Pose-from-Shape's metric), in [0, 180].
 double RotationErrorDegrees(const ViewAngles& a, const ViewAngles& b);

@@ -83,10 +83,13 @@ double GridSpec::AzimuthOverlap() const {
 }
 
 bool GridSpec::AzimuthCorrect(double true_azimuth_deg, int bin) const {
-  double difference = std::fmod(true_azimuth_deg - AzimuthCenter(bin), 360.0);
-  if (difference < -180.0) difference += 360.0;
-  if (difference > 180.0) difference -= 360.0;
-  return std::abs(difference) <= 180.0 / azimuth_bins + AzimuthOverlap();
+  return AzimuthDistance(true_azimuth_deg, AzimuthCenter(bin)) <=
+         180.0 / azimuth_bins + AzimuthOverlap();
+}
+
+double AzimuthDistance(double a_deg, double b_deg) {
+  const double difference = std::fabs(std::fmod(a_deg - b_deg, 360.0));
+  return std::min(difference, 360.0 - difference);
 }
 
 ViewAngles AnglesFromExtrinsics(const Eigen::Matrix3d& rotation,

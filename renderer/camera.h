@@ -56,6 +56,9 @@ struct GridSpec {
   absl::Status Check() const;
 };
 
+// |a − b| between two azimuths (degrees) on the circle, in [0, 180].
+double AzimuthDistance(double a_deg, double b_deg);
+
 // Angles (degrees) of the camera of a Pix3D annotation, x_cam = R·x_obj + t,
 // by the spec's formulas (camera centre c = −Rᵀ·t).
 struct ViewAngles {

@@ -77,7 +77,7 @@ TEST_F(PoseRefinerTest, FindsTheViewInsideAndBeyondTheStartingBin) {
     const RefinedPose refined =
         refiner.Refine(*model_, query.data(), start_azimuth, start_elevation);
     SCOPED_TRACE(truth.azimuth_deg);
-    EXPECT_LT(AzimuthErrorDegrees(refined.angles.azimuth_deg, truth.azimuth_deg), 3.0);
+    EXPECT_LT(AzimuthDistance(refined.angles.azimuth_deg, truth.azimuth_deg), 3.0);
     EXPECT_LT(RotationErrorDegrees(refined.angles, truth), 5.0);
     EXPECT_GT(refined.iou, 0.8);
     EXPECT_LE(refined.renders, options_.max_renders);
@@ -92,7 +92,7 @@ TEST_F(PoseRefinerTest, StaysWithinItsWindows) {
   const std::vector<uint8_t> query = PhotographedMask(*model_, truth, options_.mask_size);
   const RefinedPose refined = refiner.Refine(*model_, query.data(), 0.0, 10.0);
   // The truth lies outside: the answer is the best view inside.
-  EXPECT_LE(AzimuthErrorDegrees(refined.angles.azimuth_deg, 0.0), options_.azimuth_window);
+  EXPECT_LE(AzimuthDistance(refined.angles.azimuth_deg, 0.0), options_.azimuth_window);
   EXPECT_LE(std::abs(refined.angles.elevation_deg - 10.0), options_.elevation_window);
   EXPECT_LE(std::abs(refined.angles.inplane_deg), options_.inplane_window);
 }
@@ -110,9 +110,9 @@ TEST(RefineOptionsTest, AreChecked) {
 }
 
 TEST(PoseErrorTest, AzimuthWrapsAndRotationIsTheGeodesic) {
-  EXPECT_DOUBLE_EQ(AzimuthErrorDegrees(350, 10), 20);
-  EXPECT_DOUBLE_EQ(AzimuthErrorDegrees(10, 350), 20);
-  EXPECT_DOUBLE_EQ(AzimuthErrorDegrees(90, 270), 180);
+  EXPECT_DOUBLE_EQ(AzimuthDistance(350, 10), 20);
+  EXPECT_DOUBLE_EQ(AzimuthDistance(10, 350), 20);
+  EXPECT_DOUBLE_EQ(AzimuthDistance(90, 270), 180);
   EXPECT_NEAR(RotationErrorDegrees({10, 0, 0}, {40, 0, 0}), 30, 1e-9);
   EXPECT_NEAR(RotationErrorDegrees({10, 20, 0}, {10, 20, 25}), 25, 1e-9);
   EXPECT_NEAR(RotationErrorDegrees({0, 0, 0}, {180, 0, 0}), 180, 1e-6);

@@ -170,7 +170,7 @@ TEST_F(PoseServerTest, RefinesWhenAskedWithTheCadModelsMesh) {
   ASSERT_TRUE(estimate.ok()) << estimate.status();
   ASSERT_TRUE(estimate->has_refined());
   RefineOptions window;
-  EXPECT_LE(AzimuthErrorDegrees(estimate->refined().azimuth_deg(), estimate->azimuth_deg()),
+  EXPECT_LE(AzimuthDistance(estimate->refined().azimuth_deg(), estimate->azimuth_deg()),
             window.azimuth_window);
   EXPECT_LE(std::abs(estimate->refined().elevation_deg() - estimate->elevation_deg()),
             window.elevation_window);
