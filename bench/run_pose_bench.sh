@@ -14,7 +14,8 @@
 #   bash bench/run_pose_bench.sh seeds [S...]  stage 1 mid-level and scratch RGB at 25 % of the
 #                                           training split with more seeds (default 2 3)
 #   bash bench/run_pose_bench.sh paper      the paper variant (32.7 M weights a stage: about
-#                                           15 / 44 min an epoch here); rerun to resume
+#                                           2 / 6 min an epoch here with OpenBLAS); rerun to
+#                                           resume
 #   bash bench/run_pose_bench.sh summary    the tables (Markdown) from what has run
 # Each step is skipped when its output exists, so an interrupted run goes on where it stopped.
 # Datasets: scripts/make_datasets.sh train heldout into bench/out/synth/datasets.
@@ -161,6 +162,8 @@ case "$mode" in
     done
     ;;
   paper)
+    caches
+    features midlevel normal reshading
     stage1 paper midlevel 1 --variant paper
     stage2 paper midlevel --variant paper
     evaluate paper midlevel

@@ -5,11 +5,14 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
+# libopenblas0-openmp: Debian's libtorch calls whichever BLAS the libblas.so.3 alternative names;
+# without it that is the reference BLAS, 10-70x slower for the pose networks' layers
+# (bench/RESULTS.md, "BLAS").
 packages=(
   build-essential cmake ninja-build pkg-config git
   libembree-dev libassimp-dev libopencv-dev libflann-dev libfaiss-dev liblz4-dev libeigen3-dev
   libgrpc++-dev protobuf-compiler-grpc libprotobuf-dev protobuf-compiler
-  libtorch-dev libzip-dev libxxhash-dev libabsl-dev nlohmann-json3-dev
+  libtorch-dev libopenblas0-openmp libzip-dev libxxhash-dev libabsl-dev nlohmann-json3-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   clang libclang-rt-14-dev clang-format clang-tidy
   sweethome3d-furniture assimp-testmodels
