@@ -130,20 +130,24 @@ def refine_table(out):
 
 
 def seeds_table(out):
-    """Stage 1 at 25 % of the training data over seeds (the default seed's run is lowdata's)."""
+    """Stage 1 at every fraction over seeds: seed 1 is lowdata's (or main's) run, the others
+    seeds mode's."""
     rows = []
     for label, stem in [("stage 1 (mid-level)", "midlevel"), ("stage 1 (scratch RGB)", "scratch")]:
-        values = [load(out, f"{stem}-0.25", "heldout")] + [
-            load(out, f"{stem}-0.25-seed{seed}", "heldout") for seed in range(2, 10)]
-        values = [v["stage1"]["mean_azimuth"] for v in values if v]
-        rows.append((label, values))
-    if min(len(values) for _, values in rows) < 2:
+        cells = []
+        for fraction in FRACTIONS:
+            runs = [load(out, model_name(stem, fraction), "heldout")] + [
+                load(out, f"{stem}-{fraction:g}-seed{seed}", "heldout") for seed in range(2, 10)]
+            values = [run["stage1"]["mean_azimuth"] for run in runs if run]
+            cells.append(f"{pct(sum(values) / len(values))} ({', '.join(pct(v) for v in values)})"
+                         if len(values) >= 2 else "–")
+        rows.append((label, cells))
+    if all(cell == "–" for _, cells in rows for cell in cells):
         return []
-    lines = ["", "| 25 % of the training split (report: mean azimuth) | seeds | each | mean |",
-             "|---|---|---|---|"]
-    for label, values in rows:
-        lines.append(f"| {label} | {len(values)} | {', '.join(pct(v) for v in values)} | "
-                     f"{pct(sum(values) / len(values))} |")
+    lines = ["", "| over seeds (report: mean azimuth; mean, then each seed) | " +
+             " | ".join(f"{100 * f:g} %" for f in FRACTIONS) + " |",
+             "|---|" + "---|" * len(FRACTIONS)]
+    lines += [f"| {label} | " + " | ".join(cells) + " |" for label, cells in rows]
     return lines
 
 

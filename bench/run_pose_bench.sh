@@ -11,8 +11,8 @@
 #                                           dataset (held-out catalogs, active-vision domain)
 #   bash bench/run_pose_bench.sh grids      stage 1, stage 2 and retrieval with 5 × 3 and
 #                                           13 × 7 bins (caches of those grids)
-#   bash bench/run_pose_bench.sh seeds [S...]  stage 1 mid-level and scratch RGB at 25 % of the
-#                                           training split with more seeds (default 2 3)
+#   bash bench/run_pose_bench.sh seeds [S...]  stage 1 mid-level and scratch RGB at every
+#                                           fraction with more seeds (default 2 3)
 #   bash bench/run_pose_bench.sh paper      the paper variant (32.7 M weights a stage: about
 #                                           2 / 6 min an epoch here with OpenBLAS); rerun to
 #                                           resume
@@ -155,10 +155,12 @@ case "$mode" in
     seeds=("${@:2}")
     ((${#seeds[@]})) || seeds=(2 3)
     for seed in "${seeds[@]}"; do
-      stage1 "midlevel-0.25-seed$seed" midlevel 0.25 --seed "$seed"
-      evaluate "midlevel-0.25-seed$seed" midlevel
-      stage1 "scratch-0.25-seed$seed" rgb 0.25 --seed "$seed"
-      evaluate "scratch-0.25-seed$seed" rgb
+      for fraction in 0.1 0.25 0.5 1; do
+        stage1 "midlevel-$fraction-seed$seed" midlevel "$fraction" --seed "$seed"
+        evaluate "midlevel-$fraction-seed$seed" midlevel
+        stage1 "scratch-$fraction-seed$seed" rgb "$fraction" --seed "$seed"
+        evaluate "scratch-$fraction-seed$seed" rgb
+      done
     done
     ;;
   paper)
