@@ -129,7 +129,7 @@ def refine_table(out):
     return lines
 
 
-def seeds_table(out):
+def seeds_table(out, key="mean_azimuth", what="mean azimuth"):
     """Stage 1 at every fraction over seeds: seed 1 is lowdata's (or main's) run, the others
     seeds mode's."""
     rows = []
@@ -138,13 +138,13 @@ def seeds_table(out):
         for fraction in FRACTIONS:
             runs = [load(out, model_name(stem, fraction), "heldout")] + [
                 load(out, f"{stem}-{fraction:g}-seed{seed}", "heldout") for seed in range(2, 10)]
-            values = [run["stage1"]["mean_azimuth"] for run in runs if run]
+            values = [run["stage1"][key] for run in runs if run]
             cells.append(f"{pct(sum(values) / len(values))} ({', '.join(pct(v) for v in values)})"
                          if len(values) >= 2 else "–")
         rows.append((label, cells))
     if all(cell == "–" for _, cells in rows for cell in cells):
         return []
-    lines = ["", "| over seeds (report: mean azimuth; mean, then each seed) | " +
+    lines = ["", f"| over seeds (report: {what}; mean, then each seed) | " +
              " | ".join(f"{100 * f:g} %" for f in FRACTIONS) + " |",
              "|---|" + "---|" * len(FRACTIONS)]
     lines += [f"| {label} | " + " | ".join(cells) + " |" for label, cells in rows]
@@ -178,7 +178,8 @@ def main():
                 r = evaluation[section]
                 lines.append(f"| {label} | {pct(r['mean_azimuth'])} | {pct(r['mean_elevation'])} "
                              f"| {pct(r['azimuth'])} |")
-    lines += grid_table(out) + refine_table(out) + seeds_table(out)
+    lines += grid_table(out) + refine_table(out) + seeds_table(out) + seeds_table(
+        out, "azimuth", "all-sample azimuth")
     print("\n".join(lines))
 
 
