@@ -6,7 +6,8 @@
                                  test), the per-category table of the report split, and the
                                  low-data, transfer, bin-grid and refinement tables when those
                                  runs exist
-  pose_summary.py OUT --series   the low-data curves as `dmask plot --series` reads them
+  pose_summary.py OUT --series   the low-data curves, means over the seeds that ran, as
+                                 `dmask plot --series` reads them
 """
 import json
 import os
@@ -78,15 +79,27 @@ def main_tables(out):
     return lines
 
 
-def lowdata(out):
+def seed_runs(out, stem, fraction):
+    """The evaluations of one model and fraction over seeds: seed 1 (lowdata's or main's run),
+    then seeds mode's."""
+    runs = [load(out, model_name(stem, fraction), "heldout")] + [
+        load(out, f"{stem}-{fraction:g}-seed{seed}", "heldout") for seed in range(2, 10)]
+    return [run for run in runs if run]
+
+
+def lowdata(out, over_seeds=False):
+    """Per method, the mean azimuth at each fraction (None where it did not run): seed 1's, or
+    the mean over the seeds that ran, with the most seeds any point had."""
     rows = []
     for label, model, section in METHODS[:4]:
-        values = []
+        values, seeds = [], 1
         for fraction in FRACTIONS:
-            evaluation = load(out, model_name(model, fraction), "heldout")
-            values.append(evaluation[section]["mean_azimuth"]
-                          if evaluation and section in evaluation else None)
-        rows.append((label, values))
+            runs = seed_runs(out, model, fraction) if over_seeds else [
+                load(out, model_name(model, fraction), "heldout")]
+            scores = [run[section]["mean_azimuth"] for run in runs if run and section in run]
+            values.append(sum(scores) / len(scores) if scores else None)
+            seeds = max(seeds, len(scores))
+        rows.append((label, values, seeds))
     return rows
 
 
@@ -130,15 +143,12 @@ def refine_table(out):
 
 
 def seeds_table(out, key="mean_azimuth", what="mean azimuth"):
-    """Stage 1 at every fraction over seeds: seed 1 is lowdata's (or main's) run, the others
-    seeds mode's."""
+    """Stage 1 at every fraction over seeds, the mean and each seed."""
     rows = []
     for label, stem in [("stage 1 (mid-level)", "midlevel"), ("stage 1 (scratch RGB)", "scratch")]:
         cells = []
         for fraction in FRACTIONS:
-            runs = [load(out, model_name(stem, fraction), "heldout")] + [
-                load(out, f"{stem}-{fraction:g}-seed{seed}", "heldout") for seed in range(2, 10)]
-            values = [run["stage1"][key] for run in runs if run]
+            values = [run["stage1"][key] for run in seed_runs(out, stem, fraction)]
             cells.append(f"{pct(sum(values) / len(values))} ({', '.join(pct(v) for v in values)})"
                          if len(values) >= 2 else "–")
         rows.append((label, cells))
@@ -154,19 +164,19 @@ def seeds_table(out, key="mean_azimuth", what="mean azimuth"):
 def main():
     out = sys.argv[1]
     if "--series" in sys.argv:
-        series = [{"name": SHORT[label],
+        series = [{"name": SHORT[label] + (f" ({seeds} seeds)" if seeds > 1 else ""),
                    "x": [100 * f for f, v in zip(FRACTIONS, values) if v is not None],
                    "y": [100 * v for v in values if v is not None]}
-                  for label, values in lowdata(out)]
+                  for label, values, seeds in lowdata(out, over_seeds=True)]
         print(json.dumps(series))
         return
     lines = main_tables(out)
     rows = lowdata(out)
-    if any(v is not None for _, values in rows for v in values[:3]):
+    if any(v is not None for _, values, _ in rows for v in values[:3]):
         lines += ["", "| method (report: mean azimuth) | " +
                   " | ".join(f"{100 * f:g} %" for f in FRACTIONS) + " |",
                   "|---|" + "---|" * len(FRACTIONS)]
-        for label, values in rows:
+        for label, values, _ in rows:
             lines.append(f"| {label} | " +
                          " | ".join(pct(v) if v is not None else "–" for v in values) + " |")
     transfer = [(label, load(out, model, "transfer"), section) for label, model, section in METHODS]

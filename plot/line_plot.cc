@@ -52,7 +52,8 @@ cv::Mat3b LinePlot(const std::vector<LineSeries>& series, const LinePlotOptions&
   y1 += margin;
   if (!options.y_from_zero) y0 -= margin;
 
-  const cv::Rect area(70, 36, options.width - 90, options.height - 86);
+  // Room above the area for the title, then the y label under it.
+  const cv::Rect area(70, 48, options.width - 90, options.height - 98);
   const auto to_pixel = [&](double x, double y) {
     return cv::Point(
         area.x + static_cast<int>(std::lround((x - x0) / (x1 - x0) * area.width)),
@@ -78,6 +79,14 @@ cv::Mat3b LinePlot(const std::vector<LineSeries>& series, const LinePlotOptions&
               cv::FONT_HERSHEY_SIMPLEX, 0.45, ink, 1, cv::LINE_AA);
   cv::putText(image, options.y_label, {8, area.y - 8}, cv::FONT_HERSHEY_SIMPLEX, 0.4, ink, 1,
               cv::LINE_AA);
+  constexpr double kLegendScale = 0.42;
+  int legend_width = 0;
+  for (const LineSeries& line : series) {
+    int baseline = 0;
+    legend_width = std::max(
+        legend_width,
+        cv::getTextSize(line.name, cv::FONT_HERSHEY_SIMPLEX, kLegendScale, 1, &baseline).width);
+  }
   for (size_t s = 0; s < series.size(); ++s) {
     const LineSeries& line = series[s];
     const cv::Scalar colour = kColours[s % (sizeof(kColours) / sizeof(kColours[0]))];
@@ -89,10 +98,12 @@ cv::Mat3b LinePlot(const std::vector<LineSeries>& series, const LinePlotOptions&
     }
     cv::polylines(image, points, false, colour, 2, cv::LINE_AA);
     for (const cv::Point& p : points) cv::circle(image, p, 3, colour, cv::FILLED, cv::LINE_AA);
-    const cv::Point legend(area.x + area.width - 170, area.y + 18 + 18 * static_cast<int>(s));
+    // Right-aligned in the plot area, as wide as the longest name.
+    const cv::Point legend(area.x + area.width - legend_width - 34,
+                           area.y + 18 + 18 * static_cast<int>(s));
     cv::line(image, legend, legend + cv::Point(20, 0), colour, 2, cv::LINE_AA);
-    cv::putText(image, line.name, legend + cv::Point(26, 4), cv::FONT_HERSHEY_SIMPLEX, 0.42, ink, 1,
-                cv::LINE_AA);
+    cv::putText(image, line.name, legend + cv::Point(26, 4), cv::FONT_HERSHEY_SIMPLEX, kLegendScale,
+                ink, 1, cv::LINE_AA);
   }
   return image;
 }
