@@ -79,11 +79,11 @@ def main_tables(out):
     return lines
 
 
-def seed_runs(out, stem, fraction):
-    """The evaluations of one model and fraction over seeds: seed 1 (lowdata's or main's run),
-    then seeds mode's."""
+def seed_runs(out, stem, fraction, more_seeds=range(2, 10)):
+    """The evaluations of one model and fraction that ran: seed 1 (lowdata's or main's run),
+    then seeds mode's for more_seeds."""
     runs = [load(out, model_name(stem, fraction), "heldout")] + [
-        load(out, f"{stem}-{fraction:g}-seed{seed}", "heldout") for seed in range(2, 10)]
+        load(out, f"{stem}-{fraction:g}-seed{seed}", "heldout") for seed in more_seeds]
     return [run for run in runs if run]
 
 
@@ -94,9 +94,8 @@ def lowdata(out, over_seeds=False):
     for label, model, section in METHODS[:4]:
         values, seeds = [], 1
         for fraction in FRACTIONS:
-            runs = seed_runs(out, model, fraction) if over_seeds else [
-                load(out, model_name(model, fraction), "heldout")]
-            scores = [run[section]["mean_azimuth"] for run in runs if run and section in run]
+            runs = seed_runs(out, model, fraction, range(2, 10) if over_seeds else ())
+            scores = [run[section]["mean_azimuth"] for run in runs if section in run]
             values.append(sum(scores) / len(scores) if scores else None)
             seeds = max(seeds, len(scores))
         rows.append((label, values, seeds))
