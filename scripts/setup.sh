@@ -5,9 +5,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-# libopenblas0-openmp: Debian's libtorch calls whichever BLAS the libblas.so.3 alternative names;
-# without it that is the reference BLAS, 10-70x slower for the pose networks' layers
-# (bench/RESULTS.md, "BLAS").
+# libopenblas0-openmp: the BLAS dmask runs with (below).
 packages=(
   build-essential cmake ninja-build pkg-config git
   libembree-dev libassimp-dev libopencv-dev libflann-dev libfaiss-dev liblz4-dev libeigen3-dev
@@ -22,6 +20,8 @@ if [[ "${1:-}" == "--bench" ]]; then
   packages+=(python3-open3d hyperfine)
 fi
 
+sudo=""
+if [[ $(id -u) -ne 0 ]]; then sudo="sudo"; fi
 missing=()
 for package in "${packages[@]}"; do
   if ! dpkg-query -W -f='${Status}' "$package" 2>/dev/null | grep -q "install ok installed"; then
@@ -30,11 +30,35 @@ for package in "${packages[@]}"; do
 done
 if ((${#missing[@]} > 0)); then
   echo "setup: installing ${missing[*]}" >&2
-  sudo=""
-  if [[ $(id -u) -ne 0 ]]; then sudo="sudo"; fi
   $sudo apt-get update -qq
   DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -q --no-install-recommends "${missing[@]}"
 fi
 
+# The BLAS: Debian's libtorch calls whichever library the libblas.so.3 and
+# liblapack.so.3 alternatives name. dmask runs with OpenBLAS's OpenMP build:
+# the reference BLAS is 10-70x slower for the pose networks' layers
+# (bench/RESULTS.md, "BLAS"), and libtorch's threads are OpenMP threads, so
+# its thread count bounds the BLAS's too. Set explicitly, since in auto mode
+# another BLAS installed first (OpenBLAS's pthread build, BLIS, ATLAS) would
+# win by priority; the tests hold with others too (bench/RESULTS.md, "Tests on
+# any machine"), the figures in bench/RESULTS.md were measured with this one.
+multiarch=$(gcc -print-multiarch)
+blas_dir="/usr/lib/$multiarch/openblas-openmp"
+for library in libblas.so.3 liblapack.so.3; do
+  if [[ $(readlink -f "/usr/lib/$multiarch/$library") != "$blas_dir/$library" ]]; then
+    echo "setup: $library: $blas_dir/$library (was $(readlink -f "/usr/lib/$multiarch/$library"))" >&2
+    $sudo update-alternatives --set "$library-$multiarch" "$blas_dir/$library" >/dev/null
+  fi
+done
+
 cmake -S . -B build -G Ninja -DCMAKE_BUILD_TYPE=Release >/dev/null
 cmake --build build -j"$(nproc)"
+
+# What the binaries load, as the dynamic loader resolves it here (with this
+# environment's LD_LIBRARY_PATH and LD_PRELOAD).
+loaded=$(ldd build/cli/dmask | awk '$1 == "libblas.so.3" { print $3 }')
+if [[ $(readlink -f "$loaded") != "$blas_dir/libblas.so.3" ]]; then
+  echo "setup: build/cli/dmask loads libblas.so.3 from ${loaded:-nowhere}" \
+    "($(readlink -f "$loaded")), not $blas_dir/libblas.so.3" >&2
+  exit 1
+fi

@@ -1,5 +1,5 @@
 include(GoogleTest)
-dmask_add_library(dmask_test_support SRCS support/test_support.cc DEPS dmask_renderer)
+dmask_add_library(dmask_test_support SRCS support/test_support.cc DEPS dmask_renderer GTest::gtest)
 add_subdirectory(util)
 add_subdirectory(plot)
 add_subdirectory(renderer)

@@ -163,8 +163,8 @@ TEST(DmaskCliTest, PrecomputeInfoVerifyExportSheetMerge) {
 }
 
 TEST(DmaskCliTest, DatasetStatsOfTheRealS1Split) {
-  const std::string path = "../shared/pix3d/pix3d_s1_test.json";
-  if (!FileExists(path)) GTEST_SKIP() << path << " not found";
+  const std::string path = testing::SharedPix3dFile("pix3d_s1_test.json");
+  if (path.empty()) GTEST_SKIP() << testing::kNoSharedPix3d;
   TempDir dir;
   std::string output;
   ASSERT_EQ(Dmask("dataset stats " + path + " --json --plot " + dir / "plot.png", &output), 0)

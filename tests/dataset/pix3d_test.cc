@@ -3,7 +3,6 @@
 #include <gtest/gtest.h>
 
 #include <cstdlib>
-#include <fstream>
 #include <map>
 
 #include "tests/support/test_support.h"
@@ -15,8 +14,8 @@ using testing::TempDir;
 
 TEST(Pix3dTest, RealMeshRcnnSplitLooksAtTheFrontFromSlightlyAbove) {
   // The spec's sanity check on the Mesh R-CNN S1 test split.
-  const std::string path = "../shared/pix3d/pix3d_s1_test.json";
-  if (!std::ifstream(path)) GTEST_SKIP() << path << " not found";
+  const std::string path = testing::SharedPix3dFile("pix3d_s1_test.json");
+  if (path.empty()) GTEST_SKIP() << testing::kNoSharedPix3d;
   auto samples = ReadPix3dAnnotations(path);
   ASSERT_TRUE(samples.ok()) << samples.status();
   ASSERT_EQ(samples->size(), 2530u);

@@ -2,8 +2,9 @@
 
 #include <gtest/gtest.h>
 
-#include <fstream>
 #include <numeric>
+
+#include "tests/support/test_support.h"
 
 namespace dmask {
 namespace {
@@ -13,8 +14,8 @@ int64_t Sum(const std::vector<int64_t>& counts) {
 }
 
 TEST(DatasetStatsTest, RealS1SplitAgreesWithTheSpec) {
-  const std::string path = "../shared/pix3d/pix3d_s1_test.json";
-  if (!std::ifstream(path)) GTEST_SKIP() << path << " not found";
+  const std::string path = testing::SharedPix3dFile("pix3d_s1_test.json");
+  if (path.empty()) GTEST_SKIP() << testing::kNoSharedPix3d;
   auto samples = ReadPix3dAnnotations(path);
   ASSERT_TRUE(samples.ok()) << samples.status();
   const DatasetStats stats = ComputeDatasetStats(*samples, DatasetStatsOptions());

@@ -104,6 +104,7 @@ Stage1TrainingOptions Stage1Options(const TempDir& dir) {
   options.schedule.learning_rate = 0.003;
   options.schedule.threads = 1;
   options.schedule.progress = false;
+  options.schedule.seed = testing::TrainingSeed();
   return options;
 }
 
@@ -117,6 +118,7 @@ Stage2TrainingOptions Stage2Options(const TempDir& dir, int epochs) {
   options.schedule.learning_rate = 0.003;
   options.schedule.threads = 1;
   options.schedule.progress = false;
+  options.schedule.seed = testing::TrainingSeed();
   return options;
 }
 
@@ -148,6 +150,16 @@ TEST(Stage2Test, SettlesWhatStageOneCannotTellApart) {
     ASSERT_TRUE(evaluation.ok()) << evaluation.status();
     const double stage1 = SectionNamed(*evaluation, "stage1").top1.all.azimuth;
     const double two_stage = SectionNamed(*evaluation, "two_stage").top1.all.azimuth;
+    const std::string prefix = std::string(cad) + "_";
+    testing::RecordFigure(prefix + "stage1", stage1);
+    testing::RecordFigure(prefix + "two_stage", two_stage);
+    testing::RecordFigure(prefix + "two_stage_accepted",
+                          SectionNamed(*evaluation, "two_stage_accepted").top1.all.azimuth);
+    testing::RecordFigure(
+        prefix + "median_error",
+        SectionNamed(*evaluation, "two_stage").continuous.all.median_azimuth_error);
+    testing::RecordFigure(prefix + "accuracy_30",
+                          SectionNamed(*evaluation, "two_stage").continuous.all.accuracy_30);
     EXPECT_LT(stage1, 0.8) << cad;
     EXPECT_GT(two_stage, stage1 + 0.15) << cad;
     EXPECT_GT(SectionNamed(*evaluation, "two_stage_accepted").top1.all.azimuth, stage1) << cad;
@@ -198,7 +210,7 @@ TEST(Stage2Test, ResumesAndRefusesAStaleStageOne) {
   // Stage 1 trained again (another seed): the old stage 2 is refused.
   ASSERT_EQ(std::system(("rm " + dir / "model/stage1.*").c_str()), 0);
   Stage1TrainingOptions other = Stage1Options(dir);
-  other.schedule.seed = 2;
+  other.schedule.seed = testing::TrainingSeed() + 1;
   ASSERT_TRUE(TrainStage1(other).ok());
   auto stale = LoadStage2(dir / "model", &candidates);
   ASSERT_FALSE(stale.ok());

@@ -50,6 +50,7 @@ class PoseServerTest : public ::testing::Test {
     stage1.schedule.epochs = 1;
     stage1.schedule.threads = 1;
     stage1.schedule.progress = false;
+    stage1.schedule.seed = testing::TrainingSeed();
     ASSERT_TRUE(TrainStage1(stage1).ok());
     Stage2TrainingOptions stage2;
     stage2.dataset = stage1.dataset;
@@ -59,6 +60,7 @@ class PoseServerTest : public ::testing::Test {
     stage2.schedule.epochs = 1;
     stage2.schedule.threads = 1;
     stage2.schedule.progress = false;
+    stage2.schedule.seed = testing::TrainingSeed();
     auto trained = TrainStage2(stage2);
     ASSERT_TRUE(trained.ok()) << trained.status();
   }
@@ -174,6 +176,10 @@ TEST_F(PoseServerTest, RefinesWhenAskedWithTheCadModelsMesh) {
             window.azimuth_window);
   EXPECT_LE(std::abs(estimate->refined().elevation_deg() - estimate->elevation_deg()),
             window.elevation_window);
+  // The fixture's model is barely trained, so its bins vary with the seed; at
+  // any of them the best view of the thin box in the window overlaps the bar
+  // by 0.41 or more (bench/RESULTS.md, "Tests on any machine").
+  testing::RecordFigure("refined_iou", estimate->refined().iou());
   EXPECT_GT(estimate->refined().iou(), 0.3);
   EXPECT_LE(estimate->refined().iou(), 1.0);
   auto plain = Connect(*server)->EstimatePose(Query());

@@ -10,6 +10,8 @@
 #include <map>
 #include <stdexcept>
 
+#include "gtest/gtest.h"
+
 namespace dmask::testing {
 
 void Append(const TriangleMesh& other, TriangleMesh* mesh) {
@@ -127,6 +129,32 @@ int RunCommand(const std::string& command, std::string* output) {
   }
   const int status = ::pclose(pipe);
   return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+}
+
+std::string SharedPix3dFile(const std::string& file) {
+  const std::string path = "../shared/pix3d/" + file;
+  if (std::ifstream(path)) return path;
+  const char* required = std::getenv("DMASK_REQUIRE_SHARED_DATA");
+  if (required != nullptr && std::string(required) == "1") {
+    ADD_FAILURE() << path << " not found, and DMASK_REQUIRE_SHARED_DATA=1 asks for it";
+  }
+  return "";
+}
+
+uint64_t TrainingSeed() {
+  const char* seed = std::getenv("DMASK_TEST_SEED");
+  if (seed == nullptr || *seed == '\0') return 1;
+  char* end = nullptr;
+  const unsigned long long value = std::strtoull(seed, &end, 10);
+  if (*end != '\0' || value == 0) {
+    ADD_FAILURE() << "DMASK_TEST_SEED='" << seed << "' is not a positive integer";
+    return 1;
+  }
+  return value;
+}
+
+void RecordFigure(const std::string& name, double value) {
+  ::testing::Test::RecordProperty(name, std::to_string(value));
 }
 
 }  // namespace dmask::testing

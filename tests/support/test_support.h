@@ -1,8 +1,10 @@
 #pragma once
 
-// Generated meshes with known silhouettes, and temporary folders, for tests.
+// Generated meshes with known silhouettes, temporary folders, the real data
+// beside the repository, and the seed of the tests that train, for tests.
 
 #include <Eigen/Core>
+#include <cstdint>
 #include <string>
 
 #include "renderer/mesh.h"
@@ -41,5 +43,22 @@ std::string DmaskBinary();
 // Runs a shell command; returns its exit status and fills `output` with
 // stdout and stderr together.
 int RunCommand(const std::string& command, std::string* output);
+
+// The real Pix3D material of ../shared/pix3d (beside the repository; tests run
+// in its root). Returns the path of `file` there, or "" where it is absent; the
+// caller then skips with kNoSharedPix3d, the reason scripts/run_tests.sh counts
+// in its summary. Where $DMASK_REQUIRE_SHARED_DATA is 1 (.ci/run sets it), an
+// absent file is also a test failure, so CI cannot skip these tests unseen.
+std::string SharedPix3dFile(const std::string& file);
+inline constexpr char kNoSharedPix3d[] = "../shared/pix3d not found";
+
+// The seed of the tests that train a network: 1, or $DMASK_TEST_SEED.
+// bench/run_test_conditions.sh reruns those tests over many seeds to show that
+// their assertions hold with a margin, not by the luck of one trajectory
+// (another BLAS or CPU rounds differently and takes another one).
+uint64_t TrainingSeed();
+// Records a figure a test asserts on (a learned accuracy, a loss) in the
+// test's JSON report (--gtest_output=json), where that sweep reads it.
+void RecordFigure(const std::string& name, double value);
 
 }  // namespace dmask::testing
