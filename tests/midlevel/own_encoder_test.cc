@@ -60,8 +60,8 @@ TEST(OwnEncoderTest, TrainingIsDeterministicForASeedAndTheEncoderLoads) {
   EXPECT_EQ(first->train_loss, second->train_loss);
   EXPECT_EQ(first->validation_loss, second->validation_loss);
   EXPECT_GT(first->validation_images, 0);
-  testing::RecordFigure("first_train_loss", first->train_loss.front());
-  testing::RecordFigure("last_train_loss", first->train_loss.back());
+  testing::RecordFigure("last_over_first_train_loss",
+                        first->train_loss.back() / first->train_loss.front());
   EXPECT_LT(first->train_loss.back(), first->train_loss.front());  // it learns something
   // The saved encoder is a feature extractor like any other.
   auto extractor = FeatureExtractor::Create({"normal", dir / "a.pt", 32});

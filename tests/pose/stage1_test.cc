@@ -74,8 +74,7 @@ void ExpectFarBelowAnUntrainedLoss(const PoseNetConfig& config, Stage1Net& train
   torch::manual_seed(testing::TrainingSeed() + 1000);
   Stage1Net untrained(config);
   const double start = Stage1Loss(untrained, samples), end = Stage1Loss(trained, samples);
-  testing::RecordFigure("untrained_loss", start);
-  testing::RecordFigure("trained_loss", end);
+  testing::RecordFigure("loss_over_untrained", end / start);
   EXPECT_LT(end, 0.4 * start);
 }
 

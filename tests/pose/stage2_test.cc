@@ -148,21 +148,17 @@ TEST(Stage2Test, SettlesWhatStageOneCannotTellApart) {
     eval.cad = cad;
     auto evaluation = EvaluatePose(eval);
     ASSERT_TRUE(evaluation.ok()) << evaluation.status();
+    // Stage 1 cannot tell the pairs apart, whatever it learns; stage 2 does.
     const double stage1 = SectionNamed(*evaluation, "stage1").top1.all.azimuth;
     const double two_stage = SectionNamed(*evaluation, "two_stage").top1.all.azimuth;
+    const double accepted = SectionNamed(*evaluation, "two_stage_accepted").top1.all.azimuth;
     const std::string prefix = std::string(cad) + "_";
     testing::RecordFigure(prefix + "stage1", stage1);
-    testing::RecordFigure(prefix + "two_stage", two_stage);
-    testing::RecordFigure(prefix + "two_stage_accepted",
-                          SectionNamed(*evaluation, "two_stage_accepted").top1.all.azimuth);
-    testing::RecordFigure(
-        prefix + "median_error",
-        SectionNamed(*evaluation, "two_stage").continuous.all.median_azimuth_error);
-    testing::RecordFigure(prefix + "accuracy_30",
-                          SectionNamed(*evaluation, "two_stage").continuous.all.accuracy_30);
+    testing::RecordFigure(prefix + "two_stage_gain", two_stage - stage1);
+    testing::RecordFigure(prefix + "accepted_gain", accepted - stage1);
     EXPECT_LT(stage1, 0.8) << cad;
     EXPECT_GT(two_stage, stage1 + 0.15) << cad;
-    EXPECT_GT(SectionNamed(*evaluation, "two_stage_accepted").top1.all.azimuth, stage1) << cad;
+    EXPECT_GT(accepted, stage1) << cad;
     // Retrieval alone reads the bar's width, so it knows the azimuth too.
     EXPECT_GT(SectionNamed(*evaluation, "retrieval").top1.all.azimuth, 0.9) << cad;
     EXPECT_EQ(evaluation->cad_agreement, 1.0);
@@ -171,6 +167,8 @@ TEST(Stage2Test, SettlesWhatStageOneCannotTellApart) {
     EXPECT_EQ(json.at("two_stage").at("azimuth_confusion").size(), 9u);
     // Bin centres are at most half a bin plus the jitter from the truth.
     const ContinuousAccuracy& binned = SectionNamed(*evaluation, "two_stage").continuous.all;
+    testing::RecordFigure(prefix + "median_error", binned.median_azimuth_error);
+    testing::RecordFigure(prefix + "accuracy_30", binned.accuracy_30);
     EXPECT_EQ(binned.samples, 360);
     EXPECT_LT(binned.median_azimuth_error, 20.0);
     EXPECT_GT(binned.accuracy_30, 0.5);
