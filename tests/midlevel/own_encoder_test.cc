@@ -124,9 +124,11 @@ TEST(ProxyTaskTest, TargetsOfEveryTask) {
         // Relative to the object's median (at full resolution): around 0 on
         // the object once resampled.
         std::vector<float> values;
-        for (int r = 0; r < 48; ++r)
-          for (int c = 0; c < 48; ++c)
+        for (int r = 0; r < 48; ++r) {
+          for (int c = 0; c < 48; ++c) {
             if (object(r, c)) values.push_back(target->at<float>(r, c));
+          }
+        }
         std::nth_element(values.begin(), values.begin() + values.size() / 2, values.end());
         EXPECT_LT(std::abs(values[values.size() / 2]), 0.2) << sample.image;
       } else if (task == "edges" && cv::countNonZero(object) > 20) {

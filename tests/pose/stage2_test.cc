@@ -42,8 +42,8 @@ void WriteAmbiguousDataset(const TempDir& dir, int count) {
     std::vector<float> values(header.record_floats());
     for (float& value : values) value = noise(random);
     for (int k = 0; k < 256; ++k) {
-      values[static_cast<size_t>((sample.azimuth_bin / 2) * 256 + k)] += 1.0f;
-      values[static_cast<size_t>((9 + sample.elevation_bin) * 256 + k)] += 1.0f;
+      values[static_cast<size_t>(sample.azimuth_bin / 2) * 256 + static_cast<size_t>(k)] += 1.0f;
+      values[static_cast<size_t>(9 + sample.elevation_bin) * 256 + static_cast<size_t>(k)] += 1.0f;
     }
     ASSERT_TRUE(writer.Append(values.data()).ok());
   }

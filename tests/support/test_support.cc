@@ -132,7 +132,7 @@ int RunCommand(const std::string& command, std::string* output) {
 }
 
 std::string SharedPix3dFile(const std::string& file) {
-  const std::string path = "../shared/pix3d/" + file;
+  std::string path = "../shared/pix3d/" + file;
   if (std::ifstream(path)) return path;
   const char* required = std::getenv("DMASK_REQUIRE_SHARED_DATA");
   if (required != nullptr && std::string(required) == "1") {
