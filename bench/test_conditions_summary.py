@@ -7,6 +7,7 @@ import collections
 import glob
 import json
 import os
+import re
 import statistics
 import sys
 
@@ -16,11 +17,13 @@ def suite_table(out):
                                                      key=os.path.getmtime)]
     if not rows:
         return
-    print("| condition | BLAS | other load | ctest | result | wall |")
+    print("| condition | BLAS | other load | ctest | passed / skipped / failed | wall |")
     print("|---|---|---|---|---|---|")
     for row in rows:
-        print(f"| {row['condition']} | {row['blas']} | {row['load']} | "
-              f"{'passed' if row['ctest_status'] == 0 else 'FAILED'} | {row['summary']} | "
+        counts = re.match(r"tests: (\d+) passed, (\d+) skipped, (\d+) failed", row["summary"])
+        print(f"| {row['condition']} | OpenBLAS {row['blas']} | {row['load']} | "
+              f"{'passed' if row['ctest_status'] == 0 else 'FAILED'} | "
+              f"{' / '.join(counts.groups()) if counts else row['summary']} | "
               f"{row['seconds']} s |")
     print()
 
