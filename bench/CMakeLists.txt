@@ -13,3 +13,6 @@ dmask_add_executable(dmask_pose_net_bench SRCS pose_net_bench.cc
   DEPS dmask_pose dmask_util torch nlohmann_json::nlohmann_json)
 dmask_add_executable(dmask_pose_latency_bench SRCS pose_latency_bench.cc
   DEPS dmask_client dmask_dataset dmask_util nlohmann_json::nlohmann_json)
+dmask_add_executable(dmask_real_pix3d_bench SRCS real_pix3d_bench.cc
+  DEPS dmask_pose dmask_index dmask_dataset dmask_cache dmask_renderer dmask_util
+       nlohmann_json::nlohmann_json opencv_imgproc absl::strings)

@@ -12,6 +12,7 @@
 #include <map>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgproc.hpp>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -38,6 +39,7 @@
 #include "plot/confusion_plot.h"
 #include "plot/line_plot.h"
 #include "pose/evaluate.h"
+#include "pose/mask_pose.h"
 #include "pose/stage1.h"
 #include "pose/stage2.h"
 #include "renderer/image_io.h"
@@ -51,6 +53,7 @@
 #include "util/args.h"
 #include "util/file.h"
 #include "util/parallel.h"
+#include "util/progress.h"
 #include "util/status.h"
 
 namespace dmask {
@@ -752,6 +755,7 @@ nlohmann::json HitsJson(const std::vector<RetrievalHit>& hits) {
   nlohmann::json json = nlohmann::json::array();
   for (const RetrievalHit& hit : hits) {
     json.push_back({{"model_id", hit.model_id},
+                    {"instance", hit.instance},
                     {"category", hit.category},
                     {"azimuth_bin", hit.azimuth_bin},
                     {"elevation_bin", hit.elevation_bin},
@@ -827,18 +831,27 @@ absl::Status RunIndex(const Args& args) {
   return absl::OkStatus();
 }
 
-absl::Status RunRetrieve(const Args& args) {
+// The retrieval that --cache, --index and --exact ask for (retrieve, pose).
+struct Retriever {
+  std::unique_ptr<CacheReader> cache;  // with --cache
+  std::unique_ptr<MaskIndex> index;    // unless --exact on a cache
+  Gallery cache_gallery;               // --exact on a cache without an index
+  const Gallery* gallery = nullptr;
+  RetrieveFunction retrieve;
+};
+
+absl::StatusOr<std::unique_ptr<Retriever>> OpenRetriever(const Args& args) {
   if (!args.Has("cache") && !args.Has("index")) {
     return UsageError("give --cache FILE (its index, or --exact) or --index FILE");
   }
   DMASK_ASSIGN_OR_RETURN(const MaskIndexOptions options, IndexOptionsFromArgs(args));
-  DMASK_ASSIGN_OR_RETURN(int jobs, args.GetInt("jobs", HardwareThreads(), 1, 1024));
-  std::unique_ptr<CacheReader> cache;
+  DMASK_ASSIGN_OR_RETURN(const int jobs, args.GetInt("jobs", HardwareThreads(), 1, 1024));
+  auto retriever = std::make_unique<Retriever>();
+  CacheReader* cache = nullptr;
   if (args.Has("cache")) {
-    DMASK_ASSIGN_OR_RETURN(cache, OpenCache(args));
+    DMASK_ASSIGN_OR_RETURN(retriever->cache, OpenCache(args));
+    cache = retriever->cache.get();
   }
-  std::unique_ptr<MaskIndex> index;
-  Gallery cache_gallery;  // --exact on a cache without an index
   if (args.Has("index") || !args.Has("exact")) {
     const std::string path = args.Get("index", cache ? DefaultIndexPath(cache->path()) : "");
     if (!FileExists(path)) {
@@ -847,19 +860,31 @@ absl::Status RunRetrieve(const Args& args) {
                                               cache ? cache->path() : "FILE", ", or use --exact"));
     }
     if (cache) {
-      DMASK_ASSIGN_OR_RETURN(index, MaskIndex::LoadForCache(path, *cache, options));
+      DMASK_ASSIGN_OR_RETURN(retriever->index, MaskIndex::LoadForCache(path, *cache, options));
     } else {
-      DMASK_ASSIGN_OR_RETURN(index, MaskIndex::Load(path, options));
+      DMASK_ASSIGN_OR_RETURN(retriever->index, MaskIndex::Load(path, options));
     }
   } else {
-    DMASK_ASSIGN_OR_RETURN(cache_gallery,
+    DMASK_ASSIGN_OR_RETURN(retriever->cache_gallery,
                            GalleryFromCache(*cache, options.matching.match_size, jobs));
   }
-  const Gallery& gallery = index ? index->gallery() : cache_gallery;
-  auto retrieve = [&](const RetrievalRequest& request) -> absl::StatusOr<RetrievalResult> {
-    if (args.Has("exact")) return RetrieveExact(gallery, request, options.matching, jobs);
-    return index->Retrieve(request);
+  retriever->gallery = retriever->index ? &retriever->index->gallery() : &retriever->cache_gallery;
+  const Retriever* self = retriever.get();
+  const bool exact = args.Has("exact");
+  const TemplateMatchOptions matching = options.matching;
+  retriever->retrieve = [self, exact, matching,
+                         jobs](const RetrievalRequest& request) -> absl::StatusOr<RetrievalResult> {
+    if (exact) return RetrieveExact(*self->gallery, request, matching, jobs);
+    return self->index->Retrieve(request);
   };
+  return retriever;
+}
+
+absl::Status RunRetrieve(const Args& args) {
+  DMASK_ASSIGN_OR_RETURN(const std::unique_ptr<Retriever> retriever, OpenRetriever(args));
+  const CacheReader* cache = retriever->cache.get();
+  const Gallery& gallery = *retriever->gallery;
+  const RetrieveFunction& retrieve = retriever->retrieve;
   if (args.Has("mask") == args.Has("queries")) {
     return UsageError("give either --mask PNG or --queries LIST");
   }
@@ -933,6 +958,168 @@ absl::Status RunRetrieve(const Args& args) {
     }
     std::cout << json.dump() << "\n" << std::flush;
   }
+  if (failed > 0) {
+    return absl::UnknownError(absl::StrCat(failed, " queries failed (see their \"error\")"));
+  }
+  return absl::OkStatus();
+}
+
+// ---- pose (from a mask alone) ----------------------------------------------
+
+nlohmann::json MaskPoseJson(const MaskPoseAnswer& answer) {
+  nlohmann::json json = {{"cad_id", answer.cad_id},
+                         {"instance", answer.instance},
+                         {"category", answer.category},
+                         {"cad_retrieved", answer.cad_retrieved},
+                         {"score", answer.score},
+                         {"azimuth_bin", answer.azimuth_bin},
+                         {"elevation_bin", answer.elevation_bin},
+                         {"azimuth_deg", answer.azimuth_deg},
+                         {"elevation_deg", answer.elevation_deg},
+                         {"dmask_view", answer.dmask_view}};
+  if (answer.refined) {
+    json["refined"] = {{"azimuth_deg", answer.refined_pose.angles.azimuth_deg},
+                       {"elevation_deg", answer.refined_pose.angles.elevation_deg},
+                       {"inplane_deg", answer.refined_pose.angles.inplane_deg},
+                       {"iou", answer.refined_pose.iou},
+                       {"renders", answer.refined_pose.renders}};
+  }
+  return json;
+}
+
+std::string MaskPoseText(const MaskPoseAnswer& answer) {
+  std::string text = absl::StrFormat(
+      "%s (%s, %s, score %.4f): azimuth bin %d (%.0f deg), elevation bin %d (%.0f deg)",
+      answer.cad_id, answer.category, answer.cad_retrieved ? "retrieved" : "given", answer.score,
+      answer.azimuth_bin, answer.azimuth_deg, answer.elevation_bin, answer.elevation_deg);
+  if (answer.refined) {
+    absl::StrAppendFormat(
+        &text, "; refined azimuth %.1f, elevation %.1f, in-plane %.1f deg (IoU %.3f)",
+        answer.refined_pose.angles.azimuth_deg, answer.refined_pose.angles.elevation_deg,
+        answer.refined_pose.angles.inplane_deg, answer.refined_pose.iou);
+  }
+  return text;
+}
+
+absl::Status RunPose(const Args& args) {
+  DMASK_RETURN_IF_ERROR(NeedOption(args, "cache"));
+  if (args.Has("mask") == args.Has("queries")) {
+    return UsageError("give either --mask PNG or --queries LIST");
+  }
+  // Retrieval (and its index) only when a query has no CAD model.
+  bool retrieves = args.Has("mask") && !args.Has("cad");
+  std::unique_ptr<Retriever> retriever;
+  auto open = [&]() -> absl::Status {
+    if (retrieves) {
+      DMASK_ASSIGN_OR_RETURN(retriever, OpenRetriever(args));
+    } else {
+      retriever = std::make_unique<Retriever>();
+      DMASK_ASSIGN_OR_RETURN(retriever->cache, OpenCache(args));
+      retriever->retrieve = [](const RetrievalRequest&) -> absl::StatusOr<RetrievalResult> {
+        return absl::InternalError("no retrieval was opened");
+      };
+    }
+    return absl::OkStatus();
+  };
+  MaskPoseOptions options;
+  DMASK_ASSIGN_OR_RETURN(options.threads, args.GetInt("jobs", HardwareThreads(), 1, 1024));
+  DMASK_ASSIGN_OR_RETURN(const std::unique_ptr<MaskPoseEstimator> estimator,
+                         MaskPoseEstimator::Create(options));
+  const QueryMaskOptions mask_options;
+
+  if (args.Has("mask")) {
+    DMASK_RETURN_IF_ERROR(open());
+    const CacheReader& cache = *retriever->cache;
+    MaskPoseQuery query;
+    DMASK_ASSIGN_OR_RETURN(query.mask, ReadMaskImage(args.Get("mask"), mask_options));
+    query.category = args.Get("category");
+    query.cad_id = args.Get("cad");
+    query.refine = args.Has("refine");
+    absl::StatusOr<std::vector<MaskPoseAnswer>> answers =
+        estimator->Estimate({query}, cache, retriever->retrieve);
+    if (!answers.ok()) {
+      return absl::Status(answers.status().code(),
+                          absl::StrCat("'", args.Get("mask"), "': ", answers.status().message()));
+    }
+    if (args.Has("json")) {
+      nlohmann::json json = MaskPoseJson(answers->front());
+      json["query"] = args.Get("mask");
+      PrintJson(json);
+    } else {
+      std::cout << MaskPoseText(answers->front()) << "\n";
+    }
+    return absl::OkStatus();
+  }
+
+  // Batch: lines 'PNG [CATEGORY [CAD_ID]]', tab-separated when the line holds
+  // a tab (paths with spaces), else separated by spaces; one JSON object per
+  // line out, in input order; a bad line gets an error object and the rest go on.
+  std::ifstream list(args.Get("queries"));
+  if (!list) {
+    return absl::NotFoundError(absl::StrCat("cannot read query list '", args.Get("queries"), "'"));
+  }
+  struct Line {
+    std::string path;
+    MaskPoseQuery query;
+    absl::Status status;
+    MaskPoseAnswer answer;
+  };
+  std::vector<Line> lines;
+  std::string text;
+  while (std::getline(list, text)) {
+    const absl::string_view trimmed = absl::StripAsciiWhitespace(text);
+    if (trimmed.empty() || trimmed[0] == '#') continue;
+    const char separator = trimmed.find('\t') != absl::string_view::npos ? '\t' : ' ';
+    const std::vector<std::string> fields =
+        absl::StrSplit(trimmed, separator, absl::SkipWhitespace());
+    Line line;
+    line.path = fields[0];
+    if (fields.size() > 3) {
+      line.status = absl::InvalidArgumentError("more than 3 fields (PNG [CATEGORY [CAD_ID]])");
+    }
+    line.query.category = fields.size() > 1 ? fields[1] : args.Get("category");
+    line.query.cad_id = fields.size() > 2 ? fields[2] : args.Get("cad");
+    line.query.refine = args.Has("refine");
+    retrieves = retrieves || line.query.cad_id.empty();
+    lines.push_back(std::move(line));
+  }
+  DMASK_RETURN_IF_ERROR(open());
+  const CacheReader& cache = *retriever->cache;
+  std::optional<ProgressBar> progress(std::in_place, "pose", static_cast<int64_t>(lines.size()));
+  ParallelFor(static_cast<int64_t>(lines.size()), options.threads, [&](int64_t index, int) {
+    Line& line = lines[static_cast<size_t>(index)];
+    if (line.status.ok()) {
+      absl::StatusOr<cv::Mat> mask = ReadMaskImage(line.path, mask_options);
+      if (mask.ok()) {
+        line.query.mask = std::move(mask).value();
+        absl::StatusOr<std::vector<MaskPoseAnswer>> answers =
+            estimator->Estimate({line.query}, cache, retriever->retrieve);
+        if (answers.ok()) {
+          line.answer = answers->front();
+        } else {
+          line.status = answers.status();
+        }
+      } else {
+        line.status = mask.status();
+      }
+      line.query.mask.release();
+    }
+    progress->Advance();
+  });
+  progress.reset();
+  int failed = 0;
+  for (const Line& line : lines) {
+    nlohmann::json json;
+    if (line.status.ok()) {
+      json = MaskPoseJson(line.answer);
+    } else {
+      json["error"] = std::string(line.status.message());
+      ++failed;
+    }
+    json["query"] = line.path;
+    std::cout << json.dump() << "\n";
+  }
+  std::cout << std::flush;
   if (failed > 0) {
     return absl::UnknownError(absl::StrCat(failed, " queries failed (see their \"error\")"));
   }
@@ -1112,6 +1299,26 @@ const std::map<std::string, Command>& Commands() {
          "backend"},
         {"exact", "json"},
         RunRetrieve}},
+      {"pose",
+       {"dmask pose --cache FILE (--mask PNG | --queries LIST) [--category C] [--cad ID] "
+        "[--refine] [--exact] [--json]",
+        "Pose from an object mask alone (no photograph, no pose model): the CAD model (--cad,\n"
+        "or retrieved for the mask as dmask retrieve does), the D-mask view of it that best\n"
+        "matches the mask, and with --refine render-and-compare refinement from that view to\n"
+        "continuous azimuth, elevation and in-plane angle (the CAD mesh must still be where\n"
+        "the cache found it). For poses from a photograph, see dmask serve --model.\n"
+        "  --mask PNG           one query (grey >= 128 is the object; any size)\n"
+        "  --queries LIST       lines 'PNG [CATEGORY [CAD_ID]]' (tab-separated when a path holds\n"
+        "                       spaces); one JSON object per line out, in order\n"
+        "  --category C         retrieve among this category's models\n"
+        "  --cad ID             this CAD model of the cache, no retrieval\n"
+        "  --refine             also the continuous angles\n"
+        "  --exact              retrieval by template matching over every mask (no index)\n"
+        "  --index FILE         the index to use (default: FILE.index of --cache)\n"
+        "  --jobs N             threads (default: all cores)\n",
+        {"cache", "mask", "queries", "category", "cad", "jobs", "index", "shortlist", "backend"},
+        {"exact", "json", "refine"},
+        RunPose}},
       {"serve",
        {"dmask serve --cache FILE [--index FILE] [--listen 127.0.0.1:50051] [--json]",
         "Serves dmask.v1.DMaskService over gRPC (plus grpc.health.v1 and reflection) from the\n"

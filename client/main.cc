@@ -65,6 +65,7 @@ nlohmann::json HitsJson(const google::protobuf::RepeatedPtrField<v1::RetrievalHi
   nlohmann::json json = nlohmann::json::array();
   for (const v1::RetrievalHit& hit : hits) {
     json.push_back({{"model_id", hit.model_id()},
+                    {"instance", hit.instance()},
                     {"category", hit.category()},
                     {"azimuth_bin", hit.azimuth_bin()},
                     {"elevation_bin", hit.elevation_bin()},

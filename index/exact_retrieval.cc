@@ -5,6 +5,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
+#include "renderer/library.h"
 #include "util/parallel.h"
 #include "util/status.h"
 
@@ -41,6 +42,7 @@ RetrievalResult RankScoredEntries(const Gallery& gallery, std::vector<ScoredEntr
     RetrievalHit hit;
     hit.model = entry.model;
     hit.model_id = model.id;
+    hit.instance = Pix3dInstanceOf(model.id);
     hit.category = model.category;
     hit.azimuth_bin = entry.azimuth_bin;
     hit.elevation_bin = entry.elevation_bin;
@@ -49,13 +51,13 @@ RetrievalResult RankScoredEntries(const Gallery& gallery, std::vector<ScoredEntr
   };
   const size_t top = static_cast<size_t>(top_k);
   RetrievalResult result;
-  std::set<int32_t> seen_models;
+  std::set<std::string> seen_instances;
   for (const ScoredEntry& item : scored) {
     if (result.hits.size() >= top && result.per_model.size() >= top) break;
-    if (result.hits.size() < top) result.hits.push_back(hit_of(item));
-    if (result.per_model.size() < top &&
-        seen_models.insert(gallery.entries[static_cast<size_t>(item.entry)].model).second) {
-      result.per_model.push_back(hit_of(item));
+    RetrievalHit hit = hit_of(item);
+    if (result.hits.size() < top) result.hits.push_back(hit);
+    if (result.per_model.size() < top && seen_instances.insert(hit.instance).second) {
+      result.per_model.push_back(std::move(hit));
     }
   }
   return result;

@@ -6,6 +6,7 @@
 // against it.
 
 #include <cstdint>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -18,6 +19,7 @@ namespace dmask {
 struct RetrievalHit {
   int64_t model = 0;  // into Gallery::models
   std::string model_id;
+  std::string instance;  // Pix3dInstanceOf(model_id) (renderer/library.h)
   std::string category;
   int azimuth_bin = 0;
   int elevation_bin = 0;
@@ -25,8 +27,10 @@ struct RetrievalHit {
 };
 
 struct RetrievalResult {
-  std::vector<RetrievalHit> hits;       // best first, at most top_k
-  std::vector<RetrievalHit> per_model;  // each model's best view, best first, at most top_k
+  std::vector<RetrievalHit> hits;  // best first, at most top_k
+  // Each model's best view, best first, at most top_k; the per-image variants
+  // of one Pix3D instance count as one model (the best of them stands for it).
+  std::vector<RetrievalHit> per_model;
 };
 
 struct RetrievalRequest {
@@ -41,12 +45,17 @@ struct ScoredEntry {
   float score = 0;
 };
 
+// Retrieval as a caller has it (an index, or exact matching), for the
+// modules that take either.
+using RetrieveFunction = std::function<absl::StatusOr<RetrievalResult>(const RetrievalRequest&)>;
+
 // Rejects a request without a query or top_k, or with a category the
 // gallery does not have (the error lists those it has).
 absl::Status CheckRetrievalRequest(const Gallery& gallery, const RetrievalRequest& request);
 
 // Orders scored entries best first (ties: lower entry first) into the top_k
-// hits and each model's best view (the first of its entries in that order).
+// hits and each model's best view (the first of its instance's entries in
+// that order).
 RetrievalResult RankScoredEntries(const Gallery& gallery, std::vector<ScoredEntry> scored,
                                   int top_k);
 

@@ -162,6 +162,11 @@ absl::StatusOr<std::vector<uint8_t>> DecodeAndNormalizeMask(const std::string& e
   return normalized;
 }
 
+absl::StatusOr<cv::Mat> ReadMaskImage(const std::string& path, const QueryMaskOptions& options) {
+  DMASK_ASSIGN_OR_RETURN(std::string encoded, ReadFile(path, options.max_file_bytes));
+  return DecodeImage(encoded, path, options, cv::IMREAD_UNCHANGED);
+}
+
 absl::StatusOr<std::vector<uint8_t>> ReadAndNormalizeMask(const std::string& path,
                                                           const QueryMaskOptions& options) {
   DMASK_ASSIGN_OR_RETURN(std::string encoded, ReadFile(path, options.max_file_bytes));

@@ -41,6 +41,10 @@ absl::StatusOr<std::vector<uint8_t>> DecodeAndNormalizeMask(const std::string& e
                                                             const std::string& name,
                                                             const QueryMaskOptions& options);
 
+// Reads and decodes a mask image file (any channels, 16-bit made 8-bit),
+// within the size limits of `options`.
+absl::StatusOr<cv::Mat> ReadMaskImage(const std::string& path, const QueryMaskOptions& options);
+
 // Reads a mask image file and normalizes it.
 absl::StatusOr<std::vector<uint8_t>> ReadAndNormalizeMask(const std::string& path,
                                                           const QueryMaskOptions& options);

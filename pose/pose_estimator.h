@@ -56,10 +56,6 @@ struct PoseAnswer {
   RefinedPose refined_pose;    // the continuous angles and their silhouette's IoU
 };
 
-// Retrieval as the caller has it (an index, or exact matching): the request
-// asks for the best D-mask of the query mask.
-using RetrieveFunction = std::function<absl::StatusOr<RetrievalResult>(const RetrievalRequest&)>;
-
 class PoseEstimator {
  public:
   // The model folder holds stage 1 and stage 2; `threads` for libtorch and

@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <set>
 
+#include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_split.h"
 #include "renderer/sh3f_catalog.h"
@@ -122,6 +123,7 @@ class FileLibrary : public Library {
     } else {
       std::set<std::pair<dev_t, ino_t>> visited;
       library->Walk(path, "", 0, layout, &visited);
+      if (layout == Layout::kPix3d) library->ListInstancesWithoutModel(path);
       std::sort(library->models_.begin(), library->models_.end(),
                 [](const ModelSource& a, const ModelSource& b) { return a.id < b.id; });
     }
@@ -187,10 +189,7 @@ class FileLibrary : public Library {
         continue;
       }
       if (layout == Layout::kPix3d) {
-        // model/{category}/{instance}/model.obj
-        const std::vector<std::string> parts = absl::StrSplit(id, '/');
-        if (parts.size() != 4 || parts[0] != "model" || parts[3] != "model.obj") continue;
-        Add(id, path, parts[1]);
+        AddPix3dFile(id, path);
         continue;
       }
       if (!IsMeshFileName(name)) continue;
@@ -199,11 +198,87 @@ class FileLibrary : public Library {
     }
   }
 
+  // One file below a Pix3D root: a model, a file its model reads (materials,
+  // textures), or left out with the reason. Only model/ is the library; img/,
+  // mask/ and the annotations are the dataset's.
+  void AddPix3dFile(const std::string& id, const std::string& path) {
+    const std::vector<std::string> parts = absl::StrSplit(id, '/');
+    if (parts.empty() || parts[0] != "model") return;
+    const std::string& name = parts.back();
+    // Materials and textures, also in an instance's subfolders: read with its model.
+    if (parts.size() >= 4 && IsMeshCompanionFileName(name)) return;
+    if (parts.size() != 4) {
+      left_out_.push_back({id, "not at model/{category}/{instance}/FILE"});
+      return;
+    }
+    if (IsPix3dModelFileName(name)) {
+      Add(id, path, parts[1]);
+      instances_with_model_.insert(absl::StrCat(parts[0], "/", parts[1], "/", parts[2]));
+      return;
+    }
+    if (absl::StartsWith(name, "voxel") && absl::EndsWith(name, ".mat")) {
+      left_out_.push_back({id, "Pix3D's voxel grid, not a mesh"});
+    } else if (name == "3d_keypoints.txt") {
+      left_out_.push_back({id, "Pix3D's 3D keypoints, not a mesh"});
+    } else if (IsMeshFileName(name)) {
+      left_out_.push_back(
+          {id, "a mesh, but not model.obj or model_*.obj, the names Pix3D's annotations use"});
+    } else {
+      left_out_.push_back({id, "not a model file"});
+    }
+  }
+
+  // Instance folders with no model file at all, after the walk.
+  void ListInstancesWithoutModel(const std::string& root) {
+    const std::string model_root = root + "/model";
+    DIR* categories = ::opendir(model_root.c_str());
+    if (categories == nullptr) return;
+    std::vector<std::string> folders;
+    while (dirent* category = ::readdir(categories)) {
+      const std::string name = category->d_name;
+      if (name == "." || name == "..") continue;
+      const std::string category_path = absl::StrCat(model_root, "/", name);
+      if (!IsDirectory(category_path)) continue;
+      DIR* instances = ::opendir(category_path.c_str());
+      if (instances == nullptr) continue;
+      while (dirent* instance = ::readdir(instances)) {
+        const std::string folder = instance->d_name;
+        if (folder == "." || folder == "..") continue;
+        if (IsDirectory(absl::StrCat(category_path, "/", folder))) {
+          folders.push_back(absl::StrCat("model/", name, "/", folder));
+        }
+      }
+      ::closedir(instances);
+    }
+    ::closedir(categories);
+    std::sort(folders.begin(), folders.end());
+    for (const std::string& folder : folders) {
+      if (!instances_with_model_.count(folder)) {
+        left_out_.push_back({folder, "instance folder without model.obj or model_*.obj"});
+      }
+    }
+  }
+
   const LibraryOptions options_;
+  std::set<std::string> instances_with_model_;  // "model/{category}/{instance}"
 };
 
 }  // namespace
 }  // namespace internal
+
+bool IsPix3dModelFileName(const std::string& name) {
+  if (name == "model.obj") return true;
+  return name.size() > 10 && name.compare(0, 6, "model_") == 0 &&
+         name.compare(name.size() - 4, 4, ".obj") == 0;
+}
+
+std::string Pix3dInstanceOf(const std::string& model_id) {
+  const std::vector<std::string> parts = absl::StrSplit(model_id, '/');
+  if (parts.size() != 4 || parts[0] != "model" || !IsPix3dModelFileName(parts[3])) {
+    return model_id;
+  }
+  return absl::StrCat(parts[0], "/", parts[1], "/", parts[2]);
+}
 
 absl::StatusOr<std::unique_ptr<Library>> Library::Open(const std::string& path,
                                                        const LibraryOptions& options) {

@@ -4,7 +4,11 @@
 //   - a SweetHome3D catalog (.sh3f): ids are the catalog ids, categories come
 //     from the category map, models are turned into the Pix3D frame;
 //   - a Pix3D root (a folder with model/{category}/{instance}/model.obj): ids
-//     are the paths relative to the root, as pix3d.json names them;
+//     are the paths relative to the root, as pix3d.json names them. Every
+//     model.obj and every per-image variant model_*.obj (Pix3D stores five
+//     swivel chairs posed per photograph) is a model; voxel grids, keypoints,
+//     other files and instance folders without a model file are left out with
+//     the reason;
 //   - any folder of meshes: ids are paths relative to it, the category is the
 //     first folder level (symbolic links are followed);
 //   - a single mesh file, used as it is.
@@ -75,6 +79,13 @@ class Library {
   std::vector<ModelSource> models_;
   std::vector<LeftOutModel> left_out_;
 };
+
+// Pix3D's model file names: "model.obj" and the per-image "model_*.obj".
+bool IsPix3dModelFileName(const std::string& name);
+// The instance a model id belongs to: "model/{category}/{instance}" for a
+// Pix3D model file (model.obj and its per-image variants alike), else the id
+// itself. Retrieval counts the variants of one instance as one model.
+std::string Pix3dInstanceOf(const std::string& model_id);
 
 // Normalizes an imported mesh in place per the spec and returns the loaded
 // model (helper shared by the backends and `dmask render`).

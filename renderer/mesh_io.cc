@@ -719,4 +719,10 @@ bool IsMeshFileName(const std::string& name) {
   return kExtensions->count(LowerExtension(name)) > 0;
 }
 
+bool IsMeshCompanionFileName(const std::string& name) {
+  static const std::set<std::string> kExtensions = {"mtl", "png", "jpg",  "jpeg", "bmp",
+                                                    "tga", "tif", "tiff", "gif"};
+  return kExtensions.count(LowerExtension(name)) > 0;
+}
+
 }  // namespace dmask

@@ -65,5 +65,8 @@ int64_t ImporterPeakRssBytes();
 
 // True for file names whose extension assimp imports.
 bool IsMeshFileName(const std::string& name);
+// True for the files a mesh file refers to and the importer reads with it:
+// material libraries (.mtl) and texture images.
+bool IsMeshCompanionFileName(const std::string& name);
 
 }  // namespace dmask

@@ -5,6 +5,7 @@
 #include <unistd.h>
 
 #include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
 #include <sstream>
 
 #include "tests/support/test_support.h"
@@ -24,7 +25,7 @@ TEST(DmaskCliTest, EverySubcommandHasHelp) {
   std::string output;
   for (const char* command :
        {"render", "precompute", "verify", "info", "export", "merge", "sheet", "dataset", "synth",
-        "features", "train-midlevel", "eval-midlevel", "train", "eval"}) {
+        "features", "train-midlevel", "eval-midlevel", "train", "eval", "pose"}) {
     EXPECT_EQ(Dmask(std::string(command) + " --help", &output), 0) << command;
     EXPECT_NE(output.find("usage: dmask " + std::string(command)), std::string::npos) << output;
   }
@@ -207,6 +208,68 @@ TEST(DmaskCliTest, SynthThenPrecomputeAndStatsOnTheDatasetAsAPix3dRoot) {
       Dmask("synth --library " + library + " --out " + dir / "x --images 1 --domain moon", &output),
       2);
   EXPECT_NE(output.find("unknown 'moon'"), std::string::npos) << output;
+}
+
+TEST(DmaskCliTest, PoseFromAMaskAloneWithAGivenOrARetrievedModel) {
+  TempDir dir;
+  const std::string library = dir / "library";
+  ::mkdir(library.c_str(), 0755);
+  ::mkdir((library + "/chair").c_str(), 0755);
+  testing::WriteObj(testing::MakeSymmetricChair(), library + "/chair/chair.obj");
+  testing::WriteObj(testing::MakeBox({0.3f, 1.0f, 0.3f}), library + "/chair/tall.obj");
+  std::string output;
+  const std::string cache = dir / "cache.dmask";
+  ASSERT_EQ(Dmask("precompute " + library + " --cache " + cache, &output), 0) << output;
+  ASSERT_EQ(Dmask("export --cache " + cache + " --out " + dir / "export", &output), 0);
+  const std::string query = dir / "export/chair/chair__chair.obj/azimuth_2_Elevation1.png";
+
+  ASSERT_EQ(
+      Dmask("pose --cache " + cache + " --mask " + query + " --cad chair/chair.obj --refine --json",
+            &output),
+      0)
+      << output;
+  nlohmann::json json = nlohmann::json::parse(output);
+  EXPECT_EQ(json["cad_id"], "chair/chair.obj");
+  EXPECT_EQ(json["cad_retrieved"], false);
+  EXPECT_EQ(json["azimuth_bin"], 2);
+  EXPECT_EQ(json["elevation_bin"], 1);
+  ASSERT_TRUE(json.contains("refined")) << json;
+  // The D-mask's own view: the refined angles stay at its bin centre.
+  EXPECT_NEAR(json["refined"]["azimuth_deg"].get<double>(), 80.0, 3.0);
+  EXPECT_NEAR(json["refined"]["elevation_deg"].get<double>(), 30.0, 3.0);
+  EXPECT_GT(json["refined"]["iou"].get<double>(), 0.9);
+
+  // Retrieved (exact, no index), then a batch with errors in place.
+  ASSERT_EQ(Dmask("pose --cache " + cache + " --mask " + query + " --exact --json", &output), 0)
+      << output;
+  json = nlohmann::json::parse(output);
+  EXPECT_EQ(json["cad_id"], "chair/chair.obj");
+  EXPECT_EQ(json["cad_retrieved"], true);
+  EXPECT_FALSE(json.contains("refined"));
+  testing::WriteFile(dir / "queries.txt", query + " chair\n" + dir / "missing.png\n" + query +
+                                              " chair chair/nothing.obj\n" + query +
+                                              " chair chair/tall.obj\n");
+  EXPECT_EQ(
+      Dmask("pose --cache " + cache + " --queries " + dir / "queries.txt" + " --exact", &output),
+      1);
+  std::istringstream lines(output);
+  std::vector<nlohmann::json> results;
+  std::string line;
+  while (std::getline(lines, line)) {
+    if (!line.empty() && line[0] == '{') results.push_back(nlohmann::json::parse(line));
+  }
+  ASSERT_EQ(results.size(), 4u) << output;
+  EXPECT_EQ(results[0]["cad_id"], "chair/chair.obj");
+  EXPECT_NE(results[1]["error"].get<std::string>().find("missing.png"), std::string::npos);
+  EXPECT_NE(results[2]["error"].get<std::string>().find("chair/nothing.obj"), std::string::npos);
+  EXPECT_EQ(results[3]["cad_id"], "chair/tall.obj");
+  EXPECT_EQ(results[3]["cad_retrieved"], false);
+
+  // An empty mask is refused, naming the file; so is a cache-less call.
+  cv::imwrite(dir / "empty.png", cv::Mat1b::zeros(32, 32));
+  EXPECT_EQ(Dmask("pose --cache " + cache + " --mask " + dir / "empty.png --exact", &output), 1);
+  EXPECT_NE(output.find("empty.png"), std::string::npos) << output;
+  EXPECT_EQ(Dmask("pose --mask " + query, &output), 2);
 }
 
 TEST(DmaskCliTest, RetrieveExactFindsTheModelOfAnExportedMask) {

@@ -110,3 +110,24 @@ TEST_F(ExactRetrievalTest, CategoryFilterAndUnknownCategories) {
 
 }  // namespace
 }  // namespace dmask
+
+namespace dmask {
+namespace {
+
+TEST(RankScoredEntriesTest, PerImageVariantsOfAPix3dInstanceCountAsOneModel) {
+  Gallery gallery;
+  gallery.models = {{"model/chair/IKEA_MARKUS/model_-0.1_0.2.obj", "chair"},
+                    {"model/chair/IKEA_MARKUS/model_0.3_0.1.obj", "chair"},
+                    {"model/chair/IKEA_POANG/model.obj", "chair"}};
+  gallery.entries = {{0, 0, 0}, {1, 0, 0}, {2, 0, 0}};
+  const RetrievalResult result = RankScoredEntries(gallery, {{0, 0.9f}, {1, 0.8f}, {2, 0.7f}}, 2);
+  ASSERT_EQ(result.hits.size(), 2u);  // hits are views, variants included
+  EXPECT_EQ(result.hits[1].model_id, "model/chair/IKEA_MARKUS/model_0.3_0.1.obj");
+  ASSERT_EQ(result.per_model.size(), 2u);
+  EXPECT_EQ(result.per_model[0].model_id, "model/chair/IKEA_MARKUS/model_-0.1_0.2.obj");
+  EXPECT_EQ(result.per_model[0].instance, "model/chair/IKEA_MARKUS");
+  EXPECT_EQ(result.per_model[1].instance, "model/chair/IKEA_POANG");
+}
+
+}  // namespace
+}  // namespace dmask

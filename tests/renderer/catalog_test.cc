@@ -5,6 +5,7 @@
 #include <unistd.h>
 #include <zip.h>
 
+#include <map>
 #include <opencv2/imgproc.hpp>
 
 #include "renderer/category_map.h"
@@ -208,18 +209,56 @@ TEST(FileLibraryTest, FoldersGiveCategoriesFollowLinksAndSkipNonUtf8Names) {
   EXPECT_NE((*library)->left_out()[0].reason.find("UTF-8"), std::string::npos);
 }
 
-TEST(FileLibraryTest, Pix3dLayoutUsesTheAnnotationPathsAsIds) {
+TEST(FileLibraryTest, Pix3dLayoutReadsEveryModelFileTheAnnotationsNameAndListsTheRest) {
   TempDir dir;
   const std::string instance = dir / "model/chair/IKEA_TEST";
+  // A swivel chair stored per photograph, as Pix3D keeps IKEA_MARKUS.
+  const std::string swivel = dir / "model/chair/IKEA_SWIVEL";
   std::string output;
-  ASSERT_EQ(testing::RunCommand("mkdir -p '" + instance + "'", &output), 0);
+  ASSERT_EQ(
+      testing::RunCommand("mkdir -p '" + instance + "/textures' '" + swivel + "' '" +
+                              (dir / "model/bed/IKEA_EMPTY") + "' '" + (dir / "img/chair") + "'",
+                          &output),
+      0);
   testing::WriteObj(testing::MakeBox({1, 1, 1}), instance + "/model.obj");
   testing::WriteObj(testing::MakeBox({1, 1, 1}), instance + "/other.obj");
+  testing::WriteFile(instance + "/model.mtl", "newmtl wood\n");
+  testing::WriteFile(instance + "/textures/wood.jpg", "not read here");
+  testing::WriteFile(instance + "/voxel.mat", "");
+  testing::WriteFile(instance + "/3d_keypoints.txt", "");
+  testing::WriteObj(testing::MakeBox({1, 1, 1}), swivel + "/model_-0.36_0.02.obj");
+  testing::WriteObj(testing::MakeBox({1, 1, 2}), swivel + "/model_0.45_0.07.obj");
+  testing::WriteFile(swivel + "/voxel_-0.36_0.02.mat", "");
+  testing::WriteFile(dir / "img/chair/0001.jpg", "a photograph, not the library's");
   auto library = Library::Open(dir.path(), LibraryOptions());
   ASSERT_TRUE(library.ok()) << library.status();
-  ASSERT_EQ((*library)->models().size(), 1u);
-  EXPECT_EQ((*library)->models()[0].id, "model/chair/IKEA_TEST/model.obj");
-  EXPECT_EQ((*library)->models()[0].category, "chair");
+  std::vector<std::string> ids;
+  for (const ModelSource& model : (*library)->models()) {
+    ids.push_back(model.id + "=" + model.category);
+  }
+  EXPECT_EQ(ids, (std::vector<std::string>{"model/chair/IKEA_SWIVEL/model_-0.36_0.02.obj=chair",
+                                           "model/chair/IKEA_SWIVEL/model_0.45_0.07.obj=chair",
+                                           "model/chair/IKEA_TEST/model.obj=chair"}));
+  std::map<std::string, std::string> left_out;
+  for (const LeftOutModel& entry : (*library)->left_out()) left_out[entry.where] = entry.reason;
+  EXPECT_EQ(left_out.size(), 5u);
+  EXPECT_NE(left_out["model/chair/IKEA_TEST/other.obj"].find("not model.obj"), std::string::npos);
+  EXPECT_NE(left_out["model/chair/IKEA_TEST/voxel.mat"].find("voxel"), std::string::npos);
+  EXPECT_NE(left_out["model/chair/IKEA_TEST/3d_keypoints.txt"].find("keypoints"),
+            std::string::npos);
+  EXPECT_NE(left_out["model/chair/IKEA_SWIVEL/voxel_-0.36_0.02.mat"].find("voxel"),
+            std::string::npos);
+  EXPECT_NE(left_out["model/bed/IKEA_EMPTY"].find("without model.obj"), std::string::npos);
+}
+
+TEST(FileLibraryTest, Pix3dVariantsOfOneInstanceShareItsInstanceId) {
+  EXPECT_EQ(Pix3dInstanceOf("model/chair/IKEA_MARKUS/model_-0.36_0.02.obj"),
+            "model/chair/IKEA_MARKUS");
+  EXPECT_EQ(Pix3dInstanceOf("model/chair/IKEA_MARKUS/model.obj"), "model/chair/IKEA_MARKUS");
+  // Other libraries' ids are their own instances.
+  EXPECT_EQ(Pix3dInstanceOf("chair/model_a.obj"), "chair/model_a.obj");
+  EXPECT_EQ(Pix3dInstanceOf("Scopia#kids_desk_chair"), "Scopia#kids_desk_chair");
+  EXPECT_EQ(Pix3dInstanceOf("model/chair/X/other.obj"), "model/chair/X/other.obj");
 }
 
 TEST(FileLibraryTest, MissingLibraryIsAnError) {

@@ -196,6 +196,41 @@ TEST_F(PoseServerTest, RefinesWhenAskedWithTheCadModelsMesh) {
   EXPECT_NE(refused.status().message().find("refinement"), std::string::npos) << refused.status();
 }
 
+TEST_F(PoseServerTest, WithoutAnImageTheMaskAloneGivesThePoseWithOrWithoutAPoseModel) {
+  v1::EstimatePoseRequest mask_only = Query();
+  mask_only.clear_image();
+  mask_only.set_refine(true);
+  auto plain = Start(false);
+  ASSERT_NE(plain, nullptr);
+  auto estimate = Connect(*plain)->EstimatePose(mask_only);
+  ASSERT_TRUE(estimate.ok()) << estimate.status();
+  EXPECT_EQ(estimate->method(), "mask");
+  EXPECT_EQ(estimate->cad_id(), testing::kBarsModel);
+  EXPECT_EQ(estimate->instance(), "model/chair/a");  // its Pix3D instance folder
+  EXPECT_TRUE(estimate->cad_retrieved());
+  EXPECT_GT(estimate->retrieval_score(), 0.5);
+  EXPECT_EQ(estimate->azimuth_probabilities_size(), 0);
+  EXPECT_EQ(estimate->candidates_size(), 0);
+  EXPECT_EQ(estimate->dmask().bin().azimuth(), estimate->bin().azimuth());
+  ASSERT_TRUE(estimate->has_refined());
+  EXPECT_GT(estimate->refined().iou(), 0.3);  // the thin box's best view of the bar: 0.415
+
+  // In a batch beside a query with an image, each goes to its own estimator.
+  auto server = Start(true);
+  ASSERT_NE(server, nullptr);
+  v1::EstimatePosesRequest batch;
+  *batch.add_queries() = Query();
+  *batch.add_queries() = mask_only;
+  auto both = Connect(*server)->EstimatePoses(batch);
+  ASSERT_TRUE(both.ok()) << both.status();
+  ASSERT_EQ(both->estimates_size(), 2);
+  EXPECT_EQ(both->estimates(0).method(), "two-stage");
+  EXPECT_EQ(both->estimates(0).candidates_size(), 3);
+  EXPECT_EQ(both->estimates(1).method(), "mask");
+  EXPECT_EQ(both->estimates(1).bin().azimuth(), estimate->bin().azimuth());
+  EXPECT_NEAR(both->estimates(1).refined().azimuth_deg(), estimate->refined().azimuth_deg(), 1e-9);
+}
+
 TEST_F(PoseServerTest, BadQueriesAreInvalidArgumentsNamingWhatIsWrong) {
   auto server = Start(true, /*max_batch=*/2);
   ASSERT_NE(server, nullptr);
@@ -239,7 +274,7 @@ TEST_F(PoseServerTest, BadQueriesAreInvalidArgumentsNamingWhatIsWrong) {
   *batch.add_queries() = Query();
   *batch.add_queries() = empty;
   expect(client->EstimatePoses(batch).status(), absl::StatusCode::kInvalidArgument,
-         "queries: query 1: the mask is empty");
+         "queries[1]: the mask is empty");
   v1::EstimatePosesRequest bad_field;
   *bad_field.add_queries() = garbage;
   expect(client->EstimatePoses(bad_field).status(), absl::StatusCode::kInvalidArgument,
@@ -252,6 +287,20 @@ TEST_F(PoseServerTest, BadQueriesAreInvalidArgumentsNamingWhatIsWrong) {
   ASSERT_NE(plain, nullptr);
   expect(Connect(*plain)->EstimatePose(Query()).status(), absl::StatusCode::kFailedPrecondition,
          "no pose model");
+
+  // Without an image: a pose from the mask alone, which takes no box.
+  v1::EstimatePoseRequest boxed = Query();
+  boxed.clear_image();
+  boxed.mutable_box()->set_width(10);
+  boxed.mutable_box()->set_height(10);
+  expect(client->EstimatePose(boxed).status(), absl::StatusCode::kInvalidArgument,
+         "box: only with an image");
+  v1::EstimatePosesRequest mixed;
+  *mixed.add_queries() = Query();
+  *mixed.add_queries() = empty;
+  mixed.mutable_queries(1)->clear_image();
+  expect(client->EstimatePoses(mixed).status(), absl::StatusCode::kInvalidArgument,
+         "queries[1]: mask is empty");
 }
 
 }  // namespace

@@ -1,0 +1,359 @@
+// Real Pix3D, end to end: the S1-test annotations with their real masks and
+// the real CAD models (a Pix3D root holding mask/ and model/, see
+// docs/datasets.md), through what dmask offers for a mask:
+//  - the geometry check: the annotated model rendered at the annotated camera
+//    (K, rot_mat, trans_mat) against the real mask, IoU;
+//  - retrieval (category given): the index, the exact search (the paper's
+//    template matching over every D-mask of the category) and a plain IoU
+//    nearest neighbour over the same D-masks; instance top-1 / top-5 (the
+//    per-image variants of a Pix3D instance count as that instance), and
+//    whether the top hit's view has the right azimuth bin (the spec's overlap
+//    rule) and elevation bin;
+//  - pose from the mask (pose/mask_pose.h) with the annotated CAD model and
+//    with the retrieved one: rotation error of the best view's bin centres and
+//    of the refined angles, Acc@π/6, and how often the answer is the
+//    front/back flip (azimuth off by 180° ± 45°).
+// One JSON line per sample to --out; samples whose mask or model the root
+// lacks are counted and listed. Timed per-query costs (decode + normalize +
+// index retrieval) on one thread over --timed samples.
+//
+//   dmask_real_pix3d_bench --root PIX3D --annotations S1.json --cache C [--index I]
+//       --out samples.jsonl [--threads 2] [--limit N] [--timed 200] [--no-exact]
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstring>
+#include <fstream>
+#include <iostream>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <nlohmann/json.hpp>
+#include <opencv2/imgproc.hpp>
+#include <set>
+#include <string>
+#include <vector>
+
+#include "absl/strings/str_cat.h"
+#include "bench/bench_util.h"
+#include "cache/cache.h"
+#include "cache/model_meshes.h"
+#include "dataset/pix3d.h"
+#include "index/exact_retrieval.h"
+#include "index/gallery.h"
+#include "index/mask_index.h"
+#include "index/query_mask.h"
+#include "pose/mask_pose.h"
+#include "pose/refine.h"
+#include "renderer/camera.h"
+#include "renderer/library.h"
+#include "util/file.h"
+#include "util/parallel.h"
+#include "util/progress.h"
+#include "util/status.h"
+
+namespace dmask {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+double Seconds(Clock::time_point since) {
+  return std::chrono::duration<double>(Clock::now() - since).count();
+}
+
+// The IoU baseline: every D-mask of the category against the query, both as
+// the cache's S×S masks.
+class IouBaseline {
+ public:
+  explicit IouBaseline(const CacheReader& cache) : cache_(cache) {
+    words_ = static_cast<size_t>(cache.options().mask_bytes()) / 8;
+    const GridSpec& grid = cache.options().grid;
+    for (int64_t m = 0; m < cache.model_count(); ++m) {
+      for (int v = 0; v < grid.views(); ++v) {
+        const uint8_t* packed = *cache.Mask(m, v);
+        Entry entry;
+        entry.model = m;
+        entry.view = v;
+        entry.bits.resize(words_);
+        std::memcpy(entry.bits.data(), packed, words_ * 8);
+        by_category_[cache.model(m).category].push_back(std::move(entry));
+      }
+    }
+  }
+
+  // Best first, each instance once, at most `top`.
+  std::vector<std::pair<int64_t, int>> Rank(const std::vector<uint8_t>& query,
+                                            const std::string& category, size_t top) const {
+    std::vector<uint64_t> q(words_);
+    std::memcpy(q.data(), query.data(), words_ * 8);
+    const std::vector<Entry>& entries = by_category_.at(category);
+    std::vector<std::pair<double, size_t>> scored(entries.size());
+    for (size_t i = 0; i < entries.size(); ++i) {
+      int64_t inter = 0, uni = 0;
+      for (size_t w = 0; w < words_; ++w) {
+        inter += __builtin_popcountll(q[w] & entries[i].bits[w]);
+        uni += __builtin_popcountll(q[w] | entries[i].bits[w]);
+      }
+      scored[i] = {uni > 0 ? static_cast<double>(inter) / static_cast<double>(uni) : 0, i};
+    }
+    std::sort(scored.begin(), scored.end(), [](const auto& a, const auto& b) {
+      return a.first != b.first ? a.first > b.first : a.second < b.second;
+    });
+    std::vector<std::pair<int64_t, int>> out;
+    std::set<std::string> seen;
+    for (const auto& [score, i] : scored) {
+      if (out.size() >= top) break;
+      if (seen.insert(Pix3dInstanceOf(cache_.model(entries[i].model).id)).second) {
+        out.push_back({entries[i].model, entries[i].view});
+      }
+    }
+    return out;
+  }
+
+ private:
+  struct Entry {
+    int64_t model = 0;
+    int view = 0;
+    std::vector<uint64_t> bits;
+  };
+  const CacheReader& cache_;
+  size_t words_ = 0;
+  std::map<std::string, std::vector<Entry>> by_category_;
+};
+
+// The annotated model at the annotated camera against the real mask, both at
+// the image scaled so that its larger side is at most 640 pixels.
+absl::StatusOr<double> GeometryIou(const Pix3dSample& sample, const CachedModel& model,
+                                   const ModelMesh& mesh, const cv::Mat& mask) {
+  const double k = std::min(1.0, 640.0 / std::max(sample.width, sample.height));
+  Intrinsics intrinsics = IntrinsicsFromPix3d(sample.focal_px * k, sample.cx * k, sample.cy * k,
+                                              static_cast<int>(std::lround(sample.width * k)),
+                                              static_cast<int>(std::lround(sample.height * k)));
+  // The annotation poses the model as its file has it; the cache's mesh is
+  // normalized, x_norm = (x − c)·s, so x_cam = (R·x_norm + s·(R·c + t)) / s,
+  // and a projection does not see the common factor 1/s.
+  Extrinsics extrinsics;
+  extrinsics.rotation = sample.rotation;
+  extrinsics.translation = model.normalization.scale *
+                           (sample.rotation * model.normalization.center + sample.translation);
+  DMASK_ASSIGN_OR_RETURN(const RenderedImages rendered,
+                         mesh.caster->Render(CameraFromExtrinsics(extrinsics), intrinsics, false));
+  cv::Mat grey = mask;
+  if (grey.channels() != 1) cv::cvtColor(mask, grey, cv::COLOR_BGR2GRAY);
+  cv::Mat1b real;
+  cv::resize(grey >= 128, real, rendered.silhouette.size(), 0, 0, cv::INTER_AREA);
+  const cv::Mat1b a = real >= 128, b = rendered.silhouette > 0;
+  const double inter = cv::countNonZero(a & b), uni = cv::countNonZero(a | b);
+  return uni > 0 ? inter / uni : 0.0;
+}
+
+nlohmann::json RetrievalJson(const CacheReader& cache, const std::vector<std::string>& instances,
+                             int azimuth_bin, int elevation_bin, const std::string& truth,
+                             const PoseLabels& labels) {
+  const bool top1 = !instances.empty() && instances[0] == truth;
+  const bool top5 =
+      std::find(instances.begin(), instances.begin() + std::min<size_t>(5, instances.size()),
+                truth) != instances.end();
+  const bool azimuth =
+      std::find(labels.accepted_azimuth_bins.begin(), labels.accepted_azimuth_bins.end(),
+                azimuth_bin) != labels.accepted_azimuth_bins.end();
+  return {{"top1", top1},
+          {"top5", top5},
+          {"azimuth", azimuth},
+          {"elevation", elevation_bin == labels.elevation_bin},
+          {"first", instances.empty() ? "" : instances[0]}};
+}
+
+nlohmann::json PoseJson(const MaskPoseAnswer& answer, const ViewAngles& truth) {
+  ViewAngles binned;
+  binned.azimuth_deg = answer.azimuth_deg;
+  binned.elevation_deg = answer.elevation_deg;
+  const double azimuth_error =
+      AzimuthDistance(answer.refined_pose.angles.azimuth_deg, truth.azimuth_deg);
+  return {{"binned_error", RotationErrorDegrees(binned, truth)},
+          {"refined_error", RotationErrorDegrees(answer.refined_pose.angles, truth)},
+          {"refined_azimuth_error", azimuth_error},
+          {"flip", azimuth_error >= 135},
+          {"iou", answer.refined_pose.iou},
+          {"renders", answer.refined_pose.renders},
+          {"instance", answer.instance}};
+}
+
+int Main(int argc, char** argv) {
+  const Args args = ParseArgsOrExit(
+      argc, argv, {"root", "annotations", "cache", "index", "out", "threads", "limit", "timed"},
+      {"no-exact"});
+  for (const char* required : {"root", "annotations", "cache", "out"}) {
+    if (!args.Has(required)) {
+      std::cerr << "usage: dmask_real_pix3d_bench --root PIX3D --annotations S1.json --cache C "
+                   "--out samples.jsonl [--index I] [--threads 2] [--limit N] [--timed 200] "
+                   "[--no-exact]\n";
+      return 2;
+    }
+  }
+  const std::string root = args.Get("root");
+  const int threads = OrExit(args.GetInt("threads", HardwareThreads(), 1, 256));
+  const int64_t limit = OrExit(args.GetInt("limit", 1 << 30, 1, 1 << 30));
+  const int timed = OrExit(args.GetInt("timed", 200, 0, 100000));
+  const auto cache = OrExit(CacheReader::Open(args.Get("cache")));
+  const auto index = OrExit(MaskIndex::LoadForCache(
+      args.Get("index", DefaultIndexPath(cache->path())), *cache, MaskIndexOptions()));
+  const GridSpec& grid = cache->options().grid;
+  std::vector<Pix3dSample> all = OrExit(ReadPix3dAnnotations(args.Get("annotations")));
+
+  // Samples whose mask and model the root holds.
+  std::vector<Pix3dSample> samples;
+  std::map<std::string, int> missing;
+  for (Pix3dSample& sample : all) {
+    if (!FileExists(root + "/" + sample.mask)) {
+      ++missing["mask file absent"];
+    } else if (!cache->Find(sample.model)) {
+      ++missing[FileExists(root + "/" + sample.model) ? "model not in the cache"
+                                                      : "model file absent"];
+    } else if (static_cast<int64_t>(samples.size()) < limit) {
+      samples.push_back(std::move(sample));
+    }
+  }
+  // Grouped by model, so that the mesh store keeps what the next samples need.
+  std::stable_sort(samples.begin(), samples.end(),
+                   [](const Pix3dSample& a, const Pix3dSample& b) { return a.model < b.model; });
+  std::cerr << samples.size() << " of " << all.size() << " samples have their mask and model";
+  for (const auto& [reason, count] : missing) std::cerr << "; " << count << " " << reason;
+  std::cerr << "\n";
+
+  const Gallery& gallery = index->gallery();
+  const IouBaseline iou_baseline(*cache);
+  const RetrieveFunction retrieve = [&](const RetrievalRequest& request) {
+    return index->Retrieve(request);
+  };
+  MaskPoseOptions pose_options;
+  const auto estimator = OrExit(MaskPoseEstimator::Create(pose_options));
+  ModelMeshes meshes(64);
+  const QueryMaskOptions mask_options;
+
+  std::ofstream out(args.Get("out"));
+  std::mutex out_mutex;
+  std::vector<nlohmann::json> lines(samples.size());
+  std::optional<ProgressBar> progress(std::in_place, "real pix3d",
+                                      static_cast<int64_t>(samples.size()));
+  const Clock::time_point start = Clock::now();
+  ParallelFor(static_cast<int64_t>(samples.size()), threads, [&](int64_t s, int) {
+    const Pix3dSample& sample = samples[static_cast<size_t>(s)];
+    nlohmann::json json = {{"mask", sample.mask},
+                           {"model", sample.model},
+                           {"category", sample.category},
+                           {"truncated", sample.truncated},
+                           {"occluded", sample.occluded || sample.slightly_occluded}};
+    const std::string file = sample.mask.substr(sample.mask.rfind('/') + 1);
+    json["even"] = std::atoi(file.c_str()) % 2 == 0;
+    // The box touching the image border: the mask is truncated.
+    json["at_border"] = sample.bbox[0] <= 1 || sample.bbox[1] <= 1 ||
+                        sample.bbox[2] >= sample.width - 1 || sample.bbox[3] >= sample.height - 1;
+    absl::StatusOr<cv::Mat> mask = ReadMaskImage(root + "/" + sample.mask, mask_options);
+    absl::StatusOr<std::vector<uint8_t>> query =
+        mask.ok() ? NormalizeMask(*mask, mask_options) : mask.status();
+    if (!query.ok()) {
+      json["error"] = std::string(query.status().message());
+      lines[static_cast<size_t>(s)] = json;
+      progress->Advance();
+      return;
+    }
+    const std::string truth = Pix3dInstanceOf(sample.model);
+    const PoseLabels labels = LabelsFor(sample.angles, grid);
+    const CachedModel& model = cache->model(*cache->Find(sample.model));
+    absl::StatusOr<std::shared_ptr<const ModelMesh>> mesh = meshes.Get(model);
+    if (mesh.ok() && sample.has_camera()) {
+      absl::StatusOr<double> iou = GeometryIou(sample, model, **mesh, *mask);
+      if (iou.ok()) json["geometry_iou"] = *iou;
+    }
+
+    RetrievalRequest request;
+    request.packed_query = query->data();
+    request.mask_size = cache->options().mask_size;
+    request.category = sample.category;
+    request.top_k = 5;
+    auto instances_of = [](const RetrievalResult& result) {
+      std::vector<std::string> instances;
+      for (const RetrievalHit& hit : result.per_model) instances.push_back(hit.instance);
+      return instances;
+    };
+    absl::StatusOr<RetrievalResult> indexed = index->Retrieve(request);
+    if (indexed.ok() && !indexed->hits.empty()) {
+      json["index"] = RetrievalJson(*cache, instances_of(*indexed), indexed->hits[0].azimuth_bin,
+                                    indexed->hits[0].elevation_bin, truth, labels);
+    }
+    if (!args.Has("no-exact")) {
+      absl::StatusOr<RetrievalResult> exact =
+          RetrieveExact(gallery, request, MaskIndexOptions().matching, 1);
+      if (exact.ok() && !exact->hits.empty()) {
+        json["exact"] = RetrievalJson(*cache, instances_of(*exact), exact->hits[0].azimuth_bin,
+                                      exact->hits[0].elevation_bin, truth, labels);
+      }
+    }
+    const auto ranked = iou_baseline.Rank(*query, sample.category, 5);
+    std::vector<std::string> iou_instances;
+    for (const auto& [m, v] : ranked) iou_instances.push_back(Pix3dInstanceOf(cache->model(m).id));
+    if (!ranked.empty()) {
+      json["iou"] = RetrievalJson(*cache, iou_instances, ranked[0].second / grid.elevation_bins,
+                                  ranked[0].second % grid.elevation_bins, truth, labels);
+    }
+
+    // Pose from the mask, with the annotated and with the retrieved model.
+    for (const bool given : {true, false}) {
+      MaskPoseQuery pose_query;
+      pose_query.mask = *mask;
+      pose_query.category = sample.category;
+      if (given) pose_query.cad_id = sample.model;
+      pose_query.refine = true;
+      absl::StatusOr<std::vector<MaskPoseAnswer>> answer =
+          estimator->Estimate({pose_query}, *cache, retrieve);
+      if (answer.ok()) {
+        json[given ? "pose_given" : "pose_retrieved"] = PoseJson(answer->front(), sample.angles);
+      } else {
+        json[given ? "pose_given_error" : "pose_retrieved_error"] =
+            std::string(answer.status().message());
+      }
+    }
+    lines[static_cast<size_t>(s)] = json;
+    progress->Advance();
+  });
+  progress.reset();
+  const double seconds = Seconds(start);
+  for (const nlohmann::json& line : lines) out << line.dump() << "\n";
+
+  // Timed: decode + normalize + index retrieval, one query at a time.
+  std::vector<double> decode_ms, retrieve_ms;
+  for (int i = 0; i < timed && i < static_cast<int>(samples.size()); ++i) {
+    const Pix3dSample& sample = samples[static_cast<size_t>(i) * samples.size() /
+                                        static_cast<size_t>(std::min<int64_t>(
+                                            timed, static_cast<int64_t>(samples.size())))];
+    const Clock::time_point t0 = Clock::now();
+    absl::StatusOr<std::vector<uint8_t>> query =
+        ReadAndNormalizeMask(root + "/" + sample.mask, mask_options);
+    decode_ms.push_back(Seconds(t0) * 1e3);
+    if (!query.ok()) continue;
+    RetrievalRequest request;
+    request.packed_query = query->data();
+    request.mask_size = cache->options().mask_size;
+    request.category = sample.category;
+    const Clock::time_point t1 = Clock::now();
+    (void)index->Retrieve(request);
+    retrieve_ms.push_back(Seconds(t1) * 1e3);
+  }
+  nlohmann::json summary = {{"samples", samples.size()},
+                            {"annotations", all.size()},
+                            {"missing", missing},
+                            {"seconds", seconds},
+                            {"threads", threads},
+                            {"decode_ms_p50", Percentile(decode_ms, 0.5)},
+                            {"retrieve_ms_p50", Percentile(retrieve_ms, 0.5)},
+                            {"retrieve_ms_p99", Percentile(retrieve_ms, 0.99)}};
+  std::cout << summary.dump() << "\n";
+  return 0;
+}
+
+}  // namespace
+}  // namespace dmask
+
+int main(int argc, char** argv) { return dmask::Main(argc, argv); }

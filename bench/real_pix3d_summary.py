@@ -1,0 +1,148 @@
+#!/usr/bin/env python3
+"""Markdown tables from dmask_real_pix3d_bench's samples (one JSON line each).
+
+  python3 bench/real_pix3d_summary.py samples.jsonl [summary.json]
+
+Splits (../shared/pix3d/README.md): settings are chosen on the S1-test images
+whose file number is even ("tuning") and reported on the odd ones ("report");
+"all" is both, labelled as such. Each table gives the mean over categories
+and the all-sample figure; per-category rows follow for the report split.
+"""
+import json
+import statistics
+import sys
+
+PUBLISHED = {  # Pose from Shape (Xiao et al. 2019), Pix3D, from a photograph
+    "bed": (59.8, 20.0), "chair": (52.4, 26.6), "desk": (56.6, 26.6)}
+
+
+def load(path):
+    with open(path) as f:
+        return [json.loads(line) for line in f if line.strip()]
+
+
+def split(samples, name):
+    if name == "tuning":
+        return [s for s in samples if s["even"]]
+    if name == "report":
+        return [s for s in samples if not s["even"]]
+    return samples
+
+
+def rate(values):
+    return 100.0 * sum(values) / len(values) if values else float("nan")
+
+
+def by_category(samples):
+    groups = {}
+    for s in samples:
+        groups.setdefault(s["category"], []).append(s)
+    return dict(sorted(groups.items()))
+
+
+def mean_and_all(samples, metric):
+    """metric(list of samples) -> value; (mean over categories, all samples)."""
+    groups = by_category(samples)
+    values = [metric(g) for g in groups.values()]
+    values = [v for v in values if v == v]
+    return (statistics.mean(values) if values else float("nan"), metric(samples))
+
+
+def retrieval_metric(method, field):
+    return lambda g: rate([s[method][field] for s in g if method in s])
+
+
+def pose_acc(key):
+    return lambda g: rate([s[key]["refined_error"] < 30 for s in g if key in s])
+
+
+def pose_median(key, field="refined_error"):
+    def f(g):
+        values = [s[key][field] for s in g if key in s]
+        return statistics.median(values) if values else float("nan")
+    return f
+
+
+def pose_binned_acc(key):
+    return lambda g: rate([s[key]["binned_error"] < 30 for s in g if key in s])
+
+
+def pose_flip(key):
+    return lambda g: rate([s[key]["flip"] for s in g if key in s])
+
+
+def fmt(pair, digits=1):
+    return " / ".join("%.*f" % (digits, v) for v in pair)
+
+
+def main():
+    samples = [s for s in load(sys.argv[1]) if "error" not in s]
+    if len(sys.argv) > 2:
+        with open(sys.argv[2]) as f:
+            run = json.load(f)
+        print("%d of %d S1-test annotations have their mask and model in the root (%s); "
+              "%.0f s on %d threads; per query (one thread): decode + normalize %.1f ms p50, "
+              "index retrieval %.2f ms p50, %.2f ms p99.\n" % (
+                  run["samples"], run["annotations"],
+                  ", ".join("%d %s" % (n, r) for r, n in run["missing"].items()) or "none missing",
+                  run["seconds"], run["threads"], run["decode_ms_p50"], run["retrieve_ms_p50"],
+                  run["retrieve_ms_p99"]))
+    geometry = [s["geometry_iou"] for s in samples if "geometry_iou" in s]
+    print("Geometry check (annotated model at the annotated camera vs the real mask): "
+          "%d samples, IoU mean %.3f, median %.3f, under 0.9: %d.\n" % (
+              len(geometry), statistics.mean(geometry), statistics.median(geometry),
+              sum(g < 0.9 for g in geometry)))
+
+    methods = [m for m in ("index", "exact", "iou") if any(m in s for s in samples)]
+    names = {"index": "index (shortlist + template rerank)", "exact": "exact template matching",
+             "iou": "IoU nearest neighbour (baseline)"}
+    print("Retrieval, category given (mean over categories / all samples, %):\n")
+    print("| split | method | samples | instance top-1 | top-5 | top-hit azimuth bin | "
+          "top-hit elevation bin |")
+    print("|---|---|---|---|---|---|---|")
+    for name in ("report", "tuning", "all"):
+        part = split(samples, name)
+        for m in methods:
+            with_m = [s for s in part if m in s]
+            print("| %s | %s | %d | %s | %s | %s | %s |" % (
+                name, names[m], len(with_m),
+                fmt(mean_and_all(with_m, retrieval_metric(m, "top1"))),
+                fmt(mean_and_all(with_m, retrieval_metric(m, "top5"))),
+                fmt(mean_and_all(with_m, retrieval_metric(m, "azimuth"))),
+                fmt(mean_and_all(with_m, retrieval_metric(m, "elevation")))))
+    print()
+
+    print("Pose from the mask alone (`dmask pose --refine`), rotation error against the "
+          "annotation (mean over categories / all samples):\n")
+    print("| split | CAD model | Acc@π/6, refined | median error, refined | Acc@π/6, best view | "
+          "median error, best view | front/back flips |")
+    print("|---|---|---|---|---|---|---|")
+    for name in ("report", "tuning", "all"):
+        part = split(samples, name)
+        for key, label in (("pose_given", "annotated"), ("pose_retrieved", "retrieved")):
+            print("| %s | %s | %s | %s° | %s | %s° | %s %% |" % (
+                name, label, fmt(mean_and_all(part, pose_acc(key))),
+                fmt(mean_and_all(part, pose_median(key))),
+                fmt(mean_and_all(part, pose_binned_acc(key))),
+                fmt(mean_and_all(part, pose_median(key, "binned_error"))),
+                fmt(mean_and_all(part, pose_flip(key)))))
+    print()
+
+    print("Per category, report split (odd file numbers):\n")
+    header = "| category | samples | index top-1 | IoU top-1 | azimuth bin (index) | " \
+             "Acc@π/6 / median, annotated | Acc@π/6 / median, retrieved | " \
+             "Pose from Shape (photograph) |"
+    print(header)
+    print("|---|---|---|---|---|---|---|---|")
+    for category, group in by_category(split(samples, "report")).items():
+        published = PUBLISHED.get(category)
+        print("| %s | %d | %.1f | %.1f | %.1f | %.1f / %.1f° | %.1f / %.1f° | %s |" % (
+            category, len(group), retrieval_metric("index", "top1")(group),
+            retrieval_metric("iou", "top1")(group), retrieval_metric("index", "azimuth")(group),
+            pose_acc("pose_given")(group), pose_median("pose_given")(group),
+            pose_acc("pose_retrieved")(group), pose_median("pose_retrieved")(group),
+            "%.1f / %.1f°" % published if published else "—"))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,74 @@
+#pragma once
+
+// Pose from an object mask alone, for users with a detector's mask and a CAD
+// library but no photograph or no encoders: the CAD model (given, or
+// retrieved for the mask), the D-mask view of it that best matches the mask
+// (multi-scale template matching, index/template_matcher.h), and optionally
+// render-and-compare refinement from that view's bin centres to continuous
+// azimuth, elevation and in-plane angle (pose/refine.h). No network runs.
+//
+// Thread safe: Estimate() may run concurrently (each call has its own
+// refiners; the mesh store is shared and locked).
+
+#include <memory>
+#include <opencv2/core.hpp>
+#include <string>
+#include <vector>
+
+#include "absl/status/statusor.h"
+#include "cache/cache.h"
+#include "cache/model_meshes.h"
+#include "index/exact_retrieval.h"
+#include "index/template_matcher.h"
+#include "pose/refine.h"
+
+namespace dmask {
+
+struct MaskPoseQuery {
+  cv::Mat mask;          // any size; grey ≥ 128 is the object (index/query_mask.h)
+  std::string category;  // optional: retrieval looks only at this category
+  std::string cad_id;    // optional: this CAD model of the cache, no retrieval
+  bool refine = false;   // also the continuous angles
+};
+
+struct MaskPoseAnswer {
+  std::string cad_id, instance, category;  // instance: Pix3dInstanceOf(cad_id)
+  bool cad_retrieved = false;
+  float score = 0;  // template-matching score of the chosen D-mask, in [0, 1]
+  int azimuth_bin = 0, elevation_bin = 0;
+  double azimuth_deg = 0, elevation_deg = 0;  // the bins' centres
+  int dmask_view = 0;                         // GridSpec::ViewIndex of the bins
+  bool refined = false;                       // when the query asked for refinement:
+  RefinedPose refined_pose;                   // the continuous angles and their IoU
+};
+
+struct MaskPoseOptions {
+  RefineOptions refine;
+  TemplateMatchOptions matching;  // for a given CAD model's best view
+  int threads = 1;                // queries refined in parallel
+
+  absl::Status Check() const;
+};
+
+class MaskPoseEstimator {
+ public:
+  static absl::StatusOr<std::unique_ptr<MaskPoseEstimator>> Create(const MaskPoseOptions& options);
+
+  const MaskPoseOptions& options() const { return options_; }
+
+  // Answers each query. A bad query (empty or unreadable mask, unknown CAD
+  // model or category) fails the call with INVALID_ARGUMENT naming it
+  // ("query 2: ..."); a CAD mesh that cannot be found again for refinement
+  // fails it with that error.
+  absl::StatusOr<std::vector<MaskPoseAnswer>> Estimate(const std::vector<MaskPoseQuery>& queries,
+                                                       const CacheReader& cache,
+                                                       const RetrieveFunction& retrieve) const;
+
+ private:
+  explicit MaskPoseEstimator(const MaskPoseOptions& options) : options_(options) {}
+
+  const MaskPoseOptions options_;
+  mutable ModelMeshes meshes_{64};
+};
+
+}  // namespace dmask

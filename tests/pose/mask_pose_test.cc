@@ -1,0 +1,129 @@
+#include "pose/mask_pose.h"
+
+#include <gtest/gtest.h>
+#include <sys/stat.h>
+
+#include "cache/precompute.h"
+#include "index/gallery.h"
+#include "tests/support/test_support.h"
+
+namespace dmask {
+namespace {
+
+// A chair with one armrest, so that no two views look alike, and a box.
+class MaskPoseTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    const std::string library = dir_ / "library";
+    ::mkdir(library.c_str(), 0755);
+    ::mkdir((library + "/chair").c_str(), 0755);
+    TriangleMesh armchair = testing::MakeSymmetricChair();
+    testing::Append(testing::MakeBox({0.04f, 0.2f, 0.3f}, {0.45f, 0.1f, 0.0f}), &armchair);
+    testing::WriteObj(armchair, library + "/chair/armchair.obj");
+    testing::WriteObj(testing::MakeBox({0.3f, 1.0f, 0.3f}), library + "/chair/tall.obj");
+    PrecomputeOptions options;
+    options.progress = false;
+    ASSERT_TRUE(Precompute({library}, dir_ / "cache.dmask", options).ok());
+    auto cache = CacheReader::Open(dir_ / "cache.dmask");
+    ASSERT_TRUE(cache.ok()) << cache.status();
+    cache_ = std::move(cache).value();
+    auto gallery = GalleryFromCache(*cache_, 64, 1);
+    ASSERT_TRUE(gallery.ok()) << gallery.status();
+    gallery_ = std::move(gallery).value();
+    auto estimator = MaskPoseEstimator::Create(MaskPoseOptions());
+    ASSERT_TRUE(estimator.ok()) << estimator.status();
+    estimator_ = std::move(estimator).value();
+    auto meshes = meshes_.Get(cache_->model(*cache_->Find("chair/armchair.obj")));
+    ASSERT_TRUE(meshes.ok()) << meshes.status();
+    armchair_ = *std::move(meshes);
+  }
+
+  // The armchair as a photograph shows it: a nearer pinhole camera than the
+  // D-masks', off-centre in a larger image.
+  cv::Mat PhotographedMask(const ViewAngles& truth) const {
+    Intrinsics intrinsics = Intrinsics::FromVerticalFov(45, 320, 240);
+    intrinsics.cx += 30;
+    auto images = armchair_->caster->Render(
+        CameraFrame::Spec(truth.azimuth_deg, truth.elevation_deg, 3.5, truth.inplane_deg),
+        intrinsics, false);
+    EXPECT_TRUE(images.ok()) << images.status();
+    return images->silhouette;
+  }
+
+  absl::StatusOr<std::vector<MaskPoseAnswer>> Estimate(const std::vector<MaskPoseQuery>& queries) {
+    return estimator_->Estimate(queries, *cache_, [&](const RetrievalRequest& request) {
+      return RetrieveExact(gallery_, request, TemplateMatchOptions(), 1);
+    });
+  }
+
+  testing::TempDir dir_;
+  std::unique_ptr<CacheReader> cache_;
+  Gallery gallery_;
+  std::unique_ptr<MaskPoseEstimator> estimator_;
+  ModelMeshes meshes_;
+  std::shared_ptr<const ModelMesh> armchair_;
+};
+
+TEST_F(MaskPoseTest, TheGivenModelsBestViewThenRefinementFindTheContinuousPose) {
+  const ViewAngles truth{52.5, 27.0, 4.0};  // azimuth bin 1 (40°), elevation bin 1 (30°)
+  MaskPoseQuery query;
+  query.mask = PhotographedMask(truth);
+  query.cad_id = "chair/armchair.obj";
+  query.refine = true;
+  auto answers = Estimate({query});
+  ASSERT_TRUE(answers.ok()) << answers.status();
+  const MaskPoseAnswer& answer = answers->front();
+  EXPECT_FALSE(answer.cad_retrieved);
+  EXPECT_EQ(answer.category, "chair");
+  EXPECT_EQ(answer.azimuth_bin, 1);
+  EXPECT_EQ(answer.elevation_bin, 1);
+  EXPECT_EQ(answer.dmask_view, cache_->options().grid.ViewIndex(1, 1));
+  ASSERT_TRUE(answer.refined);
+  EXPECT_LT(AzimuthDistance(answer.refined_pose.angles.azimuth_deg, truth.azimuth_deg), 3.0);
+  EXPECT_LT(std::abs(answer.refined_pose.angles.elevation_deg - truth.elevation_deg), 3.0);
+  EXPECT_LT(std::abs(answer.refined_pose.angles.inplane_deg - truth.inplane_deg), 3.0);
+  EXPECT_LT(RotationErrorDegrees(answer.refined_pose.angles, truth), 5.0);
+}
+
+TEST_F(MaskPoseTest, WithoutAModelRetrievalPicksTheOneWhoseViewsExplainTheMask) {
+  MaskPoseQuery query;
+  query.mask = PhotographedMask({200.0, 12.0, 0.0});  // azimuth bin 5, elevation bin 0
+  query.category = "chair";
+  auto answers = Estimate({query});
+  ASSERT_TRUE(answers.ok()) << answers.status();
+  const MaskPoseAnswer& answer = answers->front();
+  EXPECT_EQ(answer.cad_id, "chair/armchair.obj");
+  EXPECT_EQ(answer.instance, "chair/armchair.obj");
+  EXPECT_TRUE(answer.cad_retrieved);
+  EXPECT_GT(answer.score, 0.8f);
+  EXPECT_EQ(answer.azimuth_bin, 5);
+  EXPECT_EQ(answer.elevation_bin, 0);
+  EXPECT_FALSE(answer.refined);
+}
+
+TEST_F(MaskPoseTest, BadQueriesFailNamingTheQuery) {
+  MaskPoseQuery good;
+  good.mask = PhotographedMask({52.5, 27.0, 4.0});
+  MaskPoseQuery empty;
+  empty.mask = cv::Mat1b::zeros(64, 64);
+  auto answers = Estimate({good, empty});
+  ASSERT_FALSE(answers.ok());
+  EXPECT_EQ(answers.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_NE(std::string(answers.status().message()).find("query 1"), std::string::npos)
+      << answers.status();
+
+  MaskPoseQuery unknown = good;
+  unknown.cad_id = "chair/missing.obj";
+  answers = Estimate({unknown});
+  ASSERT_FALSE(answers.ok());
+  EXPECT_NE(std::string(answers.status().message()).find("chair/missing.obj"), std::string::npos);
+
+  MaskPoseQuery other_category = good;
+  other_category.category = "sofa";
+  answers = Estimate({other_category});
+  ASSERT_FALSE(answers.ok());
+  EXPECT_NE(std::string(answers.status().message()).find("sofa"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace dmask
