@@ -28,7 +28,6 @@
 #include <iostream>
 #include <map>
 #include <memory>
-#include <mutex>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgproc.hpp>
 #include <set>
@@ -105,7 +104,7 @@ class IouBaseline {
     for (const auto& [score, i] : scored) {
       if (out.size() >= top) break;
       if (seen.insert(Pix3dInstanceOf(cache_.model(entries[i].model).id)).second) {
-        out.push_back({entries[i].model, entries[i].view});
+        out.emplace_back(entries[i].model, entries[i].view);
       }
     }
     return out;
@@ -182,8 +181,10 @@ nlohmann::json PoseJson(const MaskPoseAnswer& answer, const ViewAngles& truth) {
 
 int Main(int argc, char** argv) {
   const Args args = ParseArgsOrExit(
-      argc, argv, {"root", "annotations", "cache", "index", "out", "threads", "limit", "timed"},
-      {"no-exact"});
+      argc, argv,
+      {"root", "annotations", "cache", "index", "out", "threads", "limit", "timed", "split",
+       "stride", "starts", "azimuth-window", "elevation-window", "distance", "start-margin"},
+      {"no-exact", "pose-only", "timing-only"});
   for (const char* required : {"root", "annotations", "cache", "out"}) {
     if (!args.Has(required)) {
       std::cerr << "usage: dmask_real_pix3d_bench --root PIX3D --annotations S1.json --cache C "
@@ -196,6 +197,12 @@ int Main(int argc, char** argv) {
   const int threads = OrExit(args.GetInt("threads", HardwareThreads(), 1, 256));
   const int64_t limit = OrExit(args.GetInt("limit", 1 << 30, 1, 1 << 30));
   const int timed = OrExit(args.GetInt("timed", 200, 0, 100000));
+  const std::string split = args.Get("split", "all");
+  if (split != "all" && split != "even" && split != "odd") {
+    std::cerr << "--split: all, even (the tuning part) or odd (the report part)\n";
+    return 2;
+  }
+  const int stride = OrExit(args.GetInt("stride", 1, 1, 1000));
   const auto cache = OrExit(CacheReader::Open(args.Get("cache")));
   const auto index = OrExit(MaskIndex::LoadForCache(
       args.Get("index", DefaultIndexPath(cache->path())), *cache, MaskIndexOptions()));
@@ -215,6 +222,16 @@ int Main(int argc, char** argv) {
       samples.push_back(std::move(sample));
     }
   }
+  // The split, then every stride-th sample of it.
+  std::vector<Pix3dSample> kept;
+  int64_t seen = 0;
+  for (Pix3dSample& sample : samples) {
+    const std::string file = sample.mask.substr(sample.mask.rfind('/') + 1);
+    const bool even = std::atoi(file.c_str()) % 2 == 0;
+    if (split != "all" && even != (split == "even")) continue;
+    if (seen++ % stride == 0) kept.push_back(std::move(sample));
+  }
+  samples = std::move(kept);
   // Grouped by model, so that the mesh store keeps what the next samples need.
   std::stable_sort(samples.begin(), samples.end(),
                    [](const Pix3dSample& a, const Pix3dSample& b) { return a.model < b.model; });
@@ -228,23 +245,36 @@ int Main(int argc, char** argv) {
     return index->Retrieve(request);
   };
   MaskPoseOptions pose_options;
+  pose_options.starts = OrExit(args.GetInt("starts", pose_options.starts, 1, 9));
+  pose_options.refine.azimuth_window =
+      OrExit(args.GetDouble("azimuth-window", pose_options.refine.azimuth_window, 0, 180));
+  pose_options.refine.elevation_window =
+      OrExit(args.GetDouble("elevation-window", pose_options.refine.elevation_window, 0, 90));
+  pose_options.start_margin =
+      OrExit(args.GetDouble("start-margin", pose_options.start_margin, 0, 1));
+  pose_options.refine.distance =
+      OrExit(args.GetDouble("distance", pose_options.refine.distance, 1.1, 100));
   const auto estimator = OrExit(MaskPoseEstimator::Create(pose_options));
   ModelMeshes meshes(64);
   const QueryMaskOptions mask_options;
 
   std::ofstream out(args.Get("out"));
-  std::mutex out_mutex;
   std::vector<nlohmann::json> lines(samples.size());
   std::optional<ProgressBar> progress(std::in_place, "real pix3d",
                                       static_cast<int64_t>(samples.size()));
   const Clock::time_point start = Clock::now();
-  ParallelFor(static_cast<int64_t>(samples.size()), threads, [&](int64_t s, int) {
+  const int64_t measured = args.Has("timing-only") ? 0 : static_cast<int64_t>(samples.size());
+  ParallelFor(measured, threads, [&](int64_t s, int) {
     const Pix3dSample& sample = samples[static_cast<size_t>(s)];
     nlohmann::json json = {{"mask", sample.mask},
                            {"model", sample.model},
                            {"category", sample.category},
                            {"truncated", sample.truncated},
-                           {"occluded", sample.occluded || sample.slightly_occluded}};
+                           {"occluded", sample.occluded || sample.slightly_occluded},
+                           {"truth",
+                            {{"azimuth_deg", sample.angles.azimuth_deg},
+                             {"elevation_deg", sample.angles.elevation_deg},
+                             {"inplane_deg", sample.angles.inplane_deg}}}};
     const std::string file = sample.mask.substr(sample.mask.rfind('/') + 1);
     json["even"] = std::atoi(file.c_str()) % 2 == 0;
     // The box touching the image border: the mask is truncated.
@@ -268,6 +298,7 @@ int Main(int argc, char** argv) {
       if (iou.ok()) json["geometry_iou"] = *iou;
     }
 
+    const bool pose_only = args.Has("pose-only");
     RetrievalRequest request;
     request.packed_query = query->data();
     request.mask_size = cache->options().mask_size;
@@ -279,11 +310,11 @@ int Main(int argc, char** argv) {
       return instances;
     };
     absl::StatusOr<RetrievalResult> indexed = index->Retrieve(request);
-    if (indexed.ok() && !indexed->hits.empty()) {
+    if (!pose_only && indexed.ok() && !indexed->hits.empty()) {
       json["index"] = RetrievalJson(*cache, instances_of(*indexed), indexed->hits[0].azimuth_bin,
                                     indexed->hits[0].elevation_bin, truth, labels);
     }
-    if (!args.Has("no-exact")) {
+    if (!pose_only && !args.Has("no-exact")) {
       absl::StatusOr<RetrievalResult> exact =
           RetrieveExact(gallery, request, MaskIndexOptions().matching, 1);
       if (exact.ok() && !exact->hits.empty()) {
@@ -291,8 +322,10 @@ int Main(int argc, char** argv) {
                                       exact->hits[0].elevation_bin, truth, labels);
       }
     }
-    const auto ranked = iou_baseline.Rank(*query, sample.category, 5);
+    const auto ranked = pose_only ? std::vector<std::pair<int64_t, int>>()
+                                  : iou_baseline.Rank(*query, sample.category, 5);
     std::vector<std::string> iou_instances;
+    iou_instances.reserve(ranked.size());
     for (const auto& [m, v] : ranked) iou_instances.push_back(Pix3dInstanceOf(cache->model(m).id));
     if (!ranked.empty()) {
       json["iou"] = RetrievalJson(*cache, iou_instances, ranked[0].second / grid.elevation_bins,
@@ -301,6 +334,7 @@ int Main(int argc, char** argv) {
 
     // Pose from the mask, with the annotated and with the retrieved model.
     for (const bool given : {true, false}) {
+      if (pose_only && !given) continue;
       MaskPoseQuery pose_query;
       pose_query.mask = *mask;
       pose_query.category = sample.category;
@@ -309,7 +343,12 @@ int Main(int argc, char** argv) {
       absl::StatusOr<std::vector<MaskPoseAnswer>> answer =
           estimator->Estimate({pose_query}, *cache, retrieve);
       if (answer.ok()) {
-        json[given ? "pose_given" : "pose_retrieved"] = PoseJson(answer->front(), sample.angles);
+        nlohmann::json pose = PoseJson(answer->front(), sample.angles);
+        pose["refined_angles"] = {
+            {"azimuth_deg", answer->front().refined_pose.angles.azimuth_deg},
+            {"elevation_deg", answer->front().refined_pose.angles.elevation_deg},
+            {"inplane_deg", answer->front().refined_pose.angles.inplane_deg}};
+        json[given ? "pose_given" : "pose_retrieved"] = pose;
       } else {
         json[given ? "pose_given_error" : "pose_retrieved_error"] =
             std::string(answer.status().message());
@@ -320,10 +359,11 @@ int Main(int argc, char** argv) {
   });
   progress.reset();
   const double seconds = Seconds(start);
-  for (const nlohmann::json& line : lines) out << line.dump() << "\n";
+  for (int64_t s = 0; s < measured; ++s) out << lines[static_cast<size_t>(s)].dump() << "\n";
 
   // Timed: decode + normalize + index retrieval, one query at a time.
-  std::vector<double> decode_ms, retrieve_ms;
+  // Both steps, by the mask's size: about 1 megapixel (0.8–1.25), and over 1.25.
+  std::vector<double> decode_ms, retrieve_ms, megapixel_ms, larger_ms;
   for (int i = 0; i < timed && i < static_cast<int>(samples.size()); ++i) {
     const Pix3dSample& sample = samples[static_cast<size_t>(i) * samples.size() /
                                         static_cast<size_t>(std::min<int64_t>(
@@ -340,6 +380,9 @@ int Main(int argc, char** argv) {
     const Clock::time_point t1 = Clock::now();
     (void)index->Retrieve(request);
     retrieve_ms.push_back(Seconds(t1) * 1e3);
+    const double megapixels = static_cast<double>(sample.width) * sample.height / 1e6;
+    if (megapixels >= 0.8)
+      (megapixels <= 1.25 ? megapixel_ms : larger_ms).push_back(Seconds(t0) * 1e3);
   }
   nlohmann::json summary = {{"samples", samples.size()},
                             {"annotations", all.size()},
@@ -348,7 +391,11 @@ int Main(int argc, char** argv) {
                             {"threads", threads},
                             {"decode_ms_p50", Percentile(decode_ms, 0.5)},
                             {"retrieve_ms_p50", Percentile(retrieve_ms, 0.5)},
-                            {"retrieve_ms_p99", Percentile(retrieve_ms, 0.99)}};
+                            {"retrieve_ms_p99", Percentile(retrieve_ms, 0.99)},
+                            {"megapixel_queries", megapixel_ms.size()},
+                            {"megapixel_query_ms_p50", Percentile(megapixel_ms, 0.5)},
+                            {"larger_queries", larger_ms.size()},
+                            {"larger_query_ms_p50", Percentile(larger_ms, 0.5)}};
   std::cout << summary.dump() << "\n";
   return 0;
 }
@@ -356,4 +403,9 @@ int Main(int argc, char** argv) {
 }  // namespace
 }  // namespace dmask
 
-int main(int argc, char** argv) { return dmask::Main(argc, argv); }
+int main(int argc, char** argv) try {
+  return dmask::Main(argc, argv);
+} catch (const std::exception& error) {
+  std::cerr << "dmask_real_pix3d_bench: " << error.what() << "\n";
+  return 2;
+}

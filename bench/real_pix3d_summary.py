@@ -87,6 +87,11 @@ def main():
                   ", ".join("%d %s" % (n, r) for r, n in run["missing"].items()) or "none missing",
                   run["seconds"], run["threads"], run["decode_ms_p50"], run["retrieve_ms_p50"],
                   run["retrieve_ms_p99"]))
+        if run.get("megapixel_queries"):
+            print("Decode + normalize + retrieval, p50: %.1f ms for masks of about 1 megapixel "
+                  "(0.8-1.25 MP, %d timed), %.1f ms for larger ones (%d).\n" % (
+                      run["megapixel_query_ms_p50"], run["megapixel_queries"],
+                      run["larger_query_ms_p50"], run["larger_queries"]))
     geometry = [s["geometry_iou"] for s in samples if "geometry_iou" in s]
     print("Geometry check (annotated model at the annotated camera vs the real mask): "
           "%d samples, IoU mean %.3f, median %.3f, under 0.9: %d.\n" % (

@@ -1304,7 +1304,8 @@ const std::map<std::string, Command>& Commands() {
         "[--refine] [--exact] [--json]",
         "Pose from an object mask alone (no photograph, no pose model): the CAD model (--cad,\n"
         "or retrieved for the mask as dmask retrieve does), the D-mask view of it that best\n"
-        "matches the mask, and with --refine render-and-compare refinement from that view to\n"
+        "matches the mask, and with --refine render-and-compare refinement from that view (and\n"
+        "from the best view of the other side: silhouettes confuse front and back) to\n"
         "continuous azimuth, elevation and in-plane angle (the CAD mesh must still be where\n"
         "the cache found it). For poses from a photograph, see dmask serve --model.\n"
         "  --mask PNG           one query (grey >= 128 is the object; any size)\n"

@@ -7,8 +7,8 @@
 //     get-model ID
 //     get-dmasks ID [--bins A:E,A:E...] [--out DIR]  (PNGs azimuth_{a}_Elevation{e}.png)
 //     retrieve --mask PNG [--category C] [--top K] [--exact]
-//     pose --image IMG --mask PNG [--box X,Y,W,H] [--category C] [--cad ID] [--refine]
-//          [--out PNG] [--picture PNG]
+//     pose [--image IMG] --mask PNG [--box X,Y,W,H] [--category C] [--cad ID] [--refine]
+//          [--out PNG] [--picture PNG]                (no image: the pose from the mask alone)
 //     render MESH [--out DIR]                        (the server renders an uploaded mesh)
 //     precompute LIBRARY... [--wait]                 (server-side paths, under its roots)
 // Exit status: 0 success, 2 bad command line, 1 any other failure (the
@@ -46,8 +46,10 @@ constexpr char kUsage[] =
     "  get-model ID\n"
     "  get-dmasks ID [--bins A:E,...] [--out DIR]   writes DIR/azimuth_{a}_Elevation{e}.png\n"
     "  retrieve --mask PNG [--category C] [--top K] [--exact]\n"
-    "  pose --image IMG --mask PNG [--box X,Y,W,H] [--category C] [--cad ID] [--refine]\n"
+    "  pose [--image IMG] --mask PNG [--box X,Y,W,H] [--category C] [--cad ID] [--refine]\n"
     "       [--out PNG] [--picture PNG]       azimuth and elevation by the server's pose model;\n"
+    "                                         without --image, from the mask alone (the CAD\n"
+    "                                         model's best D-mask view, no network);\n"
     "                                         --refine adds continuous angles (render and\n"
     "                                         compare), --out writes the chosen D-mask,\n"
     "                                         --picture image, mask, D-mask and angles\n"
@@ -209,9 +211,14 @@ absl::Status Run(const Args& args) {
     return absl::OkStatus();
   }
   if (command == "pose") {
-    if (!args.Has("image") || !args.Has("mask")) return UsageError("pose needs --image and --mask");
+    if (!args.Has("mask")) return UsageError("pose needs --mask (and --image for the pose model)");
+    if (!args.Has("image") && (args.Has("box") || args.Has("picture"))) {
+      return UsageError("--box and --picture need --image");
+    }
     v1::EstimatePoseRequest request;
-    DMASK_ASSIGN_OR_RETURN(*request.mutable_image(), ReadFile(args.Get("image")));
+    if (args.Has("image")) {
+      DMASK_ASSIGN_OR_RETURN(*request.mutable_image(), ReadFile(args.Get("image")));
+    }
     DMASK_ASSIGN_OR_RETURN(*request.mutable_mask()->mutable_png(), ReadFile(args.Get("mask")));
     if (args.Has("box")) {
       const std::vector<std::string> parts = absl::StrSplit(args.Get("box"), ',');
@@ -272,7 +279,9 @@ absl::Status Run(const Args& args) {
         {"elevation_probabilities", std::vector<float>(reply.elevation_probabilities().begin(),
                                                        reply.elevation_probabilities().end())},
         {"candidates", candidates},
+        {"method", reply.method()},
         {"cad_id", reply.cad_id()},
+        {"instance", reply.instance()},
         {"category", reply.category()},
         {"cad_retrieved", reply.cad_retrieved()},
         {"retrieval_score", reply.retrieval_score()}};

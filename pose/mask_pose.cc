@@ -15,29 +15,42 @@ absl::Status QueryError(size_t query, absl::string_view what) {
   return absl::InvalidArgumentError(absl::StrCat("query ", query, ": ", what));
 }
 
-// The view of `model` whose D-mask best matches the query (ties: the lower view).
-absl::Status ChooseBestView(const CacheReader& cache, int64_t model, const uint8_t* query,
-                            const TemplateMatchOptions& matching, MaskPoseAnswer* answer) {
+// Every view of `model` scored against the query, best first (ties: the
+// lower view).
+absl::StatusOr<std::vector<std::pair<float, int>>> ScoreViews(
+    const CacheReader& cache, int64_t model, const uint8_t* query,
+    const TemplateMatchOptions& matching) {
   const TemplateMatcher matcher(matching);
   const int mask_size = cache.options().mask_size;
   const TemplateMatcher::Query prepared = matcher.Prepare(query, mask_size);
-  const GridSpec& grid = cache.options().grid;
   std::vector<uint64_t> rows(static_cast<size_t>(matching.match_size));
-  float best = -1;
-  for (int a = 0; a < grid.azimuth_bins; ++a) {
-    for (int e = 0; e < grid.elevation_bins; ++e) {
-      DMASK_ASSIGN_OR_RETURN(const uint8_t* packed, cache.Mask(model, grid.ViewIndex(a, e)));
-      ReduceMaskRows(packed, mask_size, matching.match_size, rows.data());
-      const float score = matcher.Score(prepared, rows.data());
-      if (score > best) {
-        best = score;
-        answer->azimuth_bin = a;
-        answer->elevation_bin = e;
-      }
-    }
+  std::vector<std::pair<float, int>> scored;
+  for (int view = 0; view < cache.options().grid.views(); ++view) {
+    DMASK_ASSIGN_OR_RETURN(const uint8_t* packed, cache.Mask(model, view));
+    ReduceMaskRows(packed, mask_size, matching.match_size, rows.data());
+    scored.emplace_back(matcher.Score(prepared, rows.data()), view);
   }
-  answer->score = best;
-  return absl::OkStatus();
+  std::stable_sort(scored.begin(), scored.end(),
+                   [](const auto& a, const auto& b) { return a.first > b.first; });
+  return scored;
+}
+
+// `first`, then the best views each at least 80° in azimuth from those
+// chosen, up to `count`.
+std::vector<int> ChooseStarts(const std::vector<std::pair<float, int>>& scored,
+                              const GridSpec& grid, int first, int count) {
+  std::vector<int> starts = {first};
+  for (const auto& [score, view] : scored) {
+    if (static_cast<int>(starts.size()) >= count) break;
+    const double azimuth = grid.AzimuthCenter(view / grid.elevation_bins);
+    bool apart = true;
+    for (const int start : starts) {
+      apart =
+          apart && AzimuthDistance(azimuth, grid.AzimuthCenter(start / grid.elevation_bins)) >= 80;
+    }
+    if (apart) starts.push_back(view);
+  }
+  return starts;
 }
 
 }  // namespace
@@ -46,6 +59,7 @@ absl::Status MaskPoseOptions::Check() const {
   DMASK_RETURN_IF_ERROR(refine.Check());
   DMASK_RETURN_IF_ERROR(matching.Check());
   if (threads < 1) return absl::InvalidArgumentError(absl::StrCat("threads: ", threads, " < 1"));
+  if (starts < 1) return absl::InvalidArgumentError(absl::StrCat("starts: ", starts, " < 1"));
   return absl::OkStatus();
 }
 
@@ -74,8 +88,6 @@ absl::StatusOr<std::vector<MaskPoseAnswer>> MaskPoseEstimator::Estimate(
       }
       answer.cad_id = query.cad_id;
       answer.category = cache.model(*model).category;
-      DMASK_RETURN_IF_ERROR(
-          ChooseBestView(cache, *model, packed->data(), options_.matching, &answer));
     } else {
       RetrievalRequest request;
       request.packed_query = packed->data();
@@ -96,7 +108,24 @@ absl::StatusOr<std::vector<MaskPoseAnswer>> MaskPoseEstimator::Estimate(
       answer.azimuth_bin = hit.azimuth_bin;
       answer.elevation_bin = hit.elevation_bin;
     }
+    // The given model's best view; the retrieved model's other views when
+    // refinement starts from several.
+    const int starts = query.refine ? options_.starts : 1;
+    if (!answer.cad_retrieved || starts > 1) {
+      DMASK_ASSIGN_OR_RETURN(const auto scored, ScoreViews(cache, *cache.Find(answer.cad_id),
+                                                           packed->data(), options_.matching));
+      if (!answer.cad_retrieved) {
+        answer.score = scored.front().first;
+        answer.azimuth_bin = scored.front().second / grid.elevation_bins;
+        answer.elevation_bin = scored.front().second % grid.elevation_bins;
+      }
+      answer.starts = ChooseStarts(
+          scored, grid, grid.ViewIndex(answer.azimuth_bin, answer.elevation_bin), starts);
+    } else {
+      answer.starts = {grid.ViewIndex(answer.azimuth_bin, answer.elevation_bin)};
+    }
     answer.instance = Pix3dInstanceOf(answer.cad_id);
+
     answer.azimuth_deg = grid.AzimuthCenter(answer.azimuth_bin);
     answer.elevation_deg = grid.ElevationCenter(answer.elevation_bin);
     answer.dmask_view = grid.ViewIndex(answer.azimuth_bin, answer.elevation_bin);
@@ -126,9 +155,16 @@ absl::StatusOr<std::vector<MaskPoseAnswer>> MaskPoseEstimator::Estimate(
           errors[i] = QueryError(i, packed.status().message());
           return;
         }
-        answer.refined_pose =
-            refiner->Refine(**mesh, packed->data(), answer.azimuth_deg, answer.elevation_deg);
-        answer.refined = true;
+        for (const int start : answer.starts) {
+          const RefinedPose refined = refiner->Refine(
+              **mesh, packed->data(), grid.AzimuthCenter(start / grid.elevation_bins),
+              grid.ElevationCenter(start % grid.elevation_bins));
+          const double margin = answer.refined ? options_.start_margin : 0;
+          if (!answer.refined || refined.iou > answer.refined_pose.iou + margin) {
+            answer.refined_pose = refined;
+          }
+          answer.refined = true;
+        }
       });
   for (const absl::Status& error : errors) DMASK_RETURN_IF_ERROR(error);
   return answers;

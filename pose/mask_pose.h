@@ -35,6 +35,8 @@ struct MaskPoseAnswer {
   std::string cad_id, instance, category;  // instance: Pix3dInstanceOf(cad_id)
   bool cad_retrieved = false;
   float score = 0;  // template-matching score of the chosen D-mask, in [0, 1]
+  // The views refinement started from (view indices), best first.
+  std::vector<int> starts;
   int azimuth_bin = 0, elevation_bin = 0;
   double azimuth_deg = 0, elevation_deg = 0;  // the bins' centres
   int dmask_view = 0;                         // GridSpec::ViewIndex of the bins
@@ -43,9 +45,24 @@ struct MaskPoseAnswer {
 };
 
 struct MaskPoseOptions {
-  RefineOptions refine;
-  TemplateMatchOptions matching;  // for a given CAD model's best view
+  // Refinement as pose/refine.h has it, but with an elevation window of ±15°:
+  // a mask's best D-mask is more often a bin off in elevation than the
+  // two-stage answer (the defaults here were chosen on the even-numbered
+  // real Pix3D S1-test masks, bench/RESULTS.md "Real Pix3D").
+  RefineOptions refine = [] {
+    RefineOptions options;
+    options.elevation_window = 15;
+    return options;
+  }();
+  TemplateMatchOptions matching;  // for the CAD model's views
   int threads = 1;                // queries refined in parallel
+  // Refinement starts from the best-matching views of this many azimuth
+  // sides (each start at least 80° from the others: silhouettes confuse front
+  // and back) and keeps the answer whose silhouette overlaps the mask best.
+  int starts = 2;
+  // A later start's answer replaces the first one's only when its IoU is
+  // higher by more than this: box-like models look the same from both sides.
+  double start_margin = 0.05;
 
   absl::Status Check() const;
 };

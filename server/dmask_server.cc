@@ -590,7 +590,7 @@ class DMaskServer::Service final : public v1::DMaskService::CallbackService {
         reply->set_category(answer.category);
         reply->set_cad_retrieved(answer.cad_retrieved);
         reply->set_retrieval_score(static_cast<float>(answer.retrieval_score));
-        const grpc::Status filled =
+        grpc::Status filled =
             fill_common(i, answer.cad_id, answer.azimuth_bin, answer.elevation_bin, answer.refined,
                         answer.refined_pose);
         if (!filled.ok()) return filled;
@@ -608,7 +608,7 @@ class DMaskServer::Service final : public v1::DMaskService::CallbackService {
         reply->set_category(answer.category);
         reply->set_cad_retrieved(answer.cad_retrieved);
         reply->set_retrieval_score(answer.score);
-        const grpc::Status filled =
+        grpc::Status filled =
             fill_common(i, answer.cad_id, answer.azimuth_bin, answer.elevation_bin, answer.refined,
                         answer.refined_pose);
         if (!filled.ok()) return filled;

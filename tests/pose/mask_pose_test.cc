@@ -79,6 +79,14 @@ TEST_F(MaskPoseTest, TheGivenModelsBestViewThenRefinementFindTheContinuousPose) 
   EXPECT_EQ(answer.elevation_bin, 1);
   EXPECT_EQ(answer.dmask_view, cache_->options().grid.ViewIndex(1, 1));
   ASSERT_TRUE(answer.refined);
+  // Refinement also started from the other side (front and back look alike),
+  // and kept the start that explains the mask.
+  const GridSpec& grid = cache_->options().grid;
+  ASSERT_EQ(answer.starts.size(), 2u);
+  EXPECT_EQ(answer.starts[0], answer.dmask_view);
+  EXPECT_GE(AzimuthDistance(grid.AzimuthCenter(answer.starts[0] / grid.elevation_bins),
+                            grid.AzimuthCenter(answer.starts[1] / grid.elevation_bins)),
+            80.0);
   EXPECT_LT(AzimuthDistance(answer.refined_pose.angles.azimuth_deg, truth.azimuth_deg), 3.0);
   EXPECT_LT(std::abs(answer.refined_pose.angles.elevation_deg - truth.elevation_deg), 3.0);
   EXPECT_LT(std::abs(answer.refined_pose.angles.inplane_deg - truth.inplane_deg), 3.0);

@@ -1,0 +1,86 @@
+#!/bin/bash
+# Real Pix3D, end to end (issue 17; not part of the tests, the data stay outside the repo):
+#   bash bench/run_real_pix3d.sh PIX3D_ROOT [PHOTOS_ROOT]
+# PIX3D_ROOT holds Pix3D's mask/ and model/ (docs/datasets.md says how to assemble it from the
+# public sources); PHOTOS_ROOT, optionally, the three public photographs with their pix3d.json,
+# masks and models. Writes bench/out/real_pix3d/: the D-mask cache and index of the root, one
+# JSON line per S1-test sample (samples.jsonl: the geometry check, retrieval by the index and
+# by the IoU baseline, the pose from the mask with the annotated and the retrieved model),
+# tables.md (bench/real_pix3d_summary.py), and for the photographs their answers through
+# EstimatePose (two-stage, shipped models/pose) and dmask pose (mask alone), with pictures in
+# docs/images/real_pix3d_*.png. EXACT=1 adds the exact template matching (slow: about 0.3 s a
+# query) on every sample.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+root=${1:?usage: bench/run_real_pix3d.sh PIX3D_ROOT [PHOTOS_ROOT]}
+photos=${2:-}
+annotations=${ANNOTATIONS:-../shared/pix3d/pix3d_s1_test.json}
+out=bench/out/real_pix3d
+dmask=build/cli/dmask
+mkdir -p "$out"
+for binary in "$dmask" build/client/dmask-client build/bench/dmask_real_pix3d_bench; do
+  [[ -x $binary ]] || { echo "run_real_pix3d: build first ($binary is missing)" >&2; exit 1; }
+done
+
+"$dmask" precompute "$root" --cache "$out/pix3d.dmask" --json >"$out/precompute.json"
+"$dmask" index build --cache "$out/pix3d.dmask" --json >"$out/index.json"
+exact=--no-exact
+[[ ${EXACT:-0} == 1 ]] && exact=
+/usr/bin/time -f "%e s, %M KiB" -o "$out/bench.time" build/bench/dmask_real_pix3d_bench \
+  --root "$root" --annotations "$annotations" --cache "$out/pix3d.dmask" \
+  --out "$out/samples.jsonl" --threads "$(nproc)" --timed 300 $exact >"$out/summary.json"
+python3 bench/real_pix3d_summary.py "$out/samples.jsonl" "$out/summary.json" | tee "$out/tables.md"
+
+[[ -n $photos ]] || exit 0
+# The photographs: the two-stage model over gRPC, and the mask alone.
+"$dmask" serve --cache "$out/pix3d.dmask" --model models/pose --listen 127.0.0.1:0 \
+  >"$out/serve.log" 2>"$out/serve.err" &
+server=$!
+trap 'kill "$server" 2>/dev/null || true' EXIT
+address=""
+for _ in $(seq 1 600); do
+  address=$(sed -n 's/^listening on //p' "$out/serve.log")
+  [[ -n $address ]] && break
+  kill -0 "$server" 2>/dev/null || { cat "$out/serve.err" >&2; exit 1; }
+  sleep 0.1
+done
+[[ -n $address ]] || { echo "run_real_pix3d: the server did not start" >&2; exit 1; }
+build/bench/dmask_real_pix3d_bench --root "$photos" --annotations "$photos/pix3d.json" \
+  --cache "$out/pix3d.dmask" --out "$out/photos.jsonl" --threads 1 --timed 0 >/dev/null
+python3 - "$photos" <<'PY' >"$out/photos.list"
+import json, sys
+for record in json.load(open(sys.argv[1] + "/pix3d.json")):
+    x0, y0, x1, y1 = record["bbox"]
+    print(record["img"], record["mask"], record["category"], f"{x0},{y0},{x1 - x0},{y1 - y0}")
+PY
+while read -r image mask category box; do
+  name=$(basename "$image" .png)
+  build/client/dmask-client --server "$address" --json pose --image "$photos/$image" \
+    --mask "$photos/$mask" --box "$box" --category "$category" --refine \
+    --picture "docs/images/real_pix3d_${category}_${name}.png" >"$out/photo_${category}_${name}.json"
+  "$dmask" pose --cache "$out/pix3d.dmask" --mask "$photos/$mask" --category "$category" \
+    --refine --json >"$out/photo_${category}_${name}.mask.json"
+done <"$out/photos.list"
+kill -TERM "$server" && wait "$server" || true
+trap - EXIT
+python3 - "$out" <<'PY' | tee "$out/photos.md"
+import json, os, sys
+out = sys.argv[1]
+truth = {os.path.basename(s["mask"]): s for s in map(json.loads, open(out + "/photos.jsonl"))}
+print("| photograph | truth az / el / in-plane | two-stage bins (az, el) | two-stage refined | "
+      "mask alone: CAD | mask alone: refined |")
+print("|---|---|---|---|---|---|")
+for line in open(out + "/photos.list"):
+    image, mask, category, _ = line.split()
+    name = os.path.basename(image)[:-4]
+    two = json.load(open(f"{out}/photo_{category}_{name}.json"))
+    alone = json.load(open(f"{out}/photo_{category}_{name}.mask.json"))
+    t = truth[os.path.basename(mask)]["truth"]
+    r = two.get("refined", {})
+    a = alone["refined"]
+    print(f"| {image} | {t['azimuth_deg']:.1f} / {t['elevation_deg']:.1f} / {t['inplane_deg']:.1f} | "
+          f"{two['azimuth_deg']:.0f}, {two['elevation_deg']:.0f} | "
+          f"{r.get('azimuth_deg', float('nan')):.1f} / {r.get('elevation_deg', float('nan')):.1f} / "
+          f"{r.get('inplane_deg', float('nan')):.1f} | {alone['cad_id']} | "
+          f"{a['azimuth_deg']:.1f} / {a['elevation_deg']:.1f} / {a['inplane_deg']:.1f} |")
+PY
