@@ -462,18 +462,24 @@ absl::Status RunFeatures(const Args& args) {
   for (EncoderSpec& spec : options.encoders) spec.input_size = input_size;
   DMASK_ASSIGN_OR_RETURN(options.margin, args.GetDouble("margin", options.margin, 1, 4));
   DMASK_ASSIGN_OR_RETURN(options.batch, args.GetInt("batch", 16, 1, 1024));
+  options.skip_missing = args.Has("skip-missing");
   if (absl::Status status = options.Check(); !status.ok()) return UsageError(status.message());
   DMASK_ASSIGN_OR_RETURN(const FeatureComputeSummary summary,
                          ComputeFeatures(args.Get("dataset"), options, args.Get("out")));
   if (args.Has("json")) {
     PrintJson({{"out", args.Get("out")},
                {"images", summary.images},
+               {"skipped_missing", summary.skipped_missing},
                {"channels", summary.channels},
                {"seconds", summary.seconds}});
   } else {
     std::cout << "wrote " << summary.images << " feature records (" << summary.channels
               << "x16x16) to " << args.Get("out") << " in "
-              << absl::StrFormat("%.1f", summary.seconds) << " s\n";
+              << absl::StrFormat("%.1f", summary.seconds) << " s";
+    if (summary.skipped_missing > 0) {
+      std::cout << "; left out " << summary.skipped_missing << " samples whose files are missing";
+    }
+    std::cout << "\n";
   }
   return absl::OkStatus();
 }
@@ -1380,9 +1386,11 @@ const std::map<std::string, Command>& Commands() {
         "  --input-size S       the encoders' input side (default: each encoder's own: an own\n"
         "                       encoder's config, 256 for TorchScript modules)\n"
         "  --margin M           crop side over the box's larger side (default 1.15)\n"
-        "  --batch N            crops per encoder call (default 16)\n",
+        "  --batch N            crops per encoder call (default 16)\n"
+        "  --skip-missing       leave out (and count) the samples whose image, mask or model\n"
+        "                       file is missing, instead of failing\n",
         {"dataset", "encoder", "out", "annotations", "input-size", "margin", "batch"},
-        {"json"},
+        {"json", "skip-missing"},
         RunFeatures}},
       {"eval-midlevel",
        {"dmask eval-midlevel --encoder PATH --dataset DIR [--sheet PNG] [--curves PNG] [--json]",

@@ -283,19 +283,32 @@ absl::StatusOr<Pix3dDataset> OpenPix3dDataset(const std::string& root,
   dataset.samples = FilterSamples(std::move(samples), filter);
   std::vector<std::string> missing;
   size_t missing_count = 0;
-  std::set<std::string> checked;
-  for (const Pix3dSample& sample : dataset.samples) {
+  std::map<std::string, bool> readable;  // by file
+  std::vector<Pix3dSample> complete;
+  for (Pix3dSample& sample : dataset.samples) {
+    bool whole = true;
     for (const std::string* file : {&sample.image, &sample.mask, &sample.model}) {
-      if (!checked.insert(*file).second) continue;
-      if (::access(dataset.PathOf(*file).c_str(), R_OK) == 0) continue;
-      if (++missing_count <= 5) missing.push_back(*file);
+      auto [found, added] = readable.emplace(*file, false);
+      if (added) {
+        found->second = ::access(dataset.PathOf(*file).c_str(), R_OK) == 0;
+        if (!found->second && ++missing_count <= 5) missing.push_back(*file);
+      }
+      whole = whole && found->second;
+    }
+    if (whole) {
+      complete.push_back(std::move(sample));
+    } else {
+      ++dataset.dropped_missing;
     }
   }
-  if (missing_count > 0) {
-    return absl::NotFoundError(
-        absl::StrCat(root, ": ", missing_count, " file(s) named by ", annotation_path,
-                     " are missing or unreadable, first: ", absl::StrJoin(missing, ", ")));
+  if (missing_count > 0 && !filter.drop_missing_files) {
+    return absl::NotFoundError(absl::StrCat(
+        root, ": ", missing_count, " file(s) named by ", annotation_path,
+        " are missing or unreadable, first: ", absl::StrJoin(missing, ", "),
+        " (with --skip-missing, the samples that name them are left out and counted)"));
   }
+  dataset.samples = std::move(complete);
+  dataset.first_missing = std::move(missing);
   return dataset;
 }
 

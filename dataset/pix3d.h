@@ -65,6 +65,9 @@ struct Pix3dFilter {
   std::vector<std::string> categories;  // empty: all
   bool drop_truncated = false;
   bool drop_occluded = false;  // `occluded` and `slightly_occluded`
+  // OpenPix3dDataset: drop (and count) the samples whose image, mask or model
+  // file is missing, instead of failing. Keeps() does not look at files.
+  bool drop_missing_files = false;
 
   bool Keeps(const Pix3dSample& sample) const;
 };
@@ -82,11 +85,16 @@ absl::StatusOr<std::vector<Pix3dSample>> ParsePix3dAnnotations(const std::string
 struct Pix3dDataset {
   std::string root;
   std::vector<Pix3dSample> samples;
+  // With Pix3dFilter::drop_missing_files: how many samples were dropped, and
+  // the first few missing files.
+  int64_t dropped_missing = 0;
+  std::vector<std::string> first_missing;
 
   std::string PathOf(const std::string& relative) const { return root + "/" + relative; }
 };
 // Reads `annotations` (default: ROOT/pix3d.json) and checks that every file a
-// kept sample names is there; the error lists the first missing ones.
+// kept sample names is there; the error counts the missing files and lists
+// the first ones (unless the filter drops those samples).
 absl::StatusOr<Pix3dDataset> OpenPix3dDataset(const std::string& root,
                                               const std::string& annotations = "",
                                               const Pix3dFilter& filter = {});

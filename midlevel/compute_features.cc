@@ -28,8 +28,10 @@ absl::StatusOr<FeatureComputeSummary> ComputeFeatures(const std::string& dataset
                                                       const std::string& out) {
   DMASK_RETURN_IF_ERROR(options.Check());
   const auto start = std::chrono::steady_clock::now();
+  Pix3dFilter filter;
+  filter.drop_missing_files = options.skip_missing;
   DMASK_ASSIGN_OR_RETURN(const Pix3dDataset dataset,
-                         OpenPix3dDataset(dataset_root, options.annotations));
+                         OpenPix3dDataset(dataset_root, options.annotations, filter));
   std::vector<std::unique_ptr<FeatureExtractor>> extractors;
   FeatureFileHeader header;
   for (const EncoderSpec& spec : options.encoders) {
@@ -85,6 +87,7 @@ absl::StatusOr<FeatureComputeSummary> ComputeFeatures(const std::string& dataset
   DMASK_RETURN_IF_ERROR(writer.Commit());
   FeatureComputeSummary summary;
   summary.images = count;
+  summary.skipped_missing = dataset.dropped_missing;
   summary.channels = header.channels;
   summary.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return summary;

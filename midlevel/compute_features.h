@@ -21,13 +21,15 @@ struct FeatureComputeOptions {
   double margin = ObjectCropOptions().margin;  // crop side over the box's larger side
   std::string annotations;                     // default: ROOT/pix3d.json; or a split file
   int batch = 16;                              // crops per encoder call
-  bool progress = true;                        // a progress bar when stderr is a terminal
+  bool skip_missing = false;  // leave out (and count) samples whose files are missing
+  bool progress = true;       // a progress bar when stderr is a terminal
 
   absl::Status Check() const;
 };
 
 struct FeatureComputeSummary {
   int64_t images = 0;
+  int64_t skipped_missing = 0;  // with FeatureComputeOptions::skip_missing
   int channels = 0;
   double seconds = 0;
 };

@@ -130,6 +130,39 @@ TEST(Pix3dTest, ARootWithAMissingImageIsRefusedByName) {
   EXPECT_DOUBLE_EQ(sample.bbox[3], 400);
 }
 
+TEST(Pix3dTest, MissingFilesCanBeCountedSkipsInstead) {
+  TempDir dir;
+  const std::string pose =
+      R"("category": "chair", "rot_mat": [[1,0,0],[0,1,0],[0,0,1]], "trans_mat": [0,0,2])";
+  testing::WriteFile(dir / "pix3d.json",
+                     "[{\"img\": \"img/chair/0001.png\", \"mask\": \"mask/chair/0001.png\", "
+                     "\"model\": \"model/chair/A/model.obj\", " +
+                         pose +
+                         "}, {\"img\": \"img/chair/0002.png\", \"mask\": "
+                         "\"mask/chair/0002.png\", \"model\": \"model/chair/B/model.obj\", " +
+                         pose + "}]");
+  ASSERT_EQ(::system(("mkdir -p " + (dir / "img/chair") + " " + (dir / "mask/chair") + " " +
+                      (dir / "model/chair/A"))
+                         .c_str()),
+            0);
+  for (const char* file : {"img/chair/0001.png", "mask/chair/0001.png", "img/chair/0002.png",
+                           "mask/chair/0002.png", "model/chair/A/model.obj"}) {
+    testing::WriteFile(dir / file, "x");
+  }
+  auto dataset = OpenPix3dDataset(dir.path());
+  ASSERT_FALSE(dataset.ok());
+  EXPECT_NE(dataset.status().message().find("1 file(s)"), std::string::npos) << dataset.status();
+  EXPECT_NE(dataset.status().message().find("model/chair/B/model.obj"), std::string::npos);
+  Pix3dFilter skip;
+  skip.drop_missing_files = true;
+  dataset = OpenPix3dDataset(dir.path(), "", skip);
+  ASSERT_TRUE(dataset.ok()) << dataset.status();
+  ASSERT_EQ(dataset->samples.size(), 1u);
+  EXPECT_EQ(dataset->samples[0].model, "model/chair/A/model.obj");
+  EXPECT_EQ(dataset->dropped_missing, 1);
+  EXPECT_EQ(dataset->first_missing, std::vector<std::string>{"model/chair/B/model.obj"});
+}
+
 TEST(Pix3dTest, ReadsThePix3dListFormat) {
   TempDir dir;
   testing::WriteFile(dir / "pix3d.json", R"([
