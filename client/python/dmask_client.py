@@ -84,7 +84,9 @@ class DMaskClient:
                       png=True, refine=False):
         """Azimuth and elevation bins of an object by the server's pose model.
 
-        `image_bytes`: PNG or JPEG; `mask_png_bytes`: the object's mask, the image's size;
+        `image_bytes`: PNG or JPEG, or b"" for the pose from the mask alone (the CAD model's
+        best D-mask view, no pose model needed; `method` "mask" in the reply);
+        `mask_png_bytes`: the object's mask, the image's size;
         `box`: (x, y, width, height) in pixels, None for the mask's box. The reply carries
         the bins, stage 1's probabilities, the candidates with stage 2's scores, the CAD model
         and its D-mask at the answer (PNG unless png=False); with refine=True also the

@@ -6,6 +6,7 @@
 
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 #include <sstream>
 
 #include "tests/support/test_support.h"
@@ -264,6 +265,25 @@ TEST(DmaskCliTest, PoseFromAMaskAloneWithAGivenOrARetrievedModel) {
   EXPECT_NE(results[2]["error"].get<std::string>().find("chair/nothing.obj"), std::string::npos);
   EXPECT_EQ(results[3]["cad_id"], "chair/tall.obj");
   EXPECT_EQ(results[3]["cad_retrieved"], false);
+
+  // The same mask as 16-bit grey, RGBA and 1-bit PNGs gives the same answer.
+  const cv::Mat grey = cv::imread(query, cv::IMREAD_GRAYSCALE);
+  ASSERT_FALSE(grey.empty());
+  cv::Mat wide, rgba;
+  grey.convertTo(wide, CV_16U, 257.0);
+  cv::cvtColor(grey, rgba, cv::COLOR_GRAY2BGRA);
+  ASSERT_TRUE(cv::imwrite(dir / "wide.png", wide));
+  ASSERT_TRUE(cv::imwrite(dir / "rgba.png", rgba));
+  ASSERT_TRUE(cv::imwrite(dir / "bilevel.png", grey, {cv::IMWRITE_PNG_BILEVEL, 1}));
+  for (const char* name : {"wide.png", "rgba.png", "bilevel.png"}) {
+    ASSERT_EQ(Dmask("pose --cache " + cache + " --mask " + dir / name + " --exact --json", &output),
+              0)
+        << name << ": " << output;
+    const nlohmann::json same = nlohmann::json::parse(output);
+    EXPECT_EQ(same["cad_id"], "chair/chair.obj") << name;
+    EXPECT_EQ(same["azimuth_bin"], 2) << name;
+    EXPECT_EQ(same["elevation_bin"], 1) << name;
+  }
 
   // An empty mask is refused, naming the file; so is a cache-less call.
   cv::imwrite(dir / "empty.png", cv::Mat1b::zeros(32, 32));
