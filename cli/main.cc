@@ -1015,7 +1015,7 @@ absl::Status RunPose(const Args& args) {
   // Retrieval (and its index) only when a query has no CAD model.
   bool retrieves = args.Has("mask") && !args.Has("cad");
   std::unique_ptr<Retriever> retriever;
-  auto open = [&]() -> absl::Status {
+  auto open_retrieval = [&]() -> absl::Status {
     if (retrieves) {
       DMASK_ASSIGN_OR_RETURN(retriever, OpenRetriever(args));
     } else {
@@ -1034,7 +1034,7 @@ absl::Status RunPose(const Args& args) {
   const QueryMaskOptions mask_options;
 
   if (args.Has("mask")) {
-    DMASK_RETURN_IF_ERROR(open());
+    DMASK_RETURN_IF_ERROR(open_retrieval());
     const CacheReader& cache = *retriever->cache;
     MaskPoseQuery query;
     DMASK_ASSIGN_OR_RETURN(query.mask, ReadMaskImage(args.Get("mask"), mask_options));
@@ -1089,7 +1089,7 @@ absl::Status RunPose(const Args& args) {
     retrieves = retrieves || line.query.cad_id.empty();
     lines.push_back(std::move(line));
   }
-  DMASK_RETURN_IF_ERROR(open());
+  DMASK_RETURN_IF_ERROR(open_retrieval());
   const CacheReader& cache = *retriever->cache;
   std::optional<ProgressBar> progress(std::in_place, "pose", static_cast<int64_t>(lines.size()));
   ParallelFor(static_cast<int64_t>(lines.size()), options.threads, [&](int64_t index, int) {
