@@ -4,16 +4,12 @@
 
 #include "absl/strings/str_cat.h"
 #include "index/query_mask.h"
+#include "pose/pose_query.h"
 #include "renderer/library.h"
-#include "util/parallel.h"
 #include "util/status.h"
 
 namespace dmask {
 namespace {
-
-absl::Status QueryError(size_t query, absl::string_view what) {
-  return absl::InvalidArgumentError(absl::StrCat("query ", query, ": ", what));
-}
 
 // Every view of `model` scored against the query, best first (ties: the
 // lower view).
@@ -81,32 +77,15 @@ absl::StatusOr<std::vector<MaskPoseAnswer>> MaskPoseEstimator::Estimate(
     MaskPoseAnswer& answer = answers[i];
     absl::StatusOr<std::vector<uint8_t>> packed = NormalizeMask(query.mask, mask_options);
     if (!packed.ok()) return QueryError(i, packed.status().message());
-    if (!query.cad_id.empty()) {
-      const std::optional<int64_t> model = cache.Find(query.cad_id);
-      if (!model) {
-        return QueryError(i, absl::StrCat("CAD model '", query.cad_id, "' is not in the cache"));
-      }
-      answer.cad_id = query.cad_id;
-      answer.category = cache.model(*model).category;
-    } else {
-      RetrievalRequest request;
-      request.packed_query = packed->data();
-      request.mask_size = mask_options.mask_size;
-      request.category = query.category;
-      request.top_k = 1;
-      absl::StatusOr<RetrievalResult> found = retrieve(request);
-      if (!found.ok()) {
-        return absl::Status(found.status().code(),
-                            absl::StrCat("query ", i, ": retrieval: ", found.status().message()));
-      }
-      if (found->hits.empty()) return QueryError(i, "retrieval found no CAD model");
-      const RetrievalHit& hit = found->hits.front();
-      answer.cad_id = hit.model_id;
-      answer.category = hit.category;
-      answer.cad_retrieved = true;
-      answer.score = hit.score;
-      answer.azimuth_bin = hit.azimuth_bin;
-      answer.elevation_bin = hit.elevation_bin;
+    DMASK_ASSIGN_OR_RETURN(const CadChoice choice, ChooseCadModel(i, query.cad_id, query.category,
+                                                                  packed->data(), cache, retrieve));
+    answer.cad_id = choice.cad_id;
+    answer.category = choice.category;
+    answer.cad_retrieved = choice.retrieved;
+    if (choice.retrieved) {
+      answer.score = choice.hit.score;
+      answer.azimuth_bin = choice.hit.azimuth_bin;
+      answer.elevation_bin = choice.hit.elevation_bin;
     }
     // The given model's best view; the retrieved model's other views when
     // refinement starts from several.
@@ -131,42 +110,24 @@ absl::StatusOr<std::vector<MaskPoseAnswer>> MaskPoseEstimator::Estimate(
     answer.dmask_view = grid.ViewIndex(answer.azimuth_bin, answer.elevation_bin);
   }
 
-  QueryMaskOptions refine_mask;
-  refine_mask.mask_size = options_.refine.mask_size;
-  std::vector<absl::Status> errors(queries.size());
-  std::vector<std::unique_ptr<PoseRefiner>> refiners(static_cast<size_t>(options_.threads));
-  ParallelFor(
-      static_cast<int64_t>(queries.size()), options_.threads, [&](int64_t index, int worker) {
-        const size_t i = static_cast<size_t>(index);
-        if (!queries[i].refine) return;
-        std::unique_ptr<PoseRefiner>& refiner = refiners[static_cast<size_t>(worker)];
-        if (!refiner) refiner = std::make_unique<PoseRefiner>(options_.refine);
-        MaskPoseAnswer& answer = answers[i];
-        absl::StatusOr<std::shared_ptr<const ModelMesh>> mesh =
-            meshes_.Get(cache.model(*cache.Find(answer.cad_id)));
-        if (!mesh.ok()) {
-          errors[i] =
-              absl::Status(mesh.status().code(),
-                           absl::StrCat("query ", i, ": refinement: ", mesh.status().message()));
-          return;
-        }
-        absl::StatusOr<std::vector<uint8_t>> packed = NormalizeMask(queries[i].mask, refine_mask);
-        if (!packed.ok()) {
-          errors[i] = QueryError(i, packed.status().message());
-          return;
-        }
-        for (const int start : answer.starts) {
-          const RefinedPose refined = refiner->Refine(
-              **mesh, packed->data(), grid.AzimuthCenter(start / grid.elevation_bins),
-              grid.ElevationCenter(start % grid.elevation_bins));
-          const double margin = answer.refined ? options_.start_margin : 0;
-          if (!answer.refined || refined.iou > answer.refined_pose.iou + margin) {
-            answer.refined_pose = refined;
-          }
-          answer.refined = true;
-        }
-      });
-  for (const absl::Status& error : errors) DMASK_RETURN_IF_ERROR(error);
+  std::vector<RefineTask> tasks(queries.size());
+  for (size_t i = 0; i < queries.size(); ++i) {
+    if (!queries[i].refine) continue;
+    tasks[i].mask = &queries[i].mask;
+    tasks[i].cad_id = answers[i].cad_id;
+    for (const int start : answers[i].starts) {
+      tasks[i].starts.emplace_back(grid.AzimuthCenter(start / grid.elevation_bins),
+                                   grid.ElevationCenter(start % grid.elevation_bins));
+    }
+  }
+  DMASK_ASSIGN_OR_RETURN(
+      const std::vector<std::optional<RefinedPose>> refined,
+      RefineEach(tasks, cache, &meshes_, options_.refine, options_.start_margin, options_.threads));
+  for (size_t i = 0; i < queries.size(); ++i) {
+    if (!refined[i]) continue;
+    answers[i].refined_pose = *refined[i];
+    answers[i].refined = true;
+  }
   return answers;
 }
 

@@ -11,18 +11,14 @@
 #include "index/query_mask.h"
 #include "midlevel/object_crop.h"
 #include "pose/dmask_bank.h"
+#include "pose/pose_query.h"
 #include "pose/training_loop.h"
 #include "util/file.h"
 #include "util/hash.h"
-#include "util/parallel.h"
 #include "util/status.h"
 
 namespace dmask {
 namespace {
-
-absl::Status QueryError(size_t query, const std::string& what) {
-  return absl::InvalidArgumentError(absl::StrCat("query ", query, ": ", what));
-}
 
 // The query's box, checked: finite, inside the image, not empty.
 absl::StatusOr<cv::Rect2d> CheckedBox(const PoseQuery& query, size_t index) {
@@ -121,32 +117,20 @@ absl::StatusOr<std::vector<PoseAnswer>> PoseEstimator::Estimate(
   mask_options.mask_size = cache.options().mask_size;
   for (size_t i = 0; i < queries.size(); ++i) {
     PoseAnswer& answer = answers[i];
-    if (!queries[i].cad_id.empty()) {
-      const std::optional<int64_t> model = cache.Find(queries[i].cad_id);
-      if (!model)
-        return QueryError(i,
-                          absl::StrCat("CAD model '", queries[i].cad_id, "' is not in the cache"));
-      answer.cad_id = queries[i].cad_id;
-      answer.category = cache.model(*model).category;
-      continue;
+    std::vector<uint8_t> packed;  // only retrieval reads it
+    if (queries[i].cad_id.empty()) {
+      absl::StatusOr<std::vector<uint8_t>> normalized =
+          NormalizeMask(queries[i].mask, mask_options);
+      if (!normalized.ok()) return QueryError(i, normalized.status().message());
+      packed = *std::move(normalized);
     }
-    absl::StatusOr<std::vector<uint8_t>> packed = NormalizeMask(queries[i].mask, mask_options);
-    if (!packed.ok()) return QueryError(i, std::string(packed.status().message()));
-    RetrievalRequest request;
-    request.packed_query = packed->data();
-    request.mask_size = mask_options.mask_size;
-    request.category = queries[i].category;
-    request.top_k = 1;
-    absl::StatusOr<RetrievalResult> found = retrieve(request);
-    if (!found.ok()) {
-      return absl::Status(found.status().code(),
-                          absl::StrCat("query ", i, ": retrieval: ", found.status().message()));
-    }
-    if (found->hits.empty()) return QueryError(i, "retrieval found no CAD model");
-    answer.cad_id = found->hits.front().model_id;
-    answer.category = found->hits.front().category;
-    answer.cad_retrieved = true;
-    answer.retrieval_score = found->hits.front().score;
+    DMASK_ASSIGN_OR_RETURN(
+        const CadChoice choice,
+        ChooseCadModel(i, queries[i].cad_id, queries[i].category, packed.data(), cache, retrieve));
+    answer.cad_id = choice.cad_id;
+    answer.category = choice.category;
+    answer.cad_retrieved = choice.retrieved;
+    answer.retrieval_score = choice.hit.score;
   }
 
   try {
@@ -225,34 +209,20 @@ absl::StatusOr<std::vector<PoseAnswer>> PoseEstimator::Estimate(
   }
 
   // Refinement: the queries that ask for it, spread over the threads.
-  QueryMaskOptions refine_mask;
-  refine_mask.mask_size = refine_options_.mask_size;
-  std::vector<absl::Status> errors(queries.size());
-  std::vector<std::unique_ptr<PoseRefiner>> refiners(static_cast<size_t>(threads_));
-  ParallelFor(n, threads_, [&](int64_t index, int worker) {
-    const size_t i = static_cast<size_t>(index);
-    if (!queries[i].refine) return;
-    std::unique_ptr<PoseRefiner>& refiner = refiners[static_cast<size_t>(worker)];
-    if (!refiner) refiner = std::make_unique<PoseRefiner>(refine_options_);
-    PoseAnswer& answer = answers[i];
-    absl::StatusOr<std::shared_ptr<const ModelMesh>> mesh =
-        meshes_.Get(cache.model(*cache.Find(answer.cad_id)));
-    if (!mesh.ok()) {
-      errors[i] =
-          absl::Status(mesh.status().code(),
-                       absl::StrCat("query ", i, ": refinement: ", mesh.status().message()));
-      return;
-    }
-    absl::StatusOr<std::vector<uint8_t>> packed = NormalizeMask(queries[i].mask, refine_mask);
-    if (!packed.ok()) {
-      errors[i] = QueryError(i, std::string(packed.status().message()));
-      return;
-    }
-    answer.refined_pose =
-        refiner->Refine(**mesh, packed->data(), answer.azimuth_deg, answer.elevation_deg);
-    answer.refined = true;
-  });
-  for (const absl::Status& error : errors) DMASK_RETURN_IF_ERROR(error);
+  std::vector<RefineTask> tasks(queries.size());
+  for (size_t i = 0; i < queries.size(); ++i) {
+    if (!queries[i].refine) continue;
+    tasks[i].mask = &queries[i].mask;
+    tasks[i].cad_id = answers[i].cad_id;
+    tasks[i].starts = {{answers[i].azimuth_deg, answers[i].elevation_deg}};
+  }
+  DMASK_ASSIGN_OR_RETURN(const std::vector<std::optional<RefinedPose>> refined,
+                         RefineEach(tasks, cache, &meshes_, refine_options_, 0, threads_));
+  for (size_t i = 0; i < queries.size(); ++i) {
+    if (!refined[i]) continue;
+    answers[i].refined_pose = *refined[i];
+    answers[i].refined = true;
+  }
   return answers;
 }
 

@@ -5,6 +5,10 @@
 #include <cmath>
 
 #include "absl/strings/str_cat.h"
+#include "index/query_mask.h"
+#include "pose/pose_query.h"
+#include "util/parallel.h"
+#include "util/status.h"
 
 namespace dmask {
 namespace {
@@ -116,6 +120,42 @@ RefinedPose PoseRefiner::Refine(const ModelMesh& model, const uint8_t* query, do
   best.angles.azimuth_deg = WrapAzimuth(best.angles.azimuth_deg);
   best.renders = renders_;
   return best;
+}
+
+absl::StatusOr<std::vector<std::optional<RefinedPose>>> RefineEach(
+    const std::vector<RefineTask>& tasks, const CacheReader& cache, ModelMeshes* meshes,
+    const RefineOptions& options, double start_margin, int threads) {
+  QueryMaskOptions mask_options;
+  mask_options.mask_size = options.mask_size;
+  std::vector<std::optional<RefinedPose>> refined(tasks.size());
+  std::vector<absl::Status> errors(tasks.size());
+  std::vector<std::unique_ptr<PoseRefiner>> refiners(static_cast<size_t>(threads));
+  ParallelFor(static_cast<int64_t>(tasks.size()), threads, [&](int64_t index, int worker) {
+    const size_t i = static_cast<size_t>(index);
+    const RefineTask& task = tasks[i];
+    if (task.starts.empty()) return;
+    std::unique_ptr<PoseRefiner>& refiner = refiners[static_cast<size_t>(worker)];
+    if (!refiner) refiner = std::make_unique<PoseRefiner>(options);
+    absl::StatusOr<std::shared_ptr<const ModelMesh>> mesh =
+        meshes->Get(cache.model(*cache.Find(task.cad_id)));
+    if (!mesh.ok()) {
+      errors[i] =
+          absl::Status(mesh.status().code(),
+                       absl::StrCat("query ", i, ": refinement: ", mesh.status().message()));
+      return;
+    }
+    absl::StatusOr<std::vector<uint8_t>> packed = NormalizeMask(*task.mask, mask_options);
+    if (!packed.ok()) {
+      errors[i] = QueryError(i, packed.status().message());
+      return;
+    }
+    for (const auto& [azimuth, elevation] : task.starts) {
+      const RefinedPose pose = refiner->Refine(**mesh, packed->data(), azimuth, elevation);
+      if (!refined[i] || pose.iou > refined[i]->iou + start_margin) refined[i] = pose;
+    }
+  });
+  for (const absl::Status& error : errors) DMASK_RETURN_IF_ERROR(error);
+  return refined;
 }
 
 double RotationErrorDegrees(const ViewAngles& a, const ViewAngles& b) {

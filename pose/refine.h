@@ -9,6 +9,10 @@
 // three angles whose steps halve when no move improves the overlap.
 
 #include <cstdint>
+#include <opencv2/core.hpp>
+#include <optional>
+#include <string>
+#include <utility>
 #include <vector>
 
 #include "absl/status/status.h"
@@ -60,6 +64,23 @@ class PoseRefiner {
   std::vector<uint8_t> rendered_;
   int renders_ = 0;
 };
+
+// One query's refinement: its mask (grey ≥ 128, any size), the CAD model of
+// the cache to render, and the views to start from (azimuth, elevation in
+// degrees; the first is the answer to beat).
+struct RefineTask {
+  const cv::Mat* mask = nullptr;
+  std::string cad_id;
+  std::vector<std::pair<double, double>> starts;  // empty: not refined
+};
+
+// Refines every task that has starts, on `threads` threads (one refiner
+// each), from each start in turn; a later start's answer replaces the one
+// kept only when its IoU is higher by more than `start_margin`. The meshes come
+// from `meshes` (the cache's sources). Errors name the task ("query N: ...").
+absl::StatusOr<std::vector<std::optional<RefinedPose>>> RefineEach(
+    const std::vector<RefineTask>& tasks, const CacheReader& cache, ModelMeshes* meshes,
+    const RefineOptions& options, double start_margin, int threads);
 
 // The angle of the rotation between two views' cameras (the geodesic distance
 // of Pose-from-Shape's metric), in [0, 180].

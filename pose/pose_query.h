@@ -1,0 +1,36 @@
+#pragma once
+
+// What the two pose estimators (pose/pose_estimator.h with a photograph,
+// pose/mask_pose.h from the mask alone) share for each query: the errors that
+// name it, and the CAD model it is answered with.
+
+#include <cstdint>
+#include <string>
+
+#include "absl/status/status.h"
+#include "absl/status/statusor.h"
+#include "absl/strings/string_view.h"
+#include "cache/cache.h"
+#include "index/exact_retrieval.h"
+
+namespace dmask {
+
+// INVALID_ARGUMENT "query N: what".
+absl::Status QueryError(size_t query, absl::string_view what);
+
+struct CadChoice {
+  std::string cad_id, category;
+  bool retrieved = false;
+  RetrievalHit hit;  // when retrieved: the best D-mask of the mask
+};
+
+// The CAD model the query names (it must be in `cache`), or else the best
+// retrieval hit for `packed` (the query's mask normalized at the cache's mask
+// size; read only when `cad_id` is empty) among `category`'s models. Errors
+// name the query.
+absl::StatusOr<CadChoice> ChooseCadModel(size_t query, const std::string& cad_id,
+                                         const std::string& category, const uint8_t* packed,
+                                         const CacheReader& cache,
+                                         const RetrieveFunction& retrieve);
+
+}  // namespace dmask
