@@ -51,14 +51,19 @@ RetrievalResult RankScoredEntries(const Gallery& gallery, std::vector<ScoredEntr
   };
   const size_t top = static_cast<size_t>(top_k);
   RetrievalResult result;
+  // A model's later views are passed over by its index; only a model not
+  // seen yet needs its instance looked up (its variants share one).
+  std::set<int32_t> seen_models;
   std::set<std::string> seen_instances;
   for (const ScoredEntry& item : scored) {
     if (result.hits.size() >= top && result.per_model.size() >= top) break;
-    RetrievalHit hit = hit_of(item);
-    if (result.hits.size() < top) result.hits.push_back(hit);
-    if (result.per_model.size() < top && seen_instances.insert(hit.instance).second) {
-      result.per_model.push_back(std::move(hit));
+    if (result.hits.size() < top) result.hits.push_back(hit_of(item));
+    if (result.per_model.size() >= top ||
+        !seen_models.insert(gallery.entries[static_cast<size_t>(item.entry)].model).second) {
+      continue;
     }
+    RetrievalHit hit = hit_of(item);
+    if (seen_instances.insert(hit.instance).second) result.per_model.push_back(std::move(hit));
   }
   return result;
 }
