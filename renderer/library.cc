@@ -4,6 +4,7 @@
 #include <sys/stat.h>
 
 #include <algorithm>
+#include <map>
 #include <set>
 
 #include "absl/strings/match.h"
@@ -123,7 +124,7 @@ class FileLibrary : public Library {
     } else {
       std::set<std::pair<dev_t, ino_t>> visited;
       library->Walk(path, "", 0, layout, &visited);
-      if (layout == Layout::kPix3d) library->ListInstancesWithoutModel(path);
+      if (layout == Layout::kPix3d) library->ListInstancesWithoutModel();
       std::sort(library->models_.begin(), library->models_.end(),
                 [](const ModelSource& a, const ModelSource& b) { return a.id < b.id; });
     }
@@ -185,6 +186,8 @@ class FileLibrary : public Library {
       const std::string path = absl::StrCat(directory, "/", name);
       const std::string id = absl::StrCat(relative, name);
       if (IsDirectory(path)) {
+        if (layout == Layout::kPix3d && IsPix3dInstanceFolder(id))
+          instance_folders_.emplace(id, false);
         Walk(path, absl::StrCat(id, "/"), depth + 1, layout, visited);
         continue;
       }
@@ -213,7 +216,7 @@ class FileLibrary : public Library {
     }
     if (IsPix3dModelFileName(name)) {
       Add(id, path, parts[1]);
-      instances_with_model_.insert(absl::StrCat(parts[0], "/", parts[1], "/", parts[2]));
+      instance_folders_[absl::StrCat(parts[0], "/", parts[1], "/", parts[2])] = true;
       return;
     }
     if (absl::StartsWith(name, "voxel") && absl::EndsWith(name, ".mat")) {
@@ -228,39 +231,24 @@ class FileLibrary : public Library {
     }
   }
 
+  // "model/{category}/{instance}"
+  static bool IsPix3dInstanceFolder(const std::string& id) {
+    const std::vector<std::string> parts = absl::StrSplit(id, '/');
+    return parts.size() == 3 && parts[0] == "model";
+  }
+
   // Instance folders with no model file at all, after the walk.
-  void ListInstancesWithoutModel(const std::string& root) {
-    const std::string model_root = root + "/model";
-    DIR* categories = ::opendir(model_root.c_str());
-    if (categories == nullptr) return;
-    std::vector<std::string> folders;
-    while (dirent* category = ::readdir(categories)) {
-      const std::string name = category->d_name;
-      if (name == "." || name == "..") continue;
-      const std::string category_path = absl::StrCat(model_root, "/", name);
-      if (!IsDirectory(category_path)) continue;
-      DIR* instances = ::opendir(category_path.c_str());
-      if (instances == nullptr) continue;
-      while (dirent* instance = ::readdir(instances)) {
-        const std::string folder = instance->d_name;
-        if (folder == "." || folder == "..") continue;
-        if (IsDirectory(absl::StrCat(category_path, "/", folder))) {
-          folders.push_back(absl::StrCat("model/", name, "/", folder));
-        }
-      }
-      ::closedir(instances);
-    }
-    ::closedir(categories);
-    std::sort(folders.begin(), folders.end());
-    for (const std::string& folder : folders) {
-      if (!instances_with_model_.count(folder)) {
+  void ListInstancesWithoutModel() {
+    for (const auto& [folder, has_model] : instance_folders_) {
+      if (!has_model) {
         left_out_.push_back({folder, "instance folder without model.obj or model_*.obj"});
       }
     }
   }
 
   const LibraryOptions options_;
-  std::set<std::string> instances_with_model_;  // "model/{category}/{instance}"
+  // Pix3D's "model/{category}/{instance}" folders, and whether a model file is in each.
+  std::map<std::string, bool> instance_folders_;
 };
 
 }  // namespace
