@@ -22,6 +22,18 @@ int Dmask(const std::string& arguments, std::string* output) {
   return RunCommand(testing::DmaskBinary() + " " + arguments, output);
 }
 
+// The JSON objects of a batch command's output, one a line (stderr's lines
+// interleave in `output` and are passed over).
+std::vector<nlohmann::json> JsonLines(const std::string& output) {
+  std::istringstream lines(output);
+  std::vector<nlohmann::json> results;
+  std::string line;
+  while (std::getline(lines, line)) {
+    if (!line.empty() && line[0] == '{') results.push_back(nlohmann::json::parse(line));
+  }
+  return results;
+}
+
 TEST(DmaskCliTest, EverySubcommandHasHelp) {
   std::string output;
   for (const char* command :
@@ -253,12 +265,7 @@ TEST(DmaskCliTest, PoseFromAMaskAloneWithAGivenOrARetrievedModel) {
   EXPECT_EQ(
       Dmask("pose --cache " + cache + " --queries " + dir / "queries.txt" + " --exact", &output),
       1);
-  std::istringstream lines(output);
-  std::vector<nlohmann::json> results;
-  std::string line;
-  while (std::getline(lines, line)) {
-    if (!line.empty() && line[0] == '{') results.push_back(nlohmann::json::parse(line));
-  }
+  const std::vector<nlohmann::json> results = JsonLines(output);
   ASSERT_EQ(results.size(), 4u) << output;
   EXPECT_EQ(results[0]["cad_id"], "chair/chair.obj");
   EXPECT_NE(results[1]["error"].get<std::string>().find("missing.png"), std::string::npos);
@@ -328,12 +335,7 @@ TEST(DmaskCliTest, RetrieveExactFindsTheModelOfAnExportedMask) {
   EXPECT_EQ(Dmask("retrieve --cache " + cache + " --queries " + dir / "queries.txt" + " --exact",
                   &output),
             1);
-  std::istringstream lines(output);
-  std::vector<nlohmann::json> results;
-  std::string line;
-  while (std::getline(lines, line)) {
-    if (!line.empty() && line[0] == '{') results.push_back(nlohmann::json::parse(line));
-  }
+  const std::vector<nlohmann::json> results = JsonLines(output);
   ASSERT_EQ(results.size(), 6u) << output;
   EXPECT_EQ(results[0]["hits"][0]["model_id"], "table/flat.obj");
   EXPECT_NE(results[1]["error"].get<std::string>().find("missing.png"), std::string::npos);
