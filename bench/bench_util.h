@@ -3,6 +3,7 @@
 // Small helpers the benchmarks share.
 
 #include <algorithm>
+#include <chrono>
 #include <cstdio>
 #include <cstdlib>
 #include <set>
@@ -12,6 +13,13 @@
 #include "util/args.h"
 
 namespace dmask {
+
+using Clock = std::chrono::steady_clock;
+
+// Seconds since `start`.
+inline double Seconds(Clock::time_point start) {
+  return std::chrono::duration<double>(Clock::now() - start).count();
+}
 
 // The p-quantile (0 ≤ p ≤ 1) of `values` by the nearest-rank rule; 0 when empty.
 inline double Percentile(std::vector<double> values, double p) {

@@ -39,12 +39,6 @@
 namespace dmask {
 namespace {
 
-using Clock = std::chrono::steady_clock;
-
-double Seconds(Clock::time_point start) {
-  return std::chrono::duration<double>(Clock::now() - start).count();
-}
-
 double PeakRssMib() {
   rusage usage{};
   getrusage(RUSAGE_SELF, &usage);

@@ -55,12 +55,6 @@
 namespace dmask {
 namespace {
 
-using Clock = std::chrono::steady_clock;
-
-double Seconds(Clock::time_point since) {
-  return std::chrono::duration<double>(Clock::now() - since).count();
-}
-
 // The IoU baseline: every D-mask of the category against the query, both as
 // the cache's S×S masks.
 class IouBaseline {

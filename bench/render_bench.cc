@@ -18,18 +18,13 @@
 #include <string>
 #include <vector>
 
+#include "bench/bench_util.h"
 #include "renderer/dmask_renderer.h"
 #include "renderer/library.h"
 #include "util/parallel.h"
 
 namespace dmask {
 namespace {
-
-using Clock = std::chrono::steady_clock;
-
-double Seconds(Clock::time_point start) {
-  return std::chrono::duration<double>(Clock::now() - start).count();
-}
 
 // The bare loop: the logged rays in W-wide coherent occlusion packets.
 template <int W, typename Packet, typename Occluded>
