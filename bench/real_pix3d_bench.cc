@@ -235,9 +235,6 @@ int Main(int argc, char** argv) {
 
   const Gallery& gallery = index->gallery();
   const IouBaseline iou_baseline(*cache);
-  const RetrieveFunction retrieve = [&](const RetrievalRequest& request) {
-    return index->Retrieve(request);
-  };
   MaskPoseOptions pose_options;
   pose_options.starts = OrExit(args.GetInt("starts", pose_options.starts, 1, 9));
   pose_options.refine.azimuth_window =
@@ -326,7 +323,9 @@ int Main(int argc, char** argv) {
                                   ranked[0].second % grid.elevation_bins, truth, labels);
     }
 
-    // Pose from the mask, with the annotated and with the retrieved model.
+    // Pose from the mask, with the annotated and with the retrieved model (the
+    // index's answer above: its best hit is what a top-1 request gets).
+    const RetrieveFunction retrieved = [&](const RetrievalRequest&) { return indexed; };
     for (const bool given : {true, false}) {
       if (pose_only && !given) continue;
       MaskPoseQuery pose_query;
@@ -335,7 +334,7 @@ int Main(int argc, char** argv) {
       if (given) pose_query.cad_id = sample.model;
       pose_query.refine = true;
       absl::StatusOr<std::vector<MaskPoseAnswer>> answer =
-          estimator->Estimate({pose_query}, *cache, retrieve);
+          estimator->Estimate({pose_query}, *cache, retrieved);
       if (answer.ok()) {
         nlohmann::json pose = PoseJson(answer->front(), sample.angles);
         pose["refined_angles"] = {
