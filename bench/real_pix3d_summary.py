@@ -52,8 +52,8 @@ def retrieval_metric(method, field):
     return lambda g: rate([s[method][field] for s in g if method in s])
 
 
-def pose_acc(key):
-    return lambda g: rate([s[key]["refined_error"] < 30 for s in g if key in s])
+def pose_acc(key, field="refined_error"):
+    return lambda g: rate([s[key][field] < 30 for s in g if key in s])
 
 
 def pose_median(key, field="refined_error"):
@@ -61,10 +61,6 @@ def pose_median(key, field="refined_error"):
         values = [s[key][field] for s in g if key in s]
         return statistics.median(values) if values else float("nan")
     return f
-
-
-def pose_binned_acc(key):
-    return lambda g: rate([s[key]["binned_error"] < 30 for s in g if key in s])
 
 
 def pose_flip(key):
@@ -128,7 +124,7 @@ def main():
             print("| %s | %s | %s | %s° | %s | %s° | %s %% |" % (
                 name, label, fmt(mean_and_all(part, pose_acc(key))),
                 fmt(mean_and_all(part, pose_median(key))),
-                fmt(mean_and_all(part, pose_binned_acc(key))),
+                fmt(mean_and_all(part, pose_acc(key, "binned_error"))),
                 fmt(mean_and_all(part, pose_median(key, "binned_error"))),
                 fmt(mean_and_all(part, pose_flip(key)))))
     print()
