@@ -292,6 +292,26 @@ TEST(DmaskCliTest, PoseFromAMaskAloneWithAGivenOrARetrievedModel) {
     EXPECT_EQ(same["elevation_bin"], 1) << name;
   }
 
+  // A palette PNG (16×16, black and white, an 8×12 object) and a mask that is
+  // all object are answered too.
+  testing::WriteFile(
+      dir / "palette.png",
+      std::string("\x89\x50\x4e\x47\x0d\x0a\x1a\x0a\x00\x00\x00\x0d\x49\x48\x44\x52\x00\x00\x00"
+                  "\x10\x00\x00\x00\x10\x08\x03\x00\x00\x00\x28\x2d\x0f\x53\x00\x00\x00\x06\x50"
+                  "\x4c\x54\x45\x00\x00\x00\xff\xff\xff\xa5\xd9\x9f\xdd\x00\x00\x00\x12\x49\x44"
+                  "\x41\x54\x78\x9c\x63\x60\x20\x0a\x30\x42\xc1\x70\x10\xc0\x0b\x00\x34\x10\x00"
+                  "\x61\xf0\xb1\x49\x9e\x00\x00\x00\x00\x49\x45\x4e\x44\xae\x42\x60\x82",
+                  93));
+  cv::imwrite(dir / "full.png", cv::Mat1b(40, 30, uint8_t{255}));
+  for (const char* name : {"palette.png", "full.png"}) {
+    ASSERT_EQ(Dmask("pose --cache " + cache + " --mask " + dir / name +
+                        " --cad chair/chair.obj --refine --json",
+                    &output),
+              0)
+        << name << ": " << output;
+    EXPECT_EQ(nlohmann::json::parse(output)["cad_id"], "chair/chair.obj") << name;
+  }
+
   // An empty mask is refused, naming the file; so is a cache-less call.
   cv::imwrite(dir / "empty.png", cv::Mat1b::zeros(32, 32));
   EXPECT_EQ(Dmask("pose --cache " + cache + " --mask " + dir / "empty.png --exact", &output), 1);
