@@ -169,16 +169,19 @@ nlohmann::json PoseJson(const MaskPoseAnswer& answer, const ViewAngles& truth) {
           {"refined_azimuth_error", azimuth_error},
           {"flip", azimuth_error >= 135},
           {"iou", answer.refined_pose.iou},
+          {"distance", answer.refined_pose.distance},
+          {"starts", answer.starts},
           {"renders", answer.refined_pose.renders},
           {"instance", answer.instance}};
 }
 
 int Main(int argc, char** argv) {
-  const Args args = ParseArgsOrExit(
-      argc, argv,
-      {"root", "annotations", "cache", "index", "out", "threads", "limit", "timed", "split",
-       "stride", "starts", "azimuth-window", "elevation-window", "distance", "start-margin"},
-      {"no-exact", "pose-only", "timing-only"});
+  const Args args =
+      ParseArgsOrExit(argc, argv,
+                      {"root", "annotations", "cache", "index", "out", "threads", "limit", "timed",
+                       "split", "stride", "starts", "azimuth-window", "elevation-window",
+                       "distance", "start-margin", "fit-distance", "cut"},
+                      {"no-exact", "pose-only", "retrieval-only", "timing-only", "diagnose"});
   for (const char* required : {"root", "annotations", "cache", "out"}) {
     if (!args.Has(required)) {
       std::cerr << "usage: dmask_real_pix3d_bench --root PIX3D --annotations S1.json --cache C "
@@ -245,6 +248,9 @@ int Main(int argc, char** argv) {
       OrExit(args.GetDouble("start-margin", pose_options.start_margin, 0, 1));
   pose_options.refine.distance =
       OrExit(args.GetDouble("distance", pose_options.refine.distance, 1.1, 100));
+  pose_options.refine.fit_distance =
+      OrExit(args.GetInt("fit-distance", pose_options.refine.fit_distance, 0, 1)) == 1;
+  pose_options.cut_at_border = OrExit(args.GetInt("cut", pose_options.cut_at_border, 0, 1)) == 1;
   const auto estimator = OrExit(MaskPoseEstimator::Create(pose_options));
   ModelMeshes meshes(64);
   const QueryMaskOptions mask_options;
@@ -287,6 +293,11 @@ int Main(int argc, char** argv) {
     if (mesh.ok() && sample.has_camera()) {
       absl::StatusOr<double> iou = GeometryIou(sample, model, **mesh, *mask);
       if (iou.ok()) json["geometry_iou"] = *iou;
+      // The camera's distance from the model's centre, in bounding-sphere radii.
+      json["truth"]["distance"] =
+          (model.normalization.scale *
+           (sample.rotation * model.normalization.center + sample.translation))
+              .norm();
     }
 
     const bool pose_only = args.Has("pose-only");
@@ -327,7 +338,7 @@ int Main(int argc, char** argv) {
     // index's answer above: its best hit is what a top-1 request gets).
     const RetrieveFunction retrieved = [&](const RetrievalRequest&) { return indexed; };
     for (const bool given : {true, false}) {
-      if (pose_only && !given) continue;
+      if ((pose_only && !given) || args.Has("retrieval-only")) continue;
       MaskPoseQuery pose_query;
       pose_query.mask = *mask;
       pose_query.category = sample.category;
@@ -346,6 +357,20 @@ int Main(int argc, char** argv) {
         json[given ? "pose_given_error" : "pose_retrieved_error"] =
             std::string(answer.status().message());
       }
+    }
+    if (args.Has("diagnose")) {
+      // Refinement started at the annotated view: how well the objective
+      // scores the truth's neighbourhood.
+      PoseRefiner refiner(pose_options.refine);
+      MaskCut cut = *CutByBorder(*mask, mask_options);
+      QueryMaskOptions small = mask_options;
+      small.mask_size = pose_options.refine.mask_size;
+      const std::vector<uint8_t> packed = *NormalizeMask(*mask, small);
+      if (!pose_options.cut_at_border) cut = MaskCut();
+      const RefinedPose from_truth = refiner.Refine(
+          **mesh, packed.data(), sample.angles.azimuth_deg, sample.angles.elevation_deg, cut);
+      json["truth_start"] = {{"iou", from_truth.iou},
+                             {"error", RotationErrorDegrees(from_truth.angles, sample.angles)}};
     }
     lines[static_cast<size_t>(s)] = json;
     progress->Advance();

@@ -987,6 +987,7 @@ nlohmann::json MaskPoseJson(const MaskPoseAnswer& answer) {
     json["refined"] = {{"azimuth_deg", answer.refined_pose.angles.azimuth_deg},
                        {"elevation_deg", answer.refined_pose.angles.elevation_deg},
                        {"inplane_deg", answer.refined_pose.angles.inplane_deg},
+                       {"distance_radii", answer.refined_pose.distance},
                        {"iou", answer.refined_pose.iou},
                        {"renders", answer.refined_pose.renders}};
   }
@@ -1311,9 +1312,10 @@ const std::map<std::string, Command>& Commands() {
         "Pose from an object mask alone (no photograph, no pose model): the CAD model (--cad,\n"
         "or retrieved for the mask as dmask retrieve does), the D-mask view of it that best\n"
         "matches the mask, and with --refine render-and-compare refinement from that view (and\n"
-        "from the best view of the other side: silhouettes confuse front and back) to\n"
-        "continuous azimuth, elevation and in-plane angle (the CAD mesh must still be where\n"
-        "the cache found it). For poses from a photograph, see dmask serve --model.\n"
+        "from the best views of three other sides: silhouettes confuse front and back) to\n"
+        "continuous azimuth, elevation, in-plane angle and camera distance; a mask cut by the\n"
+        "image border is compared with renders cut the same way (the CAD mesh must still be\n"
+        "where the cache found it). For poses from a photograph, see dmask serve --model.\n"
         "  --mask PNG           one query (grey >= 128 is the object; any size)\n"
         "  --queries LIST       lines 'PNG [CATEGORY [CAD_ID]]' (tab-separated when a path holds\n"
         "                       spaces); one JSON object per line out, in order\n"

@@ -58,8 +58,11 @@ absl::Status QueryMaskOptions::Check() const {
   return absl::OkStatus();
 }
 
-absl::StatusOr<std::vector<uint8_t>> NormalizeMask(const cv::Mat& image,
-                                                   const QueryMaskOptions& options) {
+namespace {
+
+// The object's pixels of a mask image (grey ≥ 128) as 0/1, after checking
+// its type and size.
+absl::StatusOr<cv::Mat1b> BinaryMask(const cv::Mat& image, const QueryMaskOptions& options) {
   DMASK_RETURN_IF_ERROR(options.Check());
   if (image.empty()) return absl::InvalidArgumentError("mask image has no pixels");
   if (image.depth() != CV_8U ||
@@ -76,10 +79,18 @@ absl::StatusOr<std::vector<uint8_t>> NormalizeMask(const cv::Mat& image,
   if (image.channels() == 4) cv::cvtColor(image, grey, cv::COLOR_BGRA2GRAY);
   cv::Mat1b binary;
   cv::threshold(grey, binary, 127, 1, cv::THRESH_BINARY);
-  const cv::Rect box = cv::boundingRect(binary);
-  if (box.area() == 0) {
+  if (cv::countNonZero(binary) == 0) {
     return absl::InvalidArgumentError("mask is empty: no pixel is 128 or brighter");
   }
+  return binary;
+}
+
+}  // namespace
+
+absl::StatusOr<std::vector<uint8_t>> NormalizeMask(const cv::Mat& image,
+                                                   const QueryMaskOptions& options) {
+  DMASK_ASSIGN_OR_RETURN(const cv::Mat1b binary, BinaryMask(image, options));
+  const cv::Rect box = cv::boundingRect(binary);
   const int size = options.mask_size;
   const double side = std::max(box.width, box.height);
   const double step = side / size;
@@ -113,6 +124,19 @@ absl::StatusOr<std::vector<uint8_t>> NormalizeMask(const cv::Mat& image,
   std::vector<uint8_t> packed(PackedMaskBytes(size));
   PackMask(result, packed.data());
   return packed;
+}
+
+absl::StatusOr<MaskCut> CutByBorder(const cv::Mat& image, const QueryMaskOptions& options) {
+  DMASK_ASSIGN_OR_RETURN(const cv::Mat1b binary, BinaryMask(image, options));
+  const cv::Rect box = cv::boundingRect(binary);
+  MaskCut cut;
+  cut.left = box.x <= 1;
+  cut.top = box.y <= 1;
+  cut.right = box.x + box.width >= image.cols - 1;
+  cut.bottom = box.y + box.height >= image.rows - 1;
+  cut.width = box.width;
+  cut.height = box.height;
+  return cut;
 }
 
 absl::StatusOr<cv::Mat> DecodeImage(const std::string& encoded, const std::string& name,

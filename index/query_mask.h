@@ -29,6 +29,20 @@ struct QueryMaskOptions {
 absl::StatusOr<std::vector<uint8_t>> NormalizeMask(const cv::Mat& image,
                                                    const QueryMaskOptions& options);
 
+// Which sides of the object's box the image border cuts (the box touches
+// the border there: the object goes on beyond it), and the box's size.
+struct MaskCut {
+  bool left = false, right = false, top = false, bottom = false;
+  int width = 0, height = 0;  // of the object's box, pixels
+
+  bool any() const { return left || right || top || bottom; }
+};
+
+// The cut of a mask image (grey ≥ 128 is the object): a side is cut when the
+// object's box lies within a pixel of the image border there. Fails as
+// NormalizeMask() does.
+absl::StatusOr<MaskCut> CutByBorder(const cv::Mat& image, const QueryMaskOptions& options);
+
 // Decodes an encoded image (PNG, JPEG, ...) with cv::imdecode `flags`,
 // within the size limits of `options` (a PNG's checked before decoding);
 // 16-bit images come back 8-bit. `name` names it in errors.

@@ -45,21 +45,27 @@ struct MaskPoseAnswer {
 };
 
 struct MaskPoseOptions {
-  // Refinement as pose/refine.h has it, but with an elevation window of ±15°:
-  // a mask's best D-mask is more often a bin off in elevation than the
-  // two-stage answer (the defaults here were chosen on the even-numbered
-  // real Pix3D S1-test masks, bench/RESULTS.md "Real Pix3D").
+  // Refinement as pose/refine.h has it, but with an elevation window of ±15°
+  // (a mask's best D-mask is more often a bin off in elevation than the
+  // two-stage answer) and the camera distance fitted (real photographs are
+  // taken from 1.7 to 18 bounding-sphere radii, not the cache's 2.5). These
+  // and the defaults below were chosen on the even-numbered real Pix3D
+  // S1-test masks (bench/RESULTS.md "Real Pix3D").
   RefineOptions refine = [] {
     RefineOptions options;
     options.elevation_window = 15;
+    options.fit_distance = true;
     return options;
   }();
   TemplateMatchOptions matching;  // for the CAD model's views
   int threads = 1;                // queries refined in parallel
+  // A mask whose box touches the image border is cut there: refinement
+  // compares it with renders cut the same way (PoseRefiner::Refine).
+  bool cut_at_border = true;
   // Refinement starts from the best-matching views of this many azimuth
   // sides (each start at least 80° from the others: silhouettes confuse front
   // and back) and keeps the answer whose silhouette overlaps the mask best.
-  int starts = 2;
+  int starts = 4;
   // A later start's answer replaces the first one's only when its IoU is
   // higher by more than this: box-like models look the same from both sides.
   double start_margin = 0.05;

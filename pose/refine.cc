@@ -7,6 +7,7 @@
 #include "absl/strings/str_cat.h"
 #include "index/query_mask.h"
 #include "pose/pose_query.h"
+#include "renderer/mask.h"
 #include "util/parallel.h"
 #include "util/status.h"
 
@@ -20,6 +21,65 @@ DMaskOptions RendererOptions(const RefineOptions& options) {
   render.mask_size = options.mask_size;
   render.distance = options.distance;
   return render;
+}
+
+// Where a render's square goes when the query is cut: the query's box is
+// the render's box with its cut sides moved in, at the query's proportions.
+struct CutWindow {
+  double left = 0, top = 0, side = 0;
+};
+
+CutWindow WindowForCut(const DMaskRenderer::ImageBox& box, const MaskCut& cut) {
+  const double width = box.x_high - box.x_low, height = box.y_high - box.y_low;
+  // Image-plane units per query pixel.
+  double scale = 0;
+  if (!cut.top && !cut.bottom) {
+    scale = height / cut.height;
+  } else if (!cut.left && !cut.right) {
+    scale = width / cut.width;
+  } else {
+    scale = std::min(width / cut.width, height / cut.height);
+  }
+  const double shown_width = scale * cut.width, shown_height = scale * cut.height;
+  double x_low = 0.5 * (box.x_low + box.x_high - shown_width);
+  if (!cut.left) {
+    x_low = box.x_low;
+  } else if (!cut.right) {
+    x_low = box.x_high - shown_width;
+  }
+  double y_high = 0.5 * (box.y_low + box.y_high + shown_height);
+  if (!cut.top) {
+    y_high = box.y_high;
+  } else if (!cut.bottom) {
+    y_high = box.y_low + shown_height;
+  }
+  // The query's normalization: its box padded to a centred square.
+  CutWindow window;
+  window.side = scale * std::max(cut.width, cut.height);
+  window.left = x_low + 0.5 * shown_width - 0.5 * window.side;
+  window.top = y_high - 0.5 * shown_height + 0.5 * window.side;
+  return window;
+}
+
+// The pixels of an S×S normalized mask that its box covers (the box padded
+// to a centred square), packed; a pixel counts when its centre is inside.
+std::vector<uint8_t> BoxPixels(const MaskCut& cut, int size) {
+  const double side = std::max(cut.width, cut.height);
+  const double x0 = 0.5 * (side - cut.width) * size / side;
+  const double x1 = size - x0;
+  const double y0 = 0.5 * (side - cut.height) * size / side;
+  const double y1 = size - y0;
+  cv::Mat1b inside(size, size, uint8_t{0});
+  for (int row = 0; row < size; ++row) {
+    for (int column = 0; column < size; ++column) {
+      if (column + 0.5 > x0 && column + 0.5 < x1 && row + 0.5 > y0 && row + 0.5 < y1) {
+        inside(row, column) = 1;
+      }
+    }
+  }
+  std::vector<uint8_t> packed(PackedMaskBytes(size));
+  PackMask(inside, packed.data());
+  return packed;
 }
 
 double WrapAzimuth(double degrees) {
@@ -47,6 +107,12 @@ absl::Status RefineOptions::Check() const {
   }
   if (max_renders < 1) return absl::InvalidArgumentError("refine max_renders must be >= 1");
   if (!(distance > 1)) return absl::InvalidArgumentError("refine distance must be > 1");
+  if (!(min_distance > 1) || !(max_distance >= min_distance) || !std::isfinite(max_distance) ||
+      !(distance >= min_distance && distance <= max_distance)) {
+    return absl::InvalidArgumentError(
+        "refine distances need 1 < min_distance <= distance <= max_distance < inf");
+  }
+  if (!(distance_step > 0)) return absl::InvalidArgumentError("refine distance_step must be > 0");
   return absl::OkStatus();
 }
 
@@ -55,11 +121,20 @@ PoseRefiner::PoseRefiner(const RefineOptions& options)
       renderer_(RendererOptions(options)),
       rendered_(RendererOptions(options).mask_bytes()) {}
 
-double PoseRefiner::Overlap(const ModelMesh& model, const uint8_t* query,
-                            const ViewAngles& angles) {
+double PoseRefiner::Overlap(const ModelMesh& model, const uint8_t* query, const ViewAngles& angles,
+                            double distance) {
   ++renders_;
-  renderer_.RenderPrepared(*model.caster, angles.azimuth_deg, angles.elevation_deg,
-                           rendered_.data(), angles.inplane_deg);
+  const CameraFrame camera =
+      CameraFrame::Spec(angles.azimuth_deg, angles.elevation_deg, distance, angles.inplane_deg);
+  if (!cut_.any()) {
+    renderer_.RenderFrom(*model.caster, camera, rendered_.data());
+  } else {
+    const DMaskRenderer::ImageBox box = renderer_.ProjectedBox(camera);
+    const CutWindow window = WindowForCut(box, cut_);
+    renderer_.RenderWindow(*model.caster, camera, window.left, window.top, window.side,
+                           rendered_.data());
+    for (size_t i = 0; i < rendered_.size(); ++i) rendered_[i] &= inside_box_[i];
+  }
   int64_t both = 0, either = 0;
   for (size_t i = 0; i < rendered_.size(); ++i) {
     both += __builtin_popcount(rendered_[i] & query[i]);
@@ -69,12 +144,15 @@ double PoseRefiner::Overlap(const ModelMesh& model, const uint8_t* query,
 }
 
 RefinedPose PoseRefiner::Refine(const ModelMesh& model, const uint8_t* query, double azimuth_deg,
-                                double elevation_deg) {
+                                double elevation_deg, const MaskCut& cut) {
   renders_ = 0;
+  cut_ = cut.width > 0 && cut.height > 0 ? cut : MaskCut();
+  if (cut_.any()) inside_box_ = BoxPixels(cut_, options_.mask_size);
   renderer_.Prepare(model.mesh);
   RefinedPose best;
   best.iou = -1;
-  auto consider = [&](ViewAngles angles) {
+  best.distance = options_.distance;
+  auto consider = [&](ViewAngles angles, double distance) {
     angles.azimuth_deg = std::clamp(angles.azimuth_deg, azimuth_deg - options_.azimuth_window,
                                     azimuth_deg + options_.azimuth_window);
     angles.elevation_deg =
@@ -83,9 +161,11 @@ RefinedPose PoseRefiner::Refine(const ModelMesh& model, const uint8_t* query, do
                    kLowestElevation, kHighestElevation);
     angles.inplane_deg =
         std::clamp(angles.inplane_deg, -options_.inplane_window, options_.inplane_window);
-    const double iou = Overlap(model, query, angles);
+    distance = std::clamp(distance, options_.min_distance, options_.max_distance);
+    const double iou = Overlap(model, query, angles, distance);
     if (iou <= best.iou) return false;
     best.angles = angles;
+    best.distance = distance;
     best.iou = iou;
     return true;
   };
@@ -95,19 +175,33 @@ RefinedPose PoseRefiner::Refine(const ModelMesh& model, const uint8_t* query, do
   for (int a = -azimuth_steps; a <= azimuth_steps; ++a) {
     for (int e = -elevation_steps; e <= elevation_steps; ++e) {
       consider({azimuth_deg + a * options_.azimuth_step,
-                elevation_deg + e * options_.elevation_step, 0.0});
+                elevation_deg + e * options_.elevation_step, 0.0},
+               options_.distance);
     }
   }
 
-  double steps[3] = {options_.azimuth_step / 2, options_.elevation_step / 2, options_.inplane_step};
+  // Nearer and farther cameras from the grid's best view: the pattern search
+  // alone walks from 2.5 radii toward a near camera's 1.7 only when no angle
+  // move compensates the perspective on the way.
+  if (options_.fit_distance) {
+    const ViewAngles grid_best = best.angles;
+    for (const double factor : {0.65, 1.6, 3.2}) consider(grid_best, options_.distance * factor);
+  }
+
+  // Azimuth, elevation, in-plane angle, ln(distance).
+  double steps[4] = {options_.azimuth_step / 2, options_.elevation_step / 2, options_.inplane_step,
+                     options_.distance_step};
+  const int axes = options_.fit_distance ? 4 : 3;
   while (steps[0] >= options_.final_step && renders_ < options_.max_renders) {
     bool moved = false;
-    for (int axis = 0; axis < 3 && renders_ < options_.max_renders; ++axis) {
+    for (int axis = 0; axis < axes && renders_ < options_.max_renders; ++axis) {
       for (const double sign : {1.0, -1.0}) {
         ViewAngles next = best.angles;
-        double* angle[3] = {&next.azimuth_deg, &next.elevation_deg, &next.inplane_deg};
-        *angle[axis] += sign * steps[axis];
-        if (consider(next)) {
+        double log_distance = std::log(best.distance);
+        double* value[4] = {&next.azimuth_deg, &next.elevation_deg, &next.inplane_deg,
+                            &log_distance};
+        *value[axis] += sign * steps[axis];
+        if (consider(next, std::exp(log_distance))) {
           moved = true;
           break;
         }
@@ -150,7 +244,8 @@ absl::StatusOr<std::vector<std::optional<RefinedPose>>> RefineEach(
       return;
     }
     for (const auto& [azimuth, elevation] : task.starts) {
-      const RefinedPose pose = refiner->Refine(**mesh, packed->data(), azimuth, elevation);
+      const RefinedPose pose =
+          refiner->Refine(**mesh, packed->data(), azimuth, elevation, task.cut);
       if (!refined[i] || pose.iou > refined[i]->iou + start_margin) refined[i] = pose;
     }
   });

@@ -6,7 +6,13 @@
 // box, centred, resampled to S×S), so only the view matters, not where the
 // object lies or how large it is. The search is a grid around the start
 // (azimuth × elevation, no in-plane turn), then a pattern search over all
-// three angles whose steps halve when no move improves the overlap.
+// three angles (and, with fit_distance, the camera distance) whose steps
+// halve when no move improves the overlap.
+//
+// The camera distance matters: a cropped silhouette does not depend on how
+// far the object is, but its perspective does, and real photographs are taken
+// from 1.7 to 18 bounding-sphere radii (real Pix3D S1 test, 5th to 95th
+// percentile), not the cache's 2.5.
 
 #include <cstdint>
 #include <opencv2/core.hpp>
@@ -17,6 +23,7 @@
 
 #include "absl/status/status.h"
 #include "cache/model_meshes.h"
+#include "index/query_mask.h"
 #include "renderer/camera.h"
 #include "renderer/dmask_renderer.h"
 
@@ -34,13 +41,19 @@ struct RefineOptions {
   double final_step = 0.5;     // the search ends when the azimuth step falls below
   int max_renders = 250;       // and at the latest after this many silhouettes
   double distance = 2.5;       // camera distance in bounding-sphere radii, as the cache's
+  // Also fit the distance (the search starts at `distance`), in steps of its
+  // logarithm, within [min_distance, max_distance].
+  bool fit_distance = false;
+  double distance_step = 0.25;  // first step of ln(distance)
+  double min_distance = 1.2, max_distance = 50;
 
   absl::Status Check() const;
 };
 
 struct RefinedPose {
-  ViewAngles angles;  // azimuth in [0, 360), elevation in [−20, 89]
-  double iou = 0;     // of its silhouette with the object's mask
+  ViewAngles angles;    // azimuth in [0, 360), elevation in [−20, 89]
+  double distance = 0;  // camera distance in bounding-sphere radii
+  double iou = 0;       // of its silhouette with the object's mask
   int renders = 0;
 };
 
@@ -52,17 +65,26 @@ class PoseRefiner {
   const RefineOptions& options() const { return options_; }
 
   // `query`: the object's mask normalized as a D-mask at options().mask_size
-  // (index/query_mask.h NormalizeMask); `start`: the binned answer.
+  // (index/query_mask.h NormalizeMask); `start`: the binned answer. `cut`:
+  // the sides of the query's box that the image border cuts (its width and
+  // height those of the box normalized); each render is then cut the same
+  // way: its uncut edges are placed on the query's, at the scale an uncut
+  // pair of edges gives (when both pairs are cut, the largest that fits), and
+  // what lies beyond the cut edges is dropped.
   RefinedPose Refine(const ModelMesh& model, const uint8_t* query, double azimuth_deg,
-                     double elevation_deg);
+                     double elevation_deg, const MaskCut& cut = MaskCut());
 
  private:
-  double Overlap(const ModelMesh& model, const uint8_t* query, const ViewAngles& angles);
+  double Overlap(const ModelMesh& model, const uint8_t* query, const ViewAngles& angles,
+                 double distance);
 
   const RefineOptions options_;
   DMaskRenderer renderer_;
   std::vector<uint8_t> rendered_;
   int renders_ = 0;
+  // The query being refined: its cut, and the pixels of its box (packed).
+  MaskCut cut_;
+  std::vector<uint8_t> inside_box_;
 };
 
 // One query's refinement: its mask (grey ≥ 128, any size), the CAD model of
@@ -70,6 +92,7 @@ class PoseRefiner {
 // degrees; the first is the answer to beat).
 struct RefineTask {
   const cv::Mat* mask = nullptr;
+  MaskCut cut;  // of the image the mask was cut from, sizes those of `mask`'s box
   std::string cad_id;
   std::vector<std::pair<double, double>> starts;  // empty: not refined
 };

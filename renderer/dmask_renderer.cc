@@ -138,18 +138,24 @@ void DMaskRenderer::RenderView(const RayCaster& caster, const TriangleMesh& mesh
 
 void DMaskRenderer::RenderPrepared(const RayCaster& caster, double azimuth_deg,
                                    double elevation_deg, uint8_t* packed, double inplane_deg) {
-  const int size = options_.mask_size;
-  std::memset(packed, 0, options_.mask_bytes());
-  ++counters_.views;
-  const CameraFrame camera =
-      CameraFrame::Spec(azimuth_deg, elevation_deg, options_.distance, inplane_deg);
-  for (int axis = 0; axis < 3; ++axis) {
-    origin_[axis] = static_cast<float>(camera.position[axis]);
-    forward_[axis] = static_cast<float>(camera.forward[axis]);
-    right_[axis] = static_cast<float>(camera.right[axis]);
-    up_[axis] = static_cast<float>(camera.up[axis]);
-  }
+  RenderFrom(caster, CameraFrame::Spec(azimuth_deg, elevation_deg, options_.distance, inplane_deg),
+             packed);
+}
 
+void DMaskRenderer::RenderFrom(const RayCaster& caster, const CameraFrame& camera,
+                               uint8_t* packed) {
+  const ImageBox box = ProjectedBox(camera);
+  const double side = std::max(box.x_high - box.x_low, box.y_high - box.y_low);
+  if (!(side > 0.0) || !std::isfinite(side)) {
+    std::memset(packed, 0, options_.mask_bytes());
+    ++counters_.views;
+    return;
+  }
+  RenderWindow(caster, camera, 0.5 * (box.x_low + box.x_high) - 0.5 * side,
+               0.5 * (box.y_low + box.y_high) + 0.5 * side, side, packed);
+}
+
+DMaskRenderer::ImageBox DMaskRenderer::ProjectedBox(const CameraFrame& camera) const {
   // The silhouette's tight box on the image plane (z = 1 along forward). The
   // camera is outside the unit sphere, so every depth is positive.
   float x_low = std::numeric_limits<float>::infinity(), x_high = -x_low;
@@ -158,10 +164,18 @@ void DMaskRenderer::RenderPrepared(const RayCaster& caster, double azimuth_deg,
   const float* vx = vertex_x_.data();
   const float* vy = vertex_y_.data();
   const float* vz = vertex_z_.data();
-  const float ox = origin_[0], oy = origin_[1], oz = origin_[2];
-  const float fx = forward_[0], fy = forward_[1], fz = forward_[2];
-  const float rx = right_[0], ry = right_[1], rz = right_[2];
-  const float ux = up_[0], uy = up_[1], uz = up_[2];
+  const auto ox = static_cast<float>(camera.position[0]);
+  const auto oy = static_cast<float>(camera.position[1]);
+  const auto oz = static_cast<float>(camera.position[2]);
+  const auto fx = static_cast<float>(camera.forward[0]);
+  const auto fy = static_cast<float>(camera.forward[1]);
+  const auto fz = static_cast<float>(camera.forward[2]);
+  const auto rx = static_cast<float>(camera.right[0]);
+  const auto ry = static_cast<float>(camera.right[1]);
+  const auto rz = static_cast<float>(camera.right[2]);
+  const auto ux = static_cast<float>(camera.up[0]);
+  const auto uy = static_cast<float>(camera.up[1]);
+  const auto uz = static_cast<float>(camera.up[2]);
   for (size_t v = 0; v < count; ++v) {
     const float qx = vx[v] - ox, qy = vy[v] - oy, qz = vz[v] - oz;
     const float inverse_depth = 1.0f / (qx * fx + qy * fy + qz * fz);
@@ -172,10 +186,21 @@ void DMaskRenderer::RenderPrepared(const RayCaster& caster, double azimuth_deg,
     y_low = std::min(y_low, y);
     y_high = std::max(y_high, y);
   }
-  const double side = std::max(double{x_high} - x_low, double{y_high} - y_low);
+  return {x_low, x_high, y_low, y_high};
+}
+
+void DMaskRenderer::RenderWindow(const RayCaster& caster, const CameraFrame& camera, double left,
+                                 double top, double side, uint8_t* packed) {
+  const int size = options_.mask_size;
+  std::memset(packed, 0, options_.mask_bytes());
+  ++counters_.views;
+  for (int axis = 0; axis < 3; ++axis) {
+    origin_[axis] = static_cast<float>(camera.position[axis]);
+    forward_[axis] = static_cast<float>(camera.forward[axis]);
+    right_[axis] = static_cast<float>(camera.right[axis]);
+    up_[axis] = static_cast<float>(camera.up[axis]);
+  }
   if (!(side > 0.0) || !std::isfinite(side)) return;
-  const double left = 0.5 * (double{x_low} + x_high) - 0.5 * side;
-  const double top = 0.5 * (double{y_low} + y_high) + 0.5 * side;
   const double pixel = side / size;
 
   // Pixel corners, then pixel centres.

@@ -59,6 +59,24 @@ class DMaskRenderer {
   void Prepare(const TriangleMesh& mesh);
   void RenderPrepared(const RayCaster& caster, double azimuth_deg, double elevation_deg,
                       uint8_t* packed, double inplane_deg = 0.0);
+  // The same from any camera outside the unit sphere (after Prepare()), e.g.
+  // CameraFrame::Spec at another distance than options().distance.
+  void RenderFrom(const RayCaster& caster, const CameraFrame& camera, uint8_t* packed);
+
+  // A box on the camera's image plane (z = 1 along forward; x along right,
+  // y along up).
+  struct ImageBox {
+    double x_low = 0, x_high = 0, y_low = 0, y_high = 0;
+  };
+  // The prepared mesh's tight box seen from `camera` (its vertices'
+  // projections).
+  ImageBox ProjectedBox(const CameraFrame& camera) const;
+  // Renders the square of `side` whose top-left corner is (left, top) on the
+  // image plane at S×S, as RenderFrom() renders its crop: RenderFrom() is
+  // RenderWindow() on the ProjectedBox() padded to a centred square. Parts of
+  // the object outside the square are cut off.
+  void RenderWindow(const RayCaster& caster, const CameraFrame& camera, double left, double top,
+                    double side, uint8_t* packed);
 
   // Every view of the grid, view index = GridSpec::ViewIndex, into `packed`
   // (options().grid_bytes() bytes).

@@ -55,6 +55,24 @@ TEST(QueryMaskTest, PositionInTheImageDoesNotMatterEvenAtTheBorder) {
   EXPECT_EQ(cv::countNonZero(Normalized(centred) != Normalized(at_border)), 0);
 }
 
+TEST(QueryMaskTest, TheImageBorderCutsTheSidesTheObjectTouches) {
+  cv::Mat1b image(80, 100, uint8_t{0});
+  image(cv::Rect(0, 50, 30, 30)) = 255;  // touches the left and bottom edges
+  auto cut = CutByBorder(image, QueryMaskOptions());
+  ASSERT_TRUE(cut.ok()) << cut.status();
+  EXPECT_TRUE(cut->left && cut->bottom);
+  EXPECT_FALSE(cut->right || cut->top);
+  EXPECT_EQ(cut->width, 30);
+  EXPECT_EQ(cut->height, 30);
+
+  cv::Mat1b inside(80, 100, uint8_t{0});
+  inside(cv::Rect(10, 10, 50, 40)) = 255;
+  cut = CutByBorder(inside, QueryMaskOptions());
+  ASSERT_TRUE(cut.ok());
+  EXPECT_FALSE(cut->any());
+  EXPECT_FALSE(CutByBorder(cv::Mat1b(8, 8, uint8_t{0}), QueryMaskOptions()).ok());
+}
+
 TEST(QueryMaskTest, GreyLevelsThresholdAt128AndColourIsConverted) {
   cv::Mat1b grey(20, 20, uint8_t{0});
   grey(cv::Rect(2, 2, 8, 8)) = 128;

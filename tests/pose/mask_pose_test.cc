@@ -82,11 +82,15 @@ TEST_F(MaskPoseTest, TheGivenModelsBestViewThenRefinementFindTheContinuousPose) 
   // Refinement also started from the other side (front and back look alike),
   // and kept the start that explains the mask.
   const GridSpec& grid = cache_->options().grid;
-  ASSERT_EQ(answer.starts.size(), 2u);
+  ASSERT_EQ(answer.starts.size(), static_cast<size_t>(MaskPoseOptions().starts));
   EXPECT_EQ(answer.starts[0], answer.dmask_view);
-  EXPECT_GE(AzimuthDistance(grid.AzimuthCenter(answer.starts[0] / grid.elevation_bins),
-                            grid.AzimuthCenter(answer.starts[1] / grid.elevation_bins)),
-            80.0);
+  for (size_t a = 0; a < answer.starts.size(); ++a) {
+    for (size_t b = a + 1; b < answer.starts.size(); ++b) {
+      EXPECT_GE(AzimuthDistance(grid.AzimuthCenter(answer.starts[a] / grid.elevation_bins),
+                                grid.AzimuthCenter(answer.starts[b] / grid.elevation_bins)),
+                80.0);
+    }
+  }
   EXPECT_LT(AzimuthDistance(answer.refined_pose.angles.azimuth_deg, truth.azimuth_deg), 3.0);
   EXPECT_LT(std::abs(answer.refined_pose.angles.elevation_deg - truth.elevation_deg), 3.0);
   EXPECT_LT(std::abs(answer.refined_pose.angles.inplane_deg - truth.inplane_deg), 3.0);

@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <fstream>
 
 #include "cache/model_meshes.h"
@@ -34,21 +35,31 @@ struct Fixture {
   }
 };
 
-// The object's mask as a photograph shows it: a pinhole camera nearer than
-// the D-masks' and off-centre in a larger image.
-std::vector<uint8_t> PhotographedMask(const ModelMesh& model, const ViewAngles& truth,
-                                      int mask_size) {
+// The object's silhouette as a photograph shows it: a pinhole camera at
+// `distance` (not the D-masks' 2.5), the object `shift` pixels right of the
+// centre of a 320×240 image with a vertical field of view of `fov` degrees.
+cv::Mat1b Photograph(const ModelMesh& model, const ViewAngles& truth, double distance = 3.5,
+                     double shift = 30, double fov = 45) {
   const CameraFrame camera =
-      CameraFrame::Spec(truth.azimuth_deg, truth.elevation_deg, 3.5, truth.inplane_deg);
-  Intrinsics intrinsics = Intrinsics::FromVerticalFov(45, 320, 240);
-  intrinsics.cx += 30;
+      CameraFrame::Spec(truth.azimuth_deg, truth.elevation_deg, distance, truth.inplane_deg);
+  Intrinsics intrinsics = Intrinsics::FromVerticalFov(fov, 320, 240);
+  intrinsics.cx += shift;
   const auto images = model.caster->Render(camera, intrinsics, false);
   EXPECT_TRUE(images.ok()) << images.status();
+  return images->silhouette;
+}
+
+std::vector<uint8_t> Normalized(const cv::Mat1b& image, int mask_size) {
   QueryMaskOptions options;
   options.mask_size = mask_size;
-  auto mask = NormalizeMask(images->silhouette, options);
+  auto mask = NormalizeMask(image, options);
   EXPECT_TRUE(mask.ok()) << mask.status();
   return *mask;
+}
+
+std::vector<uint8_t> PhotographedMask(const ModelMesh& model, const ViewAngles& truth,
+                                      int mask_size) {
+  return Normalized(Photograph(model, truth), mask_size);
 }
 
 class PoseRefinerTest : public ::testing::Test {
@@ -62,7 +73,7 @@ class PoseRefinerTest : public ::testing::Test {
   Fixture fixture_;
   ModelMeshes meshes_;
   std::shared_ptr<const ModelMesh> model_;
-  const RefineOptions options_;
+  const RefineOptions options_{};
 };
 
 TEST_F(PoseRefinerTest, FindsTheViewInsideAndBeyondTheStartingBin) {
@@ -97,6 +108,44 @@ TEST_F(PoseRefinerTest, StaysWithinItsWindows) {
   EXPECT_LE(std::abs(refined.angles.inplane_deg), options_.inplane_window);
 }
 
+TEST_F(PoseRefinerTest, FitsTheDistanceOfANearAndOfAFarCamera) {
+  RefineOptions fitting = options_;
+  fitting.fit_distance = true;
+  PoseRefiner fixed(options_), fitted(fitting);
+  const ViewAngles truth{52.5, 27.0, 4.0};
+  // A wide lens, so that the near object fits in the image; a long one, so
+  // that the far one is as large.
+  for (const auto& [distance, fov] : {std::pair{1.7, 100.0}, std::pair{8.0, 30.0}}) {
+    SCOPED_TRACE(distance);
+    const cv::Mat1b photograph = Photograph(*model_, truth, distance, 0, fov);
+    ASSERT_FALSE(CutByBorder(photograph, QueryMaskOptions())->any());
+    const std::vector<uint8_t> query = Normalized(photograph, options_.mask_size);
+    const RefinedPose at_default = fixed.Refine(*model_, query.data(), 40.0, 30.0);
+    const RefinedPose refined = fitted.Refine(*model_, query.data(), 40.0, 30.0);
+    EXPECT_LT(RotationErrorDegrees(refined.angles, truth), 4.0);
+    EXPECT_NEAR(std::log(refined.distance / distance), 0.0, std::log(1.3));
+    // Perspective the fixed distance cannot give.
+    EXPECT_GT(refined.iou, at_default.iou);
+  }
+}
+
+TEST_F(PoseRefinerTest, AMaskCutByTheImageBorderIsMatchedByRendersCutTheSameWay) {
+  PoseRefiner refiner(options_);
+  const ViewAngles truth{343.0, 13.0, -3.0};
+  // The object's right third lies beyond the image's right border.
+  const cv::Mat1b photograph = Photograph(*model_, truth, 3.5, 130);
+  const absl::StatusOr<MaskCut> cut = CutByBorder(photograph, QueryMaskOptions());
+  ASSERT_TRUE(cut.ok()) << cut.status();
+  ASSERT_TRUE(cut->right);
+  ASSERT_FALSE(cut->left || cut->top || cut->bottom);
+  const std::vector<uint8_t> query = Normalized(photograph, options_.mask_size);
+  const RefinedPose refined = refiner.Refine(*model_, query.data(), 0.0, 10.0, *cut);
+  const RefinedPose uncut = refiner.Refine(*model_, query.data(), 0.0, 10.0);
+  EXPECT_LT(RotationErrorDegrees(refined.angles, truth), 5.0);
+  EXPECT_GT(refined.iou, 0.85);
+  EXPECT_GT(refined.iou, uncut.iou + 0.05);
+}
+
 TEST(RefineOptionsTest, AreChecked) {
   RefineOptions options;
   options.mask_size = 60;
@@ -106,6 +155,9 @@ TEST(RefineOptionsTest, AreChecked) {
   EXPECT_FALSE(options.Check().ok());
   options = RefineOptions();
   options.distance = 1;
+  EXPECT_FALSE(options.Check().ok());
+  options = RefineOptions();
+  options.max_distance = 2;  // below the starting distance
   EXPECT_FALSE(options.Check().ok());
 }
 

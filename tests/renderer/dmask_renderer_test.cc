@@ -177,6 +177,33 @@ TEST(DMaskRendererTest, InPlaneAngleTurnsTheImageAboutItsCentre) {
   EXPECT_FALSE((*caster)->Render(CameraFrame::Spec(0, 0, 2.5), Intrinsics{}, false).ok());
 }
 
+TEST(DMaskRendererTest, AWindowRendersThePartOfTheViewItCovers) {
+  const TriangleMesh chair = Normalized(MakeSymmetricChair());
+  auto caster = RayCaster::Create(chair);
+  ASSERT_TRUE(caster.ok());
+  DMaskOptions options;
+  options.mask_size = 64;
+  DMaskRenderer renderer(options);
+  renderer.Prepare(chair);
+  const CameraFrame camera = CameraFrame::Spec(35, 20, 4.0, 5);
+  std::vector<uint8_t> full(options.mask_bytes()), window(options.mask_bytes());
+  renderer.RenderFrom(**caster, camera, full.data());
+  const DMaskRenderer::ImageBox box = renderer.ProjectedBox(camera);
+  const double side = std::max(box.x_high - box.x_low, box.y_high - box.y_low);
+  const double left = 0.5 * (box.x_low + box.x_high - side);
+  const double top = 0.5 * (box.y_low + box.y_high + side);
+  // RenderFrom is the window on the centred square.
+  renderer.RenderWindow(**caster, camera, left, top, side, window.data());
+  EXPECT_EQ(full, window);
+  // Half a square to the right: the view's right half, the rest empty.
+  renderer.RenderWindow(**caster, camera, left + 0.5 * side, top, side, window.data());
+  const cv::Mat1b whole = UnpackMask(full.data(), 64), shifted = UnpackMask(window.data(), 64);
+  EXPECT_EQ(cv::countNonZero(shifted.colRange(32, 64)), 0);
+  const int differ = cv::countNonZero(shifted.colRange(0, 32) != whole.colRange(32, 64));
+  EXPECT_LE(differ, 8) << "of " << cv::countNonZero(whole.colRange(32, 64));
+  EXPECT_GT(cv::countNonZero(shifted), 100);
+}
+
 TEST(DMaskRendererTest, SphereGivesADiscAtEveryView) {
   const TriangleMesh sphere = Normalized(MakeIcosphere(5));
   DMaskOptions options;
