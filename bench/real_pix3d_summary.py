@@ -9,6 +9,7 @@ whose file number is even ("tuning") and reported on the odd ones ("report");
 and the all-sample figure; per-category rows follow for the report split.
 """
 import json
+import math
 import statistics
 import sys
 
@@ -143,6 +144,26 @@ def main():
             pose_acc("pose_given")(group), pose_median("pose_given")(group),
             pose_acc("pose_retrieved")(group), pose_median("pose_retrieved")(group),
             "%.1f / %.1f°" % published if published else "—"))
+
+    print()
+    report = split(samples, "report")
+    print("Report split, annotated model: Acc@π/6 %.1f for the %d masks whose box touches the "
+          "image border, %.1f for the %d others." % (
+              rate([s["pose_given"]["refined_error"] < 30
+                    for s in report if s["at_border"] and "pose_given" in s]),
+              sum(s["at_border"] for s in report),
+              rate([s["pose_given"]["refined_error"] < 30
+                    for s in report if not s["at_border"] and "pose_given" in s]),
+              sum(not s["at_border"] for s in report)))
+    truth = sorted(s["truth"]["distance"] for s in samples if "distance" in s["truth"])
+    if truth:
+        pick = lambda v, q: v[min(len(v) - 1, int(q * len(v)))]
+        ratios = sorted(abs(math.log(s["pose_given"]["distance"] / s["truth"]["distance"]))
+                        for s in samples if "distance" in s["truth"] and "pose_given" in s)
+        print("Camera distance (bounding-sphere radii), all samples: 5th / 50th / 95th percentile "
+              "%.2f / %.2f / %.2f; the fitted distance (annotated model) is within a factor "
+              "%.2f of it at the median." % (pick(truth, 0.05), pick(truth, 0.5),
+                                             pick(truth, 0.95), math.exp(pick(ratios, 0.5))))
 
 
 if __name__ == "__main__":

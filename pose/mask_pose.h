@@ -48,7 +48,7 @@ struct MaskPoseOptions {
   // Refinement as pose/refine.h has it, but with an elevation window of ±15°
   // (a mask's best D-mask is more often a bin off in elevation than the
   // two-stage answer) and the camera distance fitted (real photographs are
-  // taken from 1.7 to 18 bounding-sphere radii, not the cache's 2.5). These
+  // taken from 1.6 to 15 bounding-sphere radii, not the cache's 2.5). These
   // and the defaults below were chosen on the even-numbered real Pix3D
   // S1-test masks (bench/RESULTS.md "Real Pix3D").
   RefineOptions refine = [] {

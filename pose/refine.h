@@ -11,7 +11,7 @@
 //
 // The camera distance matters: a cropped silhouette does not depend on how
 // far the object is, but its perspective does, and real photographs are taken
-// from 1.7 to 18 bounding-sphere radii (real Pix3D S1 test, 5th to 95th
+// from 1.6 to 15 bounding-sphere radii (real Pix3D S1 test, 5th to 95th
 // percentile), not the cache's 2.5.
 
 #include <cstdint>
