@@ -19,6 +19,13 @@
 //
 //   dmask_real_pix3d_bench --root PIX3D --annotations S1.json --cache C [--index I]
 //       --out samples.jsonl [--threads 2] [--limit N] [--timed 200] [--no-exact]
+//
+// For choosing settings on one split: --split even|odd|all and --stride N
+// (every Nth sample of it); --pose-only, --retrieval-only, --timing-only;
+// the mask-alone pose's options --starts, --start-margin, --azimuth-window,
+// --elevation-window, --distance, --fit-distance 0|1, --cut 0|1; and
+// --diagnose, which also refines from the annotated view (truth_start: is a
+// failure the search's or the objective's?).
 
 #include <algorithm>
 #include <chrono>
@@ -186,7 +193,7 @@ int Main(int argc, char** argv) {
     if (!args.Has(required)) {
       std::cerr << "usage: dmask_real_pix3d_bench --root PIX3D --annotations S1.json --cache C "
                    "--out samples.jsonl [--index I] [--threads 2] [--limit N] [--timed 200] "
-                   "[--no-exact]\n";
+                   "[--no-exact] (more: the comment at the top of real_pix3d_bench.cc)\n";
       return 2;
     }
   }
