@@ -369,11 +369,11 @@ int Main(int argc, char** argv) {
       // Refinement started at the annotated view: how well the objective
       // scores the truth's neighbourhood.
       PoseRefiner refiner(pose_options.refine);
-      MaskCut cut = *CutByBorder(*mask, mask_options);
+      const MaskCut cut =
+          pose_options.cut_at_border ? *CutByBorder(*mask, mask_options) : MaskCut();
       QueryMaskOptions small = mask_options;
       small.mask_size = pose_options.refine.mask_size;
       const std::vector<uint8_t> packed = *NormalizeMask(*mask, small);
-      if (!pose_options.cut_at_border) cut = MaskCut();
       const RefinedPose from_truth = refiner.Refine(
           **mesh, packed.data(), sample.angles.azimuth_deg, sample.angles.elevation_deg, cut);
       json["truth_start"] = {{"iou", from_truth.iou},

@@ -72,15 +72,9 @@ absl::StatusOr<std::vector<MaskPoseAnswer>> MaskPoseEstimator::Estimate(
   QueryMaskOptions mask_options;
   mask_options.mask_size = cache.options().mask_size;
   std::vector<MaskPoseAnswer> answers(queries.size());
-  std::vector<MaskCut> cuts(queries.size());
   for (size_t i = 0; i < queries.size(); ++i) {
     const MaskPoseQuery& query = queries[i];
     MaskPoseAnswer& answer = answers[i];
-    if (options_.cut_at_border) {
-      absl::StatusOr<MaskCut> cut = CutByBorder(query.mask, mask_options);
-      if (!cut.ok()) return QueryError(i, cut.status().message());
-      cuts[i] = *cut;
-    }
     absl::StatusOr<std::vector<uint8_t>> packed = NormalizeMask(query.mask, mask_options);
     if (!packed.ok()) return QueryError(i, packed.status().message());
     DMASK_ASSIGN_OR_RETURN(const CadChoice choice, ChooseCadModel(i, query.cad_id, query.category,
@@ -120,7 +114,11 @@ absl::StatusOr<std::vector<MaskPoseAnswer>> MaskPoseEstimator::Estimate(
   for (size_t i = 0; i < queries.size(); ++i) {
     if (!queries[i].refine) continue;
     tasks[i].mask = &queries[i].mask;
-    tasks[i].cut = cuts[i];
+    if (options_.cut_at_border) {
+      absl::StatusOr<MaskCut> cut = CutByBorder(queries[i].mask, mask_options);
+      if (!cut.ok()) return QueryError(i, cut.status().message());
+      tasks[i].cut = *cut;
+    }
     tasks[i].cad_id = answers[i].cad_id;
     for (const int start : answers[i].starts) {
       tasks[i].starts.emplace_back(grid.AzimuthCenter(start / grid.elevation_bins),

@@ -145,12 +145,8 @@ void DMaskRenderer::RenderPrepared(const RayCaster& caster, double azimuth_deg,
 void DMaskRenderer::RenderFrom(const RayCaster& caster, const CameraFrame& camera,
                                uint8_t* packed) {
   const ImageBox box = ProjectedBox(camera);
+  // RenderWindow() leaves the mask empty when the box is (no vertices).
   const double side = std::max(box.x_high - box.x_low, box.y_high - box.y_low);
-  if (!(side > 0.0) || !std::isfinite(side)) {
-    std::memset(packed, 0, options_.mask_bytes());
-    ++counters_.views;
-    return;
-  }
   RenderWindow(caster, camera, 0.5 * (box.x_low + box.x_high) - 0.5 * side,
                0.5 * (box.y_low + box.y_high) + 0.5 * side, side, packed);
 }
@@ -164,18 +160,10 @@ DMaskRenderer::ImageBox DMaskRenderer::ProjectedBox(const CameraFrame& camera) c
   const float* vx = vertex_x_.data();
   const float* vy = vertex_y_.data();
   const float* vz = vertex_z_.data();
-  const auto ox = static_cast<float>(camera.position[0]);
-  const auto oy = static_cast<float>(camera.position[1]);
-  const auto oz = static_cast<float>(camera.position[2]);
-  const auto fx = static_cast<float>(camera.forward[0]);
-  const auto fy = static_cast<float>(camera.forward[1]);
-  const auto fz = static_cast<float>(camera.forward[2]);
-  const auto rx = static_cast<float>(camera.right[0]);
-  const auto ry = static_cast<float>(camera.right[1]);
-  const auto rz = static_cast<float>(camera.right[2]);
-  const auto ux = static_cast<float>(camera.up[0]);
-  const auto uy = static_cast<float>(camera.up[1]);
-  const auto uz = static_cast<float>(camera.up[2]);
+  const Eigen::Vector3f o = camera.position.cast<float>(), f = camera.forward.cast<float>(),
+                        r = camera.right.cast<float>(), u = camera.up.cast<float>();
+  const float ox = o.x(), oy = o.y(), oz = o.z(), fx = f.x(), fy = f.y(), fz = f.z();
+  const float rx = r.x(), ry = r.y(), rz = r.z(), ux = u.x(), uy = u.y(), uz = u.z();
   for (size_t v = 0; v < count; ++v) {
     const float qx = vx[v] - ox, qy = vy[v] - oy, qz = vz[v] - oz;
     const float inverse_depth = 1.0f / (qx * fx + qy * fy + qz * fz);
