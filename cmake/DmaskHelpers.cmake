@@ -22,7 +22,11 @@ function(dmask_add_executable NAME)
 endfunction()
 
 # dmask_add_test(NAME SRCS ... DEPS ... [LABELS ...]): one GoogleTest binary,
-# each of its tests registered with ctest.
+# each of its tests registered with ctest. The tests are listed when ctest
+# starts, not at the end of the build: listing starts the binary (libtorch's
+# static initialisation and hundreds of shared libraries), which took over a
+# minute on a 2-core machine busy compiling, and a timeout there failed the
+# build.
 function(dmask_add_test NAME)
   cmake_parse_arguments(ARG "" "" "SRCS;DEPS;LABELS" ${ARGN})
   add_executable(${NAME} ${ARG_SRCS})
@@ -31,5 +35,6 @@ function(dmask_add_test NAME)
   gtest_discover_tests(${NAME}
     WORKING_DIRECTORY ${PROJECT_SOURCE_DIR}
     PROPERTIES LABELS "${ARG_LABELS}" ENVIRONMENT "DMASK_BINARY=$<TARGET_FILE:dmask>"
-    DISCOVERY_TIMEOUT 60)
+    DISCOVERY_MODE PRE_TEST
+    DISCOVERY_TIMEOUT 300)
 endfunction()
