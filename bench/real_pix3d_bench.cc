@@ -23,7 +23,9 @@
 // For choosing settings on one split: --split even|odd|all and --stride N
 // (every Nth sample of it); --pose-only, --retrieval-only, --timing-only;
 // the mask-alone pose's options --starts, --start-margin, --azimuth-window,
-// --elevation-window, --distance, --fit-distance 0|1, --cut 0|1; and
+// --elevation-window, --distance, --fit-distance 0|1, --cut 0|1,
+// --candidates N, the index's --shortlist N (--retrieved-pose-only: only the pose with the
+// retrieved model, after the index's retrieval); and
 // --diagnose, which also refines from the annotated view (truth_start: is a
 // failure the search's or the objective's?).
 
@@ -148,20 +150,27 @@ absl::StatusOr<double> GeometryIou(const Pix3dSample& sample, const CachedModel&
   return uni > 0 ? inter / uni : 0.0;
 }
 
+// `azimuth_bin`, `elevation_bin`: the hit's view in the cache's grid, judged
+// in the spec's 9 × 5 grid (`labels`) by its centre, so that a cache on a
+// finer grid is scored as the shipped one is.
 nlohmann::json RetrievalJson(const CacheReader& cache, const std::vector<std::string>& instances,
                              int azimuth_bin, int elevation_bin, const std::string& truth,
                              const PoseLabels& labels) {
+  const GridSpec& grid = cache.options().grid;
+  const GridSpec spec;
+  const int spec_azimuth = spec.AzimuthBin(grid.AzimuthCenter(azimuth_bin));
+  const int spec_elevation = spec.ElevationBin(grid.ElevationCenter(elevation_bin));
   const bool top1 = !instances.empty() && instances[0] == truth;
   const bool top5 =
       std::find(instances.begin(), instances.begin() + std::min<size_t>(5, instances.size()),
                 truth) != instances.end();
   const bool azimuth =
       std::find(labels.accepted_azimuth_bins.begin(), labels.accepted_azimuth_bins.end(),
-                azimuth_bin) != labels.accepted_azimuth_bins.end();
+                spec_azimuth) != labels.accepted_azimuth_bins.end();
   return {{"top1", top1},
           {"top5", top5},
           {"azimuth", azimuth},
-          {"elevation", elevation_bin == labels.elevation_bin},
+          {"elevation", spec_elevation == labels.elevation_bin},
           {"first", instances.empty() ? "" : instances[0]}};
 }
 
@@ -183,12 +192,13 @@ nlohmann::json PoseJson(const MaskPoseAnswer& answer, const ViewAngles& truth) {
 }
 
 int Main(int argc, char** argv) {
-  const Args args =
-      ParseArgsOrExit(argc, argv,
-                      {"root", "annotations", "cache", "index", "out", "threads", "limit", "timed",
-                       "split", "stride", "starts", "azimuth-window", "elevation-window",
-                       "distance", "start-margin", "fit-distance", "cut"},
-                      {"no-exact", "pose-only", "retrieval-only", "timing-only", "diagnose"});
+  const Args args = ParseArgsOrExit(
+      argc, argv,
+      {"root", "annotations", "cache", "index", "out", "threads", "limit", "timed", "split",
+       "stride", "starts", "azimuth-window", "elevation-window", "distance", "start-margin",
+       "fit-distance", "cut", "candidates", "shortlist"},
+      {"no-exact", "pose-only", "retrieval-only", "retrieved-pose-only", "timing-only",
+       "diagnose"});
   for (const char* required : {"root", "annotations", "cache", "out"}) {
     if (!args.Has(required)) {
       std::cerr << "usage: dmask_real_pix3d_bench --root PIX3D --annotations S1.json --cache C "
@@ -208,8 +218,10 @@ int Main(int argc, char** argv) {
   }
   const int stride = OrExit(args.GetInt("stride", 1, 1, 1000));
   const auto cache = OrExit(CacheReader::Open(args.Get("cache")));
+  MaskIndexOptions index_options;
+  index_options.shortlist = OrExit(args.GetInt("shortlist", index_options.shortlist, 1, 100000));
   const auto index = OrExit(MaskIndex::LoadForCache(
-      args.Get("index", DefaultIndexPath(cache->path())), *cache, MaskIndexOptions()));
+      args.Get("index", DefaultIndexPath(cache->path())), *cache, index_options));
   const GridSpec& grid = cache->options().grid;
   std::vector<Pix3dSample> all = OrExit(ReadPix3dAnnotations(args.Get("annotations")));
 
@@ -258,6 +270,8 @@ int Main(int argc, char** argv) {
   pose_options.refine.fit_distance =
       OrExit(args.GetInt("fit-distance", pose_options.refine.fit_distance, 0, 1)) == 1;
   pose_options.cut_at_border = OrExit(args.GetInt("cut", pose_options.cut_at_border, 0, 1)) == 1;
+  pose_options.candidates =
+      OrExit(args.GetInt("candidates", pose_options.candidates, 1, 5));  // the bench retrieves 5
   const auto estimator = OrExit(MaskPoseEstimator::Create(pose_options));
   ModelMeshes meshes(64);
   const QueryMaskOptions mask_options;
@@ -294,7 +308,8 @@ int Main(int argc, char** argv) {
       return;
     }
     const std::string truth = Pix3dInstanceOf(sample.model);
-    const PoseLabels labels = LabelsFor(sample.angles, grid);
+    json["instance"] = truth;
+    const PoseLabels labels = LabelsFor(sample.angles, GridSpec());
     const CachedModel& model = cache->model(*cache->Find(sample.model));
     absl::StatusOr<std::shared_ptr<const ModelMesh>> mesh = meshes.Get(model);
     if (mesh.ok() && sample.has_camera()) {
@@ -308,6 +323,7 @@ int Main(int argc, char** argv) {
     }
 
     const bool pose_only = args.Has("pose-only");
+    const bool retrieved_pose_only = args.Has("retrieved-pose-only");
     RetrievalRequest request;
     request.packed_query = query->data();
     request.mask_size = cache->options().mask_size;
@@ -323,7 +339,20 @@ int Main(int argc, char** argv) {
       json["index"] = RetrievalJson(*cache, instances_of(*indexed), indexed->hits[0].azimuth_bin,
                                     indexed->hits[0].elevation_bin, truth, labels);
     }
-    if (!pose_only && !args.Has("no-exact")) {
+    if (!pose_only) {
+      // The shortlist's own order: the descriptor's nearest first.
+      absl::StatusOr<std::vector<int64_t>> shortlist = index->Shortlist(request);
+      if (shortlist.ok() && !shortlist->empty()) {
+        std::vector<ScoredEntry> scored;
+        for (size_t i = 0; i < shortlist->size(); ++i) {
+          scored.push_back({(*shortlist)[i], -static_cast<float>(i)});
+        }
+        const RetrievalResult ranked = RankScoredEntries(gallery, std::move(scored), 5);
+        json["descriptor"] = RetrievalJson(*cache, instances_of(ranked), ranked.hits[0].azimuth_bin,
+                                           ranked.hits[0].elevation_bin, truth, labels);
+      }
+    }
+    if (!pose_only && !retrieved_pose_only && !args.Has("no-exact")) {
       absl::StatusOr<RetrievalResult> exact =
           RetrieveExact(gallery, request, MaskIndexOptions().matching, 1);
       if (exact.ok() && !exact->hits.empty()) {
@@ -331,8 +360,9 @@ int Main(int argc, char** argv) {
                                       exact->hits[0].elevation_bin, truth, labels);
       }
     }
-    const auto ranked = pose_only ? std::vector<std::pair<int64_t, int>>()
-                                  : iou_baseline.Rank(*query, sample.category, 5);
+    const auto ranked = pose_only || retrieved_pose_only
+                            ? std::vector<std::pair<int64_t, int>>()
+                            : iou_baseline.Rank(*query, sample.category, 5);
     std::vector<std::string> iou_instances;
     iou_instances.reserve(ranked.size());
     for (const auto& [m, v] : ranked) iou_instances.push_back(Pix3dInstanceOf(cache->model(m).id));
@@ -345,7 +375,9 @@ int Main(int argc, char** argv) {
     // index's answer above: its best hit is what a top-1 request gets).
     const RetrieveFunction retrieved = [&](const RetrievalRequest&) { return indexed; };
     for (const bool given : {true, false}) {
-      if ((pose_only && !given) || args.Has("retrieval-only")) continue;
+      if ((pose_only && !given) || (retrieved_pose_only && given) || args.Has("retrieval-only")) {
+        continue;
+      }
       MaskPoseQuery pose_query;
       pose_query.mask = *mask;
       pose_query.category = sample.category;

@@ -95,9 +95,10 @@ def main():
               len(geometry), statistics.mean(geometry), statistics.median(geometry),
               sum(g < 0.9 for g in geometry)))
 
-    methods = [m for m in ("index", "exact", "iou") if any(m in s for s in samples)]
-    names = {"index": "index (shortlist + template rerank)", "exact": "exact template matching",
-             "iou": "IoU nearest neighbour (baseline)"}
+    methods = [m for m in ("index", "descriptor", "exact", "iou") if any(m in s for s in samples)]
+    names = {"index": "index (shortlist + template rerank)",
+             "descriptor": "the shortlist's descriptor order alone",
+             "exact": "exact template matching", "iou": "IoU nearest neighbour (baseline)"}
     print("Retrieval, category given (mean over categories / all samples, %):\n")
     print("| split | method | samples | instance top-1 | top-5 | top-hit azimuth bin | "
           "top-hit elevation bin |")
@@ -129,6 +130,13 @@ def main():
                 fmt(mean_and_all(part, pose_median(key, "binned_error"))),
                 fmt(mean_and_all(part, pose_flip(key)))))
     print()
+    print("The CAD model the pose from the mask chose (refining the retrieved candidates) is the "
+          "annotated instance: %s %% (report), %s %% (tuning), %s %% (all; mean over categories "
+          "/ all samples).\n" % tuple(
+              fmt(mean_and_all(split(samples, name), lambda g: rate(
+                  [s["pose_retrieved"]["instance"] == s["instance"]
+                   for s in g if "pose_retrieved" in s and "instance" in s])))
+              for name in ("report", "tuning", "all")))
 
     print("Per category, report split (odd file numbers):\n")
     header = "| category | samples | index top-1 | IoU top-1 | azimuth bin (index) | " \

@@ -3,9 +3,12 @@
 #   bash bench/run_real_pix3d.sh PIX3D_ROOT [PHOTOS_ROOT]
 # PIX3D_ROOT holds Pix3D's mask/ and model/ (docs/datasets.md says how to assemble it from the
 # public sources); PHOTOS_ROOT, optionally, the three public photographs with their pix3d.json,
-# masks and models. Writes bench/out/real_pix3d/: the D-mask cache and index of the root, one
-# JSON line per S1-test sample (samples.jsonl: the geometry check, retrieval by the index and
-# by the IoU baseline, the pose from the mask with the annotated and the retrieved model),
+# masks and models. Writes bench/out/real_pix3d/: two D-mask caches of the root, the spec's 9 x 5
+# grid (pix3d.dmask, for the two-stage model) and the finer grid that retrieval and the pose
+# from a mask use (pix3d_24x10.dmask; AZIMUTH_BINS and ELEVATION_BINS change it, 9 and 5 reuse
+# the first), with their indexes; one JSON line per S1-test sample (samples.jsonl: the geometry
+# check, retrieval by the index, by the descriptor's order alone and by the IoU baseline, the
+# pose from the mask with the annotated and the retrieved model),
 # tables.md (bench/real_pix3d_summary.py), and for the photographs their answers through
 # EstimatePose (two-stage, shipped models/pose) and dmask pose (mask alone), with pictures in
 # docs/images/real_pix3d_*.png. EXACT=1 adds the exact template matching (slow: about 0.3 s a
@@ -17,6 +20,8 @@ photos=${2:-}
 annotations=${ANNOTATIONS:-../shared/pix3d/pix3d_s1_test.json}
 out=bench/out/real_pix3d
 dmask=build/cli/dmask
+azimuth_bins=${AZIMUTH_BINS:-24}
+elevation_bins=${ELEVATION_BINS:-10}
 mkdir -p "$out"
 for binary in "$dmask" build/client/dmask-client build/bench/dmask_real_pix3d_bench; do
   [[ -x $binary ]] || { echo "run_real_pix3d: build first ($binary is missing)" >&2; exit 1; }
@@ -24,10 +29,17 @@ done
 
 "$dmask" precompute "$root" --cache "$out/pix3d.dmask" --json >"$out/precompute.json"
 "$dmask" index build --cache "$out/pix3d.dmask" --json >"$out/index.json"
+cache=$out/pix3d.dmask
+if [[ $azimuth_bins != 9 || $elevation_bins != 5 ]]; then
+  cache=$out/pix3d_${azimuth_bins}x${elevation_bins}.dmask
+  "$dmask" precompute "$root" --cache "$cache" --azimuth-bins "$azimuth_bins" \
+    --elevation-bins "$elevation_bins" --json >"$out/precompute_${azimuth_bins}x${elevation_bins}.json"
+  "$dmask" index build --cache "$cache" --json >"$out/index_${azimuth_bins}x${elevation_bins}.json"
+fi
 exact=--no-exact
 [[ ${EXACT:-0} == 1 ]] && exact=
 /usr/bin/time -f "%e s, %M KiB" -o "$out/bench.time" build/bench/dmask_real_pix3d_bench \
-  --root "$root" --annotations "$annotations" --cache "$out/pix3d.dmask" \
+  --root "$root" --annotations "$annotations" --cache "$cache" \
   --out "$out/samples.jsonl" --threads "$(nproc)" --timed 300 $exact >"$out/summary.json"
 python3 bench/real_pix3d_summary.py "$out/samples.jsonl" "$out/summary.json" | tee "$out/tables.md"
 
@@ -46,7 +58,7 @@ for _ in $(seq 1 600); do
 done
 [[ -n $address ]] || { echo "run_real_pix3d: the server did not start" >&2; exit 1; }
 build/bench/dmask_real_pix3d_bench --root "$photos" --annotations "$photos/pix3d.json" \
-  --cache "$out/pix3d.dmask" --out "$out/photos.jsonl" --threads 1 --timed 0 >/dev/null
+  --cache "$cache" --out "$out/photos.jsonl" --threads 1 --timed 0 >/dev/null
 python3 - "$photos" <<'PY' >"$out/photos.list"
 import json, sys
 for record in json.load(open(sys.argv[1] + "/pix3d.json")):
@@ -58,7 +70,7 @@ while read -r image mask category box; do
   build/client/dmask-client --server "$address" --json pose --image "$photos/$image" \
     --mask "$photos/$mask" --box "$box" --category "$category" --refine \
     --picture "docs/images/real_pix3d_${category}_${name}.png" >"$out/photo_${category}_${name}.json"
-  "$dmask" pose --cache "$out/pix3d.dmask" --mask "$photos/$mask" --category "$category" \
+  "$dmask" pose --cache "$cache" --mask "$photos/$mask" --category "$category" \
     --refine --json >"$out/photo_${category}_${name}.mask.json"
 done <"$out/photos.list"
 kill -TERM "$server" && wait "$server" || true

@@ -1030,6 +1030,8 @@ absl::Status RunPose(const Args& args) {
   };
   MaskPoseOptions options;
   DMASK_ASSIGN_OR_RETURN(options.threads, args.GetInt("jobs", HardwareThreads(), 1, 1024));
+  DMASK_ASSIGN_OR_RETURN(options.candidates, args.GetInt("candidates", options.candidates, 1,
+                                                         MaskPoseOptions::kMaxCandidates));
   DMASK_ASSIGN_OR_RETURN(const std::unique_ptr<MaskPoseEstimator> estimator,
                          MaskPoseEstimator::Create(options));
   const QueryMaskOptions mask_options;
@@ -1315,17 +1317,21 @@ const std::map<std::string, Command>& Commands() {
         "from the best views of three other sides: silhouettes confuse front and back) to\n"
         "continuous azimuth, elevation, in-plane angle and camera distance; a mask cut by the\n"
         "image border is compared with renders cut the same way (the CAD mesh must still be\n"
-        "where the cache found it). For poses from a photograph, see dmask serve --model.\n"
+        "where the cache found it). A retrieved model is refined with the runners-up: the model\n"
+        "that fits best is the answer. For real masks, a cache on a finer grid retrieves better\n"
+        "(docs/pose.md). For poses from a photograph, see dmask serve --model.\n"
         "  --mask PNG           one query (grey >= 128 is the object; any size)\n"
         "  --queries LIST       lines 'PNG [CATEGORY [CAD_ID]]' (tab-separated when a path holds\n"
         "                       spaces); one JSON object per line out, in order\n"
         "  --category C         retrieve among this category's models\n"
         "  --cad ID             this CAD model of the cache, no retrieval\n"
         "  --refine             also the continuous angles\n"
+        "  --candidates N       with --refine, the retrieved models refined (default 3)\n"
         "  --exact              retrieval by template matching over every mask (no index)\n"
         "  --index FILE         the index to use (default: FILE.index of --cache)\n"
         "  --jobs N             threads (default: all cores)\n",
-        {"cache", "mask", "queries", "category", "cad", "jobs", "index", "shortlist", "backend"},
+        {"cache", "mask", "queries", "category", "cad", "jobs", "index", "shortlist", "backend",
+         "candidates"},
         {"exact", "json", "refine"},
         RunPose}},
       {"serve",

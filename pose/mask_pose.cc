@@ -56,6 +56,10 @@ absl::Status MaskPoseOptions::Check() const {
   DMASK_RETURN_IF_ERROR(matching.Check());
   if (threads < 1) return absl::InvalidArgumentError(absl::StrCat("threads: ", threads, " < 1"));
   if (starts < 1) return absl::InvalidArgumentError(absl::StrCat("starts: ", starts, " < 1"));
+  if (candidates < 1 || candidates > kMaxCandidates) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("candidates must be in 1..", kMaxCandidates, ", got ", candidates));
+  }
   return absl::OkStatus();
 }
 
@@ -71,67 +75,97 @@ absl::StatusOr<std::vector<MaskPoseAnswer>> MaskPoseEstimator::Estimate(
   const GridSpec& grid = cache.options().grid;
   QueryMaskOptions mask_options;
   mask_options.mask_size = cache.options().mask_size;
-  std::vector<MaskPoseAnswer> answers(queries.size());
+  // Each query's candidate answers (one unless the model is retrieved and
+  // refined with several candidates), and the refinement tasks, in order.
+  std::vector<std::vector<MaskPoseAnswer>> candidates(queries.size());
+  std::vector<RefineTask> tasks;
+  std::vector<size_t> task_query;
   for (size_t i = 0; i < queries.size(); ++i) {
     const MaskPoseQuery& query = queries[i];
-    MaskPoseAnswer& answer = answers[i];
     absl::StatusOr<std::vector<uint8_t>> packed = NormalizeMask(query.mask, mask_options);
     if (!packed.ok()) return QueryError(i, packed.status().message());
-    DMASK_ASSIGN_OR_RETURN(const CadChoice choice, ChooseCadModel(i, query.cad_id, query.category,
-                                                                  packed->data(), cache, retrieve));
-    answer.cad_id = choice.cad_id;
-    answer.category = choice.category;
-    answer.cad_retrieved = choice.retrieved;
-    if (choice.retrieved) {
-      answer.score = choice.hit.score;
-      answer.azimuth_bin = choice.hit.azimuth_bin;
-      answer.elevation_bin = choice.hit.elevation_bin;
+    const int models = query.refine ? options_.candidates : 1;
+    DMASK_ASSIGN_OR_RETURN(
+        const CadChoice choice,
+        ChooseCadModel(i, query.cad_id, query.category, packed->data(), cache, retrieve, models));
+    std::vector<RetrievalHit> hits = choice.models;
+    if (!choice.retrieved) {
+      RetrievalHit given;
+      given.model_id = choice.cad_id;
+      given.category = choice.category;
+      hits = {given};
     }
-    // The given model's best view; the retrieved model's other views when
-    // refinement starts from several.
-    const int starts = query.refine ? options_.starts : 1;
-    if (!answer.cad_retrieved || starts > 1) {
-      DMASK_ASSIGN_OR_RETURN(const auto scored, ScoreViews(cache, *cache.Find(answer.cad_id),
-                                                           packed->data(), options_.matching));
-      if (!answer.cad_retrieved) {
-        answer.score = scored.front().first;
-        answer.azimuth_bin = scored.front().second / grid.elevation_bins;
-        answer.elevation_bin = scored.front().second % grid.elevation_bins;
+    MaskCut cut;
+    if (query.refine && options_.cut_at_border) {
+      absl::StatusOr<MaskCut> found = CutByBorder(query.mask, mask_options);
+      if (!found.ok()) return QueryError(i, found.status().message());
+      cut = *found;
+    }
+    for (const RetrievalHit& hit : hits) {
+      MaskPoseAnswer answer;
+      answer.cad_id = hit.model_id;
+      answer.category = hit.category;
+      answer.cad_retrieved = choice.retrieved;
+      answer.score = hit.score;
+      answer.azimuth_bin = hit.azimuth_bin;
+      answer.elevation_bin = hit.elevation_bin;
+      // The given model's best view; the retrieved model's other views when
+      // refinement starts from several.
+      const int starts = query.refine ? options_.starts : 1;
+      if (!answer.cad_retrieved || starts > 1) {
+        DMASK_ASSIGN_OR_RETURN(const auto scored, ScoreViews(cache, *cache.Find(answer.cad_id),
+                                                             packed->data(), options_.matching));
+        if (!answer.cad_retrieved) {
+          answer.score = scored.front().first;
+          answer.azimuth_bin = scored.front().second / grid.elevation_bins;
+          answer.elevation_bin = scored.front().second % grid.elevation_bins;
+        }
+        answer.starts = ChooseStarts(
+            scored, grid, grid.ViewIndex(answer.azimuth_bin, answer.elevation_bin), starts);
+      } else {
+        answer.starts = {grid.ViewIndex(answer.azimuth_bin, answer.elevation_bin)};
       }
-      answer.starts = ChooseStarts(
-          scored, grid, grid.ViewIndex(answer.azimuth_bin, answer.elevation_bin), starts);
-    } else {
-      answer.starts = {grid.ViewIndex(answer.azimuth_bin, answer.elevation_bin)};
-    }
-    answer.instance = Pix3dInstanceOf(answer.cad_id);
-
-    answer.azimuth_deg = grid.AzimuthCenter(answer.azimuth_bin);
-    answer.elevation_deg = grid.ElevationCenter(answer.elevation_bin);
-    answer.dmask_view = grid.ViewIndex(answer.azimuth_bin, answer.elevation_bin);
-  }
-
-  std::vector<RefineTask> tasks(queries.size());
-  for (size_t i = 0; i < queries.size(); ++i) {
-    if (!queries[i].refine) continue;
-    tasks[i].mask = &queries[i].mask;
-    if (options_.cut_at_border) {
-      absl::StatusOr<MaskCut> cut = CutByBorder(queries[i].mask, mask_options);
-      if (!cut.ok()) return QueryError(i, cut.status().message());
-      tasks[i].cut = *cut;
-    }
-    tasks[i].cad_id = answers[i].cad_id;
-    for (const int start : answers[i].starts) {
-      tasks[i].starts.emplace_back(grid.AzimuthCenter(start / grid.elevation_bins),
+      answer.instance = Pix3dInstanceOf(answer.cad_id);
+      answer.azimuth_deg = grid.AzimuthCenter(answer.azimuth_bin);
+      answer.elevation_deg = grid.ElevationCenter(answer.elevation_bin);
+      answer.dmask_view = grid.ViewIndex(answer.azimuth_bin, answer.elevation_bin);
+      if (query.refine) {
+        RefineTask task;
+        task.query = i;
+        task.mask = &query.mask;
+        task.cut = cut;
+        task.cad_id = answer.cad_id;
+        for (const int start : answer.starts) {
+          task.starts.emplace_back(grid.AzimuthCenter(start / grid.elevation_bins),
                                    grid.ElevationCenter(start % grid.elevation_bins));
+        }
+        tasks.push_back(std::move(task));
+        task_query.push_back(i);
+      }
+      candidates[i].push_back(std::move(answer));
     }
   }
+
   DMASK_ASSIGN_OR_RETURN(
       const std::vector<std::optional<RefinedPose>> refined,
       RefineEach(tasks, cache, &meshes_, options_.refine, options_.start_margin, options_.threads));
+  std::vector<size_t> next(queries.size(), 0);  // each query's next candidate
+  std::vector<MaskPoseAnswer> answers(queries.size());
+  std::vector<bool> answered(queries.size(), false);
+  for (size_t t = 0; t < tasks.size(); ++t) {
+    const size_t i = task_query[t];
+    MaskPoseAnswer& candidate = candidates[i][next[i]++];
+    if (!refined[t]) continue;
+    candidate.refined_pose = *refined[t];
+    candidate.refined = true;
+    // The first best IoU wins: ties keep retrieval's order.
+    if (!answered[i] || candidate.refined_pose.iou > answers[i].refined_pose.iou) {
+      answers[i] = candidate;
+      answered[i] = true;
+    }
+  }
   for (size_t i = 0; i < queries.size(); ++i) {
-    if (!refined[i]) continue;
-    answers[i].refined_pose = *refined[i];
-    answers[i].refined = true;
+    if (!answered[i]) answers[i] = std::move(candidates[i].front());
   }
   return answers;
 }

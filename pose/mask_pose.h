@@ -36,6 +36,7 @@ struct MaskPoseAnswer {
   bool cad_retrieved = false;
   float score = 0;  // template-matching score of the chosen D-mask, in [0, 1]
   // The views refinement started from (view indices), best first.
+  // With several candidate models: those of the chosen one.
   std::vector<int> starts;
   int azimuth_bin = 0, elevation_bin = 0;
   double azimuth_deg = 0, elevation_deg = 0;  // the bins' centres
@@ -69,6 +70,13 @@ struct MaskPoseOptions {
   // A later start's answer replaces the first one's only when its IoU is
   // higher by more than this: box-like models look the same from both sides.
   double start_margin = 0.05;
+  // With a retrieved CAD model and refinement: the best `candidates` models
+  // (distinct instances) are each refined, and the one whose refined
+  // silhouette overlaps the mask best is the answer. Look-alike models tie at
+  // the D-masks' views; at the continuous pose the right one fits better.
+  // Each candidate costs one more refinement.
+  int candidates = 3;
+  static constexpr int kMaxCandidates = 100;
 
   absl::Status Check() const;
 };

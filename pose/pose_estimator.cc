@@ -212,6 +212,7 @@ absl::StatusOr<std::vector<PoseAnswer>> PoseEstimator::Estimate(
   std::vector<RefineTask> tasks(queries.size());
   for (size_t i = 0; i < queries.size(); ++i) {
     if (!queries[i].refine) continue;
+    tasks[i].query = i;
     tasks[i].mask = &queries[i].mask;
     tasks[i].cad_id = answers[i].cad_id;
     tasks[i].starts = {{answers[i].azimuth_deg, answers[i].elevation_deg}};

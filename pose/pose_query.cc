@@ -10,8 +10,8 @@ absl::Status QueryError(size_t query, absl::string_view what) {
 
 absl::StatusOr<CadChoice> ChooseCadModel(size_t query, const std::string& cad_id,
                                          const std::string& category, const uint8_t* packed,
-                                         const CacheReader& cache,
-                                         const RetrieveFunction& retrieve) {
+                                         const CacheReader& cache, const RetrieveFunction& retrieve,
+                                         int models) {
   CadChoice choice;
   if (!cad_id.empty()) {
     const std::optional<int64_t> model = cache.Find(cad_id);
@@ -26,7 +26,7 @@ absl::StatusOr<CadChoice> ChooseCadModel(size_t query, const std::string& cad_id
   request.packed_query = packed;
   request.mask_size = cache.options().mask_size;
   request.category = category;
-  request.top_k = 1;
+  request.top_k = models;
   absl::StatusOr<RetrievalResult> found = retrieve(request);
   if (!found.ok()) {
     return absl::Status(found.status().code(),
@@ -37,6 +37,9 @@ absl::StatusOr<CadChoice> ChooseCadModel(size_t query, const std::string& cad_id
   choice.cad_id = choice.hit.model_id;
   choice.category = choice.hit.category;
   choice.retrieved = true;
+  choice.models = found->per_model;
+  if (choice.models.empty()) choice.models = {choice.hit};
+  if (choice.models.size() > static_cast<size_t>(models)) choice.models.resize(models);
   return choice;
 }
 

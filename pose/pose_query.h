@@ -6,6 +6,7 @@
 
 #include <cstdint>
 #include <string>
+#include <vector>
 
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
@@ -22,15 +23,18 @@ struct CadChoice {
   std::string cad_id, category;
   bool retrieved = false;
   RetrievalHit hit;  // when retrieved: the best D-mask of the mask
+  // When retrieved: the best view of each of the best models (distinct
+  // instances), best first; hit is the first.
+  std::vector<RetrievalHit> models;
 };
 
 // The CAD model the query names (it must be in `cache`), or else the best
 // retrieval hit for `packed` (the query's mask normalized at the cache's mask
-// size; read only when `cad_id` is empty) among `category`'s models. Errors
-// name the query.
+// size; read only when `cad_id` is empty) among `category`'s models, with
+// the best `models` models in CadChoice::models. Errors name the query.
 absl::StatusOr<CadChoice> ChooseCadModel(size_t query, const std::string& cad_id,
                                          const std::string& category, const uint8_t* packed,
-                                         const CacheReader& cache,
-                                         const RetrieveFunction& retrieve);
+                                         const CacheReader& cache, const RetrieveFunction& retrieve,
+                                         int models = 1);
 
 }  // namespace dmask

@@ -233,14 +233,14 @@ absl::StatusOr<std::vector<std::optional<RefinedPose>>> RefineEach(
     absl::StatusOr<std::shared_ptr<const ModelMesh>> mesh =
         meshes->Get(cache.model(*cache.Find(task.cad_id)));
     if (!mesh.ok()) {
-      errors[i] =
-          absl::Status(mesh.status().code(),
-                       absl::StrCat("query ", i, ": refinement: ", mesh.status().message()));
+      errors[i] = absl::Status(
+          mesh.status().code(),
+          absl::StrCat("query ", task.query, ": refinement: ", mesh.status().message()));
       return;
     }
     absl::StatusOr<std::vector<uint8_t>> packed = NormalizeMask(*task.mask, mask_options);
     if (!packed.ok()) {
-      errors[i] = QueryError(i, packed.status().message());
+      errors[i] = QueryError(task.query, packed.status().message());
       return;
     }
     for (const auto& [azimuth, elevation] : task.starts) {

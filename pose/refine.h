@@ -14,6 +14,7 @@
 // from 1.6 to 15 bounding-sphere radii (real Pix3D S1 test, 5th to 95th
 // percentile), not the cache's 2.5.
 
+#include <cstddef>
 #include <cstdint>
 #include <opencv2/core.hpp>
 #include <optional>
@@ -91,6 +92,7 @@ class PoseRefiner {
 // the cache to render, and the views to start from (azimuth, elevation in
 // degrees; the first is the answer to beat).
 struct RefineTask {
+  size_t query = 0;  // the query it answers, named in errors
   const cv::Mat* mask = nullptr;
   MaskCut cut;  // of the image the mask was cut from, sizes those of `mask`'s box
   std::string cad_id;
@@ -100,7 +102,7 @@ struct RefineTask {
 // Refines every task that has starts, on `threads` threads (one refiner
 // each), from each start in turn; a later start's answer replaces the one
 // kept only when its IoU is higher by more than `start_margin`. The meshes come
-// from `meshes` (the cache's sources). Errors name the task ("query N: ...").
+// from `meshes` (the cache's sources). Errors name the task's query ("query N: ...").
 absl::StatusOr<std::vector<std::optional<RefinedPose>>> RefineEach(
     const std::vector<RefineTask>& tasks, const CacheReader& cache, ModelMeshes* meshes,
     const RefineOptions& options, double start_margin, int threads);

@@ -3,6 +3,8 @@
 #include <gtest/gtest.h>
 #include <sys/stat.h>
 
+#include <algorithm>
+
 #include "cache/precompute.h"
 #include "index/gallery.h"
 #include "tests/support/test_support.h"
@@ -111,6 +113,43 @@ TEST_F(MaskPoseTest, WithoutAModelRetrievalPicksTheOneWhoseViewsExplainTheMask) 
   EXPECT_EQ(answer.azimuth_bin, 5);
   EXPECT_EQ(answer.elevation_bin, 0);
   EXPECT_FALSE(answer.refined);
+}
+
+TEST_F(MaskPoseTest, RefiningSeveralRetrievedModelsKeepsTheOneThatFitsTheMask) {
+  // Retrieval that ranks the wrong model first, as look-alikes do on real
+  // masks: the tall box, then the armchair.
+  const RetrieveFunction wrong_first = [&](RetrievalRequest request) {
+    request.top_k = 2;  // both models, whatever was asked
+    absl::StatusOr<RetrievalResult> found =
+        RetrieveExact(gallery_, request, TemplateMatchOptions(), 1);
+    if (!found.ok()) return found;
+    std::stable_sort(found->per_model.begin(), found->per_model.end(),
+                     [](const RetrievalHit& a, const RetrievalHit& b) {
+                       return a.model_id == "chair/tall.obj" && b.model_id != "chair/tall.obj";
+                     });
+    found->hits = {found->per_model.front()};
+    return found;
+  };
+  MaskPoseQuery query;
+  query.mask = PhotographedMask({52.5, 27.0, 4.0});
+  query.category = "chair";
+  query.refine = true;
+  for (const int candidates : {1, 2}) {
+    MaskPoseOptions options;
+    options.candidates = candidates;
+    auto estimator = MaskPoseEstimator::Create(options);
+    ASSERT_TRUE(estimator.ok()) << estimator.status();
+    auto answers = (*estimator)->Estimate({query}, *cache_, wrong_first);
+    ASSERT_TRUE(answers.ok()) << answers.status();
+    const MaskPoseAnswer& answer = answers->front();
+    EXPECT_TRUE(answer.cad_retrieved);
+    ASSERT_TRUE(answer.refined);
+    EXPECT_EQ(answer.cad_id, candidates == 1 ? "chair/tall.obj" : "chair/armchair.obj");
+    if (candidates == 2) {
+      EXPECT_GT(answer.refined_pose.iou, 0.9);
+      EXPECT_LT(RotationErrorDegrees(answer.refined_pose.angles, {52.5, 27.0, 4.0}), 5.0);
+    }
+  }
 }
 
 TEST_F(MaskPoseTest, BadQueriesFailNamingTheQuery) {
