@@ -49,6 +49,41 @@ std::vector<int> ChooseStarts(const std::vector<std::pair<float, int>>& scored,
   return starts;
 }
 
+// The answer with `hit`'s model (retrieved, or given: then its bins are
+// its best view's), and the views refinement starts from: the retrieved
+// model's other views only when refinement starts from several.
+absl::StatusOr<MaskPoseAnswer> AnswerWith(const RetrievalHit& hit, bool retrieved,
+                                          const uint8_t* query, int starts,
+                                          const CacheReader& cache,
+                                          const TemplateMatchOptions& matching) {
+  const GridSpec& grid = cache.options().grid;
+  MaskPoseAnswer answer;
+  answer.cad_id = hit.model_id;
+  answer.instance = Pix3dInstanceOf(hit.model_id);
+  answer.category = hit.category;
+  answer.cad_retrieved = retrieved;
+  answer.score = hit.score;
+  answer.azimuth_bin = hit.azimuth_bin;
+  answer.elevation_bin = hit.elevation_bin;
+  if (!retrieved || starts > 1) {
+    DMASK_ASSIGN_OR_RETURN(const auto scored,
+                           ScoreViews(cache, *cache.Find(answer.cad_id), query, matching));
+    if (!retrieved) {
+      answer.score = scored.front().first;
+      answer.azimuth_bin = scored.front().second / grid.elevation_bins;
+      answer.elevation_bin = scored.front().second % grid.elevation_bins;
+    }
+    answer.starts = ChooseStarts(scored, grid,
+                                 grid.ViewIndex(answer.azimuth_bin, answer.elevation_bin), starts);
+  } else {
+    answer.starts = {grid.ViewIndex(answer.azimuth_bin, answer.elevation_bin)};
+  }
+  answer.azimuth_deg = grid.AzimuthCenter(answer.azimuth_bin);
+  answer.elevation_deg = grid.ElevationCenter(answer.elevation_bin);
+  answer.dmask_view = grid.ViewIndex(answer.azimuth_bin, answer.elevation_bin);
+  return answer;
+}
+
 }  // namespace
 
 absl::Status MaskPoseOptions::Check() const {
@@ -79,7 +114,6 @@ absl::StatusOr<std::vector<MaskPoseAnswer>> MaskPoseEstimator::Estimate(
   // refined with several candidates), and the refinement tasks, in order.
   std::vector<std::vector<MaskPoseAnswer>> candidates(queries.size());
   std::vector<RefineTask> tasks;
-  std::vector<size_t> task_query;
   for (size_t i = 0; i < queries.size(); ++i) {
     const MaskPoseQuery& query = queries[i];
     absl::StatusOr<std::vector<uint8_t>> packed = NormalizeMask(query.mask, mask_options);
@@ -102,33 +136,10 @@ absl::StatusOr<std::vector<MaskPoseAnswer>> MaskPoseEstimator::Estimate(
       cut = *found;
     }
     for (const RetrievalHit& hit : hits) {
-      MaskPoseAnswer answer;
-      answer.cad_id = hit.model_id;
-      answer.category = hit.category;
-      answer.cad_retrieved = choice.retrieved;
-      answer.score = hit.score;
-      answer.azimuth_bin = hit.azimuth_bin;
-      answer.elevation_bin = hit.elevation_bin;
-      // The given model's best view; the retrieved model's other views when
-      // refinement starts from several.
-      const int starts = query.refine ? options_.starts : 1;
-      if (!answer.cad_retrieved || starts > 1) {
-        DMASK_ASSIGN_OR_RETURN(const auto scored, ScoreViews(cache, *cache.Find(answer.cad_id),
-                                                             packed->data(), options_.matching));
-        if (!answer.cad_retrieved) {
-          answer.score = scored.front().first;
-          answer.azimuth_bin = scored.front().second / grid.elevation_bins;
-          answer.elevation_bin = scored.front().second % grid.elevation_bins;
-        }
-        answer.starts = ChooseStarts(
-            scored, grid, grid.ViewIndex(answer.azimuth_bin, answer.elevation_bin), starts);
-      } else {
-        answer.starts = {grid.ViewIndex(answer.azimuth_bin, answer.elevation_bin)};
-      }
-      answer.instance = Pix3dInstanceOf(answer.cad_id);
-      answer.azimuth_deg = grid.AzimuthCenter(answer.azimuth_bin);
-      answer.elevation_deg = grid.ElevationCenter(answer.elevation_bin);
-      answer.dmask_view = grid.ViewIndex(answer.azimuth_bin, answer.elevation_bin);
+      DMASK_ASSIGN_OR_RETURN(
+          MaskPoseAnswer answer,
+          AnswerWith(hit, choice.retrieved, packed->data(), query.refine ? options_.starts : 1,
+                     cache, options_.matching));
       if (query.refine) {
         RefineTask task;
         task.query = i;
@@ -140,7 +151,6 @@ absl::StatusOr<std::vector<MaskPoseAnswer>> MaskPoseEstimator::Estimate(
                                    grid.ElevationCenter(start % grid.elevation_bins));
         }
         tasks.push_back(std::move(task));
-        task_query.push_back(i);
       }
       candidates[i].push_back(std::move(answer));
     }
@@ -153,7 +163,7 @@ absl::StatusOr<std::vector<MaskPoseAnswer>> MaskPoseEstimator::Estimate(
   std::vector<MaskPoseAnswer> answers(queries.size());
   std::vector<bool> answered(queries.size(), false);
   for (size_t t = 0; t < tasks.size(); ++t) {
-    const size_t i = task_query[t];
+    const size_t i = tasks[t].query;
     MaskPoseAnswer& candidate = candidates[i][next[i]++];
     if (!refined[t]) continue;
     candidate.refined_pose = *refined[t];
