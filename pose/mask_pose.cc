@@ -122,20 +122,13 @@ absl::StatusOr<std::vector<MaskPoseAnswer>> MaskPoseEstimator::Estimate(
     DMASK_ASSIGN_OR_RETURN(
         const CadChoice choice,
         ChooseCadModel(i, query.cad_id, query.category, packed->data(), cache, retrieve, models));
-    std::vector<RetrievalHit> hits = choice.models;
-    if (!choice.retrieved) {
-      RetrievalHit given;
-      given.model_id = choice.cad_id;
-      given.category = choice.category;
-      hits = {given};
-    }
     MaskCut cut;
     if (query.refine && options_.cut_at_border) {
       absl::StatusOr<MaskCut> found = CutByBorder(query.mask, mask_options);
       if (!found.ok()) return QueryError(i, found.status().message());
       cut = *found;
     }
-    for (const RetrievalHit& hit : hits) {
+    for (const RetrievalHit& hit : choice.models) {
       DMASK_ASSIGN_OR_RETURN(
           MaskPoseAnswer answer,
           AnswerWith(hit, choice.retrieved, packed->data(), query.refine ? options_.starts : 1,
@@ -161,7 +154,6 @@ absl::StatusOr<std::vector<MaskPoseAnswer>> MaskPoseEstimator::Estimate(
       RefineEach(tasks, cache, &meshes_, options_.refine, options_.start_margin, options_.threads));
   std::vector<size_t> next(queries.size(), 0);  // each query's next candidate
   std::vector<MaskPoseAnswer> answers(queries.size());
-  std::vector<bool> answered(queries.size(), false);
   for (size_t t = 0; t < tasks.size(); ++t) {
     const size_t i = tasks[t].query;
     MaskPoseAnswer& candidate = candidates[i][next[i]++];
@@ -169,13 +161,12 @@ absl::StatusOr<std::vector<MaskPoseAnswer>> MaskPoseEstimator::Estimate(
     candidate.refined_pose = *refined[t];
     candidate.refined = true;
     // The first best IoU wins: ties keep retrieval's order.
-    if (!answered[i] || candidate.refined_pose.iou > answers[i].refined_pose.iou) {
+    if (!answers[i].refined || candidate.refined_pose.iou > answers[i].refined_pose.iou) {
       answers[i] = candidate;
-      answered[i] = true;
     }
   }
   for (size_t i = 0; i < queries.size(); ++i) {
-    if (!answered[i]) answers[i] = std::move(candidates[i].front());
+    if (!answers[i].refined) answers[i] = std::move(candidates[i].front());
   }
   return answers;
 }

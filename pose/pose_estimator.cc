@@ -127,10 +127,10 @@ absl::StatusOr<std::vector<PoseAnswer>> PoseEstimator::Estimate(
     DMASK_ASSIGN_OR_RETURN(
         const CadChoice choice,
         ChooseCadModel(i, queries[i].cad_id, queries[i].category, packed.data(), cache, retrieve));
-    answer.cad_id = choice.cad_id;
-    answer.category = choice.category;
+    answer.cad_id = choice.models.front().model_id;
+    answer.category = choice.models.front().category;
     answer.cad_retrieved = choice.retrieved;
-    answer.retrieval_score = choice.hit.score;
+    answer.retrieval_score = choice.models.front().score;
   }
 
   try {

@@ -18,8 +18,10 @@ absl::StatusOr<CadChoice> ChooseCadModel(size_t query, const std::string& cad_id
     if (!model) {
       return QueryError(query, absl::StrCat("CAD model '", cad_id, "' is not in the cache"));
     }
-    choice.cad_id = cad_id;
-    choice.category = cache.model(*model).category;
+    RetrievalHit given;
+    given.model_id = cad_id;
+    given.category = cache.model(*model).category;
+    choice.models = {given};
     return choice;
   }
   RetrievalRequest request;
@@ -33,12 +35,9 @@ absl::StatusOr<CadChoice> ChooseCadModel(size_t query, const std::string& cad_id
                         absl::StrCat("query ", query, ": retrieval: ", found.status().message()));
   }
   if (found->hits.empty()) return QueryError(query, "retrieval found no CAD model");
-  choice.hit = found->hits.front();
-  choice.cad_id = choice.hit.model_id;
-  choice.category = choice.hit.category;
   choice.retrieved = true;
   choice.models = found->per_model;
-  if (choice.models.empty()) choice.models = {choice.hit};
+  if (choice.models.empty()) choice.models = {found->hits.front()};
   if (choice.models.size() > static_cast<size_t>(models)) choice.models.resize(models);
   return choice;
 }

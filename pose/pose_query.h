@@ -20,11 +20,10 @@ namespace dmask {
 absl::Status QueryError(size_t query, absl::string_view what);
 
 struct CadChoice {
-  std::string cad_id, category;
   bool retrieved = false;
-  RetrievalHit hit;  // when retrieved: the best D-mask of the mask
-  // When retrieved: the best view of each of the best models (distinct
-  // instances), best first; hit is the first.
+  // At least one. When retrieved: the best D-mask of each of the best models
+  // (distinct instances), best first. When given: that model alone (its id
+  // and category; no score or bins).
   std::vector<RetrievalHit> models;
 };
 
