@@ -2,10 +2,13 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
+#include <optional>
 
 #include "absl/strings/str_cat.h"
+#include "index/grey_png.h"
 #include "renderer/mask.h"
 #include "util/file.h"
 #include "util/status.h"
@@ -13,23 +16,89 @@
 namespace dmask {
 namespace {
 
-// Overlaps of output cells [origin + i·step, origin + (i+1)·step) with the
-// input cells [x, x + 1), x in [0, count): for every output cell, its
-// (input index, overlap length) pairs.
-std::vector<std::vector<std::pair<int, double>>> Overlaps(double origin, double step, int outputs,
-                                                          int count) {
-  std::vector<std::vector<std::pair<int, double>>> overlaps(static_cast<size_t>(outputs));
+// How output cells [origin + i·step, origin + (i+1)·step) of a normalized
+// mask cover the input cells [x, x + 1), x in [0, count): the inputs each
+// covers whole, and the shares of its two partly covered ends.
+struct Cover {
+  int whole_begin = 0, whole_end = 0;  // covered whole: [whole_begin, whole_end)
+  int low = 0, high = 0;               // the partly covered cells at each end
+  double low_share = 0, high_share = 0;
+};
+
+std::vector<Cover> Covers(double origin, double step, int outputs, int count) {
+  std::vector<Cover> covers(static_cast<size_t>(outputs));
   for (int i = 0; i < outputs; ++i) {
-    const double begin = origin + i * step;
-    const double end = begin + step;
-    const int first = std::max(0, static_cast<int>(std::floor(begin)));
-    const int last = std::min(count - 1, static_cast<int>(std::ceil(end)) - 1);
-    for (int x = first; x <= last; ++x) {
-      const double overlap = std::min(end, x + 1.0) - std::max(begin, static_cast<double>(x));
-      if (overlap > 0) overlaps[static_cast<size_t>(i)].emplace_back(x, overlap);
+    const double begin = std::max(0.0, origin + i * step);
+    const double end = std::min(static_cast<double>(count), origin + (i + 1) * step);
+    Cover& cover = covers[static_cast<size_t>(i)];
+    if (!(end > begin)) continue;
+    const int low = static_cast<int>(std::floor(begin));
+    const int high = static_cast<int>(std::floor(end));
+    if (low == high) {  // within one input cell
+      cover.low = low;
+      cover.low_share = end - begin;
+      continue;
+    }
+    cover.low = low;
+    cover.low_share = (low + 1) - begin;
+    cover.whole_begin = low + 1;
+    cover.whole_end = high;
+    if (high < count) {
+      cover.high = high;
+      cover.high_share = end - high;
     }
   }
-  return overlaps;
+  return covers;
+}
+
+// The object's pixels are those of grey level 128 and up: exactly the bytes
+// whose high bit is set, so eight pixels are tested at once.
+constexpr uint64_t kHighBits = 0x8080808080808080ULL;
+
+// 1 for an object pixel, else 0.
+int IsObject(uint8_t grey) { return grey >> 7; }
+
+// The first object pixel of row[begin, end), or `end`.
+int FirstObjectPixel(const uint8_t* row, int begin, int end) {
+  int x = begin;
+  for (uint64_t word = 0; x + 8 <= end; x += 8) {
+    std::memcpy(&word, row + x, 8);
+    if ((word & kHighBits) != 0) break;
+  }
+  for (; x < end; ++x) {
+    if (IsObject(row[x])) return x;
+  }
+  return end;
+}
+
+// The last object pixel of row[begin, end), or begin − 1.
+int LastObjectPixel(const uint8_t* row, int begin, int end) {
+  int x = end;
+  for (uint64_t word = 0; x - 8 >= begin; x -= 8) {
+    std::memcpy(&word, row + x - 8, 8);
+    if ((word & kHighBits) != 0) break;
+  }
+  for (; x > begin; --x) {
+    if (IsObject(row[x - 1])) return x - 1;
+  }
+  return begin - 1;
+}
+
+// The box of the object's pixels; empty when there are none.
+cv::Rect ObjectBox(const cv::Mat1b& grey) {
+  int x_low = grey.cols, x_high = -1, y_low = -1, y_high = -1;
+  for (int y = 0; y < grey.rows; ++y) {
+    const uint8_t* row = grey.ptr<uint8_t>(y);
+    const int first = FirstObjectPixel(row, 0, grey.cols);
+    if (first == grey.cols) continue;
+    if (y_low < 0) y_low = y;
+    y_high = y;
+    x_low = std::min(x_low, first);
+    // Only a pixel right of the box so far can widen it.
+    x_high = std::max(x_high, LastObjectPixel(row, std::max(first, x_high + 1), grey.cols));
+  }
+  if (y_low < 0) return cv::Rect();
+  return cv::Rect(x_low, y_low, x_high - x_low + 1, y_high - y_low + 1);
 }
 
 // PNG keeps its size in the IHDR chunk at bytes 16..23: read it before
@@ -60,9 +129,14 @@ absl::Status QueryMaskOptions::Check() const {
 
 namespace {
 
-// The object's pixels of a mask image (grey ≥ 128) as 0/1, after checking
-// its type and size.
-absl::StatusOr<cv::Mat1b> BinaryMask(const cv::Mat& image, const QueryMaskOptions& options) {
+// A mask image's grey levels (colour converted), after checking its type and
+// size, and the box of its object's pixels. Fails when there are none.
+struct GreyMask {
+  cv::Mat1b grey;
+  cv::Rect box;
+};
+
+absl::StatusOr<GreyMask> ReadGreyMask(const cv::Mat& image, const QueryMaskOptions& options) {
   DMASK_RETURN_IF_ERROR(options.Check());
   if (image.empty()) return absl::InvalidArgumentError("mask image has no pixels");
   if (image.depth() != CV_8U ||
@@ -74,48 +148,58 @@ absl::StatusOr<cv::Mat1b> BinaryMask(const cv::Mat& image, const QueryMaskOption
                                                      " is over the limit of ", options.max_pixels,
                                                      " pixels"));
   }
-  cv::Mat grey = image;
-  if (image.channels() == 3) cv::cvtColor(image, grey, cv::COLOR_BGR2GRAY);
-  if (image.channels() == 4) cv::cvtColor(image, grey, cv::COLOR_BGRA2GRAY);
-  cv::Mat1b binary;
-  cv::threshold(grey, binary, 127, 1, cv::THRESH_BINARY);
-  if (cv::countNonZero(binary) == 0) {
+  GreyMask mask;
+  if (image.channels() == 1) mask.grey = image;
+  if (image.channels() == 3) cv::cvtColor(image, mask.grey, cv::COLOR_BGR2GRAY);
+  if (image.channels() == 4) cv::cvtColor(image, mask.grey, cv::COLOR_BGRA2GRAY);
+  mask.box = ObjectBox(mask.grey);
+  if (mask.box.empty()) {
     return absl::InvalidArgumentError("mask is empty: no pixel is 128 or brighter");
   }
-  return binary;
+  return mask;
 }
 
 }  // namespace
 
 absl::StatusOr<std::vector<uint8_t>> NormalizeMask(const cv::Mat& image,
                                                    const QueryMaskOptions& options) {
-  DMASK_ASSIGN_OR_RETURN(const cv::Mat1b binary, BinaryMask(image, options));
-  const cv::Rect box = cv::boundingRect(binary);
+  DMASK_ASSIGN_OR_RETURN(const GreyMask mask, ReadGreyMask(image, options));
+  const cv::Rect& box = mask.box;
   const int size = options.mask_size;
   const double side = std::max(box.width, box.height);
   const double step = side / size;
   // Symmetric padding: the square is centred on the box (offsets may be half
   // pixels).
-  const auto columns = Overlaps(-(side - box.width) / 2, step, size, box.width);
-  const auto rows = Overlaps(-(side - box.height) / 2, step, size, box.height);
-  // Horizontal pass over the box's rows, then vertical.
-  std::vector<double> across(static_cast<size_t>(box.height) * size, 0.0);
-  for (int y = 0; y < box.height; ++y) {
-    const uint8_t* row = binary.ptr<uint8_t>(box.y + y) + box.x;
-    double* out = &across[static_cast<size_t>(y) * size];
-    for (int i = 0; i < size; ++i) {
-      double sum = 0;
-      for (const auto& [x, weight] : columns[static_cast<size_t>(i)]) sum += weight * row[x];
-      out[i] = sum;
-    }
-  }
+  const std::vector<Cover> columns = Covers(-(side - box.width) / 2, step, size, box.width);
+  const std::vector<Cover> rows = Covers(-(side - box.height) / 2, step, size, box.height);
+  // For each output row: the object's area in each of the box's columns
+  // over the rows it covers (a vertical pass over whole rows, vectorized),
+  // then each output cell's area over the columns it covers.
+  auto box_row = [&](int y) { return mask.grey.ptr<uint8_t>(box.y + y) + box.x; };
+  const size_t width = static_cast<size_t>(box.width);
+  std::vector<int32_t> whole(width);
+  std::vector<double> column(width);
   cv::Mat1b result(size, size, uint8_t{0});
   const double half_cell = 0.5 * step * step;
   for (int j = 0; j < size; ++j) {
+    const Cover& cover = rows[static_cast<size_t>(j)];
+    std::fill(whole.begin(), whole.end(), 0);
+    for (int y = cover.whole_begin; y < cover.whole_end; ++y) {
+      const uint8_t* row = box_row(y);
+      for (size_t x = 0; x < width; ++x) whole[x] += IsObject(row[x]);
+    }
+    const uint8_t* low = box_row(cover.low);
+    const uint8_t* high = box_row(cover.high);
+    for (size_t x = 0; x < width; ++x) {
+      column[x] =
+          whole[x] + cover.low_share * IsObject(low[x]) + cover.high_share * IsObject(high[x]);
+    }
     for (int i = 0; i < size; ++i) {
-      double covered = 0;
-      for (const auto& [y, weight] : rows[static_cast<size_t>(j)]) {
-        covered += weight * across[static_cast<size_t>(y) * size + i];
+      const Cover& across = columns[static_cast<size_t>(i)];
+      double covered = across.low_share * column[static_cast<size_t>(across.low)] +
+                       across.high_share * column[static_cast<size_t>(across.high)];
+      for (int x = across.whole_begin; x < across.whole_end; ++x) {
+        covered += column[static_cast<size_t>(x)];
       }
       // A relative tolerance, so that exactly half is "at least half".
       if (covered >= half_cell * (1 - 1e-12)) result(j, i) = 1;
@@ -127,8 +211,8 @@ absl::StatusOr<std::vector<uint8_t>> NormalizeMask(const cv::Mat& image,
 }
 
 absl::StatusOr<MaskCut> CutByBorder(const cv::Mat& image, const QueryMaskOptions& options) {
-  DMASK_ASSIGN_OR_RETURN(const cv::Mat1b binary, BinaryMask(image, options));
-  const cv::Rect box = cv::boundingRect(binary);
+  DMASK_ASSIGN_OR_RETURN(const GreyMask mask, ReadGreyMask(image, options));
+  const cv::Rect& box = mask.box;
   MaskCut cut;
   cut.left = box.x <= 1;
   cut.top = box.y <= 1;
@@ -151,6 +235,10 @@ absl::StatusOr<cv::Mat> DecodeImage(const std::string& encoded, const std::strin
     return absl::ResourceExhaustedError(absl::StrCat("'", name, "' is ", width, "x", height,
                                                      ", over the limit of ", options.max_pixels,
                                                      " pixels"));
+  }
+  if (flags == cv::IMREAD_UNCHANGED || flags == cv::IMREAD_GRAYSCALE) {
+    std::optional<cv::Mat1b> grey = DecodePlainGreyPng(encoded, options.max_pixels);
+    if (grey) return cv::Mat(*grey);
   }
   cv::Mat image;
   try {

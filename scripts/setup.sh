@@ -10,7 +10,7 @@ packages=(
   build-essential cmake ninja-build pkg-config git
   libembree-dev libassimp-dev libopencv-dev libflann-dev libfaiss-dev liblz4-dev libeigen3-dev
   libgrpc++-dev protobuf-compiler-grpc libprotobuf-dev protobuf-compiler
-  libtorch-dev libopenblas0-openmp libzip-dev libxxhash-dev libabsl-dev nlohmann-json3-dev
+  libtorch-dev libopenblas0-openmp libzip-dev libxxhash-dev libdeflate-dev libabsl-dev nlohmann-json3-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   clang libclang-rt-14-dev clang-format clang-tidy
   sweethome3d-furniture assimp-testmodels

@@ -7,3 +7,5 @@ dmask_add_test(exact_retrieval_test SRCS exact_retrieval_test.cc
   DEPS dmask_index dmask_cache dmask_test_support opencv_imgproc)
 dmask_add_test(mask_index_test SRCS mask_index_test.cc
   DEPS dmask_index dmask_cache dmask_test_support opencv_imgcodecs opencv_imgproc)
+dmask_add_test(grey_png_test SRCS grey_png_test.cc
+  DEPS dmask_index PkgConfig::LIBDEFLATE opencv_imgcodecs opencv_imgproc)

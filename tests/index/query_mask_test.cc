@@ -4,6 +4,8 @@
 
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
+#include <random>
+#include <tuple>
 
 #include "renderer/dmask_renderer.h"
 #include "renderer/mask.h"
@@ -90,6 +92,49 @@ TEST(QueryMaskTest, UpsamplingIsByExactArea) {
   const cv::Mat1b mask = Normalized(image, 8);
   EXPECT_EQ(cv::countNonZero(mask.rowRange(2, 6)), 32);
   EXPECT_EQ(cv::countNonZero(mask.rowRange(0, 2)) + cv::countNonZero(mask.rowRange(6, 8)), 0);
+}
+
+// The spec's rule computed pixel by pixel: an output cell is set when the
+// object covers at least half of it.
+cv::Mat1b NormalizedByDefinition(const cv::Mat1b& image, int size) {
+  const cv::Rect box = cv::boundingRect(image >= 128);
+  const double side = std::max(box.width, box.height), step = side / size;
+  const double x0 = box.x - (side - box.width) / 2, y0 = box.y - (side - box.height) / 2;
+  auto overlap = [](double begin, double end, int pixel) {
+    return std::max(0.0, std::min(end, pixel + 1.0) - std::max(begin, static_cast<double>(pixel)));
+  };
+  cv::Mat1b result(size, size, uint8_t{0});
+  for (int j = 0; j < size; ++j) {
+    for (int i = 0; i < size; ++i) {
+      double covered = 0;
+      for (int y = box.y; y < box.y + box.height; ++y) {
+        for (int x = box.x; x < box.x + box.width; ++x) {
+          if (image(y, x) < 128) continue;
+          covered += overlap(x0 + i * step, x0 + (i + 1) * step, x) *
+                     overlap(y0 + j * step, y0 + (j + 1) * step, y);
+        }
+      }
+      result(j, i) = covered >= 0.5 * step * step * (1 - 1e-9) ? 255 : 0;
+    }
+  }
+  return result;
+}
+
+TEST(QueryMaskTest, EveryCellFollowsTheHalfCoveredRule) {
+  std::mt19937 random(3);
+  // Down- and upsampled, wide and tall, boxes of odd and even sides.
+  for (const auto& [rows, columns, size] : std::vector<std::tuple<int, int, int>>{
+           {61, 47, 16}, {40, 90, 24}, {9, 5, 32}, {3, 7, 16}, {120, 33, 8}}) {
+    cv::Mat1b image(rows, columns, uint8_t{0});
+    for (int blob = 0; blob < 4; ++blob) {
+      cv::ellipse(image, cv::Point(random() % columns, random() % rows),
+                  cv::Size(1 + random() % columns / 2, 1 + random() % rows / 2), random() % 180, 0,
+                  360, 100 + random() % 156, cv::FILLED);
+    }
+    const cv::Mat1b expected = NormalizedByDefinition(image, size);
+    EXPECT_EQ(cv::countNonZero(Normalized(image, size) != expected), 0)
+        << rows << "x" << columns << " to " << size;
+  }
 }
 
 TEST(QueryMaskTest, HugeAndCorruptImagesAreRefusedWithoutDecoding) {
