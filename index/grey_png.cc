@@ -130,8 +130,8 @@ std::optional<cv::Mat1b> DecodePlainGreyPng(std::string_view encoded, int64_t ma
     return std::nullopt;
   }
   const uint32_t width = BigEndian(bytes + 16), height = BigEndian(bytes + 20);
-  if (width == 0 || height == 0 || int64_t{width} * height > max_pixels || bytes[24] != 8 ||
-      bytes[25] != 0 || bytes[26] != 0 || bytes[27] != 0 || bytes[28] != 0) {
+  if (width == 0 || height == 0 || uint64_t{width} * height > static_cast<uint64_t>(max_pixels) ||
+      bytes[24] != 8 || bytes[25] != 0 || bytes[26] != 0 || bytes[27] != 0 || bytes[28] != 0) {
     return std::nullopt;
   }
   std::string compressed;

@@ -6,6 +6,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <optional>
+#include <string_view>
 
 #include "absl/strings/str_cat.h"
 #include "index/grey_png.h"
@@ -114,6 +115,21 @@ bool PngSize(const std::string& encoded, int64_t* width, int64_t* height) {
   *width = big_endian(16);
   *height = big_endian(20);
   return true;
+}
+
+// Whether `encoded` starts as a file of the formats dmask decodes does. Given
+// anything else, cv::imdecode tries DICOM, GDAL's many formats and more, and
+// GDCM aborts the process on some damaged input (found by
+// tests/fuzz/mask_decode_fuzzer).
+bool IsReadFormat(const std::string& encoded) {
+  using std::literals::string_view_literals::operator""sv;
+  const std::string_view file(encoded);
+  auto starts = [&file](std::string_view magic, size_t at = 0) {
+    return file.size() >= at + magic.size() && file.substr(at, magic.size()) == magic;
+  };
+  return starts("\x89PNG\r\n\x1a\n"sv) || starts("\xff\xd8\xff"sv) || starts("BM"sv) ||
+         starts("II*\0"sv) || starts("MM\0*"sv) || (starts("RIFF"sv) && starts("WEBP"sv, 8)) ||
+         (file.size() >= 2 && file[0] == 'P' && file[1] >= '1' && file[1] <= '6');
 }
 
 }  // namespace
@@ -230,8 +246,14 @@ absl::StatusOr<cv::Mat> DecodeImage(const std::string& encoded, const std::strin
     return absl::ResourceExhaustedError(absl::StrCat(
         "'", name, "' has ", encoded.size(), " bytes, over the limit of ", options.max_file_bytes));
   }
+  if (!IsReadFormat(encoded)) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("cannot decode '", name, "': not a PNG, JPEG, BMP, TIFF, WebP or PNM image"));
+  }
   int64_t width = 0, height = 0;
-  if (PngSize(encoded, &width, &height) && width * height > options.max_pixels) {
+  if (PngSize(encoded, &width, &height) &&
+      static_cast<uint64_t>(width) * static_cast<uint64_t>(height) >
+          static_cast<uint64_t>(options.max_pixels)) {
     return absl::ResourceExhaustedError(absl::StrCat("'", name, "' is ", width, "x", height,
                                                      ", over the limit of ", options.max_pixels,
                                                      " pixels"));

@@ -43,9 +43,10 @@ struct MaskCut {
 // NormalizeMask() does.
 absl::StatusOr<MaskCut> CutByBorder(const cv::Mat& image, const QueryMaskOptions& options);
 
-// Decodes an encoded image (PNG, JPEG, ...) with cv::imdecode `flags`,
-// within the size limits of `options` (a PNG's checked before decoding);
-// 16-bit images come back 8-bit. `name` names it in errors.
+// Decodes an encoded image (PNG, JPEG, BMP, TIFF, WebP or PNM; other files
+// are refused by their first bytes) with cv::imdecode `flags`, within the
+// size limits of `options` (a PNG's checked before decoding); 16-bit images
+// come back 8-bit. `name` names it in errors.
 absl::StatusOr<cv::Mat> DecodeImage(const std::string& encoded, const std::string& name,
                                     const QueryMaskOptions& options, int flags);
 

@@ -161,6 +161,27 @@ TEST(QueryMaskTest, HugeAndCorruptImagesAreRefusedWithoutDecoding) {
   ASSERT_FALSE(broken.ok());
   EXPECT_NE(std::string(broken.status().message()).find("broken.png"), std::string::npos);
   EXPECT_FALSE(DecodeAndNormalizeMask("", "none.png", QueryMaskOptions()).ok());
+  // Neither PNG nor any format dmask reads: refused before OpenCV, whose
+  // DICOM reader aborted the process on this one (the fuzzer's finding).
+  std::string unknown("\x89P", 2);
+  unknown.append(200, '\0');
+  auto refused = DecodeAndNormalizeMask(unknown, "unknown.png", QueryMaskOptions());
+  ASSERT_FALSE(refused.ok());
+  EXPECT_NE(std::string(refused.status().message()).find("unknown.png"), std::string::npos);
+  // A PNG header claiming 4 G × 4 G pixels does not overflow the size check.
+  std::string widest("\x89PNG\r\n\x1a\n\0\0\0\rIHDR\xff\xff\xff\xff\xff\xff\xff\xff", 24);
+  widest.append(100, '\0');
+  EXPECT_EQ(DecodeAndNormalizeMask(widest, "widest.png", QueryMaskOptions()).status().code(),
+            absl::StatusCode::kResourceExhausted);
+  // The other formats still decode.
+  for (const char* extension : {".bmp", ".jpg", ".tiff", ".pgm", ".webp"}) {
+    std::vector<uint8_t> other;
+    ASSERT_TRUE(cv::imencode(extension, cv::Mat1b(30, 30, uint8_t{255}), other)) << extension;
+    EXPECT_TRUE(DecodeAndNormalizeMask(std::string(other.begin(), other.end()),
+                                       std::string("good") + extension, QueryMaskOptions())
+                    .ok())
+        << extension;
+  }
   EXPECT_TRUE(
       DecodeAndNormalizeMask(std::string(good.begin(), good.end()), "good.png", QueryMaskOptions())
           .ok());
