@@ -12,7 +12,9 @@
 //  - pose from the mask (pose/mask_pose.h) with the annotated CAD model and
 //    with the retrieved one: rotation error of the best view's bin centres and
 //    of the refined angles, Acc@π/6, and how often the answer is the
-//    front/back flip (azimuth off by 180° ± 45°).
+//    front/back flip (azimuth off by 180° ± 45°), and the error up to the
+//    annotated model's silhouette symmetries (turns about the up axis that
+//    leave its D-masks the same: symmetric_error).
 // One JSON line per sample to --out; samples whose mask or model the root
 // lacks are counted and listed. Timed per-query costs (decode + normalize +
 // index retrieval) on one thread over --timed samples.
@@ -22,12 +24,13 @@
 //
 // For choosing settings on one split: --split even|odd|all and --stride N
 // (every Nth sample of it); --pose-only, --retrieval-only, --timing-only;
-// the mask-alone pose's options --starts, --start-margin, --azimuth-window,
+// the mask-alone pose's options --starts, --start-separation, --start-margin, --azimuth-window,
 // --elevation-window, --distance, --fit-distance 0|1, --cut 0|1,
 // --candidates N, the index's --shortlist N (--retrieved-pose-only: only the pose with the
 // retrieved model, after the index's retrieval); and
 // --diagnose, which also refines from the annotated view (truth_start: is a
-// failure the search's or the objective's?).
+// failure the search's or the objective's?) and from each start of the
+// annotated model's answer alone (each_start).
 
 #include <algorithm>
 #include <chrono>
@@ -124,6 +127,47 @@ class IouBaseline {
   std::map<std::string, std::vector<Entry>> by_category_;
 };
 
+// The turns about the up axis (degrees, multiples of the cache's azimuth
+// step) under which a model's silhouettes stay the same: the mean IoU of its
+// D-mask at each view with the D-mask an azimuth step k away, over all
+// views, is at least kSymmetricIou. A pose that differs from the truth by
+// such a turn is one no mask can tell apart (a rectangular table's two
+// ends; every turn of a round one).
+constexpr double kSymmetricIou = 0.95;
+
+std::vector<double> SilhouetteSymmetries(const CacheReader& cache, int64_t model) {
+  const GridSpec& grid = cache.options().grid;
+  const size_t words = static_cast<size_t>(cache.options().mask_bytes()) / 8;
+  auto mask = [&](int azimuth_bin, int elevation_bin) {
+    std::vector<uint64_t> bits(words);
+    std::memcpy(bits.data(), *cache.Mask(model, grid.ViewIndex(azimuth_bin, elevation_bin)),
+                words * 8);
+    return bits;
+  };
+  std::vector<std::vector<uint64_t>> masks;
+  for (int a = 0; a < grid.azimuth_bins; ++a) {
+    for (int e = 0; e < grid.elevation_bins; ++e) masks.push_back(mask(a, e));
+  }
+  std::vector<double> turns;
+  for (int k = 1; k < grid.azimuth_bins; ++k) {
+    double sum = 0;
+    for (int a = 0; a < grid.azimuth_bins; ++a) {
+      for (int e = 0; e < grid.elevation_bins; ++e) {
+        const auto& x = masks[static_cast<size_t>(grid.ViewIndex(a, e))];
+        const auto& y = masks[static_cast<size_t>(grid.ViewIndex((a + k) % grid.azimuth_bins, e))];
+        int64_t both = 0, either = 0;
+        for (size_t w = 0; w < words; ++w) {
+          both += __builtin_popcountll(x[w] & y[w]);
+          either += __builtin_popcountll(x[w] | y[w]);
+        }
+        sum += either > 0 ? static_cast<double>(both) / static_cast<double>(either) : 1.0;
+      }
+    }
+    if (sum / grid.views() >= kSymmetricIou) turns.push_back(k * 360.0 / grid.azimuth_bins);
+  }
+  return turns;
+}
+
 // The annotated model at the annotated camera against the real mask, both at
 // the image scaled so that its larger side is at most 640 pixels.
 absl::StatusOr<double> GeometryIou(const Pix3dSample& sample, const CachedModel& model,
@@ -174,14 +218,25 @@ nlohmann::json RetrievalJson(const CacheReader& cache, const std::vector<std::st
           {"first", instances.empty() ? "" : instances[0]}};
 }
 
-nlohmann::json PoseJson(const MaskPoseAnswer& answer, const ViewAngles& truth) {
+// `symmetries`: the annotated model's (SilhouetteSymmetries); the error up to
+// them is the least over the truth turned by each.
+nlohmann::json PoseJson(const MaskPoseAnswer& answer, const ViewAngles& truth,
+                        const std::vector<double>& symmetries) {
   ViewAngles binned;
   binned.azimuth_deg = answer.azimuth_deg;
   binned.elevation_deg = answer.elevation_deg;
   const double azimuth_error =
       AzimuthDistance(answer.refined_pose.angles.azimuth_deg, truth.azimuth_deg);
+  double symmetric_error = RotationErrorDegrees(answer.refined_pose.angles, truth);
+  for (const double turn : symmetries) {
+    ViewAngles turned = truth;
+    turned.azimuth_deg = std::fmod(truth.azimuth_deg + turn, 360.0);
+    symmetric_error =
+        std::min(symmetric_error, RotationErrorDegrees(answer.refined_pose.angles, turned));
+  }
   return {{"binned_error", RotationErrorDegrees(binned, truth)},
           {"refined_error", RotationErrorDegrees(answer.refined_pose.angles, truth)},
+          {"symmetric_error", symmetric_error},
           {"refined_azimuth_error", azimuth_error},
           {"flip", azimuth_error >= 135},
           {"iou", answer.refined_pose.iou},
@@ -192,13 +247,29 @@ nlohmann::json PoseJson(const MaskPoseAnswer& answer, const ViewAngles& truth) {
 }
 
 int Main(int argc, char** argv) {
-  const Args args = ParseArgsOrExit(
-      argc, argv,
-      {"root", "annotations", "cache", "index", "out", "threads", "limit", "timed", "split",
-       "stride", "starts", "azimuth-window", "elevation-window", "distance", "start-margin",
-       "fit-distance", "cut", "candidates", "shortlist"},
-      {"no-exact", "pose-only", "retrieval-only", "retrieved-pose-only", "timing-only",
-       "diagnose"});
+  const Args args = ParseArgsOrExit(argc, argv,
+                                    {"root",
+                                     "annotations",
+                                     "cache",
+                                     "index",
+                                     "out",
+                                     "threads",
+                                     "limit",
+                                     "timed",
+                                     "split",
+                                     "stride",
+                                     "starts",
+                                     "start-separation",
+                                     "azimuth-window",
+                                     "elevation-window",
+                                     "distance",
+                                     "start-margin",
+                                     "fit-distance",
+                                     "cut",
+                                     "candidates",
+                                     "shortlist"},
+                                    {"no-exact", "pose-only", "retrieval-only",
+                                     "retrieved-pose-only", "timing-only", "diagnose"});
   for (const char* required : {"root", "annotations", "cache", "out"}) {
     if (!args.Has(required)) {
       std::cerr << "usage: dmask_real_pix3d_bench --root PIX3D --annotations S1.json --cache C "
@@ -257,8 +328,16 @@ int Main(int argc, char** argv) {
 
   const Gallery& gallery = index->gallery();
   const IouBaseline iou_baseline(*cache);
+  std::map<std::string, std::vector<double>> symmetries_of;  // by annotated model
+  for (const Pix3dSample& sample : samples) {
+    if (!symmetries_of.count(sample.model)) {
+      symmetries_of[sample.model] = SilhouetteSymmetries(*cache, *cache->Find(sample.model));
+    }
+  }
   MaskPoseOptions pose_options;
   pose_options.starts = OrExit(args.GetInt("starts", pose_options.starts, 1, 9));
+  pose_options.start_separation =
+      OrExit(args.GetDouble("start-separation", pose_options.start_separation, 0, 180));
   pose_options.refine.azimuth_window =
       OrExit(args.GetDouble("azimuth-window", pose_options.refine.azimuth_window, 0, 180));
   pose_options.refine.elevation_window =
@@ -311,6 +390,8 @@ int Main(int argc, char** argv) {
     json["instance"] = truth;
     const PoseLabels labels = LabelsFor(sample.angles, GridSpec());
     const CachedModel& model = cache->model(*cache->Find(sample.model));
+    const std::vector<double>& symmetries = symmetries_of.at(sample.model);
+    json["symmetries"] = symmetries;
     absl::StatusOr<std::shared_ptr<const ModelMesh>> mesh = meshes.Get(model);
     if (mesh.ok() && sample.has_camera()) {
       absl::StatusOr<double> iou = GeometryIou(sample, model, **mesh, *mask);
@@ -386,7 +467,7 @@ int Main(int argc, char** argv) {
       absl::StatusOr<std::vector<MaskPoseAnswer>> answer =
           estimator->Estimate({pose_query}, *cache, retrieved);
       if (answer.ok()) {
-        nlohmann::json pose = PoseJson(answer->front(), sample.angles);
+        nlohmann::json pose = PoseJson(answer->front(), sample.angles, symmetries);
         pose["refined_angles"] = {
             {"azimuth_deg", answer->front().refined_pose.angles.azimuth_deg},
             {"elevation_deg", answer->front().refined_pose.angles.elevation_deg},
@@ -410,6 +491,19 @@ int Main(int argc, char** argv) {
           **mesh, packed.data(), sample.angles.azimuth_deg, sample.angles.elevation_deg, cut);
       json["truth_start"] = {{"iou", from_truth.iou},
                              {"error", RotationErrorDegrees(from_truth.angles, sample.angles)}};
+      // Each start of the annotated model's answer refined alone: was a
+      // start near the truth, and what did it reach?
+      if (json.contains("pose_given")) {
+        nlohmann::json each = nlohmann::json::array();
+        for (const int view : json["pose_given"]["starts"]) {
+          const RefinedPose from_start =
+              refiner.Refine(**mesh, packed.data(), grid.AzimuthCenter(view / grid.elevation_bins),
+                             grid.ElevationCenter(view % grid.elevation_bins), cut);
+          each.push_back({{"iou", from_start.iou},
+                          {"error", RotationErrorDegrees(from_start.angles, sample.angles)}});
+        }
+        json["each_start"] = each;
+      }
     }
     lines[static_cast<size_t>(s)] = json;
     progress->Advance();

@@ -118,18 +118,28 @@ def main():
     print("Pose from the mask alone (`dmask pose --refine`), rotation error against the "
           "annotation (mean over categories / all samples):\n")
     print("| split | CAD model | Acc@π/6, refined | median error, refined | Acc@π/6, best view | "
-          "median error, best view | front/back flips |")
-    print("|---|---|---|---|---|---|---|")
+          "median error, best view | front/back flips | Acc@π/6, refined, up to the model's "
+          "silhouette symmetries |")
+    print("|---|---|---|---|---|---|---|---|")
+    symmetric = any("symmetric_error" in s.get("pose_given", {}) for s in samples)
     for name in ("report", "tuning", "all"):
         part = split(samples, name)
         for key, label in (("pose_given", "annotated"), ("pose_retrieved", "retrieved")):
-            print("| %s | %s | %s | %s° | %s | %s° | %s %% |" % (
+            print("| %s | %s | %s | %s° | %s | %s° | %s %% | %s |" % (
                 name, label, fmt(mean_and_all(part, pose_acc(key))),
                 fmt(mean_and_all(part, pose_median(key))),
                 fmt(mean_and_all(part, pose_acc(key, "binned_error"))),
                 fmt(mean_and_all(part, pose_median(key, "binned_error"))),
-                fmt(mean_and_all(part, pose_flip(key)))))
+                fmt(mean_and_all(part, pose_flip(key))),
+                fmt(mean_and_all(part, pose_acc(key, "symmetric_error"))) if symmetric else "—"))
     print()
+    if symmetric:
+        print("Silhouette symmetries (turns about the up axis that leave the annotated model's "
+              "D-masks the same, mean IoU ≥ 0.95): %d of %d report samples have a model with "
+              "one, %d of them the half turn.\n" % (
+                  sum(bool(s.get("symmetries")) for s in split(samples, "report")),
+                  len(split(samples, "report")),
+                  sum(180.0 in s.get("symmetries", []) for s in split(samples, "report"))))
     print("The CAD model the pose from the mask chose (refining the retrieved candidates) is the "
           "annotated instance: %s %% (report), %s %% (tuning), %s %% (all; mean over categories "
           "/ all samples).\n" % tuple(

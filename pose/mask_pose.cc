@@ -1,6 +1,7 @@
 #include "pose/mask_pose.h"
 
 #include <algorithm>
+#include <cmath>
 
 #include "absl/strings/str_cat.h"
 #include "index/query_mask.h"
@@ -31,18 +32,30 @@ absl::StatusOr<std::vector<std::pair<float, int>>> ScoreViews(
   return scored;
 }
 
-// `first`, then the best views each at least 80° in azimuth from those
-// chosen, up to `count`.
+// The angle (degrees) between the directions the camera looks from at two
+// views (azimuth, elevation).
+double ViewSeparation(double azimuth_a, double elevation_a, double azimuth_b, double elevation_b) {
+  constexpr double kRadians = M_PI / 180;
+  const double cosine = std::sin(elevation_a * kRadians) * std::sin(elevation_b * kRadians) +
+                        std::cos(elevation_a * kRadians) * std::cos(elevation_b * kRadians) *
+                            std::cos((azimuth_a - azimuth_b) * kRadians);
+  return std::acos(std::clamp(cosine, -1.0, 1.0)) / kRadians;
+}
+
+// `first`, then the best views each at least `separation` degrees (between
+// viewing directions) from those chosen, up to `count`.
 std::vector<int> ChooseStarts(const std::vector<std::pair<float, int>>& scored,
-                              const GridSpec& grid, int first, int count) {
+                              const GridSpec& grid, int first, int count, double separation) {
   std::vector<int> starts = {first};
   for (const auto& [score, view] : scored) {
     if (static_cast<int>(starts.size()) >= count) break;
     const double azimuth = grid.AzimuthCenter(view / grid.elevation_bins);
+    const double elevation = grid.ElevationCenter(view % grid.elevation_bins);
     bool apart = true;
     for (const int start : starts) {
-      apart =
-          apart && AzimuthDistance(azimuth, grid.AzimuthCenter(start / grid.elevation_bins)) >= 80;
+      apart = apart &&
+              ViewSeparation(azimuth, elevation, grid.AzimuthCenter(start / grid.elevation_bins),
+                             grid.ElevationCenter(start % grid.elevation_bins)) >= separation;
     }
     if (apart) starts.push_back(view);
   }
@@ -55,7 +68,7 @@ std::vector<int> ChooseStarts(const std::vector<std::pair<float, int>>& scored,
 absl::StatusOr<MaskPoseAnswer> AnswerWith(const RetrievalHit& hit, bool retrieved,
                                           const uint8_t* query, int starts,
                                           const CacheReader& cache,
-                                          const TemplateMatchOptions& matching) {
+                                          const MaskPoseOptions& options) {
   const GridSpec& grid = cache.options().grid;
   MaskPoseAnswer answer;
   answer.cad_id = hit.model_id;
@@ -67,14 +80,15 @@ absl::StatusOr<MaskPoseAnswer> AnswerWith(const RetrievalHit& hit, bool retrieve
   answer.elevation_bin = hit.elevation_bin;
   if (!retrieved || starts > 1) {
     DMASK_ASSIGN_OR_RETURN(const auto scored,
-                           ScoreViews(cache, *cache.Find(answer.cad_id), query, matching));
+                           ScoreViews(cache, *cache.Find(answer.cad_id), query, options.matching));
     if (!retrieved) {
       answer.score = scored.front().first;
       answer.azimuth_bin = scored.front().second / grid.elevation_bins;
       answer.elevation_bin = scored.front().second % grid.elevation_bins;
     }
-    answer.starts = ChooseStarts(scored, grid,
-                                 grid.ViewIndex(answer.azimuth_bin, answer.elevation_bin), starts);
+    answer.starts =
+        ChooseStarts(scored, grid, grid.ViewIndex(answer.azimuth_bin, answer.elevation_bin), starts,
+                     options.start_separation);
   } else {
     answer.starts = {grid.ViewIndex(answer.azimuth_bin, answer.elevation_bin)};
   }
@@ -91,6 +105,10 @@ absl::Status MaskPoseOptions::Check() const {
   DMASK_RETURN_IF_ERROR(matching.Check());
   if (threads < 1) return absl::InvalidArgumentError(absl::StrCat("threads: ", threads, " < 1"));
   if (starts < 1) return absl::InvalidArgumentError(absl::StrCat("starts: ", starts, " < 1"));
+  if (!(start_separation >= 0 && start_separation <= 180)) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("start_separation must be in [0, 180] degrees, got ", start_separation));
+  }
   if (candidates < 1 || candidates > kMaxCandidates) {
     return absl::InvalidArgumentError(
         absl::StrCat("candidates must be in 1..", kMaxCandidates, ", got ", candidates));
@@ -129,10 +147,9 @@ absl::StatusOr<std::vector<MaskPoseAnswer>> MaskPoseEstimator::Estimate(
       cut = *found;
     }
     for (const RetrievalHit& hit : choice.models) {
-      DMASK_ASSIGN_OR_RETURN(
-          MaskPoseAnswer answer,
-          AnswerWith(hit, choice.retrieved, packed->data(), query.refine ? options_.starts : 1,
-                     cache, options_.matching));
+      DMASK_ASSIGN_OR_RETURN(MaskPoseAnswer answer,
+                             AnswerWith(hit, choice.retrieved, packed->data(),
+                                        query.refine ? options_.starts : 1, cache, options_));
       if (query.refine) {
         RefineTask task;
         task.query = i;

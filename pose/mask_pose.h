@@ -63,10 +63,13 @@ struct MaskPoseOptions {
   // A mask whose box touches the image border is cut there: refinement
   // compares it with renders cut the same way (PoseRefiner::Refine).
   bool cut_at_border = true;
-  // Refinement starts from the best-matching views of this many azimuth
-  // sides (each start at least 80° from the others: silhouettes confuse front
-  // and back) and keeps the answer whose silhouette overlaps the mask best.
+  // Refinement starts from this many of the best-matching views, each at
+  // least `start_separation` degrees from the others (the angle between the
+  // directions they look from: silhouettes confuse front and back, and a
+  // box's side with its top), and keeps the answer whose silhouette overlaps
+  // the mask best.
   int starts = 4;
+  double start_separation = 30;
   // A later start's answer replaces the first one's only when its IoU is
   // higher by more than this: box-like models look the same from both sides.
   double start_margin = 0.05;

@@ -3,7 +3,9 @@
 #include <gtest/gtest.h>
 #include <sys/stat.h>
 
+#include <Eigen/Core>
 #include <algorithm>
+#include <cmath>
 
 #include "cache/precompute.h"
 #include "index/gallery.h"
@@ -58,6 +60,18 @@ class MaskPoseTest : public ::testing::Test {
     });
   }
 
+  // The angle between the directions two views of the cache look from.
+  double Separation(int view_a, int view_b) const {
+    const GridSpec& grid = cache_->options().grid;
+    auto direction = [&](int view) {
+      const double azimuth = grid.AzimuthCenter(view / grid.elevation_bins) * M_PI / 180;
+      const double elevation = grid.ElevationCenter(view % grid.elevation_bins) * M_PI / 180;
+      return Eigen::Vector3d(std::cos(elevation) * std::cos(azimuth),
+                             std::cos(elevation) * std::sin(azimuth), std::sin(elevation));
+    };
+    return std::acos(std::clamp(direction(view_a).dot(direction(view_b)), -1.0, 1.0)) * 180 / M_PI;
+  }
+
   testing::TempDir dir_;
   std::unique_ptr<CacheReader> cache_;
   Gallery gallery_;
@@ -81,22 +95,57 @@ TEST_F(MaskPoseTest, TheGivenModelsBestViewThenRefinementFindTheContinuousPose) 
   EXPECT_EQ(answer.elevation_bin, 1);
   EXPECT_EQ(answer.dmask_view, cache_->options().grid.ViewIndex(1, 1));
   ASSERT_TRUE(answer.refined);
-  // Refinement also started from the other side (front and back look alike),
-  // and kept the start that explains the mask.
-  const GridSpec& grid = cache_->options().grid;
+  // Refinement also started from views far from the best one (front and
+  // back look alike), and kept the start that explains the mask.
   ASSERT_EQ(answer.starts.size(), static_cast<size_t>(MaskPoseOptions().starts));
   EXPECT_EQ(answer.starts[0], answer.dmask_view);
   for (size_t a = 0; a < answer.starts.size(); ++a) {
     for (size_t b = a + 1; b < answer.starts.size(); ++b) {
-      EXPECT_GE(AzimuthDistance(grid.AzimuthCenter(answer.starts[a] / grid.elevation_bins),
-                                grid.AzimuthCenter(answer.starts[b] / grid.elevation_bins)),
-                80.0);
+      EXPECT_GE(Separation(answer.starts[a], answer.starts[b]),
+                MaskPoseOptions().start_separation - 1e-9);
     }
   }
   EXPECT_LT(AzimuthDistance(answer.refined_pose.angles.azimuth_deg, truth.azimuth_deg), 3.0);
   EXPECT_LT(std::abs(answer.refined_pose.angles.elevation_deg - truth.elevation_deg), 3.0);
   EXPECT_LT(std::abs(answer.refined_pose.angles.inplane_deg - truth.inplane_deg), 3.0);
   EXPECT_LT(RotationErrorDegrees(answer.refined_pose.angles, truth), 5.0);
+}
+
+TEST_F(MaskPoseTest, StartsAreTheBestViewsSeparatedByTheOption) {
+  MaskPoseQuery query;
+  query.mask = PhotographedMask({200, 35, 0});
+  query.cad_id = "chair/armchair.obj";
+  query.refine = true;
+  auto starts_with = [&](double separation) {
+    MaskPoseOptions options;
+    options.start_separation = separation;
+    auto estimator = MaskPoseEstimator::Create(options);
+    EXPECT_TRUE(estimator.ok()) << estimator.status();
+    auto answers = (*estimator)->Estimate({query}, *cache_, [](const RetrievalRequest&) {
+      return absl::StatusOr<RetrievalResult>(absl::InternalError("the model is given"));
+    });
+    EXPECT_TRUE(answers.ok()) << answers.status();
+    return answers.ok() ? answers->front().starts : std::vector<int>();
+  };
+  // No separation: the four best views, whatever side they show.
+  const std::vector<int> nearest = starts_with(0);
+  ASSERT_EQ(nearest.size(), 4u);
+  // The whole sphere apart: the best view alone.
+  EXPECT_EQ(starts_with(180), std::vector<int>{nearest[0]});
+  // In between, each start is far enough from those before it, and a view
+  // is skipped only for being too near one of them.
+  const std::vector<int> apart = starts_with(60);
+  ASSERT_EQ(apart.size(), 4u);
+  EXPECT_EQ(apart[0], nearest[0]);
+  for (size_t a = 0; a < apart.size(); ++a) {
+    for (size_t b = a + 1; b < apart.size(); ++b) EXPECT_GE(Separation(apart[a], apart[b]), 60);
+  }
+  EXPECT_FALSE(MaskPoseEstimator::Create([] {
+                 MaskPoseOptions options;
+                 options.start_separation = 181;
+                 return options;
+               }())
+                   .ok());
 }
 
 TEST_F(MaskPoseTest, WithoutAModelRetrievalPicksTheOneWhoseViewsExplainTheMask) {
