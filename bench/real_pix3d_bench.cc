@@ -67,6 +67,16 @@
 namespace dmask {
 namespace {
 
+// The IoU of two packed masks of `words` 64-bit words; 1 when both are empty.
+double PackedIou(const uint64_t* a, const uint64_t* b, size_t words) {
+  int64_t both = 0, either = 0;
+  for (size_t w = 0; w < words; ++w) {
+    both += __builtin_popcountll(a[w] & b[w]);
+    either += __builtin_popcountll(a[w] | b[w]);
+  }
+  return either > 0 ? static_cast<double>(both) / static_cast<double>(either) : 1.0;
+}
+
 // The IoU baseline: every D-mask of the category against the query, both as
 // the cache's S×S masks.
 class IouBaseline {
@@ -95,12 +105,8 @@ class IouBaseline {
     const std::vector<Entry>& entries = by_category_.at(category);
     std::vector<std::pair<double, size_t>> scored(entries.size());
     for (size_t i = 0; i < entries.size(); ++i) {
-      int64_t inter = 0, uni = 0;
-      for (size_t w = 0; w < words_; ++w) {
-        inter += __builtin_popcountll(q[w] & entries[i].bits[w]);
-        uni += __builtin_popcountll(q[w] | entries[i].bits[w]);
-      }
-      scored[i] = {uni > 0 ? static_cast<double>(inter) / static_cast<double>(uni) : 0, i};
+      // The query is never empty, so the union is not either.
+      scored[i] = {PackedIou(q.data(), entries[i].bits.data(), words_), i};
     }
     std::sort(scored.begin(), scored.end(), [](const auto& a, const auto& b) {
       return a.first != b.first ? a.first > b.first : a.second < b.second;
@@ -138,29 +144,20 @@ constexpr double kSymmetricIou = 0.95;
 std::vector<double> SilhouetteSymmetries(const CacheReader& cache, int64_t model) {
   const GridSpec& grid = cache.options().grid;
   const size_t words = static_cast<size_t>(cache.options().mask_bytes()) / 8;
-  auto mask = [&](int azimuth_bin, int elevation_bin) {
-    std::vector<uint64_t> bits(words);
-    std::memcpy(bits.data(), *cache.Mask(model, grid.ViewIndex(azimuth_bin, elevation_bin)),
-                words * 8);
-    return bits;
-  };
-  std::vector<std::vector<uint64_t>> masks;
-  for (int a = 0; a < grid.azimuth_bins; ++a) {
-    for (int e = 0; e < grid.elevation_bins; ++e) masks.push_back(mask(a, e));
+  std::vector<std::vector<uint64_t>> masks(static_cast<size_t>(grid.views()),
+                                           std::vector<uint64_t>(words));
+  for (int view = 0; view < grid.views(); ++view) {
+    std::memcpy(masks[static_cast<size_t>(view)].data(), *cache.Mask(model, view), words * 8);
   }
   std::vector<double> turns;
   for (int k = 1; k < grid.azimuth_bins; ++k) {
     double sum = 0;
     for (int a = 0; a < grid.azimuth_bins; ++a) {
       for (int e = 0; e < grid.elevation_bins; ++e) {
-        const auto& x = masks[static_cast<size_t>(grid.ViewIndex(a, e))];
-        const auto& y = masks[static_cast<size_t>(grid.ViewIndex((a + k) % grid.azimuth_bins, e))];
-        int64_t both = 0, either = 0;
-        for (size_t w = 0; w < words; ++w) {
-          both += __builtin_popcountll(x[w] & y[w]);
-          either += __builtin_popcountll(x[w] | y[w]);
-        }
-        sum += either > 0 ? static_cast<double>(both) / static_cast<double>(either) : 1.0;
+        sum += PackedIou(
+            masks[static_cast<size_t>(grid.ViewIndex(a, e))].data(),
+            masks[static_cast<size_t>(grid.ViewIndex((a + k) % grid.azimuth_bins, e))].data(),
+            words);
       }
     }
     if (sum / grid.views() >= kSymmetricIou) turns.push_back(k * 360.0 / grid.azimuth_bins);

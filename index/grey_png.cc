@@ -119,17 +119,30 @@ struct DecompressorDeleter {
 
 }  // namespace
 
+bool IsPng(std::string_view encoded) {
+  static constexpr std::string_view kSignature("\x89PNG\r\n\x1a\n", 8);
+  return encoded.substr(0, kSignature.size()) == kSignature;
+}
+
+bool PngSize(std::string_view encoded, uint32_t* width, uint32_t* height) {
+  // The signature, then IHDR's length and type; width and height follow.
+  if (encoded.size() < 24 || !IsPng(encoded)) return false;
+  const auto* bytes = reinterpret_cast<const unsigned char*>(encoded.data());
+  *width = BigEndian(bytes + 16);
+  *height = BigEndian(bytes + 20);
+  return true;
+}
+
 std::optional<cv::Mat1b> DecodePlainGreyPng(std::string_view encoded, int64_t max_pixels) {
-  static const char kSignature[] = "\x89PNG\r\n\x1a\n";
   const auto* bytes = reinterpret_cast<const unsigned char*>(encoded.data());
   const size_t size = encoded.size();
-  // Signature, then IHDR: length 13, type, width, height, depth, colour type,
-  // compression, filter method, interlace, CRC.
-  if (size < 33 || std::memcmp(bytes, kSignature, 8) != 0 || BigEndian(bytes + 8) != 13 ||
+  // IHDR: length 13, type, width, height, depth, colour type, compression,
+  // filter method, interlace, CRC.
+  uint32_t width = 0, height = 0;
+  if (size < 33 || !PngSize(encoded, &width, &height) || BigEndian(bytes + 8) != 13 ||
       !IsType(bytes + 12, "IHDR")) {
     return std::nullopt;
   }
-  const uint32_t width = BigEndian(bytes + 16), height = BigEndian(bytes + 20);
   if (width == 0 || height == 0 || uint64_t{width} * height > static_cast<uint64_t>(max_pixels) ||
       bytes[24] != 8 || bytes[25] != 0 || bytes[26] != 0 || bytes[27] != 0 || bytes[28] != 0) {
     return std::nullopt;

@@ -102,21 +102,6 @@ cv::Rect ObjectBox(const cv::Mat1b& grey) {
   return cv::Rect(x_low, y_low, x_high - x_low + 1, y_high - y_low + 1);
 }
 
-// PNG keeps its size in the IHDR chunk at bytes 16..23: read it before
-// decoding, so that a huge image is refused without allocating it.
-bool PngSize(const std::string& encoded, int64_t* width, int64_t* height) {
-  static const char kSignature[] = "\x89PNG\r\n\x1a\n";
-  if (encoded.size() < 24 || encoded.compare(0, 8, kSignature, 8) != 0) return false;
-  auto big_endian = [&encoded](size_t at) {
-    int64_t value = 0;
-    for (size_t k = 0; k < 4; ++k) value = value * 256 + static_cast<uint8_t>(encoded[at + k]);
-    return value;
-  };
-  *width = big_endian(16);
-  *height = big_endian(20);
-  return true;
-}
-
 // Whether `encoded` starts as a file of the formats dmask decodes does. Given
 // anything else, cv::imdecode tries DICOM, GDAL's many formats and more, and
 // GDCM aborts the process on some damaged input (found by
@@ -127,8 +112,8 @@ bool IsReadFormat(const std::string& encoded) {
   auto starts = [&file](std::string_view magic, size_t at = 0) {
     return file.size() >= at + magic.size() && file.substr(at, magic.size()) == magic;
   };
-  return starts("\x89PNG\r\n\x1a\n"sv) || starts("\xff\xd8\xff"sv) || starts("BM"sv) ||
-         starts("II*\0"sv) || starts("MM\0*"sv) || (starts("RIFF"sv) && starts("WEBP"sv, 8)) ||
+  return IsPng(file) || starts("\xff\xd8\xff"sv) || starts("BM"sv) || starts("II*\0"sv) ||
+         starts("MM\0*"sv) || (starts("RIFF"sv) && starts("WEBP"sv, 8)) ||
          (file.size() >= 2 && file[0] == 'P' && file[1] >= '1' && file[1] <= '6');
 }
 
@@ -250,10 +235,9 @@ absl::StatusOr<cv::Mat> DecodeImage(const std::string& encoded, const std::strin
     return absl::InvalidArgumentError(
         absl::StrCat("cannot decode '", name, "': not a PNG, JPEG, BMP, TIFF, WebP or PNM image"));
   }
-  int64_t width = 0, height = 0;
+  uint32_t width = 0, height = 0;
   if (PngSize(encoded, &width, &height) &&
-      static_cast<uint64_t>(width) * static_cast<uint64_t>(height) >
-          static_cast<uint64_t>(options.max_pixels)) {
+      uint64_t{width} * height > static_cast<uint64_t>(options.max_pixels)) {
     return absl::ResourceExhaustedError(absl::StrCat("'", name, "' is ", width, "x", height,
                                                      ", over the limit of ", options.max_pixels,
                                                      " pixels"));
