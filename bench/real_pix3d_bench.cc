@@ -26,8 +26,9 @@
 // (every Nth sample of it); --pose-only, --retrieval-only, --timing-only;
 // the mask-alone pose's options --starts, --start-separation, --start-margin, --azimuth-window,
 // --elevation-window, --distance, --fit-distance 0|1, --cut 0|1,
-// --candidates N, the index's --shortlist N (--retrieved-pose-only: only the pose with the
-// retrieved model, after the index's retrieval); and
+// --candidates N, the index's --shortlist N, --backend B and --auto-exact-limit N
+// (index/neighbour_search.h; --retrieved-pose-only: retrieval, without the
+// exact search, and the pose with the retrieved model only); and
 // --diagnose, which also refines from the annotated view (truth_start: is a
 // failure the search's or the objective's?) and from each start of the
 // annotated model's answer alone (each_start).
@@ -191,16 +192,15 @@ absl::StatusOr<double> GeometryIou(const Pix3dSample& sample, const CachedModel&
   return uni > 0 ? inter / uni : 0.0;
 }
 
-// `azimuth_bin`, `elevation_bin`: the hit's view in the cache's grid, judged
-// in the spec's 9 × 5 grid (`labels`) by its centre, so that a cache on a
-// finer grid is scored as the shipped one is.
-nlohmann::json RetrievalJson(const CacheReader& cache, const std::vector<std::string>& instances,
-                             int azimuth_bin, int elevation_bin, const std::string& truth,
+// `azimuth_deg`, `elevation_deg`: the top hit's view (a grid hit's bin
+// centres, or refined angles), judged in the spec's 9 × 5 grid (`labels`),
+// so that a cache on a finer grid is scored as the shipped one is.
+nlohmann::json RetrievalJson(const std::vector<std::string>& instances, double azimuth_deg,
+                             double elevation_deg, const std::string& truth,
                              const PoseLabels& labels) {
-  const GridSpec& grid = cache.options().grid;
   const GridSpec spec;
-  const int spec_azimuth = spec.AzimuthBin(grid.AzimuthCenter(azimuth_bin));
-  const int spec_elevation = spec.ElevationBin(grid.ElevationCenter(elevation_bin));
+  const int spec_azimuth = spec.AzimuthBin(azimuth_deg);
+  const int spec_elevation = spec.ElevationBin(elevation_deg);
   const bool top1 = !instances.empty() && instances[0] == truth;
   const bool top5 =
       std::find(instances.begin(), instances.begin() + std::min<size_t>(5, instances.size()),
@@ -213,6 +213,14 @@ nlohmann::json RetrievalJson(const CacheReader& cache, const std::vector<std::st
           {"azimuth", azimuth},
           {"elevation", spec_elevation == labels.elevation_bin},
           {"first", instances.empty() ? "" : instances[0]}};
+}
+
+// A grid hit's view: its bins' centres.
+nlohmann::json RetrievalJson(const GridSpec& grid, const std::vector<std::string>& instances,
+                             int azimuth_bin, int elevation_bin, const std::string& truth,
+                             const PoseLabels& labels) {
+  return RetrievalJson(instances, grid.AzimuthCenter(azimuth_bin),
+                       grid.ElevationCenter(elevation_bin), truth, labels);
 }
 
 // `symmetries`: the annotated model's (SilhouetteSymmetries); the error up to
@@ -264,7 +272,9 @@ int Main(int argc, char** argv) {
                                      "fit-distance",
                                      "cut",
                                      "candidates",
-                                     "shortlist"},
+                                     "shortlist",
+                                     "backend",
+                                     "auto-exact-limit"},
                                     {"no-exact", "pose-only", "retrieval-only",
                                      "retrieved-pose-only", "timing-only", "diagnose"});
   for (const char* required : {"root", "annotations", "cache", "out"}) {
@@ -288,6 +298,9 @@ int Main(int argc, char** argv) {
   const auto cache = OrExit(CacheReader::Open(args.Get("cache")));
   MaskIndexOptions index_options;
   index_options.shortlist = OrExit(args.GetInt("shortlist", index_options.shortlist, 1, 100000));
+  index_options.search.backend = args.Get("backend", index_options.search.backend);
+  index_options.search.auto_exact_limit =
+      OrExit(args.GetInt("auto-exact-limit", index_options.search.auto_exact_limit, 0, 1 << 30));
   const auto index = OrExit(MaskIndex::LoadForCache(
       args.Get("index", DefaultIndexPath(cache->path())), *cache, index_options));
   const GridSpec& grid = cache->options().grid;
@@ -414,7 +427,7 @@ int Main(int argc, char** argv) {
     };
     absl::StatusOr<RetrievalResult> indexed = index->Retrieve(request);
     if (!pose_only && indexed.ok() && !indexed->hits.empty()) {
-      json["index"] = RetrievalJson(*cache, instances_of(*indexed), indexed->hits[0].azimuth_bin,
+      json["index"] = RetrievalJson(grid, instances_of(*indexed), indexed->hits[0].azimuth_bin,
                                     indexed->hits[0].elevation_bin, truth, labels);
     }
     if (!pose_only) {
@@ -426,7 +439,7 @@ int Main(int argc, char** argv) {
           scored.push_back({(*shortlist)[i], -static_cast<float>(i)});
         }
         const RetrievalResult ranked = RankScoredEntries(gallery, std::move(scored), 5);
-        json["descriptor"] = RetrievalJson(*cache, instances_of(ranked), ranked.hits[0].azimuth_bin,
+        json["descriptor"] = RetrievalJson(grid, instances_of(ranked), ranked.hits[0].azimuth_bin,
                                            ranked.hits[0].elevation_bin, truth, labels);
       }
     }
@@ -434,18 +447,17 @@ int Main(int argc, char** argv) {
       absl::StatusOr<RetrievalResult> exact =
           RetrieveExact(gallery, request, MaskIndexOptions().matching, 1);
       if (exact.ok() && !exact->hits.empty()) {
-        json["exact"] = RetrievalJson(*cache, instances_of(*exact), exact->hits[0].azimuth_bin,
+        json["exact"] = RetrievalJson(grid, instances_of(*exact), exact->hits[0].azimuth_bin,
                                       exact->hits[0].elevation_bin, truth, labels);
       }
     }
-    const auto ranked = pose_only || retrieved_pose_only
-                            ? std::vector<std::pair<int64_t, int>>()
-                            : iou_baseline.Rank(*query, sample.category, 5);
+    const auto ranked = pose_only ? std::vector<std::pair<int64_t, int>>()
+                                  : iou_baseline.Rank(*query, sample.category, 5);
     std::vector<std::string> iou_instances;
     iou_instances.reserve(ranked.size());
     for (const auto& [m, v] : ranked) iou_instances.push_back(Pix3dInstanceOf(cache->model(m).id));
     if (!ranked.empty()) {
-      json["iou"] = RetrievalJson(*cache, iou_instances, ranked[0].second / grid.elevation_bins,
+      json["iou"] = RetrievalJson(grid, iou_instances, ranked[0].second / grid.elevation_bins,
                                   ranked[0].second % grid.elevation_bins, truth, labels);
     }
 
@@ -461,15 +473,41 @@ int Main(int argc, char** argv) {
       pose_query.category = sample.category;
       if (given) pose_query.cad_id = sample.model;
       pose_query.refine = true;
+      const Clock::time_point pose_start = Clock::now();
       absl::StatusOr<std::vector<MaskPoseAnswer>> answer =
           estimator->Estimate({pose_query}, *cache, retrieved);
       if (answer.ok()) {
         nlohmann::json pose = PoseJson(answer->front(), sample.angles, symmetries);
+        // On this sample's one thread: the refinement's cost, without retrieval.
+        pose["ms"] = Seconds(pose_start) * 1e3;
         pose["refined_angles"] = {
             {"azimuth_deg", answer->front().refined_pose.angles.azimuth_deg},
             {"elevation_deg", answer->front().refined_pose.angles.elevation_deg},
             {"inplane_deg", answer->front().refined_pose.angles.inplane_deg}};
         json[given ? "pose_given" : "pose_retrieved"] = pose;
+        if (!given && indexed.ok()) {
+          // Retrieval reranked by the refined fit: the refined candidates,
+          // best-fitting first, then the index's other instances in its
+          // order; the top hit's view is the refined pose.
+          std::vector<std::string> reranked;
+          for (const MaskPoseAnswer::Candidate& candidate : answer->front().ranked) {
+            reranked.push_back(candidate.instance);
+          }
+          if (reranked.empty()) reranked.push_back(answer->front().instance);
+          for (const std::string& instance : instances_of(*indexed)) {
+            if (std::find(reranked.begin(), reranked.end(), instance) == reranked.end()) {
+              reranked.push_back(instance);
+            }
+          }
+          nlohmann::json candidates = nlohmann::json::array();
+          for (const MaskPoseAnswer::Candidate& candidate : answer->front().ranked) {
+            candidates.push_back({{"instance", candidate.instance}, {"iou", candidate.iou}});
+          }
+          json["pose_retrieved"]["ranked"] = candidates;
+          const ViewAngles& refined = answer->front().refined_pose.angles;
+          json["refined_rerank"] =
+              RetrievalJson(reranked, refined.azimuth_deg, refined.elevation_deg, truth, labels);
+        }
       } else {
         json[given ? "pose_given_error" : "pose_retrieved_error"] =
             std::string(answer.status().message());

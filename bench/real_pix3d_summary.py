@@ -95,8 +95,11 @@ def main():
               len(geometry), statistics.mean(geometry), statistics.median(geometry),
               sum(g < 0.9 for g in geometry)))
 
-    methods = [m for m in ("index", "descriptor", "exact", "iou") if any(m in s for s in samples)]
+    methods = [m for m in ("index", "descriptor", "exact", "iou", "refined_rerank")
+               if any(m in s for s in samples)]
     names = {"index": "index (shortlist + template rerank)",
+             "refined_rerank": "index, its best candidates reranked by refined fit "
+                               "(`dmask pose --refine`)",
              "descriptor": "the shortlist's descriptor order alone",
              "exact": "exact template matching", "iou": "IoU nearest neighbour (baseline)"}
     print("Retrieval, category given (mean over categories / all samples, %):\n")
@@ -148,33 +151,51 @@ def main():
                    for s in g if "pose_retrieved" in s and "instance" in s])))
               for name in ("report", "tuning", "all")))
 
+    costs = sorted(s["pose_retrieved"]["ms"] for s in samples
+                   if "ms" in s.get("pose_retrieved", {}))
+    if costs:
+        print("Pose from the mask with the retrieved model (the refined rerank), per query on one "
+              "thread, retrieval excluded: %.0f ms p50, %.0f ms p90 (%d queries).\n" % (
+                  statistics.median(costs), costs[int(0.9 * (len(costs) - 1))], len(costs)))
+    report = split(samples, "report")
+    for m in [m for m in methods if m in ("index", "iou", "refined_rerank")]:
+        print("Report split, %s: instance top-1 %.1f for the %d masks whose box touches the image "
+              "border, %.1f for the %d others.\n" % (
+                  names[m], rate([s[m]["top1"] for s in report if s["at_border"] and m in s]),
+                  sum(s["at_border"] and m in s for s in report),
+                  rate([s[m]["top1"] for s in report if not s["at_border"] and m in s]),
+                  sum(not s["at_border"] and m in s for s in report)))
+
     print("Per category, report split (odd file numbers):\n")
     header = "| category | samples | index top-1 | IoU top-1 | azimuth bin (index) | " \
-             "Acc@π/6 / median, annotated | Acc@π/6 / median, retrieved | " \
-             "Pose from Shape (photograph) |"
+             "reranked top-1 / azimuth bin | Acc@π/6 / median, annotated | " \
+             "Acc@π/6 / median, retrieved | Pose from Shape (photograph) |"
     print(header)
-    print("|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|")
     for category, group in by_category(split(samples, "report")).items():
         published = PUBLISHED.get(category)
-        print("| %s | %d | %.1f | %.1f | %.1f | %.1f / %.1f° | %.1f / %.1f° | %s |" % (
+        print("| %s | %d | %.1f | %.1f | %.1f | %.1f / %.1f | %.1f / %.1f° | %.1f / %.1f° | %s |" % (
             category, len(group), retrieval_metric("index", "top1")(group),
             retrieval_metric("iou", "top1")(group), retrieval_metric("index", "azimuth")(group),
+            retrieval_metric("refined_rerank", "top1")(group),
+            retrieval_metric("refined_rerank", "azimuth")(group),
             pose_acc("pose_given")(group), pose_median("pose_given")(group),
             pose_acc("pose_retrieved")(group), pose_median("pose_retrieved")(group),
             "%.1f / %.1f°" % published if published else "—"))
 
     print()
     report = split(samples, "report")
-    print("Report split, annotated model: Acc@π/6 %.1f for the %d masks whose box touches the "
-          "image border, %.1f for the %d others." % (
-              rate([s["pose_given"]["refined_error"] < 30
-                    for s in report if s["at_border"] and "pose_given" in s]),
-              sum(s["at_border"] for s in report),
-              rate([s["pose_given"]["refined_error"] < 30
-                    for s in report if not s["at_border"] and "pose_given" in s]),
-              sum(not s["at_border"] for s in report)))
+    if any("pose_given" in s for s in report):
+        print("Report split, annotated model: Acc@π/6 %.1f for the %d masks whose box touches the "
+              "image border, %.1f for the %d others." % (
+                  rate([s["pose_given"]["refined_error"] < 30
+                        for s in report if s["at_border"] and "pose_given" in s]),
+                  sum(s["at_border"] for s in report),
+                  rate([s["pose_given"]["refined_error"] < 30
+                        for s in report if not s["at_border"] and "pose_given" in s]),
+                  sum(not s["at_border"] for s in report)))
     truth = sorted(s["truth"]["distance"] for s in samples if "distance" in s["truth"])
-    if truth:
+    if truth and any("pose_given" in s for s in samples):
         pick = lambda v, q: v[min(len(v) - 1, int(q * len(v)))]
         ratios = sorted(abs(math.log(s["pose_given"]["distance"] / s["truth"]["distance"]))
                         for s in samples if "distance" in s["truth"] and "pose_given" in s)

@@ -31,6 +31,7 @@
 #include "dataset/stats.h"
 #include "index/exact_retrieval.h"
 #include "index/mask_index.h"
+#include "index/neighbour_search.h"
 #include "index/query_mask.h"
 #include "index/retrieval_sheet.h"
 #include "midlevel/compute_features.h"
@@ -991,6 +992,14 @@ nlohmann::json MaskPoseJson(const MaskPoseAnswer& answer) {
                        {"iou", answer.refined_pose.iou},
                        {"renders", answer.refined_pose.renders}};
   }
+  if (!answer.ranked.empty()) {
+    nlohmann::json ranked = nlohmann::json::array();
+    for (const MaskPoseAnswer::Candidate& candidate : answer.ranked) {
+      ranked.push_back(
+          {{"cad_id", candidate.cad_id}, {"instance", candidate.instance}, {"iou", candidate.iou}});
+    }
+    json["ranked"] = ranked;
+  }
   return json;
 }
 
@@ -1299,11 +1308,13 @@ const std::map<std::string, Command>& Commands() {
         "  --category C         only models of this category\n"
         "  --top K              hits to return (default 5); 'models' holds each model's best view\n"
         "  --shortlist N        candidates reranked (default 16)\n"
-        "  --backend B          shortlist search: auto (default: exact up to 100 000 masks,\n"
-        "                       flann-kdtree above), flann-linear, flann-kdtree, faiss-hnsw,\n"
-        "                       faiss-flat\n"
-        "  --sheet PNG          a picture of the query beside its top hits (with --mask)\n"
-        "  --jobs N             threads (default: all cores)\n",
+        "  --backend B          shortlist search: auto (default: exact up to " +
+            std::to_string(NeighbourSearchOptions().auto_exact_limit) +
+            " masks per\n"
+            "                       category, flann-kdtree above), flann-linear, flann-kdtree,\n"
+            "                       faiss-hnsw, faiss-flat\n"
+            "  --sheet PNG          a picture of the query beside its top hits (with --mask)\n"
+            "  --jobs N             threads (default: all cores)\n",
         {"cache", "mask", "queries", "category", "top", "sheet", "jobs", "index", "shortlist",
          "backend"},
         {"exact", "json"},

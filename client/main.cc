@@ -286,6 +286,14 @@ absl::Status Run(const Args& args) {
         {"cad_retrieved", reply.cad_retrieved()},
         {"retrieval_score", reply.retrieval_score()}};
     if (reply.has_refined()) answer["refined"] = refined;
+    if (reply.ranked_size() > 0) {
+      nlohmann::json ranked = nlohmann::json::array();
+      for (const v1::RankedModel& model : reply.ranked()) {
+        ranked.push_back(
+            {{"cad_id", model.cad_id()}, {"instance", model.instance()}, {"iou", model.iou()}});
+      }
+      answer["ranked"] = ranked;
+    }
     Print(args, answer,
           absl::StrCat(
               absl::StrFormat("azimuth %.0f° (bin %d), elevation %.0f° (bin %d); CAD %s (%s, %s)\n",

@@ -10,8 +10,11 @@
 //    `hnsw_ef_search`), built over threads, so it may vary between builds;
 //  - "faiss-flat": FAISS brute force (exact, deterministic);
 //  - "auto" (default): flann-linear up to `auto_exact_limit` rows, where an
-//    exact search is fast, flann-kdtree above, the fastest to build and to
-//    search of the approximate ones at 1 M masks (bench/RESULTS.md).
+//    exact search is fast (about 2 ms p99 at 135 000 rows on one core) and
+//    answers the same every time, flann-kdtree above, the fastest to build
+//    and to search of the approximate ones at 1 M masks (bench/RESULTS.md).
+//    200 000 holds a real library on a fine grid: Pix3D's 561 chairs on
+//    24 × 10 views are 134 640 masks.
 // Built from a copy of the data. Search() is thread safe.
 
 #include <cstdint>
@@ -25,7 +28,7 @@ namespace dmask {
 
 struct NeighbourSearchOptions {
   std::string backend = "auto";
-  int64_t auto_exact_limit = 100000;
+  int64_t auto_exact_limit = 200000;
   int trees = 4;             // flann: randomized k-d trees
   int checks = 256;          // flann: leaves visited per query
   int hnsw_links = 32;       // faiss-hnsw: graph degree (M)

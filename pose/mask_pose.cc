@@ -183,7 +183,19 @@ absl::StatusOr<std::vector<MaskPoseAnswer>> MaskPoseEstimator::Estimate(
     }
   }
   for (size_t i = 0; i < queries.size(); ++i) {
-    if (!answers[i].refined) answers[i] = std::move(candidates[i].front());
+    if (!answers[i].refined) {
+      answers[i] = std::move(candidates[i].front());
+      continue;
+    }
+    if (!answers[i].cad_retrieved || candidates[i].size() < 2) continue;
+    for (const MaskPoseAnswer& candidate : candidates[i]) {
+      if (candidate.refined) {
+        answers[i].ranked.push_back(
+            {candidate.cad_id, candidate.instance, candidate.refined_pose.iou});
+      }
+    }
+    std::stable_sort(answers[i].ranked.begin(), answers[i].ranked.end(),
+                     [](const auto& a, const auto& b) { return a.iou > b.iou; });
   }
   return answers;
 }

@@ -43,6 +43,15 @@ struct MaskPoseAnswer {
   int dmask_view = 0;                         // GridSpec::ViewIndex of the bins
   bool refined = false;                       // when the query asked for refinement:
   RefinedPose refined_pose;                   // the continuous angles and their IoU
+  // With a retrieved CAD model refined over several candidate models
+  // (MaskPoseOptions::candidates): each refined candidate, the best-fitting
+  // first (the answer's model; ties keep retrieval's order). This is
+  // retrieval reranked by the refined fit. Empty otherwise.
+  struct Candidate {
+    std::string cad_id, instance;
+    double iou = 0;  // of its refined silhouette with the mask
+  };
+  std::vector<Candidate> ranked;
 };
 
 struct MaskPoseOptions {

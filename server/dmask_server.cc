@@ -608,6 +608,12 @@ class DMaskServer::Service final : public v1::DMaskService::CallbackService {
         reply->set_category(answer.category);
         reply->set_cad_retrieved(answer.cad_retrieved);
         reply->set_retrieval_score(answer.score);
+        for (const MaskPoseAnswer::Candidate& candidate : answer.ranked) {
+          v1::RankedModel* out = reply->add_ranked();
+          out->set_cad_id(candidate.cad_id);
+          out->set_instance(candidate.instance);
+          out->set_iou(static_cast<float>(candidate.iou));
+        }
         grpc::Status filled =
             fill_common(i, answer.cad_id, answer.azimuth_bin, answer.elevation_bin, answer.refined,
                         answer.refined_pose);

@@ -194,9 +194,17 @@ TEST_F(MaskPoseTest, RefiningSeveralRetrievedModelsKeepsTheOneThatFitsTheMask) {
     EXPECT_TRUE(answer.cad_retrieved);
     ASSERT_TRUE(answer.refined);
     EXPECT_EQ(answer.cad_id, candidates == 1 ? "chair/tall.obj" : "chair/armchair.obj");
-    if (candidates == 2) {
+    if (candidates == 1) {
+      EXPECT_TRUE(answer.ranked.empty());
+    } else {
       EXPECT_GT(answer.refined_pose.iou, 0.9);
       EXPECT_LT(RotationErrorDegrees(answer.refined_pose.angles, {52.5, 27.0, 4.0}), 5.0);
+      // The rerank: the answer's model first with its IoU, then retrieval's first.
+      ASSERT_EQ(answer.ranked.size(), 2u);
+      EXPECT_EQ(answer.ranked[0].cad_id, "chair/armchair.obj");
+      EXPECT_EQ(answer.ranked[0].iou, answer.refined_pose.iou);
+      EXPECT_EQ(answer.ranked[1].cad_id, "chair/tall.obj");
+      EXPECT_LT(answer.ranked[1].iou, answer.ranked[0].iou);
     }
   }
 }

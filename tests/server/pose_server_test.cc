@@ -214,6 +214,7 @@ TEST_F(PoseServerTest, WithoutAnImageTheMaskAloneGivesThePoseWithOrWithoutAPoseM
   EXPECT_EQ(estimate->dmask().bin().azimuth(), estimate->bin().azimuth());
   ASSERT_TRUE(estimate->has_refined());
   EXPECT_GT(estimate->refined().iou(), 0.3);  // the thin box's best view of the bar: 0.415
+  EXPECT_EQ(estimate->ranked_size(), 0);      // the cache's only chair: no runners-up to rerank
 
   // In a batch beside a query with an image, each goes to its own estimator.
   auto server = Start(true);
