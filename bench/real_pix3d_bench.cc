@@ -60,6 +60,7 @@
 #include "pose/refine.h"
 #include "renderer/camera.h"
 #include "renderer/library.h"
+#include "renderer/mask.h"
 #include "util/file.h"
 #include "util/parallel.h"
 #include "util/progress.h"
@@ -68,22 +69,12 @@
 namespace dmask {
 namespace {
 
-// The IoU of two packed masks of `words` 64-bit words; 1 when both are empty.
-double PackedIou(const uint64_t* a, const uint64_t* b, size_t words) {
-  int64_t both = 0, either = 0;
-  for (size_t w = 0; w < words; ++w) {
-    both += __builtin_popcountll(a[w] & b[w]);
-    either += __builtin_popcountll(a[w] | b[w]);
-  }
-  return either > 0 ? static_cast<double>(both) / static_cast<double>(either) : 1.0;
-}
-
 // The IoU baseline: every D-mask of the category against the query, both as
 // the cache's S×S masks.
 class IouBaseline {
  public:
   explicit IouBaseline(const CacheReader& cache) : cache_(cache) {
-    words_ = static_cast<size_t>(cache.options().mask_bytes()) / 8;
+    const size_t bytes = static_cast<size_t>(cache.options().mask_bytes());
     const GridSpec& grid = cache.options().grid;
     for (int64_t m = 0; m < cache.model_count(); ++m) {
       for (int v = 0; v < grid.views(); ++v) {
@@ -91,8 +82,7 @@ class IouBaseline {
         Entry entry;
         entry.model = m;
         entry.view = v;
-        entry.bits.resize(words_);
-        std::memcpy(entry.bits.data(), packed, words_ * 8);
+        entry.bits.assign(packed, packed + bytes);
         by_category_[cache.model(m).category].push_back(std::move(entry));
       }
     }
@@ -101,13 +91,11 @@ class IouBaseline {
   // Best first, each instance once, at most `top`.
   std::vector<std::pair<int64_t, int>> Rank(const std::vector<uint8_t>& query,
                                             const std::string& category, size_t top) const {
-    std::vector<uint64_t> q(words_);
-    std::memcpy(q.data(), query.data(), words_ * 8);
     const std::vector<Entry>& entries = by_category_.at(category);
     std::vector<std::pair<double, size_t>> scored(entries.size());
     for (size_t i = 0; i < entries.size(); ++i) {
       // The query is never empty, so the union is not either.
-      scored[i] = {PackedIou(q.data(), entries[i].bits.data(), words_), i};
+      scored[i] = {PackedMaskIou(query.data(), entries[i].bits.data(), query.size()), i};
     }
     std::sort(scored.begin(), scored.end(), [](const auto& a, const auto& b) {
       return a.first != b.first ? a.first > b.first : a.second < b.second;
@@ -127,10 +115,9 @@ class IouBaseline {
   struct Entry {
     int64_t model = 0;
     int view = 0;
-    std::vector<uint64_t> bits;
+    std::vector<uint8_t> bits;
   };
   const CacheReader& cache_;
-  size_t words_ = 0;
   std::map<std::string, std::vector<Entry>> by_category_;
 };
 
@@ -144,21 +131,21 @@ constexpr double kSymmetricIou = 0.95;
 
 std::vector<double> SilhouetteSymmetries(const CacheReader& cache, int64_t model) {
   const GridSpec& grid = cache.options().grid;
-  const size_t words = static_cast<size_t>(cache.options().mask_bytes()) / 8;
-  std::vector<std::vector<uint64_t>> masks(static_cast<size_t>(grid.views()),
-                                           std::vector<uint64_t>(words));
+  const size_t bytes = static_cast<size_t>(cache.options().mask_bytes());
+  std::vector<std::vector<uint8_t>> masks(static_cast<size_t>(grid.views()));
   for (int view = 0; view < grid.views(); ++view) {
-    std::memcpy(masks[static_cast<size_t>(view)].data(), *cache.Mask(model, view), words * 8);
+    const uint8_t* packed = *cache.Mask(model, view);
+    masks[static_cast<size_t>(view)].assign(packed, packed + bytes);
   }
   std::vector<double> turns;
   for (int k = 1; k < grid.azimuth_bins; ++k) {
     double sum = 0;
     for (int a = 0; a < grid.azimuth_bins; ++a) {
       for (int e = 0; e < grid.elevation_bins; ++e) {
-        sum += PackedIou(
+        sum += PackedMaskIou(
             masks[static_cast<size_t>(grid.ViewIndex(a, e))].data(),
             masks[static_cast<size_t>(grid.ViewIndex((a + k) % grid.azimuth_bins, e))].data(),
-            words);
+            bytes);
       }
     }
     if (sum / grid.views() >= kSymmetricIou) turns.push_back(k * 360.0 / grid.azimuth_bins);

@@ -135,12 +135,8 @@ double PoseRefiner::Overlap(const ModelMesh& model, const uint8_t* query, const 
                            rendered_.data());
     for (size_t i = 0; i < rendered_.size(); ++i) rendered_[i] &= inside_box_[i];
   }
-  int64_t both = 0, either = 0;
-  for (size_t i = 0; i < rendered_.size(); ++i) {
-    both += __builtin_popcount(rendered_[i] & query[i]);
-    either += __builtin_popcount(rendered_[i] | query[i]);
-  }
-  return either == 0 ? 0.0 : static_cast<double>(both) / static_cast<double>(either);
+  // The query is never empty, so neither is the union.
+  return PackedMaskIou(rendered_.data(), query, rendered_.size());
 }
 
 RefinedPose PoseRefiner::Refine(const ModelMesh& model, const uint8_t* query, double azimuth_deg,

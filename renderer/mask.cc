@@ -4,6 +4,25 @@
 
 namespace dmask {
 
+double PackedMaskIou(const uint8_t* a, const uint8_t* b, size_t bytes) {
+  int64_t both = 0, either = 0;
+  size_t i = 0;
+  // Whole 64-bit words, then the bytes left: a popcount per word, not per
+  // byte (without hardware popcount each one is a library call).
+  for (; i + 8 <= bytes; i += 8) {
+    uint64_t x = 0, y = 0;
+    std::memcpy(&x, a + i, 8);
+    std::memcpy(&y, b + i, 8);
+    both += __builtin_popcountll(x & y);
+    either += __builtin_popcountll(x | y);
+  }
+  for (; i < bytes; ++i) {
+    both += __builtin_popcount(a[i] & b[i]);
+    either += __builtin_popcount(a[i] | b[i]);
+  }
+  return either > 0 ? static_cast<double>(both) / static_cast<double>(either) : 1.0;
+}
+
 cv::Mat1b UnpackMask(const uint8_t* packed, int size) {
   cv::Mat1b image(size, size);
   // The image is continuous and bits run row-major, so unpack byte by byte.

@@ -19,6 +19,10 @@ inline bool MaskBit(const uint8_t* packed, int size, int row, int column) {
   return (packed[bit >> 3] >> (7 - (bit & 7))) & 1;
 }
 
+// |A ∩ B| / |A ∪ B| of two packed masks of `bytes` bytes each; 1 when both
+// are empty (they are the same mask).
+double PackedMaskIou(const uint8_t* a, const uint8_t* b, size_t bytes);
+
 // 0/255 image of a packed mask.
 cv::Mat1b UnpackMask(const uint8_t* packed, int size);
 // Packs a square image (nonzero = set) into `packed` (PackedMaskBytes bytes).

@@ -1,7 +1,7 @@
 dmask_add_test(query_mask_test SRCS query_mask_test.cc
   DEPS dmask_index dmask_renderer dmask_test_support opencv_imgcodecs opencv_imgproc)
 dmask_add_test(template_matcher_test SRCS template_matcher_test.cc
-  DEPS dmask_index dmask_renderer opencv_imgproc)
+  DEPS dmask_index dmask_renderer dmask_test_support opencv_imgproc)
 dmask_add_test(descriptor_test SRCS descriptor_test.cc DEPS dmask_index)
 dmask_add_test(exact_retrieval_test SRCS exact_retrieval_test.cc
   DEPS dmask_index dmask_cache dmask_test_support opencv_imgproc)

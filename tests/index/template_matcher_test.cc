@@ -6,15 +6,12 @@
 #include <random>
 
 #include "renderer/mask.h"
+#include "tests/support/test_support.h"
 
 namespace dmask {
 namespace {
 
-std::vector<uint8_t> Pack(const cv::Mat1b& image) {
-  std::vector<uint8_t> packed(PackedMaskBytes(image.rows));
-  PackMask(image, packed.data());
-  return packed;
-}
+using testing::Pack;
 
 // The documented reduction, done independently with OpenCV: area
 // resampling, a pixel set when at least half of it is covered.

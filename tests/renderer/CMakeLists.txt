@@ -7,3 +7,4 @@ dmask_add_test(catalog_test SRCS catalog_test.cc
 dmask_add_test(camera_test SRCS camera_test.cc DEPS dmask_renderer nlohmann_json::nlohmann_json)
 dmask_add_test(scene_renderer_test SRCS scene_renderer_test.cc
   DEPS dmask_renderer dmask_test_support)
+dmask_add_test(mask_test SRCS mask_test.cc DEPS dmask_renderer dmask_test_support)

@@ -11,6 +11,7 @@
 #include <stdexcept>
 
 #include "gtest/gtest.h"
+#include "renderer/mask.h"
 
 namespace dmask::testing {
 
@@ -86,6 +87,12 @@ TriangleMesh MakeSymmetricChair() {
   Append(MakeBox({0.03f, 0.08f, 0.20f}, {-0.22f, 0.56f, 0.0f}), &chair);  // armrests
   Append(MakeBox({0.03f, 0.08f, 0.20f}, {0.22f, 0.56f, 0.0f}), &chair);
   return chair;
+}
+
+std::vector<uint8_t> Pack(const cv::Mat1b& image) {
+  std::vector<uint8_t> packed(PackedMaskBytes(image.rows));
+  PackMask(image, packed.data());
+  return packed;
 }
 
 void WriteObj(const TriangleMesh& mesh, const std::string& path) {

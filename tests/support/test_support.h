@@ -5,7 +5,9 @@
 
 #include <Eigen/Core>
 #include <cstdint>
+#include <opencv2/core.hpp>
 #include <string>
+#include <vector>
 
 #include "renderer/mesh.h"
 
@@ -20,6 +22,9 @@ TriangleMesh MakeIcosphere(int levels);
 TriangleMesh MakeSymmetricChair();
 // Appends `other` to `mesh`.
 void Append(const TriangleMesh& other, TriangleMesh* mesh);
+
+// A square image (nonzero = set) packed as renderer/mask.h has it.
+std::vector<uint8_t> Pack(const cv::Mat1b& image);
 
 void WriteObj(const TriangleMesh& mesh, const std::string& path);
 void WriteFile(const std::string& path, const std::string& contents);
