@@ -477,20 +477,18 @@ int Main(int argc, char** argv) {
           // best-fitting first, then the index's other instances in its
           // order; the top hit's view is the refined pose.
           std::vector<std::string> reranked;
+          nlohmann::json candidates = nlohmann::json::array();
           for (const MaskPoseAnswer::Candidate& candidate : answer->front().ranked) {
             reranked.push_back(candidate.instance);
+            candidates.push_back({{"instance", candidate.instance}, {"iou", candidate.iou}});
           }
+          json["pose_retrieved"]["ranked"] = candidates;
           if (reranked.empty()) reranked.push_back(answer->front().instance);
           for (const std::string& instance : instances_of(*indexed)) {
             if (std::find(reranked.begin(), reranked.end(), instance) == reranked.end()) {
               reranked.push_back(instance);
             }
           }
-          nlohmann::json candidates = nlohmann::json::array();
-          for (const MaskPoseAnswer::Candidate& candidate : answer->front().ranked) {
-            candidates.push_back({{"instance", candidate.instance}, {"iou", candidate.iou}});
-          }
-          json["pose_retrieved"]["ranked"] = candidates;
           const ViewAngles& refined = answer->front().refined_pose.angles;
           json["refined_rerank"] =
               RetrievalJson(reranked, refined.azimuth_deg, refined.elevation_deg, truth, labels);

@@ -184,7 +184,6 @@ def main():
             "%.1f / %.1f°" % published if published else "—"))
 
     print()
-    report = split(samples, "report")
     if any("pose_given" in s for s in report):
         print("Report split, annotated model: Acc@π/6 %.1f for the %d masks whose box touches the "
               "image border, %.1f for the %d others." % (

@@ -170,32 +170,28 @@ absl::StatusOr<std::vector<MaskPoseAnswer>> MaskPoseEstimator::Estimate(
       const std::vector<std::optional<RefinedPose>> refined,
       RefineEach(tasks, cache, &meshes_, options_.refine, options_.start_margin, options_.threads));
   std::vector<size_t> next(queries.size(), 0);  // each query's next candidate
-  std::vector<MaskPoseAnswer> answers(queries.size());
   for (size_t t = 0; t < tasks.size(); ++t) {
-    const size_t i = tasks[t].query;
-    MaskPoseAnswer& candidate = candidates[i][next[i]++];
+    MaskPoseAnswer& candidate = candidates[tasks[t].query][next[tasks[t].query]++];
     if (!refined[t]) continue;
     candidate.refined_pose = *refined[t];
     candidate.refined = true;
-    // The first best IoU wins: ties keep retrieval's order.
-    if (!answers[i].refined || candidate.refined_pose.iou > answers[i].refined_pose.iou) {
-      answers[i] = candidate;
-    }
   }
-  for (size_t i = 0; i < queries.size(); ++i) {
-    if (!answers[i].refined) {
-      answers[i] = std::move(candidates[i].front());
-      continue;
-    }
-    if (!answers[i].cad_retrieved || candidates[i].size() < 2) continue;
-    for (const MaskPoseAnswer& candidate : candidates[i]) {
+  std::vector<MaskPoseAnswer> answers;
+  answers.reserve(queries.size());
+  for (std::vector<MaskPoseAnswer>& mine : candidates) {
+    // The best refined fit first (ties keep retrieval's order), unrefined
+    // ones last: the answer, and with several retrieved models the rerank.
+    std::stable_sort(mine.begin(), mine.end(), [](const auto& a, const auto& b) {
+      return a.refined && (!b.refined || a.refined_pose.iou > b.refined_pose.iou);
+    });
+    answers.push_back(mine.front());
+    MaskPoseAnswer& answer = answers.back();
+    if (!answer.refined || !answer.cad_retrieved || mine.size() < 2) continue;
+    for (const MaskPoseAnswer& candidate : mine) {
       if (candidate.refined) {
-        answers[i].ranked.push_back(
-            {candidate.cad_id, candidate.instance, candidate.refined_pose.iou});
+        answer.ranked.push_back({candidate.cad_id, candidate.instance, candidate.refined_pose.iou});
       }
     }
-    std::stable_sort(answers[i].ranked.begin(), answers[i].ranked.end(),
-                     [](const auto& a, const auto& b) { return a.iou > b.iou; });
   }
   return answers;
 }
