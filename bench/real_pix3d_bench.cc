@@ -26,7 +26,8 @@
 // (every Nth sample of it); --pose-only, --retrieval-only, --timing-only;
 // the mask-alone pose's options --starts, --start-separation, --start-margin, --azimuth-window,
 // --elevation-window, --distance, --fit-distance 0|1, --cut 0|1,
-// --candidates N, the index's --shortlist N, --backend B and --auto-exact-limit N
+// --candidates N, --view-prior TSV (a camera table of other samples) and
+// --prior-weight W, the index's --shortlist N, --backend B and --auto-exact-limit N
 // (index/neighbour_search.h; --retrieved-pose-only: retrieval, without the
 // exact search, and the pose with the retrieved model only); and
 // --diagnose, which also refines from the annotated view (truth_start: is a
@@ -58,6 +59,8 @@
 #include "index/query_mask.h"
 #include "pose/mask_pose.h"
 #include "pose/refine.h"
+#include "pose/symmetry.h"
+#include "pose/view_prior.h"
 #include "renderer/camera.h"
 #include "renderer/library.h"
 #include "renderer/mask.h"
@@ -121,38 +124,6 @@ class IouBaseline {
   std::map<std::string, std::vector<Entry>> by_category_;
 };
 
-// The turns about the up axis (degrees, multiples of the cache's azimuth
-// step) under which a model's silhouettes stay the same: the mean IoU of its
-// D-mask at each view with the D-mask an azimuth step k away, over all
-// views, is at least kSymmetricIou. A pose that differs from the truth by
-// such a turn is one no mask can tell apart (a rectangular table's two
-// ends; every turn of a round one).
-constexpr double kSymmetricIou = 0.95;
-
-std::vector<double> SilhouetteSymmetries(const CacheReader& cache, int64_t model) {
-  const GridSpec& grid = cache.options().grid;
-  const size_t bytes = static_cast<size_t>(cache.options().mask_bytes());
-  std::vector<std::vector<uint8_t>> masks(static_cast<size_t>(grid.views()));
-  for (int view = 0; view < grid.views(); ++view) {
-    const uint8_t* packed = *cache.Mask(model, view);
-    masks[static_cast<size_t>(view)].assign(packed, packed + bytes);
-  }
-  std::vector<double> turns;
-  for (int k = 1; k < grid.azimuth_bins; ++k) {
-    double sum = 0;
-    for (int a = 0; a < grid.azimuth_bins; ++a) {
-      for (int e = 0; e < grid.elevation_bins; ++e) {
-        sum += PackedMaskIou(
-            masks[static_cast<size_t>(grid.ViewIndex(a, e))].data(),
-            masks[static_cast<size_t>(grid.ViewIndex((a + k) % grid.azimuth_bins, e))].data(),
-            bytes);
-      }
-    }
-    if (sum / grid.views() >= kSymmetricIou) turns.push_back(k * 360.0 / grid.azimuth_bins);
-  }
-  return turns;
-}
-
 // The annotated model at the annotated camera against the real mask, both at
 // the image scaled so that its larger side is at most 640 pixels.
 absl::StatusOr<double> GeometryIou(const Pix3dSample& sample, const CachedModel& model,
@@ -212,6 +183,25 @@ nlohmann::json RetrievalJson(const GridSpec& grid, const std::vector<std::string
 
 // `symmetries`: the annotated model's (SilhouetteSymmetries); the error up to
 // them is the least over the truth turned by each.
+// Each start's refined pose and its symmetric turns: [{azimuth, elevation,
+// iou, turned: [{azimuth, elevation, iou}]}], so that the choice among them
+// can be studied without refining again.
+nlohmann::json StartsJson(const std::vector<RefinedStart>& starts) {
+  auto pose_json = [](const RefinedPose& pose) {
+    return nlohmann::json{{"azimuth_deg", pose.angles.azimuth_deg},
+                          {"elevation_deg", pose.angles.elevation_deg},
+                          {"iou", pose.iou}};
+  };
+  nlohmann::json json = nlohmann::json::array();
+  for (const RefinedStart& start : starts) {
+    nlohmann::json entry = pose_json(start.refined);
+    entry["turned"] = nlohmann::json::array();
+    for (const RefinedPose& turned : start.turned) entry["turned"].push_back(pose_json(turned));
+    json.push_back(entry);
+  }
+  return json;
+}
+
 nlohmann::json PoseJson(const MaskPoseAnswer& answer, const ViewAngles& truth,
                         const std::vector<double>& symmetries) {
   ViewAngles binned;
@@ -232,6 +222,8 @@ nlohmann::json PoseJson(const MaskPoseAnswer& answer, const ViewAngles& truth,
           {"refined_azimuth_error", azimuth_error},
           {"flip", azimuth_error >= 135},
           {"iou", answer.refined_pose.iou},
+          {"fit", answer.fit},
+          {"refined_starts", StartsJson(answer.refined_starts)},
           {"distance", answer.refined_pose.distance},
           {"starts", answer.starts},
           {"renders", answer.refined_pose.renders},
@@ -261,7 +253,9 @@ int Main(int argc, char** argv) {
                                      "candidates",
                                      "shortlist",
                                      "backend",
-                                     "auto-exact-limit"},
+                                     "auto-exact-limit",
+                                     "view-prior",
+                                     "prior-weight"},
                                     {"no-exact", "pose-only", "retrieval-only",
                                      "retrieved-pose-only", "timing-only", "diagnose"});
   for (const char* required : {"root", "annotations", "cache", "out"}) {
@@ -276,11 +270,7 @@ int Main(int argc, char** argv) {
   const int threads = OrExit(args.GetInt("threads", HardwareThreads(), 1, 256));
   const int64_t limit = OrExit(args.GetInt("limit", 1 << 30, 1, 1 << 30));
   const int timed = OrExit(args.GetInt("timed", 200, 0, 100000));
-  const std::string split = args.Get("split", "all");
-  if (split != "all" && split != "even" && split != "odd") {
-    std::cerr << "--split: all, even (the tuning part) or odd (the report part)\n";
-    return 2;
-  }
+  const Pix3dSplit split = OrExit(ParsePix3dSplit(args.Get("split", "all")));
   const int stride = OrExit(args.GetInt("stride", 1, 1, 1000));
   const auto cache = OrExit(CacheReader::Open(args.Get("cache")));
   MaskIndexOptions index_options;
@@ -310,9 +300,7 @@ int Main(int argc, char** argv) {
   std::vector<Pix3dSample> kept;
   int64_t seen = 0;
   for (Pix3dSample& sample : samples) {
-    const std::string file = sample.mask.substr(sample.mask.rfind('/') + 1);
-    const bool even = std::atoi(file.c_str()) % 2 == 0;
-    if (split != "all" && even != (split == "even")) continue;
+    if (!InSplit(sample, split)) continue;
     if (seen++ % stride == 0) kept.push_back(std::move(sample));
   }
   samples = std::move(kept);
@@ -328,7 +316,8 @@ int Main(int argc, char** argv) {
   std::map<std::string, std::vector<double>> symmetries_of;  // by annotated model
   for (const Pix3dSample& sample : samples) {
     if (!symmetries_of.count(sample.model)) {
-      symmetries_of[sample.model] = SilhouetteSymmetries(*cache, *cache->Find(sample.model));
+      symmetries_of[sample.model] =
+          OrExit(SilhouetteSymmetries(*cache, *cache->Find(sample.model)));
     }
   }
   MaskPoseOptions pose_options;
@@ -348,7 +337,13 @@ int Main(int argc, char** argv) {
   pose_options.cut_at_border = OrExit(args.GetInt("cut", pose_options.cut_at_border, 0, 1)) == 1;
   pose_options.candidates =
       OrExit(args.GetInt("candidates", pose_options.candidates, 1, 5));  // the bench retrieves 5
-  const auto estimator = OrExit(MaskPoseEstimator::Create(pose_options));
+  pose_options.prior_weight =
+      OrExit(args.GetDouble("prior-weight", pose_options.prior_weight, 0, 100));
+  // The view prior: a camera table (dmask dataset stats --split even
+  // --cameras-out TSV), of samples other than those judged.
+  const ViewPrior prior =
+      args.Has("view-prior") ? OrExit(ViewPrior::Read(args.Get("view-prior"))) : ViewPrior();
+  const auto estimator = OrExit(MaskPoseEstimator::Create(pose_options, prior));
   ModelMeshes meshes(64);
   const QueryMaskOptions mask_options;
 
@@ -369,8 +364,7 @@ int Main(int argc, char** argv) {
                             {{"azimuth_deg", sample.angles.azimuth_deg},
                              {"elevation_deg", sample.angles.elevation_deg},
                              {"inplane_deg", sample.angles.inplane_deg}}}};
-    const std::string file = sample.mask.substr(sample.mask.rfind('/') + 1);
-    json["even"] = std::atoi(file.c_str()) % 2 == 0;
+    json["even"] = InSplit(sample, Pix3dSplit::kEven);
     // The box touching the image border: the mask is truncated.
     json["at_border"] = sample.bbox[0] <= 1 || sample.bbox[1] <= 1 ||
                         sample.bbox[2] >= sample.width - 1 || sample.bbox[3] >= sample.height - 1;
@@ -480,7 +474,10 @@ int Main(int argc, char** argv) {
           nlohmann::json candidates = nlohmann::json::array();
           for (const MaskPoseAnswer::Candidate& candidate : answer->front().ranked) {
             reranked.push_back(candidate.instance);
-            candidates.push_back({{"instance", candidate.instance}, {"iou", candidate.iou}});
+            candidates.push_back({{"instance", candidate.instance},
+                                  {"iou", candidate.iou},
+                                  {"fit", candidate.fit},
+                                  {"starts", StartsJson(candidate.refined_starts)}});
           }
           json["pose_retrieved"]["ranked"] = candidates;
           if (reranked.empty()) reranked.push_back(answer->front().instance);

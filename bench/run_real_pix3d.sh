@@ -8,7 +8,8 @@
 # from a mask use (pix3d_24x10.dmask; AZIMUTH_BINS and ELEVATION_BINS change it, 9 and 5 reuse
 # the first), with their indexes; one JSON line per S1-test sample (samples.jsonl: the geometry
 # check, retrieval by the index, by the descriptor's order alone and by the IoU baseline, the
-# pose from the mask with the annotated and the retrieved model),
+# pose from the mask with the annotated and the retrieved model, with the view prior of the
+# even-numbered samples' cameras, cameras_even.tsv),
 # tables.md (bench/real_pix3d_summary.py), and for the photographs their answers through
 # EstimatePose (two-stage, shipped models/pose) and dmask pose (mask alone), with pictures in
 # docs/images/real_pix3d_*.png. EXACT=1 adds the exact template matching (slow: about 0.3 s a
@@ -36,10 +37,13 @@ if [[ $azimuth_bins != 9 || $elevation_bins != 5 ]]; then
     --elevation-bins "$elevation_bins" --json >"$out/precompute_${azimuth_bins}x${elevation_bins}.json"
   "$dmask" index build --cache "$cache" --json >"$out/index_${azimuth_bins}x${elevation_bins}.json"
 fi
+# The view prior of the mask-alone pose: the cameras of the tuning half only, so the report
+# half (odd image numbers) is judged by a prior that never saw it.
+"$dmask" dataset stats "$annotations" --split even --cameras-out "$out/cameras_even.tsv" >/dev/null
 exact=--no-exact
 [[ ${EXACT:-0} == 1 ]] && exact=
 /usr/bin/time -f "%e s, %M KiB" -o "$out/bench.time" build/bench/dmask_real_pix3d_bench \
-  --root "$root" --annotations "$annotations" --cache "$cache" \
+  --root "$root" --annotations "$annotations" --cache "$cache" --view-prior "$out/cameras_even.tsv" \
   --out "$out/samples.jsonl" --threads "$(nproc)" --timed 300 $exact >"$out/summary.json"
 python3 bench/real_pix3d_summary.py "$out/samples.jsonl" "$out/summary.json" | tee "$out/tables.md"
 
@@ -58,7 +62,8 @@ for _ in $(seq 1 600); do
 done
 [[ -n $address ]] || { echo "run_real_pix3d: the server did not start" >&2; exit 1; }
 build/bench/dmask_real_pix3d_bench --root "$photos" --annotations "$photos/pix3d.json" \
-  --cache "$cache" --out "$out/photos.jsonl" --threads 1 --timed 0 >/dev/null
+  --cache "$cache" --view-prior "$out/cameras_even.tsv" --out "$out/photos.jsonl" --threads 1 \
+  --timed 0 >/dev/null
 python3 - "$photos" <<'PY' >"$out/photos.list"
 import json, sys
 for record in json.load(open(sys.argv[1] + "/pix3d.json")):
@@ -71,7 +76,7 @@ while read -r image mask category box; do
     --mask "$photos/$mask" --box "$box" --category "$category" --refine \
     --picture "docs/images/real_pix3d_${category}_${name}.png" >"$out/photo_${category}_${name}.json"
   "$dmask" pose --cache "$cache" --mask "$photos/$mask" --category "$category" \
-    --refine --json >"$out/photo_${category}_${name}.mask.json"
+    --refine --view-prior "$out/cameras_even.tsv" --json >"$out/photo_${category}_${name}.mask.json"
 done <"$out/photos.list"
 kill -TERM "$server" && wait "$server" || true
 trap - EXIT

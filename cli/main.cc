@@ -27,6 +27,7 @@
 #include "cache/export.h"
 #include "cache/merge.h"
 #include "cache/precompute.h"
+#include "dataset/camera_table.h"
 #include "dataset/pix3d.h"
 #include "dataset/stats.h"
 #include "index/exact_retrieval.h"
@@ -48,7 +49,6 @@
 #include "renderer/mask.h"
 #include "renderer/mesh_io.h"
 #include "server/dmask_server.h"
-#include "synth/camera_prior.h"
 #include "synth/dataset_sheet.h"
 #include "synth/synth.h"
 #include "util/args.h"
@@ -373,6 +373,9 @@ absl::Status RunDataset(const Args& args) {
   DMASK_ASSIGN_OR_RETURN(options.histogram_step_deg, args.GetDouble("step", 10, 1, 90));
   Pix3dFilter filter;
   if (args.Has("category")) filter.categories = args.GetAll("category");
+  const absl::StatusOr<Pix3dSplit> split = ParsePix3dSplit(args.Get("split", "all"));
+  if (!split.ok()) return UsageError(absl::StrCat("--", split.status().message()));
+  filter.split = *split;
   filter.drop_truncated = args.Has("no-truncated");
   filter.drop_occluded = args.Has("no-occluded");
   DMASK_ASSIGN_OR_RETURN(std::vector<Pix3dSample> samples, ReadPix3dAnnotations(path));
@@ -383,7 +386,7 @@ absl::Status RunDataset(const Args& args) {
   }
   if (args.Has("cameras-out")) {
     DMASK_RETURN_IF_ERROR(
-        WriteFileAtomically(args.Get("cameras-out"), CameraPriorTsv(samples, path)));
+        WriteFileAtomically(args.Get("cameras-out"), CameraTableTsv(samples, path)));
   }
   if (args.Has("json")) {
     nlohmann::json json = StatsToJson(stats);
@@ -990,13 +993,16 @@ nlohmann::json MaskPoseJson(const MaskPoseAnswer& answer) {
                        {"inplane_deg", answer.refined_pose.angles.inplane_deg},
                        {"distance_radii", answer.refined_pose.distance},
                        {"iou", answer.refined_pose.iou},
+                       {"fit", answer.fit},
                        {"renders", answer.refined_pose.renders}};
   }
   if (!answer.ranked.empty()) {
     nlohmann::json ranked = nlohmann::json::array();
     for (const MaskPoseAnswer::Candidate& candidate : answer.ranked) {
-      ranked.push_back(
-          {{"cad_id", candidate.cad_id}, {"instance", candidate.instance}, {"iou", candidate.iou}});
+      ranked.push_back({{"cad_id", candidate.cad_id},
+                        {"instance", candidate.instance},
+                        {"iou", candidate.iou},
+                        {"fit", candidate.fit}});
     }
     json["ranked"] = ranked;
   }
@@ -1041,8 +1047,14 @@ absl::Status RunPose(const Args& args) {
   DMASK_ASSIGN_OR_RETURN(options.threads, args.GetInt("jobs", HardwareThreads(), 1, 1024));
   DMASK_ASSIGN_OR_RETURN(options.candidates, args.GetInt("candidates", options.candidates, 1,
                                                          MaskPoseOptions::kMaxCandidates));
+  DMASK_ASSIGN_OR_RETURN(options.prior_weight,
+                         args.GetDouble("prior-weight", options.prior_weight, 0, 100));
+  ViewPrior prior;
+  if (args.Has("view-prior")) {
+    DMASK_ASSIGN_OR_RETURN(prior, ViewPrior::Read(args.Get("view-prior")));
+  }
   DMASK_ASSIGN_OR_RETURN(const std::unique_ptr<MaskPoseEstimator> estimator,
-                         MaskPoseEstimator::Create(options));
+                         MaskPoseEstimator::Create(options, std::move(prior)));
   const QueryMaskOptions mask_options;
 
   if (args.Has("mask")) {
@@ -1165,6 +1177,7 @@ absl::Status RunServe(const Args& args) {
   options.enable_render = !args.Has("no-render");
   options.metrics_listen = args.Get("metrics-listen");
   options.model_dir = args.Get("model", "");
+  options.view_prior_file = args.Get("view-prior", "");
   DMASK_ASSIGN_OR_RETURN(options.max_pose_batch,
                          args.GetInt("max-pose-batch", options.max_pose_batch, 1, 4096));
   if (args.Has("library-root")) {
@@ -1321,7 +1334,7 @@ const std::map<std::string, Command>& Commands() {
         RunRetrieve}},
       {"pose",
        {"dmask pose --cache FILE (--mask PNG | --queries LIST) [--category C] [--cad ID] "
-        "[--refine] [--exact] [--json]",
+        "[--refine [--view-prior TSV]] [--exact] [--json]",
         "Pose from an object mask alone (no photograph, no pose model): the CAD model (--cad,\n"
         "or retrieved for the mask as dmask retrieve does), the D-mask view of it that best\n"
         "matches the mask, and with --refine render-and-compare refinement from that view (and\n"
@@ -1338,11 +1351,18 @@ const std::map<std::string, Command>& Commands() {
         "  --cad ID             this CAD model of the cache, no retrieval\n"
         "  --refine             also the continuous angles\n"
         "  --candidates N       with --refine, the retrieved models refined (default 3)\n"
-        "  --exact              retrieval by template matching over every mask (no index)\n"
-        "  --index FILE         the index to use (default: FILE.index of --cache)\n"
-        "  --jobs N             threads (default: all cores)\n",
+        "  --view-prior TSV     with --refine, how often each view of a category is photographed\n"
+        "                       (a camera table: dmask dataset stats --cameras-out): it chooses\n"
+        "                       between poses a mask cannot tell apart (a symmetric model's\n"
+        "                       ends). Build it from annotations other than those you judge on\n"
+        "  --prior-weight W     the prior's weight against the IoU (default " +
+            absl::StrCat(MaskPoseOptions().prior_weight) +
+            ")\n"
+            "  --exact              retrieval by template matching over every mask (no index)\n"
+            "  --index FILE         the index to use (default: FILE.index of --cache)\n"
+            "  --jobs N             threads (default: all cores)\n",
         {"cache", "mask", "queries", "category", "cad", "jobs", "index", "shortlist", "backend",
-         "candidates"},
+         "candidates", "view-prior", "prior-weight"},
         {"exact", "json", "refine"},
         RunPose}},
       {"serve",
@@ -1363,13 +1383,16 @@ const std::map<std::string, Command>& Commands() {
         "  --model DIR          a pose model folder (stage 1 + stage 2 and their encoders):\n"
         "                       EstimatePose and EstimatePoses (default: off)\n"
         "  --max-pose-batch N   queries per EstimatePoses call (default 64)\n"
+        "  --view-prior TSV     a camera table for EstimatePose from the mask alone (see dmask\n"
+        "                       pose --view-prior; default: none)\n"
         "  --log-level L        info (default: start, reloads, drain) or debug (also one JSON\n"
         "                       line per call on stderr: method, code, ms, peer, error)\n"
         "  --max-message-mib N  largest request or reply (default 64)\n"
         "  --grace S            seconds to let calls finish on SIGTERM (default 10)\n"
         "  --jobs N             threads for exact retrieval (default: all cores)\n",
         {"cache", "index", "listen", "token-file", "tls-cert", "tls-key", "client-ca",
-         "metrics-listen", "max-message-mib", "grace", "jobs", "model", "max-pose-batch"},
+         "metrics-listen", "max-message-mib", "grace", "jobs", "model", "max-pose-batch",
+         "view-prior"},
         {"insecure", "no-render", "json"},
         RunServe}},
       {"dataset",
@@ -1383,14 +1406,17 @@ const std::map<std::string, Command>& Commands() {
         "  --azimuth-bins N --elevation-bins N   the spec's bins (default 9 and 5)\n"
         "  --category C         only this category (repeatable)\n"
         "  --no-truncated --no-occluded   drop flagged samples\n"
-        "  --cameras-out TSV    write the camera table `dmask synth --camera-prior` reads\n"
-        "                       (azimuth, elevation, in-plane, field of view, box fill, aspect)\n"
+        "  --split S            all (default), or the samples whose image number is even or odd\n"
+        "                       (the real-data protocol: choose on even, report on odd)\n"
+        "  --cameras-out TSV    write the camera table that `dmask synth --camera-prior` and\n"
+        "                       `dmask pose --view-prior` read (azimuth, elevation, in-plane,\n"
+        "                       field of view, box fill, aspect)\n"
         "dmask dataset sheet DIR --out PNG: a contact sheet of a synthetic dataset (photo,\n"
         "masks, normals, re-shading, depth per row)\n"
         "  --count N            rows, spread over the dataset (default 8)\n"
         "  --tile S             tile side in pixels (default 160)\n",
-        {"plot", "step", "azimuth-bins", "elevation-bins", "category", "cameras-out", "out",
-         "count", "tile"},
+        {"plot", "step", "azimuth-bins", "elevation-bins", "category", "split", "cameras-out",
+         "out", "count", "tile"},
         {"json", "no-truncated", "no-occluded"},
         RunDataset}},
       {"features",

@@ -289,8 +289,10 @@ absl::Status Run(const Args& args) {
     if (reply.ranked_size() > 0) {
       nlohmann::json ranked = nlohmann::json::array();
       for (const v1::RankedModel& model : reply.ranked()) {
-        ranked.push_back(
-            {{"cad_id", model.cad_id()}, {"instance", model.instance()}, {"iou", model.iou()}});
+        ranked.push_back({{"cad_id", model.cad_id()},
+                          {"instance", model.instance()},
+                          {"iou", model.iou()},
+                          {"fit", model.fit()}});
       }
       answer["ranked"] = ranked;
     }

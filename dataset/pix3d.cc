@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
 #include <map>
 #include <nlohmann/json.hpp>
 #include <set>
@@ -255,7 +256,23 @@ PoseLabels LabelsFor(const ViewAngles& angles, const GridSpec& grid) {
   return labels;
 }
 
+absl::StatusOr<Pix3dSplit> ParsePix3dSplit(const std::string& name) {
+  if (name == "all") return Pix3dSplit::kAll;
+  if (name == "even") return Pix3dSplit::kEven;
+  if (name == "odd") return Pix3dSplit::kOdd;
+  return absl::InvalidArgumentError(
+      absl::StrCat("split '", name, "': all, even (choosing settings) or odd (reporting)"));
+}
+
+bool InSplit(const Pix3dSample& sample, Pix3dSplit split) {
+  if (split == Pix3dSplit::kAll) return true;
+  const std::string& path = sample.image.empty() ? sample.mask : sample.image;
+  const bool even = std::atoi(path.c_str() + path.rfind('/') + 1) % 2 == 0;
+  return even == (split == Pix3dSplit::kEven);
+}
+
 bool Pix3dFilter::Keeps(const Pix3dSample& sample) const {
+  if (!InSplit(sample, split)) return false;
   if (!categories.empty() &&
       std::find(categories.begin(), categories.end(), sample.category) == categories.end()) {
     return false;

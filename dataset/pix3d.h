@@ -60,9 +60,19 @@ struct PoseLabels {
 };
 PoseLabels LabelsFor(const ViewAngles& angles, const GridSpec& grid);
 
+// The real-data protocol's halves (../shared/pix3d/README.md): a sample's
+// number is that of its image file (img/chair/0412.jpg: 412; its mask's when
+// the record names no image). Settings are chosen on the even numbers and
+// figures reported on the odd ones.
+enum class Pix3dSplit { kAll, kEven, kOdd };
+// "all", "even" or "odd".
+absl::StatusOr<Pix3dSplit> ParsePix3dSplit(const std::string& name);
+bool InSplit(const Pix3dSample& sample, Pix3dSplit split);
+
 // Which samples a reader keeps. Defaults keep everything.
 struct Pix3dFilter {
   std::vector<std::string> categories;  // empty: all
+  Pix3dSplit split = Pix3dSplit::kAll;
   bool drop_truncated = false;
   bool drop_occluded = false;  // `occluded` and `slightly_occluded`
   // OpenPix3dDataset: drop (and count) the samples whose image, mask or model

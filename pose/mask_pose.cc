@@ -2,10 +2,12 @@
 
 #include <algorithm>
 #include <cmath>
+#include <map>
 
 #include "absl/strings/str_cat.h"
 #include "index/query_mask.h"
 #include "pose/pose_query.h"
+#include "pose/symmetry.h"
 #include "renderer/library.h"
 #include "util/status.h"
 
@@ -109,6 +111,10 @@ absl::Status MaskPoseOptions::Check() const {
     return absl::InvalidArgumentError(
         absl::StrCat("start_separation must be in [0, 180] degrees, got ", start_separation));
   }
+  if (!(prior_weight >= 0) || !std::isfinite(prior_weight)) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("prior_weight must be a number >= 0, got ", prior_weight));
+  }
   if (candidates < 1 || candidates > kMaxCandidates) {
     return absl::InvalidArgumentError(
         absl::StrCat("candidates must be in 1..", kMaxCandidates, ", got ", candidates));
@@ -117,9 +123,9 @@ absl::Status MaskPoseOptions::Check() const {
 }
 
 absl::StatusOr<std::unique_ptr<MaskPoseEstimator>> MaskPoseEstimator::Create(
-    const MaskPoseOptions& options) {
+    const MaskPoseOptions& options, ViewPrior prior) {
   DMASK_RETURN_IF_ERROR(options.Check());
-  return std::unique_ptr<MaskPoseEstimator>(new MaskPoseEstimator(options));
+  return std::unique_ptr<MaskPoseEstimator>(new MaskPoseEstimator(options, std::move(prior)));
 }
 
 absl::StatusOr<std::vector<MaskPoseAnswer>> MaskPoseEstimator::Estimate(
@@ -132,6 +138,8 @@ absl::StatusOr<std::vector<MaskPoseAnswer>> MaskPoseEstimator::Estimate(
   // refined with several candidates), and the refinement tasks, in order.
   std::vector<std::vector<MaskPoseAnswer>> candidates(queries.size());
   std::vector<RefineTask> tasks;
+  const bool use_prior = !prior_.empty() && options_.prior_weight > 0;
+  std::map<int64_t, std::vector<double>> symmetries;  // by model, with a prior
   for (size_t i = 0; i < queries.size(); ++i) {
     const MaskPoseQuery& query = queries[i];
     absl::StatusOr<std::vector<uint8_t>> packed = NormalizeMask(query.mask, mask_options);
@@ -156,6 +164,13 @@ absl::StatusOr<std::vector<MaskPoseAnswer>> MaskPoseEstimator::Estimate(
         task.mask = &query.mask;
         task.cut = cut;
         task.cad_id = answer.cad_id;
+        if (use_prior) {
+          const int64_t model = *cache.Find(answer.cad_id);
+          if (!symmetries.count(model)) {
+            DMASK_ASSIGN_OR_RETURN(symmetries[model], SilhouetteSymmetries(cache, model));
+          }
+          task.turns = symmetries[model];
+        }
         for (const int start : answer.starts) {
           task.starts.emplace_back(grid.AzimuthCenter(start / grid.elevation_bins),
                                    grid.ElevationCenter(start % grid.elevation_bins));
@@ -166,14 +181,22 @@ absl::StatusOr<std::vector<MaskPoseAnswer>> MaskPoseEstimator::Estimate(
     }
   }
 
-  DMASK_ASSIGN_OR_RETURN(
-      const std::vector<std::optional<RefinedPose>> refined,
-      RefineEach(tasks, cache, &meshes_, options_.refine, options_.start_margin, options_.threads));
+  DMASK_ASSIGN_OR_RETURN(std::vector<std::vector<RefinedStart>> refined,
+                         RefineEach(tasks, cache, &meshes_, options_.refine, options_.threads));
   std::vector<size_t> next(queries.size(), 0);  // each query's next candidate
   for (size_t t = 0; t < tasks.size(); ++t) {
     MaskPoseAnswer& candidate = candidates[tasks[t].query][next[tasks[t].query]++];
-    if (!refined[t]) continue;
-    candidate.refined_pose = *refined[t];
+    const auto fit = [&](const RefinedPose& pose) {
+      return use_prior ? pose.iou + options_.prior_weight *
+                                        prior_.LogRatio(candidate.category, pose.angles.azimuth_deg,
+                                                        pose.angles.elevation_deg)
+                       : pose.iou;
+    };
+    const std::optional<RefinedPose> pose = ChooseRefined(refined[t], fit, options_.start_margin);
+    candidate.refined_starts = std::move(refined[t]);
+    if (!pose) continue;
+    candidate.refined_pose = *pose;
+    candidate.fit = fit(*pose);
     candidate.refined = true;
   }
   std::vector<MaskPoseAnswer> answers;
@@ -182,14 +205,15 @@ absl::StatusOr<std::vector<MaskPoseAnswer>> MaskPoseEstimator::Estimate(
     // The best refined fit first (ties keep retrieval's order), unrefined
     // ones last: the answer, and with several retrieved models the rerank.
     std::stable_sort(mine.begin(), mine.end(), [](const auto& a, const auto& b) {
-      return a.refined && (!b.refined || a.refined_pose.iou > b.refined_pose.iou);
+      return a.refined && (!b.refined || a.fit > b.fit);
     });
     answers.push_back(mine.front());
     MaskPoseAnswer& answer = answers.back();
     if (!answer.refined || !answer.cad_retrieved || mine.size() < 2) continue;
     for (const MaskPoseAnswer& candidate : mine) {
       if (candidate.refined) {
-        answer.ranked.push_back({candidate.cad_id, candidate.instance, candidate.refined_pose.iou});
+        answer.ranked.push_back({candidate.cad_id, candidate.instance, candidate.refined_pose.iou,
+                                 candidate.fit, candidate.refined_starts});
       }
     }
   }

@@ -13,6 +13,7 @@
 #include <memory>
 #include <opencv2/core.hpp>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "absl/status/statusor.h"
@@ -21,6 +22,7 @@
 #include "index/exact_retrieval.h"
 #include "index/template_matcher.h"
 #include "pose/refine.h"
+#include "pose/view_prior.h"
 
 namespace dmask {
 
@@ -43,13 +45,21 @@ struct MaskPoseAnswer {
   int dmask_view = 0;                         // GridSpec::ViewIndex of the bins
   bool refined = false;                       // when the query asked for refinement:
   RefinedPose refined_pose;                   // the continuous angles and their IoU
+  // What the pose was chosen by: the IoU, plus MaskPoseOptions::prior_weight
+  // times the view prior's log ratio at the pose when there is a prior.
+  double fit = 0;
+  // Each start's refined pose and its symmetric turns, in the order of
+  // `starts`: the alternatives the answer was chosen from.
+  std::vector<RefinedStart> refined_starts;
   // With a retrieved CAD model refined over several candidate models
   // (MaskPoseOptions::candidates): each refined candidate, the best-fitting
   // first (the answer's model; ties keep retrieval's order). This is
   // retrieval reranked by the refined fit. Empty otherwise.
   struct Candidate {
     std::string cad_id, instance;
-    double iou = 0;  // of its refined silhouette with the mask
+    double iou = 0;                            // of its refined silhouette with the mask
+    double fit = 0;                            // what it is ranked by (`fit` above)
+    std::vector<RefinedStart> refined_starts;  // as above, for this model
   };
   std::vector<Candidate> ranked;
 };
@@ -79,9 +89,18 @@ struct MaskPoseOptions {
   // the mask best.
   int starts = 4;
   double start_separation = 30;
-  // A later start's answer replaces the first one's only when its IoU is
-  // higher by more than this: box-like models look the same from both sides.
-  double start_margin = 0.05;
+  // A later start's answer replaces the first one's only when its fit is
+  // higher by more than this. 0.05 when refinement started from two sides
+  // (box-like models look the same from both); with the four starts above and
+  // the view prior below, 0 did best.
+  double start_margin = 0;
+  // With a view prior (MaskPoseEstimator::Create), the fit that chooses among
+  // starts and candidate models is IoU + prior_weight · the prior's log ratio
+  // at the pose (pose/view_prior.h), and each start's answer is also scored
+  // turned by each of its model's silhouette symmetries (pose/symmetry.h):
+  // a mask cannot tell those apart, the prior can. Without one, the fit is
+  // the IoU.
+  double prior_weight = 0.02;
   // With a retrieved CAD model and refinement: the best `candidates` models
   // (distinct instances) are each refined, and the one whose refined
   // silhouette overlaps the mask best is the answer. Look-alike models tie at
@@ -95,7 +114,9 @@ struct MaskPoseOptions {
 
 class MaskPoseEstimator {
  public:
-  static absl::StatusOr<std::unique_ptr<MaskPoseEstimator>> Create(const MaskPoseOptions& options);
+  // `prior`: how often each view of a category is photographed; empty, none.
+  static absl::StatusOr<std::unique_ptr<MaskPoseEstimator>> Create(const MaskPoseOptions& options,
+                                                                   ViewPrior prior = {});
 
   const MaskPoseOptions& options() const { return options_; }
 
@@ -108,9 +129,11 @@ class MaskPoseEstimator {
                                                        const RetrieveFunction& retrieve) const;
 
  private:
-  explicit MaskPoseEstimator(const MaskPoseOptions& options) : options_(options) {}
+  MaskPoseEstimator(const MaskPoseOptions& options, ViewPrior prior)
+      : options_(options), prior_(std::move(prior)) {}
 
   const MaskPoseOptions options_;
+  const ViewPrior prior_;
   mutable ModelMeshes meshes_{64};
 };
 

@@ -178,6 +178,7 @@ absl::StatusOr<std::vector<PoseAnswer>> PoseEstimator::Estimate(
     }
     DMASK_ASSIGN_OR_RETURN(const Stage1Predictions stage1, PredictStage1(stage1_, samples));
     std::vector<std::string> models;
+    models.reserve(answers.size());
     for (const PoseAnswer& answer : answers) models.push_back(answer.cad_id);
     DMASK_ASSIGN_OR_RETURN(const DMaskBank bank,
                            DMaskBank::Create(cache, models, side, crop_margin_, 1));
@@ -217,11 +218,13 @@ absl::StatusOr<std::vector<PoseAnswer>> PoseEstimator::Estimate(
     tasks[i].cad_id = answers[i].cad_id;
     tasks[i].starts = {{answers[i].azimuth_deg, answers[i].elevation_deg}};
   }
-  DMASK_ASSIGN_OR_RETURN(const std::vector<std::optional<RefinedPose>> refined,
-                         RefineEach(tasks, cache, &meshes_, refine_options_, 0, threads_));
+  DMASK_ASSIGN_OR_RETURN(const std::vector<std::vector<RefinedStart>> refined,
+                         RefineEach(tasks, cache, &meshes_, refine_options_, threads_));
   for (size_t i = 0; i < queries.size(); ++i) {
-    if (!refined[i]) continue;
-    answers[i].refined_pose = *refined[i];
+    const std::optional<RefinedPose> pose = ChooseRefined(
+        refined[i], [](const RefinedPose& pose) { return pose.iou; }, 0);
+    if (!pose) continue;
+    answers[i].refined_pose = *pose;
     answers[i].refined = true;
   }
   return answers;

@@ -82,11 +82,6 @@ std::vector<uint8_t> BoxPixels(const MaskCut& cut, int size) {
   return packed;
 }
 
-double WrapAzimuth(double degrees) {
-  const double wrapped = std::fmod(degrees, 360.0);
-  return wrapped < 0 ? wrapped + 360.0 : wrapped;
-}
-
 }  // namespace
 
 absl::Status RefineOptions::Check() const {
@@ -139,12 +134,28 @@ double PoseRefiner::Overlap(const ModelMesh& model, const uint8_t* query, const 
   return PackedMaskIou(rendered_.data(), query, rendered_.size());
 }
 
-RefinedPose PoseRefiner::Refine(const ModelMesh& model, const uint8_t* query, double azimuth_deg,
-                                double elevation_deg, const MaskCut& cut) {
+void PoseRefiner::Begin(const ModelMesh& model, const MaskCut& cut) {
   renders_ = 0;
   cut_ = cut.width > 0 && cut.height > 0 ? cut : MaskCut();
   if (cut_.any()) inside_box_ = BoxPixels(cut_, options_.mask_size);
   renderer_.Prepare(model.mesh);
+}
+
+RefinedPose PoseRefiner::Score(const ModelMesh& model, const uint8_t* query,
+                               const ViewAngles& angles, double distance, const MaskCut& cut) {
+  Begin(model, cut);
+  RefinedPose pose;
+  pose.angles = angles;
+  pose.angles.azimuth_deg = WrapAzimuth(angles.azimuth_deg);
+  pose.distance = distance;
+  pose.iou = Overlap(model, query, pose.angles, distance);
+  pose.renders = renders_;
+  return pose;
+}
+
+RefinedPose PoseRefiner::Refine(const ModelMesh& model, const uint8_t* query, double azimuth_deg,
+                                double elevation_deg, const MaskCut& cut) {
+  Begin(model, cut);
   RefinedPose best;
   best.iou = -1;
   best.distance = options_.distance;
@@ -212,12 +223,12 @@ RefinedPose PoseRefiner::Refine(const ModelMesh& model, const uint8_t* query, do
   return best;
 }
 
-absl::StatusOr<std::vector<std::optional<RefinedPose>>> RefineEach(
+absl::StatusOr<std::vector<std::vector<RefinedStart>>> RefineEach(
     const std::vector<RefineTask>& tasks, const CacheReader& cache, ModelMeshes* meshes,
-    const RefineOptions& options, double start_margin, int threads) {
+    const RefineOptions& options, int threads) {
   QueryMaskOptions mask_options;
   mask_options.mask_size = options.mask_size;
-  std::vector<std::optional<RefinedPose>> refined(tasks.size());
+  std::vector<std::vector<RefinedStart>> refined(tasks.size());
   std::vector<absl::Status> errors(tasks.size());
   std::vector<std::unique_ptr<PoseRefiner>> refiners(static_cast<size_t>(threads));
   ParallelFor(static_cast<int64_t>(tasks.size()), threads, [&](int64_t index, int worker) {
@@ -240,13 +251,46 @@ absl::StatusOr<std::vector<std::optional<RefinedPose>>> RefineEach(
       return;
     }
     for (const auto& [azimuth, elevation] : task.starts) {
-      const RefinedPose pose =
-          refiner->Refine(**mesh, packed->data(), azimuth, elevation, task.cut);
-      if (!refined[i] || pose.iou > refined[i]->iou + start_margin) refined[i] = pose;
+      RefinedStart start;
+      start.refined = refiner->Refine(**mesh, packed->data(), azimuth, elevation, task.cut);
+      for (const double turn : task.turns) {
+        ViewAngles turned = start.refined.angles;
+        turned.azimuth_deg += turn;
+        start.turned.push_back(
+            refiner->Score(**mesh, packed->data(), turned, start.refined.distance, task.cut));
+      }
+      refined[i].push_back(std::move(start));
     }
   });
   for (const absl::Status& error : errors) DMASK_RETURN_IF_ERROR(error);
   return refined;
+}
+
+std::optional<RefinedPose> ChooseRefined(const std::vector<RefinedStart>& starts,
+                                         const std::function<double(const RefinedPose&)>& fit,
+                                         double margin) {
+  std::optional<RefinedPose> kept;
+  double kept_fit = 0;
+  int renders = 0;
+  for (const RefinedStart& start : starts) {
+    const RefinedPose* best = &start.refined;
+    double best_fit = fit(start.refined);
+    renders += start.refined.renders;
+    for (const RefinedPose& turned : start.turned) {
+      renders += turned.renders;
+      const double turned_fit = fit(turned);
+      if (turned_fit > best_fit) {
+        best = &turned;
+        best_fit = turned_fit;
+      }
+    }
+    if (!kept || best_fit > kept_fit + margin) {
+      kept = *best;
+      kept_fit = best_fit;
+    }
+  }
+  if (kept) kept->renders = renders;
+  return kept;
 }
 
 double RotationErrorDegrees(const ViewAngles& a, const ViewAngles& b) {

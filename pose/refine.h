@@ -16,6 +16,7 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <functional>
 #include <opencv2/core.hpp>
 #include <optional>
 #include <string>
@@ -55,7 +56,7 @@ struct RefinedPose {
   ViewAngles angles;    // azimuth in [0, 360), elevation in [−20, 89]
   double distance = 0;  // camera distance in bounding-sphere radii
   double iou = 0;       // of its silhouette with the object's mask
-  int renders = 0;
+  int renders = 0;      // silhouettes rendered for it (ChooseRefined: for every start)
 };
 
 // Holds the renderer's scratch: one per thread. Not thread safe.
@@ -74,8 +75,13 @@ class PoseRefiner {
   // what lies beyond the cut edges is dropped.
   RefinedPose Refine(const ModelMesh& model, const uint8_t* query, double azimuth_deg,
                      double elevation_deg, const MaskCut& cut = MaskCut());
+  // The overlap of one pose, with no search (renders = 1); arguments as
+  // Refine's.
+  RefinedPose Score(const ModelMesh& model, const uint8_t* query, const ViewAngles& angles,
+                    double distance, const MaskCut& cut = MaskCut());
 
  private:
+  void Begin(const ModelMesh& model, const MaskCut& cut);
   double Overlap(const ModelMesh& model, const uint8_t* query, const ViewAngles& angles,
                  double distance);
 
@@ -97,15 +103,33 @@ struct RefineTask {
   MaskCut cut;  // of the image the mask was cut from, sizes those of `mask`'s box
   std::string cad_id;
   std::vector<std::pair<double, double>> starts;  // empty: not refined
+  // Azimuth turns (degrees) at which each start's answer is also scored: the
+  // model's silhouette symmetries (pose/symmetry.h).
+  std::vector<double> turns;
+};
+
+// What one start gave: the refined pose, and that pose turned by each of the
+// task's turns (scored, not refined; in the task's order).
+struct RefinedStart {
+  RefinedPose refined;
+  std::vector<RefinedPose> turned;
 };
 
 // Refines every task that has starts, on `threads` threads (one refiner
-// each), from each start in turn; a later start's answer replaces the one
-// kept only when its IoU is higher by more than `start_margin`. The meshes come
-// from `meshes` (the cache's sources). Errors name the task's query ("query N: ...").
-absl::StatusOr<std::vector<std::optional<RefinedPose>>> RefineEach(
+// each), from each start in turn: per task, one RefinedStart per start, in
+// order (none for a task without starts). The meshes come from `meshes` (the
+// cache's sources). Errors name the task's query ("query N: ...").
+absl::StatusOr<std::vector<std::vector<RefinedStart>>> RefineEach(
     const std::vector<RefineTask>& tasks, const CacheReader& cache, ModelMeshes* meshes,
-    const RefineOptions& options, double start_margin, int threads);
+    const RefineOptions& options, int threads);
+
+// The pose kept from one task's starts, by `fit` (higher is better): each
+// start's best pose (its refined one, or a turn that fits better), the first
+// start's kept unless a later start's fits better by more than `margin`.
+// Its `renders` are those of all the starts. nullopt when there are none.
+std::optional<RefinedPose> ChooseRefined(const std::vector<RefinedStart>& starts,
+                                         const std::function<double(const RefinedPose&)>& fit,
+                                         double margin);
 
 // The angle of the rotation between two views' cameras (the geodesic distance
 // of Pose-from-Shape's metric), in [0, 180].

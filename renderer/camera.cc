@@ -87,6 +87,11 @@ bool GridSpec::AzimuthCorrect(double true_azimuth_deg, int bin) const {
          180.0 / azimuth_bins + AzimuthOverlap();
 }
 
+double WrapAzimuth(double azimuth_deg) {
+  const double wrapped = std::fmod(azimuth_deg, 360.0);
+  return wrapped < 0 ? wrapped + 360.0 : wrapped;
+}
+
 double AzimuthDistance(double a_deg, double b_deg) {
   const double difference = std::fabs(std::fmod(a_deg - b_deg, 360.0));
   return std::min(difference, 360.0 - difference);

@@ -58,6 +58,8 @@ struct GridSpec {
 
 // |a − b| between two azimuths (degrees) on the circle, in [0, 180].
 double AzimuthDistance(double a_deg, double b_deg);
+// The same azimuth in [0, 360) (360 itself when a tiny negative one rounds up).
+double WrapAzimuth(double azimuth_deg);
 
 // Angles (degrees) of the camera of a Pix3D annotation, x_cam = R·x_obj + t,
 // by the spec's formulas (camera centre c = −Rᵀ·t).

@@ -164,13 +164,14 @@ absl::StatusOr<cv::Mat1b> DecodeObjectMask(const v1::ObjectMask& mask,
   }
 }
 
-std::unique_ptr<MaskPoseEstimator> CreateMaskPose(const ServerOptions& options) {
+absl::StatusOr<std::unique_ptr<MaskPoseEstimator>> CreateMaskPose(const ServerOptions& options) {
   MaskPoseOptions mask_pose;
   mask_pose.threads = std::max(1, options.worker_threads);
-  absl::StatusOr<std::unique_ptr<MaskPoseEstimator>> estimator =
-      MaskPoseEstimator::Create(mask_pose);
-  DMASK_CHECK(estimator.ok());  // the defaults pass Check()
-  return std::move(estimator).value();
+  ViewPrior prior;
+  if (!options.view_prior_file.empty()) {
+    DMASK_ASSIGN_OR_RETURN(prior, ViewPrior::Read(options.view_prior_file));
+  }
+  return MaskPoseEstimator::Create(mask_pose, std::move(prior));
 }
 
 void FillHit(const RetrievalHit& hit, v1::RetrievalHit* out) {
@@ -187,11 +188,13 @@ void FillHit(const RetrievalHit& hit, v1::RetrievalHit* out) {
 class DMaskServer::Service final : public v1::DMaskService::CallbackService {
  public:
   Service(const ServerOptions& options, std::shared_ptr<const ServingState> state,
-          std::string token, std::unique_ptr<PoseEstimator> pose)
+          std::string token, std::unique_ptr<PoseEstimator> pose,
+          std::unique_ptr<MaskPoseEstimator> mask_pose)
       : options_(options),
         state_(std::move(state)),
         token_(std::move(token)),
-        pose_(std::move(pose)) {}
+        pose_(std::move(pose)),
+        mask_pose_(std::move(mask_pose)) {}
 
   const ServerOptions& options() const { return options_; }
   const Metrics& metrics() const { return metrics_; }
@@ -613,6 +616,7 @@ class DMaskServer::Service final : public v1::DMaskService::CallbackService {
           out->set_cad_id(candidate.cad_id);
           out->set_instance(candidate.instance);
           out->set_iou(static_cast<float>(candidate.iou));
+          out->set_fit(static_cast<float>(candidate.fit));
         }
         grpc::Status filled =
             fill_common(i, answer.cad_id, answer.azimuth_bin, answer.elevation_bin, answer.refined,
@@ -668,7 +672,7 @@ class DMaskServer::Service final : public v1::DMaskService::CallbackService {
   std::shared_ptr<const ServingState> state_;
   const std::string token_;
   const std::unique_ptr<PoseEstimator> pose_;  // null: no pose model
-  const std::unique_ptr<MaskPoseEstimator> mask_pose_ = CreateMaskPose(options_);
+  const std::unique_ptr<MaskPoseEstimator> mask_pose_;
   std::mutex precompute_mutex_;  // one job at a time
 };
 
@@ -942,8 +946,9 @@ absl::StatusOr<std::unique_ptr<DMaskServer>> DMaskServer::Start(const ServerOpti
   if (!options.model_dir.empty()) {
     DMASK_ASSIGN_OR_RETURN(pose, PoseEstimator::Load(options.model_dir, options.worker_threads));
   }
-  server->service_ =
-      std::make_unique<Service>(options, std::move(state), std::move(token), std::move(pose));
+  DMASK_ASSIGN_OR_RETURN(std::unique_ptr<MaskPoseEstimator> mask_pose, CreateMaskPose(options));
+  server->service_ = std::make_unique<Service>(options, std::move(state), std::move(token),
+                                               std::move(pose), std::move(mask_pose));
   grpc::EnableDefaultHealthCheckService(true);
   grpc::reflection::InitProtoReflectionServerBuilderPlugin();
   std::shared_ptr<grpc::ServerCredentials> credentials = grpc::InsecureServerCredentials();

@@ -43,7 +43,10 @@ struct ServerOptions {
   double import_timeout_seconds = 30;
   // Precompute reads libraries only under these folders; none: switched off.
   std::vector<std::string> library_roots;
-  std::string model_dir;       // the pose model (EstimatePose); empty: switched off
+  std::string model_dir;  // the pose model (EstimatePose); empty: switched off
+  // A camera table for the mask-alone pose's view prior (pose/view_prior.h);
+  // empty: none.
+  std::string view_prior_file;
   int max_pose_batch = 64;     // queries per EstimatePoses call
   std::string metrics_listen;  // host:port for Prometheus metrics over HTTP; empty: off
   bool log_requests = false;   // one JSON line per call on stderr (log level "debug")

@@ -458,7 +458,7 @@ absl::StatusOr<Json> Engine::Make(int64_t index) {
 
 absl::StatusOr<Json> Engine::Attempt(int64_t index, std::mt19937_64* random, bool* retry) {
   const SynthDomain& domain = options_.domain;
-  DMASK_ASSIGN_OR_RETURN(CameraDraw draw, prior_->Draw(categories_, options_.uniform_pose, random));
+  DMASK_ASSIGN_OR_RETURN(CameraRow draw, prior_->Draw(categories_, options_.uniform_pose, random));
   const size_t target_index = PickModel(draw.category, random);
   absl::StatusOr<const ModelAsset*> target_asset = assets_->Get(target_index);
   if (!target_asset.ok()) {

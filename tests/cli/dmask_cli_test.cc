@@ -190,6 +190,18 @@ TEST(DmaskCliTest, DatasetStatsOfTheRealS1Split) {
   EXPECT_TRUE(FileExists(dir / "plot.png"));
   ASSERT_EQ(Dmask("dataset stats " + path + " --category bed", &output), 0) << output;
   EXPECT_NE(output.find("213 samples"), std::string::npos) << output;
+  // The protocol's halves: the even image numbers and the odd ones.
+  ASSERT_EQ(
+      Dmask("dataset stats " + path + " --split even --json --cameras-out " + dir / "even.tsv",
+            &output),
+      0)
+      << output;
+  const int64_t even = nlohmann::json::parse(output)["samples"];
+  ASSERT_EQ(Dmask("dataset stats " + path + " --split odd --json", &output), 0) << output;
+  EXPECT_EQ(even + nlohmann::json::parse(output)["samples"].get<int64_t>(), 2530);
+  EXPECT_EQ(even, 1265);
+  EXPECT_NE(ReadFile(dir / "even.tsv")->find("1220 kept"), std::string::npos);
+  EXPECT_EQ(Dmask("dataset stats " + path + " --split tuning", &output), 2);
   EXPECT_EQ(Dmask("dataset stats " + dir / "missing.json", &output), 1);
   EXPECT_NE(output.find("missing.json"), std::string::npos);
 }
@@ -251,6 +263,24 @@ TEST(DmaskCliTest, PoseFromAMaskAloneWithAGivenOrARetrievedModel) {
   EXPECT_NEAR(json["refined"]["azimuth_deg"].get<double>(), 80.0, 3.0);
   EXPECT_NEAR(json["refined"]["elevation_deg"].get<double>(), 30.0, 3.0);
   EXPECT_GT(json["refined"]["iou"].get<double>(), 0.9);
+  EXPECT_EQ(json["refined"]["fit"], json["refined"]["iou"]);  // no view prior
+
+  // A view prior (a camera table) that favours the view: the fit rises above
+  // the IoU; a table that does not parse is named.
+  testing::WriteFile(dir / "cameras.tsv", "chair\t80\t30\t0\t50\t0.5\t1.33\n");
+  ASSERT_EQ(Dmask("pose --cache " + cache + " --mask " + query +
+                      " --cad chair/chair.obj --refine --json --view-prior " + dir / "cameras.tsv",
+                  &output),
+            0)
+      << output;
+  json = nlohmann::json::parse(output);
+  EXPECT_GT(json["refined"]["fit"].get<double>(), json["refined"]["iou"].get<double>());
+  testing::WriteFile(dir / "bad.tsv", "chair\t80\n");
+  EXPECT_NE(Dmask("pose --cache " + cache + " --mask " + query +
+                      " --cad chair/chair.obj --refine --view-prior " + dir / "bad.tsv",
+                  &output),
+            0);
+  EXPECT_NE(output.find(dir / "bad.tsv:1"), std::string::npos) << output;
 
   // Retrieved (exact, no index), then a batch with errors in place.
   ASSERT_EQ(Dmask("pose --cache " + cache + " --mask " + query + " --exact --json", &output), 0)

@@ -104,6 +104,27 @@ TEST(Pix3dTest, FiltersKeepCategoriesAndDropFlaggedSamples) {
   EXPECT_FALSE(kept[0].truncated);
 }
 
+TEST(Pix3dTest, SplitsByTheImagesNumberOrTheMasksWithoutAnImage) {
+  std::vector<Pix3dSample> samples(3);
+  samples[0].image = "img/chair/0412.jpg";
+  samples[0].mask = "mask/chair/0413.png";  // the image decides
+  samples[1].mask = "mask/bed/0007.png";
+  samples[2].image = "0010.png";  // no folder
+  EXPECT_TRUE(InSplit(samples[0], Pix3dSplit::kEven));
+  EXPECT_FALSE(InSplit(samples[0], Pix3dSplit::kOdd));
+  EXPECT_TRUE(InSplit(samples[1], Pix3dSplit::kOdd));
+  EXPECT_TRUE(InSplit(samples[2], Pix3dSplit::kEven));
+  for (const Pix3dSample& sample : samples) EXPECT_TRUE(InSplit(sample, Pix3dSplit::kAll));
+  Pix3dFilter filter;
+  filter.split = *ParsePix3dSplit("odd");
+  const std::vector<Pix3dSample> odd = FilterSamples(samples, filter);
+  ASSERT_EQ(odd.size(), 1u);
+  EXPECT_EQ(odd[0].mask, "mask/bed/0007.png");
+  const absl::StatusOr<Pix3dSplit> bad = ParsePix3dSplit("tuning");
+  ASSERT_FALSE(bad.ok());
+  EXPECT_NE(bad.status().message().find("'tuning'"), std::string::npos);
+}
+
 TEST(Pix3dTest, ARootWithAMissingImageIsRefusedByName) {
   TempDir dir;
   testing::WriteFile(dir / "pix3d.json", R"([

@@ -9,6 +9,7 @@
 
 #include "cache/precompute.h"
 #include "index/gallery.h"
+#include "pose/symmetry.h"
 #include "tests/support/test_support.h"
 
 namespace dmask {
@@ -203,6 +204,8 @@ TEST_F(MaskPoseTest, RefiningSeveralRetrievedModelsKeepsTheOneThatFitsTheMask) {
       ASSERT_EQ(answer.ranked.size(), 2u);
       EXPECT_EQ(answer.ranked[0].cad_id, "chair/armchair.obj");
       EXPECT_EQ(answer.ranked[0].iou, answer.refined_pose.iou);
+      EXPECT_EQ(answer.ranked[0].fit, answer.fit);  // no prior: the fit is the IoU
+      EXPECT_EQ(answer.fit, answer.refined_pose.iou);
       EXPECT_EQ(answer.ranked[1].cad_id, "chair/tall.obj");
       EXPECT_LT(answer.ranked[1].iou, answer.ranked[0].iou);
     }
@@ -231,6 +234,81 @@ TEST_F(MaskPoseTest, BadQueriesFailNamingTheQuery) {
   answers = Estimate({other_category});
   ASSERT_FALSE(answers.ok());
   EXPECT_NE(std::string(answers.status().message()).find("sofa"), std::string::npos);
+}
+
+// A wardrobe-like box looks the same from the front and the back: on a grid
+// with a half turn among its azimuth steps, that turn is a silhouette
+// symmetry, and a view prior decides which of the two poses is answered.
+TEST(MaskPoseSymmetryTest, AViewPriorChoosesBetweenPosesAMaskCannotTellApart) {
+  testing::TempDir dir;
+  const std::string library = dir / "library";
+  ::mkdir(library.c_str(), 0755);
+  ::mkdir((library + "/wardrobe").c_str(), 0755);
+  testing::WriteObj(testing::MakeBox({0.4f, 0.5f, 0.2f}), library + "/wardrobe/box.obj");
+  PrecomputeOptions options;
+  options.progress = false;
+  options.dmask.grid.azimuth_bins = 12;  // 30° steps: 180° is one
+  ASSERT_TRUE(Precompute({library}, dir / "cache.dmask", options).ok());
+  auto cache = CacheReader::Open(dir / "cache.dmask");
+  ASSERT_TRUE(cache.ok()) << cache.status();
+  const int64_t box = *(*cache)->Find("wardrobe/box.obj");
+  const absl::StatusOr<std::vector<double>> symmetries = SilhouetteSymmetries(**cache, box);
+  ASSERT_TRUE(symmetries.ok()) << symmetries.status();
+  EXPECT_NE(std::find(symmetries->begin(), symmetries->end(), 180.0), symmetries->end());
+  EXPECT_EQ(std::find(symmetries->begin(), symmetries->end(), 90.0), symmetries->end());
+
+  ModelMeshes meshes;
+  auto mesh = meshes.Get((*cache)->model(box));
+  ASSERT_TRUE(mesh.ok()) << mesh.status();
+  const ViewAngles truth{40.0, 20.0, 0.0};
+  auto images = (*mesh)->caster->Render(
+      CameraFrame::Spec(truth.azimuth_deg, truth.elevation_deg, 3.5, truth.inplane_deg),
+      Intrinsics::FromVerticalFov(45, 320, 240), false);
+  ASSERT_TRUE(images.ok()) << images.status();
+  MaskPoseQuery query;
+  query.mask = images->silhouette;
+  query.cad_id = "wardrobe/box.obj";
+  query.refine = true;
+  const RetrieveFunction no_retrieval = [](const RetrievalRequest&) {
+    return absl::StatusOr<RetrievalResult>(absl::InternalError("not called"));
+  };
+  for (const double photographed : {40.0, 220.0}) {
+    std::vector<CameraRow> rows(10);
+    for (CameraRow& row : rows) {
+      row.category = "wardrobe";
+      row.azimuth_deg = photographed;
+      row.elevation_deg = 20;
+    }
+    auto estimator = MaskPoseEstimator::Create(MaskPoseOptions(), *ViewPrior::Create(rows));
+    ASSERT_TRUE(estimator.ok()) << estimator.status();
+    auto answers = (*estimator)->Estimate({query}, **cache, no_retrieval);
+    ASSERT_TRUE(answers.ok()) << answers.status();
+    const MaskPoseAnswer& answer = answers->front();
+    ASSERT_TRUE(answer.refined);
+    EXPECT_LT(AzimuthDistance(answer.refined_pose.angles.azimuth_deg, photographed), 5.0)
+        << "prior at " << photographed << ": " << answer.refined_pose.angles.azimuth_deg;
+    EXPECT_GT(answer.refined_pose.iou, 0.9);
+    EXPECT_GT(answer.fit, answer.refined_pose.iou);  // the prior favours the answer's view
+    // Each start's answer was also scored turned by the symmetries, and the
+    // turn fits as well as the refined pose.
+    ASSERT_EQ(answer.refined_starts.size(), answer.starts.size());
+    for (const RefinedStart& start : answer.refined_starts) {
+      ASSERT_EQ(start.turned.size(), symmetries->size());
+      const size_t half = static_cast<size_t>(
+          std::find(symmetries->begin(), symmetries->end(), 180.0) - symmetries->begin());
+      EXPECT_NEAR(start.turned[half].iou, start.refined.iou, 0.02);
+      EXPECT_NEAR(
+          AzimuthDistance(start.turned[half].angles.azimuth_deg, start.refined.angles.azimuth_deg),
+          180.0, 1e-9);
+    }
+  }
+  // Without a prior nothing is turned.
+  auto plain = MaskPoseEstimator::Create(MaskPoseOptions());
+  auto answers = (*plain)->Estimate({query}, **cache, no_retrieval);
+  ASSERT_TRUE(answers.ok()) << answers.status();
+  for (const RefinedStart& start : answers->front().refined_starts) {
+    EXPECT_TRUE(start.turned.empty());
+  }
 }
 
 }  // namespace

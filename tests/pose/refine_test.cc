@@ -146,6 +146,34 @@ TEST_F(PoseRefinerTest, AMaskCutByTheImageBorderIsMatchedByRendersCutTheSameWay)
   EXPECT_GT(refined.iou, uncut.iou + 0.05);
 }
 
+RefinedPose Pose(double azimuth, double iou, int renders) {
+  RefinedPose pose;
+  pose.angles.azimuth_deg = azimuth;
+  pose.iou = iou;
+  pose.renders = renders;
+  return pose;
+}
+
+TEST(ChooseRefinedTest, EachStartsBestTurnThenTheFirstStartUnlessALaterOneFitsBetterByTheMargin) {
+  std::vector<RefinedStart> starts(2);
+  starts[0].refined = Pose(10, 0.80, 90);
+  starts[0].turned = {Pose(190, 0.81, 1)};
+  starts[1].refined = Pose(100, 0.84, 80);
+  const auto iou = [](const RefinedPose& pose) { return pose.iou; };
+  std::optional<RefinedPose> kept = ChooseRefined(starts, iou, 0.05);
+  ASSERT_TRUE(kept);
+  EXPECT_EQ(kept->angles.azimuth_deg, 190);  // the first start's turn: 0.84 < 0.81 + 0.05
+  EXPECT_EQ(kept->renders, 171);             // every start's renders
+  kept = ChooseRefined(starts, iou, 0.02);
+  EXPECT_EQ(kept->angles.azimuth_deg, 100);
+  // A fit that prefers azimuths near 0 keeps the first start's own pose.
+  const auto front = [](const RefinedPose& pose) {
+    return pose.iou - 0.001 * AzimuthDistance(pose.angles.azimuth_deg, 0);
+  };
+  EXPECT_EQ(ChooseRefined(starts, front, 0.05)->angles.azimuth_deg, 10);
+  EXPECT_FALSE(ChooseRefined({}, iou, 0.05));
+}
+
 TEST(RefineOptionsTest, AreChecked) {
   RefineOptions options;
   options.mask_size = 60;
@@ -165,6 +193,9 @@ TEST(PoseErrorTest, AzimuthWrapsAndRotationIsTheGeodesic) {
   EXPECT_DOUBLE_EQ(AzimuthDistance(350, 10), 20);
   EXPECT_DOUBLE_EQ(AzimuthDistance(10, 350), 20);
   EXPECT_DOUBLE_EQ(AzimuthDistance(90, 270), 180);
+  EXPECT_DOUBLE_EQ(WrapAzimuth(-30), 330);
+  EXPECT_DOUBLE_EQ(WrapAzimuth(725), 5);
+  EXPECT_DOUBLE_EQ(WrapAzimuth(0), 0);
   EXPECT_NEAR(RotationErrorDegrees({10, 0, 0}, {40, 0, 0}), 30, 1e-9);
   EXPECT_NEAR(RotationErrorDegrees({10, 20, 0}, {10, 20, 25}), 25, 1e-9);
   EXPECT_NEAR(RotationErrorDegrees({0, 0, 0}, {180, 0, 0}), 180, 1e-6);
