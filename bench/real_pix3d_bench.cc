@@ -27,7 +27,8 @@
 // the mask-alone pose's options --starts, --start-separation, --start-margin, --azimuth-window,
 // --elevation-window, --distance, --fit-distance 0|1, --cut 0|1,
 // --candidates N, --view-prior TSV (a camera table of other samples) and
-// --prior-weight W, the index's --shortlist N, --backend B and --auto-exact-limit N
+// --prior-weight W (also index_prior: the index with the prior,
+// --retrieval-prior-weight W), the index's --shortlist N, --backend B and --auto-exact-limit N
 // (index/neighbour_search.h; --retrieved-pose-only: retrieval, without the
 // exact search, and the pose with the retrieved model only); and
 // --diagnose, which also refines from the annotated view (truth_start: is a
@@ -53,6 +54,7 @@
 #include "cache/cache.h"
 #include "cache/model_meshes.h"
 #include "dataset/pix3d.h"
+#include "dataset/view_prior.h"
 #include "index/exact_retrieval.h"
 #include "index/gallery.h"
 #include "index/mask_index.h"
@@ -60,7 +62,6 @@
 #include "pose/mask_pose.h"
 #include "pose/refine.h"
 #include "pose/symmetry.h"
-#include "pose/view_prior.h"
 #include "renderer/camera.h"
 #include "renderer/library.h"
 #include "renderer/mask.h"
@@ -255,7 +256,8 @@ int Main(int argc, char** argv) {
                                      "backend",
                                      "auto-exact-limit",
                                      "view-prior",
-                                     "prior-weight"},
+                                     "prior-weight",
+                                     "retrieval-prior-weight"},
                                     {"no-exact", "pose-only", "retrieval-only",
                                      "retrieved-pose-only", "timing-only", "diagnose"});
   for (const char* required : {"root", "annotations", "cache", "out"}) {
@@ -344,6 +346,8 @@ int Main(int argc, char** argv) {
   const ViewPrior prior =
       args.Has("view-prior") ? OrExit(ViewPrior::Read(args.Get("view-prior"))) : ViewPrior();
   const auto estimator = OrExit(MaskPoseEstimator::Create(pose_options, prior));
+  const double retrieval_prior_weight =
+      OrExit(args.GetDouble("retrieval-prior-weight", RetrievalRequest().prior_weight, 0, 100));
   ModelMeshes meshes(64);
   const QueryMaskOptions mask_options;
 
@@ -410,6 +414,18 @@ int Main(int argc, char** argv) {
     if (!pose_only && indexed.ok() && !indexed->hits.empty()) {
       json["index"] = RetrievalJson(grid, instances_of(*indexed), indexed->hits[0].azimuth_bin,
                                     indexed->hits[0].elevation_bin, truth, labels);
+    }
+    if (!pose_only && !prior.empty()) {
+      // Retrieval alone with the view prior (the pose's candidates come from
+      // the plain order above; the pose weighs the prior itself).
+      RetrievalRequest with_prior = request;
+      with_prior.view_prior = &prior;
+      with_prior.prior_weight = retrieval_prior_weight;
+      absl::StatusOr<RetrievalResult> found = index->Retrieve(with_prior);
+      if (found.ok() && !found->hits.empty()) {
+        json["index_prior"] = RetrievalJson(grid, instances_of(*found), found->hits[0].azimuth_bin,
+                                            found->hits[0].elevation_bin, truth, labels);
+      }
     }
     if (!pose_only) {
       // The shortlist's own order: the descriptor's nearest first.

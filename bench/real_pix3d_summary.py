@@ -95,9 +95,10 @@ def main():
               len(geometry), statistics.mean(geometry), statistics.median(geometry),
               sum(g < 0.9 for g in geometry)))
 
-    methods = [m for m in ("index", "descriptor", "exact", "iou", "refined_rerank")
+    methods = [m for m in ("index", "index_prior", "descriptor", "exact", "iou", "refined_rerank")
                if any(m in s for s in samples)]
     names = {"index": "index (shortlist + template rerank)",
+             "index_prior": "index, ordered with the view prior (`dmask retrieve --view-prior`)",
              "refined_rerank": "index, its best candidates reranked by refined fit "
                                "(`dmask pose --refine`)",
              "descriptor": "the shortlist's descriptor order alone",
@@ -158,7 +159,7 @@ def main():
               "thread, retrieval excluded: %.0f ms p50, %.0f ms p90 (%d queries).\n" % (
                   statistics.median(costs), costs[int(0.9 * (len(costs) - 1))], len(costs)))
     report = split(samples, "report")
-    for m in [m for m in methods if m in ("index", "iou", "refined_rerank")]:
+    for m in [m for m in methods if m in ("index", "index_prior", "iou", "refined_rerank")]:
         print("Report split, %s: instance top-1 %.1f for the %d masks whose box touches the image "
               "border, %.1f for the %d others.\n" % (
                   names[m], rate([s[m]["top1"] for s in report if s["at_border"] and m in s]),

@@ -900,6 +900,13 @@ absl::Status RunRetrieve(const Args& args) {
   }
   RetrievalRequest request;
   DMASK_ASSIGN_OR_RETURN(request.top_k, args.GetInt("top", 5, 1, 1000));
+  ViewPrior prior;
+  if (args.Has("view-prior")) {
+    DMASK_ASSIGN_OR_RETURN(prior, ViewPrior::Read(args.Get("view-prior")));
+    request.view_prior = &prior;
+  }
+  DMASK_ASSIGN_OR_RETURN(request.prior_weight,
+                         args.GetDouble("prior-weight", request.prior_weight, 0, 100));
   QueryMaskOptions query_options;
   query_options.mask_size = cache ? cache->options().mask_size : query_options.mask_size;
   request.mask_size = query_options.mask_size;
@@ -1326,10 +1333,16 @@ const std::map<std::string, Command>& Commands() {
             " masks per\n"
             "                       category, flann-kdtree above), flann-linear, flann-kdtree,\n"
             "                       faiss-hnsw, faiss-flat\n"
+            "  --view-prior TSV     order views that match alike by how often the category is\n"
+            "                       photographed from them (a camera table: dmask dataset stats\n"
+            "                       --cameras-out; see dmask pose --view-prior)\n"
+            "  --prior-weight W     the prior's weight against the matching score (default " +
+            absl::StrCat(RetrievalRequest().prior_weight) +
+            ")\n"
             "  --sheet PNG          a picture of the query beside its top hits (with --mask)\n"
             "  --jobs N             threads (default: all cores)\n",
         {"cache", "mask", "queries", "category", "top", "sheet", "jobs", "index", "shortlist",
-         "backend"},
+         "backend", "view-prior", "prior-weight"},
         {"exact", "json"},
         RunRetrieve}},
       {"pose",

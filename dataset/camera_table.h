@@ -6,7 +6,7 @@
 // the image's aspect ratio. Written from annotation files by `dmask dataset
 // stats FILE --cameras-out TSV`; read by the synthetic engine (where its
 // cameras come from, synth/camera_prior.h) and by the mask-alone pose (how
-// often each view is photographed, pose/view_prior.h).
+// often each view is photographed, dataset/view_prior.h).
 //
 // The format: tab-separated, '#' lines are comments, seven fields per row
 // (category azimuth_deg elevation_deg inplane_deg fov_deg fill aspect).

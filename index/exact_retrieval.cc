@@ -32,10 +32,26 @@ absl::Status CheckRetrievalRequest(const Gallery& gallery, const RetrievalReques
 }
 
 RetrievalResult RankScoredEntries(const Gallery& gallery, std::vector<ScoredEntry> scored,
-                                  int top_k) {
-  std::sort(scored.begin(), scored.end(), [](const ScoredEntry& a, const ScoredEntry& b) {
-    return a.score != b.score ? a.score > b.score : a.entry < b.entry;
+                                  int top_k, const ViewPrior* prior, double prior_weight) {
+  // The order's key per entry: its score, with the prior's term.
+  std::vector<std::pair<double, size_t>> order(scored.size());
+  for (size_t i = 0; i < scored.size(); ++i) {
+    double key = scored[i].score;
+    if (prior != nullptr && prior_weight > 0) {
+      const GalleryEntry& entry = gallery.entries[static_cast<size_t>(scored[i].entry)];
+      key += prior_weight * prior->LogRatio(gallery.Category(scored[i].entry),
+                                            gallery.grid.AzimuthCenter(entry.azimuth_bin),
+                                            gallery.grid.ElevationCenter(entry.elevation_bin));
+    }
+    order[i] = {key, i};
+  }
+  std::sort(order.begin(), order.end(), [&](const auto& a, const auto& b) {
+    return a.first != b.first ? a.first > b.first : scored[a.second].entry < scored[b.second].entry;
   });
+  std::vector<ScoredEntry> sorted;
+  sorted.reserve(scored.size());
+  for (const auto& [key, i] : order) sorted.push_back(scored[i]);
+  scored = std::move(sorted);
   auto hit_of = [&](const ScoredEntry& item) {
     const GalleryEntry& entry = gallery.entries[static_cast<size_t>(item.entry)];
     const GalleryModel& model = gallery.models[static_cast<size_t>(entry.model)];
@@ -92,7 +108,8 @@ absl::StatusOr<RetrievalResult> RetrieveExact(const Gallery& gallery,
       scored[i] = {entries[i], matcher.Score(query, gallery.Rows(entries[i]))};
     }
   });
-  return RankScoredEntries(gallery, std::move(scored), request.top_k);
+  return RankScoredEntries(gallery, std::move(scored), request.top_k, request.view_prior,
+                           request.prior_weight);
 }
 
 }  // namespace dmask

@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "absl/status/statusor.h"
+#include "dataset/view_prior.h"
 #include "index/gallery.h"
 #include "index/template_matcher.h"
 
@@ -38,6 +39,13 @@ struct RetrievalRequest {
   int mask_size = 128;                    // S
   std::string category;                   // empty: every category
   int top_k = 5;
+  // Optional, not owned: how often each view of a category is photographed
+  // (dataset/view_prior.h). Entries are then ordered by their score plus
+  // prior_weight × the prior's log ratio at their bins' centres, so that of
+  // views that match alike (a symmetric model's two ends) the one photographs
+  // show comes first. Hits keep their template-matching score.
+  const ViewPrior* view_prior = nullptr;
+  double prior_weight = 0.01;
 };
 
 struct ScoredEntry {
@@ -55,9 +63,10 @@ absl::Status CheckRetrievalRequest(const Gallery& gallery, const RetrievalReques
 
 // Orders scored entries best first (ties: lower entry first) into the top_k
 // hits and each model's best view (the first of its instance's entries in
-// that order).
+// that order). With a prior, by score + prior_weight × its log ratio.
 RetrievalResult RankScoredEntries(const Gallery& gallery, std::vector<ScoredEntry> scored,
-                                  int top_k);
+                                  int top_k, const ViewPrior* prior = nullptr,
+                                  double prior_weight = 0);
 
 // Scores every entry of the category on `threads` threads.
 absl::StatusOr<RetrievalResult> RetrieveExact(const Gallery& gallery,

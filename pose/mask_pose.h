@@ -19,10 +19,10 @@
 #include "absl/status/statusor.h"
 #include "cache/cache.h"
 #include "cache/model_meshes.h"
+#include "dataset/view_prior.h"
 #include "index/exact_retrieval.h"
 #include "index/template_matcher.h"
 #include "pose/refine.h"
-#include "pose/view_prior.h"
 
 namespace dmask {
 
@@ -96,7 +96,7 @@ struct MaskPoseOptions {
   double start_margin = 0;
   // With a view prior (MaskPoseEstimator::Create), the fit that chooses among
   // starts and candidate models is IoU + prior_weight · the prior's log ratio
-  // at the pose (pose/view_prior.h), and each start's answer is also scored
+  // at the pose (dataset/view_prior.h), and each start's answer is also scored
   // turned by each of its model's silhouette symmetries (pose/symmetry.h):
   // a mask cannot tell those apart, the prior can. Without one, the fit is
   // the IoU.

@@ -5,7 +5,7 @@
 // A pose and the pose turned by such a turn give one mask (a rectangular
 // table's two ends; every turn of a round one), so no silhouette method can
 // tell them apart: the mask-alone pose lets a view prior choose
-// (pose/view_prior.h), and the Pix3D benchmark reports accuracy up to them.
+// (dataset/view_prior.h), and the Pix3D benchmark reports accuracy up to them.
 
 #include <cstdint>
 #include <vector>

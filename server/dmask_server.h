@@ -44,7 +44,7 @@ struct ServerOptions {
   // Precompute reads libraries only under these folders; none: switched off.
   std::vector<std::string> library_roots;
   std::string model_dir;  // the pose model (EstimatePose); empty: switched off
-  // A camera table for the mask-alone pose's view prior (pose/view_prior.h);
+  // A camera table for the mask-alone pose's view prior (dataset/view_prior.h);
   // empty: none.
   std::string view_prior_file;
   int max_pose_batch = 64;     // queries per EstimatePoses call

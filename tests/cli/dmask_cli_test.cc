@@ -375,6 +375,21 @@ TEST(DmaskCliTest, RetrieveExactFindsTheModelOfAnExportedMask) {
   EXPECT_EQ(json["hits"][0]["elevation_bin"], 1);
   EXPECT_EQ(json["models"].size(), 2u);
   EXPECT_TRUE(FileExists(dir / "sheet.png"));
+  // A view prior that favours the hit's own view keeps it first; a camera
+  // table that does not parse is named.
+  testing::WriteFile(dir / "cameras.tsv", "chair\t80\t30\t0\t50\t0.5\t1.33\n");
+  ASSERT_EQ(Dmask("retrieve --cache " + cache + " --mask " + query +
+                      " --exact --json --view-prior " + dir / "cameras.tsv",
+                  &output),
+            0)
+      << output;
+  EXPECT_EQ(nlohmann::json::parse(output)["hits"][0]["azimuth_bin"], 2);
+  testing::WriteFile(dir / "bad.tsv", "chair\n");
+  EXPECT_NE(Dmask("retrieve --cache " + cache + " --mask " + query + " --exact --view-prior " +
+                      dir / "bad.tsv",
+                  &output),
+            0);
+  EXPECT_NE(output.find(dir / "bad.tsv:1"), std::string::npos) << output;
 
   // Batch: one JSON line per query, in order, errors in place.
   ASSERT_EQ(Dmask("export --cache " + cache + " --out '" + dir / "with space" + "'", &output), 0);

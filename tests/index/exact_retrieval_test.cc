@@ -129,5 +129,30 @@ TEST(RankScoredEntriesTest, PerImageVariantsOfAPix3dInstanceCountAsOneModel) {
   EXPECT_EQ(result.per_model[1].instance, "model/chair/IKEA_POANG");
 }
 
+TEST(RankScoredEntriesTest, AViewPriorOrdersViewsThatMatchAlikeByHowOftenTheyArePhotographed) {
+  Gallery gallery;  // the spec's 9 × 5 bins
+  gallery.models = {{"table/a.obj", "table"}, {"table/b.obj", "table"}};
+  // Model a's views at azimuth bins 0 (0°) and 4 (160°) match alike (its two
+  // ends); model b matches a little worse, at bin 0.
+  gallery.entries = {{0, 4, 1}, {0, 0, 1}, {1, 0, 1}};
+  const std::vector<ScoredEntry> scored = {{0, 0.90f}, {1, 0.90f}, {2, 0.89f}};
+  RetrievalResult plain = RankScoredEntries(gallery, scored, 3);
+  EXPECT_EQ(plain.hits[0].azimuth_bin, 4);  // a tie: the lower entry
+  std::vector<CameraRow> rows(20);
+  for (CameraRow& row : rows) {
+    row.category = "table";
+    row.elevation_deg = 30;
+  }
+  const ViewPrior prior = *ViewPrior::Create(rows);  // tables photographed from azimuth 0
+  RetrievalResult with_prior = RankScoredEntries(gallery, scored, 3, &prior, 0.01);
+  EXPECT_EQ(with_prior.hits[0].model_id, "table/a.obj");
+  EXPECT_EQ(with_prior.hits[0].azimuth_bin, 0);
+  EXPECT_FLOAT_EQ(with_prior.hits[0].score, 0.90f);       // hits keep their matching score
+  EXPECT_EQ(with_prior.hits[1].model_id, "table/b.obj");  // its front outranks a's back
+  EXPECT_EQ(with_prior.per_model[0].azimuth_bin, 0);
+  // A weight of 0 is the plain order.
+  EXPECT_EQ(RankScoredEntries(gallery, scored, 3, &prior, 0).hits[0].azimuth_bin, 4);
+}
+
 }  // namespace
 }  // namespace dmask

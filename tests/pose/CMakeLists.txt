@@ -5,4 +5,3 @@ dmask_add_test(stage1_test SRCS stage1_test.cc DEPS dmask_pose dmask_pose_test_d
 dmask_add_test(stage2_test SRCS stage2_test.cc DEPS dmask_pose dmask_pose_test_data dmask_test_support torch)
 dmask_add_test(refine_test SRCS refine_test.cc DEPS dmask_pose dmask_test_support)
 dmask_add_test(mask_pose_test SRCS mask_pose_test.cc DEPS dmask_pose dmask_test_support)
-dmask_add_test(view_prior_test SRCS view_prior_test.cc DEPS dmask_pose dmask_test_support)

@@ -1,4 +1,4 @@
-#include "pose/view_prior.h"
+#include "dataset/view_prior.h"
 
 #include <algorithm>
 #include <cmath>

@@ -6,8 +6,9 @@
 // Wardrobes and bookcases are photographed from the front, beds and sofas
 // from the front half, and a mask cannot tell a symmetric model's front from
 // its back (pose/symmetry.h): the prior decides between such poses
-// (pose/mask_pose.h). Build it from annotations other than those it is judged
-// on.
+// (pose/mask_pose.h) and orders the views that match a mask alike in
+// retrieval (index/exact_retrieval.h RetrievalRequest::view_prior). Build it
+// from annotations other than those it is judged on.
 //
 // Immutable once created; thread safe.
 
