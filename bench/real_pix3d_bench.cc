@@ -182,8 +182,6 @@ nlohmann::json RetrievalJson(const GridSpec& grid, const std::vector<std::string
                        grid.ElevationCenter(elevation_bin), truth, labels);
 }
 
-// `symmetries`: the annotated model's (SilhouetteSymmetries); the error up to
-// them is the least over the truth turned by each.
 // Each start's refined pose and its symmetric turns: [{azimuth, elevation,
 // iou, turned: [{azimuth, elevation, iou}]}], so that the choice among them
 // can be studied without refining again.
@@ -203,6 +201,8 @@ nlohmann::json StartsJson(const std::vector<RefinedStart>& starts) {
   return json;
 }
 
+// `symmetries`: the annotated model's (SilhouetteSymmetries); the error up to
+// them is the least over the truth turned by each.
 nlohmann::json PoseJson(const MaskPoseAnswer& answer, const ViewAngles& truth,
                         const std::vector<double>& symmetries) {
   ViewAngles binned;
@@ -435,7 +435,7 @@ int Main(int argc, char** argv) {
         for (size_t i = 0; i < shortlist->size(); ++i) {
           scored.push_back({(*shortlist)[i], -static_cast<float>(i)});
         }
-        const RetrievalResult ranked = RankScoredEntries(gallery, std::move(scored), 5);
+        const RetrievalResult ranked = RankScoredEntries(gallery, scored, 5);
         json["descriptor"] = RetrievalJson(grid, instances_of(ranked), ranked.hits[0].azimuth_bin,
                                            ranked.hits[0].elevation_bin, truth, labels);
       }

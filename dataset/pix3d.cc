@@ -267,7 +267,9 @@ absl::StatusOr<Pix3dSplit> ParsePix3dSplit(const std::string& name) {
 bool InSplit(const Pix3dSample& sample, Pix3dSplit split) {
   if (split == Pix3dSplit::kAll) return true;
   const std::string& path = sample.image.empty() ? sample.mask : sample.image;
-  const bool even = std::atoi(path.c_str() + path.rfind('/') + 1) % 2 == 0;
+  const size_t slash = path.rfind('/');
+  const char* name = path.c_str() + (slash == std::string::npos ? 0 : slash + 1);
+  const bool even = std::atoi(name) % 2 == 0;
   return even == (split == Pix3dSplit::kEven);
 }
 

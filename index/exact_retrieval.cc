@@ -31,13 +31,15 @@ absl::Status CheckRetrievalRequest(const Gallery& gallery, const RetrievalReques
                    "'; the gallery has: ", absl::StrJoin(gallery.Categories(), ", ")));
 }
 
-RetrievalResult RankScoredEntries(const Gallery& gallery, std::vector<ScoredEntry> scored,
+RetrievalResult RankScoredEntries(const Gallery& gallery, const std::vector<ScoredEntry>& scored,
                                   int top_k, const ViewPrior* prior, double prior_weight) {
-  // The order's key per entry: its score, with the prior's term.
+  // The order's key per entry (its score, with the prior's term) and its
+  // position in `scored`.
+  const bool with_prior = prior != nullptr && prior_weight > 0;
   std::vector<std::pair<double, size_t>> order(scored.size());
   for (size_t i = 0; i < scored.size(); ++i) {
     double key = scored[i].score;
-    if (prior != nullptr && prior_weight > 0) {
+    if (with_prior) {
       const GalleryEntry& entry = gallery.entries[static_cast<size_t>(scored[i].entry)];
       key += prior_weight * prior->LogRatio(gallery.Category(scored[i].entry),
                                             gallery.grid.AzimuthCenter(entry.azimuth_bin),
@@ -48,10 +50,6 @@ RetrievalResult RankScoredEntries(const Gallery& gallery, std::vector<ScoredEntr
   std::sort(order.begin(), order.end(), [&](const auto& a, const auto& b) {
     return a.first != b.first ? a.first > b.first : scored[a.second].entry < scored[b.second].entry;
   });
-  std::vector<ScoredEntry> sorted;
-  sorted.reserve(scored.size());
-  for (const auto& [key, i] : order) sorted.push_back(scored[i]);
-  scored = std::move(sorted);
   auto hit_of = [&](const ScoredEntry& item) {
     const GalleryEntry& entry = gallery.entries[static_cast<size_t>(item.entry)];
     const GalleryModel& model = gallery.models[static_cast<size_t>(entry.model)];
@@ -71,7 +69,8 @@ RetrievalResult RankScoredEntries(const Gallery& gallery, std::vector<ScoredEntr
   // seen yet needs its instance looked up (its variants share one).
   std::set<int32_t> seen_models;
   std::set<std::string> seen_instances;
-  for (const ScoredEntry& item : scored) {
+  for (const auto& [key, position] : order) {
+    const ScoredEntry& item = scored[position];
     if (result.hits.size() >= top && result.per_model.size() >= top) break;
     if (result.hits.size() < top) result.hits.push_back(hit_of(item));
     if (result.per_model.size() >= top ||
@@ -108,7 +107,7 @@ absl::StatusOr<RetrievalResult> RetrieveExact(const Gallery& gallery,
       scored[i] = {entries[i], matcher.Score(query, gallery.Rows(entries[i]))};
     }
   });
-  return RankScoredEntries(gallery, std::move(scored), request.top_k, request.view_prior,
+  return RankScoredEntries(gallery, scored, request.top_k, request.view_prior,
                            request.prior_weight);
 }
 

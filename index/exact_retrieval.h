@@ -64,7 +64,7 @@ absl::Status CheckRetrievalRequest(const Gallery& gallery, const RetrievalReques
 // Orders scored entries best first (ties: lower entry first) into the top_k
 // hits and each model's best view (the first of its instance's entries in
 // that order). With a prior, by score + prior_weight × its log ratio.
-RetrievalResult RankScoredEntries(const Gallery& gallery, std::vector<ScoredEntry> scored,
+RetrievalResult RankScoredEntries(const Gallery& gallery, const std::vector<ScoredEntry>& scored,
                                   int top_k, const ViewPrior* prior = nullptr,
                                   double prior_weight = 0);
 

@@ -321,7 +321,7 @@ absl::StatusOr<RetrievalResult> MaskIndex::Retrieve(const RetrievalRequest& requ
   for (const int64_t entry : shortlist) {
     scored.push_back({entry, matcher.Score(query, gallery_.Rows(entry))});
   }
-  return RankScoredEntries(gallery_, std::move(scored), request.top_k, request.view_prior,
+  return RankScoredEntries(gallery_, scored, request.top_k, request.view_prior,
                            request.prior_weight);
 }
 

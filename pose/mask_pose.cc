@@ -186,11 +186,11 @@ absl::StatusOr<std::vector<MaskPoseAnswer>> MaskPoseEstimator::Estimate(
   std::vector<size_t> next(queries.size(), 0);  // each query's next candidate
   for (size_t t = 0; t < tasks.size(); ++t) {
     MaskPoseAnswer& candidate = candidates[tasks[t].query][next[tasks[t].query]++];
+    // Without a prior, LogRatio is 0: the fit is the IoU.
     const auto fit = [&](const RefinedPose& pose) {
-      return use_prior ? pose.iou + options_.prior_weight *
-                                        prior_.LogRatio(candidate.category, pose.angles.azimuth_deg,
-                                                        pose.angles.elevation_deg)
-                       : pose.iou;
+      return pose.iou + options_.prior_weight * prior_.LogRatio(candidate.category,
+                                                                pose.angles.azimuth_deg,
+                                                                pose.angles.elevation_deg);
     };
     const std::optional<RefinedPose> pose = ChooseRefined(refined[t], fit, options_.start_margin);
     candidate.refined_starts = std::move(refined[t]);

@@ -64,9 +64,8 @@ double GridSpec::ElevationCenter(int bin) const { return (bin + 0.5) * 100.0 / e
 int GridSpec::AzimuthBin(double azimuth_deg) const {
   if (!std::isfinite(azimuth_deg)) return 0;
   const double width = 360.0 / azimuth_bins;
-  double wrapped = std::fmod(azimuth_deg + 0.5 * width, 360.0);
-  if (wrapped < 0) wrapped += 360.0;
-  return std::min(azimuth_bins - 1, static_cast<int>(wrapped / width));
+  return std::min(azimuth_bins - 1,
+                  static_cast<int>(WrapAzimuth(azimuth_deg + 0.5 * width) / width));
 }
 
 int GridSpec::ElevationBin(double elevation_deg) const {
