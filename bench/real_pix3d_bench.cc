@@ -29,7 +29,10 @@
 // --candidates N, --view-prior TSV (a camera table of other samples) and
 // --prior-weight W (also index_prior: the index with the prior,
 // --retrieval-prior-weight W), the index's --shortlist N, --backend B and --auto-exact-limit N
-// (index/neighbour_search.h; --retrieved-pose-only: retrieval, without the
+// (index/neighbour_search.h); --fine-cache F[,F...] (fine_rerank: the index's
+// answer, with the view prior when there is one, reranked on finer D-masks,
+// index/fine_rerank.h; --fine-candidates N, --fine-prior-weight W, and the
+// timed queries again through it); --retrieved-pose-only (retrieval, without the
 // exact search, and the pose with the retrieved model only); and
 // --diagnose, which also refines from the annotated view (truth_start: is a
 // failure the search's or the objective's?) and from each start of the
@@ -50,12 +53,14 @@
 #include <vector>
 
 #include "absl/strings/str_cat.h"
+#include "absl/strings/str_split.h"
 #include "bench/bench_util.h"
 #include "cache/cache.h"
 #include "cache/model_meshes.h"
 #include "dataset/pix3d.h"
 #include "dataset/view_prior.h"
 #include "index/exact_retrieval.h"
+#include "index/fine_rerank.h"
 #include "index/gallery.h"
 #include "index/mask_index.h"
 #include "index/query_mask.h"
@@ -257,7 +262,10 @@ int Main(int argc, char** argv) {
                                      "auto-exact-limit",
                                      "view-prior",
                                      "prior-weight",
-                                     "retrieval-prior-weight"},
+                                     "retrieval-prior-weight",
+                                     "fine-cache",
+                                     "fine-candidates",
+                                     "fine-prior-weight"},
                                     {"no-exact", "pose-only", "retrieval-only",
                                      "retrieved-pose-only", "timing-only", "diagnose"});
   for (const char* required : {"root", "annotations", "cache", "out"}) {
@@ -350,6 +358,22 @@ int Main(int argc, char** argv) {
       OrExit(args.GetDouble("retrieval-prior-weight", RetrievalRequest().prior_weight, 0, 100));
   ModelMeshes meshes(64);
   const QueryMaskOptions mask_options;
+  // The fine rerank (index/fine_rerank.h): --fine-cache F[,F...].
+  std::vector<std::unique_ptr<CacheReader>> fine_caches;
+  std::unique_ptr<FineReranker> fine_reranker;
+  if (args.Has("fine-cache")) {
+    FineRerankOptions fine_options;
+    fine_options.candidates =
+        OrExit(args.GetInt("fine-candidates", fine_options.candidates, 1, 5));  // of 5 retrieved
+    fine_options.prior_weight =
+        OrExit(args.GetDouble("fine-prior-weight", fine_options.prior_weight, 0, 100));
+    std::vector<const CacheReader*> caches;
+    for (const absl::string_view path : absl::StrSplit(args.Get("fine-cache"), ',')) {
+      fine_caches.push_back(OrExit(CacheReader::Open(std::string(path))));
+      caches.push_back(fine_caches.back().get());
+    }
+    fine_reranker = OrExit(FineReranker::Create(index->gallery(), caches, fine_options));
+  }
 
   std::ofstream out(args.Get("out"));
   std::vector<nlohmann::json> lines(samples.size());
@@ -415,16 +439,37 @@ int Main(int argc, char** argv) {
       json["index"] = RetrievalJson(grid, instances_of(*indexed), indexed->hits[0].azimuth_bin,
                                     indexed->hits[0].elevation_bin, truth, labels);
     }
+    absl::StatusOr<RetrievalResult> with_prior_result = absl::UnknownError("no view prior");
     if (!pose_only && !prior.empty()) {
       // Retrieval alone with the view prior (the pose's candidates come from
       // the plain order above; the pose weighs the prior itself).
       RetrievalRequest with_prior = request;
       with_prior.view_prior = &prior;
       with_prior.prior_weight = retrieval_prior_weight;
-      absl::StatusOr<RetrievalResult> found = index->Retrieve(with_prior);
+      with_prior_result = index->Retrieve(with_prior);
+      const absl::StatusOr<RetrievalResult>& found = with_prior_result;
       if (found.ok() && !found->hits.empty()) {
         json["index_prior"] = RetrievalJson(grid, instances_of(*found), found->hits[0].azimuth_bin,
                                             found->hits[0].elevation_bin, truth, labels);
+      }
+    }
+    // The index's answer as `dmask retrieve --fine-cache` reranks it: with the
+    // view prior when there is one.
+    const absl::StatusOr<RetrievalResult>& asked = prior.empty() ? indexed : with_prior_result;
+    if (fine_reranker && asked.ok() && !asked->per_model.empty()) {
+      RetrievalRequest fine_request = request;
+      if (!prior.empty()) fine_request.view_prior = &prior;
+      const Clock::time_point fine_start = Clock::now();
+      absl::StatusOr<FineRerankResult> reranked =
+          fine_reranker->Rerank(fine_request, *CutByBorder(*mask, mask_options), *asked);
+      if (reranked.ok()) {
+        std::vector<std::string> instances;
+        for (const RetrievalHit& hit : reranked->models) instances.push_back(hit.instance);
+        json["fine_rerank"] = RetrievalJson(instances, reranked->views[0].azimuth_deg,
+                                            reranked->views[0].elevation_deg, truth, labels);
+        json["fine_rerank"]["ms"] = Seconds(fine_start) * 1e3;
+      } else {
+        json["fine_rerank_error"] = std::string(reranked.status().message());
       }
     }
     if (!pose_only) {
@@ -545,16 +590,18 @@ int Main(int argc, char** argv) {
   const double seconds = Seconds(start);
   for (int64_t s = 0; s < measured; ++s) out << lines[static_cast<size_t>(s)].dump() << "\n";
 
-  // Timed: decode + normalize + index retrieval, one query at a time.
-  // Both steps, by the mask's size: about 1 megapixel (0.8–1.25), and over 1.25.
-  std::vector<double> decode_ms, retrieve_ms, megapixel_ms, larger_ms;
+  // Timed: decode + normalize + index retrieval, one query at a time; with
+  // --fine-cache, also with the border's cut and the fine rerank.
+  // Both, by the mask's size: about 1 megapixel (0.8–1.25), and over 1.25.
+  std::vector<double> decode_ms, retrieve_ms, megapixel_ms, larger_ms, fine_megapixel_ms;
   for (int i = 0; i < timed && i < static_cast<int>(samples.size()); ++i) {
     const Pix3dSample& sample = samples[static_cast<size_t>(i) * samples.size() /
                                         static_cast<size_t>(std::min<int64_t>(
                                             timed, static_cast<int64_t>(samples.size())))];
     const Clock::time_point t0 = Clock::now();
+    absl::StatusOr<cv::Mat> mask = ReadMaskImage(root + "/" + sample.mask, mask_options);
     absl::StatusOr<std::vector<uint8_t>> query =
-        ReadAndNormalizeMask(root + "/" + sample.mask, mask_options);
+        mask.ok() ? NormalizeMask(*mask, mask_options) : mask.status();
     decode_ms.push_back(Seconds(t0) * 1e3);
     if (!query.ok()) continue;
     RetrievalRequest request;
@@ -565,8 +612,23 @@ int Main(int argc, char** argv) {
     (void)index->Retrieve(request);
     retrieve_ms.push_back(Seconds(t1) * 1e3);
     const double megapixels = static_cast<double>(sample.width) * sample.height / 1e6;
+    const bool about_a_megapixel = megapixels >= 0.8 && megapixels <= 1.25;
     if (megapixels >= 0.8)
-      (megapixels <= 1.25 ? megapixel_ms : larger_ms).push_back(Seconds(t0) * 1e3);
+      (about_a_megapixel ? megapixel_ms : larger_ms).push_back(Seconds(t0) * 1e3);
+    if (fine_reranker && about_a_megapixel) {
+      // The query again as `dmask retrieve --fine-cache [--view-prior]` answers it.
+      const Clock::time_point t2 = Clock::now();
+      absl::StatusOr<cv::Mat> image = ReadMaskImage(root + "/" + sample.mask, mask_options);
+      if (!image.ok()) continue;
+      const absl::StatusOr<std::vector<uint8_t>> normalized = NormalizeMask(*image, mask_options);
+      const absl::StatusOr<MaskCut> cut = CutByBorder(*image, mask_options);
+      if (!normalized.ok() || !cut.ok()) continue;
+      request.packed_query = normalized->data();
+      if (!prior.empty()) request.view_prior = &prior;
+      const absl::StatusOr<RetrievalResult> asked = index->Retrieve(request);
+      if (asked.ok()) (void)fine_reranker->Rerank(request, *cut, *asked);
+      fine_megapixel_ms.push_back(Seconds(t2) * 1e3);
+    }
   }
   nlohmann::json summary = {{"samples", samples.size()},
                             {"annotations", all.size()},
@@ -578,6 +640,7 @@ int Main(int argc, char** argv) {
                             {"retrieve_ms_p99", Percentile(retrieve_ms, 0.99)},
                             {"megapixel_queries", megapixel_ms.size()},
                             {"megapixel_query_ms_p50", Percentile(megapixel_ms, 0.5)},
+                            {"fine_megapixel_query_ms_p50", Percentile(fine_megapixel_ms, 0.5)},
                             {"larger_queries", larger_ms.size()},
                             {"larger_query_ms_p50", Percentile(larger_ms, 0.5)}};
   std::cout << summary.dump() << "\n";

@@ -89,16 +89,23 @@ def main():
                   "(0.8-1.25 MP, %d timed), %.1f ms for larger ones (%d).\n" % (
                       run["megapixel_query_ms_p50"], run["megapixel_queries"],
                       run["larger_query_ms_p50"], run["larger_queries"]))
+        if run.get("fine_megapixel_query_ms_p50"):
+            print("The same about-1-megapixel masks through `dmask retrieve --view-prior "
+                  "--fine-cache` (decode, normalize, the border's cut, retrieval with the prior, "
+                  "the fine rerank): %.1f ms p50.\n" % run["fine_megapixel_query_ms_p50"])
     geometry = [s["geometry_iou"] for s in samples if "geometry_iou" in s]
     print("Geometry check (annotated model at the annotated camera vs the real mask): "
           "%d samples, IoU mean %.3f, median %.3f, under 0.9: %d.\n" % (
               len(geometry), statistics.mean(geometry), statistics.median(geometry),
               sum(g < 0.9 for g in geometry)))
 
-    methods = [m for m in ("index", "index_prior", "descriptor", "exact", "iou", "refined_rerank")
+    methods = [m for m in ("index", "index_prior", "fine_rerank", "descriptor", "exact", "iou",
+                           "refined_rerank")
                if any(m in s for s in samples)]
     names = {"index": "index (shortlist + template rerank)",
              "index_prior": "index, ordered with the view prior (`dmask retrieve --view-prior`)",
+             "fine_rerank": "index, its best candidates reranked on finer D-masks "
+                            "(`dmask retrieve --fine-cache`)",
              "refined_rerank": "index, its best candidates reranked by refined fit "
                                "(`dmask pose --refine`)",
              "descriptor": "the shortlist's descriptor order alone",
@@ -159,7 +166,13 @@ def main():
               "thread, retrieval excluded: %.0f ms p50, %.0f ms p90 (%d queries).\n" % (
                   statistics.median(costs), costs[int(0.9 * (len(costs) - 1))], len(costs)))
     report = split(samples, "report")
-    for m in [m for m in methods if m in ("index", "index_prior", "iou", "refined_rerank")]:
+    fine_costs = sorted(s["fine_rerank"]["ms"] for s in samples if "fine_rerank" in s)
+    if fine_costs:
+        print("The fine rerank alone, per query (2 threads busy): %.2f ms p50, %.2f ms p90 "
+              "(%d queries).\n" % (statistics.median(fine_costs),
+                                   fine_costs[int(0.9 * (len(fine_costs) - 1))], len(fine_costs)))
+    for m in [m for m in methods
+              if m in ("index", "index_prior", "fine_rerank", "iou", "refined_rerank")]:
         print("Report split, %s: instance top-1 %.1f for the %d masks whose box touches the image "
               "border, %.1f for the %d others.\n" % (
                   names[m], rate([s[m]["top1"] for s in report if s["at_border"] and m in s]),

@@ -6,8 +6,11 @@
 # masks and models. Writes bench/out/real_pix3d/: two D-mask caches of the root, the spec's 9 x 5
 # grid (pix3d.dmask, for the two-stage model) and the finer grid that retrieval and the pose
 # from a mask use (pix3d_24x10.dmask; AZIMUTH_BINS and ELEVATION_BINS change it, 9 and 5 reuse
-# the first), with their indexes; one JSON line per S1-test sample (samples.jsonl: the geometry
-# check, retrieval by the index, by the descriptor's order alone and by the IoU baseline, the
+# the first), with their indexes, and the fine rerank's two caches (72 x 20 views at 64 x 64,
+# from 2.5 and 5 radii: pix3d_fine_d2.5.dmask, pix3d_fine_d5.dmask); one JSON line per S1-test
+# sample (samples.jsonl: the geometry check, retrieval by the index, by the index with the view
+# prior and its best models reranked on the fine caches, by the descriptor's order alone and by
+# the IoU baseline, the
 # pose from the mask with the annotated and the retrieved model, with the view prior of the
 # even-numbered samples' cameras, cameras_even.tsv),
 # tables.md (bench/real_pix3d_summary.py), and for the photographs their answers through
@@ -37,6 +40,14 @@ if [[ $azimuth_bins != 9 || $elevation_bins != 5 ]]; then
     --elevation-bins "$elevation_bins" --json >"$out/precompute_${azimuth_bins}x${elevation_bins}.json"
   "$dmask" index build --cache "$cache" --json >"$out/index_${azimuth_bins}x${elevation_bins}.json"
 fi
+# The fine rerank's D-masks (index/fine_rerank.h): the same models on a denser grid, from the
+# cache's distance and from twice as far.
+fine=""
+for distance in 2.5 5; do
+  "$dmask" precompute "$root" --cache "$out/pix3d_fine_d$distance.dmask" --azimuth-bins 72 \
+    --elevation-bins 20 --size 64 --distance "$distance" --json >"$out/precompute_fine_d$distance.json"
+  fine=${fine:+$fine,}$out/pix3d_fine_d$distance.dmask
+done
 # The view prior of the mask-alone pose: the cameras of the tuning half only, so the report
 # half (odd image numbers) is judged by a prior that never saw it.
 "$dmask" dataset stats "$annotations" --split even --cameras-out "$out/cameras_even.tsv" >/dev/null
@@ -44,7 +55,8 @@ exact=--no-exact
 [[ ${EXACT:-0} == 1 ]] && exact=
 /usr/bin/time -f "%e s, %M KiB" -o "$out/bench.time" build/bench/dmask_real_pix3d_bench \
   --root "$root" --annotations "$annotations" --cache "$cache" --view-prior "$out/cameras_even.tsv" \
-  --out "$out/samples.jsonl" --threads "$(nproc)" --timed 300 $exact >"$out/summary.json"
+  --fine-cache "$fine" --out "$out/samples.jsonl" --threads "$(nproc)" --timed 2480 $exact \
+  >"$out/summary.json"
 python3 bench/real_pix3d_summary.py "$out/samples.jsonl" "$out/summary.json" | tee "$out/tables.md"
 
 [[ -n $photos ]] || exit 0

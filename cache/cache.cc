@@ -6,6 +6,7 @@
 #include <numeric>
 
 #include "absl/strings/str_cat.h"
+#include "util/check.h"
 #include "util/status.h"
 #include "util/strings.h"
 
@@ -391,6 +392,11 @@ absl::StatusOr<const uint8_t*> CacheReader::Grid(int64_t model) const {
   for (int view = 0; view < options_.grid.views(); ++view) {
     DMASK_RETURN_IF_ERROR(Mask(model, view).status());
   }
+  return MaskData(model, 0);
+}
+
+const uint8_t* CacheReader::UncheckedGrid(int64_t model) const {
+  DMASK_CHECK(model >= 0 && model < model_count());
   return MaskData(model, 0);
 }
 

@@ -62,6 +62,10 @@ class CacheReader {
   absl::StatusOr<const uint8_t*> Mask(int64_t model, int view) const;
   // All views of one model, each checked.
   absl::StatusOr<const uint8_t*> Grid(int64_t model) const;
+  // All views of one model as stored, not checked again: for a caller that
+  // has Verify()'d this cache (the file does not change while open) and
+  // reads whole grids per query. `model` must be in range.
+  const uint8_t* UncheckedGrid(int64_t model) const;
 
   // Checks every mask and recomputes the content hash. The first problem
   // found is returned, naming the record; `problems` (optional) gets all.

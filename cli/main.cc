@@ -31,6 +31,7 @@
 #include "dataset/pix3d.h"
 #include "dataset/stats.h"
 #include "index/exact_retrieval.h"
+#include "index/fine_rerank.h"
 #include "index/mask_index.h"
 #include "index/neighbour_search.h"
 #include "index/query_mask.h"
@@ -890,6 +891,22 @@ absl::StatusOr<std::unique_ptr<Retriever>> OpenRetriever(const Args& args) {
   return retriever;
 }
 
+// The fine rerank's views as JSON, beside the models they rank.
+nlohmann::json FineViewsJson(const FineRerankResult& fine) {
+  nlohmann::json json = nlohmann::json::array();
+  for (size_t i = 0; i < fine.views.size(); ++i) {
+    const FineView& view = fine.views[i];
+    json.push_back({{"model_id", fine.models[i].model_id},
+                    {"instance", fine.models[i].instance},
+                    {"azimuth_deg", view.azimuth_deg},
+                    {"elevation_deg", view.elevation_deg},
+                    {"distance", view.distance},
+                    {"iou", view.iou},
+                    {"fit", view.fit}});
+  }
+  return json;
+}
+
 absl::Status RunRetrieve(const Args& args) {
   DMASK_ASSIGN_OR_RETURN(const std::unique_ptr<Retriever> retriever, OpenRetriever(args));
   const CacheReader* cache = retriever->cache.get();
@@ -910,27 +927,84 @@ absl::Status RunRetrieve(const Args& args) {
   QueryMaskOptions query_options;
   query_options.mask_size = cache ? cache->options().mask_size : query_options.mask_size;
   request.mask_size = query_options.mask_size;
+  // --fine-cache F[,F...]: the best models reranked on finer D-masks.
+  std::vector<std::unique_ptr<CacheReader>> fine_caches;
+  std::unique_ptr<FineReranker> fine;
+  if (args.Has("fine-cache")) {
+    FineRerankOptions fine_options;
+    DMASK_ASSIGN_OR_RETURN(fine_options.candidates,
+                           args.GetInt("fine-candidates", fine_options.candidates, 1, 100));
+    std::vector<const CacheReader*> caches;
+    for (const absl::string_view path :
+         absl::StrSplit(args.Get("fine-cache"), ',', absl::SkipEmpty())) {
+      DMASK_ASSIGN_OR_RETURN(std::unique_ptr<CacheReader> opened,
+                             CacheReader::Open(std::string(path)));
+      caches.push_back(opened.get());
+      fine_caches.push_back(std::move(opened));
+    }
+    DMASK_ASSIGN_OR_RETURN(fine, FineReranker::Create(gallery, caches, fine_options));
+  }
+
+  // One query: its normalized mask, the retrieval, and the fine rerank.
+  struct Answer {
+    std::vector<uint8_t> query;
+    RetrievalResult result;
+    std::optional<FineRerankResult> fine;
+  };
+  auto answer = [&](const std::string& path,
+                    const std::string& category) -> absl::StatusOr<Answer> {
+    Answer out;
+    DMASK_ASSIGN_OR_RETURN(const cv::Mat image, ReadMaskImage(path, query_options));
+    absl::StatusOr<std::vector<uint8_t>> query = NormalizeMask(image, query_options);
+    if (!query.ok()) {
+      return absl::Status(query.status().code(),
+                          absl::StrCat("'", path, "': ", query.status().message()));
+    }
+    out.query = std::move(query).value();
+    RetrievalRequest asked = request;
+    asked.packed_query = out.query.data();
+    asked.category = category;
+    DMASK_ASSIGN_OR_RETURN(out.result, retrieve(asked));
+    if (fine) {
+      DMASK_ASSIGN_OR_RETURN(const MaskCut cut, CutByBorder(image, query_options));
+      DMASK_ASSIGN_OR_RETURN(out.fine, fine->Rerank(asked, cut, out.result));
+    }
+    return out;
+  };
+  auto answer_json = [](const Answer& found) {
+    nlohmann::json json = {
+        {"hits", HitsJson(found.result.hits)},
+        {"models", HitsJson(found.fine ? found.fine->models : found.result.per_model)}};
+    if (found.fine) json["fine"] = FineViewsJson(*found.fine);
+    return json;
+  };
 
   if (args.Has("mask")) {
-    DMASK_ASSIGN_OR_RETURN(std::vector<uint8_t> query,
-                           ReadAndNormalizeMask(args.Get("mask"), query_options));
-    request.packed_query = query.data();
-    request.category = args.Get("category");
-    DMASK_ASSIGN_OR_RETURN(RetrievalResult result, retrieve(request));
+    const std::string category = args.Get("category");
+    DMASK_ASSIGN_OR_RETURN(const Answer found, answer(args.Get("mask"), category));
     if (args.Has("sheet")) {
       DMASK_RETURN_IF_ERROR(
-          WriteImage(args.Get("sheet"), RetrievalSheet(query, request.mask_size, result, gallery)));
+          WriteImage(args.Get("sheet"),
+                     RetrievalSheet(found.query, request.mask_size, found.result, gallery)));
     }
     if (args.Has("json")) {
-      PrintJson({{"query", args.Get("mask")},
-                 {"category", request.category},
-                 {"hits", HitsJson(result.hits)},
-                 {"models", HitsJson(result.per_model)}});
+      nlohmann::json json = {{"query", args.Get("mask")}, {"category", category}};
+      json.update(answer_json(found));
+      PrintJson(json);
       return absl::OkStatus();
     }
-    for (const RetrievalHit& hit : result.hits) {
+    for (const RetrievalHit& hit : found.result.hits) {
       std::printf("%.4f  %s  (%s)  azimuth bin %d, elevation bin %d\n", hit.score,
                   hit.model_id.c_str(), hit.category.c_str(), hit.azimuth_bin, hit.elevation_bin);
+    }
+    if (found.fine) {
+      std::printf("reranked on finer views (IoU + prior):\n");
+      for (size_t i = 0; i < found.fine->views.size(); ++i) {
+        const FineView& view = found.fine->views[i];
+        std::printf("%.4f  %s  azimuth %.1f, elevation %.1f, distance %.1f (IoU %.4f)\n", view.fit,
+                    found.fine->models[i].model_id.c_str(), view.azimuth_deg, view.elevation_deg,
+                    view.distance, view.iou);
+      }
     }
     return absl::OkStatus();
   }
@@ -955,22 +1029,11 @@ absl::Status RunRetrieve(const Args& args) {
       category = std::string(trimmed.substr(last_space + 1));
     }
     nlohmann::json json = {{"query", path}, {"category", category}};
-    std::vector<uint8_t> query;
-    absl::StatusOr<RetrievalResult> result;
-    auto normalized = ReadAndNormalizeMask(path, query_options);
-    if (normalized.ok()) {
-      query = std::move(normalized).value();
-      request.packed_query = query.data();
-      request.category = category;
-      result = retrieve(request);
+    const absl::StatusOr<Answer> found = answer(path, category);
+    if (found.ok()) {
+      json.update(answer_json(*found));
     } else {
-      result = normalized.status();
-    }
-    if (result.ok()) {
-      json["hits"] = HitsJson(result->hits);
-      json["models"] = HitsJson(result->per_model);
-    } else {
-      json["error"] = std::string(result.status().message());
+      json["error"] = std::string(found.status().message());
       ++failed;
     }
     std::cout << json.dump() << "\n" << std::flush;
@@ -1339,10 +1402,17 @@ const std::map<std::string, Command>& Commands() {
             "  --prior-weight W     the prior's weight against the matching score (default " +
             absl::StrCat(RetrievalRequest().prior_weight) +
             ")\n"
+            "  --fine-cache F[,F]   rerank the best models on finer D-masks of the same models\n"
+            "                       (e.g. dmask precompute --azimuth-bins 72 --elevation-bins 20\n"
+            "                       --size 64, one cache per camera distance; see\n"
+            "                       docs/retrieval.md); 'models' then comes in that order\n"
+            "  --fine-candidates N  models reranked (default " +
+            std::to_string(FineRerankOptions().candidates) +
+            ", at most --top)\n"
             "  --sheet PNG          a picture of the query beside its top hits (with --mask)\n"
             "  --jobs N             threads (default: all cores)\n",
         {"cache", "mask", "queries", "category", "top", "sheet", "jobs", "index", "shortlist",
-         "backend", "view-prior", "prior-weight"},
+         "backend", "view-prior", "prior-weight", "fine-cache", "fine-candidates"},
         {"exact", "json"},
         RunRetrieve}},
       {"pose",

@@ -4,11 +4,14 @@
 
 namespace dmask {
 
-double PackedMaskIou(const uint8_t* a, const uint8_t* b, size_t bytes) {
+namespace {
+
+// The body of PackedMaskIou, compiled with and without hardware popcount
+// (the build targets baseline x86-64, where each popcount is a library call).
+inline __attribute__((always_inline)) double PackedMaskIouBody(const uint8_t* a, const uint8_t* b,
+                                                               size_t bytes) {
   int64_t both = 0, either = 0;
   size_t i = 0;
-  // Whole 64-bit words, then the bytes left: a popcount per word, not per
-  // byte (without hardware popcount each one is a library call).
   for (; i + 8 <= bytes; i += 8) {
     uint64_t x = 0, y = 0;
     std::memcpy(&x, a + i, 8);
@@ -21,6 +24,29 @@ double PackedMaskIou(const uint8_t* a, const uint8_t* b, size_t bytes) {
     either += __builtin_popcount(a[i] | b[i]);
   }
   return either > 0 ? static_cast<double>(both) / static_cast<double>(either) : 1.0;
+}
+
+__attribute__((target("popcnt"))) double PackedMaskIouPopcnt(const uint8_t* a, const uint8_t* b,
+                                                             size_t bytes) {
+  return PackedMaskIouBody(a, b, bytes);
+}
+
+double PackedMaskIouPortable(const uint8_t* a, const uint8_t* b, size_t bytes) {
+  return PackedMaskIouBody(a, b, bytes);
+}
+
+using PackedMaskIouFunction = double (*)(const uint8_t*, const uint8_t*, size_t);
+
+PackedMaskIouFunction PickPackedMaskIou() {
+  __builtin_cpu_init();
+  return __builtin_cpu_supports("popcnt") ? PackedMaskIouPopcnt : PackedMaskIouPortable;
+}
+
+}  // namespace
+
+double PackedMaskIou(const uint8_t* a, const uint8_t* b, size_t bytes) {
+  static const PackedMaskIouFunction iou = PickPackedMaskIou();
+  return iou(a, b, bytes);
 }
 
 cv::Mat1b UnpackMask(const uint8_t* packed, int size) {

@@ -418,6 +418,53 @@ TEST(DmaskCliTest, RetrieveExactFindsTheModelOfAnExportedMask) {
   ASSERT_EQ(Dmask("retrieve --cache " + cache + " --mask " + query + " --json", &output), 0)
       << output;
   EXPECT_EQ(nlohmann::json::parse(output)["hits"][0]["model_id"], "chair/chair.obj");
+
+  // The fine rerank: finer D-masks of the same models, at two distances.
+  const std::string near = dir / "near.dmask", far = dir / "far.dmask";
+  ASSERT_EQ(Dmask("precompute " + library + " --cache " + near +
+                      " --size 32 --azimuth-bins 36 --elevation-bins 10",
+                  &output),
+            0)
+      << output;
+  ASSERT_EQ(Dmask("precompute " + library + " --cache " + far +
+                      " --size 32 --azimuth-bins 36 --elevation-bins 10 --distance 6",
+                  &output),
+            0)
+      << output;
+  ASSERT_EQ(Dmask("retrieve --cache " + cache + " --mask " + query +
+                      " --json --top 2 --fine-cache " + near + "," + far,
+                  &output),
+            0)
+      << output;
+  const auto fine = nlohmann::json::parse(output);
+  ASSERT_GE(fine["fine"].size(), 1u) << fine;
+  EXPECT_EQ(fine["models"][0]["model_id"], "chair/chair.obj");
+  EXPECT_EQ(fine["fine"][0]["model_id"], "chair/chair.obj");
+  // The query is the cache's own D-mask at azimuth bin 2 of 9 (80°) and
+  // elevation bin 1 of 5 (30°, between two fine views).
+  EXPECT_NEAR(fine["fine"][0]["azimuth_deg"].get<double>(), 80, 10) << fine;
+  EXPECT_NEAR(fine["fine"][0]["elevation_deg"].get<double>(), 30, 10) << fine;
+  EXPECT_EQ(fine["fine"][0]["distance"], 2.5);
+  EXPECT_GT(fine["fine"][0]["iou"].get<double>(), 0.8);
+  ASSERT_EQ(
+      Dmask("retrieve --cache " + cache + " --mask " + query + " --fine-cache " + near, &output), 0)
+      << output;
+  EXPECT_NE(output.find("reranked on finer views"), std::string::npos) << output;
+  // A fine cache that lacks a model of the index is refused by name.
+  const std::string chairs_only = dir / "chairs_only";
+  ::mkdir(chairs_only.c_str(), 0755);
+  ::mkdir((chairs_only + "/chair").c_str(), 0755);
+  testing::WriteObj(testing::MakeSymmetricChair(), chairs_only + "/chair/chair.obj");
+  ASSERT_EQ(Dmask("precompute " + chairs_only + " --cache " + dir / "lacking.dmask" +
+                      " --size 32 --azimuth-bins 36 --elevation-bins 10",
+                  &output),
+            0)
+      << output;
+  EXPECT_EQ(Dmask("retrieve --cache " + cache + " --mask " + query + " --fine-cache " +
+                      dir / "lacking.dmask",
+                  &output),
+            1);
+  EXPECT_NE(output.find("table/flat.obj"), std::string::npos) << output;
   testing::WriteFile(dir / "empty.png", "");
   EXPECT_NE(Dmask("retrieve --cache " + cache + " --mask " + dir / "empty.png --exact", &output),
             0);

@@ -9,3 +9,5 @@ dmask_add_test(mask_index_test SRCS mask_index_test.cc
   DEPS dmask_index dmask_cache dmask_test_support opencv_imgcodecs opencv_imgproc)
 dmask_add_test(grey_png_test SRCS grey_png_test.cc
   DEPS dmask_index PkgConfig::LIBDEFLATE opencv_imgcodecs opencv_imgproc)
+dmask_add_test(fine_rerank_test SRCS fine_rerank_test.cc
+  DEPS dmask_index dmask_cache dmask_dataset dmask_renderer dmask_test_support opencv_imgproc)
