@@ -1248,6 +1248,7 @@ absl::Status RunServe(const Args& args) {
   options.metrics_listen = args.Get("metrics-listen");
   options.model_dir = args.Get("model", "");
   options.view_prior_file = args.Get("view-prior", "");
+  options.fine_cache_paths = absl::StrSplit(args.Get("fine-cache"), ',', absl::SkipEmpty());
   DMASK_ASSIGN_OR_RETURN(options.max_pose_batch,
                          args.GetInt("max-pose-batch", options.max_pose_batch, 1, 4096));
   if (args.Has("library-root")) {
@@ -1466,8 +1467,11 @@ const std::map<std::string, Command>& Commands() {
         "  --model DIR          a pose model folder (stage 1 + stage 2 and their encoders):\n"
         "                       EstimatePose and EstimatePoses (default: off)\n"
         "  --max-pose-batch N   queries per EstimatePoses call (default 64)\n"
-        "  --view-prior TSV     a camera table for EstimatePose from the mask alone (see dmask\n"
-        "                       pose --view-prior; default: none)\n"
+        "  --view-prior TSV     a camera table for EstimatePose from the mask alone and for\n"
+        "                       Retrieve (see dmask pose and dmask retrieve --view-prior;\n"
+        "                       default: none)\n"
+        "  --fine-cache F[,F]   Retrieve reranks its best models on these finer D-masks (see\n"
+        "                       dmask retrieve --fine-cache; default: none)\n"
         "  --log-level L        info (default: start, reloads, drain) or debug (also one JSON\n"
         "                       line per call on stderr: method, code, ms, peer, error)\n"
         "  --max-message-mib N  largest request or reply (default 64)\n"
@@ -1475,7 +1479,7 @@ const std::map<std::string, Command>& Commands() {
         "  --jobs N             threads for exact retrieval (default: all cores)\n",
         {"cache", "index", "listen", "token-file", "tls-cert", "tls-key", "client-ca",
          "metrics-listen", "max-message-mib", "grace", "jobs", "model", "max-pose-batch",
-         "view-prior"},
+         "view-prior", "fine-cache"},
         {"insecure", "no-render", "json"},
         RunServe}},
       {"dataset",

@@ -207,7 +207,26 @@ absl::Status Run(const Args& args) {
                                              hit.score(), hit.model_id(), hit.category(),
                                              hit.azimuth_bin(), hit.elevation_bin()));
     }
-    Print(args, {{"hits", HitsJson(reply.hits())}, {"models", HitsJson(reply.models())}}, text);
+    nlohmann::json json = {{"hits", HitsJson(reply.hits())}, {"models", HitsJson(reply.models())}};
+    if (reply.fine_size() > 0) {
+      // The server's fine rerank (index/fine_rerank.h): `models` come in its order.
+      absl::StrAppend(&text, "reranked on finer views (IoU + prior):\n");
+      json["fine"] = nlohmann::json::array();
+      for (const v1::FineView& view : reply.fine()) {
+        absl::StrAppend(
+            &text, absl::StrFormat("%.4f  %s  azimuth %.1f, elevation %.1f, distance %.1f (IoU "
+                                   "%.4f)\n",
+                                   view.fit(), view.model_id(), view.azimuth_deg(),
+                                   view.elevation_deg(), view.distance(), view.iou()));
+        json["fine"].push_back({{"model_id", view.model_id()},
+                                {"azimuth_deg", view.azimuth_deg()},
+                                {"elevation_deg", view.elevation_deg()},
+                                {"distance", view.distance()},
+                                {"iou", view.iou()},
+                                {"fit", view.fit()}});
+      }
+    }
+    Print(args, json, text);
     return absl::OkStatus();
   }
   if (command == "pose") {

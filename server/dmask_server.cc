@@ -27,6 +27,7 @@
 #include "cache/precompute.h"
 #include "dmask/v1/dmask.grpc.pb.h"
 #include "index/exact_retrieval.h"
+#include "index/fine_rerank.h"
 #include "index/mask_index.h"
 #include "index/query_mask.h"
 #include "pose/mask_pose.h"
@@ -52,6 +53,9 @@ struct ServingState {
   std::unique_ptr<MaskIndex> index;  // null: exact retrieval only
   Gallery exact_gallery;             // when there is no index
   std::vector<std::string> categories;
+  ViewPrior view_prior;                                   // empty without a camera table
+  std::vector<std::unique_ptr<CacheReader>> fine_caches;  // of the fine rerank
+  std::unique_ptr<FineReranker> fine;                     // null without fine caches
 
   const Gallery& gallery() const { return index ? index->gallery() : exact_gallery; }
 };
@@ -77,6 +81,19 @@ absl::StatusOr<std::shared_ptr<const ServingState>> LoadState(const ServerOption
     categories.insert(state->cache->model(i).category);
   }
   state->categories.assign(categories.begin(), categories.end());
+  if (!options.view_prior_file.empty()) {
+    DMASK_ASSIGN_OR_RETURN(state->view_prior, ViewPrior::Read(options.view_prior_file));
+  }
+  if (!options.fine_cache_paths.empty()) {
+    std::vector<const CacheReader*> caches;
+    for (const std::string& path : options.fine_cache_paths) {
+      DMASK_ASSIGN_OR_RETURN(std::unique_ptr<CacheReader> fine, CacheReader::Open(path));
+      caches.push_back(fine.get());
+      state->fine_caches.push_back(std::move(fine));
+    }
+    DMASK_ASSIGN_OR_RETURN(state->fine,
+                           FineReranker::Create(state->gallery(), caches, FineRerankOptions()));
+  }
   return std::shared_ptr<const ServingState>(std::move(state));
 }
 
@@ -366,6 +383,7 @@ class DMaskServer::Service final : public v1::DMaskService::CallbackService {
       retrieval.mask_size = query_options.mask_size;
       retrieval.category = request->category();
       retrieval.top_k = request->top_k() == 0 ? 5 : request->top_k();
+      if (!state.view_prior.empty()) retrieval.view_prior = &state.view_prior;
       // The category is checked by the retrieval itself (INVALID_ARGUMENT, listing the valid ones).
       if (!request->exact() && !state.index) {
         return grpc::Status(grpc::StatusCode::FAILED_PRECONDITION,
@@ -383,7 +401,28 @@ class DMaskServer::Service final : public v1::DMaskService::CallbackService {
                             "deadline passed while retrieving");
       }
       for (const RetrievalHit& hit : result->hits) FillHit(hit, reply->add_hits());
-      for (const RetrievalHit& hit : result->per_model) FillHit(hit, reply->add_models());
+      if (!state.fine) {
+        for (const RetrievalHit& hit : result->per_model) FillHit(hit, reply->add_models());
+        return grpc::Status::OK;
+      }
+      // A packed mask is normalized already: its box is its own, not the
+      // photograph's, so nothing says the border cut it.
+      absl::StatusOr<MaskCut> cut =
+          request->mask().has_packed() ? MaskCut() : CutByBorder(*image, query_options);
+      if (!cut.ok()) return ToGrpc(cut.status());
+      absl::StatusOr<FineRerankResult> fine = state.fine->Rerank(retrieval, *cut, *result);
+      if (!fine.ok()) return ToGrpc(fine.status());
+      for (const RetrievalHit& hit : fine->models) FillHit(hit, reply->add_models());
+      for (size_t i = 0; i < fine->views.size(); ++i) {
+        const FineView& view = fine->views[i];
+        v1::FineView* out = reply->add_fine();
+        out->set_model_id(fine->models[i].model_id);
+        out->set_azimuth_deg(view.azimuth_deg);
+        out->set_elevation_deg(view.elevation_deg);
+        out->set_distance(view.distance);
+        out->set_iou(view.iou);
+        out->set_fit(view.fit);
+      }
       return grpc::Status::OK;
     });
   }

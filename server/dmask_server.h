@@ -44,9 +44,12 @@ struct ServerOptions {
   // Precompute reads libraries only under these folders; none: switched off.
   std::vector<std::string> library_roots;
   std::string model_dir;  // the pose model (EstimatePose); empty: switched off
-  // A camera table for the mask-alone pose's view prior (dataset/view_prior.h);
-  // empty: none.
+  // A camera table for the view prior (dataset/view_prior.h) of the mask-alone
+  // pose and of Retrieve (as `dmask retrieve --view-prior`); empty: none.
   std::string view_prior_file;
+  // Fine caches of the same libraries: Retrieve reranks its best models on
+  // them (index/fine_rerank.h, as `dmask retrieve --fine-cache`); none: off.
+  std::vector<std::string> fine_cache_paths;
   int max_pose_batch = 64;     // queries per EstimatePoses call
   std::string metrics_listen;  // host:port for Prometheus metrics over HTTP; empty: off
   bool log_requests = false;   // one JSON line per call on stderr (log level "debug")

@@ -543,6 +543,61 @@ TEST_F(ServerTest, WithoutAnIndexRetrieveNeedsExact) {
   EXPECT_GT(exact->hits(0).score(), 0.95f);
 }
 
+TEST_F(ServerTest, WithFineCachesRetrieveRanksItsModelsOnTheirFinerViews) {
+  // Finer D-masks of the same library, from two distances.
+  std::vector<std::string> fine;
+  for (const double distance : {2.5, 6.0}) {
+    PrecomputeOptions options;
+    options.progress = false;
+    options.dmask.grid.azimuth_bins = 36;
+    options.dmask.grid.elevation_bins = 10;
+    options.dmask.mask_size = 32;
+    options.dmask.distance = distance;
+    fine.push_back(dir_ / ("fine" + std::to_string(fine.size()) + ".dmask"));
+    ASSERT_TRUE(Precompute({library_}, fine.back(), options).ok());
+  }
+  ServerOptions options;
+  options.fine_cache_paths = fine;
+  auto server = StartServer(options);
+  ASSERT_NE(server, nullptr);
+  auto client = Connect(*server);
+  // The chair's D-mask at azimuth bin 2 of 9 (80°), elevation bin 1 of 5
+  // (30°, between two fine views), as PNG and as packed bits.
+  v1::RetrieveRequest retrieve;
+  retrieve.mutable_mask()->set_png(MaskPng("chair/chair.obj", 11));
+  for (const bool packed : {false, true}) {
+    if (packed) {
+      auto cache = CacheReader::Open(cache_path());
+      v1::PackedMask* bits = retrieve.mutable_mask()->mutable_packed();
+      bits->set_width(64);
+      bits->set_height(64);
+      bits->set_bits(
+          reinterpret_cast<const char*>(*(*cache)->Mask(*(*cache)->Find("chair/chair.obj"), 11)),
+          512);
+    }
+    auto reply = client->Retrieve(retrieve);
+    ASSERT_TRUE(reply.ok()) << reply.status();
+    ASSERT_GE(reply->fine_size(), 1) << packed;
+    ASSERT_GE(reply->models_size(), reply->fine_size());
+    EXPECT_EQ(reply->fine(0).model_id(), "chair/chair.obj");
+    EXPECT_EQ(reply->models(0).model_id(), "chair/chair.obj");
+    EXPECT_NEAR(reply->fine(0).azimuth_deg(), 80, 10);
+    EXPECT_NEAR(reply->fine(0).elevation_deg(), 30, 10);
+    EXPECT_GT(reply->fine(0).iou(), 0.8);
+    for (int i = 1; i < reply->fine_size(); ++i) {
+      EXPECT_GE(reply->fine(i - 1).fit(), reply->fine(i).fit());
+    }
+  }
+  // A fine cache that is not a cache stops the start, by name.
+  testing::WriteFile(dir_ / "junk.dmask", "not a cache");
+  options.fine_cache_paths = {dir_ / "junk.dmask"};
+  options.cache_path = cache_path();
+  options.listen = "127.0.0.1:0";
+  auto refused = DMaskServer::Start(options);
+  ASSERT_FALSE(refused.ok());
+  EXPECT_NE(refused.status().message().find("junk.dmask"), std::string::npos) << refused.status();
+}
+
 TEST_F(ServerTest, BearerTokensAreCheckedAndAddressesBeyondLoopbackNeedOne) {
   testing::WriteFile(dir_ / "token", "s3cret-token\n");
   ServerOptions options;
