@@ -71,6 +71,7 @@
 #include "renderer/library.h"
 #include "renderer/mask.h"
 #include "util/file.h"
+#include "util/object_mask.h"
 #include "util/parallel.h"
 #include "util/progress.h"
 #include "util/status.h"
@@ -150,8 +151,8 @@ absl::StatusOr<double> GeometryIou(const Pix3dSample& sample, const CachedModel&
   cv::Mat grey = mask;
   if (grey.channels() != 1) cv::cvtColor(mask, grey, cv::COLOR_BGR2GRAY);
   cv::Mat1b real;
-  cv::resize(grey >= 128, real, rendered.silhouette.size(), 0, 0, cv::INTER_AREA);
-  const cv::Mat1b a = real >= 128, b = rendered.silhouette > 0;
+  cv::resize(grey >= kObjectGreyLevel, real, rendered.silhouette.size(), 0, 0, cv::INTER_AREA);
+  const cv::Mat1b a = real >= kObjectGreyLevel, b = rendered.silhouette > 0;
   const double inter = cv::countNonZero(a & b), uni = cv::countNonZero(a | b);
   return uni > 0 ? inter / uni : 0.0;
 }

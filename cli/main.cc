@@ -1517,10 +1517,12 @@ const std::map<std::string, Command>& Commands() {
         "  --annotations FILE   a split file instead of DIR/pix3d.json\n"
         "  --input-size S       the encoders' input side (default: each encoder's own: an own\n"
         "                       encoder's config, 256 for TorchScript modules)\n"
-        "  --margin M           crop side over the box's larger side (default 1.15)\n"
-        "  --batch N            crops per encoder call (default 16)\n"
-        "  --skip-missing       leave out (and count) the samples whose image, mask or model\n"
-        "                       file is missing, instead of failing\n",
+        "  --margin M           crop side over the box's larger side (default " +
+            absl::StrCat(FeatureComputeOptions().margin) +
+            ")\n"
+            "  --batch N            crops per encoder call (default 16)\n"
+            "  --skip-missing       leave out (and count) the samples whose image, mask or model\n"
+            "                       file is missing, instead of failing\n",
         {"dataset", "encoder", "out", "annotations", "input-size", "margin", "batch"},
         {"json", "skip-missing"},
         RunFeatures}},

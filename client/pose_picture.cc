@@ -7,6 +7,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
+#include "util/object_mask.h"
 
 namespace dmask {
 namespace {
@@ -32,9 +33,10 @@ absl::StatusOr<cv::Mat3b> PosePicture(const std::string& image, const std::strin
 
   // The image, the mask tinted green, the box in yellow.
   cv::Mat3b tinted = photo.clone();
-  tinted.setTo(cv::Scalar(60, 200, 60), object >= 128);
+  tinted.setTo(cv::Scalar(60, 200, 60), object >= kObjectGreyLevel);
   cv::addWeighted(photo, 0.55, tinted, 0.45, 0, tinted);
-  const cv::Rect object_box = box.area() > 0 ? cv::Rect(box) : cv::boundingRect(object >= 128);
+  const cv::Rect object_box =
+      box.area() > 0 ? cv::Rect(box) : cv::boundingRect(object >= kObjectGreyLevel);
   const double scale = static_cast<double>(kPanel) / photo.rows;
   cv::Mat3b left;
   cv::resize(tinted, left, cv::Size(), scale, scale, cv::INTER_AREA);

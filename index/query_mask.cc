@@ -12,6 +12,7 @@
 #include "index/grey_png.h"
 #include "renderer/mask.h"
 #include "util/file.h"
+#include "util/object_mask.h"
 #include "util/status.h"
 
 namespace dmask {
@@ -52,8 +53,9 @@ std::vector<Cover> Covers(double origin, double step, int outputs, int count) {
   return covers;
 }
 
-// The object's pixels are those of grey level 128 and up: exactly the bytes
-// whose high bit is set, so eight pixels are tested at once.
+// The object's pixels are those of grey level 128 and up (kObjectGreyLevel):
+// exactly the bytes whose high bit is set, so eight pixels are tested at once.
+static_assert(kObjectGreyLevel == 128, "the high-bit tests below assume grey level 128");
 constexpr uint64_t kHighBits = 0x8080808080808080ULL;
 
 // 1 for an object pixel, else 0.
@@ -155,7 +157,8 @@ absl::StatusOr<GreyMask> ReadGreyMask(const cv::Mat& image, const QueryMaskOptio
   if (image.channels() == 4) cv::cvtColor(image, mask.grey, cv::COLOR_BGRA2GRAY);
   mask.box = ObjectBox(mask.grey);
   if (mask.box.empty()) {
-    return absl::InvalidArgumentError("mask is empty: no pixel is 128 or brighter");
+    return absl::InvalidArgumentError(
+        absl::StrCat("mask is empty: no pixel is ", kObjectGreyLevel, " or brighter"));
   }
   return mask;
 }

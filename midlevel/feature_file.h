@@ -20,6 +20,7 @@
 #include <vector>
 
 #include "absl/status/statusor.h"
+#include "midlevel/object_crop.h"
 #include "util/file.h"
 
 namespace dmask {
@@ -29,9 +30,9 @@ struct FeatureFileHeader {
   nlohmann::json encoders = nlohmann::json::array();  // [{task, path, hash}]
   int channels = 0;                                   // 8 per encoder
   int side = 16;
-  double margin = 1.15;             // the crop's side over the object box's larger side
-  std::vector<std::string> images;  // record i's image, as the annotations name it
-  std::string source;               // the dataset (root and annotation file)
+  double margin = ObjectCropOptions().margin;  // the crop's side over the box's larger side
+  std::vector<std::string> images;             // record i's image, as the annotations name it
+  std::string source;                          // the dataset (root and annotation file)
 
   size_t record_floats() const { return static_cast<size_t>(channels) * side * side; }
 };

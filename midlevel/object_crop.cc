@@ -7,6 +7,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "renderer/image_io.h"
+#include "util/object_mask.h"
 #include "util/status.h"
 
 namespace dmask {
@@ -93,7 +94,7 @@ absl::StatusOr<cv::Rect2d> SampleBox(const Pix3dDataset& dataset, const Pix3dSam
   }
   DMASK_ASSIGN_OR_RETURN(const cv::Mat mask,
                          ReadImage(dataset.PathOf(sample.mask), cv::IMREAD_GRAYSCALE));
-  const cv::Rect box = cv::boundingRect(mask > 127);
+  const cv::Rect box = cv::boundingRect(mask >= kObjectGreyLevel);
   if (box.area() == 0) {
     return absl::InvalidArgumentError(absl::StrCat(sample.mask, ": the object mask is empty"));
   }

@@ -9,6 +9,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
 #include "renderer/image_io.h"
+#include "util/object_mask.h"
 #include "util/status.h"
 
 namespace dmask {
@@ -50,7 +51,7 @@ absl::StatusOr<cv::Mat1f> ReadDepth(const Pix3dDataset& dataset, const Pix3dSamp
 absl::StatusOr<cv::Mat1b> ReadMask(const Pix3dDataset& dataset, const Pix3dSample& sample) {
   DMASK_ASSIGN_OR_RETURN(const cv::Mat mask,
                          ReadImage(dataset.PathOf(sample.mask), cv::IMREAD_GRAYSCALE));
-  return cv::Mat1b(mask > 127);
+  return cv::Mat1b(mask >= kObjectGreyLevel);
 }
 
 // Depth minus its median over the object's visible pixels, clamped to ±1;

@@ -11,6 +11,7 @@
 
 #include "absl/status/statusor.h"
 #include "dataset/pix3d.h"
+#include "midlevel/object_crop.h"
 #include "torch/types.h"
 
 namespace dmask {
@@ -24,7 +25,7 @@ struct PoseSamples {
   std::vector<std::string> images, categories;
   std::vector<std::string> models;  // the annotated CAD models, as pix3d.json names them
   GridSpec grid;
-  double crop_margin = 1.15;  // of the features' crop (the feature file's)
+  double crop_margin = ObjectCropOptions().margin;  // of the features' crop (the feature file's)
   // The feature file's encoders ([{task, path, hash, input_size}]); empty for RGB.
   nlohmann::json encoders = nlohmann::json::array();
   // Filled by LoadSampleMasks(): N×1×R×R uint8 (0–255), each sample's object

@@ -79,7 +79,7 @@ class PoseEstimator {
 
   std::string model_dir_;
   GridSpec grid_;
-  double crop_margin_ = 1.15;
+  double crop_margin_ = 0;  // model.json's "crop_margin", read by Load()
   std::vector<std::unique_ptr<FeatureExtractor>> encoders_;
   mutable Stage1Net stage1_{nullptr};
   mutable Stage2Net stage2_{nullptr};

@@ -39,6 +39,7 @@
 #include "server/metrics.h"
 #include "util/check.h"
 #include "util/file.h"
+#include "util/object_mask.h"
 #include "util/status.h"
 
 namespace dmask {
@@ -148,7 +149,7 @@ absl::StatusOr<cv::Mat1b> DecodeObjectMask(const v1::ObjectMask& mask,
     case v1::ObjectMask::kPng: {
       DMASK_ASSIGN_OR_RETURN(const cv::Mat image,
                              DecodeImage(mask.png(), field + ".png", limits, cv::IMREAD_GRAYSCALE));
-      return cv::Mat1b(image >= 128);
+      return cv::Mat1b(image >= kObjectGreyLevel);
     }
     case v1::ObjectMask::kPacked: {
       const v1::PackedMask& packed = mask.packed();
