@@ -71,7 +71,7 @@ absl::StatusOr<cv::Mat3f> CropObject(const cv::Mat3b& image, const cv::Rect2d& b
   cv::Mat3f crop(options.size, options.size);
   for (int r = 0; r < options.size; ++r) {
     for (int c = 0; c < options.size; ++c) {
-      const cv::Vec3b bgr = warped(r, c);
+      const cv::Vec3b& bgr = warped(r, c);
       crop(r, c) =
           cv::Vec3f(bgr[2] / 127.5f - 1.0f, bgr[1] / 127.5f - 1.0f, bgr[0] / 127.5f - 1.0f);
     }
