@@ -360,7 +360,6 @@ int Main(int argc, char** argv) {
   ModelMeshes meshes(64);
   const QueryMaskOptions mask_options;
   // The fine rerank (index/fine_rerank.h): --fine-cache F[,F...].
-  std::vector<std::unique_ptr<CacheReader>> fine_caches;
   std::unique_ptr<FineReranker> fine_reranker;
   if (args.Has("fine-cache")) {
     FineRerankOptions fine_options;
@@ -368,12 +367,8 @@ int Main(int argc, char** argv) {
         OrExit(args.GetInt("fine-candidates", fine_options.candidates, 1, 5));  // of 5 retrieved
     fine_options.prior_weight =
         OrExit(args.GetDouble("fine-prior-weight", fine_options.prior_weight, 0, 100));
-    std::vector<const CacheReader*> caches;
-    for (const absl::string_view path : absl::StrSplit(args.Get("fine-cache"), ',')) {
-      fine_caches.push_back(OrExit(CacheReader::Open(std::string(path))));
-      caches.push_back(fine_caches.back().get());
-    }
-    fine_reranker = OrExit(FineReranker::Create(index->gallery(), caches, fine_options));
+    fine_reranker = OrExit(FineReranker::Create(
+        index->gallery(), absl::StrSplit(args.Get("fine-cache"), ','), fine_options));
   }
 
   std::ofstream out(args.Get("out"));

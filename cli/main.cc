@@ -928,21 +928,15 @@ absl::Status RunRetrieve(const Args& args) {
   query_options.mask_size = cache ? cache->options().mask_size : query_options.mask_size;
   request.mask_size = query_options.mask_size;
   // --fine-cache F[,F...]: the best models reranked on finer D-masks.
-  std::vector<std::unique_ptr<CacheReader>> fine_caches;
   std::unique_ptr<FineReranker> fine;
   if (args.Has("fine-cache")) {
     FineRerankOptions fine_options;
     DMASK_ASSIGN_OR_RETURN(fine_options.candidates,
                            args.GetInt("fine-candidates", fine_options.candidates, 1, 100));
-    std::vector<const CacheReader*> caches;
-    for (const absl::string_view path :
-         absl::StrSplit(args.Get("fine-cache"), ',', absl::SkipEmpty())) {
-      DMASK_ASSIGN_OR_RETURN(std::unique_ptr<CacheReader> opened,
-                             CacheReader::Open(std::string(path)));
-      caches.push_back(opened.get());
-      fine_caches.push_back(std::move(opened));
-    }
-    DMASK_ASSIGN_OR_RETURN(fine, FineReranker::Create(gallery, caches, fine_options));
+    DMASK_ASSIGN_OR_RETURN(
+        fine,
+        FineReranker::Create(
+            gallery, absl::StrSplit(args.Get("fine-cache"), ',', absl::SkipEmpty()), fine_options));
   }
 
   // One query: its normalized mask, the retrieval, and the fine rerank.

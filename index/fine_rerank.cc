@@ -14,12 +14,10 @@
 namespace dmask {
 namespace {
 
-// A D-mask (S×S, normalized) cut as the query's box is cut, then normalized
-// as the query was, into `out` (PackedMaskBytes(S)): the refinement's rule
-// (pose/refine.cc WindowForCut) in the D-mask's pixels. The D-mask's uncut
-// edges are placed on the query's, at the scale an uncut pair of edges gives
-// (when both pairs are cut, the largest that fits), and what lies beyond the
-// cut edges is dropped; nearest-neighbour sampling. Bit by bit on the packed
+// A D-mask (S×S, normalized) cut as the query's box is cut (WindowForCut,
+// in the D-mask's pixels), then normalized as the query was, into `out`
+// (PackedMaskBytes(S)): what lies beyond the cut edges is dropped;
+// nearest-neighbour sampling. Bit by bit on the packed
 // mask: it runs for every view scored again.
 void CutDMask(const uint8_t* packed, int size, const MaskCut& cut, std::vector<int>* columns,
               uint8_t* out) {
@@ -36,32 +34,10 @@ void CutDMask(const uint8_t* packed, int size, const MaskCut& cut, std::vector<i
     }
   }
   if (x_max < 0) return;
-  const double width = x_max - x_min + 1, height = y_max - y_min + 1;
-  double scale = 0;  // D-mask pixels per query pixel
-  if (!cut.top && !cut.bottom) {
-    scale = height / cut.height;
-  } else if (!cut.left && !cut.right) {
-    scale = width / cut.width;
-  } else {
-    scale = std::min(width / cut.width, height / cut.height);
-  }
-  const double shown_width = scale * cut.width, shown_height = scale * cut.height;
-  double x_low = x_min + 0.5 * (width - shown_width);
-  if (!cut.left) {
-    x_low = x_min;
-  } else if (!cut.right) {
-    x_low = x_min + width - shown_width;
-  }
-  double y_low = y_min + 0.5 * (height - shown_height);
-  if (!cut.top) {
-    y_low = y_min;
-  } else if (!cut.bottom) {
-    y_low = y_min + height - shown_height;
-  }
-  // The query's normalization: the shown box padded to a centred square.
-  const double side = std::max(shown_width, shown_height);
-  const double left = x_low + 0.5 * (shown_width - side);
-  const double top = y_low + 0.5 * (shown_height - side);
+  const CutWindow window = WindowForCut(x_min, x_max + 1, y_min, y_max + 1, cut);
+  const double x_low = window.shown_left, shown_width = window.shown_width;
+  const double y_low = window.shown_top, shown_height = window.shown_height;
+  const double left = window.left, top = window.top, side = window.side;
   // Each output column's source column, −1 outside the shown box.
   columns->assign(static_cast<size_t>(size), -1);
   for (int column = 0; column < size; ++column) {
@@ -127,16 +103,22 @@ absl::Status FineRerankOptions::Check() const {
   return absl::OkStatus();
 }
 
-FineReranker::FineReranker(std::vector<const CacheReader*> fine, const FineRerankOptions& options)
+FineReranker::FineReranker(std::vector<std::unique_ptr<CacheReader>> fine,
+                           const FineRerankOptions& options)
     : fine_(std::move(fine)), options_(options) {}
 
 absl::StatusOr<std::unique_ptr<FineReranker>> FineReranker::Create(
-    const Gallery& gallery, std::vector<const CacheReader*> fine,
+    const Gallery& gallery, const std::vector<std::string>& paths,
     const FineRerankOptions& options) {
   DMASK_RETURN_IF_ERROR(options.Check());
-  if (fine.empty()) return absl::InvalidArgumentError("the fine rerank needs a cache");
+  if (paths.empty()) return absl::InvalidArgumentError("the fine rerank needs a cache");
+  std::vector<std::unique_ptr<CacheReader>> fine;
+  for (const std::string& path : paths) {
+    DMASK_ASSIGN_OR_RETURN(std::unique_ptr<CacheReader> cache, CacheReader::Open(path));
+    fine.push_back(std::move(cache));
+  }
   const DMaskOptions& first = fine.front()->options();
-  for (const CacheReader* cache : fine) {
+  for (const std::unique_ptr<CacheReader>& cache : fine) {
     const DMaskOptions& these = cache->options();
     if (these.grid.azimuth_bins != first.grid.azimuth_bins ||
         these.grid.elevation_bins != first.grid.elevation_bins ||
@@ -198,7 +180,7 @@ absl::StatusOr<FineRerankResult> FineReranker::Rerank(const RetrievalRequest& re
   for (size_t c = 0; c < reranked; ++c) {
     const RetrievalHit& hit = result.models[c];
     std::vector<const uint8_t*> grids;  // each fine cache's views of the model
-    for (const CacheReader* cache : fine_) {
+    for (const std::unique_ptr<CacheReader>& cache : fine_) {
       const std::optional<int64_t> model = cache->Find(hit.model_id);
       if (!model) {
         return absl::FailedPreconditionError(

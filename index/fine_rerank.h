@@ -17,8 +17,7 @@
 // A model's fit is its best view's IoU plus prior_weight × the view prior's
 // log ratio there (dataset/view_prior.h; 0 without one).
 //
-// Thread safe: Rerank() keeps no state. The caches are not owned and must
-// outlive the reranker.
+// Thread safe: Rerank() keeps no state. The reranker owns its caches.
 
 #include <memory>
 #include <string>
@@ -61,11 +60,11 @@ struct FineRerankResult {
 
 class FineReranker {
  public:
-  // `fine`: at least one cache, all of the same grid and mask size, each
-  // holding every model of `gallery` (checked: the error names the first
-  // missing model and the cache).
+  // Opens `paths`: at least one cache, all of the same grid and mask size,
+  // each holding every model of `gallery` (checked: the error names the
+  // first missing model and the cache).
   static absl::StatusOr<std::unique_ptr<FineReranker>> Create(const Gallery& gallery,
-                                                              std::vector<const CacheReader*> fine,
+                                                              const std::vector<std::string>& paths,
                                                               const FineRerankOptions& options);
 
   // `request`: the query as the index got it (packed_query normalized at
@@ -79,9 +78,9 @@ class FineReranker {
   const FineRerankOptions& options() const { return options_; }
 
  private:
-  FineReranker(std::vector<const CacheReader*> fine, const FineRerankOptions& options);
+  FineReranker(std::vector<std::unique_ptr<CacheReader>> fine, const FineRerankOptions& options);
 
-  std::vector<const CacheReader*> fine_;
+  std::vector<std::unique_ptr<CacheReader>> fine_;
   FineRerankOptions options_;
 };
 

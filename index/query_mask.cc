@@ -214,6 +214,39 @@ absl::StatusOr<std::vector<uint8_t>> NormalizeMask(const cv::Mat& image,
   return packed;
 }
 
+CutWindow WindowForCut(double x_low, double x_high, double y_top, double y_bottom,
+                       const MaskCut& cut) {
+  const double width = x_high - x_low, height = y_bottom - y_top;
+  // Box units per query pixel.
+  double scale = 0;
+  if (!cut.top && !cut.bottom) {
+    scale = height / cut.height;
+  } else if (!cut.left && !cut.right) {
+    scale = width / cut.width;
+  } else {
+    scale = std::min(width / cut.width, height / cut.height);
+  }
+  CutWindow window;
+  window.shown_width = scale * cut.width;
+  window.shown_height = scale * cut.height;
+  window.shown_left = 0.5 * (x_low + x_high - window.shown_width);
+  if (!cut.left) {
+    window.shown_left = x_low;
+  } else if (!cut.right) {
+    window.shown_left = x_high - window.shown_width;
+  }
+  window.shown_top = 0.5 * (y_top + y_bottom - window.shown_height);
+  if (!cut.top) {
+    window.shown_top = y_top;
+  } else if (!cut.bottom) {
+    window.shown_top = y_bottom - window.shown_height;
+  }
+  window.side = scale * std::max(cut.width, cut.height);
+  window.left = window.shown_left + 0.5 * window.shown_width - 0.5 * window.side;
+  window.top = window.shown_top + 0.5 * window.shown_height - 0.5 * window.side;
+  return window;
+}
+
 absl::StatusOr<MaskCut> CutByBorder(const cv::Mat& image, const QueryMaskOptions& options) {
   DMASK_ASSIGN_OR_RETURN(const GreyMask mask, ReadGreyMask(image, options));
   const cv::Rect& box = mask.box;

@@ -38,6 +38,21 @@ struct MaskCut {
   bool any() const { return left || right || top || bottom; }
 };
 
+// Where a silhouette goes when it is compared with a query whose box the
+// border cuts: the silhouette's box (edges x_low < x_high, y_top < y_bottom,
+// y pointing down) with its cut sides moved in, at the query's proportions.
+// Its uncut edges stay where they are, at the scale an uncut pair of edges
+// gives (when both pairs are cut, the largest that fits); `shown_*` is the part
+// of the box the query shows, and (left, top, side) the square the query's
+// normalization pads that part to. The refinement (pose/refine.h) and the fine
+// rerank (index/fine_rerank.h) both cut this way.
+struct CutWindow {
+  double shown_left = 0, shown_top = 0, shown_width = 0, shown_height = 0;
+  double left = 0, top = 0, side = 0;
+};
+CutWindow WindowForCut(double x_low, double x_high, double y_top, double y_bottom,
+                       const MaskCut& cut);
+
 // The cut of a mask image (grey ≥ 128 is the object): a side is cut when the
 // object's box lies within a pixel of the image border there. Fails as
 // NormalizeMask() does.

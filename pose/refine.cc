@@ -23,44 +23,6 @@ DMaskOptions RendererOptions(const RefineOptions& options) {
   return render;
 }
 
-// Where a render's square goes when the query is cut: the query's box is
-// the render's box with its cut sides moved in, at the query's proportions.
-struct CutWindow {
-  double left = 0, top = 0, side = 0;
-};
-
-CutWindow WindowForCut(const DMaskRenderer::ImageBox& box, const MaskCut& cut) {
-  const double width = box.x_high - box.x_low, height = box.y_high - box.y_low;
-  // Image-plane units per query pixel.
-  double scale = 0;
-  if (!cut.top && !cut.bottom) {
-    scale = height / cut.height;
-  } else if (!cut.left && !cut.right) {
-    scale = width / cut.width;
-  } else {
-    scale = std::min(width / cut.width, height / cut.height);
-  }
-  const double shown_width = scale * cut.width, shown_height = scale * cut.height;
-  double x_low = 0.5 * (box.x_low + box.x_high - shown_width);
-  if (!cut.left) {
-    x_low = box.x_low;
-  } else if (!cut.right) {
-    x_low = box.x_high - shown_width;
-  }
-  double y_high = 0.5 * (box.y_low + box.y_high + shown_height);
-  if (!cut.top) {
-    y_high = box.y_high;
-  } else if (!cut.bottom) {
-    y_high = box.y_low + shown_height;
-  }
-  // The query's normalization: its box padded to a centred square.
-  CutWindow window;
-  window.side = scale * std::max(cut.width, cut.height);
-  window.left = x_low + 0.5 * shown_width - 0.5 * window.side;
-  window.top = y_high - 0.5 * shown_height + 0.5 * window.side;
-  return window;
-}
-
 // The pixels of an S×S normalized mask that its box covers (the box padded
 // to a centred square), packed; a pixel counts when its centre is inside.
 std::vector<uint8_t> BoxPixels(const MaskCut& cut, int size) {
@@ -125,8 +87,9 @@ double PoseRefiner::Overlap(const ModelMesh& model, const uint8_t* query, const 
     renderer_.RenderFrom(*model.caster, camera, rendered_.data());
   } else {
     const DMaskRenderer::ImageBox box = renderer_.ProjectedBox(camera);
-    const CutWindow window = WindowForCut(box, cut_);
-    renderer_.RenderWindow(*model.caster, camera, window.left, window.top, window.side,
+    // The image plane's y points up: the window is cut with y negated.
+    const CutWindow window = WindowForCut(box.x_low, box.x_high, -box.y_high, -box.y_low, cut_);
+    renderer_.RenderWindow(*model.caster, camera, window.left, -window.top, window.side,
                            rendered_.data());
     for (size_t i = 0; i < rendered_.size(); ++i) rendered_[i] &= inside_box_[i];
   }

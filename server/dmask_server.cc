@@ -54,9 +54,8 @@ struct ServingState {
   std::unique_ptr<MaskIndex> index;  // null: exact retrieval only
   Gallery exact_gallery;             // when there is no index
   std::vector<std::string> categories;
-  ViewPrior view_prior;                                   // empty without a camera table
-  std::vector<std::unique_ptr<CacheReader>> fine_caches;  // of the fine rerank
-  std::unique_ptr<FineReranker> fine;                     // null without fine caches
+  ViewPrior view_prior;                // empty without a camera table
+  std::unique_ptr<FineReranker> fine;  // null without fine caches
 
   const Gallery& gallery() const { return index ? index->gallery() : exact_gallery; }
 };
@@ -86,14 +85,9 @@ absl::StatusOr<std::shared_ptr<const ServingState>> LoadState(const ServerOption
     DMASK_ASSIGN_OR_RETURN(state->view_prior, ViewPrior::Read(options.view_prior_file));
   }
   if (!options.fine_cache_paths.empty()) {
-    std::vector<const CacheReader*> caches;
-    for (const std::string& path : options.fine_cache_paths) {
-      DMASK_ASSIGN_OR_RETURN(std::unique_ptr<CacheReader> fine, CacheReader::Open(path));
-      caches.push_back(fine.get());
-      state->fine_caches.push_back(std::move(fine));
-    }
-    DMASK_ASSIGN_OR_RETURN(state->fine,
-                           FineReranker::Create(state->gallery(), caches, FineRerankOptions()));
+    DMASK_ASSIGN_OR_RETURN(
+        state->fine,
+        FineReranker::Create(state->gallery(), options.fine_cache_paths, FineRerankOptions()));
   }
   return std::shared_ptr<const ServingState>(std::move(state));
 }

@@ -101,8 +101,8 @@ class FineRerankTest : public ::testing::Test {
   }
 
   std::unique_ptr<FineReranker> Reranker(const FineRerankOptions& options,
-                                         std::vector<const CacheReader*> caches = {}) {
-    if (caches.empty()) caches = {near_.get(), far_.get()};
+                                         std::vector<std::string> caches = {}) {
+    if (caches.empty()) caches = {near_->path(), far_->path()};
     auto reranker = FineReranker::Create(gallery_, caches, options);
     EXPECT_TRUE(reranker.ok()) << reranker.status();
     return std::move(reranker).value();
@@ -190,7 +190,7 @@ TEST_F(FineRerankTest, EachDistanceIsTriedAndTheNearestPerspectiveWins) {
   // Taken from the far cache's distance and one of its views, centred.
   const cv::Mat1b far_photograph = Photograph(3, {20, 45, 0}, 6, 0);
   const FineRerankResult near_only =
-      Rerank(*Reranker(options, {near_.get()}), far_photograph, Indexed({3}));
+      Rerank(*Reranker(options, {near_->path()}), far_photograph, Indexed({3}));
   const FineRerankResult both = Rerank(*Reranker(options), far_photograph, Indexed({3}));
   EXPECT_EQ(near_only.views[0].distance, 2.5);
   EXPECT_EQ(both.views[0].distance, 6);
@@ -229,17 +229,19 @@ TEST_F(FineRerankTest, RefusesFineCachesThatDoNotFitTheIndex) {
                       partial + "/table/box" + std::to_string(i) + ".obj");
   }
   const auto lacking = MakeCache({partial}, "partial.dmask", 36, 10, 32, 2.5);
-  auto refused = FineReranker::Create(gallery_, {lacking.get()}, FineRerankOptions());
+  auto refused = FineReranker::Create(gallery_, {lacking->path()}, FineRerankOptions());
   ASSERT_FALSE(refused.ok());
   EXPECT_EQ(refused.status().code(), absl::StatusCode::kFailedPrecondition);
   EXPECT_NE(refused.status().message().find("box3"), std::string::npos) << refused.status();
 
   const auto other_grid = MakeCache({library_}, "other.dmask", 24, 10, 32, 6);
-  refused = FineReranker::Create(gallery_, {near_.get(), other_grid.get()}, FineRerankOptions());
+  refused =
+      FineReranker::Create(gallery_, {near_->path(), other_grid->path()}, FineRerankOptions());
   ASSERT_FALSE(refused.ok());
   EXPECT_NE(refused.status().message().find("other.dmask"), std::string::npos) << refused.status();
 
-  EXPECT_FALSE(FineReranker::Create(gallery_, {}, FineRerankOptions()).ok());
+  EXPECT_FALSE(
+      FineReranker::Create(gallery_, std::vector<std::string>(), FineRerankOptions()).ok());
   std::vector<FineRerankOptions> bad(5);
   bad[0].candidates = 0;
   bad[1].refit_views = 0;
@@ -248,7 +250,7 @@ TEST_F(FineRerankTest, RefusesFineCachesThatDoNotFitTheIndex) {
   bad[4].prior_weight = -1;
   for (const FineRerankOptions& options : bad) {
     EXPECT_FALSE(options.Check().ok());
-    EXPECT_FALSE(FineReranker::Create(gallery_, {near_.get()}, options).ok());
+    EXPECT_FALSE(FineReranker::Create(gallery_, {near_->path()}, options).ok());
   }
 }
 
