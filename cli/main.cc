@@ -85,13 +85,24 @@ std::set<std::string> With(std::set<std::string> base, std::initializer_list<std
   return base;
 }
 
+// --azimuth-bins and --elevation-bins into `grid`, whose values are the defaults.
+absl::Status ReadGridBins(const Args& args, GridSpec* grid) {
+  DMASK_ASSIGN_OR_RETURN(grid->azimuth_bins, args.GetInt("azimuth-bins", grid->azimuth_bins, 1,
+                                                         GridSpec::kMaxAzimuthBins));
+  DMASK_ASSIGN_OR_RETURN(grid->elevation_bins, args.GetInt("elevation-bins", grid->elevation_bins,
+                                                           1, GridSpec::kMaxElevationBins));
+  return absl::OkStatus();
+}
+
 absl::StatusOr<DMaskOptions> GridOptions(const Args& args) {
   DMaskOptions options;
-  DMASK_ASSIGN_OR_RETURN(options.grid.azimuth_bins, args.GetInt("azimuth-bins", 9, 1, 360));
-  DMASK_ASSIGN_OR_RETURN(options.grid.elevation_bins, args.GetInt("elevation-bins", 5, 1, 100));
-  DMASK_ASSIGN_OR_RETURN(options.mask_size, args.GetInt("size", 128, 8, 1024));
-  DMASK_ASSIGN_OR_RETURN(options.distance, args.GetDouble("distance", 2.5, 1.0 + 1e-9, 1000.0));
-  DMASK_ASSIGN_OR_RETURN(options.supersampling, args.GetInt("supersampling", 4, 1, 16));
+  DMASK_RETURN_IF_ERROR(ReadGridBins(args, &options.grid));
+  DMASK_ASSIGN_OR_RETURN(options.mask_size,
+                         args.GetInt("size", options.mask_size, kMinMaskSize, kMaxMaskSize));
+  DMASK_ASSIGN_OR_RETURN(options.distance,
+                         args.GetDouble("distance", options.distance, 1.0 + 1e-9, 1000.0));
+  DMASK_ASSIGN_OR_RETURN(options.supersampling,
+                         args.GetInt("supersampling", options.supersampling, 1, 16));
   if (absl::Status status = options.Check(); !status.ok()) return UsageError(status.message());
   return options;
 }
@@ -369,8 +380,7 @@ absl::Status RunDataset(const Args& args) {
   }
   const std::string& path = args.positionals()[1];
   DatasetStatsOptions options;
-  DMASK_ASSIGN_OR_RETURN(options.grid.azimuth_bins, args.GetInt("azimuth-bins", 9, 1, 360));
-  DMASK_ASSIGN_OR_RETURN(options.grid.elevation_bins, args.GetInt("elevation-bins", 5, 1, 100));
+  DMASK_RETURN_IF_ERROR(ReadGridBins(args, &options.grid));
   DMASK_ASSIGN_OR_RETURN(options.histogram_step_deg, args.GetDouble("step", 10, 1, 90));
   Pix3dFilter filter;
   if (args.Has("category")) filter.categories = args.GetAll("category");
@@ -645,10 +655,7 @@ absl::Status RunTrain(const Args& args) {
   DMASK_ASSIGN_OR_RETURN(
       options.net.input_channels,
       args.GetInt("channels", input == "rgb" ? 3 : options.net.input_channels, 1, 256));
-  DMASK_ASSIGN_OR_RETURN(options.net.azimuth_bins,
-                         args.GetInt("azimuth-bins", options.net.azimuth_bins, 1, 360));
-  DMASK_ASSIGN_OR_RETURN(options.net.elevation_bins,
-                         args.GetInt("elevation-bins", options.net.elevation_bins, 1, 90));
+  DMASK_RETURN_IF_ERROR(ReadGridBins(args, &options.net.grid));
   DMASK_ASSIGN_OR_RETURN(options.fraction, args.GetDouble("fraction", options.fraction, 1e-4, 1));
   DMASK_RETURN_IF_ERROR(ParseSchedule(args, &options.schedule));
   if (absl::Status status = options.Check(); !status.ok()) return UsageError(status.message());
@@ -815,8 +822,7 @@ absl::Status RunIndex(const Args& args) {
     }
     out = args.Get("out");
     GridSpec grid;
-    DMASK_ASSIGN_OR_RETURN(grid.azimuth_bins, args.GetInt("azimuth-bins", 9, 1, 360));
-    DMASK_ASSIGN_OR_RETURN(grid.elevation_bins, args.GetInt("elevation-bins", 5, 1, 100));
+    DMASK_RETURN_IF_ERROR(ReadGridBins(args, &grid));
     gallery = GalleryFromAnnotations(args.Get("annotations"), args.Get("root"), grid,
                                      QueryMaskOptions(), options.matching.match_size, jobs);
   }
@@ -916,7 +922,7 @@ absl::Status RunRetrieve(const Args& args) {
     return UsageError("give either --mask PNG or --queries LIST");
   }
   RetrievalRequest request;
-  DMASK_ASSIGN_OR_RETURN(request.top_k, args.GetInt("top", 5, 1, 1000));
+  DMASK_ASSIGN_OR_RETURN(request.top_k, args.GetInt("top", request.top_k, 1, 1000));
   ViewPrior prior;
   if (args.Has("view-prior")) {
     DMASK_ASSIGN_OR_RETURN(prior, ViewPrior::Read(args.Get("view-prior")));

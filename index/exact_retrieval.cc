@@ -6,6 +6,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
 #include "renderer/library.h"
+#include "renderer/mask.h"
 #include "util/parallel.h"
 #include "util/status.h"
 
@@ -13,10 +14,7 @@ namespace dmask {
 
 absl::Status CheckRetrievalRequest(const Gallery& gallery, const RetrievalRequest& request) {
   if (request.packed_query == nullptr) return absl::InvalidArgumentError("no query mask");
-  if (request.mask_size < 8 || request.mask_size > 1024) {
-    return absl::InvalidArgumentError(
-        absl::StrCat("query mask size must be in 8..1024, got ", request.mask_size));
-  }
+  DMASK_RETURN_IF_ERROR(CheckMaskSize(request.mask_size, "query mask size"));
   if (request.top_k < 1) {
     return absl::InvalidArgumentError(absl::StrCat("top must be positive, got ", request.top_k));
   }

@@ -244,8 +244,7 @@ absl::StatusOr<PoseEvaluation> EvaluatePose(const PoseEvalOptions& options) {
   PoseNetConfig config;
   DMASK_ASSIGN_OR_RETURN(Stage1Net stage1, LoadStage1(options.model, &config));
   PoseEvaluation evaluation;
-  evaluation.grid.azimuth_bins = config.azimuth_bins;
-  evaluation.grid.elevation_bins = config.elevation_bins;
+  evaluation.grid = config.grid;
   if (config.input == "features" && options.features.empty()) {
     return absl::InvalidArgumentError(
         absl::StrCat("eval needs --features FILE: ", options.model, " reads mid-level features"));
@@ -262,12 +261,12 @@ absl::StatusOr<PoseEvaluation> EvaluatePose(const PoseEvalOptions& options) {
   if (options.cache.empty()) return evaluation;
 
   DMASK_ASSIGN_OR_RETURN(const auto cache, CacheReader::Open(options.cache));
-  if (cache->options().grid.azimuth_bins != config.azimuth_bins ||
-      cache->options().grid.elevation_bins != config.elevation_bins) {
+  if (cache->options().grid.azimuth_bins != config.grid.azimuth_bins ||
+      cache->options().grid.elevation_bins != config.grid.elevation_bins) {
     return absl::InvalidArgumentError(
         absl::StrCat(options.cache, " holds a ", cache->options().grid.azimuth_bins, "×",
                      cache->options().grid.elevation_bins, " grid; the model has ",
-                     config.azimuth_bins, "×", config.elevation_bins, " bins"));
+                     config.grid.azimuth_bins, "×", config.grid.elevation_bins, " bins"));
   }
   const bool two_stage = FileExists(options.model + "/stage2.json");
   int candidates = 0;

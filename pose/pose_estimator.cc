@@ -56,8 +56,7 @@ absl::StatusOr<std::unique_ptr<PoseEstimator>> PoseEstimator::Load(const std::st
         absl::StrCat(model_dir, ": this stage 1 reads ", config.input, ", not mid-level features"));
   }
   DMASK_ASSIGN_OR_RETURN(estimator->stage2_, LoadStage2(model_dir, &estimator->candidates_));
-  estimator->grid_.azimuth_bins = config.azimuth_bins;
-  estimator->grid_.elevation_bins = config.elevation_bins;
+  estimator->grid_ = config.grid;
   const std::string json_path = model_dir + "/stage1.json";
   DMASK_ASSIGN_OR_RETURN(const nlohmann::json json, internal::ReadJsonObject(json_path));
   estimator->crop_margin_ = json.value("crop_margin", 0.0);

@@ -2,6 +2,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "midlevel/feature_extractor.h"
+#include "util/status.h"
 
 namespace dmask {
 namespace {
@@ -85,9 +86,7 @@ absl::Status PoseNetConfig::Check() const {
     return absl::InvalidArgumentError(
         absl::StrCat("input channels must be in 1..256, got ", input_channels));
   }
-  if (azimuth_bins < 1 || azimuth_bins > 360 || elevation_bins < 1 || elevation_bins > 90) {
-    return absl::InvalidArgumentError("bins: azimuth in 1..360, elevation in 1..90");
-  }
+  DMASK_RETURN_IF_ERROR(grid.Check());
   if (!(dropout >= 0 && dropout < 1)) {
     return absl::InvalidArgumentError(absl::StrCat("dropout must be in [0, 1), got ", dropout));
   }
@@ -105,8 +104,8 @@ Stage1NetImpl::Stage1NetImpl(PoseNetConfig net_config) : config(std::move(net_co
   trunk = register_module("trunk", paper ? PaperTrunk(channels) : CompactTrunk(channels));
   fully_connected = register_module(
       "fully_connected", FullyConnectedStack(paper ? kPaperFlat : kCompactFlat, config.dropout));
-  azimuth_head = register_module("azimuth_head", nn::Linear(128, config.azimuth_bins));
-  elevation_head = register_module("elevation_head", nn::Linear(128, config.elevation_bins));
+  azimuth_head = register_module("azimuth_head", nn::Linear(128, config.grid.azimuth_bins));
+  elevation_head = register_module("elevation_head", nn::Linear(128, config.grid.elevation_bins));
 }
 
 Stage1Logits Stage1NetImpl::forward(const torch::Tensor& features) {

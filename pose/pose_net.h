@@ -20,6 +20,7 @@
 
 #include "absl/status/status.h"
 #include "midlevel/own_encoder.h"
+#include "renderer/camera.h"
 #include "torch/nn.h"
 
 namespace dmask {
@@ -31,9 +32,8 @@ struct PoseNetConfig {
   // scratch (the paper's Baseline).
   std::string input = "features";
   int input_channels = 16;  // of the feature maps (8 per encoder); 3 for rgb
-  int azimuth_bins = 9;
-  int elevation_bins = 5;
-  double dropout = 0.5;  // before each fully connected layer after the first
+  GridSpec grid;            // the bins the heads classify (the D-mask grid's)
+  double dropout = 0.5;     // before each fully connected layer after the first
 
   absl::Status Check() const;
 };

@@ -47,9 +47,10 @@ std::vector<uint8_t> BoxPixels(const MaskCut& cut, int size) {
 }  // namespace
 
 absl::Status RefineOptions::Check() const {
-  if (mask_size < 8 || mask_size > 1024 || mask_size % 8 != 0) {
+  DMASK_RETURN_IF_ERROR(CheckMaskSize(mask_size, "refine mask_size"));
+  if (mask_size % 8 != 0) {
     return absl::InvalidArgumentError(
-        absl::StrCat("refine mask_size must be a multiple of 8 in [8, 1024], not ", mask_size));
+        absl::StrCat("refine mask_size must be a multiple of 8, got ", mask_size));
   }
   for (const auto& [value, name] : {std::pair{azimuth_step, "azimuth_step"},
                                     {elevation_step, "elevation_step"},

@@ -23,8 +23,8 @@ nlohmann::json NetJson(const PoseNetConfig& net) {
   return {{"variant", net.variant},
           {"input", net.input},
           {"input_channels", net.input_channels},
-          {"azimuth_bins", net.azimuth_bins},
-          {"elevation_bins", net.elevation_bins},
+          {"azimuth_bins", net.grid.azimuth_bins},
+          {"elevation_bins", net.grid.elevation_bins},
           {"dropout", net.dropout}};
 }
 
@@ -67,13 +67,10 @@ absl::Status Stage1TrainingOptions::Check() const {
 absl::StatusOr<PoseSamples> LoadStage1Samples(const PoseNetConfig& net, const std::string& dataset,
                                               const std::string& annotations,
                                               const std::string& features, int threads) {
-  GridSpec grid;
-  grid.azimuth_bins = net.azimuth_bins;
-  grid.elevation_bins = net.elevation_bins;
   if (net.input == "rgb") {
-    return LoadRgbPoseSamples(dataset, annotations, grid, kRgbInputSize, threads);
+    return LoadRgbPoseSamples(dataset, annotations, net.grid, kRgbInputSize, threads);
   }
-  return LoadPoseSamples(dataset, annotations, features, grid);
+  return LoadPoseSamples(dataset, annotations, features, net.grid);
 }
 
 absl::StatusOr<Stage1Net> LoadStage1(const std::string& model_dir, PoseNetConfig* config) {
@@ -88,8 +85,8 @@ absl::StatusOr<Stage1Net> LoadStage1(const std::string& model_dir, PoseNetConfig
   config->variant = net.value("variant", "");
   config->input = net.value("input", "features");
   config->input_channels = net.value("input_channels", 0);
-  config->azimuth_bins = net.value("azimuth_bins", 0);
-  config->elevation_bins = net.value("elevation_bins", 0);
+  config->grid.azimuth_bins = net.value("azimuth_bins", 0);
+  config->grid.elevation_bins = net.value("elevation_bins", 0);
   config->dropout = net.value("dropout", 0.0);
   if (absl::Status status = config->Check(); !status.ok()) {
     return absl::InvalidArgumentError(absl::StrCat(json_path, ": ", status.message()));

@@ -171,9 +171,7 @@ absl::StatusOr<PoseTrainingSummary> TrainStage2(const Stage2TrainingOptions& opt
   config.dropout = options.dropout;
   const int side = Stage2Side(config);
 
-  GridSpec grid;
-  grid.azimuth_bins = config.azimuth_bins;
-  grid.elevation_bins = config.elevation_bins;
+  const GridSpec& grid = config.grid;
   DMASK_ASSIGN_OR_RETURN(PoseSamples all, LoadPoseSamples(options.dataset, options.annotations,
                                                           options.features, grid));
   DMASK_RETURN_IF_ERROR(LoadSampleMasks(options.dataset, options.annotations, side, threads, &all));

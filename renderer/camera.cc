@@ -142,13 +142,13 @@ Intrinsics IntrinsicsFromPix3d(double focal_px, double cx, double cy, int width,
 }
 
 absl::Status GridSpec::Check() const {
-  if (azimuth_bins < 1 || azimuth_bins > 360) {
+  if (azimuth_bins < 1 || azimuth_bins > kMaxAzimuthBins) {
     return absl::InvalidArgumentError(
-        absl::StrCat("azimuth bins must be in 1..360, got ", azimuth_bins));
+        absl::StrCat("azimuth bins must be in 1..", kMaxAzimuthBins, ", got ", azimuth_bins));
   }
-  if (elevation_bins < 1 || elevation_bins > 100) {
+  if (elevation_bins < 1 || elevation_bins > kMaxElevationBins) {
     return absl::InvalidArgumentError(
-        absl::StrCat("elevation bins must be in 1..100, got ", elevation_bins));
+        absl::StrCat("elevation bins must be in 1..", kMaxElevationBins, ", got ", elevation_bins));
   }
   return absl::OkStatus();
 }

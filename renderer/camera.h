@@ -36,8 +36,11 @@ struct Intrinsics {
 
 // Azimuth and elevation bins of the spec.
 struct GridSpec {
-  int azimuth_bins = 9;    // bin k centred at k·360/N; bin 0 wraps around 0°
-  int elevation_bins = 5;  // [0°, 100°) split evenly
+  static constexpr int kMaxAzimuthBins = 360;
+  static constexpr int kMaxElevationBins = 100;
+
+  int azimuth_bins = 9;    // bin k centred at k·360/N; bin 0 wraps around 0°; 1..kMaxAzimuthBins
+  int elevation_bins = 5;  // [0°, 100°) split evenly; 1..kMaxElevationBins
 
   int views() const { return azimuth_bins * elevation_bins; }
   // View index of (azimuth bin, elevation bin): azimuth-major.

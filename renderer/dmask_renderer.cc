@@ -17,10 +17,7 @@ namespace dmask {
 
 absl::Status DMaskOptions::Check() const {
   DMASK_RETURN_IF_ERROR(grid.Check());
-  if (mask_size < 8 || mask_size > 1024) {
-    return absl::InvalidArgumentError(
-        absl::StrCat("mask size must be in 8..1024, got ", mask_size));
-  }
+  DMASK_RETURN_IF_ERROR(CheckMaskSize(mask_size, "mask size"));
   if (!(distance > 1.0) || !std::isfinite(distance) || distance > 1000.0) {
     return absl::InvalidArgumentError(absl::StrCat(
         "distance must be in (1, 1000] bounding-sphere radii (the camera must be outside "

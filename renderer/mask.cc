@@ -2,7 +2,17 @@
 
 #include <cstring>
 
+#include "absl/strings/str_cat.h"
+
 namespace dmask {
+
+absl::Status CheckMaskSize(int size, absl::string_view what) {
+  if (size < kMinMaskSize || size > kMaxMaskSize) {
+    return absl::InvalidArgumentError(
+        absl::StrCat(what, " must be in ", kMinMaskSize, "..", kMaxMaskSize, ", got ", size));
+  }
+  return absl::OkStatus();
+}
 
 namespace {
 

@@ -7,7 +7,20 @@
 #include <cstdint>
 #include <opencv2/core.hpp>
 
+#include "absl/status/status.h"
+#include "absl/strings/string_view.h"
+
 namespace dmask {
+
+// The sides a D-mask may have, in pixels: the one range every module checks
+// (renders, caches, queries, refinement).
+constexpr int kMinMaskSize = 8;
+constexpr int kMaxMaskSize = 1024;
+
+// OK when `size` is in kMinMaskSize..kMaxMaskSize; otherwise an
+// InvalidArgument error that names `what` ("mask size must be in 8..1024,
+// got 4").
+absl::Status CheckMaskSize(int size, absl::string_view what);
 
 constexpr size_t PackedMaskBytes(int size) {
   return (static_cast<size_t>(size) * static_cast<size_t>(size) + 7) / 8;

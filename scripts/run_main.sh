@@ -7,7 +7,7 @@
 # out/, with a JSON summary.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-bash scripts/setup.sh
+bash scripts/setup.sh dmask dmask-client  # only what the job runs, not the tests and benchmarks
 mkdir -p out
 dmask=build/cli/dmask
 start=$(date +%s)

@@ -1,9 +1,21 @@
 #!/usr/bin/env bash
 # Installs the Debian packages dmask needs (only those missing, so it is quick
 # when all are there) and builds it in build/ (Release).
-# Usage: bash scripts/setup.sh [--bench]   (--bench adds what benchmarks compare against)
+# Usage: bash scripts/setup.sh [--bench] [TARGET...]
+#   --bench   also what the benchmarks compare against
+#   TARGET    build only these targets and what they need (the main job:
+#             dmask dmask-client); default: everything, tests and benchmarks too
 set -euo pipefail
 cd "$(dirname "$0")/.."
+bench=0
+targets=()
+for arg in "$@"; do
+  case "$arg" in
+    --bench) bench=1 ;;
+    -*) echo "setup: unknown option $arg (usage: setup.sh [--bench] [TARGET...])" >&2; exit 2 ;;
+    *) targets+=("$arg") ;;
+  esac
+done
 
 # libopenblas0-openmp: the BLAS dmask runs with (below).
 packages=(
@@ -16,7 +28,7 @@ packages=(
   sweethome3d-furniture assimp-testmodels
   python3 python3-numpy python3-grpcio python3-protobuf
 )
-if [[ "${1:-}" == "--bench" ]]; then
+if ((bench)); then
   packages+=(python3-open3d hyperfine)
 fi
 
@@ -52,7 +64,7 @@ for library in libblas.so.3 liblapack.so.3; do
 done
 
 cmake -S . -B build -G Ninja -DCMAKE_BUILD_TYPE=Release >/dev/null
-cmake --build build -j"$(nproc)"
+cmake --build build -j"$(nproc)" ${targets[@]:+--target "${targets[@]}"}
 
 # What the binaries load, as the dynamic loader resolves it here (with this
 # environment's LD_LIBRARY_PATH and LD_PRELOAD).
