@@ -177,6 +177,8 @@ nlohmann::json RetrievalJson(const std::vector<std::string>& instances, double a
           {"top5", top5},
           {"azimuth", azimuth},
           {"elevation", spec_elevation == labels.elevation_bin},
+          {"azimuth_deg", azimuth_deg},
+          {"elevation_deg", elevation_deg},
           {"first", instances.empty() ? "" : instances[0]}};
 }
 
@@ -364,7 +366,7 @@ int Main(int argc, char** argv) {
   if (args.Has("fine-cache")) {
     FineRerankOptions fine_options;
     fine_options.candidates =
-        OrExit(args.GetInt("fine-candidates", fine_options.candidates, 1, 5));  // of 5 retrieved
+        OrExit(args.GetInt("fine-candidates", fine_options.candidates, 1, 100));
     fine_options.prior_weight =
         OrExit(args.GetDouble("fine-prior-weight", fine_options.prior_weight, 0, 100));
     fine_reranker = OrExit(FineReranker::Create(
@@ -449,15 +451,18 @@ int Main(int argc, char** argv) {
                                             found->hits[0].elevation_bin, truth, labels);
       }
     }
-    // The index's answer as `dmask retrieve --fine-cache` reranks it: with the
-    // view prior when there is one.
-    const absl::StatusOr<RetrievalResult>& asked = prior.empty() ? indexed : with_prior_result;
-    if (fine_reranker && asked.ok() && !asked->per_model.empty()) {
+    // The query as `dmask retrieve --fine-cache` answers it: with the view
+    // prior when there is one.
+    if (fine_reranker) {
       RetrievalRequest fine_request = request;
-      if (!prior.empty()) fine_request.view_prior = &prior;
+      if (!prior.empty()) {
+        fine_request.view_prior = &prior;
+        fine_request.prior_weight = retrieval_prior_weight;
+      }
       const Clock::time_point fine_start = Clock::now();
-      absl::StatusOr<FineRerankResult> reranked =
-          fine_reranker->Rerank(fine_request, *CutByBorder(*mask, mask_options), *asked);
+      absl::StatusOr<FineRerankResult> reranked = fine_reranker->Retrieve(
+          fine_request, *CutByBorder(*mask, mask_options),
+          [&](const RetrievalRequest& asked) { return index->Retrieve(asked); });
       if (reranked.ok()) {
         std::vector<std::string> instances;
         for (const RetrievalHit& hit : reranked->models) instances.push_back(hit.instance);
@@ -604,6 +609,7 @@ int Main(int argc, char** argv) {
     request.packed_query = query->data();
     request.mask_size = cache->options().mask_size;
     request.category = sample.category;
+    request.top_k = 5;
     const Clock::time_point t1 = Clock::now();
     (void)index->Retrieve(request);
     retrieve_ms.push_back(Seconds(t1) * 1e3);
@@ -620,9 +626,12 @@ int Main(int argc, char** argv) {
       const absl::StatusOr<MaskCut> cut = CutByBorder(*image, mask_options);
       if (!normalized.ok() || !cut.ok()) continue;
       request.packed_query = normalized->data();
-      if (!prior.empty()) request.view_prior = &prior;
-      const absl::StatusOr<RetrievalResult> asked = index->Retrieve(request);
-      if (asked.ok()) (void)fine_reranker->Rerank(request, *cut, *asked);
+      if (!prior.empty()) {
+        request.view_prior = &prior;
+        request.prior_weight = retrieval_prior_weight;
+      }
+      (void)fine_reranker->Retrieve(
+          request, *cut, [&](const RetrievalRequest& asked) { return index->Retrieve(asked); });
       fine_megapixel_ms.push_back(Seconds(t2) * 1e3);
     }
   }

@@ -6,8 +6,8 @@
 # masks and models. Writes bench/out/real_pix3d/: two D-mask caches of the root, the spec's 9 x 5
 # grid (pix3d.dmask, for the two-stage model) and the finer grid that retrieval and the pose
 # from a mask use (pix3d_24x10.dmask; AZIMUTH_BINS and ELEVATION_BINS change it, 9 and 5 reuse
-# the first), with their indexes, and the fine rerank's two caches (72 x 20 views at 64 x 64,
-# from 2.5 and 5 radii: pix3d_fine_d2.5.dmask, pix3d_fine_d5.dmask); one JSON line per S1-test
+# the first), with their indexes, and the fine rerank's three caches (72 x 20 views at 64 x 64,
+# from 2.5, 1.8 and 5 radii: pix3d_fine_d2.5.dmask, ...); one JSON line per S1-test
 # sample (samples.jsonl: the geometry check, retrieval by the index, by the index with the view
 # prior and its best models reranked on the fine caches, by the descriptor's order alone and by
 # the IoU baseline, the
@@ -41,9 +41,9 @@ if [[ $azimuth_bins != 9 || $elevation_bins != 5 ]]; then
   "$dmask" index build --cache "$cache" --json >"$out/index_${azimuth_bins}x${elevation_bins}.json"
 fi
 # The fine rerank's D-masks (index/fine_rerank.h): the same models on a denser grid, from the
-# cache's distance and from twice as far.
+# cache's distance (first: its views are the ones scanned whole), nearer and twice as far.
 fine=""
-for distance in 2.5 5; do
+for distance in 2.5 1.8 5; do
   "$dmask" precompute "$root" --cache "$out/pix3d_fine_d$distance.dmask" --azimuth-bins 72 \
     --elevation-bins 20 --size 64 --distance "$distance" --json >"$out/precompute_fine_d$distance.json"
   fine=${fine:+$fine,}$out/pix3d_fine_d$distance.dmask

@@ -964,11 +964,13 @@ absl::Status RunRetrieve(const Args& args) {
     RetrievalRequest asked = request;
     asked.packed_query = out.query.data();
     asked.category = category;
-    DMASK_ASSIGN_OR_RETURN(out.result, retrieve(asked));
-    if (fine) {
-      DMASK_ASSIGN_OR_RETURN(const MaskCut cut, CutByBorder(image, query_options));
-      DMASK_ASSIGN_OR_RETURN(out.fine, fine->Rerank(asked, cut, out.result));
+    if (!fine) {
+      DMASK_ASSIGN_OR_RETURN(out.result, retrieve(asked));
+      return out;
     }
+    DMASK_ASSIGN_OR_RETURN(const MaskCut cut, CutByBorder(image, query_options));
+    DMASK_ASSIGN_OR_RETURN(out.fine, fine->Retrieve(asked, cut, retrieve));
+    out.result = out.fine->indexed;
     return out;
   };
   auto answer_json = [](const Answer& found) {
@@ -1405,11 +1407,13 @@ const std::map<std::string, Command>& Commands() {
             ")\n"
             "  --fine-cache F[,F]   rerank the best models on finer D-masks of the same models\n"
             "                       (e.g. dmask precompute --azimuth-bins 72 --elevation-bins 20\n"
-            "                       --size 64, one cache per camera distance; see\n"
-            "                       docs/retrieval.md); 'models' then comes in that order\n"
-            "  --fine-candidates N  models reranked (default " +
+            "                       --size 64, one cache per camera distance, the usual one\n"
+            "                       first; see docs/retrieval.md); 'models' then comes in that\n"
+            "                       order\n"
+            "  --fine-candidates N  the index's best models reranked (default " +
             std::to_string(FineRerankOptions().candidates) +
-            ", at most --top)\n"
+            "; as many are\n"
+            "                       retrieved when --top is smaller, and --top returned)\n"
             "  --sheet PNG          a picture of the query beside its top hits (with --mask)\n"
             "  --jobs N             threads (default: all cores)\n",
         {"cache", "mask", "queries", "category", "top", "sheet", "jobs", "index", "shortlist",

@@ -147,6 +147,9 @@ absl::StatusOr<FineRerankResult> FineReranker::Rerank(const RetrievalRequest& re
                                                       const MaskCut& cut,
                                                       const RetrievalResult& indexed) const {
   if (request.packed_query == nullptr) return absl::InvalidArgumentError("no query mask");
+  if (request.top_k < 1) {
+    return absl::InvalidArgumentError(absl::StrCat("top must be positive, got ", request.top_k));
+  }
   const DMaskOptions& grid_options = fine_.front()->options();
   const GridSpec& grid = grid_options.grid;
   const int size = grid_options.mask_size;
@@ -171,6 +174,7 @@ absl::StatusOr<FineRerankResult> FineReranker::Rerank(const RetrievalRequest& re
   }
 
   FineRerankResult result;
+  result.indexed = indexed;
   result.models = indexed.per_model;
   const size_t reranked = std::min(result.models.size(), static_cast<size_t>(options_.candidates));
   std::vector<std::pair<FineView, RetrievalHit>> scored;
@@ -235,7 +239,24 @@ absl::StatusOr<FineRerankResult> FineReranker::Rerank(const RetrievalRequest& re
     result.views.push_back(scored[c].first);
     result.models[c] = scored[c].second;
   }
+  const size_t top_k = static_cast<size_t>(request.top_k);
+  for (std::vector<RetrievalHit>* hits :
+       {&result.indexed.hits, &result.indexed.per_model, &result.models}) {
+    if (hits->size() > top_k) hits->resize(top_k);
+  }
+  if (result.views.size() > top_k) result.views.resize(top_k);
   return result;
+}
+
+int FineReranker::IndexTopK(int top_k) const { return std::max(top_k, options_.candidates); }
+
+absl::StatusOr<FineRerankResult> FineReranker::Retrieve(const RetrievalRequest& request,
+                                                        const MaskCut& cut,
+                                                        const RetrieveFunction& retrieve) const {
+  RetrievalRequest asked = request;
+  asked.top_k = IndexTopK(request.top_k);
+  DMASK_ASSIGN_OR_RETURN(const RetrievalResult indexed, retrieve(asked));
+  return Rerank(request, cut, indexed);
 }
 
 }  // namespace dmask

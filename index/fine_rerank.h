@@ -32,7 +32,7 @@
 namespace dmask {
 
 struct FineRerankOptions {
-  int candidates = 5;    // the index's best models reranked (at most the request's top_k)
+  int candidates = 8;    // the index's best models reranked
   int refit_views = 24;  // views per model scored again (step 2)
   // In-plane turns of an uncut query: ±turn_step, ±2·turn_step, ... up to
   // turn_steps of them each way (degrees; 0 steps: no turn).
@@ -53,9 +53,12 @@ struct FineView {
 };
 
 struct FineRerankResult {
-  // The index's per-model hits, the first `candidates` of them in fit order.
+  // The index's answer, at most the request's top_k hits and models.
+  RetrievalResult indexed;
+  // The index's per-model hits, the first `candidates` of them in fit order,
+  // then the rest in the index's order; at most the request's top_k.
   std::vector<RetrievalHit> models;
-  std::vector<FineView> views;  // the best view of each reranked model, in that order
+  std::vector<FineView> views;  // the best view of each reranked model returned, in that order
 };
 
 class FineReranker {
@@ -67,11 +70,22 @@ class FineReranker {
                                                               const std::vector<std::string>& paths,
                                                               const FineRerankOptions& options);
 
-  // `request`: the query as the index got it (packed_query normalized at
-  // request.mask_size, its category, and optionally its view_prior; its
-  // prior_weight is the index's, not used here). `cut`: the query's cut by
-  // the image border (index/query_mask.h CutByBorder; none: uncut).
-  // `indexed`: the index's answer to it.
+  // The query retrieved and reranked, as `dmask retrieve --fine-cache` and
+  // the server answer it. `request`: the query (packed_query normalized at
+  // request.mask_size, its category, top_k, and optionally its view_prior;
+  // its prior_weight is the index's, not used here). `cut`: the query's cut
+  // by the image border (index/query_mask.h CutByBorder; none: uncut).
+  // `retrieve` (the index, or exact retrieval) is asked for
+  // IndexTopK(request.top_k) models, so that `candidates` of them are
+  // reranked even when fewer are returned.
+  absl::StatusOr<FineRerankResult> Retrieve(const RetrievalRequest& request, const MaskCut& cut,
+                                            const RetrieveFunction& retrieve) const;
+
+  // The models to ask the index for: max(top_k, candidates).
+  int IndexTopK(int top_k) const;
+
+  // Retrieve's second step: `indexed` is the index's answer to `request`
+  // asked for IndexTopK(request.top_k) models.
   absl::StatusOr<FineRerankResult> Rerank(const RetrievalRequest& request, const MaskCut& cut,
                                           const RetrievalResult& indexed) const;
 

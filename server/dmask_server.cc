@@ -386,17 +386,20 @@ class DMaskServer::Service final : public v1::DMaskService::CallbackService {
                             "or ask with exact");
       }
       if (context->IsCancelled()) return grpc::Status(grpc::StatusCode::CANCELLED, "cancelled");
-      absl::StatusOr<RetrievalResult> result =
-          request->exact() ? RetrieveExact(state.gallery(), retrieval, TemplateMatchOptions(),
-                                           options_.worker_threads)
-                           : state.index->Retrieve(retrieval);
-      if (!result.ok()) return ToGrpc(result.status());
-      if (context->deadline() < std::chrono::system_clock::now()) {
-        return grpc::Status(grpc::StatusCode::DEADLINE_EXCEEDED,
-                            "deadline passed while retrieving");
-      }
-      for (const RetrievalHit& hit : result->hits) FillHit(hit, reply->add_hits());
+      const RetrieveFunction retrieve = [&](const RetrievalRequest& asked) {
+        return request->exact() ? RetrieveExact(state.gallery(), asked, TemplateMatchOptions(),
+                                                options_.worker_threads)
+                                : state.index->Retrieve(asked);
+      };
+      auto deadline_passed = [&] { return context->deadline() < std::chrono::system_clock::now(); };
       if (!state.fine) {
+        absl::StatusOr<RetrievalResult> result = retrieve(retrieval);
+        if (!result.ok()) return ToGrpc(result.status());
+        if (deadline_passed()) {
+          return grpc::Status(grpc::StatusCode::DEADLINE_EXCEEDED,
+                              "deadline passed while retrieving");
+        }
+        for (const RetrievalHit& hit : result->hits) FillHit(hit, reply->add_hits());
         for (const RetrievalHit& hit : result->per_model) FillHit(hit, reply->add_models());
         return grpc::Status::OK;
       }
@@ -405,8 +408,13 @@ class DMaskServer::Service final : public v1::DMaskService::CallbackService {
       absl::StatusOr<MaskCut> cut =
           request->mask().has_packed() ? MaskCut() : CutByBorder(*image, query_options);
       if (!cut.ok()) return ToGrpc(cut.status());
-      absl::StatusOr<FineRerankResult> fine = state.fine->Rerank(retrieval, *cut, *result);
+      absl::StatusOr<FineRerankResult> fine = state.fine->Retrieve(retrieval, *cut, retrieve);
       if (!fine.ok()) return ToGrpc(fine.status());
+      if (deadline_passed()) {
+        return grpc::Status(grpc::StatusCode::DEADLINE_EXCEEDED,
+                            "deadline passed while retrieving");
+      }
+      for (const RetrievalHit& hit : fine->indexed.hits) FillHit(hit, reply->add_hits());
       for (const RetrievalHit& hit : fine->models) FillHit(hit, reply->add_models());
       for (size_t i = 0; i < fine->views.size(); ++i) {
         const FineView& view = fine->views[i];

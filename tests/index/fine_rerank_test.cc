@@ -151,6 +151,44 @@ TEST_F(FineRerankTest, OnlyTheFirstCandidatesAreReordered) {
   EXPECT_EQ(result.models[3].model_id, Id(3));
 }
 
+TEST_F(FineRerankTest, RetrieveAsksForEveryCandidateAndReturnsTopK) {
+  FineRerankOptions options;
+  options.candidates = 4;
+  const auto reranker = Reranker(options);
+  QueryMaskOptions mask_options;
+  mask_options.mask_size = coarse_->options().mask_size;
+  const cv::Mat1b image = Photograph(2, {25, 22, 0});
+  auto query = NormalizeMask(image, mask_options);
+  ASSERT_TRUE(query.ok()) << query.status();
+  RetrievalRequest request;
+  request.packed_query = query->data();
+  request.mask_size = mask_options.mask_size;
+  request.category = "table";
+  request.top_k = 1;
+  // The index's order puts box 2 last: only a rerank of all four finds it.
+  std::vector<int> asked_for;
+  const RetrieveFunction retrieve = [&](const RetrievalRequest& asked) {
+    asked_for.push_back(asked.top_k);
+    RetrievalResult result = Indexed({0, 1, 3, 2});
+    result.per_model.resize(std::min<size_t>(result.per_model.size(), asked.top_k));
+    result.hits = result.per_model;
+    return absl::StatusOr<RetrievalResult>(result);
+  };
+  auto result = reranker->Retrieve(request, MaskCut(), retrieve);
+  ASSERT_TRUE(result.ok()) << result.status();
+  EXPECT_EQ(asked_for, std::vector<int>{4});
+  ASSERT_EQ(result->models.size(), 1u);
+  ASSERT_EQ(result->views.size(), 1u);
+  EXPECT_EQ(result->models[0].model_id, Id(2));
+  // The index's own answer comes back as long as the request asked.
+  ASSERT_EQ(result->indexed.per_model.size(), 1u);
+  EXPECT_EQ(result->indexed.per_model[0].model_id, Id(0));
+  EXPECT_EQ(result->indexed.hits.size(), 1u);
+  // A request for no model at all is refused, not answered empty.
+  request.top_k = 0;
+  EXPECT_FALSE(reranker->Rerank(request, MaskCut(), Indexed({0})).ok());
+}
+
 TEST_F(FineRerankTest, ComparesACutQueryWithViewsCutTheSameWay) {
   FineRerankOptions options;
   options.candidates = 1;
