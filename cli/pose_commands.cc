@@ -1,0 +1,439 @@
+// dmask train, eval, pose: the pose model, its evaluation, and the pose from a mask alone.
+
+#include <cstdio>
+#include <fstream>
+#include <iostream>
+#include <nlohmann/json.hpp>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "absl/strings/ascii.h"
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
+#include "absl/strings/str_split.h"
+#include "absl/strings/strip.h"
+#include "cli/commands.h"
+#include "cli/retriever.h"
+#include "dataset/view_prior.h"
+#include "plot/confusion_plot.h"
+#include "pose/evaluate.h"
+#include "pose/mask_pose.h"
+#include "pose/stage1.h"
+#include "pose/stage2.h"
+#include "renderer/image_io.h"
+#include "util/args.h"
+#include "util/file.h"
+#include "util/parallel.h"
+#include "util/progress.h"
+#include "util/status.h"
+
+namespace dmask {
+namespace {
+
+void PrintTrainingSummary(const Args& args, int stage, const std::string& what,
+                          const std::string& out, const PoseTrainingSummary& summary) {
+  if (args.Has("json")) {
+    PrintJson({{"out", out},
+               {"stage", stage},
+               {"train_samples", summary.train_samples},
+               {"validation_samples", summary.validation_samples},
+               {"epochs", EpochsJson(summary.epochs)},
+               {"best_epoch", summary.best_epoch},
+               {"stopped_early", summary.stopped_early},
+               {"resumed", summary.resumed},
+               {"seconds", summary.seconds}});
+    return;
+  }
+  std::cout << "stage " << stage << " (" << what << "): " << out << " (" << summary.train_samples
+            << " train, " << summary.validation_samples << " validation samples, "
+            << absl::StrFormat("%.0f", summary.seconds) << " s"
+            << (summary.resumed ? ", resumed" : "") << ")\n";
+  for (size_t e = 0; e < summary.epochs.size(); ++e) {
+    std::cout << absl::StrFormat(
+        "  epoch %2d  train loss %.4f  validation azimuth %.1f %%  elevation %.1f %%%s\n", e + 1,
+        summary.epochs[e].train_loss, 100 * summary.epochs[e].validation_azimuth,
+        100 * summary.epochs[e].validation_elevation,
+        static_cast<int>(e + 1) == summary.best_epoch ? "  (kept)" : "");
+  }
+}
+
+// --epochs, --batch, --learning-rate, --seed and --jobs of `dmask train`.
+absl::Status ParseSchedule(const Args& args, PoseSchedule* schedule) {
+  DMASK_ASSIGN_OR_RETURN(schedule->epochs, args.GetInt("epochs", schedule->epochs, 1, 1000));
+  DMASK_ASSIGN_OR_RETURN(schedule->batch, args.GetInt("batch", schedule->batch, 2, 4096));
+  DMASK_ASSIGN_OR_RETURN(schedule->learning_rate,
+                         args.GetDouble("learning-rate", schedule->learning_rate, 1e-7, 0.5));
+  DMASK_ASSIGN_OR_RETURN(const int seed, args.GetInt("seed", 1, 0, 2147483647));
+  schedule->seed = static_cast<uint64_t>(seed);
+  DMASK_ASSIGN_OR_RETURN(schedule->threads, args.GetInt("jobs", 0, 0, 1024));
+  return absl::OkStatus();
+}
+
+absl::Status RunTrainStage2(const Args& args) {
+  DMASK_RETURN_IF_ERROR(NeedOption(args, "cache"));
+  for (const char* name : {"channels", "azimuth-bins", "elevation-bins", "fraction", "input"}) {
+    if (args.Has(name)) {
+      return UsageError(absl::StrCat("--", name, " is stage 1's; stage 2 takes it from there"));
+    }
+  }
+  Stage2TrainingOptions options;
+  options.dataset = args.Get("dataset");
+  options.annotations = args.Get("annotations", "");
+  options.features = args.Get("features");
+  options.cache = args.Get("cache");
+  options.model = args.Get("out");
+  options.variant = args.Get("variant", options.variant);
+  DMASK_ASSIGN_OR_RETURN(options.candidates, args.GetInt("candidates", options.candidates, 2, 16));
+  DMASK_RETURN_IF_ERROR(ParseSchedule(args, &options.schedule));
+  if (absl::Status status = options.Check(); !status.ok()) return UsageError(status.message());
+  DMASK_ASSIGN_OR_RETURN(const PoseTrainingSummary summary, TrainStage2(options));
+  PrintTrainingSummary(args, 2, options.variant, options.model, summary);
+  return absl::OkStatus();
+}
+
+absl::Status RunTrain(const Args& args) {
+  DMASK_RETURN_IF_ERROR(NeedOption(args, "stage"));
+  for (const char* name : {"dataset", "out"}) DMASK_RETURN_IF_ERROR(NeedOption(args, name));
+  const std::string input = args.Get("input", "features");
+  if (input == "features" || args.Get("stage") == "2") {
+    DMASK_RETURN_IF_ERROR(NeedOption(args, "features"));
+  }
+  if (args.Get("stage") == "2") return RunTrainStage2(args);
+  if (args.Get("stage") != "1") {
+    return UsageError(absl::StrCat("--stage must be 1 or 2, got '", args.Get("stage"), "'"));
+  }
+  for (const char* name : {"cache", "candidates"}) {
+    if (args.Has(name)) return UsageError(absl::StrCat("--", name, " is for --stage 2"));
+  }
+  Stage1TrainingOptions options;
+  options.dataset = args.Get("dataset");
+  options.annotations = args.Get("annotations", "");
+  options.features = args.Get("features", "");
+  options.out = args.Get("out");
+  options.net.variant = args.Get("variant", options.net.variant);
+  options.net.input = input;
+  DMASK_ASSIGN_OR_RETURN(
+      options.net.input_channels,
+      args.GetInt("channels", input == "rgb" ? 3 : options.net.input_channels, 1, 256));
+  DMASK_RETURN_IF_ERROR(ReadGridBins(args, &options.net.grid));
+  DMASK_ASSIGN_OR_RETURN(options.fraction, args.GetDouble("fraction", options.fraction, 1e-4, 1));
+  DMASK_RETURN_IF_ERROR(ParseSchedule(args, &options.schedule));
+  if (absl::Status status = options.Check(); !status.ok()) return UsageError(status.message());
+  DMASK_ASSIGN_OR_RETURN(const PoseTrainingSummary summary, TrainStage1(options));
+  PrintTrainingSummary(args, 1, options.net.variant, options.out, summary);
+  return absl::OkStatus();
+}
+
+absl::Status RunEval(const Args& args) {
+  PoseEvalOptions options;
+  options.dataset = args.Get("dataset", "");
+  options.annotations = args.Get("annotations", "");
+  options.features = args.Get("features", "");
+  options.model = args.Get("model", DMASK_MODELS_DIR "/pose");
+  options.cache = args.Get("cache", "");
+  options.cad = args.Get("cad", options.cad);
+  options.refine = args.Has("refine");
+  if (options.refine && options.cache.empty()) return UsageError("--refine needs --cache FILE");
+  DMASK_ASSIGN_OR_RETURN(options.threads, args.GetInt("jobs", 0, 0, 1024));
+  if (absl::Status status = options.Check(); !status.ok()) return UsageError(status.message());
+  DMASK_ASSIGN_OR_RETURN(const PoseEvaluation evaluation, EvaluatePose(options));
+  if (args.Has("confusion")) {
+    DMASK_RETURN_IF_ERROR(MakeDirectories(args.Get("confusion")));
+    ConfusionPlotOptions azimuth, elevation;
+    for (int bin = 0; bin < evaluation.grid.azimuth_bins; ++bin) {
+      azimuth.labels.push_back(absl::StrFormat("%.0f", evaluation.grid.AzimuthCenter(bin)));
+    }
+    for (int bin = 0; bin < evaluation.grid.elevation_bins; ++bin) {
+      elevation.labels.push_back(absl::StrFormat("%.0f", evaluation.grid.ElevationCenter(bin)));
+    }
+    for (const PoseEvalSection& section : evaluation.sections) {
+      azimuth.title = absl::StrCat(section.name, ": azimuth bin (centre, degrees)");
+      elevation.title = absl::StrCat(section.name, ": elevation bin (centre, degrees)");
+      const std::string stem = absl::StrCat(args.Get("confusion"), "/", section.name);
+      DMASK_RETURN_IF_ERROR(
+          WriteImage(stem + "_azimuth.png", ConfusionPlot(section.azimuth_confusion, azimuth)));
+      DMASK_RETURN_IF_ERROR(WriteImage(stem + "_elevation.png",
+                                       ConfusionPlot(section.elevation_confusion, elevation)));
+    }
+  }
+  if (args.Has("json")) {
+    nlohmann::json json = PoseEvaluationToJson(evaluation);
+    json["model"] = options.model;
+    PrintJson(json);
+  } else {
+    std::cout << PoseEvaluationToMarkdown(evaluation);
+  }
+  return absl::OkStatus();
+}
+
+nlohmann::json MaskPoseJson(const MaskPoseAnswer& answer) {
+  nlohmann::json json = {{"cad_id", answer.cad_id},
+                         {"instance", answer.instance},
+                         {"category", answer.category},
+                         {"cad_retrieved", answer.cad_retrieved},
+                         {"score", answer.score},
+                         {"azimuth_bin", answer.azimuth_bin},
+                         {"elevation_bin", answer.elevation_bin},
+                         {"azimuth_deg", answer.azimuth_deg},
+                         {"elevation_deg", answer.elevation_deg},
+                         {"dmask_view", answer.dmask_view}};
+  if (answer.refined) {
+    json["refined"] = {{"azimuth_deg", answer.refined_pose.angles.azimuth_deg},
+                       {"elevation_deg", answer.refined_pose.angles.elevation_deg},
+                       {"inplane_deg", answer.refined_pose.angles.inplane_deg},
+                       {"distance_radii", answer.refined_pose.distance},
+                       {"iou", answer.refined_pose.iou},
+                       {"fit", answer.fit},
+                       {"renders", answer.refined_pose.renders}};
+  }
+  if (!answer.ranked.empty()) {
+    nlohmann::json ranked = nlohmann::json::array();
+    for (const MaskPoseAnswer::Candidate& candidate : answer.ranked) {
+      ranked.push_back({{"cad_id", candidate.cad_id},
+                        {"instance", candidate.instance},
+                        {"iou", candidate.iou},
+                        {"fit", candidate.fit}});
+    }
+    json["ranked"] = ranked;
+  }
+  return json;
+}
+
+std::string MaskPoseText(const MaskPoseAnswer& answer) {
+  std::string text = absl::StrFormat(
+      "%s (%s, %s, score %.4f): azimuth bin %d (%.0f deg), elevation bin %d (%.0f deg)",
+      answer.cad_id, answer.category, answer.cad_retrieved ? "retrieved" : "given", answer.score,
+      answer.azimuth_bin, answer.azimuth_deg, answer.elevation_bin, answer.elevation_deg);
+  if (answer.refined) {
+    absl::StrAppendFormat(
+        &text, "; refined azimuth %.1f, elevation %.1f, in-plane %.1f deg (IoU %.3f)",
+        answer.refined_pose.angles.azimuth_deg, answer.refined_pose.angles.elevation_deg,
+        answer.refined_pose.angles.inplane_deg, answer.refined_pose.iou);
+  }
+  return text;
+}
+
+absl::Status RunPose(const Args& args) {
+  DMASK_RETURN_IF_ERROR(NeedOption(args, "cache"));
+  if (args.Has("mask") == args.Has("queries")) {
+    return UsageError("give either --mask PNG or --queries LIST");
+  }
+  // Retrieval (and its index) only when a query has no CAD model.
+  bool retrieves = args.Has("mask") && !args.Has("cad");
+  std::unique_ptr<Retriever> retriever;
+  auto open_retrieval = [&]() -> absl::Status {
+    if (retrieves) {
+      DMASK_ASSIGN_OR_RETURN(retriever, OpenRetriever(args));
+    } else {
+      retriever = std::make_unique<Retriever>();
+      DMASK_ASSIGN_OR_RETURN(retriever->cache, OpenCache(args));
+      retriever->retrieve = [](const RetrievalRequest&) -> absl::StatusOr<RetrievalResult> {
+        return absl::InternalError("no retrieval was opened");
+      };
+    }
+    return absl::OkStatus();
+  };
+  MaskPoseOptions options;
+  DMASK_ASSIGN_OR_RETURN(options.threads, args.GetInt("jobs", HardwareThreads(), 1, 1024));
+  DMASK_ASSIGN_OR_RETURN(options.candidates, args.GetInt("candidates", options.candidates, 1,
+                                                         MaskPoseOptions::kMaxCandidates));
+  DMASK_ASSIGN_OR_RETURN(options.prior_weight,
+                         args.GetDouble("prior-weight", options.prior_weight, 0, 100));
+  ViewPrior prior;
+  if (args.Has("view-prior")) {
+    DMASK_ASSIGN_OR_RETURN(prior, ViewPrior::Read(args.Get("view-prior")));
+  }
+  DMASK_ASSIGN_OR_RETURN(const std::unique_ptr<MaskPoseEstimator> estimator,
+                         MaskPoseEstimator::Create(options, std::move(prior)));
+  const QueryMaskOptions mask_options;
+
+  if (args.Has("mask")) {
+    DMASK_RETURN_IF_ERROR(open_retrieval());
+    const CacheReader& cache = *retriever->cache;
+    MaskPoseQuery query;
+    DMASK_ASSIGN_OR_RETURN(query.mask, ReadMaskImage(args.Get("mask"), mask_options));
+    query.category = args.Get("category");
+    query.cad_id = args.Get("cad");
+    query.refine = args.Has("refine");
+    absl::StatusOr<std::vector<MaskPoseAnswer>> answers =
+        estimator->Estimate({query}, cache, retriever->retrieve);
+    if (!answers.ok()) {
+      return absl::Status(answers.status().code(),
+                          absl::StrCat("'", args.Get("mask"), "': ", answers.status().message()));
+    }
+    if (args.Has("json")) {
+      nlohmann::json json = MaskPoseJson(answers->front());
+      json["query"] = args.Get("mask");
+      PrintJson(json);
+    } else {
+      std::cout << MaskPoseText(answers->front()) << "\n";
+    }
+    return absl::OkStatus();
+  }
+
+  // Batch: lines 'PNG [CATEGORY [CAD_ID]]', tab-separated when the line holds
+  // a tab (paths with spaces), else separated by spaces; one JSON object per
+  // line out, in input order; a bad line gets an error object and the rest go on.
+  std::ifstream list(args.Get("queries"));
+  if (!list) {
+    return absl::NotFoundError(absl::StrCat("cannot read query list '", args.Get("queries"), "'"));
+  }
+  struct Line {
+    std::string path;
+    MaskPoseQuery query;
+    absl::Status status;
+    MaskPoseAnswer answer;
+  };
+  std::vector<Line> lines;
+  std::string text;
+  while (std::getline(list, text)) {
+    const absl::string_view trimmed = absl::StripAsciiWhitespace(text);
+    if (trimmed.empty() || trimmed[0] == '#') continue;
+    const char separator = trimmed.find('\t') != absl::string_view::npos ? '\t' : ' ';
+    const std::vector<std::string> fields =
+        absl::StrSplit(trimmed, separator, absl::SkipWhitespace());
+    Line line;
+    line.path = fields[0];
+    if (fields.size() > 3) {
+      line.status = absl::InvalidArgumentError("more than 3 fields (PNG [CATEGORY [CAD_ID]])");
+    }
+    line.query.category = fields.size() > 1 ? fields[1] : args.Get("category");
+    line.query.cad_id = fields.size() > 2 ? fields[2] : args.Get("cad");
+    line.query.refine = args.Has("refine");
+    retrieves = retrieves || line.query.cad_id.empty();
+    lines.push_back(std::move(line));
+  }
+  DMASK_RETURN_IF_ERROR(open_retrieval());
+  const CacheReader& cache = *retriever->cache;
+  std::optional<ProgressBar> progress(std::in_place, "pose", static_cast<int64_t>(lines.size()));
+  ParallelFor(static_cast<int64_t>(lines.size()), options.threads, [&](int64_t index, int) {
+    Line& line = lines[static_cast<size_t>(index)];
+    if (line.status.ok()) {
+      absl::StatusOr<cv::Mat> mask = ReadMaskImage(line.path, mask_options);
+      if (mask.ok()) {
+        line.query.mask = std::move(mask).value();
+        absl::StatusOr<std::vector<MaskPoseAnswer>> answers =
+            estimator->Estimate({line.query}, cache, retriever->retrieve);
+        if (answers.ok()) {
+          line.answer = answers->front();
+        } else {
+          line.status = answers.status();
+        }
+      } else {
+        line.status = mask.status();
+      }
+      line.query.mask.release();
+    }
+    progress->Advance();
+  });
+  progress.reset();
+  int failed = 0;
+  for (const Line& line : lines) {
+    nlohmann::json json;
+    if (line.status.ok()) {
+      json = MaskPoseJson(line.answer);
+    } else {
+      json["error"] = std::string(line.status.message());
+      ++failed;
+    }
+    json["query"] = line.path;
+    std::cout << json.dump() << "\n";
+  }
+  std::cout << std::flush;
+  if (failed > 0) {
+    return absl::UnknownError(absl::StrCat(failed, " queries failed (see their \"error\")"));
+  }
+  return absl::OkStatus();
+}
+
+}  // namespace
+
+std::vector<NamedCommand> PoseCommands() {
+  return {
+      {"train",
+       {"dmask train --stage 1|2 --dataset DIR --features FILE --out DIR [--cache FILE] [--json]",
+        "Trains a stage of the paper's pose model on a dataset's frozen mid-level features\n"
+        "(dmask features; normal + reshading: 16 channels), one model for every category.\n"
+        "Stage 1: azimuth and elevation bins by cross-entropy. Stage 2 (after stage 1, into\n"
+        "the same DIR): whether a candidate D-mask (stage 1's top azimuth bins at its elevation\n"
+        "bin, from --cache, the D-masks of the dataset's CAD models) shows the pose, by binary\n"
+        "cross-entropy. Adam, step decay (x0.1 every 3 epochs), early stopping on a seeded 10 %\n"
+        "validation part (patience 3); keeps the best epoch in DIR/stageN.pt with\n"
+        "DIR/stageN.json. Checkpoints every epoch: rerun the same command to resume.\n"
+        "Deterministic for a seed and --jobs.\n"
+        "  --annotations FILE   a split file instead of DIR/pix3d.json (the training split)\n"
+        "  --cache FILE         stage 2: the D-mask cache of the dataset (dmask precompute DIR)\n"
+        "  --candidates K       stage 2: stage 1's top azimuth bins it weighs (default 3)\n"
+        "  --variant V          compact (default; for 2 CPU cores) or paper (the paper's\n"
+        "                       16 x 63 x 63 -> 512 layer, ~33 M weights)\n"
+        "  --channels C         feature channels (default 16)\n"
+        "  --input rgb          stage 1 on the RGB crops (64 x 64) through an encoder trained\n"
+        "                       with it from scratch, no --features: the paper's Baseline\n"
+        "  --azimuth-bins N --elevation-bins N   (defaults 9, 5)\n"
+        "  --epochs N --batch N --learning-rate LR --seed S   (defaults 10, 20, 0.001, 1)\n"
+        "  --fraction F         train on this seeded share of the training samples (low data)\n"
+        "  --jobs N             threads (default: all cores)\n",
+        {"stage", "dataset", "annotations", "features", "out", "variant", "channels",
+         "azimuth-bins", "elevation-bins", "epochs", "batch", "learning-rate", "fraction", "seed",
+         "jobs", "cache", "candidates", "input"},
+        {"json"},
+        RunTrain}},
+      {"eval",
+       {"dmask eval --dataset DIR --features FILE [--model DIR] [--cache FILE] [--json]",
+        "Scores a trained pose model on a dataset (its test split via --annotations): per\n"
+        "category azimuth accuracy by the spec's overlap rule, elevation accuracy, top-2, and\n"
+        "the means over categories, as Markdown (or JSON), one section per method: stage1;\n"
+        "with --cache (the D-masks of the dataset's CAD models) also retrieval (the view of\n"
+        "the best-matching D-mask) and, when DIR holds a stage 2, two_stage (default rule),\n"
+        "two_stage_accepted and two_stage_soft. Every section also gives continuous errors\n"
+        "(median azimuth and rotation error, share under 30°; bins answer their centres).\n"
+        "  --annotations FILE   a split file instead of DIR/pix3d.json (the test split)\n"
+        "  --model DIR          the model folder (default: the shipped models/pose)\n"
+        "  --cad C              the CAD model stage 2 sees: retrieved (default: the index's\n"
+        "                       best model of the sample's category for its mask) or annotated\n"
+        "  --confusion DIR      confusion matrices as pictures: DIR/SECTION_azimuth.png, ...\n"
+        "  --refine             add two_stage_refined: two_stage's answer refined by render\n"
+        "                       and compare with the CAD model's mesh (its source, as the\n"
+        "                       cache names it, must be readable)\n"
+        "  --jobs N             threads (default: all cores)\n",
+        {"dataset", "annotations", "features", "model", "cache", "cad", "confusion", "jobs"},
+        {"json", "refine"},
+        RunEval}},
+      {"pose",
+       {"dmask pose --cache FILE (--mask PNG | --queries LIST) [--category C] [--cad ID] "
+        "[--refine [--view-prior TSV]] [--exact] [--json]",
+        "Pose from an object mask alone (no photograph, no pose model): the CAD model (--cad,\n"
+        "or retrieved for the mask as dmask retrieve does), the D-mask view of it that best\n"
+        "matches the mask, and with --refine render-and-compare refinement from that view (and\n"
+        "from the best views of three other sides: silhouettes confuse front and back) to\n"
+        "continuous azimuth, elevation, in-plane angle and camera distance; a mask cut by the\n"
+        "image border is compared with renders cut the same way (the CAD mesh must still be\n"
+        "where the cache found it). A retrieved model is refined with the runners-up: the model\n"
+        "that fits best is the answer. For real masks, a cache on a finer grid retrieves better\n"
+        "(docs/pose.md). For poses from a photograph, see dmask serve --model.\n"
+        "  --mask PNG           one query (grey >= 128 is the object; any size)\n"
+        "  --queries LIST       lines 'PNG [CATEGORY [CAD_ID]]' (tab-separated when a path holds\n"
+        "                       spaces); one JSON object per line out, in order\n"
+        "  --category C         retrieve among this category's models\n"
+        "  --cad ID             this CAD model of the cache, no retrieval\n"
+        "  --refine             also the continuous angles\n"
+        "  --candidates N       with --refine, the retrieved models refined (default 3)\n"
+        "  --view-prior TSV     with --refine, how often each view of a category is photographed\n"
+        "                       (a camera table: dmask dataset stats --cameras-out): it chooses\n"
+        "                       between poses a mask cannot tell apart (a symmetric model's\n"
+        "                       ends). Build it from annotations other than those you judge on\n"
+        "  --prior-weight W     the prior's weight against the IoU (default " +
+            absl::StrCat(MaskPoseOptions().prior_weight) +
+            ")\n"
+            "  --exact              retrieval by template matching over every mask (no index)\n"
+            "  --index FILE         the index to use (default: FILE.index of --cache)\n"
+            "  --jobs N             threads (default: all cores)\n",
+        {"cache", "mask", "queries", "category", "cad", "jobs", "index", "shortlist", "backend",
+         "candidates", "view-prior", "prior-weight"},
+        {"exact", "json", "refine"},
+        RunPose}},
+  };
+}
+
+}  // namespace dmask
