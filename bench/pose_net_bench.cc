@@ -91,7 +91,7 @@ nlohmann::json Measure(const std::string& variant, int steps) {
 }  // namespace
 }  // namespace dmask
 
-int main(int argc, char** argv) {
+int main(int argc, char** argv) try {
   const dmask::Args args = dmask::ParseArgsOrExit(argc, argv, {"threads", "steps"}, {});
   const int threads = dmask::OrExit(args.GetInt("threads", 2, 1, 256));
   const int steps = dmask::OrExit(args.GetInt("steps", 20, 1, 100000));
@@ -104,4 +104,7 @@ int main(int argc, char** argv) {
   }
   std::cout << out.dump(2) << "\n";
   return 0;
+} catch (const std::exception& error) {  // libtorch reports failures by exception
+  std::cerr << "dmask_pose_net_bench: " << error.what() << "\n";
+  return 2;
 }

@@ -4,12 +4,16 @@
 # SYSTEM includes through their imported targets.
 set(DMASK_WARNINGS -Wall -Wextra -Wpedantic -Werror -Wno-unused-parameter)
 
-# dmask_add_library(NAME SRCS a.cc b.cc DEPS x y)
+# dmask_add_library(NAME SRCS a.cc b.cc DEPS x y PRIVATE_DEPS z): DEPS are what
+# the library's headers include (its users compile against them too),
+# PRIVATE_DEPS what only its sources use (linked, but their include paths and
+# definitions stay inside). The repository root is every library's include
+# path (`#include "module/file.h"`), passed on to whatever links it.
 function(dmask_add_library NAME)
-  cmake_parse_arguments(ARG "" "" "SRCS;DEPS" ${ARGN})
+  cmake_parse_arguments(ARG "" "" "SRCS;DEPS;PRIVATE_DEPS" ${ARGN})
   add_library(${NAME} STATIC ${ARG_SRCS})
   target_compile_options(${NAME} PRIVATE ${DMASK_WARNINGS})
-  target_link_libraries(${NAME} PUBLIC ${ARG_DEPS})
+  target_link_libraries(${NAME} PUBLIC ${ARG_DEPS} PRIVATE ${ARG_PRIVATE_DEPS})
   target_include_directories(${NAME} PUBLIC ${PROJECT_SOURCE_DIR})
 endfunction()
 

@@ -77,7 +77,8 @@ void AngularErrorAccumulator::Add(const cv::Mat& predicted, const cv::Mat& truth
   for (int r = 0; r < p.rows; ++r) {
     for (int c = 0; c < p.cols; ++c) {
       if (weight(r, c) < 0.5f) continue;
-      const cv::Vec3f a = p(r, c), b = t(r, c);
+      const cv::Vec3f& a = p(r, c);
+      const cv::Vec3f& b = t(r, c);
       const double la = cv::norm(a), lb = cv::norm(b);
       // Targets that are no unit normal (nothing hit) are not scored.
       if (!(lb > 0.75 && lb < 1.25)) continue;

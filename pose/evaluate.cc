@@ -111,6 +111,7 @@ absl::StatusOr<PoseEvalSection> RefinedSection(const PoseEvalOptions& options,
   DMASK_RETURN_IF_ERROR(options.refine_options.Check());
   ModelMeshes meshes(64);
   std::vector<std::unique_ptr<PoseRefiner>> refiners;
+  refiners.reserve(static_cast<size_t>(threads));
   for (int t = 0; t < threads; ++t) {
     refiners.push_back(std::make_unique<PoseRefiner>(options.refine_options));
   }

@@ -70,6 +70,10 @@ void SplitForTraining(const std::vector<std::string>& images, uint64_t seed, dou
                       double fraction, std::vector<int64_t>* train_rows,
                       std::vector<int64_t>* validation_rows);
 
+// The implicit noexcept move constructor reaches nlohmann::json's, whose
+// reset of the moved-from value clang-tidy takes for an allocation; it
+// allocates nothing.
+// NOLINTNEXTLINE(bugprone-exception-escape)
 struct EpochLoopOptions {
   std::string out;     // the model folder
   std::string name;    // "stage1": the files' stem

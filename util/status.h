@@ -21,7 +21,11 @@
 // returns its error.
 #define DMASK_ASSIGN_OR_RETURN(lhs, expr) \
   DMASK_INTERNAL_ASSIGN_OR_RETURN(DMASK_INTERNAL_CONCAT(dmask_statusor_, __LINE__), lhs, expr)
+// `tmp` is a name and `lhs` may be a declaration (`auto x`): neither can be
+// parenthesized.
+// NOLINTBEGIN(bugprone-macro-parentheses)
 #define DMASK_INTERNAL_ASSIGN_OR_RETURN(tmp, lhs, expr) \
   auto tmp = (expr);                                    \
   if (!tmp.ok()) return std::move(tmp).status();        \
   lhs = std::move(tmp).value()
+// NOLINTEND(bugprone-macro-parentheses)

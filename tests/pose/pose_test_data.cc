@@ -85,8 +85,8 @@ absl::StatusOr<std::vector<BarsSample>> WriteBarsDataset(const std::string& root
     const int x0 = (96 - BarWidth(a)) / 2;
     record["bbox"] = {x0, 16, x0 + BarWidth(a), 80};
     records.push_back(record);
-    if (!cv::imwrite(root + "/" + mask, CenteredBar(96, 64, BarWidth(a))) ||
-        !cv::imwrite(root + "/" + image, cv::Mat3b(96, 96, cv::Vec3b(90, 90, 90)))) {
+    if (!cv::imwrite(absl::StrCat(root, "/", mask), CenteredBar(96, 64, BarWidth(a))) ||
+        !cv::imwrite(absl::StrCat(root, "/", image), cv::Mat3b(96, 96, cv::Vec3b(90, 90, 90)))) {
       return absl::InternalError(absl::StrCat("cannot write ", root, "/", image));
     }
     samples.push_back({image, a, e});
