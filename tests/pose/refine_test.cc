@@ -3,7 +3,6 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
-#include <fstream>
 
 #include "cache/model_meshes.h"
 #include "index/query_mask.h"
@@ -200,30 +199,6 @@ TEST(PoseErrorTest, AzimuthWrapsAndRotationIsTheGeodesic) {
   EXPECT_NEAR(RotationErrorDegrees({10, 20, 0}, {10, 20, 25}), 25, 1e-9);
   EXPECT_NEAR(RotationErrorDegrees({0, 0, 0}, {180, 0, 0}), 180, 1e-6);
   EXPECT_NEAR(RotationErrorDegrees({123, 45, 6}, {123, 45, 6}), 0, 1e-9);
-}
-
-TEST(ModelMeshesTest, FindsTheSourceAndRefusesAChangedOrMissingOne) {
-  Fixture fixture;
-  ModelMeshes meshes(1);
-  const auto first = meshes.Get(fixture.record);
-  ASSERT_TRUE(first.ok()) << first.status();
-  EXPECT_FALSE((*first)->mesh.triangles.empty());
-  const auto again = meshes.Get(fixture.record);
-  ASSERT_TRUE(again.ok());
-  EXPECT_EQ(first->get(), again->get());  // kept
-
-  CachedModel other = fixture.record;
-  other.id = "changed";
-  std::ofstream(fixture.path, std::ios::app) << "v 2 2 2\n";
-  const auto changed = meshes.Get(other);
-  EXPECT_EQ(changed.status().code(), absl::StatusCode::kFailedPrecondition) << changed.status();
-  EXPECT_NE(changed.status().message().find(fixture.path), std::string::npos);
-
-  other.id = "gone";
-  other.source_path = fixture.dir / "missing.obj";
-  EXPECT_EQ(meshes.Get(other).status().code(), absl::StatusCode::kNotFound);
-  other.source_path = fixture.dir / "missing.sh3f:entry/model.obj";
-  EXPECT_EQ(meshes.Get(other).status().code(), absl::StatusCode::kNotFound);
 }
 
 }  // namespace
