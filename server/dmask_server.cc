@@ -391,31 +391,32 @@ class DMaskServer::Service final : public v1::DMaskService::CallbackService {
                                                 options_.worker_threads)
                                 : state.index->Retrieve(asked);
       };
-      auto deadline_passed = [&] { return context->deadline() < std::chrono::system_clock::now(); };
-      if (!state.fine) {
-        absl::StatusOr<RetrievalResult> result = retrieve(retrieval);
-        if (!result.ok()) return ToGrpc(result.status());
-        if (deadline_passed()) {
-          return grpc::Status(grpc::StatusCode::DEADLINE_EXCEEDED,
-                              "deadline passed while retrieving");
-        }
-        for (const RetrievalHit& hit : result->hits) FillHit(hit, reply->add_hits());
-        for (const RetrievalHit& hit : result->per_model) FillHit(hit, reply->add_models());
-        return grpc::Status::OK;
+      // With fine caches, the best models reranked on them (index/fine_rerank.h).
+      absl::StatusOr<RetrievalResult> result;
+      std::optional<FineRerankResult> fine;
+      if (state.fine) {
+        // A packed mask is normalized already: its box is its own, not the
+        // photograph's, so nothing says the border cut it.
+        absl::StatusOr<MaskCut> cut =
+            request->mask().has_packed() ? MaskCut() : CutByBorder(*image, query_options);
+        if (!cut.ok()) return ToGrpc(cut.status());
+        absl::StatusOr<FineRerankResult> reranked = state.fine->Retrieve(retrieval, *cut, retrieve);
+        if (!reranked.ok()) return ToGrpc(reranked.status());
+        fine = *std::move(reranked);
+        result = fine->indexed;
+      } else {
+        result = retrieve(retrieval);
       }
-      // A packed mask is normalized already: its box is its own, not the
-      // photograph's, so nothing says the border cut it.
-      absl::StatusOr<MaskCut> cut =
-          request->mask().has_packed() ? MaskCut() : CutByBorder(*image, query_options);
-      if (!cut.ok()) return ToGrpc(cut.status());
-      absl::StatusOr<FineRerankResult> fine = state.fine->Retrieve(retrieval, *cut, retrieve);
-      if (!fine.ok()) return ToGrpc(fine.status());
-      if (deadline_passed()) {
+      if (!result.ok()) return ToGrpc(result.status());
+      if (context->deadline() < std::chrono::system_clock::now()) {
         return grpc::Status(grpc::StatusCode::DEADLINE_EXCEEDED,
                             "deadline passed while retrieving");
       }
-      for (const RetrievalHit& hit : fine->indexed.hits) FillHit(hit, reply->add_hits());
-      for (const RetrievalHit& hit : fine->models) FillHit(hit, reply->add_models());
+      for (const RetrievalHit& hit : result->hits) FillHit(hit, reply->add_hits());
+      for (const RetrievalHit& hit : fine ? fine->models : result->per_model) {
+        FillHit(hit, reply->add_models());
+      }
+      if (!fine) return grpc::Status::OK;
       for (size_t i = 0; i < fine->views.size(); ++i) {
         const FineView& view = fine->views[i];
         v1::FineView* out = reply->add_fine();

@@ -80,20 +80,33 @@ class FineRerankTest : public ::testing::Test {
     return result;
   }
 
+  QueryMaskOptions MaskOptions() const {
+    QueryMaskOptions options;
+    options.mask_size = coarse_->options().mask_size;
+    return options;
+  }
+
+  // The photograph `image` as the index gets it, of category "table";
+  // `packed` holds the normalized mask the request points to.
+  RetrievalRequest Request(const cv::Mat1b& image, std::vector<uint8_t>* packed) const {
+    auto query = NormalizeMask(image, MaskOptions());
+    EXPECT_TRUE(query.ok()) << query.status();
+    if (query.ok()) *packed = *std::move(query);
+    RetrievalRequest request;
+    request.packed_query = packed->data();
+    request.mask_size = MaskOptions().mask_size;
+    request.category = "table";
+    return request;
+  }
+
   // Reranks the photograph `image`, cut as its border cuts it unless `uncut`.
   FineRerankResult Rerank(const FineReranker& reranker, const cv::Mat1b& image,
                           const RetrievalResult& indexed, bool uncut = false,
                           const ViewPrior* prior = nullptr) {
-    QueryMaskOptions options;
-    options.mask_size = coarse_->options().mask_size;
-    auto query = NormalizeMask(image, options);
-    EXPECT_TRUE(query.ok()) << query.status();
-    auto cut = CutByBorder(image, options);
+    std::vector<uint8_t> packed;
+    RetrievalRequest request = Request(image, &packed);
+    auto cut = CutByBorder(image, MaskOptions());
     EXPECT_TRUE(cut.ok()) << cut.status();
-    RetrievalRequest request;
-    request.packed_query = query->data();
-    request.mask_size = options.mask_size;
-    request.category = "table";
     request.view_prior = prior;
     auto result = reranker.Rerank(request, uncut ? MaskCut() : *cut, indexed);
     EXPECT_TRUE(result.ok()) << result.status();
@@ -155,15 +168,8 @@ TEST_F(FineRerankTest, RetrieveAsksForEveryCandidateAndReturnsTopK) {
   FineRerankOptions options;
   options.candidates = 4;
   const auto reranker = Reranker(options);
-  QueryMaskOptions mask_options;
-  mask_options.mask_size = coarse_->options().mask_size;
-  const cv::Mat1b image = Photograph(2, {25, 22, 0});
-  auto query = NormalizeMask(image, mask_options);
-  ASSERT_TRUE(query.ok()) << query.status();
-  RetrievalRequest request;
-  request.packed_query = query->data();
-  request.mask_size = mask_options.mask_size;
-  request.category = "table";
+  std::vector<uint8_t> packed;
+  RetrievalRequest request = Request(Photograph(2, {25, 22, 0}), &packed);
   request.top_k = 1;
   // The index's order puts box 2 last: only a rerank of all four finds it.
   std::vector<int> asked_for;
