@@ -167,9 +167,8 @@ nlohmann::json RetrievalJson(const std::vector<std::string>& instances, double a
   const int spec_azimuth = spec.AzimuthBin(azimuth_deg);
   const int spec_elevation = spec.ElevationBin(elevation_deg);
   const bool top1 = !instances.empty() && instances[0] == truth;
-  const bool top5 =
-      std::find(instances.begin(), instances.begin() + std::min<size_t>(5, instances.size()),
-                truth) != instances.end();
+  const auto first5 = instances.begin() + std::min<size_t>(5, instances.size());
+  const bool top5 = std::find(instances.begin(), first5, truth) != first5;
   const bool azimuth =
       std::find(labels.accepted_azimuth_bins.begin(), labels.accepted_azimuth_bins.end(),
                 spec_azimuth) != labels.accepted_azimuth_bins.end();
@@ -359,6 +358,14 @@ int Main(int argc, char** argv) {
   const auto estimator = OrExit(MaskPoseEstimator::Create(pose_options, prior));
   const double retrieval_prior_weight =
       OrExit(args.GetDouble("retrieval-prior-weight", RetrievalRequest().prior_weight, 0, 100));
+  // A request as `dmask retrieve --view-prior` asks it (unchanged without a prior).
+  const auto with_prior = [&](RetrievalRequest request) {
+    if (!prior.empty()) {
+      request.view_prior = &prior;
+      request.prior_weight = retrieval_prior_weight;
+    }
+    return request;
+  };
   ModelMeshes meshes(64);
   const QueryMaskOptions mask_options;
   // The fine rerank (index/fine_rerank.h): --fine-cache F[,F...].
@@ -437,15 +444,10 @@ int Main(int argc, char** argv) {
       json["index"] = RetrievalJson(grid, instances_of(*indexed), indexed->hits[0].azimuth_bin,
                                     indexed->hits[0].elevation_bin, truth, labels);
     }
-    absl::StatusOr<RetrievalResult> with_prior_result = absl::UnknownError("no view prior");
     if (!pose_only && !prior.empty()) {
       // Retrieval alone with the view prior (the pose's candidates come from
       // the plain order above; the pose weighs the prior itself).
-      RetrievalRequest with_prior = request;
-      with_prior.view_prior = &prior;
-      with_prior.prior_weight = retrieval_prior_weight;
-      with_prior_result = index->Retrieve(with_prior);
-      const absl::StatusOr<RetrievalResult>& found = with_prior_result;
+      const absl::StatusOr<RetrievalResult> found = index->Retrieve(with_prior(request));
       if (found.ok() && !found->hits.empty()) {
         json["index_prior"] = RetrievalJson(grid, instances_of(*found), found->hits[0].azimuth_bin,
                                             found->hits[0].elevation_bin, truth, labels);
@@ -454,14 +456,9 @@ int Main(int argc, char** argv) {
     // The query as `dmask retrieve --fine-cache` answers it: with the view
     // prior when there is one.
     if (fine_reranker) {
-      RetrievalRequest fine_request = request;
-      if (!prior.empty()) {
-        fine_request.view_prior = &prior;
-        fine_request.prior_weight = retrieval_prior_weight;
-      }
       const Clock::time_point fine_start = Clock::now();
       absl::StatusOr<FineRerankResult> reranked = fine_reranker->Retrieve(
-          fine_request, *CutByBorder(*mask, mask_options),
+          with_prior(request), *CutByBorder(*mask, mask_options),
           [&](const RetrievalRequest& asked) { return index->Retrieve(asked); });
       if (reranked.ok()) {
         std::vector<std::string> instances;
@@ -626,12 +623,9 @@ int Main(int argc, char** argv) {
       const absl::StatusOr<MaskCut> cut = CutByBorder(*image, mask_options);
       if (!normalized.ok() || !cut.ok()) continue;
       request.packed_query = normalized->data();
-      if (!prior.empty()) {
-        request.view_prior = &prior;
-        request.prior_weight = retrieval_prior_weight;
-      }
-      (void)fine_reranker->Retrieve(
-          request, *cut, [&](const RetrievalRequest& asked) { return index->Retrieve(asked); });
+      (void)fine_reranker->Retrieve(with_prior(request), *cut, [&](const RetrievalRequest& asked) {
+        return index->Retrieve(asked);
+      });
       fine_megapixel_ms.push_back(Seconds(t2) * 1e3);
     }
   }
