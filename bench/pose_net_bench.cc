@@ -13,7 +13,7 @@
 #include <nlohmann/json.hpp>
 
 #include "bench/bench_util.h"
-#include "pose/pose_net.h"
+#include "posenet/pose_net.h"
 
 namespace dmask {
 namespace {

@@ -32,6 +32,7 @@
 #include "bench/bench_util.h"
 #include "cache/cache.h"
 #include "cache/export.h"
+#include "codec/image_io.h"
 #include "dataset/mask_degradation.h"
 #include "dataset/pix3d.h"
 #include "index/exact_retrieval.h"
@@ -39,7 +40,6 @@
 #include "index/mask_index.h"
 #include "index/query_mask.h"
 #include "index/retrieval_sheet.h"
-#include "renderer/image_io.h"
 #include "renderer/library.h"
 #include "renderer/raycaster.h"
 

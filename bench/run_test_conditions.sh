@@ -85,8 +85,8 @@ elif [[ "$mode" == seeds ]]; then
   seeds="${2:-10}"
   # binary|filter: the tests that train a network
   trained=(
-    "build/tests/pose/stage1_test|Stage1Test.*"
-    "build/tests/pose/stage2_test|Stage2Test.*"
+    "build/tests/posenet/stage1_test|Stage1Test.*"
+    "build/tests/posenet/stage2_test|Stage2Test.*"
     "build/tests/midlevel/own_encoder_test|OwnEncoderTest.*:ProxyEvalTest.*"
     "build/tests/server/pose_server_test|PoseServerTest.*"
   )

@@ -9,7 +9,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_replace.h"
-#include "renderer/image_io.h"
+#include "codec/image_io.h"
 #include "renderer/mask.h"
 #include "util/file.h"
 #include "util/status.h"

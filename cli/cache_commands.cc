@@ -17,7 +17,7 @@
 #include "cache/merge.h"
 #include "cache/precompute.h"
 #include "cli/commands.h"
-#include "renderer/image_io.h"
+#include "codec/image_io.h"
 #include "renderer/library.h"
 #include "renderer/mask.h"
 #include "renderer/mesh_io.h"

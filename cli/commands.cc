@@ -8,6 +8,15 @@
 
 namespace dmask {
 
+std::map<std::string, Command> AllCommands() {
+  std::map<std::string, Command> commands;
+  for (const auto& group : {CacheCommands, DatasetCommands, SynthCommands, MidlevelCommands,
+                            PoseCommands, IndexCommands, ServeCommands}) {
+    for (NamedCommand& command : group()) commands.insert(std::move(command));
+  }
+  return commands;
+}
+
 std::set<std::string> With(std::set<std::string> base, std::initializer_list<std::string> more) {
   base.insert(more.begin(), more.end());
   return base;

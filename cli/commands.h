@@ -2,10 +2,13 @@
 
 // The `dmask` commands, one file per group (cli/*_commands.cc), and what they
 // share. Each group returns its commands with their usage, help and flags,
-// beside the functions that run them; cli/main.cc dispatches to them.
+// beside the functions that run them; cli/dispatch.h dispatches to them.
+// The commands that need the pose networks (libtorch) are run by a second
+// program, dmask-net (cli/network.h); dmask knows their usage and help.
 
 #include <functional>
 #include <initializer_list>
+#include <map>
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <set>
@@ -22,12 +25,18 @@
 
 namespace dmask {
 
+using RunFunction = std::function<absl::Status(const Args&)>;
+
 struct Command {
   std::string usage;  // first line of --help
   std::string help;   // the rest
   std::set<std::string> value_options;
   std::set<std::string> flag_options;
-  std::function<absl::Status(const Args&)> run;
+  // Null for a command that needs the networks: dmask-net runs it.
+  RunFunction run;
+  // For a command that runs here but needs the networks with some options
+  // (serve --model): whether these do. Null: never.
+  std::function<bool(const Args&)> needs_network = nullptr;
 };
 using NamedCommand = std::pair<std::string, Command>;
 
@@ -39,6 +48,9 @@ std::vector<NamedCommand> MidlevelCommands();  // features, train-midlevel, eval
 std::vector<NamedCommand> PoseCommands();      // train, eval, pose
 std::vector<NamedCommand> IndexCommands();     // index, retrieve
 std::vector<NamedCommand> ServeCommands();     // serve
+
+// Every command of the groups above, by name.
+std::map<std::string, Command> AllCommands();
 
 // `base` with `more` added: a command's options beyond a shared set.
 std::set<std::string> With(std::set<std::string> base, std::initializer_list<std::string> more);

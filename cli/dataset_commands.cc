@@ -7,11 +7,11 @@
 
 #include "absl/strings/str_cat.h"
 #include "cli/commands.h"
+#include "codec/image_io.h"
 #include "dataset/camera_table.h"
 #include "dataset/pix3d.h"
 #include "dataset/stats.h"
 #include "plot/line_plot.h"
-#include "renderer/image_io.h"
 #include "synth/dataset_sheet.h"
 #include "util/args.h"
 #include "util/file.h"

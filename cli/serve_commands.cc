@@ -10,15 +10,16 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_split.h"
 #include "cli/commands.h"
+#include "cli/network.h"
 #include "server/dmask_server.h"
 #include "util/args.h"
+#include "util/check.h"
 #include "util/parallel.h"
 #include "util/status.h"
 
 namespace dmask {
-namespace {
 
-absl::Status RunServe(const Args& args) {
+absl::Status RunServe(const Args& args, const PoseModelLoader& load) {
   ServerOptions options;
   options.cache_path = args.Get("cache");
   options.index_path = args.Get("index");
@@ -30,7 +31,6 @@ absl::Status RunServe(const Args& args) {
   options.insecure = args.Has("insecure");
   options.enable_render = !args.Has("no-render");
   options.metrics_listen = args.Get("metrics-listen");
-  options.model_dir = args.Get("model", "");
   options.view_prior_file = args.Get("view-prior", "");
   options.fine_cache_paths = absl::StrSplit(args.Get("fine-cache"), ',', absl::SkipEmpty());
   DMASK_ASSIGN_OR_RETURN(options.max_pose_batch,
@@ -48,6 +48,11 @@ absl::Status RunServe(const Args& args) {
   options.max_message_bytes = max_message_mib << 20;
   DMASK_ASSIGN_OR_RETURN(const double grace, args.GetDouble("grace", 10, 0, 3600));
   if (absl::Status status = options.Check(); !status.ok()) return UsageError(status.message());
+  std::unique_ptr<const PoseModel> pose;
+  if (args.Has("model")) {
+    DMASK_CHECK(load != nullptr);  // dmask hands serve --model to dmask-net
+    DMASK_ASSIGN_OR_RETURN(pose, load(args.Get("model"), options.worker_threads));
+  }
   // Signals go to the loop below, not to whichever thread gRPC runs.
   sigset_t signals;
   sigemptyset(&signals);
@@ -55,7 +60,7 @@ absl::Status RunServe(const Args& args) {
   sigaddset(&signals, SIGTERM);
   sigaddset(&signals, SIGINT);
   pthread_sigmask(SIG_BLOCK, &signals, nullptr);
-  DMASK_ASSIGN_OR_RETURN(auto server, DMaskServer::Start(options));
+  DMASK_ASSIGN_OR_RETURN(auto server, DMaskServer::Start(options, std::move(pose)));
   const std::string host = options.listen.substr(0, options.listen.rfind(':'));
   if (args.Has("json")) {
     std::cout << nlohmann::json({{"listening", absl::StrCat(host, ":", server->port())},
@@ -84,8 +89,6 @@ absl::Status RunServe(const Args& args) {
     return absl::OkStatus();
   }
 }
-
-}  // namespace
 
 std::vector<NamedCommand> ServeCommands() {
   return {
@@ -121,7 +124,8 @@ std::vector<NamedCommand> ServeCommands() {
          "metrics-listen", "max-message-mib", "grace", "jobs", "model", "max-pose-batch",
          "view-prior", "fine-cache"},
         {"insecure", "no-render", "json"},
-        RunServe}},
+        [](const Args& args) { return RunServe(args, nullptr); },
+        [](const Args& args) { return args.Has("model"); }}},
   };
 }
 

@@ -31,6 +31,7 @@
 #include "absl/strings/str_split.h"
 #include "client/dmask_client.h"
 #include "client/pose_picture.h"
+#include "codec/image_io.h"
 #include "util/args.h"
 #include "util/file.h"
 #include "util/status.h"
@@ -265,8 +266,7 @@ absl::Status RunPose(const Args& args, DMaskClient& client,
                          request.box().height());
     DMASK_ASSIGN_OR_RETURN(const cv::Mat3b picture,
                            PosePicture(request.image(), request.mask().png(), box, reply));
-    std::vector<uint8_t> png;
-    if (!cv::imencode(".png", picture, png)) return absl::InternalError("cannot encode PNG");
+    DMASK_ASSIGN_OR_RETURN(const std::vector<uint8_t> png, EncodeImageBytes(".png", picture));
     DMASK_RETURN_IF_ERROR(
         WriteFileAtomically(args.Get("picture"), std::string(png.begin(), png.end())));
   }
@@ -416,6 +416,12 @@ absl::Status Run(const Args& args) {
 
 int main(int argc, char** argv) try {
   const std::vector<std::string> argv_list(argv + 1, argv + argc);
+  for (const std::string& arg : argv_list) {
+    if (arg == "--help" || arg == "-h") {
+      std::fputs(dmask::kUsage, stdout);
+      return 0;
+    }
+  }
   auto args = dmask::Args::Parse(
       argv_list,
       {"server", "token-file", "tls-ca", "tls-cert", "tls-key", "deadline", "category", "page-size",

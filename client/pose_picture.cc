@@ -7,6 +7,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
+#include "codec/image_io.h"
 #include "util/object_mask.h"
 
 namespace dmask {
@@ -14,8 +15,9 @@ namespace {
 
 constexpr int kPanel = 320;  // height of the image and D-mask panels
 
+// An empty image when `bytes` do not decode (PosePicture names which).
 cv::Mat Decode(const std::string& bytes, int flags) {
-  return cv::imdecode(std::vector<uint8_t>(bytes.begin(), bytes.end()), flags);
+  return DecodeImageBytes(bytes, flags).value_or(cv::Mat());
 }
 
 }  // namespace

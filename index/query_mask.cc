@@ -9,6 +9,7 @@
 #include <string_view>
 
 #include "absl/strings/str_cat.h"
+#include "codec/image_io.h"
 #include "index/grey_png.h"
 #include "renderer/mask.h"
 #include "util/file.h"
@@ -282,18 +283,12 @@ absl::StatusOr<cv::Mat> DecodeImage(const std::string& encoded, const std::strin
     std::optional<cv::Mat1b> grey = DecodePlainGreyPng(encoded, options.max_pixels);
     if (grey) return cv::Mat(*grey);
   }
-  cv::Mat image;
-  try {
-    image = cv::imdecode(
-        cv::Mat(1, static_cast<int>(encoded.size()), CV_8U, const_cast<char*>(encoded.data())),
-        flags);
-  } catch (const cv::Exception& error) {
-    return absl::InvalidArgumentError(absl::StrCat("cannot decode '", name, "': ", error.what()));
+  absl::StatusOr<cv::Mat> decoded = DecodeImageBytes(encoded, flags);
+  if (!decoded.ok()) {
+    return absl::Status(decoded.status().code(),
+                        absl::StrCat("cannot decode '", name, "': ", decoded.status().message()));
   }
-  if (image.empty()) {
-    return absl::InvalidArgumentError(
-        absl::StrCat("cannot decode '", name, "': not an image OpenCV reads, or damaged"));
-  }
+  cv::Mat image = *std::move(decoded);
   if (static_cast<int64_t>(image.cols) * image.rows > options.max_pixels) {
     return absl::ResourceExhaustedError(absl::StrCat("'", name, "' is ", image.cols, "x",
                                                      image.rows, ", over the limit of ",

@@ -2,4 +2,4 @@ dmask_add_library(dmask_midlevel SRCS compute_features.cc feature_extractor.cc f
   proxy_eval.cc proxy_tasks.cc
   DEPS dmask_dataset dmask_util torch nlohmann_json::nlohmann_json opencv_core absl::strings
        absl::status absl::statusor
-  PRIVATE_DEPS dmask_plot dmask_renderer opencv_imgcodecs opencv_imgproc)
+  PRIVATE_DEPS dmask_codec dmask_plot dmask_renderer opencv_imgproc)

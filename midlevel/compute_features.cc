@@ -7,9 +7,9 @@
 #include <opencv2/imgproc.hpp>
 
 #include "absl/strings/str_cat.h"
+#include "codec/image_io.h"
 #include "dataset/pix3d.h"
 #include "midlevel/feature_file.h"
-#include "renderer/image_io.h"
 #include "util/hash.h"
 #include "util/progress.h"
 #include "util/status.h"

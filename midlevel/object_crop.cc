@@ -6,7 +6,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "absl/strings/str_cat.h"
-#include "renderer/image_io.h"
+#include "codec/image_io.h"
 #include "util/object_mask.h"
 #include "util/status.h"
 

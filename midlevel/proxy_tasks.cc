@@ -8,7 +8,7 @@
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
-#include "renderer/image_io.h"
+#include "codec/image_io.h"
 #include "util/object_mask.h"
 #include "util/status.h"
 

@@ -1,6 +1,6 @@
 #pragma once
 
-// What the two pose estimators (pose/pose_estimator.h with a photograph,
+// What the two pose estimators (posenet/pose_estimator.h with a photograph,
 // pose/mask_pose.h from the mask alone) share for each query: the errors that
 // name it, and the CAD model it is answered with.
 

@@ -6,7 +6,7 @@ configure_file(data/category_map_data.cc.in ${CMAKE_CURRENT_BINARY_DIR}/category
 
 dmask_add_library(dmask_renderer
   SRCS camera.cc category_map.cc ${CMAKE_CURRENT_BINARY_DIR}/category_map_data.cc
-       dmask_renderer.cc image_io.cc java_properties.cc library.cc mask.cc mesh.cc mesh_io.cc
+       dmask_renderer.cc java_properties.cc library.cc mask.cc mesh.cc mesh_io.cc
        raycaster.cc scene_renderer.cc sh3f_catalog.cc zip_archive.cc
   DEPS dmask_util embree opencv_core Eigen3::Eigen absl::strings absl::status absl::statusor
-  PRIVATE_DEPS assimp::assimp opencv_imgproc opencv_imgcodecs PkgConfig::LIBZIP)
+  PRIVATE_DEPS assimp::assimp opencv_imgproc PkgConfig::LIBZIP)

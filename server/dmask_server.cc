@@ -11,7 +11,6 @@
 #include <iostream>
 #include <mutex>
 #include <nlohmann/json.hpp>
-#include <opencv2/imgcodecs.hpp>
 #include <optional>
 #include <set>
 #include <thread>
@@ -25,13 +24,13 @@
 #include "absl/synchronization/mutex.h"
 #include "cache/cache.h"
 #include "cache/precompute.h"
+#include "codec/image_io.h"
 #include "dmask/v1/dmask.grpc.pb.h"
 #include "index/exact_retrieval.h"
 #include "index/fine_rerank.h"
 #include "index/mask_index.h"
 #include "index/query_mask.h"
 #include "pose/mask_pose.h"
-#include "pose/pose_estimator.h"
 #include "renderer/dmask_renderer.h"
 #include "renderer/library.h"
 #include "renderer/mask.h"
@@ -120,9 +119,10 @@ void FillMask(const uint8_t* packed, int mask_size, int azimuth, int elevation,
   if (encoding == v1::PACKED) {
     mask->set_data(packed, PackedMaskBytes(mask_size));
   } else {
-    std::vector<uint8_t> png;
-    cv::imencode(".png", UnpackMask(packed, mask_size), png);
-    mask->set_data(png.data(), png.size());
+    // A grey 8-bit image always encodes; an empty reply would say it did not.
+    const absl::StatusOr<std::vector<uint8_t>> png =
+        EncodeImageBytes(".png", UnpackMask(packed, mask_size));
+    if (png.ok()) mask->set_data(png->data(), png->size());
   }
 }
 
@@ -200,7 +200,7 @@ void FillHit(const RetrievalHit& hit, v1::RetrievalHit* out) {
 class DMaskServer::Service final : public v1::DMaskService::CallbackService {
  public:
   Service(const ServerOptions& options, std::shared_ptr<const ServingState> state,
-          std::string token, std::unique_ptr<PoseEstimator> pose,
+          std::string token, std::unique_ptr<const PoseModel> pose,
           std::unique_ptr<MaskPoseEstimator> mask_pose)
       : options_(options),
         state_(std::move(state)),
@@ -714,7 +714,7 @@ class DMaskServer::Service final : public v1::DMaskService::CallbackService {
   mutable std::mutex mutex_;
   std::shared_ptr<const ServingState> state_;
   const std::string token_;
-  const std::unique_ptr<PoseEstimator> pose_;  // null: no pose model
+  const std::unique_ptr<const PoseModel> pose_;  // null: no pose model
   const std::unique_ptr<MaskPoseEstimator> mask_pose_;
   std::mutex precompute_mutex_;  // one job at a time
 };
@@ -969,7 +969,8 @@ DMaskServer::~DMaskServer() {
   if (server_) Shutdown(0);
 }
 
-absl::StatusOr<std::unique_ptr<DMaskServer>> DMaskServer::Start(const ServerOptions& options) {
+absl::StatusOr<std::unique_ptr<DMaskServer>> DMaskServer::Start(
+    const ServerOptions& options, std::unique_ptr<const PoseModel> pose) {
   DMASK_RETURN_IF_ERROR(options.Check());
   std::string token;
   if (!options.token_file.empty()) {
@@ -985,10 +986,6 @@ absl::StatusOr<std::unique_ptr<DMaskServer>> DMaskServer::Start(const ServerOpti
   // cycles, a few per cent of a busy server's time: not in production.
   absl::SetMutexDeadlockDetectionMode(absl::OnDeadlockCycle::kIgnore);
   auto server = std::unique_ptr<DMaskServer>(new DMaskServer());
-  std::unique_ptr<PoseEstimator> pose;
-  if (!options.model_dir.empty()) {
-    DMASK_ASSIGN_OR_RETURN(pose, PoseEstimator::Load(options.model_dir, options.worker_threads));
-  }
   DMASK_ASSIGN_OR_RETURN(std::unique_ptr<MaskPoseEstimator> mask_pose, CreateMaskPose(options));
   server->service_ = std::make_unique<Service>(options, std::move(state), std::move(token),
                                                std::move(pose), std::move(mask_pose));

@@ -18,6 +18,7 @@
 #include <vector>
 
 #include "absl/status/statusor.h"
+#include "pose/pose_model.h"
 
 namespace grpc {
 class Server;
@@ -43,7 +44,6 @@ struct ServerOptions {
   double import_timeout_seconds = 30;
   // Precompute reads libraries only under these folders; none: switched off.
   std::vector<std::string> library_roots;
-  std::string model_dir;  // the pose model (EstimatePose); empty: switched off
   // A camera table for the view prior (dataset/view_prior.h) of the mask-alone
   // pose and of Retrieve (as `dmask retrieve --view-prior`); empty: none.
   std::string view_prior_file;
@@ -61,7 +61,11 @@ class DMaskServer {
  public:
   ~DMaskServer();
 
-  static absl::StatusOr<std::unique_ptr<DMaskServer>> Start(const ServerOptions& options);
+  // `pose` answers EstimatePose and EstimatePoses with a photograph; null:
+  // they fail with FAILED_PRECONDITION. It is loaded by the caller, so that
+  // this library links no network (pose/pose_model.h).
+  static absl::StatusOr<std::unique_ptr<DMaskServer>> Start(
+      const ServerOptions& options, std::unique_ptr<const PoseModel> pose = nullptr);
 
   int port() const { return port_; }
   int metrics_port() const;  // 0 without metrics

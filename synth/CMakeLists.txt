@@ -7,5 +7,5 @@ configure_file(data/camera_prior_data.cc.in ${CMAKE_CURRENT_BINARY_DIR}/camera_p
 dmask_add_library(dmask_synth
   SRCS camera_prior.cc ${CMAKE_CURRENT_BINARY_DIR}/camera_prior_data.cc dataset_sheet.cc synth.cc
   DEPS dmask_dataset dmask_renderer nlohmann_json::nlohmann_json opencv_core absl::statusor
-  PRIVATE_DEPS dmask_util opencv_imgproc opencv_imgcodecs Eigen3::Eigen absl::strings
+  PRIVATE_DEPS dmask_codec dmask_util opencv_imgproc Eigen3::Eigen absl::strings
        absl::str_format absl::status)

@@ -6,7 +6,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
-#include "renderer/image_io.h"
+#include "codec/image_io.h"
 #include "util/file.h"
 #include "util/status.h"
 

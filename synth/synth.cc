@@ -18,10 +18,10 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
+#include "codec/image_io.h"
 #include "dataset/mask_degradation.h"
 #include "dataset/pix3d.h"
 #include "renderer/category_map.h"
-#include "renderer/image_io.h"
 #include "renderer/mesh_io.h"
 #include "renderer/raycaster.h"
 #include "renderer/scene_renderer.h"
@@ -64,14 +64,9 @@ struct EligibleModel {
 // Decoded once per model; textures over 512 pixels a side are shrunk.
 std::shared_ptr<const cv::Mat3f> DecodeTexture(const std::string& bytes) {
   if (bytes.empty()) return nullptr;
-  cv::Mat encoded(1, static_cast<int>(bytes.size()), CV_8U, const_cast<char*>(bytes.data()));
-  cv::Mat decoded;
-  try {
-    decoded = cv::imdecode(encoded, cv::IMREAD_COLOR);
-  } catch (const cv::Exception&) {
-    return nullptr;
-  }
-  if (decoded.empty()) return nullptr;
+  absl::StatusOr<cv::Mat> read = DecodeImageBytes(bytes, cv::IMREAD_COLOR);
+  if (!read.ok()) return nullptr;
+  cv::Mat decoded = *std::move(read);
   const int side = std::max(decoded.cols, decoded.rows);
   if (side > 512) {
     const double scale = 512.0 / side;

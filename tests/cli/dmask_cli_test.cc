@@ -48,6 +48,30 @@ TEST(DmaskCliTest, EverySubcommandHasHelp) {
   EXPECT_NE(output.find("unknown command 'frobnicate'"), std::string::npos);
 }
 
+// dmask starts in tens of milliseconds because it loads neither libtorch nor
+// imgcodecs (bench/startup_bench.cc); the networks' commands go to dmask-net.
+TEST(DmaskCliTest, LoadsNeitherLibtorchNorImgcodecsAndHandsNetworkCommandsOn) {
+  std::string output;
+  ASSERT_EQ(RunCommand("ldd " + testing::DmaskBinary(), &output), 0) << output;
+  EXPECT_EQ(output.find("libtorch"), std::string::npos) << output;
+  EXPECT_EQ(output.find("libopencv_imgcodecs"), std::string::npos) << output;
+
+  // Alone in a folder, dmask still runs its own commands and says plainly
+  // why it cannot run the others.
+  TempDir dir;
+  const std::string lone = dir / "dmask";
+  ASSERT_EQ(RunCommand("cp " + testing::DmaskBinary() + " " + lone, &output), 0) << output;
+  EXPECT_EQ(RunCommand(lone + " train --help", &output), 0) << output;
+  EXPECT_EQ(RunCommand(lone + " train --stage 1 --dataset d --features f --out o", &output), 1);
+  EXPECT_NE(output.find("dmask train: needs the pose networks, run by " + (dir / "dmask-net")),
+            std::string::npos)
+      << output;
+  // Through dmask-net beside the real dmask, the same command fails on its
+  // options, as dmask-net reads them.
+  EXPECT_EQ(Dmask("train --stage 1 --dataset d --out o", &output), 2);
+  EXPECT_NE(output.find("--features is required"), std::string::npos) << output;
+}
+
 TEST(DmaskCliTest, BadOptionValuesGiveAOneLineReasonAndExitCode2) {
   TempDir dir;
   testing::WriteObj(testing::MakeBox({1, 1, 1}), dir / "box.obj");

@@ -1,13 +1,13 @@
 #include "index/exact_retrieval.h"
 
 #include <gtest/gtest.h>
-#include <sys/stat.h>
 
 #include <opencv2/imgproc.hpp>
 
 #include "cache/precompute.h"
 #include "index/query_mask.h"
 #include "renderer/mask.h"
+#include "tests/support/test_library.h"
 #include "tests/support/test_support.h"
 
 namespace dmask {
@@ -18,19 +18,11 @@ using testing::TempDir;
 class ExactRetrievalTest : public ::testing::Test {
  protected:
   void SetUp() override {
-    const std::string library = dir_ / "library";
-    ::mkdir(library.c_str(), 0755);
-    ::mkdir((library + "/table").c_str(), 0755);
-    ::mkdir((library + "/chair").c_str(), 0755);
-    testing::WriteObj(testing::MakeBox({1.0f, 0.1f, 0.6f}), library + "/table/flat.obj");
-    testing::WriteObj(testing::MakeBox({0.3f, 1.0f, 0.3f}), library + "/table/tall.obj");
-    testing::WriteObj(testing::MakeSymmetricChair(), library + "/chair/chair.obj");
+    const std::string library = testing::WriteLibrary(dir_ / "library", testing::TablesAndChair());
     PrecomputeOptions options;
-    options.progress = false;
     options.dmask.mask_size = 64;
-    ASSERT_TRUE(Precompute({library}, dir_ / "cache.dmask", options).ok());
-    auto cache = CacheReader::Open(dir_ / "cache.dmask");
-    ASSERT_TRUE(cache.ok());
+    auto cache = testing::PrecomputeAndOpen({library}, dir_ / "cache.dmask", options);
+    ASSERT_TRUE(cache.ok()) << cache.status();
     cache_ = std::move(cache).value();
     auto gallery = GalleryFromCache(*cache_, 64, 2);
     ASSERT_TRUE(gallery.ok()) << gallery.status();

@@ -1,7 +1,6 @@
 #include "index/fine_rerank.h"
 
 #include <gtest/gtest.h>
-#include <sys/stat.h>
 
 #include <algorithm>
 #include <cmath>
@@ -11,6 +10,7 @@
 #include "cache/precompute.h"
 #include "dataset/view_prior.h"
 #include "renderer/camera.h"
+#include "tests/support/test_library.h"
 #include "tests/support/test_support.h"
 
 namespace dmask {
@@ -21,13 +21,12 @@ namespace {
 class FineRerankTest : public ::testing::Test {
  protected:
   void SetUp() override {
-    library_ = dir_ / "library";
-    ::mkdir(library_.c_str(), 0755);
-    ::mkdir((library_ + "/table").c_str(), 0755);
+    std::vector<testing::LibraryModel> models;
     for (int i = 0; i < 4; ++i) {
-      testing::WriteObj(testing::MakeBox({1.0f, 0.2f + 0.2f * i, 0.6f}),
-                        library_ + "/table/box" + std::to_string(i) + ".obj");
+      models.push_back({"table/box" + std::to_string(i) + ".obj",
+                        testing::MakeBox({1.0f, 0.2f + 0.2f * i, 0.6f})});
     }
+    library_ = testing::WriteLibrary(dir_ / "library", models);
     coarse_ = MakeCache({library_}, "coarse.dmask", 9, 5, 64, 2.5);
     near_ = MakeCache({library_}, "fine_near.dmask", 36, 10, 32, 2.5);
     far_ = MakeCache({library_}, "fine_far.dmask", 36, 10, 32, 6);
@@ -40,13 +39,11 @@ class FineRerankTest : public ::testing::Test {
                                          const std::string& name, int azimuth_bins,
                                          int elevation_bins, int mask_size, double distance) {
     PrecomputeOptions options;
-    options.progress = false;
     options.dmask.grid.azimuth_bins = azimuth_bins;
     options.dmask.grid.elevation_bins = elevation_bins;
     options.dmask.mask_size = mask_size;
     options.dmask.distance = distance;
-    EXPECT_TRUE(Precompute(libraries, dir_ / name, options).ok());
-    auto cache = CacheReader::Open(dir_ / name);
+    auto cache = testing::PrecomputeAndOpen(libraries, dir_ / name, options);
     EXPECT_TRUE(cache.ok()) << cache.status();
     return std::move(cache).value();
   }
@@ -265,13 +262,12 @@ TEST_F(FineRerankTest, AViewPriorChoosesBetweenTheEndsOfASymmetricModel) {
 
 TEST_F(FineRerankTest, RefusesFineCachesThatDoNotFitTheIndex) {
   // A fine cache of three boxes only: the index's fourth is missing.
-  const std::string partial = dir_ / "partial";
-  ::mkdir(partial.c_str(), 0755);
-  ::mkdir((partial + "/table").c_str(), 0755);
+  std::vector<testing::LibraryModel> models;
   for (int i = 0; i < 3; ++i) {
-    testing::WriteObj(testing::MakeBox({1.0f, 0.2f + 0.2f * i, 0.6f}),
-                      partial + "/table/box" + std::to_string(i) + ".obj");
+    models.push_back({"table/box" + std::to_string(i) + ".obj",
+                      testing::MakeBox({1.0f, 0.2f + 0.2f * i, 0.6f})});
   }
+  const std::string partial = testing::WriteLibrary(dir_ / "partial", models);
   const auto lacking = MakeCache({partial}, "partial.dmask", 36, 10, 32, 2.5);
   auto refused = FineReranker::Create(gallery_, {lacking->path()}, FineRerankOptions());
   ASSERT_FALSE(refused.ok());

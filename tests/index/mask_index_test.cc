@@ -9,6 +9,7 @@
 #include "cache/precompute.h"
 #include "index/exact_retrieval.h"
 #include "renderer/mask.h"
+#include "tests/support/test_library.h"
 #include "tests/support/test_support.h"
 #include "util/file.h"
 
@@ -20,20 +21,17 @@ using testing::TempDir;
 class MaskIndexTest : public ::testing::Test {
  protected:
   void SetUp() override {
-    library_ = dir_ / "library";
-    ::mkdir(library_.c_str(), 0755);
-    ::mkdir((library_ + "/table").c_str(), 0755);
-    ::mkdir((library_ + "/chair").c_str(), 0755);
+    std::vector<testing::LibraryModel> models = {
+        {"chair/chair.obj", testing::MakeSymmetricChair()}};
     for (int i = 0; i < 4; ++i) {
-      testing::WriteObj(testing::MakeBox({1.0f, 0.1f + 0.15f * i, 0.6f}),
-                        library_ + "/table/box" + std::to_string(i) + ".obj");
+      models.push_back({"table/box" + std::to_string(i) + ".obj",
+                        testing::MakeBox({1.0f, 0.1f + 0.15f * i, 0.6f})});
     }
-    testing::WriteObj(testing::MakeSymmetricChair(), library_ + "/chair/chair.obj");
+    library_ = testing::WriteLibrary(dir_ / "library", models);
     options_.progress = false;
     options_.dmask.mask_size = 64;
-    ASSERT_TRUE(Precompute({library_}, cache_path(), options_).ok());
-    auto cache = CacheReader::Open(cache_path());
-    ASSERT_TRUE(cache.ok());
+    auto cache = testing::PrecomputeAndOpen({library_}, cache_path(), options_);
+    ASSERT_TRUE(cache.ok()) << cache.status();
     cache_ = std::move(cache).value();
   }
   std::string cache_path() const { return dir_ / "cache.dmask"; }

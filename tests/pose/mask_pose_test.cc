@@ -1,7 +1,6 @@
 #include "pose/mask_pose.h"
 
 #include <gtest/gtest.h>
-#include <sys/stat.h>
 
 #include <Eigen/Core>
 #include <algorithm>
@@ -10,6 +9,7 @@
 #include "cache/precompute.h"
 #include "index/gallery.h"
 #include "pose/symmetry.h"
+#include "tests/support/test_library.h"
 #include "tests/support/test_support.h"
 
 namespace dmask {
@@ -19,17 +19,12 @@ namespace {
 class MaskPoseTest : public ::testing::Test {
  protected:
   void SetUp() override {
-    const std::string library = dir_ / "library";
-    ::mkdir(library.c_str(), 0755);
-    ::mkdir((library + "/chair").c_str(), 0755);
     TriangleMesh armchair = testing::MakeSymmetricChair();
     testing::Append(testing::MakeBox({0.04f, 0.2f, 0.3f}, {0.45f, 0.1f, 0.0f}), &armchair);
-    testing::WriteObj(armchair, library + "/chair/armchair.obj");
-    testing::WriteObj(testing::MakeBox({0.3f, 1.0f, 0.3f}), library + "/chair/tall.obj");
-    PrecomputeOptions options;
-    options.progress = false;
-    ASSERT_TRUE(Precompute({library}, dir_ / "cache.dmask", options).ok());
-    auto cache = CacheReader::Open(dir_ / "cache.dmask");
+    const std::string library = testing::WriteLibrary(
+        dir_ / "library", {{"chair/armchair.obj", armchair},
+                           {"chair/tall.obj", testing::MakeBox({0.3f, 1.0f, 0.3f})}});
+    auto cache = testing::PrecomputeAndOpen({library}, dir_ / "cache.dmask");
     ASSERT_TRUE(cache.ok()) << cache.status();
     cache_ = std::move(cache).value();
     auto gallery = GalleryFromCache(*cache_, 64, 1);
@@ -241,15 +236,11 @@ TEST_F(MaskPoseTest, BadQueriesFailNamingTheQuery) {
 // symmetry, and a view prior decides which of the two poses is answered.
 TEST(MaskPoseSymmetryTest, AViewPriorChoosesBetweenPosesAMaskCannotTellApart) {
   testing::TempDir dir;
-  const std::string library = dir / "library";
-  ::mkdir(library.c_str(), 0755);
-  ::mkdir((library + "/wardrobe").c_str(), 0755);
-  testing::WriteObj(testing::MakeBox({0.4f, 0.5f, 0.2f}), library + "/wardrobe/box.obj");
+  const std::string library = testing::WriteLibrary(
+      dir / "library", {{"wardrobe/box.obj", testing::MakeBox({0.4f, 0.5f, 0.2f})}});
   PrecomputeOptions options;
-  options.progress = false;
   options.dmask.grid.azimuth_bins = 12;  // 30° steps: 180° is one
-  ASSERT_TRUE(Precompute({library}, dir / "cache.dmask", options).ok());
-  auto cache = CacheReader::Open(dir / "cache.dmask");
+  auto cache = testing::PrecomputeAndOpen({library}, dir / "cache.dmask", options);
   ASSERT_TRUE(cache.ok()) << cache.status();
   const int64_t box = *(*cache)->Find("wardrobe/box.obj");
   const absl::StatusOr<std::vector<double>> symmetries = SilhouetteSymmetries(**cache, box);

@@ -11,10 +11,11 @@
 #include "client/dmask_client.h"
 #include "midlevel/compute_features.h"
 #include "pose/refine.h"
-#include "pose/stage1.h"
-#include "pose/stage2.h"
+#include "posenet/pose_estimator.h"
+#include "posenet/stage1.h"
+#include "posenet/stage2.h"
 #include "server/dmask_server.h"
-#include "tests/pose/pose_test_data.h"
+#include "tests/posenet/pose_test_data.h"
 #include "tests/support/test_support.h"
 
 namespace dmask {
@@ -73,8 +74,14 @@ class PoseServerTest : public ::testing::Test {
     options.listen = "127.0.0.1:0";
     options.worker_threads = 1;
     options.max_pose_batch = max_batch;
-    if (with_model) options.model_dir = *dir_ / "model";
-    auto server = DMaskServer::Start(options);
+    std::unique_ptr<PoseEstimator> pose;
+    if (with_model) {
+      auto loaded = PoseEstimator::Load(*dir_ / "model", options.worker_threads);
+      EXPECT_TRUE(loaded.ok()) << loaded.status();
+      if (!loaded.ok()) return nullptr;
+      pose = std::move(loaded).value();
+    }
+    auto server = DMaskServer::Start(options, std::move(pose));
     EXPECT_TRUE(server.ok()) << server.status();
     return server.ok() ? std::move(server).value() : nullptr;
   }

@@ -4,7 +4,6 @@
 #include <gtest/gtest.h>
 #include <netinet/in.h>
 #include <sys/socket.h>
-#include <sys/stat.h>
 #include <unistd.h>
 
 #include <atomic>
@@ -20,6 +19,7 @@
 #include "index/mask_index.h"
 #include "renderer/mask.h"
 #include "server/dmask_server.h"
+#include "tests/support/test_library.h"
 #include "tests/support/test_support.h"
 #include "util/file.h"
 
@@ -31,24 +31,16 @@ using testing::TempDir;
 class ServerTest : public ::testing::Test {
  protected:
   void SetUp() override {
-    library_ = dir_ / "library";
-    ::mkdir(library_.c_str(), 0755);
-    ::mkdir((library_ + "/table").c_str(), 0755);
-    ::mkdir((library_ + "/chair").c_str(), 0755);
-    testing::WriteObj(testing::MakeBox({1.0f, 0.1f, 0.6f}), library_ + "/table/flat.obj");
-    testing::WriteObj(testing::MakeBox({0.3f, 1.0f, 0.3f}), library_ + "/table/tall.obj");
-    testing::WriteObj(testing::MakeSymmetricChair(), library_ + "/chair/chair.obj");
+    library_ = testing::WriteLibrary(dir_ / "library", testing::TablesAndChair());
     BuildCache(/*with_index=*/true);
   }
 
   void BuildCache(bool with_index) {
     PrecomputeOptions options;
-    options.progress = false;
     options.dmask.mask_size = 64;
-    ASSERT_TRUE(Precompute({library_}, cache_path(), options).ok());
+    auto cache = testing::PrecomputeAndOpen({library_}, cache_path(), options);
+    ASSERT_TRUE(cache.ok()) << cache.status();
     if (!with_index) return;
-    auto cache = CacheReader::Open(cache_path());
-    ASSERT_TRUE(cache.ok());
     auto gallery = GalleryFromCache(**cache, 64, 2);
     ASSERT_TRUE(gallery.ok());
     auto index = MaskIndex::Create(std::move(gallery).value(), MaskIndexOptions(), 2);

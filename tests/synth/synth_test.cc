@@ -13,8 +13,8 @@
 #include <set>
 #include <thread>
 
+#include "codec/image_io.h"
 #include "dataset/pix3d.h"
-#include "renderer/image_io.h"
 #include "renderer/library.h"
 #include "renderer/raycaster.h"
 #include "synth/camera_prior.h"

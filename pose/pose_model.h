@@ -1,30 +1,18 @@
 #pragma once
 
-// The whole estimator for queries: an RGB image, the object's box and mask
-// → the mid-level features (the encoders stage 1 was trained on, named and
-// hashed in stage1.json), stage 1, the CAD model (given, or retrieved for
-// the mask), stage 2 over stage 1's candidates, and the answer with
-// everything that led to it.
-//
-// Load() reads a model folder once. Estimate() is thread safe (eval-mode
-// modules under NoGradGuard); the cache and the retrieval come per call, so
-// a server may swap them between calls.
+// A pose model for queries with a photograph: what a server or any other
+// caller needs to ask one, without the networks behind it. The two-stage
+// model (posenet/pose_estimator.h) is the one implementation; it links
+// libtorch, and this header does not, so that serving (server/) builds and
+// starts without it and is handed a model by whoever loaded one.
 
-#include <cstdint>
-#include <functional>
-#include <memory>
-#include <opencv2/core.hpp>
 #include <string>
 #include <vector>
 
 #include "absl/status/statusor.h"
 #include "cache/cache.h"
-#include "cache/model_meshes.h"
 #include "index/exact_retrieval.h"
-#include "midlevel/feature_extractor.h"
 #include "pose/refine.h"
-#include "pose/stage1.h"
-#include "pose/stage2.h"
 
 namespace dmask {
 
@@ -56,37 +44,22 @@ struct PoseAnswer {
   RefinedPose refined_pose;    // the continuous angles and their silhouette's IoU
 };
 
-class PoseEstimator {
+// Thread safe: Estimate() may run concurrently.
+class PoseModel {
  public:
-  // The model folder holds stage 1 and stage 2; `threads` for libtorch and
-  // refinement.
-  static absl::StatusOr<std::unique_ptr<PoseEstimator>> Load(const std::string& model_dir,
-                                                             int threads);
+  virtual ~PoseModel() = default;
 
-  const GridSpec& grid() const { return grid_; }
-  const std::string& model_dir() const { return model_dir_; }
+  // The folder the model was loaded from.
+  virtual const std::string& model_dir() const = 0;
 
   // Answers each query (one batch through the networks). A bad query fails
   // the whole call with INVALID_ARGUMENT naming it ("query 2: ..."); a query
   // asking for refinement whose CAD mesh cannot be found again (its source,
-  // as the cache names it) fails it with that error.
-  absl::StatusOr<std::vector<PoseAnswer>> Estimate(const std::vector<PoseQuery>& queries,
-                                                   const CacheReader& cache,
-                                                   const RetrieveFunction& retrieve) const;
-
- private:
-  PoseEstimator() = default;
-
-  std::string model_dir_;
-  GridSpec grid_;
-  double crop_margin_ = 0;  // model.json's "crop_margin", read by Load()
-  std::vector<std::unique_ptr<FeatureExtractor>> encoders_;
-  mutable Stage1Net stage1_{nullptr};
-  mutable Stage2Net stage2_{nullptr};
-  int candidates_ = 3;
-  int threads_ = 1;
-  RefineOptions refine_options_;
-  mutable ModelMeshes meshes_{64};
+  // as the cache names it) fails it with that error. The cache and the
+  // retrieval come per call, so a server may swap them between calls.
+  virtual absl::StatusOr<std::vector<PoseAnswer>> Estimate(
+      const std::vector<PoseQuery>& queries, const CacheReader& cache,
+      const RetrieveFunction& retrieve) const = 0;
 };
 
 }  // namespace dmask

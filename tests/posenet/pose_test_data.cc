@@ -1,4 +1,4 @@
-#include "tests/pose/pose_test_data.h"
+#include "tests/posenet/pose_test_data.h"
 
 #include <opencv2/imgcodecs.hpp>
 #include <random>

@@ -1,4 +1,4 @@
-#include "pose/pose_estimator.h"
+#include "posenet/pose_estimator.h"
 
 #include <algorithm>
 #include <cmath>
@@ -10,9 +10,9 @@
 #include "absl/strings/str_cat.h"
 #include "index/query_mask.h"
 #include "midlevel/object_crop.h"
-#include "pose/dmask_bank.h"
 #include "pose/pose_query.h"
-#include "pose/training_loop.h"
+#include "posenet/dmask_bank.h"
+#include "posenet/training_loop.h"
 #include "util/file.h"
 #include "util/hash.h"
 #include "util/status.h"

@@ -26,7 +26,7 @@
 
 #include "absl/status/statusor.h"
 #include "pose/refine.h"
-#include "pose/stage1.h"
+#include "posenet/stage1.h"
 
 namespace dmask {
 

@@ -1,4 +1,4 @@
-#include "pose/dmask_bank.h"
+#include "posenet/dmask_bank.h"
 
 #include <gtest/gtest.h>
 
@@ -7,7 +7,7 @@
 
 #include "cache/cache.h"
 #include "midlevel/object_crop.h"
-#include "tests/pose/pose_test_data.h"
+#include "tests/posenet/pose_test_data.h"
 #include "tests/support/test_support.h"
 
 namespace dmask {

@@ -1,4 +1,4 @@
-#include "pose/training_loop.h"
+#include "posenet/training_loop.h"
 
 #include <torch/serialize.h>
 

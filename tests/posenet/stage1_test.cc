@@ -1,4 +1,4 @@
-#include "pose/stage1.h"
+#include "posenet/stage1.h"
 
 #include <gtest/gtest.h>
 
@@ -8,7 +8,7 @@
 #include <random>
 
 #include "midlevel/feature_file.h"
-#include "tests/pose/pose_test_data.h"
+#include "tests/posenet/pose_test_data.h"
 #include "tests/support/test_support.h"
 #include "util/file.h"
 

@@ -1,4 +1,4 @@
-#include "pose/stage1.h"
+#include "posenet/stage1.h"
 
 #include <torch/optim.h>
 

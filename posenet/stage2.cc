@@ -1,4 +1,4 @@
-#include "pose/stage2.h"
+#include "posenet/stage2.h"
 
 #include <torch/optim.h>
 

@@ -1,4 +1,4 @@
-#include "pose/evaluate.h"
+#include "posenet/evaluate.h"
 
 #include <algorithm>
 #include <chrono>
@@ -12,7 +12,7 @@
 #include "cache/model_meshes.h"
 #include "index/mask_index.h"
 #include "index/query_mask.h"
-#include "pose/stage2.h"
+#include "posenet/stage2.h"
 #include "util/file.h"
 #include "util/parallel.h"
 #include "util/status.h"

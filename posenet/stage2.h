@@ -9,7 +9,7 @@
 //   soft:                    argmax_i σ(logit_i)·P(i).
 //
 // Training (binary cross-entropy; the schedule and checkpoints of
-// pose/training_loop.h) reads the candidates from the trained stage 1 of the
+// posenet/training_loop.h) reads the candidates from the trained stage 1 of the
 // same model folder and labels a candidate right when the spec's overlap rule
 // accepts its bin; it holds out the images stage 1 held out. The folder gets
 // stage2.pt and stage2.json, which names the stage 1 it was trained on:
@@ -19,11 +19,11 @@
 #include <string>
 
 #include "absl/status/statusor.h"
-#include "pose/dmask_bank.h"
-#include "pose/pose_data.h"
-#include "pose/pose_net.h"
-#include "pose/stage1.h"
-#include "pose/training_loop.h"
+#include "posenet/dmask_bank.h"
+#include "posenet/pose_data.h"
+#include "posenet/pose_net.h"
+#include "posenet/stage1.h"
+#include "posenet/training_loop.h"
 
 namespace dmask {
 

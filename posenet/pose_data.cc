@@ -1,4 +1,4 @@
-#include "pose/pose_data.h"
+#include "posenet/pose_data.h"
 
 #include <cstring>
 #include <unordered_map>

@@ -1,4 +1,4 @@
-#include "pose/dmask_bank.h"
+#include "posenet/dmask_bank.h"
 
 #include <algorithm>
 #include <cmath>

@@ -1,4 +1,4 @@
-#include "pose/pose_net.h"
+#include "posenet/pose_net.h"
 
 #include "absl/strings/str_cat.h"
 #include "midlevel/feature_extractor.h"

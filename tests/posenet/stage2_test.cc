@@ -1,4 +1,4 @@
-#include "pose/stage2.h"
+#include "posenet/stage2.h"
 
 #include <gtest/gtest.h>
 
@@ -6,8 +6,8 @@
 
 #include "cache/cache.h"
 #include "midlevel/feature_file.h"
-#include "pose/evaluate.h"
-#include "tests/pose/pose_test_data.h"
+#include "posenet/evaluate.h"
+#include "tests/posenet/pose_test_data.h"
 #include "tests/support/test_support.h"
 #include "util/file.h"
 
@@ -16,7 +16,7 @@ namespace {
 
 using testing::TempDir;
 
-// Bars samples (tests/pose/pose_test_data.h) whose features tell stage 1
+// Bars samples (tests/posenet/pose_test_data.h) whose features tell stage 1
 // only the pair of azimuth bins ({0, 1}, {2, 3}, ...: channel a / 2) and the
 // elevation bin (channel 9 + e), while their masks tell the bin exactly:
 // stage 1 alone is right about half the time, stage 2 should settle the pair.

@@ -7,7 +7,7 @@
 //
 // A model folder holds stage1.pt (the best epoch, a libtorch archive),
 // stage1.json (the config, options and curves) and the checkpoints of
-// pose/training_loop.h.
+// posenet/training_loop.h.
 
 #include <map>
 #include <nlohmann/json.hpp>
@@ -15,9 +15,9 @@
 #include <vector>
 
 #include "absl/status/statusor.h"
-#include "pose/pose_data.h"
-#include "pose/pose_net.h"
-#include "pose/training_loop.h"
+#include "posenet/pose_data.h"
+#include "posenet/pose_net.h"
+#include "posenet/training_loop.h"
 
 namespace dmask {
 
