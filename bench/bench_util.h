@@ -6,6 +6,7 @@
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
+#include <exception>
 #include <set>
 #include <string>
 #include <vector>
@@ -48,6 +49,17 @@ T OrExit(absl::StatusOr<T> value) {
     std::exit(2);
   }
   return *std::move(value);
+}
+
+// A benchmark's main: `run`, with an exception (nlohmann::json, libtorch,
+// the standard library) reported on one line and exit status 2.
+inline int RunReportingExceptions(int argc, char** argv, int (*run)(int, char**)) {
+  try {
+    return run(argc, argv);
+  } catch (const std::exception& error) {
+    std::fprintf(stderr, "%s: %s\n", argv[0], error.what());
+    return 2;
+  }
 }
 
 }  // namespace dmask

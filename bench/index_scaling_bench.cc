@@ -271,9 +271,4 @@ int Run(int argc, char** argv) {
 }  // namespace
 }  // namespace dmask
 
-int main(int argc, char** argv) try {
-  return dmask::Run(argc, argv);
-} catch (const std::exception& error) {
-  std::cerr << "dmask_index_scaling_bench: " << error.what() << "\n";
-  return 2;
-}
+int main(int argc, char** argv) { return dmask::RunReportingExceptions(argc, argv, dmask::Run); }

@@ -649,9 +649,4 @@ int Main(int argc, char** argv) {
 }  // namespace
 }  // namespace dmask
 
-int main(int argc, char** argv) try {
-  return dmask::Main(argc, argv);
-} catch (const std::exception& error) {
-  std::cerr << "dmask_real_pix3d_bench: " << error.what() << "\n";
-  return 2;
-}
+int main(int argc, char** argv) { return dmask::RunReportingExceptions(argc, argv, dmask::Main); }

@@ -53,11 +53,7 @@ struct Case {
   double target_ms;  // 0: none (a reference)
 };
 
-}  // namespace
-}  // namespace dmask
-
-int main(int argc, char** argv) try {
-  using namespace dmask;  // NOLINT(google-build-using-namespace): a benchmark's main
+int Run(int argc, char** argv) {
   const Args args = ParseArgsOrExit(argc, argv, {"bin", "cache", "mask", "runs", "warmup"}, {});
   for (const char* name : {"bin", "cache", "mask"}) {
     if (!args.Has(name)) {
@@ -106,7 +102,9 @@ int main(int argc, char** argv) try {
   std::cout << nlohmann::json({{"commands", results}, {"all_targets_met", all_met}}).dump(2)
             << "\n";
   return 0;
-} catch (const std::exception& error) {  // nlohmann::json and std::string may throw
-  std::fprintf(stderr, "%s: %s\n", argv[0], error.what());
-  return 1;
 }
+
+}  // namespace
+}  // namespace dmask
+
+int main(int argc, char** argv) { return dmask::RunReportingExceptions(argc, argv, dmask::Run); }

@@ -83,6 +83,147 @@ nlohmann::json PrecomputeSummary::ToJson() const {
           {"importer_peak_rss_bytes", importer_peak_rss_bytes}};
 }
 
+namespace {
+
+// One model to precompute, from the library that lists it.
+struct Job {
+  const Library* library;
+  const ModelSource* model;
+};
+
+// Every library's models of this shard, in order; ids must be unique across
+// libraries (a duplicate is skipped). `opened` keeps the libraries alive.
+absl::StatusOr<std::vector<Job>> CollectJobs(const std::vector<std::string>& libraries,
+                                             const PrecomputeOptions& options,
+                                             std::vector<std::unique_ptr<Library>>* opened,
+                                             PrecomputeSummary* summary) {
+  std::vector<Job> jobs;
+  std::unordered_map<std::string, std::string> owner;
+  for (const std::string& path : libraries) {
+    DMASK_ASSIGN_OR_RETURN(std::unique_ptr<Library> library, Library::Open(path, options.library));
+    for (const LeftOutModel& left_out : library->left_out()) summary->left_out.push_back(left_out);
+    for (const ModelSource& model : library->models()) {
+      if (ShardOf(model.id, options.shard_count) != options.shard_index) continue;
+      auto [it, inserted] = owner.emplace(model.id, path);
+      if (!inserted) {
+        summary->skipped.push_back(
+            {model.id, absl::StrCat("duplicate id: also in '", it->second, "'")});
+        continue;
+      }
+      jobs.push_back({library.get(), &model});
+    }
+    opened->push_back(std::move(library));
+  }
+  return jobs;
+}
+
+// What earlier runs finished: the old cache (when it was rendered with the
+// same options and renderer), then the journal, whose entries win.
+struct EarlierRuns {
+  std::unique_ptr<CacheReader> cache;
+  std::vector<JournalEntry> journal;
+  std::unordered_map<std::string, Reusable> reusable;  // grids into the two above
+};
+
+EarlierRuns ReadEarlierRuns(const std::string& cache_path, const std::string& journal_path,
+                            const PrecomputeOptions& options, PrecomputeSummary* summary) {
+  EarlierRuns earlier;
+  if (FileExists(cache_path)) {
+    auto reader = CacheReader::Open(cache_path);
+    if (!reader.ok()) {
+      summary->warnings.emplace_back(absl::StrCat("the existing cache cannot be reused (",
+                                                  reader.status().message(), "); it is replaced"));
+    } else if (!SameRenderOptions((*reader)->options(), options.dmask) ||
+               (*reader)->render_version() != kRenderVersion) {
+      summary->warnings.emplace_back(
+          "the existing cache was rendered with other options or by another renderer version; "
+          "every model is rendered again");
+    } else {
+      earlier.cache = std::move(reader).value();
+    }
+  }
+  earlier.journal = ReadJournal(journal_path, options.dmask);
+  if (earlier.cache != nullptr) {
+    for (int64_t i = 0; i < earlier.cache->model_count(); ++i) {
+      auto grid = earlier.cache->Grid(i);
+      if (grid.ok())
+        earlier.reusable[earlier.cache->model(i).id] = {earlier.cache->model(i), *grid};
+    }
+  }
+  for (const JournalEntry& entry : earlier.journal) {
+    earlier.reusable[entry.model.id] = {entry.model, entry.grid.data()};
+  }
+  return earlier;
+}
+
+// What became of one model.
+struct Outcome {
+  bool ok = false;
+  bool reused = false;
+  CachedModel model;
+  std::vector<uint8_t> grid;
+  std::string reason;  // when not ok
+};
+
+// One worker's renderer and the time it spent, summed over its models.
+struct Worker {
+  std::unique_ptr<DMaskRenderer> renderer;
+  double load_seconds = 0, bvh_seconds = 0, trace_seconds = 0;
+};
+
+// The model of `job`: reused when an earlier run rendered the same source,
+// else loaded and rendered by `worker` (the caller journals it).
+Outcome RenderOrReuse(const Job& job, const std::unordered_map<std::string, Reusable>& reusable,
+                      const DMaskOptions& dmask, Worker* worker) {
+  Outcome outcome;
+  const ModelSource& source = *job.model;
+  outcome.model.id = source.id;
+  outcome.model.category = source.category;
+  outcome.model.name = source.name;
+  outcome.model.source_path = source.source_path;
+  auto found = reusable.find(source.id);
+  if (found != reusable.end()) {
+    const Clock::time_point hash_start = Clock::now();
+    auto hash = job.library->SourceHash(source);
+    worker->load_seconds += SecondsSince(hash_start);
+    if (hash.ok() && *hash == found->second.model.source_hash) {
+      const CachedModel& previous = found->second.model;
+      outcome.model.source_hash = previous.source_hash;
+      outcome.model.stats = previous.stats;
+      outcome.model.normalization = previous.normalization;
+      outcome.grid.assign(found->second.grid, found->second.grid + dmask.grid_bytes());
+      outcome.ok = true;
+      outcome.reused = true;
+      return outcome;
+    }
+  }
+  const Clock::time_point load_start = Clock::now();
+  auto loaded = job.library->Load(source);
+  worker->load_seconds += SecondsSince(load_start);
+  if (!loaded.ok()) {
+    outcome.reason = std::string(loaded.status().message());
+    return outcome;
+  }
+  const Clock::time_point bvh_start = Clock::now();
+  auto caster = RayCaster::Create(loaded->mesh);
+  worker->bvh_seconds += SecondsSince(bvh_start);
+  if (!caster.ok()) {
+    outcome.reason = absl::StrCat(source.id, ": ", caster.status().message());
+    return outcome;
+  }
+  const Clock::time_point trace_start = Clock::now();
+  outcome.grid.assign(dmask.grid_bytes(), 0);
+  worker->renderer->RenderGrid(**caster, loaded->mesh, outcome.grid.data());
+  worker->trace_seconds += SecondsSince(trace_start);
+  outcome.model.source_hash = loaded->source_hash;
+  outcome.model.stats = loaded->stats;
+  outcome.model.normalization = loaded->normalization;
+  outcome.ok = true;
+  return outcome;
+}
+
+}  // namespace
+
 absl::StatusOr<PrecomputeSummary> Precompute(const std::vector<std::string>& libraries,
                                              const std::string& cache_path,
                                              const PrecomputeOptions& options) {
@@ -90,80 +231,18 @@ absl::StatusOr<PrecomputeSummary> Precompute(const std::vector<std::string>& lib
   if (libraries.empty()) return absl::InvalidArgumentError("no library given");
   const Clock::time_point start = Clock::now();
   PrecomputeSummary summary;
-
-  // Every library's models, in order; ids must be unique across libraries.
   std::vector<std::unique_ptr<Library>> opened;
-  struct Job {
-    const Library* library;
-    const ModelSource* model;
-  };
-  std::vector<Job> jobs;
-  std::unordered_map<std::string, std::string> owner;
-  for (const std::string& path : libraries) {
-    DMASK_ASSIGN_OR_RETURN(std::unique_ptr<Library> library, Library::Open(path, options.library));
-    for (const LeftOutModel& left_out : library->left_out()) summary.left_out.push_back(left_out);
-    for (const ModelSource& model : library->models()) {
-      if (ShardOf(model.id, options.shard_count) != options.shard_index) continue;
-      auto [it, inserted] = owner.emplace(model.id, path);
-      if (!inserted) {
-        summary.skipped.push_back(
-            {model.id, absl::StrCat("duplicate id: also in '", it->second, "'")});
-        continue;
-      }
-      jobs.push_back({library.get(), &model});
-    }
-    opened.push_back(std::move(library));
-  }
-
-  // What earlier runs finished: the old cache, then the journal.
-  std::unique_ptr<CacheReader> old_cache;
-  if (FileExists(cache_path)) {
-    auto reader = CacheReader::Open(cache_path);
-    if (!reader.ok()) {
-      summary.warnings.emplace_back(absl::StrCat("the existing cache cannot be reused (",
-                                                 reader.status().message(), "); it is replaced"));
-    } else if (!SameRenderOptions((*reader)->options(), options.dmask) ||
-               (*reader)->render_version() != kRenderVersion) {
-      summary.warnings.emplace_back(
-          "the existing cache was rendered with other options or by another renderer version; "
-          "every model is rendered again");
-    } else {
-      old_cache = std::move(reader).value();
-    }
-  }
+  DMASK_ASSIGN_OR_RETURN(const std::vector<Job> jobs,
+                         CollectJobs(libraries, options, &opened, &summary));
   const std::string journal_path = absl::StrCat(cache_path, ".partial");
-  std::vector<JournalEntry> journal = ReadJournal(journal_path, options.dmask);
-  std::unordered_map<std::string, Reusable> reusable;
-  if (old_cache != nullptr) {
-    for (int64_t i = 0; i < old_cache->model_count(); ++i) {
-      auto grid = old_cache->Grid(i);
-      if (grid.ok()) reusable[old_cache->model(i).id] = {old_cache->model(i), *grid};
-    }
-  }
-  for (const JournalEntry& entry : journal) {
-    reusable[entry.model.id] = {entry.model, entry.grid.data()};
-  }
-
+  EarlierRuns earlier = ReadEarlierRuns(cache_path, journal_path, options, &summary);
   JournalWriter journal_writer;
   DMASK_RETURN_IF_ERROR(journal_writer.Open(journal_path, options.dmask));
 
-  const int workers = options.jobs > 0 ? options.jobs : HardwareThreads();
-  std::vector<std::unique_ptr<DMaskRenderer>> renderers;
-  renderers.reserve(static_cast<size_t>(workers));
-  for (int w = 0; w < workers; ++w) {
-    renderers.push_back(std::make_unique<DMaskRenderer>(options.dmask));
-  }
-  struct Outcome {
-    bool ok = false;
-    bool reused = false;
-    CachedModel model;
-    std::vector<uint8_t> grid;
-    std::string reason;
-  };
+  std::vector<Worker> workers(
+      static_cast<size_t>(options.jobs > 0 ? options.jobs : HardwareThreads()));
+  for (Worker& worker : workers) worker.renderer = std::make_unique<DMaskRenderer>(options.dmask);
   std::vector<Outcome> outcomes(jobs.size());
-  std::vector<double> load_seconds(static_cast<size_t>(workers), 0.0);
-  std::vector<double> bvh_seconds(static_cast<size_t>(workers), 0.0);
-  std::vector<double> trace_seconds(static_cast<size_t>(workers), 0.0);
   std::unique_ptr<ProgressBar> progress;
   if (options.progress) {
     progress = std::make_unique<ProgressBar>("precompute", static_cast<int64_t>(jobs.size()));
@@ -171,69 +250,27 @@ absl::StatusOr<PrecomputeSummary> Precompute(const std::vector<std::string>& lib
   std::mutex journal_error_mutex;
   absl::Status journal_error;
   std::atomic<int64_t> finished{0};
-  auto model_done = [&](const std::string& id) {
-    if (progress) progress->Advance();
-    const int64_t done = ++finished;
-    if (options.on_model_done) options.on_model_done(done, static_cast<int64_t>(jobs.size()), id);
-  };
-
-  ParallelFor(static_cast<int64_t>(jobs.size()), workers, [&](int64_t index, int worker) {
-    if (options.cancelled != nullptr && options.cancelled->load()) return;
-    const Job& job = jobs[static_cast<size_t>(index)];
-    Outcome& outcome = outcomes[static_cast<size_t>(index)];
-    const ModelSource& source = *job.model;
-    if (progress) progress->SetNote(source.id);
-    outcome.model.id = source.id;
-    outcome.model.category = source.category;
-    outcome.model.name = source.name;
-    outcome.model.source_path = source.source_path;
-    auto found = reusable.find(source.id);
-    if (found != reusable.end()) {
-      const Clock::time_point hash_start = Clock::now();
-      auto hash = job.library->SourceHash(source);
-      load_seconds[static_cast<size_t>(worker)] += SecondsSince(hash_start);
-      if (hash.ok() && *hash == found->second.model.source_hash) {
-        const CachedModel& previous = found->second.model;
-        outcome.model.source_hash = previous.source_hash;
-        outcome.model.stats = previous.stats;
-        outcome.model.normalization = previous.normalization;
-        outcome.grid.assign(found->second.grid, found->second.grid + options.dmask.grid_bytes());
-        outcome.ok = true;
-        outcome.reused = true;
-        model_done(source.id);
-        return;
-      }
-    }
-    const Clock::time_point load_start = Clock::now();
-    auto loaded = job.library->Load(source);
-    load_seconds[static_cast<size_t>(worker)] += SecondsSince(load_start);
-    if (!loaded.ok()) {
-      outcome.reason = std::string(loaded.status().message());
-      model_done(source.id);
-      return;
-    }
-    const Clock::time_point bvh_start = Clock::now();
-    auto caster = RayCaster::Create(loaded->mesh);
-    bvh_seconds[static_cast<size_t>(worker)] += SecondsSince(bvh_start);
-    if (!caster.ok()) {
-      outcome.reason = absl::StrCat(source.id, ": ", caster.status().message());
-      model_done(source.id);
-      return;
-    }
-    const Clock::time_point trace_start = Clock::now();
-    outcome.grid.assign(options.dmask.grid_bytes(), 0);
-    renderers[static_cast<size_t>(worker)]->RenderGrid(**caster, loaded->mesh, outcome.grid.data());
-    trace_seconds[static_cast<size_t>(worker)] += SecondsSince(trace_start);
-    outcome.model.source_hash = loaded->source_hash;
-    outcome.model.stats = loaded->stats;
-    outcome.model.normalization = loaded->normalization;
-    outcome.ok = true;
-    if (absl::Status status = journal_writer.Append(outcome.model, outcome.grid); !status.ok()) {
-      std::lock_guard<std::mutex> lock(journal_error_mutex);
-      journal_error = status;
-    }
-    model_done(source.id);
-  });
+  ParallelFor(static_cast<int64_t>(jobs.size()), static_cast<int>(workers.size()),
+              [&](int64_t index, int worker) {
+                if (options.cancelled != nullptr && options.cancelled->load()) return;
+                const Job& job = jobs[static_cast<size_t>(index)];
+                if (progress) progress->SetNote(job.model->id);
+                Outcome& outcome = outcomes[static_cast<size_t>(index)];
+                outcome = RenderOrReuse(job, earlier.reusable, options.dmask,
+                                        &workers[static_cast<size_t>(worker)]);
+                if (outcome.ok && !outcome.reused) {
+                  if (absl::Status status = journal_writer.Append(outcome.model, outcome.grid);
+                      !status.ok()) {
+                    std::lock_guard<std::mutex> lock(journal_error_mutex);
+                    journal_error = status;
+                  }
+                }
+                if (progress) progress->Advance();
+                const int64_t done = ++finished;
+                if (options.on_model_done) {
+                  options.on_model_done(done, static_cast<int64_t>(jobs.size()), job.model->id);
+                }
+              });
   progress.reset();
   DMASK_RETURN_IF_ERROR(journal_error);
   if (options.cancelled != nullptr && options.cancelled->load()) {
@@ -251,18 +288,18 @@ absl::StatusOr<PrecomputeSummary> Precompute(const std::vector<std::string>& lib
     (outcome.reused ? summary.reused : summary.rendered) += 1;
     DMASK_RETURN_IF_ERROR(writer.Add(std::move(outcome.model), std::move(outcome.grid)));
   }
-  old_cache.reset();  // Unmap before the rename replaces the file.
+  earlier.cache.reset();  // Unmap before the rename replaces the file.
   const Clock::time_point write_start = Clock::now();
   DMASK_ASSIGN_OR_RETURN(Hash128 content, writer.Write(cache_path));
   journal_writer.Remove();
   summary.write_seconds = SecondsSince(write_start);
   summary.models = static_cast<int64_t>(writer.model_count());
   summary.content_hash = content.ToHex();
-  for (const auto& renderer : renderers) summary.rays += renderer->counters().rays;
-  for (int w = 0; w < workers; ++w) {
-    summary.load_seconds += load_seconds[static_cast<size_t>(w)];
-    summary.bvh_seconds += bvh_seconds[static_cast<size_t>(w)];
-    summary.trace_seconds += trace_seconds[static_cast<size_t>(w)];
+  for (const Worker& worker : workers) {
+    summary.rays += worker.renderer->counters().rays;
+    summary.load_seconds += worker.load_seconds;
+    summary.bvh_seconds += worker.bvh_seconds;
+    summary.trace_seconds += worker.trace_seconds;
   }
   summary.seconds = SecondsSince(start);
   summary.peak_rss_bytes = PeakRssBytes();

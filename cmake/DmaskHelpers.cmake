@@ -25,20 +25,27 @@ function(dmask_add_executable NAME)
   target_link_libraries(${NAME} PRIVATE ${ARG_DEPS})
 endfunction()
 
-# dmask_add_test(NAME SRCS ... DEPS ... [LABELS ...]): one GoogleTest binary,
+# dmask_add_test(NAME SRCS ... DEPS ... [LABELS ...] [PROPERTIES key value ...]):
+# one GoogleTest binary,
 # each of its tests registered with ctest. The tests are listed when ctest
 # starts, not at the end of the build: listing starts the binary (libtorch's
 # static initialisation and hundreds of shared libraries), which took over a
 # minute on a 2-core machine busy compiling, and a timeout there failed the
 # build.
 function(dmask_add_test NAME)
-  cmake_parse_arguments(ARG "" "" "SRCS;DEPS;LABELS" ${ARGN})
+  cmake_parse_arguments(ARG "" "" "SRCS;DEPS;LABELS;PROPERTIES" ${ARGN})
   add_executable(${NAME} ${ARG_SRCS})
   target_compile_options(${NAME} PRIVATE ${DMASK_WARNINGS})
   target_link_libraries(${NAME} PRIVATE ${ARG_DEPS} GTest::gtest GTest::gmock GTest::gtest_main)
+  # An empty value would be dropped and shift the pairs after it (LABELS
+  # "" once made ENVIRONMENT a label and lost the variable).
+  set(properties ENVIRONMENT "DMASK_BINARY=$<TARGET_FILE:dmask>" ${ARG_PROPERTIES})
+  if(ARG_LABELS)
+    list(APPEND properties LABELS "${ARG_LABELS}")
+  endif()
   gtest_discover_tests(${NAME}
     WORKING_DIRECTORY ${PROJECT_SOURCE_DIR}
-    PROPERTIES LABELS "${ARG_LABELS}" ENVIRONMENT "DMASK_BINARY=$<TARGET_FILE:dmask>"
+    PROPERTIES ${properties}
     DISCOVERY_MODE PRE_TEST
     DISCOVERY_TIMEOUT 300)
 endfunction()

@@ -102,20 +102,32 @@ absl::StatusOr<std::vector<PoseAnswer>> PoseEstimator::Estimate(
                      cache.options().grid.elevation_bins, ") is not the model's (",
                      grid_.azimuth_bins, "x", grid_.elevation_bins, ")"));
   }
-  const int64_t n = static_cast<int64_t>(queries.size());
-  const int side = Stage2Side(stage2_->config);
   std::vector<cv::Rect2d> boxes;
   for (size_t i = 0; i < queries.size(); ++i) {
     DMASK_ASSIGN_OR_RETURN(const cv::Rect2d box, CheckedBox(queries[i], i));
     boxes.push_back(box);
   }
-
-  // The CAD model of each query: given, or the best match of its mask.
   std::vector<PoseAnswer> answers(queries.size());
+  DMASK_RETURN_IF_ERROR(ChooseModels(queries, cache, retrieve, &answers));
+  try {
+    torch::NoGradGuard no_grad;
+    DMASK_ASSIGN_OR_RETURN(const PoseSamples samples, Samples(queries, boxes));
+    DMASK_RETURN_IF_ERROR(Predict(samples, cache, &answers));
+  } catch (const c10::Error& error) {
+    return absl::InternalError(
+        absl::StrCat("pose estimation failed: ", error.what_without_backtrace()));
+  }
+  DMASK_RETURN_IF_ERROR(Refine(queries, cache, &answers));
+  return answers;
+}
+
+absl::Status PoseEstimator::ChooseModels(const std::vector<PoseQuery>& queries,
+                                         const CacheReader& cache, const RetrieveFunction& retrieve,
+                                         std::vector<PoseAnswer>* answers) const {
   QueryMaskOptions mask_options;
   mask_options.mask_size = cache.options().mask_size;
   for (size_t i = 0; i < queries.size(); ++i) {
-    PoseAnswer& answer = answers[i];
+    PoseAnswer& answer = (*answers)[i];
     std::vector<uint8_t> packed;  // only retrieval reads it
     if (queries[i].cad_id.empty()) {
       absl::StatusOr<std::vector<uint8_t>> normalized =
@@ -131,91 +143,99 @@ absl::StatusOr<std::vector<PoseAnswer>> PoseEstimator::Estimate(
     answer.cad_retrieved = choice.retrieved;
     answer.retrieval_score = choice.models.front().score;
   }
+  return absl::OkStatus();
+}
 
-  try {
-    torch::NoGradGuard no_grad;
-    // Features: each encoder at its input size, encoders of one size sharing crops.
-    std::map<int, torch::Tensor> crops_by_size;
-    std::vector<torch::Tensor> features;
-    for (const auto& encoder : encoders_) {
-      const int size = encoder->spec().input_size;
-      if (!crops_by_size.count(size)) {
-        ObjectCropOptions crop;
-        crop.size = size;
-        crop.margin = crop_margin_;
-        torch::Tensor crops = torch::empty({n, 3, size, size});
-        for (int64_t i = 0; i < n; ++i) {
-          const size_t q = static_cast<size_t>(i);
-          absl::StatusOr<cv::Mat3f> rgb = CropObject(queries[q].image, boxes[q], crop);
-          if (!rgb.ok()) return QueryError(q, std::string(rgb.status().message()));
-          CropToChannels(*rgb, crops[i]);
-        }
-        crops_by_size[size] = crops;
+absl::StatusOr<PoseSamples> PoseEstimator::Samples(const std::vector<PoseQuery>& queries,
+                                                   const std::vector<cv::Rect2d>& boxes) const {
+  const int64_t n = static_cast<int64_t>(queries.size());
+  const int side = Stage2Side(stage2_->config);
+  // Features: each encoder at its input size, encoders of one size sharing crops.
+  std::map<int, torch::Tensor> crops_by_size;
+  std::vector<torch::Tensor> features;
+  for (const auto& encoder : encoders_) {
+    const int size = encoder->spec().input_size;
+    if (!crops_by_size.count(size)) {
+      ObjectCropOptions crop;
+      crop.size = size;
+      crop.margin = crop_margin_;
+      torch::Tensor crops = torch::empty({n, 3, size, size});
+      for (int64_t i = 0; i < n; ++i) {
+        const size_t q = static_cast<size_t>(i);
+        absl::StatusOr<cv::Mat3f> rgb = CropObject(queries[q].image, boxes[q], crop);
+        if (!rgb.ok()) return QueryError(q, std::string(rgb.status().message()));
+        CropToChannels(*rgb, crops[i]);
       }
-      DMASK_ASSIGN_OR_RETURN(torch::Tensor out, encoder->Extract(crops_by_size[size]));
-      features.push_back(out);
+      crops_by_size[size] = crops;
     }
-    PoseSamples samples;
-    samples.grid = grid_;
-    samples.crop_margin = crop_margin_;
-    samples.features = torch::cat(features, 1);
-    samples.masks = torch::empty({n, 1, side, side}, torch::kUInt8);
-    ObjectCropOptions mask_crop;
-    mask_crop.size = side;
-    mask_crop.margin = crop_margin_;
-    for (int64_t i = 0; i < n; ++i) {
-      const size_t q = static_cast<size_t>(i);
-      const cv::Mat1b object = queries[q].mask > 0;
-      cv::Mat1f mask;
-      object.convertTo(mask, CV_32F, 1.0 / 255.0);
-      DMASK_ASSIGN_OR_RETURN(const cv::Mat cropped, CropPlanes(mask, boxes[q], mask_crop));
-      cv::Mat1b bytes;
-      cropped.convertTo(bytes, CV_8U, 255.0);
-      std::memcpy(samples.masks[i].data_ptr<uint8_t>(), bytes.data,
-                  static_cast<size_t>(side) * static_cast<size_t>(side));
-      samples.images.push_back(absl::StrCat("query ", i));
-    }
-    DMASK_ASSIGN_OR_RETURN(const Stage1Predictions stage1, PredictStage1(stage1_, samples));
-    std::vector<std::string> models;
-    models.reserve(answers.size());
-    for (const PoseAnswer& answer : answers) models.push_back(answer.cad_id);
-    DMASK_ASSIGN_OR_RETURN(const DMaskBank bank,
-                           DMaskBank::Create(cache, models, side, crop_margin_, 1));
-    DMASK_ASSIGN_OR_RETURN(const torch::Tensor rows, bank.Rows(models));
-    DMASK_ASSIGN_OR_RETURN(const TwoStagePredictions chosen,
-                           PredictTwoStage(stage2_, stage1, samples, bank, rows, candidates_));
-    const torch::Tensor azimuth = chosen.Choose(kDefaultCandidateRule);
-    for (int64_t i = 0; i < n; ++i) {
-      PoseAnswer& answer = answers[static_cast<size_t>(i)];
-      answer.azimuth_bin = static_cast<int>(azimuth[i].item<int64_t>());
-      answer.elevation_bin = static_cast<int>(chosen.elevation[i].item<int64_t>());
-      answer.azimuth_deg = grid_.AzimuthCenter(answer.azimuth_bin);
-      answer.elevation_deg = grid_.ElevationCenter(answer.elevation_bin);
-      answer.dmask_view = grid_.ViewIndex(answer.azimuth_bin, answer.elevation_bin);
-      const torch::Tensor az = stage1.azimuth[i].contiguous(),
-                          el = stage1.elevation[i].contiguous();
-      answer.azimuth_probabilities.assign(az.data_ptr<float>(), az.data_ptr<float>() + az.numel());
-      answer.elevation_probabilities.assign(el.data_ptr<float>(),
-                                            el.data_ptr<float>() + el.numel());
-      for (int64_t c = 0; c < chosen.candidates.size(1); ++c) {
-        answer.candidates.push_back({static_cast<int>(chosen.candidates[i][c].item<int64_t>()),
-                                     chosen.probabilities[i][c].item<double>(),
-                                     chosen.scores[i][c].item<double>()});
-      }
-    }
-  } catch (const c10::Error& error) {
-    return absl::InternalError(
-        absl::StrCat("pose estimation failed: ", error.what_without_backtrace()));
+    DMASK_ASSIGN_OR_RETURN(torch::Tensor out, encoder->Extract(crops_by_size[size]));
+    features.push_back(out);
   }
+  PoseSamples samples;
+  samples.grid = grid_;
+  samples.crop_margin = crop_margin_;
+  samples.features = torch::cat(features, 1);
+  samples.masks = torch::empty({n, 1, side, side}, torch::kUInt8);
+  ObjectCropOptions mask_crop;
+  mask_crop.size = side;
+  mask_crop.margin = crop_margin_;
+  for (int64_t i = 0; i < n; ++i) {
+    const size_t q = static_cast<size_t>(i);
+    const cv::Mat1b object = queries[q].mask > 0;
+    cv::Mat1f mask;
+    object.convertTo(mask, CV_32F, 1.0 / 255.0);
+    DMASK_ASSIGN_OR_RETURN(const cv::Mat cropped, CropPlanes(mask, boxes[q], mask_crop));
+    cv::Mat1b bytes;
+    cropped.convertTo(bytes, CV_8U, 255.0);
+    std::memcpy(samples.masks[i].data_ptr<uint8_t>(), bytes.data,
+                static_cast<size_t>(side) * static_cast<size_t>(side));
+    samples.images.push_back(absl::StrCat("query ", i));
+  }
+  return samples;
+}
 
-  // Refinement: the queries that ask for it, spread over the threads.
+absl::Status PoseEstimator::Predict(const PoseSamples& samples, const CacheReader& cache,
+                                    std::vector<PoseAnswer>* answers) const {
+  const int side = Stage2Side(stage2_->config);
+  DMASK_ASSIGN_OR_RETURN(const Stage1Predictions stage1, PredictStage1(stage1_, samples));
+  std::vector<std::string> models;
+  models.reserve(answers->size());
+  for (const PoseAnswer& answer : *answers) models.push_back(answer.cad_id);
+  DMASK_ASSIGN_OR_RETURN(const DMaskBank bank,
+                         DMaskBank::Create(cache, models, side, crop_margin_, 1));
+  DMASK_ASSIGN_OR_RETURN(const torch::Tensor rows, bank.Rows(models));
+  DMASK_ASSIGN_OR_RETURN(const TwoStagePredictions chosen,
+                         PredictTwoStage(stage2_, stage1, samples, bank, rows, candidates_));
+  const torch::Tensor azimuth = chosen.Choose(kDefaultCandidateRule);
+  for (int64_t i = 0; i < static_cast<int64_t>(answers->size()); ++i) {
+    PoseAnswer& answer = (*answers)[static_cast<size_t>(i)];
+    answer.azimuth_bin = static_cast<int>(azimuth[i].item<int64_t>());
+    answer.elevation_bin = static_cast<int>(chosen.elevation[i].item<int64_t>());
+    answer.azimuth_deg = grid_.AzimuthCenter(answer.azimuth_bin);
+    answer.elevation_deg = grid_.ElevationCenter(answer.elevation_bin);
+    answer.dmask_view = grid_.ViewIndex(answer.azimuth_bin, answer.elevation_bin);
+    const torch::Tensor az = stage1.azimuth[i].contiguous(), el = stage1.elevation[i].contiguous();
+    answer.azimuth_probabilities.assign(az.data_ptr<float>(), az.data_ptr<float>() + az.numel());
+    answer.elevation_probabilities.assign(el.data_ptr<float>(), el.data_ptr<float>() + el.numel());
+    for (int64_t c = 0; c < chosen.candidates.size(1); ++c) {
+      answer.candidates.push_back({static_cast<int>(chosen.candidates[i][c].item<int64_t>()),
+                                   chosen.probabilities[i][c].item<double>(),
+                                   chosen.scores[i][c].item<double>()});
+    }
+  }
+  return absl::OkStatus();
+}
+
+absl::Status PoseEstimator::Refine(const std::vector<PoseQuery>& queries, const CacheReader& cache,
+                                   std::vector<PoseAnswer>* answers) const {
+  // The queries that ask for it, spread over the threads.
   std::vector<RefineTask> tasks(queries.size());
   for (size_t i = 0; i < queries.size(); ++i) {
     if (!queries[i].refine) continue;
     tasks[i].query = i;
     tasks[i].mask = &queries[i].mask;
-    tasks[i].cad_id = answers[i].cad_id;
-    tasks[i].starts = {{answers[i].azimuth_deg, answers[i].elevation_deg}};
+    tasks[i].cad_id = (*answers)[i].cad_id;
+    tasks[i].starts = {{(*answers)[i].azimuth_deg, (*answers)[i].elevation_deg}};
   }
   DMASK_ASSIGN_OR_RETURN(const std::vector<std::vector<RefinedStart>> refined,
                          RefineEach(tasks, cache, &meshes_, refine_options_, threads_));
@@ -223,10 +243,10 @@ absl::StatusOr<std::vector<PoseAnswer>> PoseEstimator::Estimate(
     const std::optional<RefinedPose> pose = ChooseRefined(
         refined[i], [](const RefinedPose& pose) { return pose.iou; }, 0);
     if (!pose) continue;
-    answers[i].refined_pose = *pose;
-    answers[i].refined = true;
+    (*answers)[i].refined_pose = *pose;
+    (*answers)[i].refined = true;
   }
-  return answers;
+  return absl::OkStatus();
 }
 
 }  // namespace dmask

@@ -46,6 +46,18 @@ class PoseEstimator : public PoseModel {
 
  private:
   PoseEstimator() = default;
+  // The steps of Estimate(), in order: each query's CAD model (given, or
+  // retrieved for its mask); the features and mask crops of the queries; the
+  // two stages' answers; refinement for the queries that ask for it.
+  absl::Status ChooseModels(const std::vector<PoseQuery>& queries, const CacheReader& cache,
+                            const RetrieveFunction& retrieve,
+                            std::vector<PoseAnswer>* answers) const;
+  absl::StatusOr<PoseSamples> Samples(const std::vector<PoseQuery>& queries,
+                                      const std::vector<cv::Rect2d>& boxes) const;
+  absl::Status Predict(const PoseSamples& samples, const CacheReader& cache,
+                       std::vector<PoseAnswer>* answers) const;
+  absl::Status Refine(const std::vector<PoseQuery>& queries, const CacheReader& cache,
+                      std::vector<PoseAnswer>* answers) const;
 
   std::string model_dir_;
   GridSpec grid_;

@@ -315,6 +315,33 @@ absl::Status WriteObj(const TriangleMesh& mesh, const std::string& path) {
   return WriteFileAtomically(path, text);
 }
 
+// The proxy tasks' targets of a rendered scene: normals (BGR, 0 where
+// nothing was hit), re-shading and depth (in kDepthScale units).
+struct ProxyTargets {
+  cv::Mat3b normals;
+  cv::Mat1b reshading;
+  cv::Mat1w depth;
+};
+
+ProxyTargets ProxyTargetsOf(const ShadedImages& shaded) {
+  const int height = shaded.labels.rows, width = shaded.labels.cols;
+  ProxyTargets targets{cv::Mat3b(height, width), cv::Mat1b(height, width),
+                       cv::Mat1w(height, width)};
+  for (int r = 0; r < height; ++r) {
+    for (int c = 0; c < width; ++c) {
+      const cv::Vec3f n = shaded.normals(r, c);
+      const bool hit = shaded.labels(r, c) != ShadedImages::kNoHit;
+      for (int k = 0; k < 3; ++k) {
+        targets.normals(r, c)[2 - k] =
+            hit ? cv::saturate_cast<uint8_t>(127.5f * (n[k] + 1.0f)) : uint8_t{0};
+      }
+      targets.reshading(r, c) = cv::saturate_cast<uint8_t>(255.0f * shaded.reshading(r, c));
+      targets.depth(r, c) = cv::saturate_cast<uint16_t>(shaded.depth(r, c) / kDepthScale + 0.5);
+    }
+  }
+  return targets;
+}
+
 // ---- The engine -----------------------------------------------------------------
 
 class Engine {
@@ -333,6 +360,36 @@ class Engine {
 
  private:
   absl::StatusOr<Json> Attempt(int64_t index, std::mt19937_64* random, bool* retry);
+  // The steps of Attempt(), in the order they draw from `random`: that order
+  // fixes every image of a seed.
+  struct Shot {  // the camera, aimed at the target, and its image
+    Intrinsics intrinsics;
+    CameraFrame camera;
+    int width = 0, height = 0;
+    double focal = 0;  // pixels
+  };
+  // The prior's angles, a focal length from its field of view, a distance at
+  // which the target fills the prior's share of the image, aimed off centre
+  // (or past the border, by the domain's truncation chance); nullopt when
+  // the camera would be under the floor.
+  std::optional<Shot> FrameTarget(const CameraRow& draw, const ModelAsset& target, double floor_y,
+                                  std::mt19937_64* random) const;
+  struct Room {  // floor, walls and ceiling around target and camera
+    std::vector<SceneMesh> meshes;
+    double half = 0, ceiling = 0;
+    Eigen::Vector2d shift;                     // of the room's centre from the target's
+    float lx0 = 0, lx1 = 0, lz0 = 0, lz1 = 0;  // the floor's extent
+  };
+  Room BuildRoom(const ModelAsset& target, const CameraFrame& camera, double floor_y,
+                 std::mt19937_64* random) const;
+  // Other furniture on the floor, not overlapping the target or the camera,
+  // added to the room's meshes; returns their ids.
+  Json PlaceOccluders(size_t target_index, const ModelAsset& target, const CameraFrame& camera,
+                      double floor_y, Room* room, std::mt19937_64* random);
+  std::vector<PointLight> PlaceLights(const Room& room, double floor_y,
+                                      std::mt19937_64* random) const;
+  // Exposure, blur and noise on the rendered colour; `quality` the JPEG's.
+  cv::Mat3b Photograph(const cv::Mat3f& colour, std::mt19937_64* random, int* quality) const;
   absl::Status EnsureModelFile(size_t model, const ModelAsset& asset);
   size_t PickModel(const std::string& category, std::mt19937_64* random) const;
 
@@ -451,21 +508,9 @@ absl::StatusOr<Json> Engine::Make(int64_t index) {
                                           " attempts (the target was always hidden)"));
 }
 
-absl::StatusOr<Json> Engine::Attempt(int64_t index, std::mt19937_64* random, bool* retry) {
+std::optional<Engine::Shot> Engine::FrameTarget(const CameraRow& draw, const ModelAsset& target,
+                                                double floor_y, std::mt19937_64* random) const {
   const SynthDomain& domain = options_.domain;
-  DMASK_ASSIGN_OR_RETURN(CameraRow draw, prior_->Draw(categories_, options_.uniform_pose, random));
-  const size_t target_index = PickModel(draw.category, random);
-  absl::StatusOr<const ModelAsset*> target_asset = assets_->Get(target_index);
-  if (!target_asset.ok()) {
-    std::lock_guard<std::mutex> lock(unusable_mutex_);
-    unusable_[target_index] = std::string(target_asset.status().message());
-    *retry = true;
-    return Json();
-  }
-  const ModelAsset& target = **target_asset;
-  const EligibleModel& target_model = models_[target_index];
-  const double floor_y = target.min_y - 1e-3;
-
   // Camera: the prior's angles, a focal length from its field of view, a
   // distance at which the target fills the prior's share of the image.
   // The image: --size across its larger side, the table's aspect ratio.
@@ -496,10 +541,7 @@ absl::StatusOr<Json> Engine::Attempt(int64_t index, std::mt19937_64* random, boo
   }
   camera = CameraFrame::Spec(draw.azimuth_deg, elevation, distance, draw.inplane_deg);
   target_box = ProjectedBox(target.mesh, camera, intrinsics);
-  if (camera.position.y() < floor_y + 0.05) {
-    *retry = true;  // under the floor
-    return Json();
-  }
+  if (camera.position.y() < floor_y + 0.05) return std::nullopt;  // under the floor
   // Aim so that the target's box sits a little off centre, inside the
   // frame; with the domain's truncation chance, far enough for the border
   // to cut it. Turning the camera moves the box by about the pixel offset.
@@ -533,7 +575,13 @@ absl::StatusOr<Json> Engine::Attempt(int64_t index, std::mt19937_64* random, boo
     aim_y += dy;
     camera = AimOffCentre(centred, aim_x, aim_y, focal);
   }
+  return Shot{intrinsics, camera, width, height, focal};
+}
 
+Engine::Room Engine::BuildRoom(const ModelAsset& target, const CameraFrame& camera, double floor_y,
+                               std::mt19937_64* random) const {
+  const SynthDomain& domain = options_.domain;
+  Room room;
   // Room around target and camera, in target radii (real sizes when known).
   const double to_radii = target.radius_cm > 0 ? 1.0 / target.radius_cm : 1.0 / 60.0;
   const double camera_reach = std::hypot(camera.position.x(), camera.position.z());
@@ -554,7 +602,6 @@ absl::StatusOr<Json> Engine::Attempt(int64_t index, std::mt19937_64* random, boo
   const float lx0 = std::min(x0, cx - 0.3f), lx1 = std::max(x1, cx + 0.3f);
   const float lz0 = std::min(z0, cz - 0.3f), lz1 = std::max(z1, cz + 0.3f);
   const float fy = static_cast<float>(floor_y), cy = static_cast<float>(ceiling);
-  std::vector<SceneMesh> meshes;
   auto surface = [&](bool textured, double lightness_low, double lightness_high) {
     SceneMesh mesh;
     mesh.label = kRoomLabel;
@@ -571,7 +618,7 @@ absl::StatusOr<Json> Engine::Attempt(int64_t index, std::mt19937_64* random, boo
   const float floor_tile = static_cast<float>(Uniform(random, 60, 140) * to_radii);
   SceneMesh floor = surface(Chance(random, 0.8), 0.3, 0.7);
   AddQuad({lx0, fy, lz0}, {lx1, fy, lz0}, {lx1, fy, lz1}, {lx0, fy, lz1}, floor_tile, &floor.mesh);
-  meshes.push_back(std::move(floor));
+  room.meshes.push_back(std::move(floor));
   const bool textured_walls = Chance(random, domain.textured_walls);
   SceneMesh walls = surface(textured_walls, domain.wall_lightness_low, domain.wall_lightness_high);
   const float wall_tile = static_cast<float>(Uniform(random, 80, 200) * to_radii);
@@ -579,17 +626,24 @@ absl::StatusOr<Json> Engine::Attempt(int64_t index, std::mt19937_64* random, boo
   AddQuad({lx1, fy, lz0}, {lx0, fy, lz0}, {lx0, cy, lz0}, {lx1, cy, lz0}, wall_tile, &walls.mesh);
   AddQuad({lx0, fy, lz0}, {lx0, fy, lz1}, {lx0, cy, lz1}, {lx0, cy, lz0}, wall_tile, &walls.mesh);
   AddQuad({lx1, fy, lz1}, {lx1, fy, lz0}, {lx1, cy, lz0}, {lx1, cy, lz1}, wall_tile, &walls.mesh);
-  meshes.push_back(std::move(walls));
+  room.meshes.push_back(std::move(walls));
   SceneMesh top = surface(false, 0.85, 0.97);
   AddQuad({lx0, cy, lz0}, {lx1, cy, lz0}, {lx1, cy, lz1}, {lx0, cy, lz1}, 1.0f, &top.mesh);
-  meshes.push_back(std::move(top));
+  room.meshes.push_back(std::move(top));
+  room.half = half;
+  room.ceiling = ceiling;
+  room.shift = room_shift;
+  room.lx0 = lx0;
+  room.lx1 = lx1;
+  room.lz0 = lz0;
+  room.lz1 = lz1;
+  return room;
+}
 
-  SceneMesh target_mesh;
-  target_mesh.mesh = target.mesh;
-  target_mesh.materials = target.materials;
-  target_mesh.label = kTargetLabel;
-  meshes.push_back(std::move(target_mesh));
-
+Json Engine::PlaceOccluders(size_t target_index, const ModelAsset& target,
+                            const CameraFrame& camera, double floor_y, Room* room,
+                            std::mt19937_64* random) {
+  const SynthDomain& domain = options_.domain;
   // Other furniture on the floor, not overlapping the target or the camera.
   const int occluder_count =
       std::uniform_int_distribution<int>(domain.min_occluders, domain.max_occluders)(*random);
@@ -628,8 +682,8 @@ absl::StatusOr<Json> Engine::Attempt(int64_t index, std::mt19937_64* random, boo
       for (const auto& [other_centre, other_radius] : footprints) {
         clear = clear && (centre - other_centre).norm() > radius + other_radius;
       }
-      clear = clear && centre.x() - radius > lx0 && centre.x() + radius < lx1 &&
-              centre.y() - radius > lz0 && centre.y() + radius < lz1;
+      clear = clear && centre.x() - radius > room->lx0 && centre.x() + radius < room->lx1 &&
+              centre.y() - radius > room->lz0 && centre.y() + radius < room->lz1;
       if (!clear) continue;
       placement.position =
           Eigen::Vector3d(centre.x(), floor_y + 1e-3 - placement.scale * asset.min_y, centre.y());
@@ -641,33 +695,103 @@ absl::StatusOr<Json> Engine::Attempt(int64_t index, std::mt19937_64* random, boo
     mesh.mesh = Transformed(asset, placement);
     mesh.materials = asset.materials;
     mesh.label = static_cast<uint8_t>(kFirstOccluderLabel + occluder_ids.size());
-    meshes.push_back(std::move(mesh));
+    room->meshes.push_back(std::move(mesh));
     occluder_ids.push_back(models_[other].source.id);
   }
+  return occluder_ids;
+}
 
+std::vector<PointLight> Engine::PlaceLights(const Room& room, double floor_y,
+                                            std::mt19937_64* random) const {
+  const SynthDomain& domain = options_.domain;
   // Lights: ambient and 1..max point lights high in the room.
   std::vector<PointLight> lights;
   const int light_count = std::uniform_int_distribution<int>(1, domain.max_lights)(*random);
   for (int k = 0; k < light_count; ++k) {
     PointLight light;
     const double angle = Uniform(random, 0, 2 * M_PI),
-                 reach_out = Uniform(random, 0.2, 0.85) * half;
-    light.position = Eigen::Vector3d(room_shift.x() + reach_out * std::cos(angle),
-                                     floor_y + Uniform(random, 0.6, 0.95) * (ceiling - floor_y),
-                                     room_shift.y() + reach_out * std::sin(angle));
+                 reach_out = Uniform(random, 0.2, 0.85) * room.half;
+    light.position =
+        Eigen::Vector3d(room.shift.x() + reach_out * std::cos(angle),
+                        floor_y + Uniform(random, 0.6, 0.95) * (room.ceiling - floor_y),
+                        room.shift.y() + reach_out * std::sin(angle));
     const double warmth = Uniform(random, 0, 1);
     const Eigen::Vector3f warm(1.0f, 0.82f, 0.62f), cool(0.78f, 0.88f, 1.0f);
     light.colour = static_cast<float>(Uniform(random, 0.6, 1.2) / light_count) *
                    (static_cast<float>(warmth) * warm + static_cast<float>(1 - warmth) * cool);
     lights.push_back(light);
   }
+  return lights;
+}
+
+cv::Mat3b Engine::Photograph(const cv::Mat3f& colour, std::mt19937_64* random, int* quality) const {
+  const SynthDomain& domain = options_.domain;
+  // Camera effects, then the photograph.
+  const double exposure =
+      Uniform(random, domain.exposure_low, domain.exposure_high) / Percentile95Luminance(colour);
+  cv::Mat3b photo = ToSrgbBgr(colour, exposure);
+  if (Chance(random, domain.blur)) {
+    cv::GaussianBlur(photo, photo, cv::Size(0, 0), Uniform(random, 0.4, 1.2));
+  }
+  const double noise_sigma = Uniform(random, 0, domain.noise_max) * 255;
+  if (noise_sigma > 0.01) {
+    cv::Mat noise(photo.size(), CV_32FC3);
+    cv::RNG noise_random(static_cast<uint64_t>((*random)()));
+    noise_random.fill(noise, cv::RNG::NORMAL, 0, noise_sigma);
+    cv::Mat noisy;
+    photo.convertTo(noisy, CV_32FC3);
+    noisy += noise;
+    noisy.convertTo(photo, CV_8UC3);
+  }
+  *quality = std::uniform_int_distribution<int>(domain.jpeg_quality_low,
+                                                domain.jpeg_quality_high)(*random);
+  return photo;
+}
+
+absl::StatusOr<Json> Engine::Attempt(int64_t index, std::mt19937_64* random, bool* retry) {
+  const SynthDomain& domain = options_.domain;
+  DMASK_ASSIGN_OR_RETURN(CameraRow draw, prior_->Draw(categories_, options_.uniform_pose, random));
+  const size_t target_index = PickModel(draw.category, random);
+  absl::StatusOr<const ModelAsset*> target_asset = assets_->Get(target_index);
+  if (!target_asset.ok()) {
+    std::lock_guard<std::mutex> lock(unusable_mutex_);
+    unusable_[target_index] = std::string(target_asset.status().message());
+    *retry = true;
+    return Json();
+  }
+  const ModelAsset& target = **target_asset;
+  const EligibleModel& target_model = models_[target_index];
+  const double floor_y = target.min_y - 1e-3;
+
+  const std::optional<Shot> shot = FrameTarget(draw, target, floor_y, random);
+  if (!shot) {
+    *retry = true;
+    return Json();
+  }
+  const CameraFrame& camera = shot->camera;
+  const Intrinsics& intrinsics = shot->intrinsics;
+  const int width = shot->width, height = shot->height;
+  const double focal = shot->focal;
+
+  Room room = BuildRoom(target, camera, floor_y, random);
+
+  SceneMesh target_mesh;
+  target_mesh.mesh = target.mesh;
+  target_mesh.materials = target.materials;
+  target_mesh.label = kTargetLabel;
+  room.meshes.push_back(std::move(target_mesh));
+
+  const Json occluder_ids = PlaceOccluders(target_index, target, camera, floor_y, &room, random);
+
+  const std::vector<PointLight> lights = PlaceLights(room, floor_y, random);
+
   ShadingOptions shading;
   shading.supersampling = options_.supersampling;
   shading.ambient = static_cast<float>(Uniform(random, domain.ambient_low, domain.ambient_high)) *
                     Eigen::Vector3f(static_cast<float>(Uniform(random, 0.9, 1.0)), 1.0f,
                                     static_cast<float>(Uniform(random, 0.9, 1.1)));
   DMASK_ASSIGN_OR_RETURN(std::unique_ptr<SceneRenderer> renderer,
-                         SceneRenderer::Create(std::move(meshes)));
+                         SceneRenderer::Create(std::move(room.meshes)));
   DMASK_ASSIGN_OR_RETURN(ShadedImages shaded,
                          renderer->Render(camera, intrinsics, lights, shading));
   DMASK_ASSIGN_OR_RETURN(RenderedImages amodal_render,
@@ -688,25 +812,9 @@ absl::StatusOr<Json> Engine::Attempt(int64_t index, std::mt19937_64* random, boo
     return Json();
   }
 
-  // Camera effects, then the photograph.
-  const double exposure = Uniform(random, domain.exposure_low, domain.exposure_high) /
-                          Percentile95Luminance(shaded.colour);
-  cv::Mat3b photo = ToSrgbBgr(shaded.colour, exposure);
-  if (Chance(random, domain.blur)) {
-    cv::GaussianBlur(photo, photo, cv::Size(0, 0), Uniform(random, 0.4, 1.2));
-  }
-  const double noise_sigma = Uniform(random, 0, domain.noise_max) * 255;
-  if (noise_sigma > 0.01) {
-    cv::Mat noise(photo.size(), CV_32FC3);
-    cv::RNG noise_random(static_cast<uint64_t>((*random)()));
-    noise_random.fill(noise, cv::RNG::NORMAL, 0, noise_sigma);
-    cv::Mat noisy;
-    photo.convertTo(noisy, CV_32FC3);
-    noisy += noise;
-    noisy.convertTo(photo, CV_8UC3);
-  }
-  const int quality = std::uniform_int_distribution<int>(domain.jpeg_quality_low,
-                                                         domain.jpeg_quality_high)(*random);
+  int quality = 0;
+  const cv::Mat3b photo = Photograph(shaded.colour, random, &quality);
+
   // The predicted mask.
   const double level_draw = Uniform(random, 0, 1);
   const std::vector<MaskDegradation>& levels = PredictedMaskLevels();
@@ -717,22 +825,7 @@ absl::StatusOr<Json> Engine::Attempt(int64_t index, std::mt19937_64* random, boo
   std::mt19937 mask_random(static_cast<uint32_t>((*random)()));
   cv::Mat1b predicted = DegradeMask(visible, level, &mask_random);
 
-  // Proxy-task targets.
-  cv::Mat3b normals(height, width);
-  cv::Mat1b reshading(height, width);
-  cv::Mat1w depth(height, width);
-  for (int r = 0; r < height; ++r) {
-    for (int c = 0; c < width; ++c) {
-      const cv::Vec3f n = shaded.normals(r, c);
-      const bool hit = shaded.labels(r, c) != ShadedImages::kNoHit;
-      for (int k = 0; k < 3; ++k) {
-        normals(r, c)[2 - k] =
-            hit ? cv::saturate_cast<uint8_t>(127.5f * (n[k] + 1.0f)) : uint8_t{0};
-      }
-      reshading(r, c) = cv::saturate_cast<uint8_t>(255.0f * shaded.reshading(r, c));
-      depth(r, c) = cv::saturate_cast<uint16_t>(shaded.depth(r, c) / kDepthScale + 0.5);
-    }
-  }
+  const ProxyTargets targets = ProxyTargetsOf(shaded);
 
   // Labels from the camera as built.
   const Extrinsics extrinsics = ExtrinsicsFromCamera(camera);
@@ -755,9 +848,9 @@ absl::StatusOr<Json> Engine::Attempt(int64_t index, std::mt19937_64* random, boo
   DMASK_RETURN_IF_ERROR(WriteImage(out + "/" + paths.mask, visible));
   DMASK_RETURN_IF_ERROR(WriteImage(out + "/" + paths.amodal, amodal));
   DMASK_RETURN_IF_ERROR(WriteImage(out + "/" + paths.predicted, predicted));
-  DMASK_RETURN_IF_ERROR(WriteImage(out + "/" + paths.normal, normals));
-  DMASK_RETURN_IF_ERROR(WriteImage(out + "/" + paths.reshading, reshading));
-  DMASK_RETURN_IF_ERROR(WriteImage(out + "/" + paths.depth, depth));
+  DMASK_RETURN_IF_ERROR(WriteImage(out + "/" + paths.normal, targets.normals));
+  DMASK_RETURN_IF_ERROR(WriteImage(out + "/" + paths.reshading, targets.reshading));
+  DMASK_RETURN_IF_ERROR(WriteImage(out + "/" + paths.depth, targets.depth));
   DMASK_RETURN_IF_ERROR(EnsureModelFile(target_index, target));
 
   const Eigen::Vector3d centre = camera.position;

@@ -9,13 +9,11 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "client/dmask_client.h"
-#include "midlevel/compute_features.h"
 #include "pose/refine.h"
 #include "posenet/pose_estimator.h"
-#include "posenet/stage1.h"
-#include "posenet/stage2.h"
 #include "server/dmask_server.h"
 #include "tests/posenet/pose_test_data.h"
+#include "tests/server/pose_server_fixture.h"
 #include "tests/support/test_support.h"
 
 namespace dmask {
@@ -32,51 +30,29 @@ std::string Png(const cv::Mat& image) {
 class PoseServerTest : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
+    root_ = testing::SharedPoseServerFixture();
+    if (!root_.empty()) return;
     dir_ = new TempDir();
-    ASSERT_TRUE(testing::WriteBarsDataset(*dir_ / "data", 60, 7).ok());
-    // A thin box: the bars model's mesh, for refinement.
-    testing::WriteObj(testing::MakeBox({0.1f, 0.6f, 0.1f}), *dir_ / "bar.obj");
-    ASSERT_TRUE(testing::WriteBarsCache(*dir_ / "bars.dmask", *dir_ / "bar.obj").ok());
-    ASSERT_TRUE(testing::WriteBarsCache(*dir_ / "no_mesh.dmask").ok());
-    FeatureComputeOptions features;
-    features.encoders = {{"normal", "models/midlevel/normal.pt"},
-                         {"reshading", "models/midlevel/reshading.pt"}};
-    features.progress = false;
-    auto computed = ComputeFeatures(*dir_ / "data", features, *dir_ / "data.features");
-    ASSERT_TRUE(computed.ok()) << computed.status();
-    Stage1TrainingOptions stage1;
-    stage1.dataset = *dir_ / "data";
-    stage1.features = *dir_ / "data.features";
-    stage1.out = *dir_ / "model";
-    stage1.schedule.epochs = 1;
-    stage1.schedule.threads = 1;
-    stage1.schedule.progress = false;
-    stage1.schedule.seed = testing::TrainingSeed();
-    ASSERT_TRUE(TrainStage1(stage1).ok());
-    Stage2TrainingOptions stage2;
-    stage2.dataset = stage1.dataset;
-    stage2.features = stage1.features;
-    stage2.cache = *dir_ / "bars.dmask";
-    stage2.model = stage1.out;
-    stage2.schedule.epochs = 1;
-    stage2.schedule.threads = 1;
-    stage2.schedule.progress = false;
-    stage2.schedule.seed = testing::TrainingSeed();
-    auto trained = TrainStage2(stage2);
-    ASSERT_TRUE(trained.ok()) << trained.status();
+    root_ = *dir_ / "fixture";
+    const absl::Status built = testing::BuildPoseServerFixture(root_);
+    ASSERT_TRUE(built.ok()) << built;
   }
-  static void TearDownTestSuite() { delete dir_; }
+  static void TearDownTestSuite() {
+    delete dir_;
+    dir_ = nullptr;
+  }
+  static std::string Path(const std::string& name) { return root_ + "/" + name; }
 
   std::unique_ptr<DMaskServer> Start(bool with_model, int max_batch = 64,
                                      const std::string& cache = "bars.dmask") {
     ServerOptions options;
-    options.cache_path = *dir_ / cache;
+    options.cache_path = Path(cache);
     options.listen = "127.0.0.1:0";
     options.worker_threads = 1;
     options.max_pose_batch = max_batch;
     std::unique_ptr<PoseEstimator> pose;
     if (with_model) {
-      auto loaded = PoseEstimator::Load(*dir_ / "model", options.worker_threads);
+      auto loaded = PoseEstimator::Load(Path("model"), options.worker_threads);
       EXPECT_TRUE(loaded.ok()) << loaded.status();
       if (!loaded.ok()) return nullptr;
       pose = std::move(loaded).value();
@@ -102,9 +78,11 @@ class PoseServerTest : public ::testing::Test {
     return request;
   }
 
-  static TempDir* dir_;
+  static std::string root_;  // the fixture's folder
+  static TempDir* dir_;      // when this process built it
 };
 
+std::string PoseServerTest::root_;
 TempDir* PoseServerTest::dir_ = nullptr;
 
 TEST_F(PoseServerTest, AnswersWithTheBinsAndWhatLedThere) {
@@ -113,7 +91,7 @@ TEST_F(PoseServerTest, AnswersWithTheBinsAndWhatLedThere) {
   auto client = Connect(*server);
   auto info = client->GetServerInfo();
   ASSERT_TRUE(info.ok()) << info.status();
-  EXPECT_EQ(info->pose_model(), *dir_ / "model");
+  EXPECT_EQ(info->pose_model(), Path("model"));
 
   auto estimate = client->EstimatePose(Query());
   ASSERT_TRUE(estimate.ok()) << estimate.status();
