@@ -23,6 +23,7 @@
 #include "renderer/mesh_io.h"
 #include "util/args.h"
 #include "util/file.h"
+#include "util/flags.h"
 #include "util/parallel.h"
 #include "util/status.h"
 
@@ -30,35 +31,6 @@ namespace dmask {
 namespace {
 
 constexpr char kDefaultCatalogs[] = "/usr/share/sweethome3d/furniture/*.sh3f";
-
-// The grid options' help, with DMaskOptions' defaults.
-std::string GridHelp() {
-  const DMaskOptions defaults;
-  return absl::StrCat(
-      "  --azimuth-bins N     azimuth bins (default ", defaults.grid.azimuth_bins, ")\n",
-      "  --elevation-bins N   elevation bins over [0, 100) degrees (default ",
-      defaults.grid.elevation_bins, ")\n", "  --size S             mask side in pixels (default ",
-      defaults.mask_size, ")\n",
-      "  --distance D         camera distance in bounding-sphere radii (default ",
-      defaults.distance, ")\n",
-      "  --supersampling N    N x N samples in each border pixel (default ", defaults.supersampling,
-      ")\n");
-}
-const std::set<std::string> kGridOptions = {"azimuth-bins", "elevation-bins", "size", "distance",
-                                            "supersampling"};
-
-absl::StatusOr<DMaskOptions> GridOptions(const Args& args) {
-  DMaskOptions options;
-  DMASK_RETURN_IF_ERROR(ReadGridBins(args, &options.grid));
-  DMASK_ASSIGN_OR_RETURN(options.mask_size,
-                         args.GetInt("size", options.mask_size, kMinMaskSize, kMaxMaskSize));
-  DMASK_ASSIGN_OR_RETURN(options.distance,
-                         args.GetDouble("distance", options.distance, 1.0 + 1e-9, 1000.0));
-  DMASK_ASSIGN_OR_RETURN(options.supersampling,
-                         args.GetInt("supersampling", options.supersampling, 1, 16));
-  if (absl::Status status = options.Check(); !status.ok()) return UsageError(status.message());
-  return options;
-}
 
 std::vector<std::string> DefaultCatalogs() {
   std::vector<std::string> paths;
@@ -78,24 +50,42 @@ nlohmann::json OptionsJson(const DMaskOptions& options) {
           {"supersampling", options.supersampling}};
 }
 
-absl::Status RunRender(const Args& args) {
+struct RenderState {
+  DMaskOptions dmask;
+  MeshImportOptions import;
+  std::string out, sheet;
+  int jobs = HardwareThreads();
+  bool json = false;
+};
+
+void BindRender(Flags* flags, RenderState* state) {
+  flags->String("out", &state->out, "DIR", "where the masks go (required)");
+  BindGrid(flags, &state->dmask);
+  BindImport(flags, "refuse", &state->import);
+  flags->String("sheet", &state->sheet, "PNG", "also write a contact sheet")
+      .Int("jobs", &state->jobs, 1, 1024, "threads")
+      .Default("all cores")
+      .Switch("json", &state->json, "print the summary as JSON");
+}
+
+absl::Status RunRender(const Args& args, RenderState& state) {
   if (args.positionals().size() != 1) {
     return UsageError("render takes exactly one MESH");
   }
-  DMASK_RETURN_IF_ERROR(NeedOption(args, "out"));
-  DMASK_ASSIGN_OR_RETURN(DMaskOptions options, GridOptions(args));
-  DMASK_ASSIGN_OR_RETURN(MeshImportOptions import, ImportOptions(args));
-  DMASK_ASSIGN_OR_RETURN(int jobs, args.GetInt("jobs", HardwareThreads(), 1, 1024));
+  if (state.out.empty()) return UsageError("--out is required");
+  const DMaskOptions& options = state.dmask;
+  DMASK_RETURN_IF_ERROR(CheckedOptions(options));
+  DMASK_RETURN_IF_ERROR(CheckedOptions(state.import));
   const std::string& path = args.positionals()[0];
-  DMASK_ASSIGN_OR_RETURN(ImportedMesh imported, ImportMeshFile(path, import));
+  DMASK_ASSIGN_OR_RETURN(ImportedMesh imported, ImportMeshFile(path, state.import));
   const LoadedModel model = FinishLoad(std::move(imported), Hash128{});
   std::vector<uint8_t> grid;
   RenderCounters counters;
-  DMASK_RETURN_IF_ERROR(RenderDMaskGrid(model.mesh, options, jobs, &grid, &counters));
-  const std::string out = args.Get("out");
+  DMASK_RETURN_IF_ERROR(RenderDMaskGrid(model.mesh, options, state.jobs, &grid, &counters));
+  const std::string& out = state.out;
   DMASK_RETURN_IF_ERROR(WriteGridPngs(grid.data(), options, out));
-  if (args.Has("sheet")) {
-    DMASK_RETURN_IF_ERROR(WriteImage(args.Get("sheet"), ContactSheet(grid.data(), options, path)));
+  if (!state.sheet.empty()) {
+    DMASK_RETURN_IF_ERROR(WriteImage(state.sheet, ContactSheet(grid.data(), options, path)));
   }
   const nlohmann::json summary = {{"mesh", path},
                                   {"out", out},
@@ -106,7 +96,7 @@ absl::Status RunRender(const Args& args) {
                                   {"masks", options.grid.views()},
                                   {"rays", counters.rays},
                                   {"options", OptionsJson(options)}};
-  if (args.Has("json")) {
+  if (state.json) {
     PrintJson(summary);
   } else {
     std::cout << "rendered " << options.grid.views() << " masks of " << path << " ("
@@ -125,21 +115,44 @@ absl::Status ParseShard(const std::string& text, int* index, int* count) {
   return absl::OkStatus();
 }
 
-absl::Status RunPrecompute(const Args& args) {
-  DMASK_RETURN_IF_ERROR(NeedOption(args, "cache"));
+struct PrecomputeState {
+  std::string cache;
   PrecomputeOptions options;
-  DMASK_ASSIGN_OR_RETURN(options.dmask, GridOptions(args));
-  DMASK_ASSIGN_OR_RETURN(options.library.import, ImportOptions(args));
-  DMASK_ASSIGN_OR_RETURN(options.jobs, args.GetInt("jobs", 0, 0, 1024));
-  if (args.Has("shard")) {
-    DMASK_RETURN_IF_ERROR(
-        ParseShard(args.Get("shard"), &options.shard_index, &options.shard_count));
-  }
-  options.library.include_unmapped = args.Has("include-unmapped");
+  std::string category_map;  // a TSV; empty: the built-in table
+  bool list_left_out = false;
+  bool json = false;
+};
+
+void BindPrecompute(Flags* flags, PrecomputeState* state) {
+  PrecomputeOptions& options = state->options;
+  flags->String("cache", &state->cache, "FILE", "the cache to write (required)");
+  BindGrid(flags, &options.dmask);
+  flags->Int("jobs", &options.jobs, 0, 1024, "worker threads")
+      .Default("all cores")
+      .Custom("shard", "K/N", "only models whose id hashes to shard K of N (0 <= K < N)",
+              [&options](const std::string& text) {
+                return ParseShard(text, &options.shard_index, &options.shard_count);
+              })
+      .String("category-map", &state->category_map, "TSV",
+              "replace the built-in catalog category table")
+      .Switch("include-unmapped", &options.library.include_unmapped,
+              "keep catalog entries that fit no Pix3D category");
+  BindImport(flags, "skip", &options.library.import);
+  flags
+      ->Switch("list-left-out", &state->list_left_out,
+               "list entries the libraries left out, with reasons")
+      .Switch("json", &state->json, "print the summary as JSON");
+}
+
+absl::Status RunPrecompute(const Args& args, PrecomputeState& state) {
+  if (state.cache.empty()) return UsageError("--cache is required");
+  PrecomputeOptions& options = state.options;
+  DMASK_RETURN_IF_ERROR(CheckedOptions(options.dmask));
+  DMASK_RETURN_IF_ERROR(CheckedOptions(options.library.import));
   std::optional<CategoryMap> category_map;
-  if (args.Has("category-map")) {
-    DMASK_ASSIGN_OR_RETURN(std::string text, ReadFile(args.Get("category-map"), 16 << 20));
-    DMASK_ASSIGN_OR_RETURN(category_map, CategoryMap::Parse(text, args.Get("category-map")));
+  if (!state.category_map.empty()) {
+    DMASK_ASSIGN_OR_RETURN(std::string text, ReadFile(state.category_map, 16 << 20));
+    DMASK_ASSIGN_OR_RETURN(category_map, CategoryMap::Parse(text, state.category_map));
     options.library.category_map = &*category_map;
   }
   std::vector<std::string> libraries = args.positionals();
@@ -151,19 +164,18 @@ absl::Status RunPrecompute(const Args& args) {
                                               " (apt-get install sweethome3d-furniture)"));
     }
   }
-  DMASK_ASSIGN_OR_RETURN(PrecomputeSummary summary,
-                         Precompute(libraries, args.Get("cache"), options));
-  if (args.Has("json")) {
+  DMASK_ASSIGN_OR_RETURN(PrecomputeSummary summary, Precompute(libraries, state.cache, options));
+  if (state.json) {
     nlohmann::json json = summary.ToJson();
-    json["cache"] = args.Get("cache");
+    json["cache"] = state.cache;
     json["libraries"] = libraries;
     PrintJson(json);
     return absl::OkStatus();
   }
-  std::cout << "cache " << args.Get("cache") << ": " << summary.models << " models ("
-            << summary.rendered << " rendered, " << summary.reused << " reused, "
-            << summary.skipped.size() << " skipped, " << summary.left_out.size()
-            << " left out by the libraries) in " << summary.seconds << " s\n";
+  std::cout << "cache " << state.cache << ": " << summary.models << " models (" << summary.rendered
+            << " rendered, " << summary.reused << " reused, " << summary.skipped.size()
+            << " skipped, " << summary.left_out.size() << " left out by the libraries) in "
+            << summary.seconds << " s\n";
   std::cout << "  time summed over workers: load " << summary.load_seconds << " s, bvh "
             << summary.bvh_seconds << " s, trace " << summary.trace_seconds << " s; write "
             << summary.write_seconds << " s; " << summary.rays << " rays; peak memory "
@@ -173,7 +185,7 @@ absl::Status RunPrecompute(const Args& args) {
   for (const SkippedModel& skipped : summary.skipped) {
     std::cout << "  skipped " << skipped.id << ": " << skipped.reason << "\n";
   }
-  if (args.Has("list-left-out")) {
+  if (state.list_left_out) {
     for (const LeftOutModel& left_out : summary.left_out) {
       std::cout << "  left out " << left_out.where << ": " << left_out.reason << "\n";
     }
@@ -181,11 +193,48 @@ absl::Status RunPrecompute(const Args& args) {
   return absl::OkStatus();
 }
 
-absl::Status RunVerify(const Args& args) {
-  DMASK_ASSIGN_OR_RETURN(auto cache, OpenCache(args));
+// What verify, info, export, merge and sheet read; each binds its own.
+struct CacheFileState {
+  std::string cache, out, model;
+  bool models = false, json = false;
+};
+
+void BindCacheFlag(Flags* flags, CacheFileState* state) {
+  flags->String("cache", &state->cache, "FILE", "the cache (required)");
+}
+void BindJsonFlag(Flags* flags, CacheFileState* state) {
+  flags->Switch("json", &state->json, "print the result as JSON");
+}
+void BindVerify(Flags* flags, CacheFileState* state) {
+  BindCacheFlag(flags, state);
+  BindJsonFlag(flags, state);
+}
+void BindInfo(Flags* flags, CacheFileState* state) {
+  BindCacheFlag(flags, state);
+  flags->Switch("models", &state->models, "also each model");
+  BindJsonFlag(flags, state);
+}
+void BindExport(Flags* flags, CacheFileState* state) {
+  BindCacheFlag(flags, state);
+  flags->String("out", &state->out, "DIR", "where the PNGs go (required)");
+  BindJsonFlag(flags, state);
+}
+void BindMerge(Flags* flags, CacheFileState* state) {
+  flags->String("out", &state->out, "FILE", "the merged cache (required)");
+  BindJsonFlag(flags, state);
+}
+void BindSheet(Flags* flags, CacheFileState* state) {
+  BindCacheFlag(flags, state);
+  flags->String("model", &state->model, "ID", "the model").Default("the first");
+  flags->String("out", &state->out, "PNG", "the sheet (required)");
+  BindJsonFlag(flags, state);
+}
+
+absl::Status RunVerify(const Args& args, CacheFileState& state) {
+  DMASK_ASSIGN_OR_RETURN(auto cache, OpenCache(state.cache));
   std::vector<std::string> problems;
   absl::Status status = cache->Verify(&problems);
-  if (args.Has("json")) {
+  if (state.json) {
     PrintJson({{"cache", cache->path()},
                {"ok", status.ok()},
                {"models", cache->model_count()},
@@ -200,14 +249,14 @@ absl::Status RunVerify(const Args& args) {
   return status;
 }
 
-absl::Status RunInfo(const Args& args) {
-  DMASK_ASSIGN_OR_RETURN(auto cache, OpenCache(args));
+absl::Status RunInfo(const Args& args, CacheFileState& state) {
+  DMASK_ASSIGN_OR_RETURN(auto cache, OpenCache(state.cache));
   std::map<std::string, int64_t> per_category;
   nlohmann::json models = nlohmann::json::array();
   for (int64_t i = 0; i < cache->model_count(); ++i) {
     const CachedModel& model = cache->model(i);
     ++per_category[model.category];
-    if (args.Has("models")) {
+    if (state.models) {
       models.push_back({{"id", model.id},
                         {"category", model.category},
                         {"name", model.name},
@@ -223,8 +272,8 @@ absl::Status RunInfo(const Args& args) {
                          {"options", OptionsJson(cache->options())},
                          {"models", cache->model_count()},
                          {"categories", per_category}};
-  if (args.Has("models")) json["model_list"] = models;
-  if (args.Has("json")) {
+  if (state.models) json["model_list"] = models;
+  if (state.json) {
     PrintJson(json);
     return absl::OkStatus();
   }
@@ -237,7 +286,7 @@ absl::Status RunInfo(const Args& args) {
   for (const auto& [category, count] : per_category) {
     std::cout << "  " << category << ": " << count << "\n";
   }
-  if (args.Has("models")) {
+  if (state.models) {
     for (const auto& model : models) {
       std::cout << "  " << model["id"].get<std::string>() << "\t"
                 << model["category"].get<std::string>() << "\t" << model["triangles"].get<int64_t>()
@@ -247,53 +296,53 @@ absl::Status RunInfo(const Args& args) {
   return absl::OkStatus();
 }
 
-absl::Status RunExport(const Args& args) {
-  DMASK_RETURN_IF_ERROR(NeedOption(args, "out"));
-  DMASK_ASSIGN_OR_RETURN(auto cache, OpenCache(args));
-  DMASK_ASSIGN_OR_RETURN(int64_t files, ExportPngs(*cache, args.Get("out")));
-  if (args.Has("json")) {
-    PrintJson({{"cache", cache->path()}, {"out", args.Get("out")}, {"files", files}});
+absl::Status RunExport(const Args& args, CacheFileState& state) {
+  if (state.out.empty()) return UsageError("--out is required");
+  DMASK_ASSIGN_OR_RETURN(auto cache, OpenCache(state.cache));
+  DMASK_ASSIGN_OR_RETURN(int64_t files, ExportPngs(*cache, state.out));
+  if (state.json) {
+    PrintJson({{"cache", cache->path()}, {"out", state.out}, {"files", files}});
   } else {
-    std::cout << "wrote " << files << " PNGs under " << args.Get("out") << "\n";
+    std::cout << "wrote " << files << " PNGs under " << state.out << "\n";
   }
   return absl::OkStatus();
 }
 
-absl::Status RunMerge(const Args& args) {
-  DMASK_RETURN_IF_ERROR(NeedOption(args, "out"));
+absl::Status RunMerge(const Args& args, CacheFileState& state) {
+  if (state.out.empty()) return UsageError("--out is required");
   if (args.positionals().empty()) return UsageError("merge needs SHARD files");
-  DMASK_ASSIGN_OR_RETURN(Hash128 content, MergeCaches(args.positionals(), args.Get("out")));
-  if (args.Has("json")) {
-    PrintJson({{"out", args.Get("out")}, {"content_hash", content.ToHex()}});
+  DMASK_ASSIGN_OR_RETURN(Hash128 content, MergeCaches(args.positionals(), state.out));
+  if (state.json) {
+    PrintJson({{"out", state.out}, {"content_hash", content.ToHex()}});
   } else {
-    std::cout << "merged " << args.positionals().size() << " caches into " << args.Get("out")
+    std::cout << "merged " << args.positionals().size() << " caches into " << state.out
               << " (content " << content.ToHex() << ")\n";
   }
   return absl::OkStatus();
 }
 
-absl::Status RunSheet(const Args& args) {
-  DMASK_RETURN_IF_ERROR(NeedOption(args, "out"));
-  DMASK_ASSIGN_OR_RETURN(auto cache, OpenCache(args));
+absl::Status RunSheet(const Args& args, CacheFileState& state) {
+  if (state.out.empty()) return UsageError("--out is required");
+  DMASK_ASSIGN_OR_RETURN(auto cache, OpenCache(state.cache));
   if (cache->model_count() == 0) return absl::NotFoundError("the cache holds no models");
   int64_t index = 0;
-  if (args.Has("model")) {
-    std::optional<int64_t> found = cache->Find(args.Get("model"));
+  if (!state.model.empty()) {
+    std::optional<int64_t> found = cache->Find(state.model);
     if (!found) {
       return absl::NotFoundError(
-          absl::StrCat("model '", args.Get("model"), "' is not in cache '", cache->path(), "'"));
+          absl::StrCat("model '", state.model, "' is not in cache '", cache->path(), "'"));
     }
     index = *found;
   }
   const CachedModel& model = cache->model(index);
   DMASK_ASSIGN_OR_RETURN(const uint8_t* grid, cache->Grid(index));
   DMASK_RETURN_IF_ERROR(WriteImage(
-      args.Get("out"),
+      state.out,
       ContactSheet(grid, cache->options(), absl::StrCat(model.id, " (", model.category, ")"))));
-  if (args.Has("json")) {
-    PrintJson({{"out", args.Get("out")}, {"model", model.id}});
+  if (state.json) {
+    PrintJson({{"out", state.out}, {"model", model.id}});
   } else {
-    std::cout << "wrote contact sheet of " << model.id << " to " << args.Get("out") << "\n";
+    std::cout << "wrote contact sheet of " << model.id << " to " << state.out << "\n";
   }
   return absl::OkStatus();
 }
@@ -303,69 +352,46 @@ absl::Status RunSheet(const Args& args) {
 std::vector<NamedCommand> CacheCommands() {
   return {
       {"render",
-       {"dmask render MESH --out DIR [grid options] [--sheet PNG] [--jobs N] [--json]",
-        "Renders the D-mask grid of one mesh file, used as it is (normalized, no catalog\n"
-        "transform), into DIR/azimuth_{a}_Elevation{e}.png.\n" +
-            GridHelp() +
-            "  --max-triangles N    refuse meshes with more triangles (default 10000000)\n"
-            "  --import-timeout S   give up on an import after S seconds (default 120)\n"
-            "  --sheet PNG          also write a contact sheet\n"
-            "  --jobs N             threads (default: all cores)\n",
-        With(kGridOptions, {"out", "sheet", "jobs", "max-triangles", "import-timeout"}),
-        {"json"},
-        RunRender}},
+       BoundCommand<RenderState>(
+           "dmask render MESH --out DIR [grid options] [--sheet PNG] [--jobs N] [--json]",
+           "Renders the D-mask grid of one mesh file, used as it is (normalized, no catalog\n"
+           "transform), into DIR/azimuth_{a}_Elevation{e}.png.\n",
+           BindRender, RunRender)},
       {"precompute",
-       {"dmask precompute [LIBRARY...] --cache FILE [--jobs N] [--shard K/N] [grid options]",
-        "Renders every model of the libraries (.sh3f catalogs, Pix3D roots, folders of meshes,\n"
-        "mesh files; default: the SweetHome3D catalogs in /usr/share/sweethome3d/furniture)\n"
-        "into FILE, reusing models whose source is unchanged. Models that fail are skipped\n"
-        "with a reason; an interrupted run leaves FILE intact and its finished models in\n"
-        "FILE.partial for the next run.\n" +
-            GridHelp() +
-            "  --jobs N             worker threads (default: all cores)\n"
-            "  --shard K/N          only models whose id hashes to shard K of N (0 <= K < N)\n"
-            "  --category-map TSV   replace the built-in catalog category table\n"
-            "  --include-unmapped   keep catalog entries that fit no Pix3D category\n"
-            "  --max-triangles N    skip meshes with more triangles (default 10000000)\n"
-            "  --import-timeout S   skip a model whose import takes over S seconds (default 120)\n"
-            "  --list-left-out      list entries the libraries left out, with reasons\n"
-            "  --json               print the summary as JSON\n",
-        With(kGridOptions,
-             {"cache", "jobs", "shard", "category-map", "max-triangles", "import-timeout"}),
-        {"json", "include-unmapped", "list-left-out"},
-        RunPrecompute}},
+       BoundCommand<PrecomputeState>(
+           "dmask precompute [LIBRARY...] --cache FILE [--jobs N] [--shard K/N] [grid options]",
+           "Renders every model of the libraries (.sh3f catalogs, Pix3D roots, folders of meshes,\n"
+           "mesh files; default: the SweetHome3D catalogs in /usr/share/sweethome3d/furniture)\n"
+           "into FILE, reusing models whose source is unchanged. Models that fail are skipped\n"
+           "with a reason; an interrupted run leaves FILE intact and its finished models in\n"
+           "FILE.partial for the next run.\n",
+           BindPrecompute, RunPrecompute)},
       {"verify",
-       {"dmask verify --cache FILE [--json]",
-        "Checks every checksum of a cache and its content hash; exits non-zero naming the\n"
-        "first damaged record.\n",
-        {"cache"},
-        {"json"},
-        RunVerify}},
+       BoundCommand<CacheFileState>(
+           "dmask verify --cache FILE [--json]",
+           "Checks every checksum of a cache and its content hash; exits non-zero naming the\n"
+           "first damaged record.\n",
+           BindVerify, RunVerify)},
       {"info",
-       {"dmask info --cache FILE [--models] [--json]",
-        "Describes a cache: options, content hash, models per category (--models: each).\n",
-        {"cache"},
-        {"json", "models"},
-        RunInfo}},
+       BoundCommand<CacheFileState>(
+           "dmask info --cache FILE [--models] [--json]",
+           "Describes a cache: options, content hash, models per category (--models: each).\n",
+           BindInfo, RunInfo)},
       {"export",
-       {"dmask export --cache FILE --out DIR [--json]",
-        "Writes DIR/{category}/{model_id}/azimuth_{a}_Elevation{e}.png for every model\n"
-        "('/' in ids becomes '__').\n",
-        {"cache", "out"},
-        {"json"},
-        RunExport}},
+       BoundCommand<CacheFileState>(
+           "dmask export --cache FILE --out DIR [--json]",
+           "Writes DIR/{category}/{model_id}/azimuth_{a}_Elevation{e}.png for every model\n"
+           "('/' in ids becomes '__').\n",
+           BindExport, RunExport)},
       {"merge",
-       {"dmask merge --out FILE SHARD... [--json]",
-        "Combines caches (the shards of one library) into one, identical to a single run.\n",
-        {"out"},
-        {"json"},
-        RunMerge}},
-      {"sheet",
-       {"dmask sheet --cache FILE [--model ID] --out PNG [--json]",
-        "Writes a contact sheet of one model's grid (default: the first model).\n",
-        {"cache", "model", "out"},
-        {"json"},
-        RunSheet}},
+       BoundCommand<CacheFileState>(
+           "dmask merge --out FILE SHARD... [--json]",
+           "Combines caches (the shards of one library) into one, identical to a single run.\n",
+           BindMerge, RunMerge)},
+      {"sheet", BoundCommand<CacheFileState>(
+                    "dmask sheet --cache FILE [--model ID] --out PNG [--json]",
+                    "Writes a contact sheet of one model's grid (default: the first model).\n",
+                    BindSheet, RunSheet)},
   };
 }
 

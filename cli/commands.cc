@@ -4,6 +4,7 @@
 
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
+#include "renderer/mask.h"
 #include "util/status.h"
 
 namespace dmask {
@@ -31,22 +32,6 @@ absl::Status ReadGridBins(const Args& args, GridSpec* grid) {
   return absl::OkStatus();
 }
 
-absl::StatusOr<MeshImportOptions> ImportOptions(const Args& args) {
-  MeshImportOptions options;
-  if (args.Has("max-triangles")) {
-    int64_t value = 0;
-    if (!absl::SimpleAtoi(args.Get("max-triangles"), &value) || value <= 0) {
-      return UsageError(absl::StrCat("--max-triangles must be a positive integer, got '",
-                                     args.Get("max-triangles"), "'"));
-    }
-    options.max_triangles = value;
-  }
-  DMASK_ASSIGN_OR_RETURN(options.timeout_seconds,
-                         args.GetDouble("import-timeout", options.timeout_seconds, 1, 86400));
-  if (absl::Status status = options.Check(); !status.ok()) return UsageError(status.message());
-  return options;
-}
-
 absl::Status NeedOption(const Args& args, const std::string& name) {
   if (!args.Has(name)) return UsageError(absl::StrCat("--", name, " is required"));
   return absl::OkStatus();
@@ -57,6 +42,44 @@ void PrintJson(const nlohmann::json& json) { std::cout << json.dump(2) << "\n"; 
 absl::StatusOr<std::unique_ptr<CacheReader>> OpenCache(const Args& args) {
   DMASK_RETURN_IF_ERROR(NeedOption(args, "cache"));
   return CacheReader::Open(args.Get("cache"));
+}
+
+absl::StatusOr<std::unique_ptr<CacheReader>> OpenCache(const std::string& path) {
+  if (path.empty()) return UsageError("--cache is required");
+  return CacheReader::Open(path);
+}
+
+void BindGrid(Flags* flags, DMaskOptions* options) {
+  flags
+      ->Int("azimuth-bins", &options->grid.azimuth_bins, 1, GridSpec::kMaxAzimuthBins,
+            "azimuth bins")
+      .Int("elevation-bins", &options->grid.elevation_bins, 1, GridSpec::kMaxElevationBins,
+           "elevation bins over [0, 100) degrees")
+      .Int("size", &options->mask_size, kMinMaskSize, kMaxMaskSize, "mask side in pixels")
+      .Metavar("S")
+      .Double("distance", &options->distance, 1.0 + 1e-9, 1000.0,
+              "camera distance in bounding-sphere radii")
+      .Metavar("D")
+      .Int("supersampling", &options->supersampling, 1, 16, "N x N samples in each border pixel");
+}
+
+void BindImport(Flags* flags, const std::string& fate, MeshImportOptions* options) {
+  flags
+      ->Custom("max-triangles", "N", fate + " meshes with more triangles",
+               [options](const std::string& text) {
+                 int64_t value = 0;
+                 if (!absl::SimpleAtoi(text, &value) || value <= 0) {
+                   return UsageError(absl::StrCat(
+                       "--max-triangles must be a positive integer, got '", text, "'"));
+                 }
+                 options->max_triangles = value;
+                 return absl::OkStatus();
+               })
+      .Default(absl::StrCat(options->max_triangles))
+      .Double("import-timeout", &options->timeout_seconds, 1, 86400,
+              fate == "skip" ? "skip a model whose import takes over S seconds"
+                             : "give up on an import after S seconds")
+      .Metavar("S");
 }
 
 }  // namespace dmask

@@ -22,6 +22,8 @@
 #include "renderer/camera.h"
 #include "renderer/mesh_io.h"
 #include "util/args.h"
+#include "util/flags.h"
+#include "util/status.h"
 
 namespace dmask {
 
@@ -52,6 +54,40 @@ std::vector<NamedCommand> ServeCommands();     // serve
 // Every command of the groups above, by name.
 std::map<std::string, Command> AllCommands();
 
+// Commands whose options are bound to the fields of a `State` (util/flags.h),
+// whose initializers are the defaults. `bind` binds every option of the
+// command to its field.
+template <typename State>
+using BindFunction = void (*)(Flags* flags, State* state);
+
+// A default `State` with the options `args` gives read into it, passed to
+// `run`.
+template <typename State, typename Run>
+absl::Status RunBound(const Args& args, BindFunction<State> bind, const Run& run) {
+  State state;
+  Flags flags;
+  bind(&flags, &state);
+  DMASK_RETURN_IF_ERROR(flags.Read(args));
+  return run(args, state);
+}
+
+// The command: its help is `description` and the bindings' help, with the
+// defaults of a default `State`.
+template <typename State>
+Command BoundCommand(std::string usage, std::string description, BindFunction<State> bind,
+                     absl::Status (*run)(const Args& args, State& state)) {
+  State defaults;
+  Flags flags;
+  bind(&flags, &defaults);
+  Command command;
+  command.usage = std::move(usage);
+  command.help = std::move(description) + flags.Help();
+  command.value_options = flags.value_options();
+  command.flag_options = flags.flag_options();
+  command.run = [bind, run](const Args& args) { return RunBound(args, bind, run); };
+  return command;
+}
+
 // `base` with `more` added: a command's options beyond a shared set.
 std::set<std::string> With(std::set<std::string> base, std::initializer_list<std::string> more);
 
@@ -64,10 +100,22 @@ void PrintJson(const nlohmann::json& json);
 // --azimuth-bins and --elevation-bins into `grid`, whose values are the defaults.
 absl::Status ReadGridBins(const Args& args, GridSpec* grid);
 
-// --max-triangles and --import-timeout (render, precompute, synth).
-absl::StatusOr<MeshImportOptions> ImportOptions(const Args& args);
+// The grid options (--azimuth-bins, --elevation-bins, --size, --distance,
+// --supersampling) bound to `options` (render, precompute).
+void BindGrid(Flags* flags, DMaskOptions* options);
+// --max-triangles and --import-timeout bound to `options`; `fate` says what
+// becomes of a mesh over the limit ("refuse", "skip").
+void BindImport(Flags* flags, const std::string& fate, MeshImportOptions* options);
+
+// `options.Check()`, its failure a usage error: for options read from flags.
+template <typename Options>
+absl::Status CheckedOptions(const Options& options) {
+  if (absl::Status status = options.Check(); !status.ok()) return UsageError(status.message());
+  return absl::OkStatus();
+}
 
 // The cache --cache names (required).
 absl::StatusOr<std::unique_ptr<CacheReader>> OpenCache(const Args& args);
+absl::StatusOr<std::unique_ptr<CacheReader>> OpenCache(const std::string& path);
 
 }  // namespace dmask

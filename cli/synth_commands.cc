@@ -5,47 +5,92 @@
 #include <nlohmann/json.hpp>
 #include <string>
 
+#include "absl/strings/numbers.h"
 #include "absl/strings/str_format.h"
 #include "cli/commands.h"
 #include "synth/synth.h"
 #include "util/args.h"
+#include "util/flags.h"
 #include "util/status.h"
 
 namespace dmask {
 namespace {
 
-absl::Status RunSynthCommand(const Args& args) {
+struct SynthState {
   SynthOptions options;
-  options.libraries = args.GetAll("library");
+  bool json = false;
+};
+
+void BindSynth(Flags* flags, SynthState* state) {
+  SynthOptions& options = state->options;
+  flags
+      ->Repeated("library", &options.libraries, "L",
+                 ".sh3f catalog, Pix3D root or mesh folder (repeatable)")
+      .String("out", &options.out, "DIR", "the dataset's folder (required)")
+      .Int64("images", &options.images, 1, 100'000'000, "images in the dataset (required)")
+      .Default("")
+      .Custom("seed", "S", "the seed of every draw",
+              [&options](const std::string& text) {
+                int64_t seed = 0;
+                if (!absl::SimpleAtoi(text, &seed) || seed < 0 || seed > 2147483647) {
+                  return UsageError(
+                      absl::StrCat("--seed must be an integer in 0..2147483647, got '", text, "'"));
+                }
+                options.seed = static_cast<uint64_t>(seed);
+                return absl::OkStatus();
+              })
+      .Default(absl::StrCat(options.seed))
+      .Int("size", &options.image_size, 32, 4096,
+           "larger image side in pixels; the aspect ratio comes with the camera, from real "
+           "Pix3D images")
+      .Metavar("S")
+      .Switch("square", &options.square, "square images (S x S) instead")
+      .Custom("domain", "D",
+              "pix3d or active-vision: a second look (darker, harsher light, lower and farther "
+              "cameras, more clutter)",
+              [&options](const std::string& text) {
+                absl::StatusOr<SynthDomain> domain = SynthDomain::Preset(text);
+                if (!domain.ok()) return UsageError(domain.status().message());
+                options.domain = *std::move(domain);
+                return absl::OkStatus();
+              })
+      .Default(options.domain.name)
+      // After --domain, whose preset they change.
+      .Int("max-occluders", &options.domain.max_occluders, 0, 8,
+           "other models in the room, up to N")
+      .Double("truncation", &options.domain.truncation, 0, 1,
+              "chance that the border cuts the target")
+      .Metavar("P")
+      .Repeated("category", &options.categories, "C",
+                "targets of this Pix3D category only (repeatable)")
+      .String("camera-prior", &options.camera_prior, "TSV",
+              "cameras from `dmask dataset stats --cameras-out`")
+      .Default("the built-in table of Pix3D S1 test")
+      .Switch("uniform-pose", &options.uniform_pose,
+              "azimuth uniform in [0, 360), elevation in [0, 60)")
+      .Int("supersampling", &options.supersampling, 1, 8, "N x N colour samples per pixel")
+      .Double("test-images", &options.test_images, 0, 1, "s1: share of images in test")
+      .Metavar("F")
+      .Double("test-models", &options.test_models, 0, 1,
+              "s2: share of each category's models held out")
+      .Metavar("F")
+      .Int("jobs", &options.jobs, 0, 1024, "threads")
+      .Default("all cores");
+  BindImport(flags, "skip", &options.library.import);
+  flags->Switch("json", &state->json, "print the summary as JSON");
+}
+
+absl::Status RunSynthCommand(const Args& args, SynthState& state) {
+  SynthOptions& options = state.options;
   if (options.libraries.empty()) return UsageError("--library is required (repeatable)");
-  DMASK_RETURN_IF_ERROR(NeedOption(args, "out"));
-  DMASK_RETURN_IF_ERROR(NeedOption(args, "images"));
-  options.out = args.Get("out");
-  DMASK_ASSIGN_OR_RETURN(options.images, args.GetInt("images", 0, 1, 100'000'000));
-  DMASK_ASSIGN_OR_RETURN(const int64_t seed, args.GetInt("seed", 1, 0, 2147483647));
-  options.seed = static_cast<uint64_t>(seed);
-  DMASK_ASSIGN_OR_RETURN(options.image_size, args.GetInt("size", 256, 32, 4096));
-  absl::StatusOr<SynthDomain> domain = SynthDomain::Preset(args.Get("domain", "pix3d"));
-  if (!domain.ok()) return UsageError(domain.status().message());
-  options.domain = *std::move(domain);
-  DMASK_ASSIGN_OR_RETURN(options.domain.max_occluders,
-                         args.GetInt("max-occluders", options.domain.max_occluders, 0, 8));
+  if (options.out.empty()) return UsageError("--out is required");
+  if (options.images == 0) return UsageError("--images is required");
   options.domain.min_occluders =
       std::min(options.domain.min_occluders, options.domain.max_occluders);
-  DMASK_ASSIGN_OR_RETURN(options.domain.truncation,
-                         args.GetDouble("truncation", options.domain.truncation, 0, 1));
-  if (args.Has("category")) options.categories = args.GetAll("category");
-  options.camera_prior = args.Get("camera-prior", "");
-  options.uniform_pose = args.Has("uniform-pose");
-  options.square = args.Has("square");
-  DMASK_ASSIGN_OR_RETURN(options.supersampling, args.GetInt("supersampling", 2, 1, 8));
-  DMASK_ASSIGN_OR_RETURN(options.test_images, args.GetDouble("test-images", 0.25, 0, 1));
-  DMASK_ASSIGN_OR_RETURN(options.test_models, args.GetDouble("test-models", 0.25, 0, 1));
-  DMASK_ASSIGN_OR_RETURN(options.jobs, args.GetInt("jobs", 0, 0, 1024));
-  DMASK_ASSIGN_OR_RETURN(options.library.import, ImportOptions(args));
-  if (absl::Status status = options.Check(); !status.ok()) return UsageError(status.message());
+  DMASK_RETURN_IF_ERROR(CheckedOptions(options.library.import));
+  DMASK_RETURN_IF_ERROR(CheckedOptions(options));
   DMASK_ASSIGN_OR_RETURN(const SynthSummary summary, RunSynth(options));
-  if (args.Has("json")) {
+  if (state.json) {
     PrintJson({{"out", options.out},
                {"images", summary.images},
                {"rendered", summary.rendered},
@@ -73,35 +118,16 @@ absl::Status RunSynthCommand(const Args& args) {
 std::vector<NamedCommand> SynthCommands() {
   return {
       {"synth",
-       {"dmask synth --library L [--library L ...] --out DIR --images N [--seed S] [--json]",
-        "Renders a Pix3D-style dataset: photographs of one target model of a Pix3D category\n"
-        "in a simple room with other furniture, lights and shadows, from cameras drawn from\n"
-        "real Pix3D cameras, with visible / amodal / predicted masks, normals, re-shading,\n"
-        "depth, pix3d.json and Mesh R-CNN splits by image (s1) and by model (s2); see\n"
-        "docs/datasets.md. The same seed and options give the same dataset for any --jobs;\n"
-        "rerun the same command after an interruption to finish it (or with more --images\n"
-        "to extend it).\n"
-        "  --library L          .sh3f catalog, Pix3D root or mesh folder (repeatable)\n"
-        "  --size S             larger image side in pixels (default 256); the aspect ratio\n"
-        "                       comes with the camera, from real Pix3D images\n"
-        "  --square             square images (S x S) instead\n"
-        "  --domain D           pix3d (default) or active-vision: a second look (darker,\n"
-        "                       harsher light, lower and farther cameras, more clutter)\n"
-        "  --max-occluders N    other models in the room, up to N (default 3)\n"
-        "  --truncation P       chance that the border cuts the target (default 0.15)\n"
-        "  --category C         targets of this Pix3D category only (repeatable)\n"
-        "  --camera-prior TSV   cameras from `dmask dataset stats --cameras-out` (default:\n"
-        "                       the built-in table of Pix3D S1 test)\n"
-        "  --uniform-pose       azimuth uniform in [0, 360), elevation in [0, 60)\n"
-        "  --supersampling N    N x N colour samples per pixel (default 2)\n"
-        "  --test-images F      s1: share of images in test (default 0.25)\n"
-        "  --test-models F      s2: share of each category's models held out (default 0.25)\n"
-        "  --jobs N             threads (default: all cores)\n",
-        {"library", "out", "images", "seed", "size", "domain", "max-occluders", "truncation",
-         "category", "camera-prior", "supersampling", "test-images", "test-models", "jobs",
-         "max-triangles", "import-timeout"},
-        {"uniform-pose", "square", "json"},
-        RunSynthCommand}},
+       BoundCommand<SynthState>(
+           "dmask synth --library L [--library L ...] --out DIR --images N [--seed S] [--json]",
+           "Renders a Pix3D-style dataset: photographs of one target model of a Pix3D category\n"
+           "in a simple room with other furniture, lights and shadows, from cameras drawn from\n"
+           "real Pix3D cameras, with visible / amodal / predicted masks, normals, re-shading,\n"
+           "depth, pix3d.json and Mesh R-CNN splits by image (s1) and by model (s2); see\n"
+           "docs/datasets.md. The same seed and options give the same dataset for any --jobs;\n"
+           "rerun the same command after an interruption to finish it (or with more --images\n"
+           "to extend it).\n",
+           BindSynth, RunSynthCommand)},
   };
 }
 
