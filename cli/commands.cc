@@ -49,13 +49,15 @@ absl::StatusOr<std::unique_ptr<CacheReader>> OpenCache(const std::string& path) 
   return CacheReader::Open(path);
 }
 
+void BindGridBins(Flags* flags, GridSpec* grid) {
+  flags->Int("azimuth-bins", &grid->azimuth_bins, 1, GridSpec::kMaxAzimuthBins, "azimuth bins")
+      .Int("elevation-bins", &grid->elevation_bins, 1, GridSpec::kMaxElevationBins,
+           "elevation bins over [0, 100) degrees");
+}
+
 void BindGrid(Flags* flags, DMaskOptions* options) {
-  flags
-      ->Int("azimuth-bins", &options->grid.azimuth_bins, 1, GridSpec::kMaxAzimuthBins,
-            "azimuth bins")
-      .Int("elevation-bins", &options->grid.elevation_bins, 1, GridSpec::kMaxElevationBins,
-           "elevation bins over [0, 100) degrees")
-      .Int("size", &options->mask_size, kMinMaskSize, kMaxMaskSize, "mask side in pixels")
+  BindGridBins(flags, &options->grid);
+  flags->Int("size", &options->mask_size, kMinMaskSize, kMaxMaskSize, "mask side in pixels")
       .Metavar("S")
       .Double("distance", &options->distance, 1.0 + 1e-9, 1000.0,
               "camera distance in bounding-sphere radii")

@@ -100,6 +100,8 @@ void PrintJson(const nlohmann::json& json);
 // --azimuth-bins and --elevation-bins into `grid`, whose values are the defaults.
 absl::Status ReadGridBins(const Args& args, GridSpec* grid);
 
+// --azimuth-bins and --elevation-bins bound to `grid`.
+void BindGridBins(Flags* flags, GridSpec* grid);
 // The grid options (--azimuth-bins, --elevation-bins, --size, --distance,
 // --supersampling) bound to `options` (render, precompute).
 void BindGrid(Flags* flags, DMaskOptions* options);

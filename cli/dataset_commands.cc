@@ -15,30 +15,66 @@
 #include "synth/dataset_sheet.h"
 #include "util/args.h"
 #include "util/file.h"
+#include "util/flags.h"
 #include "util/status.h"
 
 namespace dmask {
 namespace {
 
-absl::Status RunDatasetSheet(const Args& args) {
-  DMASK_RETURN_IF_ERROR(NeedOption(args, "out"));
-  DMASK_ASSIGN_OR_RETURN(const int count, args.GetInt("count", 8, 1, 200));
-  DMASK_ASSIGN_OR_RETURN(const int tile, args.GetInt("tile", 160, 32, 1024));
+struct DatasetState {
+  DatasetStatsOptions stats;
+  Pix3dFilter filter;
+  std::string plot, cameras_out;
+  std::string out;            // sheet
+  int count = 8, tile = 160;  // sheet
+  bool json = false;
+};
+
+void BindDataset(Flags* flags, DatasetState* state) {
+  flags->String("plot", &state->plot, "PNG", "also draw the histograms")
+      .Double("step", &state->stats.histogram_step_deg, 1, 90, "histogram step")
+      .Metavar("DEG");
+  BindGridBins(flags, &state->stats.grid);
+  flags->Repeated("category", &state->filter.categories, "C", "only this category (repeatable)")
+      .Switch("no-truncated", &state->filter.drop_truncated, "drop samples flagged truncated")
+      .Switch("no-occluded", &state->filter.drop_occluded, "drop samples flagged occluded")
+      .Custom("split", "S",
+              "all, or the samples whose image number is even or odd (the real-data protocol: "
+              "choose on even, report on odd)",
+              [state](const std::string& text) {
+                const absl::StatusOr<Pix3dSplit> split = ParsePix3dSplit(text);
+                if (!split.ok()) return UsageError(absl::StrCat("--", split.status().message()));
+                state->filter.split = *split;
+                return absl::OkStatus();
+              })
+      .Default("all")
+      .String("cameras-out", &state->cameras_out, "TSV",
+              "write the camera table that `dmask synth --camera-prior` and `dmask pose "
+              "--view-prior` read (azimuth, elevation, in-plane, field of view, box fill, aspect)")
+      .String("out", &state->out, "PNG", "sheet: the contact sheet (required)")
+      .Int("count", &state->count, 1, 200, "sheet: rows, spread over the dataset")
+      .Int("tile", &state->tile, 32, 1024, "sheet: tile side in pixels")
+      .Metavar("S")
+      .Switch("json", &state->json, "print the result as JSON");
+}
+
+absl::Status RunDatasetSheet(const Args& args, const DatasetState& state) {
+  if (state.out.empty()) return UsageError("--out is required");
   DMASK_ASSIGN_OR_RETURN(const cv::Mat3b sheet,
-                         DatasetContactSheet(args.positionals()[1], count, tile));
-  DMASK_RETURN_IF_ERROR(WriteImage(args.Get("out"), sheet));
-  if (args.Has("json")) {
-    PrintJson({{"dataset", args.positionals()[1]}, {"out", args.Get("out")}, {"images", count}});
+                         DatasetContactSheet(args.positionals()[1], state.count, state.tile));
+  DMASK_RETURN_IF_ERROR(WriteImage(state.out, sheet));
+  if (state.json) {
+    PrintJson({{"dataset", args.positionals()[1]}, {"out", state.out}, {"images", state.count}});
   } else {
-    std::cout << "wrote a contact sheet of " << args.positionals()[1] << " to " << args.Get("out")
+    std::cout << "wrote a contact sheet of " << args.positionals()[1] << " to " << state.out
               << "\n";
   }
   return absl::OkStatus();
 }
 
-absl::Status RunDataset(const Args& args) {
+absl::Status RunDataset(const Args& args, DatasetState& state) {
   if (args.positionals().size() == 2 && args.positionals()[0] == "sheet") {
-    return RunDatasetSheet(args);
+    return RunDatasetSheet(args, state);
   }
   if (args.positionals().size() != 2 || args.positionals()[0] != "stats") {
     return UsageError(
@@ -46,27 +82,16 @@ absl::Status RunDataset(const Args& args) {
         "PNG");
   }
   const std::string& path = args.positionals()[1];
-  DatasetStatsOptions options;
-  DMASK_RETURN_IF_ERROR(ReadGridBins(args, &options.grid));
-  DMASK_ASSIGN_OR_RETURN(options.histogram_step_deg, args.GetDouble("step", 10, 1, 90));
-  Pix3dFilter filter;
-  if (args.Has("category")) filter.categories = args.GetAll("category");
-  const absl::StatusOr<Pix3dSplit> split = ParsePix3dSplit(args.Get("split", "all"));
-  if (!split.ok()) return UsageError(absl::StrCat("--", split.status().message()));
-  filter.split = *split;
-  filter.drop_truncated = args.Has("no-truncated");
-  filter.drop_occluded = args.Has("no-occluded");
   DMASK_ASSIGN_OR_RETURN(std::vector<Pix3dSample> samples, ReadPix3dAnnotations(path));
-  samples = FilterSamples(std::move(samples), filter);
-  const DatasetStats stats = ComputeDatasetStats(samples, options);
-  if (args.Has("plot")) {
-    DMASK_RETURN_IF_ERROR(WriteImage(args.Get("plot"), PlotStats(stats, path)));
+  samples = FilterSamples(std::move(samples), state.filter);
+  const DatasetStats stats = ComputeDatasetStats(samples, state.stats);
+  if (!state.plot.empty()) {
+    DMASK_RETURN_IF_ERROR(WriteImage(state.plot, PlotStats(stats, path)));
   }
-  if (args.Has("cameras-out")) {
-    DMASK_RETURN_IF_ERROR(
-        WriteFileAtomically(args.Get("cameras-out"), CameraTableTsv(samples, path)));
+  if (!state.cameras_out.empty()) {
+    DMASK_RETURN_IF_ERROR(WriteFileAtomically(state.cameras_out, CameraTableTsv(samples, path)));
   }
-  if (args.Has("json")) {
+  if (state.json) {
     nlohmann::json json = StatsToJson(stats);
     json["file"] = path;
     PrintJson(json);
@@ -76,13 +101,29 @@ absl::Status RunDataset(const Args& args) {
   return absl::OkStatus();
 }
 
-absl::Status RunPlot(const Args& args) {
-  for (const char* name : {"series", "out"}) DMASK_RETURN_IF_ERROR(NeedOption(args, name));
-  DMASK_ASSIGN_OR_RETURN(const std::string text, ReadFile(args.Get("series"), 1 << 24));
+struct PlotState {
+  std::string series, out;
+  LinePlotOptions plot;
+  bool json = false;
+};
+
+void BindPlot(Flags* flags, PlotState* state) {
+  flags->String("series", &state->series, "FILE", "the series (required)")
+      .String("out", &state->out, "PNG", "the chart (required)")
+      .String("title", &state->plot.title, "T", "the chart's title")
+      .String("x-label", &state->plot.x_label, "L", "the x axis' label")
+      .String("y-label", &state->plot.y_label, "L", "the y axis' label")
+      .Switch("json", &state->json, "print the result as JSON");
+}
+
+absl::Status RunPlot(const Args&, PlotState& state) {
+  if (state.series.empty()) return UsageError("--series is required");
+  if (state.out.empty()) return UsageError("--out is required");
+  DMASK_ASSIGN_OR_RETURN(const std::string text, ReadFile(state.series, 1 << 24));
   const nlohmann::json json = nlohmann::json::parse(text, nullptr, false);
   if (!json.is_array()) {
     return absl::InvalidArgumentError(
-        absl::StrCat(args.Get("series"), ": not a JSON array of {name, x, y}"));
+        absl::StrCat(state.series, ": not a JSON array of {name, x, y}"));
   }
   std::vector<LineSeries> series;
   for (const nlohmann::json& entry : json) {
@@ -92,22 +133,18 @@ absl::Status RunPlot(const Args& args) {
       line.x = entry.at("x").get<std::vector<double>>();
       line.y = entry.at("y").get<std::vector<double>>();
     } catch (const nlohmann::json::exception&) {
-      return absl::InvalidArgumentError(absl::StrCat(args.Get("series"), ": series ", series.size(),
-                                                     " needs name, x and y (numbers)"));
+      return absl::InvalidArgumentError(
+          absl::StrCat(state.series, ": series ", series.size(), " needs name, x and y (numbers)"));
     }
     if (line.x.size() != line.y.size()) {
-      return absl::InvalidArgumentError(absl::StrCat(args.Get("series"), ": series '", line.name,
+      return absl::InvalidArgumentError(absl::StrCat(state.series, ": series '", line.name,
                                                      "' has ", line.x.size(), " x and ",
                                                      line.y.size(), " y values"));
     }
     series.push_back(std::move(line));
   }
-  LinePlotOptions options;
-  options.title = args.Get("title", "");
-  options.x_label = args.Get("x-label", "");
-  options.y_label = args.Get("y-label", "");
-  DMASK_RETURN_IF_ERROR(WriteImage(args.Get("out"), LinePlot(series, options)));
-  if (args.Has("json")) PrintJson({{"out", args.Get("out")}, {"series", series.size()}});
+  DMASK_RETURN_IF_ERROR(WriteImage(state.out, LinePlot(series, state.plot)));
+  if (state.json) PrintJson({{"out", state.out}, {"series", series.size()}});
   return absl::OkStatus();
 }
 
@@ -116,36 +153,21 @@ absl::Status RunPlot(const Args& args) {
 std::vector<NamedCommand> DatasetCommands() {
   return {
       {"dataset",
-       {"dmask dataset (stats FILE [--json] [--plot PNG] [--cameras-out TSV] | sheet DIR --out "
-        "PNG)",
-        "Statistics of a pose dataset's annotations (a pix3d.json or a Mesh R-CNN split):\n"
-        "samples per category, truncation and occlusion flags, azimuth / elevation / in-plane\n"
-        "histograms (angles by the geometry spec's formulas) and the spec's bins.\n"
-        "  --plot PNG           also draw the histograms\n"
-        "  --step DEG           histogram step (default 10)\n"
-        "  --azimuth-bins N --elevation-bins N   the spec's bins (default 9 and 5)\n"
-        "  --category C         only this category (repeatable)\n"
-        "  --no-truncated --no-occluded   drop flagged samples\n"
-        "  --split S            all (default), or the samples whose image number is even or odd\n"
-        "                       (the real-data protocol: choose on even, report on odd)\n"
-        "  --cameras-out TSV    write the camera table that `dmask synth --camera-prior` and\n"
-        "                       `dmask pose --view-prior` read (azimuth, elevation, in-plane,\n"
-        "                       field of view, box fill, aspect)\n"
-        "dmask dataset sheet DIR --out PNG: a contact sheet of a synthetic dataset (photo,\n"
-        "masks, normals, re-shading, depth per row)\n"
-        "  --count N            rows, spread over the dataset (default 8)\n"
-        "  --tile S             tile side in pixels (default 160)\n",
-        {"plot", "step", "azimuth-bins", "elevation-bins", "category", "split", "cameras-out",
-         "out", "count", "tile"},
-        {"json", "no-truncated", "no-occluded"},
-        RunDataset}},
+       BoundCommand<DatasetState>(
+           "dmask dataset (stats FILE [--json] [--plot PNG] [--cameras-out TSV] | sheet DIR --out "
+           "PNG)",
+           "Statistics of a pose dataset's annotations (a pix3d.json or a Mesh R-CNN split):\n"
+           "samples per category, truncation and occlusion flags, azimuth / elevation / in-plane\n"
+           "histograms (angles by the geometry spec's formulas) and the spec's bins.\n"
+           "dmask dataset sheet DIR --out PNG: a contact sheet of a synthetic dataset (photo,\n"
+           "masks, normals, re-shading, depth per row).\n",
+           BindDataset, RunDataset)},
       {"plot",
-       {"dmask plot --series FILE --out PNG [--title T] [--x-label L] [--y-label L]",
-        "Draws line series (a JSON array of {\"name\", \"x\": [...], \"y\": [...]}) as one\n"
-        "chart: the benchmarks' curves (accuracy against training-set share, losses).\n",
-        {"series", "out", "title", "x-label", "y-label"},
-        {"json"},
-        RunPlot}},
+       BoundCommand<PlotState>(
+           "dmask plot --series FILE --out PNG [--title T] [--x-label L] [--y-label L]",
+           "Draws line series (a JSON array of {\"name\", \"x\": [...], \"y\": [...]}) as one\n"
+           "chart: the benchmarks' curves (accuracy against training-set share, losses).\n",
+           BindPlot, RunPlot)},
   };
 }
 
