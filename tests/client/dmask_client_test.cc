@@ -58,7 +58,7 @@ TEST(DMaskClientTest, NoServerIsUnavailableWithinTheDeadline) {
 }
 
 TEST(DmaskClientCliTest, HelpAndUsageErrorsNeedNoServer) {
-  const std::string client = testing::ClientBinary();
+  const std::string client = std::string(DMASK_CLIENT_BINARY);
   std::string output;
   EXPECT_EQ(RunCommand(client + " --help", &output), 0) << output;
   EXPECT_EQ(output.rfind("usage: dmask-client --server ADDR", 0), 0) << output;
@@ -75,8 +75,9 @@ TEST(DmaskClientCliTest, HelpAndUsageErrorsNeedNoServer) {
 
 TEST(DmaskClientCliTest, NoServerExitsOneNamingTheFailure) {
   std::string output;
-  EXPECT_EQ(
-      RunCommand(testing::ClientBinary() + " --server 127.0.0.1:1 --deadline 2 info", &output), 1)
+  EXPECT_EQ(RunCommand(std::string(DMASK_CLIENT_BINARY) + " --server 127.0.0.1:1 --deadline 2 info",
+                       &output),
+            1)
       << output;
   EXPECT_EQ(output.rfind("dmask-client: ", 0), 0) << output;
 }

@@ -705,7 +705,8 @@ TEST_F(ServerTest, TheCliServesUntilSigtermThenExitsZero) {
   std::string output;
   ASSERT_EQ(
       testing::RunCommand("sh -c '" + testing::DmaskBinary() + " serve --cache " + cache_path() +
-                              " --listen 127.0.0.1:0 --json > " + out + " 2>&1 & echo $! > " + pid +
+                              " --listen 127.0.0.1:0 --json --log-level debug --library-root " +
+                              library_ + " > " + out + " 2>&1 & echo $! > " + pid +
                               "; wait $!; echo $? > " + rc + "' > /dev/null 2>&1 &",
                           &output),
       0);

@@ -125,13 +125,6 @@ std::string DmaskBinary() {
   return binary != nullptr ? binary : "build/cli/dmask";
 }
 
-std::string ClientBinary() {
-  const std::string dmask = DmaskBinary();
-  const size_t cli = dmask.rfind("/cli/");
-  return (cli == std::string::npos ? std::string("build") : dmask.substr(0, cli)) +
-         "/client/dmask-client";
-}
-
 int RunCommand(const std::string& command, std::string* output) {
   output->clear();
   std::FILE* pipe = ::popen((command + " 2>&1").c_str(), "r");

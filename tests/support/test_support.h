@@ -45,8 +45,6 @@ class TempDir {
 
 // The dmask binary under test (from $DMASK_BINARY, set by ctest).
 std::string DmaskBinary();
-// dmask-client of the same build (client/dmask-client beside cli/dmask).
-std::string ClientBinary();
 // Runs a shell command; returns its exit status and fills `output` with
 // stdout and stderr together.
 int RunCommand(const std::string& command, std::string* output);
