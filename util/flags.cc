@@ -20,34 +20,32 @@ std::string NumberText(double value) {
   return text.str();
 }
 
+// Reads an integer in [low, high] into *value.
+template <typename Integer>
+std::function<absl::Status(const std::string&)> IntegerReader(const std::string& name,
+                                                              Integer* value, Integer low,
+                                                              Integer high) {
+  return [name, value, low, high](const std::string& text) {
+    Integer parsed = 0;
+    if (!absl::SimpleAtoi(text, &parsed) || parsed < low || parsed > high) {
+      return UsageError(absl::StrCat("--", name, " must be an integer in ", low, "..", high,
+                                     ", got '", text, "'"));
+    }
+    *value = parsed;
+    return absl::OkStatus();
+  };
+}
+
 }  // namespace
 
 Flags& Flags::Int(const std::string& name, int* value, int low, int high, const std::string& help) {
-  return Custom(name, "N", help,
-                [name, value, low, high](const std::string& text) {
-                  int parsed = 0;
-                  if (!absl::SimpleAtoi(text, &parsed) || parsed < low || parsed > high) {
-                    return UsageError(absl::StrCat("--", name, " must be an integer in ", low, "..",
-                                                   high, ", got '", text, "'"));
-                  }
-                  *value = parsed;
-                  return absl::OkStatus();
-                })
+  return Custom(name, "N", help, IntegerReader(name, value, low, high))
       .Default(absl::StrCat(*value));
 }
 
 Flags& Flags::Int64(const std::string& name, int64_t* value, int64_t low, int64_t high,
                     const std::string& help) {
-  return Custom(name, "N", help,
-                [name, value, low, high](const std::string& text) {
-                  int64_t parsed = 0;
-                  if (!absl::SimpleAtoi(text, &parsed) || parsed < low || parsed > high) {
-                    return UsageError(absl::StrCat("--", name, " must be an integer in ", low, "..",
-                                                   high, ", got '", text, "'"));
-                  }
-                  *value = parsed;
-                  return absl::OkStatus();
-                })
+  return Custom(name, "N", help, IntegerReader(name, value, low, high))
       .Default(absl::StrCat(*value));
 }
 
