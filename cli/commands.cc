@@ -39,11 +39,6 @@ absl::Status NeedOption(const Args& args, const std::string& name) {
 
 void PrintJson(const nlohmann::json& json) { std::cout << json.dump(2) << "\n"; }
 
-absl::StatusOr<std::unique_ptr<CacheReader>> OpenCache(const Args& args) {
-  DMASK_RETURN_IF_ERROR(NeedOption(args, "cache"));
-  return CacheReader::Open(args.Get("cache"));
-}
-
 absl::StatusOr<std::unique_ptr<CacheReader>> OpenCache(const std::string& path) {
   if (path.empty()) return UsageError("--cache is required");
   return CacheReader::Open(path);

@@ -25,17 +25,12 @@
 #include "index/retrieval_sheet.h"
 #include "util/args.h"
 #include "util/file.h"
+#include "util/flags.h"
 #include "util/parallel.h"
 #include "util/status.h"
 
 namespace dmask {
 namespace {
-
-constexpr char kIndexHelp[] =
-    "  --descriptor D       distance (default) or area, on D x D cells (--descriptor-side 16)\n"
-    "  --pca N              keep N principal components (default 32; 0 keeps all)\n"
-    "  --match-size R       masks are matched at R x R (default 64, at most 64)\n"
-    "  --jobs N             threads (default: all cores)\n";
 
 nlohmann::json HitsJson(const std::vector<RetrievalHit>& hits) {
   nlohmann::json json = nlohmann::json::array();
@@ -50,32 +45,54 @@ nlohmann::json HitsJson(const std::vector<RetrievalHit>& hits) {
   return json;
 }
 
-absl::Status RunIndex(const Args& args) {
+struct IndexState {
+  std::string cache, annotations, root, out;
+  GridSpec grid;  // of annotations
+  int jobs = HardwareThreads();
+  MaskIndexOptions options;
+  bool json = false;
+};
+
+void BindIndex(Flags* flags, IndexState* state) {
+  flags->String("cache", &state->cache, "FILE", "gallery: every view of every model of the cache")
+      .String("annotations", &state->annotations, "JSON",
+              "gallery: the object masks of a pix3d.json or Mesh R-CNN split, read under --root "
+              "DIR, binned by their annotated poses (--azimuth-bins, --elevation-bins)")
+      .String("root", &state->root, "DIR", "the dataset root of --annotations")
+      .String("out", &state->out, "FILE", "the index")
+      .Default("FILE.index of --cache");
+  BindGridBins(flags, &state->grid);
+  BindIndexOptions(flags, &state->options);
+  flags->Int("jobs", &state->jobs, 1, 1024, "threads")
+      .Default("all cores")
+      .Switch("json", &state->json, "print the summary as JSON");
+}
+
+absl::Status RunIndex(const Args& args, IndexState& state) {
   if (args.positionals().size() != 1 || args.positionals()[0] != "build") {
     return UsageError(
         "usage: dmask index build (--cache FILE | --annotations JSON --root DIR --out FILE)");
   }
-  if (args.Has("cache") == args.Has("annotations")) {
+  if (state.cache.empty() == state.annotations.empty()) {
     return UsageError("give either --cache FILE or --annotations JSON");
   }
-  DMASK_ASSIGN_OR_RETURN(int jobs, args.GetInt("jobs", HardwareThreads(), 1, 1024));
-  DMASK_ASSIGN_OR_RETURN(const MaskIndexOptions options, IndexOptionsFromArgs(args));
+  const int jobs = state.jobs;
+  const MaskIndexOptions& options = state.options;
+  DMASK_RETURN_IF_ERROR(CheckedOptions(options));
   const auto start = std::chrono::steady_clock::now();
   std::string out;
   absl::StatusOr<Gallery> gallery;
-  if (args.Has("cache")) {
-    DMASK_ASSIGN_OR_RETURN(auto cache, OpenCache(args));
-    out = args.Get("out", DefaultIndexPath(cache->path()));
+  if (!state.cache.empty()) {
+    DMASK_ASSIGN_OR_RETURN(auto cache, OpenCache(state.cache));
+    out = state.out.empty() ? DefaultIndexPath(cache->path()) : state.out;
     gallery = GalleryFromCache(*cache, options.matching.match_size, jobs);
   } else {
-    if (!args.Has("out") || !args.Has("root")) {
+    if (state.out.empty() || state.root.empty()) {
       return UsageError("an index of --annotations needs --root DIR and --out FILE");
     }
-    out = args.Get("out");
-    GridSpec grid;
-    DMASK_RETURN_IF_ERROR(ReadGridBins(args, &grid));
-    gallery = GalleryFromAnnotations(args.Get("annotations"), args.Get("root"), grid,
-                                     QueryMaskOptions(), options.matching.match_size, jobs);
+    out = state.out;
+    gallery = GalleryFromAnnotations(state.annotations, state.root, state.grid, QueryMaskOptions(),
+                                     options.matching.match_size, jobs);
   }
   DMASK_RETURN_IF_ERROR(gallery.status());
   const int64_t masks = gallery->size();
@@ -84,7 +101,7 @@ absl::Status RunIndex(const Args& args) {
   DMASK_RETURN_IF_ERROR(index->Save(out));
   const double seconds =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-  if (args.Has("json")) {
+  if (state.json) {
     PrintJson({{"source", source},
                {"index", out},
                {"masks", masks},
@@ -115,36 +132,71 @@ nlohmann::json FineViewsJson(const FineRerankResult& fine) {
   return json;
 }
 
-absl::Status RunRetrieve(const Args& args) {
-  DMASK_ASSIGN_OR_RETURN(const std::unique_ptr<Retriever> retriever, OpenRetriever(args));
+struct RetrieveState {
+  RetrieverOptions retriever;
+  std::string mask, queries, category, sheet, view_prior;
+  RetrievalRequest request;  // top_k, prior_weight
+  std::vector<std::string> fine_caches;
+  FineRerankOptions fine;
+  bool json = false;
+};
+
+void BindRetrieve(Flags* flags, RetrieveState* state) {
+  BindRetriever(flags, &state->retriever);
+  flags->String("mask", &state->mask, "PNG", "one query")
+      .String("queries", &state->queries, "LIST",
+              "lines 'PNG [CATEGORY]' (the path may hold spaces); one JSON object per line out, "
+              "in order")
+      .String("category", &state->category, "C", "only models of this category")
+      .Int("top", &state->request.top_k, 1, 1000,
+           "hits to return; 'models' holds each model's best view")
+      .Metavar("K")
+      .String("view-prior", &state->view_prior, "TSV",
+              "order views that match alike by how often the category is photographed from "
+              "them (a camera table: dmask dataset stats --cameras-out; see dmask pose "
+              "--view-prior)")
+      .Double("prior-weight", &state->request.prior_weight, 0, 100,
+              "the prior's weight against the matching score")
+      .Metavar("W")
+      .Custom("fine-cache", "F[,F]",
+              "rerank the best models on finer D-masks of the same models (e.g. dmask "
+              "precompute --azimuth-bins 72 --elevation-bins 20 --size 64, one cache per camera "
+              "distance, the usual one first; see docs/retrieval.md); 'models' then comes in "
+              "that order",
+              [state](const std::string& text) {
+                state->fine_caches = absl::StrSplit(text, ',', absl::SkipEmpty());
+                return absl::OkStatus();
+              })
+      .Int("fine-candidates", &state->fine.candidates, 1, 100,
+           "the index's best models reranked (as many are retrieved when --top is smaller, and "
+           "--top returned)")
+      .String("sheet", &state->sheet, "PNG",
+              "a picture of the query beside its top hits (with --mask)")
+      .Switch("json", &state->json, "print the result as JSON");
+}
+
+absl::Status RunRetrieve(const Args& args, RetrieveState& state) {
+  DMASK_ASSIGN_OR_RETURN(const std::unique_ptr<Retriever> retriever,
+                         OpenRetriever(state.retriever));
   const CacheReader* cache = retriever->cache.get();
   const Gallery& gallery = *retriever->gallery;
   const RetrieveFunction& retrieve = retriever->retrieve;
-  if (args.Has("mask") == args.Has("queries")) {
+  if (state.mask.empty() == state.queries.empty()) {
     return UsageError("give either --mask PNG or --queries LIST");
   }
-  RetrievalRequest request;
-  DMASK_ASSIGN_OR_RETURN(request.top_k, args.GetInt("top", request.top_k, 1, 1000));
+  RetrievalRequest request = state.request;
   ViewPrior prior;
-  if (args.Has("view-prior")) {
-    DMASK_ASSIGN_OR_RETURN(prior, ViewPrior::Read(args.Get("view-prior")));
+  if (!state.view_prior.empty()) {
+    DMASK_ASSIGN_OR_RETURN(prior, ViewPrior::Read(state.view_prior));
     request.view_prior = &prior;
   }
-  DMASK_ASSIGN_OR_RETURN(request.prior_weight,
-                         args.GetDouble("prior-weight", request.prior_weight, 0, 100));
   QueryMaskOptions query_options;
   query_options.mask_size = cache ? cache->options().mask_size : query_options.mask_size;
   request.mask_size = query_options.mask_size;
   // --fine-cache F[,F...]: the best models reranked on finer D-masks.
   std::unique_ptr<FineReranker> fine;
-  if (args.Has("fine-cache")) {
-    FineRerankOptions fine_options;
-    DMASK_ASSIGN_OR_RETURN(fine_options.candidates,
-                           args.GetInt("fine-candidates", fine_options.candidates, 1, 100));
-    DMASK_ASSIGN_OR_RETURN(
-        fine,
-        FineReranker::Create(
-            gallery, absl::StrSplit(args.Get("fine-cache"), ',', absl::SkipEmpty()), fine_options));
+  if (!state.fine_caches.empty()) {
+    DMASK_ASSIGN_OR_RETURN(fine, FineReranker::Create(gallery, state.fine_caches, state.fine));
   }
 
   // One query: its normalized mask, the retrieval, and the fine rerank.
@@ -183,16 +235,15 @@ absl::Status RunRetrieve(const Args& args) {
     return json;
   };
 
-  if (args.Has("mask")) {
-    const std::string category = args.Get("category");
-    DMASK_ASSIGN_OR_RETURN(const Answer found, answer(args.Get("mask"), category));
-    if (args.Has("sheet")) {
-      DMASK_RETURN_IF_ERROR(
-          WriteImage(args.Get("sheet"),
-                     RetrievalSheet(found.query, request.mask_size, found.result, gallery)));
+  if (!state.mask.empty()) {
+    const std::string& category = state.category;
+    DMASK_ASSIGN_OR_RETURN(const Answer found, answer(state.mask, category));
+    if (!state.sheet.empty()) {
+      DMASK_RETURN_IF_ERROR(WriteImage(
+          state.sheet, RetrievalSheet(found.query, request.mask_size, found.result, gallery)));
     }
-    if (args.Has("json")) {
-      nlohmann::json json = {{"query", args.Get("mask")}, {"category", category}};
+    if (state.json) {
+      nlohmann::json json = {{"query", state.mask}, {"category", category}};
       json.update(answer_json(found));
       PrintJson(json);
       return absl::OkStatus();
@@ -215,9 +266,9 @@ absl::Status RunRetrieve(const Args& args) {
 
   // Batch: one JSON object per line, in input order; a bad line gets an error
   // object and the rest go on.
-  std::ifstream list(args.Get("queries"));
+  std::ifstream list(state.queries);
   if (!list) {
-    return absl::NotFoundError(absl::StrCat("cannot read query list '", args.Get("queries"), "'"));
+    return absl::NotFoundError(absl::StrCat("cannot read query list '", state.queries, "'"));
   }
   std::string line;
   int failed = 0;
@@ -253,62 +304,22 @@ absl::Status RunRetrieve(const Args& args) {
 std::vector<NamedCommand> IndexCommands() {
   return {
       {"index",
-       {"dmask index build (--cache FILE | --annotations JSON --root DIR --out FILE) [--json]",
-        "Builds a retrieval index (default FILE.index for a cache): the gallery's masks at\n"
-        "R x R, a descriptor of each for the shortlist, and the identity of the source.\n"
-        "  --cache FILE         gallery: every view of every model of the cache\n"
-        "  --annotations JSON   gallery: the object masks of a pix3d.json or Mesh R-CNN split,\n"
-        "                       read under --root DIR, binned by their annotated poses\n"
-        "                       (--azimuth-bins 9, --elevation-bins 5)\n" +
-            std::string(kIndexHelp),
-        {"cache", "annotations", "root", "out", "jobs", "azimuth-bins", "elevation-bins",
-         "descriptor", "descriptor-side", "pca", "match-size", "shortlist", "backend"},
-        {"json"},
-        RunIndex}},
+       BoundCommand<IndexState>(
+           "dmask index build (--cache FILE | --annotations JSON --root DIR --out FILE) [--json]",
+           "Builds a retrieval index (default FILE.index for a cache): the gallery's masks at\n"
+           "R x R, a descriptor of each for the shortlist, and the identity of the source.\n",
+           BindIndex, RunIndex)},
       {"retrieve",
-       {"dmask retrieve (--cache FILE | --index FILE) (--mask PNG | --queries LIST) [--exact] "
-        "[--category C] [--top 5] [--json]",
-        "Finds the CAD models (and views) whose masks best explain an object mask: the mask\n"
-        "is normalized like a D-mask (tight crop, centred square, area resampling; grey >= 128\n"
-        "is the object), then scored against gallery masks of the category by multi-scale\n"
-        "template matching (normalized cross-correlation at the best scale and shift, in\n"
-        "[0, 1], 1 = identical masks; comparable across queries).\n"
-        "  --exact              brute-force template matching over every gallery mask, the\n"
-        "                       paper's method; without it, the index gives a shortlist that\n"
-        "                       template matching reranks\n"
-        "  --index FILE         the index to use (default: FILE.index of --cache)\n"
-        "  --mask PNG           one query\n"
-        "  --queries LIST       lines 'PNG [CATEGORY]' (the path may hold spaces); one JSON\n"
-        "                       object per line out, in order\n"
-        "  --category C         only models of this category\n"
-        "  --top K              hits to return (default 5); 'models' holds each model's best view\n"
-        "  --shortlist N        candidates reranked (default 16)\n"
-        "  --backend B          shortlist search: auto (default: exact up to " +
-            std::to_string(NeighbourSearchOptions().auto_exact_limit) +
-            " masks per\n"
-            "                       category, flann-kdtree above), flann-linear, flann-kdtree,\n"
-            "                       faiss-hnsw, faiss-flat\n"
-            "  --view-prior TSV     order views that match alike by how often the category is\n"
-            "                       photographed from them (a camera table: dmask dataset stats\n"
-            "                       --cameras-out; see dmask pose --view-prior)\n"
-            "  --prior-weight W     the prior's weight against the matching score (default " +
-            absl::StrCat(RetrievalRequest().prior_weight) +
-            ")\n"
-            "  --fine-cache F[,F]   rerank the best models on finer D-masks of the same models\n"
-            "                       (e.g. dmask precompute --azimuth-bins 72 --elevation-bins 20\n"
-            "                       --size 64, one cache per camera distance, the usual one\n"
-            "                       first; see docs/retrieval.md); 'models' then comes in that\n"
-            "                       order\n"
-            "  --fine-candidates N  the index's best models reranked (default " +
-            std::to_string(FineRerankOptions().candidates) +
-            "; as many are\n"
-            "                       retrieved when --top is smaller, and --top returned)\n"
-            "  --sheet PNG          a picture of the query beside its top hits (with --mask)\n"
-            "  --jobs N             threads (default: all cores)\n",
-        {"cache", "mask", "queries", "category", "top", "sheet", "jobs", "index", "shortlist",
-         "backend", "view-prior", "prior-weight", "fine-cache", "fine-candidates"},
-        {"exact", "json"},
-        RunRetrieve}},
+       BoundCommand<RetrieveState>(
+           "dmask retrieve (--cache FILE | --index FILE) (--mask PNG | --queries LIST) [--exact] "
+           "[--category C] [--top 5] [--json]",
+           "Finds the CAD models (and views) whose masks best explain an object mask: the mask\n"
+           "is normalized like a D-mask (tight crop, centred square, area resampling; grey >= "
+           "128\n"
+           "is the object), then scored against gallery masks of the category by multi-scale\n"
+           "template matching (normalized cross-correlation at the best scale and shift, in\n"
+           "[0, 1], 1 = identical masks; comparable across queries).\n",
+           BindRetrieve, RunRetrieve)},
   };
 }
 

@@ -21,6 +21,7 @@
 #include "pose/mask_pose.h"
 #include "util/args.h"
 #include "util/file.h"
+#include "util/flags.h"
 #include "util/parallel.h"
 #include "util/progress.h"
 #include "util/status.h"
@@ -75,57 +76,82 @@ std::string MaskPoseText(const MaskPoseAnswer& answer) {
   return text;
 }
 
-absl::Status RunPose(const Args& args) {
-  DMASK_RETURN_IF_ERROR(NeedOption(args, "cache"));
-  if (args.Has("mask") == args.Has("queries")) {
+struct PoseState {
+  RetrieverOptions retriever;
+  std::string mask, queries, category, cad, view_prior;
+  MaskPoseOptions options;  // candidates, prior_weight
+  bool refine = false, json = false;
+};
+
+void BindPose(Flags* flags, PoseState* state) {
+  flags->String("mask", &state->mask, "PNG", "one query (grey >= 128 is the object; any size)")
+      .String("queries", &state->queries, "LIST",
+              "lines 'PNG [CATEGORY [CAD_ID]]' (tab-separated when a path holds spaces); one "
+              "JSON object per line out, in order")
+      .String("category", &state->category, "C", "retrieve among this category's models")
+      .String("cad", &state->cad, "ID", "this CAD model of the cache, no retrieval")
+      .Switch("refine", &state->refine, "also the continuous angles")
+      .Int("candidates", &state->options.candidates, 1, MaskPoseOptions::kMaxCandidates,
+           "with --refine, the retrieved models refined")
+      .String("view-prior", &state->view_prior, "TSV",
+              "with --refine, how often each view of a category is photographed (a camera "
+              "table: dmask dataset stats --cameras-out): it chooses between poses a mask "
+              "cannot tell apart (a symmetric model's ends). Build it from annotations other "
+              "than those you judge on")
+      .Double("prior-weight", &state->options.prior_weight, 0, 100,
+              "the prior's weight against the IoU")
+      .Metavar("W");
+  BindRetriever(flags, &state->retriever);
+  flags->Switch("json", &state->json, "print the result as JSON");
+}
+
+absl::Status RunPose(const Args&, PoseState& state) {
+  if (state.retriever.cache.empty()) return UsageError("--cache is required");
+  if (state.mask.empty() == state.queries.empty()) {
     return UsageError("give either --mask PNG or --queries LIST");
   }
   // Retrieval (and its index) only when a query has no CAD model.
-  bool retrieves = args.Has("mask") && !args.Has("cad");
+  bool retrieves = !state.mask.empty() && state.cad.empty();
   std::unique_ptr<Retriever> retriever;
   auto open_retrieval = [&]() -> absl::Status {
     if (retrieves) {
-      DMASK_ASSIGN_OR_RETURN(retriever, OpenRetriever(args));
+      DMASK_ASSIGN_OR_RETURN(retriever, OpenRetriever(state.retriever));
     } else {
       retriever = std::make_unique<Retriever>();
-      DMASK_ASSIGN_OR_RETURN(retriever->cache, OpenCache(args));
+      DMASK_ASSIGN_OR_RETURN(retriever->cache, OpenCache(state.retriever.cache));
       retriever->retrieve = [](const RetrievalRequest&) -> absl::StatusOr<RetrievalResult> {
         return absl::InternalError("no retrieval was opened");
       };
     }
     return absl::OkStatus();
   };
-  MaskPoseOptions options;
-  DMASK_ASSIGN_OR_RETURN(options.threads, args.GetInt("jobs", HardwareThreads(), 1, 1024));
-  DMASK_ASSIGN_OR_RETURN(options.candidates, args.GetInt("candidates", options.candidates, 1,
-                                                         MaskPoseOptions::kMaxCandidates));
-  DMASK_ASSIGN_OR_RETURN(options.prior_weight,
-                         args.GetDouble("prior-weight", options.prior_weight, 0, 100));
+  MaskPoseOptions options = state.options;
+  options.threads = state.retriever.jobs;
   ViewPrior prior;
-  if (args.Has("view-prior")) {
-    DMASK_ASSIGN_OR_RETURN(prior, ViewPrior::Read(args.Get("view-prior")));
+  if (!state.view_prior.empty()) {
+    DMASK_ASSIGN_OR_RETURN(prior, ViewPrior::Read(state.view_prior));
   }
   DMASK_ASSIGN_OR_RETURN(const std::unique_ptr<MaskPoseEstimator> estimator,
                          MaskPoseEstimator::Create(options, std::move(prior)));
   const QueryMaskOptions mask_options;
 
-  if (args.Has("mask")) {
+  if (!state.mask.empty()) {
     DMASK_RETURN_IF_ERROR(open_retrieval());
     const CacheReader& cache = *retriever->cache;
     MaskPoseQuery query;
-    DMASK_ASSIGN_OR_RETURN(query.mask, ReadMaskImage(args.Get("mask"), mask_options));
-    query.category = args.Get("category");
-    query.cad_id = args.Get("cad");
-    query.refine = args.Has("refine");
+    DMASK_ASSIGN_OR_RETURN(query.mask, ReadMaskImage(state.mask, mask_options));
+    query.category = state.category;
+    query.cad_id = state.cad;
+    query.refine = state.refine;
     absl::StatusOr<std::vector<MaskPoseAnswer>> answers =
         estimator->Estimate({query}, cache, retriever->retrieve);
     if (!answers.ok()) {
       return absl::Status(answers.status().code(),
-                          absl::StrCat("'", args.Get("mask"), "': ", answers.status().message()));
+                          absl::StrCat("'", state.mask, "': ", answers.status().message()));
     }
-    if (args.Has("json")) {
+    if (state.json) {
       nlohmann::json json = MaskPoseJson(answers->front());
-      json["query"] = args.Get("mask");
+      json["query"] = state.mask;
       PrintJson(json);
     } else {
       std::cout << MaskPoseText(answers->front()) << "\n";
@@ -136,9 +162,9 @@ absl::Status RunPose(const Args& args) {
   // Batch: lines 'PNG [CATEGORY [CAD_ID]]', tab-separated when the line holds
   // a tab (paths with spaces), else separated by spaces; one JSON object per
   // line out, in input order; a bad line gets an error object and the rest go on.
-  std::ifstream list(args.Get("queries"));
+  std::ifstream list(state.queries);
   if (!list) {
-    return absl::NotFoundError(absl::StrCat("cannot read query list '", args.Get("queries"), "'"));
+    return absl::NotFoundError(absl::StrCat("cannot read query list '", state.queries, "'"));
   }
   struct Line {
     std::string path;
@@ -159,9 +185,9 @@ absl::Status RunPose(const Args& args) {
     if (fields.size() > 3) {
       line.status = absl::InvalidArgumentError("more than 3 fields (PNG [CATEGORY [CAD_ID]])");
     }
-    line.query.category = fields.size() > 1 ? fields[1] : args.Get("category");
-    line.query.cad_id = fields.size() > 2 ? fields[2] : args.Get("cad");
-    line.query.refine = args.Has("refine");
+    line.query.category = fields.size() > 1 ? fields[1] : state.category;
+    line.query.cad_id = fields.size() > 2 ? fields[2] : state.cad;
+    line.query.refine = state.refine;
     retrieves = retrieves || line.query.cad_id.empty();
     lines.push_back(std::move(line));
   }
@@ -262,38 +288,22 @@ std::vector<NamedCommand> PoseCommands() {
         {"json", "refine"},
         nullptr}},
       {"pose",
-       {"dmask pose --cache FILE (--mask PNG | --queries LIST) [--category C] [--cad ID] "
-        "[--refine [--view-prior TSV]] [--exact] [--json]",
-        "Pose from an object mask alone (no photograph, no pose model): the CAD model (--cad,\n"
-        "or retrieved for the mask as dmask retrieve does), the D-mask view of it that best\n"
-        "matches the mask, and with --refine render-and-compare refinement from that view (and\n"
-        "from the best views of three other sides: silhouettes confuse front and back) to\n"
-        "continuous azimuth, elevation, in-plane angle and camera distance; a mask cut by the\n"
-        "image border is compared with renders cut the same way (the CAD mesh must still be\n"
-        "where the cache found it). A retrieved model is refined with the runners-up: the model\n"
-        "that fits best is the answer. For real masks, a cache on a finer grid retrieves better\n"
-        "(docs/pose.md). For poses from a photograph, see dmask serve --model.\n"
-        "  --mask PNG           one query (grey >= 128 is the object; any size)\n"
-        "  --queries LIST       lines 'PNG [CATEGORY [CAD_ID]]' (tab-separated when a path holds\n"
-        "                       spaces); one JSON object per line out, in order\n"
-        "  --category C         retrieve among this category's models\n"
-        "  --cad ID             this CAD model of the cache, no retrieval\n"
-        "  --refine             also the continuous angles\n"
-        "  --candidates N       with --refine, the retrieved models refined (default 3)\n"
-        "  --view-prior TSV     with --refine, how often each view of a category is photographed\n"
-        "                       (a camera table: dmask dataset stats --cameras-out): it chooses\n"
-        "                       between poses a mask cannot tell apart (a symmetric model's\n"
-        "                       ends). Build it from annotations other than those you judge on\n"
-        "  --prior-weight W     the prior's weight against the IoU (default " +
-            absl::StrCat(MaskPoseOptions().prior_weight) +
-            ")\n"
-            "  --exact              retrieval by template matching over every mask (no index)\n"
-            "  --index FILE         the index to use (default: FILE.index of --cache)\n"
-            "  --jobs N             threads (default: all cores)\n",
-        {"cache", "mask", "queries", "category", "cad", "jobs", "index", "shortlist", "backend",
-         "candidates", "view-prior", "prior-weight"},
-        {"exact", "json", "refine"},
-        RunPose}},
+       BoundCommand<PoseState>(
+           "dmask pose --cache FILE (--mask PNG | --queries LIST) [--category C] [--cad ID] "
+           "[--refine [--view-prior TSV]] [--exact] [--json]",
+           "Pose from an object mask alone (no photograph, no pose model): the CAD model (--cad,\n"
+           "or retrieved for the mask as dmask retrieve does), the D-mask view of it that best\n"
+           "matches the mask, and with --refine render-and-compare refinement from that view "
+           "(and\n"
+           "from the best views of three other sides: silhouettes confuse front and back) to\n"
+           "continuous azimuth, elevation, in-plane angle and camera distance; a mask cut by the\n"
+           "image border is compared with renders cut the same way (the CAD mesh must still be\n"
+           "where the cache found it). A retrieved model is refined with the runners-up: the "
+           "model\n"
+           "that fits best is the answer. For real masks, a cache on a finer grid retrieves "
+           "better\n"
+           "(docs/pose.md). For poses from a photograph, see dmask serve --model.\n",
+           BindPose, RunPose)},
   };
 }
 

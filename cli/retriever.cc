@@ -3,43 +3,70 @@
 #include "absl/strings/str_cat.h"
 #include "cli/commands.h"
 #include "index/exact_retrieval.h"
+#include "index/neighbour_search.h"
 #include "util/file.h"
 #include "util/parallel.h"
 #include "util/status.h"
 
 namespace dmask {
 
-absl::StatusOr<MaskIndexOptions> IndexOptionsFromArgs(const Args& args) {
-  MaskIndexOptions options;
-  if (args.Has("descriptor")) {
-    DMASK_ASSIGN_OR_RETURN(options.descriptor.kind, ParseDescriptorKind(args.Get("descriptor")));
-  }
-  DMASK_ASSIGN_OR_RETURN(options.descriptor.side,
-                         args.GetInt("descriptor-side", options.descriptor.side, 2, 64));
-  DMASK_ASSIGN_OR_RETURN(options.descriptor.pca_dims,
-                         args.GetInt("pca", options.descriptor.pca_dims, 0, 4096));
-  DMASK_ASSIGN_OR_RETURN(options.matching.match_size,
-                         args.GetInt("match-size", options.matching.match_size, 8, 64));
-  DMASK_ASSIGN_OR_RETURN(options.shortlist, args.GetInt("shortlist", options.shortlist, 1, 100000));
-  options.search.backend = args.Get("backend", options.search.backend);
-  if (absl::Status status = options.Check(); !status.ok()) return UsageError(status.message());
-  return options;
+namespace {
+
+void BindSearch(Flags* flags, MaskIndexOptions* options) {
+  flags->Int("shortlist", &options->shortlist, 1, 100000, "candidates reranked")
+      .String("backend", &options->search.backend, "B",
+              absl::StrCat("shortlist search: auto (exact up to ",
+                           NeighbourSearchOptions().auto_exact_limit,
+                           " masks per category, flann-kdtree above), flann-linear, "
+                           "flann-kdtree, faiss-hnsw, faiss-flat"));
 }
 
-absl::StatusOr<std::unique_ptr<Retriever>> OpenRetriever(const Args& args) {
-  if (!args.Has("cache") && !args.Has("index")) {
+}  // namespace
+
+void BindIndexOptions(Flags* flags, MaskIndexOptions* options) {
+  flags
+      ->Custom("descriptor", "D", "distance or area, on D x D cells (--descriptor-side)",
+               [options](const std::string& text) {
+                 DMASK_ASSIGN_OR_RETURN(options->descriptor.kind, ParseDescriptorKind(text));
+                 return absl::OkStatus();
+               })
+      .Default(DescriptorKindName(options->descriptor.kind))
+      .Int("descriptor-side", &options->descriptor.side, 2, 64, "the descriptor's cells a side")
+      .Int("pca", &options->descriptor.pca_dims, 0, 4096,
+           "keep N principal components (0 keeps all)")
+      .Int("match-size", &options->matching.match_size, 8, 64,
+           "masks are matched at R x R (at most 64)")
+      .Metavar("R");
+  BindSearch(flags, options);
+}
+
+void BindRetriever(Flags* flags, RetrieverOptions* options) {
+  flags->String("cache", &options->cache, "FILE", "the cache to retrieve from")
+      .String("index", &options->index, "FILE", "the index to use")
+      .Default("FILE.index of --cache")
+      .Switch("exact", &options->exact,
+              "brute-force template matching over every gallery mask, the paper's method; "
+              "without it, the index gives a shortlist that template matching reranks");
+  BindSearch(flags, &options->index_options);
+  flags->Int("jobs", &options->jobs, 1, 1024, "threads").Default("all cores");
+}
+
+absl::StatusOr<std::unique_ptr<Retriever>> OpenRetriever(const RetrieverOptions& given) {
+  if (given.cache.empty() && given.index.empty()) {
     return UsageError("give --cache FILE (its index, or --exact) or --index FILE");
   }
-  DMASK_ASSIGN_OR_RETURN(const MaskIndexOptions options, IndexOptionsFromArgs(args));
-  DMASK_ASSIGN_OR_RETURN(const int jobs, args.GetInt("jobs", HardwareThreads(), 1, 1024));
+  const MaskIndexOptions& options = given.index_options;
+  if (absl::Status status = options.Check(); !status.ok()) return UsageError(status.message());
+  const int jobs = given.jobs;
   auto retriever = std::make_unique<Retriever>();
   CacheReader* cache = nullptr;
-  if (args.Has("cache")) {
-    DMASK_ASSIGN_OR_RETURN(retriever->cache, OpenCache(args));
+  if (!given.cache.empty()) {
+    DMASK_ASSIGN_OR_RETURN(retriever->cache, OpenCache(given.cache));
     cache = retriever->cache.get();
   }
-  if (args.Has("index") || !args.Has("exact")) {
-    const std::string path = args.Get("index", cache ? DefaultIndexPath(cache->path()) : "");
+  if (!given.index.empty() || !given.exact) {
+    const std::string path =
+        !given.index.empty() ? given.index : (cache ? DefaultIndexPath(cache->path()) : "");
     if (!FileExists(path)) {
       return absl::NotFoundError(absl::StrCat("no index at '", path,
                                               "': build it with dmask index build --cache ",
@@ -56,7 +83,7 @@ absl::StatusOr<std::unique_ptr<Retriever>> OpenRetriever(const Args& args) {
   }
   retriever->gallery = retriever->index ? &retriever->index->gallery() : &retriever->cache_gallery;
   const Retriever* self = retriever.get();
-  const bool exact = args.Has("exact");
+  const bool exact = given.exact;
   const TemplateMatchOptions matching = options.matching;
   retriever->retrieve = [self, exact, matching,
                          jobs](const RetrievalRequest& request) -> absl::StatusOr<RetrievalResult> {

@@ -10,12 +10,26 @@
 #include "index/exact_retrieval.h"
 #include "index/gallery.h"
 #include "index/mask_index.h"
-#include "util/args.h"
+#include "util/flags.h"
+#include "util/parallel.h"
 
 namespace dmask {
 
-// --descriptor, --descriptor-side, --pca, --match-size, --shortlist, --backend.
-absl::StatusOr<MaskIndexOptions> IndexOptionsFromArgs(const Args& args);
+// --descriptor, --descriptor-side, --pca, --match-size, --shortlist and
+// --backend bound to `options` (index build).
+void BindIndexOptions(Flags* flags, MaskIndexOptions* options);
+
+// What retrieve and pose read to open a retrieval.
+struct RetrieverOptions {
+  std::string cache;  // with its index, or --exact
+  std::string index;  // empty: CACHE.index
+  bool exact = false;
+  int jobs = HardwareThreads();
+  MaskIndexOptions index_options;  // --shortlist and --backend
+};
+
+// --cache, --index, --exact, --jobs, --shortlist and --backend bound to `options`.
+void BindRetriever(Flags* flags, RetrieverOptions* options);
 
 struct Retriever {
   std::unique_ptr<CacheReader> cache;  // with --cache
@@ -26,6 +40,6 @@ struct Retriever {
 };
 
 // --cache FILE (with its index, or --exact) or --index FILE.
-absl::StatusOr<std::unique_ptr<Retriever>> OpenRetriever(const Args& args);
+absl::StatusOr<std::unique_ptr<Retriever>> OpenRetriever(const RetrieverOptions& options);
 
 }  // namespace dmask
