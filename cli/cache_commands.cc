@@ -59,7 +59,7 @@ struct RenderState {
 };
 
 void BindRender(Flags* flags, RenderState* state) {
-  flags->String("out", &state->out, "DIR", "where the masks go (required)");
+  flags->String("out", &state->out, "DIR", "where the masks go").Required();
   BindGrid(flags, &state->dmask);
   BindImport(flags, "refuse", &state->import);
   flags->String("sheet", &state->sheet, "PNG", "also write a contact sheet")
@@ -72,7 +72,6 @@ absl::Status RunRender(const Args& args, RenderState& state) {
   if (args.positionals().size() != 1) {
     return UsageError("render takes exactly one MESH");
   }
-  if (state.out.empty()) return UsageError("--out is required");
   const DMaskOptions& options = state.dmask;
   DMASK_RETURN_IF_ERROR(CheckedOptions(options));
   DMASK_RETURN_IF_ERROR(CheckedOptions(state.import));
@@ -125,7 +124,7 @@ struct PrecomputeState {
 
 void BindPrecompute(Flags* flags, PrecomputeState* state) {
   PrecomputeOptions& options = state->options;
-  flags->String("cache", &state->cache, "FILE", "the cache to write (required)");
+  flags->String("cache", &state->cache, "FILE", "the cache to write").Required();
   BindGrid(flags, &options.dmask);
   flags->Int("jobs", &options.jobs, 0, 1024, "worker threads")
       .Default("all cores")
@@ -145,7 +144,6 @@ void BindPrecompute(Flags* flags, PrecomputeState* state) {
 }
 
 absl::Status RunPrecompute(const Args& args, PrecomputeState& state) {
-  if (state.cache.empty()) return UsageError("--cache is required");
   PrecomputeOptions& options = state.options;
   DMASK_RETURN_IF_ERROR(CheckedOptions(options.dmask));
   DMASK_RETURN_IF_ERROR(CheckedOptions(options.library.import));
@@ -200,7 +198,7 @@ struct CacheFileState {
 };
 
 void BindCacheFlag(Flags* flags, CacheFileState* state) {
-  flags->String("cache", &state->cache, "FILE", "the cache (required)");
+  flags->String("cache", &state->cache, "FILE", "the cache").Required();
 }
 void BindJsonFlag(Flags* flags, CacheFileState* state) {
   flags->Switch("json", &state->json, "print the result as JSON");
@@ -216,22 +214,22 @@ void BindInfo(Flags* flags, CacheFileState* state) {
 }
 void BindExport(Flags* flags, CacheFileState* state) {
   BindCacheFlag(flags, state);
-  flags->String("out", &state->out, "DIR", "where the PNGs go (required)");
+  flags->String("out", &state->out, "DIR", "where the PNGs go").Required();
   BindJsonFlag(flags, state);
 }
 void BindMerge(Flags* flags, CacheFileState* state) {
-  flags->String("out", &state->out, "FILE", "the merged cache (required)");
+  flags->String("out", &state->out, "FILE", "the merged cache").Required();
   BindJsonFlag(flags, state);
 }
 void BindSheet(Flags* flags, CacheFileState* state) {
   BindCacheFlag(flags, state);
   flags->String("model", &state->model, "ID", "the model").Default("the first");
-  flags->String("out", &state->out, "PNG", "the sheet (required)");
+  flags->String("out", &state->out, "PNG", "the sheet").Required();
   BindJsonFlag(flags, state);
 }
 
 absl::Status RunVerify(const Args& args, CacheFileState& state) {
-  DMASK_ASSIGN_OR_RETURN(auto cache, OpenCache(state.cache));
+  DMASK_ASSIGN_OR_RETURN(auto cache, CacheReader::Open(state.cache));
   std::vector<std::string> problems;
   absl::Status status = cache->Verify(&problems);
   if (state.json) {
@@ -250,7 +248,7 @@ absl::Status RunVerify(const Args& args, CacheFileState& state) {
 }
 
 absl::Status RunInfo(const Args& args, CacheFileState& state) {
-  DMASK_ASSIGN_OR_RETURN(auto cache, OpenCache(state.cache));
+  DMASK_ASSIGN_OR_RETURN(auto cache, CacheReader::Open(state.cache));
   std::map<std::string, int64_t> per_category;
   nlohmann::json models = nlohmann::json::array();
   for (int64_t i = 0; i < cache->model_count(); ++i) {
@@ -297,8 +295,7 @@ absl::Status RunInfo(const Args& args, CacheFileState& state) {
 }
 
 absl::Status RunExport(const Args& args, CacheFileState& state) {
-  if (state.out.empty()) return UsageError("--out is required");
-  DMASK_ASSIGN_OR_RETURN(auto cache, OpenCache(state.cache));
+  DMASK_ASSIGN_OR_RETURN(auto cache, CacheReader::Open(state.cache));
   DMASK_ASSIGN_OR_RETURN(int64_t files, ExportPngs(*cache, state.out));
   if (state.json) {
     PrintJson({{"cache", cache->path()}, {"out", state.out}, {"files", files}});
@@ -309,7 +306,6 @@ absl::Status RunExport(const Args& args, CacheFileState& state) {
 }
 
 absl::Status RunMerge(const Args& args, CacheFileState& state) {
-  if (state.out.empty()) return UsageError("--out is required");
   if (args.positionals().empty()) return UsageError("merge needs SHARD files");
   DMASK_ASSIGN_OR_RETURN(Hash128 content, MergeCaches(args.positionals(), state.out));
   if (state.json) {
@@ -322,8 +318,7 @@ absl::Status RunMerge(const Args& args, CacheFileState& state) {
 }
 
 absl::Status RunSheet(const Args& args, CacheFileState& state) {
-  if (state.out.empty()) return UsageError("--out is required");
-  DMASK_ASSIGN_OR_RETURN(auto cache, OpenCache(state.cache));
+  DMASK_ASSIGN_OR_RETURN(auto cache, CacheReader::Open(state.cache));
   if (cache->model_count() == 0) return absl::NotFoundError("the cache holds no models");
   int64_t index = 0;
   if (!state.model.empty()) {

@@ -39,11 +39,6 @@ absl::Status NeedOption(const Args& args, const std::string& name) {
 
 void PrintJson(const nlohmann::json& json) { std::cout << json.dump(2) << "\n"; }
 
-absl::StatusOr<std::unique_ptr<CacheReader>> OpenCache(const std::string& path) {
-  if (path.empty()) return UsageError("--cache is required");
-  return CacheReader::Open(path);
-}
-
 void BindGridBins(Flags* flags, GridSpec* grid) {
   flags->Int("azimuth-bins", &grid->azimuth_bins, 1, GridSpec::kMaxAzimuthBins, "azimuth bins")
       .Int("elevation-bins", &grid->elevation_bins, 1, GridSpec::kMaxElevationBins,

@@ -116,7 +116,4 @@ absl::Status CheckedOptions(const Options& options) {
   return absl::OkStatus();
 }
 
-// The cache --cache names (required: a usage error when `path` is empty).
-absl::StatusOr<std::unique_ptr<CacheReader>> OpenCache(const std::string& path);
-
 }  // namespace dmask

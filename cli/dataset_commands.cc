@@ -108,8 +108,10 @@ struct PlotState {
 };
 
 void BindPlot(Flags* flags, PlotState* state) {
-  flags->String("series", &state->series, "FILE", "the series (required)")
-      .String("out", &state->out, "PNG", "the chart (required)")
+  flags->String("series", &state->series, "FILE", "the series")
+      .Required()
+      .String("out", &state->out, "PNG", "the chart")
+      .Required()
       .String("title", &state->plot.title, "T", "the chart's title")
       .String("x-label", &state->plot.x_label, "L", "the x axis' label")
       .String("y-label", &state->plot.y_label, "L", "the y axis' label")
@@ -117,8 +119,6 @@ void BindPlot(Flags* flags, PlotState* state) {
 }
 
 absl::Status RunPlot(const Args&, PlotState& state) {
-  if (state.series.empty()) return UsageError("--series is required");
-  if (state.out.empty()) return UsageError("--out is required");
   DMASK_ASSIGN_OR_RETURN(const std::string text, ReadFile(state.series, 1 << 24));
   const nlohmann::json json = nlohmann::json::parse(text, nullptr, false);
   if (!json.is_array()) {

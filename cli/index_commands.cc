@@ -83,7 +83,7 @@ absl::Status RunIndex(const Args& args, IndexState& state) {
   std::string out;
   absl::StatusOr<Gallery> gallery;
   if (!state.cache.empty()) {
-    DMASK_ASSIGN_OR_RETURN(auto cache, OpenCache(state.cache));
+    DMASK_ASSIGN_OR_RETURN(auto cache, CacheReader::Open(state.cache));
     out = state.out.empty() ? DefaultIndexPath(cache->path()) : state.out;
     gallery = GalleryFromCache(*cache, options.matching.match_size, jobs);
   } else {
@@ -158,15 +158,11 @@ void BindRetrieve(Flags* flags, RetrieveState* state) {
       .Double("prior-weight", &state->request.prior_weight, 0, 100,
               "the prior's weight against the matching score")
       .Metavar("W")
-      .Custom("fine-cache", "F[,F]",
-              "rerank the best models on finer D-masks of the same models (e.g. dmask "
-              "precompute --azimuth-bins 72 --elevation-bins 20 --size 64, one cache per camera "
-              "distance, the usual one first; see docs/retrieval.md); 'models' then comes in "
-              "that order",
-              [state](const std::string& text) {
-                state->fine_caches = absl::StrSplit(text, ',', absl::SkipEmpty());
-                return absl::OkStatus();
-              })
+      .List("fine-cache", &state->fine_caches, "F[,F]",
+            "rerank the best models on finer D-masks of the same models (e.g. dmask "
+            "precompute --azimuth-bins 72 --elevation-bins 20 --size 64, one cache per camera "
+            "distance, the usual one first; see docs/retrieval.md); 'models' then comes in "
+            "that order")
       .Int("fine-candidates", &state->fine.candidates, 1, 100,
            "the index's best models reranked (as many are retrieved when --top is smaller, and "
            "--top returned)")

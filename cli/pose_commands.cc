@@ -118,7 +118,7 @@ absl::Status RunPose(const Args&, PoseState& state) {
       DMASK_ASSIGN_OR_RETURN(retriever, OpenRetriever(state.retriever));
     } else {
       retriever = std::make_unique<Retriever>();
-      DMASK_ASSIGN_OR_RETURN(retriever->cache, OpenCache(state.retriever.cache));
+      DMASK_ASSIGN_OR_RETURN(retriever->cache, CacheReader::Open(state.retriever.cache));
       retriever->retrieve = [](const RetrievalRequest&) -> absl::StatusOr<RetrievalResult> {
         return absl::InternalError("no retrieval was opened");
       };

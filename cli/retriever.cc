@@ -61,7 +61,7 @@ absl::StatusOr<std::unique_ptr<Retriever>> OpenRetriever(const RetrieverOptions&
   auto retriever = std::make_unique<Retriever>();
   CacheReader* cache = nullptr;
   if (!given.cache.empty()) {
-    DMASK_ASSIGN_OR_RETURN(retriever->cache, OpenCache(given.cache));
+    DMASK_ASSIGN_OR_RETURN(retriever->cache, CacheReader::Open(given.cache));
     cache = retriever->cache.get();
   }
   if (!given.index.empty() || !given.exact) {

@@ -37,11 +37,6 @@ struct ServeState {
   bool json = false;
 };
 
-absl::Status ReadList(const std::string& text, std::vector<std::string>* list) {
-  *list = absl::StrSplit(text, ',', absl::SkipEmpty());
-  return absl::OkStatus();
-}
-
 void BindServe(Flags* flags, ServeState* state) {
   ServerOptions& server = state->server;
   flags->String("cache", &server.cache_path, "FILE", "the cache to serve (required)")
@@ -57,8 +52,8 @@ void BindServe(Flags* flags, ServeState* state) {
               "require client certificates signed by this PEM CA (mTLS)")
       .Switch("insecure", &server.insecure, "allow a non-loopback address without TLS or a token")
       .Switch("no-render", &state->no_render, "switch RenderDMasks (mesh uploads) off")
-      .Custom("library-root", "D,...", "Precompute may read libraries under these folders",
-              [&server](const std::string& text) { return ReadList(text, &server.library_roots); })
+      .List("library-root", &server.library_roots, "D,...",
+            "Precompute may read libraries under these folders")
       .Default("none, Precompute switched off")
       .String("metrics-listen", &server.metrics_listen, "HOST:PORT",
               "Prometheus metrics over HTTP at /metrics")
@@ -72,11 +67,9 @@ void BindServe(Flags* flags, ServeState* state) {
               "a camera table for EstimatePose from the mask alone and for Retrieve (see dmask "
               "pose and dmask retrieve --view-prior)")
       .Default("none")
-      .Custom(
-          "fine-cache", "F[,F]",
-          "Retrieve reranks its best models on these finer D-masks (see dmask retrieve "
-          "--fine-cache)",
-          [&server](const std::string& text) { return ReadList(text, &server.fine_cache_paths); })
+      .List("fine-cache", &server.fine_cache_paths, "F[,F]",
+            "Retrieve reranks its best models on these finer D-masks (see dmask retrieve "
+            "--fine-cache)")
       .Default("none")
       .Custom("log-level", "L",
               "info (start, reloads, drain) or debug (also one JSON line per call on stderr: "

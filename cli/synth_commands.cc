@@ -26,8 +26,11 @@ void BindSynth(Flags* flags, SynthState* state) {
   flags
       ->Repeated("library", &options.libraries, "L",
                  ".sh3f catalog, Pix3D root or mesh folder (repeatable)")
-      .String("out", &options.out, "DIR", "the dataset's folder (required)")
-      .Int64("images", &options.images, 1, 100'000'000, "images in the dataset (required)")
+      .Required()
+      .String("out", &options.out, "DIR", "the dataset's folder")
+      .Required()
+      .Int64("images", &options.images, 1, 100'000'000, "images in the dataset")
+      .Required()
       .Default("")
       .Custom("seed", "S", "the seed of every draw",
               [&options](const std::string& text) {
@@ -82,9 +85,6 @@ void BindSynth(Flags* flags, SynthState* state) {
 
 absl::Status RunSynthCommand(const Args& args, SynthState& state) {
   SynthOptions& options = state.options;
-  if (options.libraries.empty()) return UsageError("--library is required (repeatable)");
-  if (options.out.empty()) return UsageError("--out is required");
-  if (options.images == 0) return UsageError("--images is required");
   options.domain.min_occluders =
       std::min(options.domain.min_occluders, options.domain.max_occluders);
   DMASK_RETURN_IF_ERROR(CheckedOptions(options.library.import));

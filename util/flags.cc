@@ -56,6 +56,14 @@ Flags& Flags::Repeated(const std::string& name, std::vector<std::string>* values
   return *this;
 }
 
+Flags& Flags::List(const std::string& name, std::vector<std::string>* values,
+                   const std::string& metavar, const std::string& help) {
+  return Custom(name, metavar, help, [values](const std::string& text) {
+    *values = absl::StrSplit(text, ',', absl::SkipEmpty());
+    return absl::OkStatus();
+  });
+}
+
 Flags& Flags::Double(const std::string& name, double* value, double low, double high,
                      const std::string& help) {
   return Custom(name, "X", help,
@@ -111,6 +119,12 @@ Flags& Flags::Default(const std::string& text) {
   return *this;
 }
 
+Flags& Flags::Required() {
+  DMASK_CHECK(!flags_.empty());
+  flags_.back().required = true;
+  return *this;
+}
+
 Flags& Flags::Metavar(const std::string& text) {
   DMASK_CHECK(!flags_.empty() && flags_.back().takes_value);
   flags_.back().metavar = text;
@@ -140,6 +154,7 @@ std::string Flags::Help() const {
     if (flag.takes_value) absl::StrAppend(&line, " ", flag.metavar);
     line += line.size() + 2 <= kTextColumn ? std::string(kTextColumn - line.size(), ' ') : "  ";
     std::string text = flag.help;
+    if (flag.required) absl::StrAppend(&text, " (required)");
     if (!flag.default_text.empty()) absl::StrAppend(&text, " (default ", flag.default_text, ")");
     // Wrapped at word boundaries, continuation lines under the text.
     size_t column = line.size();
@@ -164,6 +179,12 @@ std::string Flags::Help() const {
 }
 
 absl::Status Flags::Read(const Args& args) const {
+  for (const Flag& flag : flags_) {
+    if (flag.required && !args.Has(flag.name)) {
+      return UsageError(absl::StrCat("--", flag.name, " is required",
+                                     flag.all != nullptr ? " (repeatable)" : ""));
+    }
+  }
   for (const Flag& flag : flags_) {
     if (!args.Has(flag.name)) continue;
     if (!flag.takes_value) {

@@ -41,12 +41,18 @@ class Flags {
   // defaults when any is given).
   Flags& Repeated(const std::string& name, std::vector<std::string>* values,
                   const std::string& metavar, const std::string& help);
+  // --name VALUE: comma-separated values (empty ones skipped).
+  Flags& List(const std::string& name, std::vector<std::string>* values, const std::string& metavar,
+              const std::string& help);
   // --name: sets *value to true.
   Flags& Switch(const std::string& name, bool* value, const std::string& help);
   // The last option's default as the help says it, instead of its value
   // (for values that mean something else: 0 threads is "all cores", an
   // empty path "off"); "" says none.
   Flags& Default(const std::string& text);
+  // The last option must be given: Read() fails without it ("--name is
+  // required"), before it reads any option; the help says "(required)".
+  Flags& Required();
   // The last option's value as the help names it (N for integers, X for
   // numbers unless told).
   Flags& Metavar(const std::string& text);
@@ -65,6 +71,7 @@ class Flags {
   struct Flag {
     std::string name, metavar, help, default_text;
     bool takes_value = true;
+    bool required = false;
     std::function<absl::Status(const std::string&)> read;  // with a value
     bool* set = nullptr;                                   // a switch
     std::vector<std::string>* all = nullptr;               // a repeatable option

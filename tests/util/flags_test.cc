@@ -91,5 +91,29 @@ TEST(FlagsTest, BadValuesAreUsageErrorsNamingTheOption) {
   }
 }
 
+TEST(FlagsTest, RequiredOptionsAndListsAreReadByTheirBindings) {
+  std::string cache;
+  std::vector<std::string> roots = {"kept"};
+  Flags flags;
+  flags.String("cache", &cache, "FILE", "the cache")
+      .Required()
+      .List("root", &roots, "D,...", "folders");
+  EXPECT_EQ(flags.Help(),
+            "  --cache FILE         the cache (required)\n"
+            "  --root D,...         folders\n");
+  auto none = Args::Parse({"--root", "a"}, flags.value_options(), flags.flag_options());
+  ASSERT_TRUE(none.ok());
+  const absl::Status missing = flags.Read(*none);
+  EXPECT_TRUE(IsUsageError(missing));
+  EXPECT_EQ(missing.message(), "--cache is required");
+  EXPECT_EQ(roots, std::vector<std::string>{"kept"});  // nothing read before the check
+  auto given =
+      Args::Parse({"--cache", "c", "--root", "a,,b"}, flags.value_options(), flags.flag_options());
+  ASSERT_TRUE(given.ok());
+  ASSERT_TRUE(flags.Read(*given).ok());
+  EXPECT_EQ(cache, "c");
+  EXPECT_EQ(roots, (std::vector<std::string>{"a", "b"}));
+}
+
 }  // namespace
 }  // namespace dmask
