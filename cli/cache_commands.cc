@@ -62,10 +62,9 @@ void BindRender(Flags* flags, RenderState* state) {
   flags->String("out", &state->out, "DIR", "where the masks go").Required();
   BindGrid(flags, &state->dmask);
   BindImport(flags, "refuse", &state->import);
-  flags->String("sheet", &state->sheet, "PNG", "also write a contact sheet")
-      .Int("jobs", &state->jobs, 1, 1024, "threads")
-      .Default("all cores")
-      .Switch("json", &state->json, "print the summary as JSON");
+  flags->String("sheet", &state->sheet, "PNG", "also write a contact sheet");
+  BindJobs(flags, &state->jobs, "threads");
+  flags->Switch("json", &state->json, "print the summary as JSON");
 }
 
 absl::Status RunRender(const Args& args, RenderState& state) {
@@ -126,12 +125,12 @@ void BindPrecompute(Flags* flags, PrecomputeState* state) {
   PrecomputeOptions& options = state->options;
   flags->String("cache", &state->cache, "FILE", "the cache to write").Required();
   BindGrid(flags, &options.dmask);
-  flags->Int("jobs", &options.jobs, 0, 1024, "worker threads")
-      .Default("all cores")
-      .Custom("shard", "K/N", "only models whose id hashes to shard K of N (0 <= K < N)",
-              [&options](const std::string& text) {
-                return ParseShard(text, &options.shard_index, &options.shard_count);
-              })
+  BindJobs(flags, &options.jobs, "worker threads");
+  flags
+      ->Custom("shard", "K/N", "only models whose id hashes to shard K of N (0 <= K < N)",
+               [&options](const std::string& text) {
+                 return ParseShard(text, &options.shard_index, &options.shard_count);
+               })
       .String("category-map", &state->category_map, "TSV",
               "replace the built-in catalog category table")
       .Switch("include-unmapped", &options.library.include_unmapped,

@@ -18,31 +18,31 @@ std::map<std::string, Command> AllCommands() {
   return commands;
 }
 
-std::set<std::string> With(std::set<std::string> base, std::initializer_list<std::string> more) {
-  base.insert(more.begin(), more.end());
-  return base;
-}
-
-// --azimuth-bins and --elevation-bins into `grid`, whose values are the defaults.
-absl::Status ReadGridBins(const Args& args, GridSpec* grid) {
-  DMASK_ASSIGN_OR_RETURN(grid->azimuth_bins, args.GetInt("azimuth-bins", grid->azimuth_bins, 1,
-                                                         GridSpec::kMaxAzimuthBins));
-  DMASK_ASSIGN_OR_RETURN(grid->elevation_bins, args.GetInt("elevation-bins", grid->elevation_bins,
-                                                           1, GridSpec::kMaxElevationBins));
-  return absl::OkStatus();
-}
-
-absl::Status NeedOption(const Args& args, const std::string& name) {
-  if (!args.Has(name)) return UsageError(absl::StrCat("--", name, " is required"));
-  return absl::OkStatus();
-}
-
 void PrintJson(const nlohmann::json& json) { std::cout << json.dump(2) << "\n"; }
 
 void BindGridBins(Flags* flags, GridSpec* grid) {
   flags->Int("azimuth-bins", &grid->azimuth_bins, 1, GridSpec::kMaxAzimuthBins, "azimuth bins")
       .Int("elevation-bins", &grid->elevation_bins, 1, GridSpec::kMaxElevationBins,
            "elevation bins over [0, 100) degrees");
+}
+
+void BindJobs(Flags* flags, int* jobs, const std::string& help) {
+  flags->Int("jobs", jobs, 1, kMaxJobs, help).Default("all cores");
+}
+
+void BindSeed(Flags* flags, uint64_t* seed, const std::string& help) {
+  flags
+      ->Custom("seed", "S", help,
+               [seed](const std::string& text) {
+                 int64_t value = 0;
+                 if (!absl::SimpleAtoi(text, &value) || value < 0 || value > 2147483647) {
+                   return UsageError(absl::StrCat(
+                       "--seed must be an integer in 0..2147483647, got '", text, "'"));
+                 }
+                 *seed = static_cast<uint64_t>(value);
+                 return absl::OkStatus();
+               })
+      .Default(absl::StrCat(*seed));
 }
 
 void BindGrid(Flags* flags, DMaskOptions* options) {

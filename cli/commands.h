@@ -6,8 +6,8 @@
 // The commands that need the pose networks (libtorch) are run by a second
 // program, dmask-net (cli/network.h); dmask knows their usage and help.
 
+#include <cstdint>
 #include <functional>
-#include <initializer_list>
 #include <map>
 #include <memory>
 #include <nlohmann/json.hpp>
@@ -54,51 +54,39 @@ std::vector<NamedCommand> ServeCommands();     // serve
 // Every command of the groups above, by name.
 std::map<std::string, Command> AllCommands();
 
-// Commands whose options are bound to the fields of a `State` (util/flags.h),
-// whose initializers are the defaults. `bind` binds every option of the
-// command to its field.
+// What runs a command: RunBound with `bind` and `run`.
 template <typename State>
-using BindFunction = void (*)(Flags* flags, State* state);
-
-// A default `State` with the options `args` gives read into it, passed to
-// `run`.
-template <typename State, typename Run>
-absl::Status RunBound(const Args& args, BindFunction<State> bind, const Run& run) {
-  State state;
-  Flags flags;
-  bind(&flags, &state);
-  DMASK_RETURN_IF_ERROR(flags.Read(args));
-  return run(args, state);
+RunFunction BoundRun(BindFunction<State> bind,
+                     absl::Status (*run)(const Args& args, State& state)) {
+  return [bind, run](const Args& args) { return RunBound(args, bind, run); };
 }
 
 // The command: its help is `description` and the bindings' help, with the
-// defaults of a default `State`.
+// defaults of a default `State`. A null `run`: dmask-net runs it
+// (cli/network.h), with the same bindings.
 template <typename State>
 Command BoundCommand(std::string usage, std::string description, BindFunction<State> bind,
                      absl::Status (*run)(const Args& args, State& state)) {
-  State defaults;
-  Flags flags;
-  bind(&flags, &defaults);
+  BoundOptions options = DescribeBound(bind);
   Command command;
   command.usage = std::move(usage);
-  command.help = std::move(description) + flags.Help();
-  command.value_options = flags.value_options();
-  command.flag_options = flags.flag_options();
-  command.run = [bind, run](const Args& args) { return RunBound(args, bind, run); };
+  command.help = std::move(description) + options.help;
+  command.value_options = std::move(options.value_options);
+  command.flag_options = std::move(options.flag_options);
+  if (run != nullptr) command.run = BoundRun(bind, run);
   return command;
 }
-
-// `base` with `more` added: a command's options beyond a shared set.
-std::set<std::string> With(std::set<std::string> base, std::initializer_list<std::string> more);
-
-// A usage error (exit status 2) unless --name was given.
-absl::Status NeedOption(const Args& args, const std::string& name);
 
 // JSON on stdout, indented: a command's --json answer.
 void PrintJson(const nlohmann::json& json);
 
-// --azimuth-bins and --elevation-bins into `grid`, whose values are the defaults.
-absl::Status ReadGridBins(const Args& args, GridSpec* grid);
+// The most threads --jobs takes.
+constexpr int kMaxJobs = 1024;
+// --jobs N (1..kMaxJobs) bound to `jobs`, whose default means all cores
+// (HardwareThreads(), or 0 where the options struct reads 0 so).
+void BindJobs(Flags* flags, int* jobs, const std::string& help);
+// --seed S (0..2^31 - 1) bound to `seed`.
+void BindSeed(Flags* flags, uint64_t* seed, const std::string& help);
 
 // --azimuth-bins and --elevation-bins bound to `grid`.
 void BindGridBins(Flags* flags, GridSpec* grid);

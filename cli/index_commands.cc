@@ -63,9 +63,8 @@ void BindIndex(Flags* flags, IndexState* state) {
       .Default("FILE.index of --cache");
   BindGridBins(flags, &state->grid);
   BindIndexOptions(flags, &state->options);
-  flags->Int("jobs", &state->jobs, 1, 1024, "threads")
-      .Default("all cores")
-      .Switch("json", &state->json, "print the summary as JSON");
+  BindJobs(flags, &state->jobs, "threads");
+  flags->Switch("json", &state->json, "print the summary as JSON");
 }
 
 absl::Status RunIndex(const Args& args, IndexState& state) {

@@ -11,7 +11,7 @@
 #include "cli/network.h"
 #include "codec/image_io.h"
 #include "midlevel/compute_features.h"
-#include "midlevel/own_encoder.h"
+#include "midlevel/encoder_training.h"
 #include "midlevel/proxy_eval.h"
 #include "util/args.h"
 #include "util/status.h"
@@ -19,34 +19,27 @@
 namespace dmask {
 namespace {
 
-absl::Status RunFeatures(const Args& args) {
-  DMASK_RETURN_IF_ERROR(NeedOption(args, "dataset"));
-  DMASK_RETURN_IF_ERROR(NeedOption(args, "out"));
-  FeatureComputeOptions options;
-  for (const std::string& flag : args.GetAll("encoder")) {
+absl::Status RunFeatures(const Args&, FeaturesState& state) {
+  FeatureComputeOptions options = state.options;
+  for (const std::string& flag : state.encoders) {
     absl::StatusOr<EncoderSpec> spec = ParseEncoderFlag(flag);
     if (!spec.ok()) return UsageError(spec.status().message());
+    spec->input_size = state.input_size;
     options.encoders.push_back(*std::move(spec));
   }
-  options.annotations = args.Get("annotations", "");
-  DMASK_ASSIGN_OR_RETURN(const int input_size, args.GetInt("input-size", 0, 16, 1024));
-  for (EncoderSpec& spec : options.encoders) spec.input_size = input_size;
-  DMASK_ASSIGN_OR_RETURN(options.margin, args.GetDouble("margin", options.margin, 1, 4));
-  DMASK_ASSIGN_OR_RETURN(options.batch, args.GetInt("batch", 16, 1, 1024));
-  options.skip_missing = args.Has("skip-missing");
-  if (absl::Status status = options.Check(); !status.ok()) return UsageError(status.message());
+  DMASK_RETURN_IF_ERROR(CheckedOptions(options));
   DMASK_ASSIGN_OR_RETURN(const FeatureComputeSummary summary,
-                         ComputeFeatures(args.Get("dataset"), options, args.Get("out")));
-  if (args.Has("json")) {
-    PrintJson({{"out", args.Get("out")},
+                         ComputeFeatures(state.dataset, options, state.out));
+  if (state.json) {
+    PrintJson({{"out", state.out},
                {"images", summary.images},
                {"skipped_missing", summary.skipped_missing},
                {"channels", summary.channels},
                {"seconds", summary.seconds}});
   } else {
     std::cout << "wrote " << summary.images << " feature records (" << summary.channels
-              << "x16x16) to " << args.Get("out") << " in "
-              << absl::StrFormat("%.1f", summary.seconds) << " s";
+              << "x16x16) to " << state.out << " in " << absl::StrFormat("%.1f", summary.seconds)
+              << " s";
     if (summary.skipped_missing > 0) {
       std::cout << "; left out " << summary.skipped_missing << " samples whose files are missing";
     }
@@ -55,29 +48,11 @@ absl::Status RunFeatures(const Args& args) {
   return absl::OkStatus();
 }
 
-absl::Status RunTrainMidlevel(const Args& args) {
-  DMASK_RETURN_IF_ERROR(NeedOption(args, "task"));
-  DMASK_RETURN_IF_ERROR(NeedOption(args, "dataset"));
-  DMASK_RETURN_IF_ERROR(NeedOption(args, "out"));
-  MidlevelTrainingOptions options;
-  options.encoder.task = args.Get("task");
-  options.dataset = args.Get("dataset");
-  options.annotations = args.Get("annotations", "");
-  options.out = args.Get("out");
-  DMASK_ASSIGN_OR_RETURN(options.encoder.input_size,
-                         args.GetInt("input-size", options.encoder.input_size, 32, 512));
-  DMASK_ASSIGN_OR_RETURN(options.encoder.width,
-                         args.GetInt("width", options.encoder.width, 4, 256));
-  DMASK_ASSIGN_OR_RETURN(options.epochs, args.GetInt("epochs", options.epochs, 1, 1000));
-  DMASK_ASSIGN_OR_RETURN(options.batch, args.GetInt("batch", options.batch, 1, 1024));
-  DMASK_ASSIGN_OR_RETURN(options.learning_rate,
-                         args.GetDouble("learning-rate", options.learning_rate, 1e-7, 0.5));
-  DMASK_ASSIGN_OR_RETURN(const int seed, args.GetInt("seed", 1, 0, 2147483647));
-  options.seed = static_cast<uint64_t>(seed);
-  DMASK_ASSIGN_OR_RETURN(options.threads, args.GetInt("jobs", 0, 0, 1024));
-  if (absl::Status status = options.Check(); !status.ok()) return UsageError(status.message());
+absl::Status RunTrainMidlevel(const Args&, TrainMidlevelState& state) {
+  const MidlevelTrainingOptions& options = state.options;
+  DMASK_RETURN_IF_ERROR(CheckedOptions(options));
   DMASK_ASSIGN_OR_RETURN(const MidlevelTrainingSummary summary, TrainMidlevelEncoder(options));
-  if (args.Has("json")) {
+  if (state.json) {
     PrintJson({{"out", options.out},
                {"task", options.encoder.task},
                {"train_images", summary.train_images},
@@ -97,28 +72,18 @@ absl::Status RunTrainMidlevel(const Args& args) {
   return absl::OkStatus();
 }
 
-absl::Status RunEvalMidlevel(const Args& args) {
-  DMASK_RETURN_IF_ERROR(NeedOption(args, "encoder"));
-  DMASK_RETURN_IF_ERROR(NeedOption(args, "dataset"));
-  ProxyEvalOptions options;
-  options.encoder = args.Get("encoder");
-  options.dataset = args.Get("dataset");
-  options.annotations = args.Get("annotations", "");
-  DMASK_ASSIGN_OR_RETURN(options.eval_size, args.GetInt("eval-size", options.eval_size, 16, 1024));
-  DMASK_ASSIGN_OR_RETURN(const int limit, args.GetInt("limit", 0, 0, 100000000));
-  options.limit = limit;
-  DMASK_ASSIGN_OR_RETURN(options.pictures, args.GetInt("pictures", options.pictures, 0, 64));
-  DMASK_ASSIGN_OR_RETURN(options.threads, args.GetInt("jobs", 0, 0, 1024));
-  if (absl::Status status = options.Check(); !status.ok()) return UsageError(status.message());
+absl::Status RunEvalMidlevel(const Args&, EvalMidlevelState& state) {
+  const ProxyEvalOptions& options = state.options;
+  DMASK_RETURN_IF_ERROR(CheckedOptions(options));
   DMASK_ASSIGN_OR_RETURN(const ProxyEvalReport report, EvaluateProxyTask(options));
-  if (args.Has("sheet") && !report.sheet.empty()) {
-    DMASK_RETURN_IF_ERROR(WriteImage(args.Get("sheet"), report.sheet));
+  if (!state.sheet.empty() && !report.sheet.empty()) {
+    DMASK_RETURN_IF_ERROR(WriteImage(state.sheet, report.sheet));
   }
-  if (args.Has("curves")) {
+  if (!state.curves.empty()) {
     DMASK_ASSIGN_OR_RETURN(const cv::Mat3b curves, PlotTrainingCurves(options.encoder));
-    DMASK_RETURN_IF_ERROR(WriteImage(args.Get("curves"), curves));
+    DMASK_RETURN_IF_ERROR(WriteImage(state.curves, curves));
   }
-  if (args.Has("json")) {
+  if (state.json) {
     PrintJson(ProxyEvalToJson(report));
   } else {
     std::cout << ProxyEvalToText(report);
@@ -129,9 +94,9 @@ absl::Status RunEvalMidlevel(const Args& args) {
 }  // namespace
 
 std::vector<NamedRun> MidlevelRuns() {
-  return {{"features", RunFeatures},
-          {"train-midlevel", RunTrainMidlevel},
-          {"eval-midlevel", RunEvalMidlevel}};
+  return {{"features", BoundRun(BindFeatures, RunFeatures)},
+          {"train-midlevel", BoundRun(BindTrainMidlevel, RunTrainMidlevel)},
+          {"eval-midlevel", BoundRun(BindEvalMidlevel, RunEvalMidlevel)}};
 }
 
 }  // namespace dmask

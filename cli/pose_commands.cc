@@ -15,6 +15,7 @@
 #include "absl/strings/str_split.h"
 #include "absl/strings/strip.h"
 #include "cli/commands.h"
+#include "cli/network.h"
 #include "cli/retriever.h"
 #include "codec/image_io.h"
 #include "dataset/view_prior.h"
@@ -236,57 +237,111 @@ absl::Status RunPose(const Args&, PoseState& state) {
 
 }  // namespace
 
+void BindTrain(Flags* flags, TrainState* state) {
+  Stage1TrainingOptions& stage1 = state->stage1;
+  PoseSchedule& schedule = stage1.schedule;
+  flags
+      ->Custom("stage", "1|2", "the stage to train",
+               [state](const std::string& text) {
+                 if (text != "1" && text != "2") {
+                   return UsageError(absl::StrCat("--stage must be 1 or 2, got '", text, "'"));
+                 }
+                 state->stage = text == "1" ? 1 : 2;
+                 return absl::OkStatus();
+               })
+      .Required()
+      .String("dataset", &stage1.dataset, "DIR", "the dataset (a Pix3D root)")
+      .Required()
+      .String("features", &stage1.features, "FILE", "its feature file (dmask features)")
+      .String("out", &stage1.out, "DIR", "the model folder")
+      .Required()
+      .String("annotations", &stage1.annotations, "FILE",
+              "a split file instead of DIR/pix3d.json (the training split)")
+      .String("cache", &state->stage2.cache, "FILE",
+              "stage 2: the D-mask cache of the dataset (dmask precompute DIR)")
+      .Int("candidates", &state->stage2.candidates, Stage2TrainingOptions::kMinCandidates,
+           Stage2TrainingOptions::kMaxCandidates, "stage 2: stage 1's top azimuth bins it weighs")
+      .Metavar("K")
+      .String("variant", &stage1.net.variant, "V",
+              "compact (for 2 CPU cores) or paper (the paper's 16 x 63 x 63 -> 512 layer, ~33 M "
+              "weights)")
+      .Int("channels", &stage1.net.input_channels, 1, PoseNetConfig::kMaxInputChannels,
+           absl::StrCat("feature channels (", PoseNetConfig::kRgbChannels, " with --input rgb)"))
+      .Metavar("C")
+      .String("input", &stage1.net.input, "I",
+              absl::StrCat("features, or rgb: stage 1 on the RGB crops (", kRgbInputSize, " x ",
+                           kRgbInputSize,
+                           ") through an encoder trained with it from scratch, no --features: "
+                           "the paper's Baseline"));
+  BindGridBins(flags, &stage1.net.grid);
+  flags
+      ->Double("fraction", &stage1.fraction, 1e-4, 1,
+               "train on this seeded share of the training samples (low data)")
+      .Metavar("F")
+      .Int("epochs", &schedule.epochs, 1, PoseSchedule::kMaxEpochs, "the most epochs")
+      .Int("batch", &schedule.batch, PoseSchedule::kMinBatch, PoseSchedule::kMaxBatch,
+           "samples per step")
+      .Double("learning-rate", &schedule.learning_rate, 1e-7, 0.5, "Adam's first learning rate")
+      .Metavar("LR");
+  BindSeed(flags, &schedule.seed, "the seed of the validation part, the weights and the shuffles");
+  BindJobs(flags, &schedule.threads, "threads");
+  flags->Switch("json", &state->json, "print the summary as JSON");
+}
+
+void BindEval(Flags* flags, EvalState* state) {
+  PoseEvalOptions& options = state->options;
+  flags->String("dataset", &options.dataset, "DIR", "the dataset (a Pix3D root)")
+      .Required()
+      .String("features", &options.features, "FILE", "its feature file (dmask features)")
+      .String("annotations", &options.annotations, "FILE",
+              "a split file instead of DIR/pix3d.json (the test split)")
+      .String("model", &options.model, "DIR", "the model folder")
+      .Default("the shipped models/pose")
+      .String("cache", &options.cache, "FILE",
+              "the D-masks of the dataset's CAD models: adds retrieval and the two-stage sections")
+      .String("cad", &options.cad, "C",
+              "the CAD model stage 2 sees: retrieved (the index's best model of the sample's "
+              "category for its mask) or annotated")
+      .String("confusion", &state->confusion, "DIR",
+              "confusion matrices as pictures: DIR/SECTION_azimuth.png, ...")
+      .Switch("refine", &options.refine,
+              "add two_stage_refined: two_stage's answer refined by render and compare with the "
+              "CAD model's mesh (its source, as the cache names it, must be readable)");
+  BindJobs(flags, &options.threads, "threads");
+  flags->Switch("json", &state->json, "print the report as JSON");
+}
+
 std::vector<NamedCommand> PoseCommands() {
   return {
       {"train",
-       {"dmask train --stage 1|2 --dataset DIR --features FILE --out DIR [--cache FILE] [--json]",
-        "Trains a stage of the paper's pose model on a dataset's frozen mid-level features\n"
-        "(dmask features; normal + reshading: 16 channels), one model for every category.\n"
-        "Stage 1: azimuth and elevation bins by cross-entropy. Stage 2 (after stage 1, into\n"
-        "the same DIR): whether a candidate D-mask (stage 1's top azimuth bins at its elevation\n"
-        "bin, from --cache, the D-masks of the dataset's CAD models) shows the pose, by binary\n"
-        "cross-entropy. Adam, step decay (x0.1 every 3 epochs), early stopping on a seeded 10 %\n"
-        "validation part (patience 3); keeps the best epoch in DIR/stageN.pt with\n"
-        "DIR/stageN.json. Checkpoints every epoch: rerun the same command to resume.\n"
-        "Deterministic for a seed and --jobs.\n"
-        "  --annotations FILE   a split file instead of DIR/pix3d.json (the training split)\n"
-        "  --cache FILE         stage 2: the D-mask cache of the dataset (dmask precompute DIR)\n"
-        "  --candidates K       stage 2: stage 1's top azimuth bins it weighs (default 3)\n"
-        "  --variant V          compact (default; for 2 CPU cores) or paper (the paper's\n"
-        "                       16 x 63 x 63 -> 512 layer, ~33 M weights)\n"
-        "  --channels C         feature channels (default 16)\n"
-        "  --input rgb          stage 1 on the RGB crops (64 x 64) through an encoder trained\n"
-        "                       with it from scratch, no --features: the paper's Baseline\n"
-        "  --azimuth-bins N --elevation-bins N   (defaults 9, 5)\n"
-        "  --epochs N --batch N --learning-rate LR --seed S   (defaults 10, 20, 0.001, 1)\n"
-        "  --fraction F         train on this seeded share of the training samples (low data)\n"
-        "  --jobs N             threads (default: all cores)\n",
-        {"stage", "dataset", "annotations", "features", "out", "variant", "channels",
-         "azimuth-bins", "elevation-bins", "epochs", "batch", "learning-rate", "fraction", "seed",
-         "jobs", "cache", "candidates", "input"},
-        {"json"},
-        nullptr}},
+       BoundCommand<TrainState>(
+           "dmask train --stage 1|2 --dataset DIR --features FILE --out DIR [--cache FILE] "
+           "[--json]",
+           "Trains a stage of the paper's pose model on a dataset's frozen mid-level features\n"
+           "(dmask features; normal + reshading: 16 channels), one model for every category.\n"
+           "Stage 1: azimuth and elevation bins by cross-entropy. Stage 2 (after stage 1, into\n"
+           "the same DIR): whether a candidate D-mask (stage 1's top azimuth bins at its "
+           "elevation\n"
+           "bin, from --cache, the D-masks of the dataset's CAD models) shows the pose, by "
+           "binary\n"
+           "cross-entropy. Adam, step decay (x0.1 every 3 epochs), early stopping on a seeded "
+           "10 %\n"
+           "validation part (patience 3); keeps the best epoch in DIR/stageN.pt with\n"
+           "DIR/stageN.json. Checkpoints every epoch: rerun the same command to resume.\n"
+           "Deterministic for a seed and --jobs.\n",
+           BindTrain, nullptr)},
       {"eval",
-       {"dmask eval --dataset DIR --features FILE [--model DIR] [--cache FILE] [--json]",
-        "Scores a trained pose model on a dataset (its test split via --annotations): per\n"
-        "category azimuth accuracy by the spec's overlap rule, elevation accuracy, top-2, and\n"
-        "the means over categories, as Markdown (or JSON), one section per method: stage1;\n"
-        "with --cache (the D-masks of the dataset's CAD models) also retrieval (the view of\n"
-        "the best-matching D-mask) and, when DIR holds a stage 2, two_stage (default rule),\n"
-        "two_stage_accepted and two_stage_soft. Every section also gives continuous errors\n"
-        "(median azimuth and rotation error, share under 30°; bins answer their centres).\n"
-        "  --annotations FILE   a split file instead of DIR/pix3d.json (the test split)\n"
-        "  --model DIR          the model folder (default: the shipped models/pose)\n"
-        "  --cad C              the CAD model stage 2 sees: retrieved (default: the index's\n"
-        "                       best model of the sample's category for its mask) or annotated\n"
-        "  --confusion DIR      confusion matrices as pictures: DIR/SECTION_azimuth.png, ...\n"
-        "  --refine             add two_stage_refined: two_stage's answer refined by render\n"
-        "                       and compare with the CAD model's mesh (its source, as the\n"
-        "                       cache names it, must be readable)\n"
-        "  --jobs N             threads (default: all cores)\n",
-        {"dataset", "annotations", "features", "model", "cache", "cad", "confusion", "jobs"},
-        {"json", "refine"},
-        nullptr}},
+       BoundCommand<EvalState>(
+           "dmask eval --dataset DIR --features FILE [--model DIR] [--cache FILE] [--json]",
+           "Scores a trained pose model on a dataset (its test split via --annotations): per\n"
+           "category azimuth accuracy by the spec's overlap rule, elevation accuracy, top-2, "
+           "and\n"
+           "the means over categories, as Markdown (or JSON), one section per method: stage1;\n"
+           "with --cache (the D-masks of the dataset's CAD models) also retrieval (the view of\n"
+           "the best-matching D-mask) and, when DIR holds a stage 2, two_stage (default rule),\n"
+           "two_stage_accepted and two_stage_soft. Every section also gives continuous errors\n"
+           "(median azimuth and rotation error, share under 30°; bins answer their centres).\n",
+           BindEval, nullptr)},
       {"pose",
        BoundCommand<PoseState>(
            "dmask pose --cache FILE (--mask PNG | --queries LIST) [--category C] [--cad ID] "

@@ -48,7 +48,7 @@ void BindRetriever(Flags* flags, RetrieverOptions* options) {
               "brute-force template matching over every gallery mask, the paper's method; "
               "without it, the index gives a shortlist that template matching reranks");
   BindSearch(flags, &options->index_options);
-  flags->Int("jobs", &options->jobs, 1, 1024, "threads").Default("all cores");
+  BindJobs(flags, &options->jobs, "threads");
 }
 
 absl::StatusOr<std::unique_ptr<Retriever>> OpenRetriever(const RetrieverOptions& given) {

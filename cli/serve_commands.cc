@@ -84,10 +84,9 @@ void BindServe(Flags* flags, ServeState* state) {
               })
       .Default(state->log_level)
       .Int("max-message-mib", &state->max_message_mib, 1, 2047, "largest request or reply")
-      .Double("grace", &state->grace_seconds, 0, 3600, "seconds to let calls finish on SIGTERM")
-      .Int("jobs", &server.worker_threads, 1, 1024, "threads for exact retrieval")
-      .Default("all cores")
-      .Switch("json", &state->json, "print the address as JSON");
+      .Double("grace", &state->grace_seconds, 0, 3600, "seconds to let calls finish on SIGTERM");
+  BindJobs(flags, &server.worker_threads, "threads for exact retrieval");
+  flags->Switch("json", &state->json, "print the address as JSON");
 }
 
 absl::Status Serve(ServeState& state, const PoseModelLoader& load) {

@@ -31,21 +31,12 @@ void BindSynth(Flags* flags, SynthState* state) {
       .Required()
       .Int64("images", &options.images, 1, 100'000'000, "images in the dataset")
       .Required()
-      .Default("")
-      .Custom("seed", "S", "the seed of every draw",
-              [&options](const std::string& text) {
-                int64_t seed = 0;
-                if (!absl::SimpleAtoi(text, &seed) || seed < 0 || seed > 2147483647) {
-                  return UsageError(
-                      absl::StrCat("--seed must be an integer in 0..2147483647, got '", text, "'"));
-                }
-                options.seed = static_cast<uint64_t>(seed);
-                return absl::OkStatus();
-              })
-      .Default(absl::StrCat(options.seed))
-      .Int("size", &options.image_size, 32, 4096,
-           "larger image side in pixels; the aspect ratio comes with the camera, from real "
-           "Pix3D images")
+      .Default("");
+  BindSeed(flags, &options.seed, "the seed of every draw");
+  flags
+      ->Int("size", &options.image_size, 32, 4096,
+            "larger image side in pixels; the aspect ratio comes with the camera, from real "
+            "Pix3D images")
       .Metavar("S")
       .Switch("square", &options.square, "square images (S x S) instead")
       .Custom("domain", "D",
@@ -76,9 +67,8 @@ void BindSynth(Flags* flags, SynthState* state) {
       .Metavar("F")
       .Double("test-models", &options.test_models, 0, 1,
               "s2: share of each category's models held out")
-      .Metavar("F")
-      .Int("jobs", &options.jobs, 0, 1024, "threads")
-      .Default("all cores");
+      .Metavar("F");
+  BindJobs(flags, &options.jobs, "threads");
   BindImport(flags, "skip", &options.library.import);
   flags->Switch("json", &state->json, "print the summary as JSON");
 }

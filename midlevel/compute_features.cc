@@ -15,14 +15,6 @@
 #include "util/status.h"
 
 namespace dmask {
-absl::Status FeatureComputeOptions::Check() const {
-  if (encoders.empty()) return absl::InvalidArgumentError("features need at least one --encoder");
-  if (batch < 1 || batch > 1024) return absl::InvalidArgumentError("batch must be in 1..1024");
-  ObjectCropOptions crop;
-  crop.margin = margin;
-  return crop.Check();
-}
-
 absl::StatusOr<FeatureComputeSummary> ComputeFeatures(const std::string& dataset_root,
                                                       const FeatureComputeOptions& options,
                                                       const std::string& out) {

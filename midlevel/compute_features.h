@@ -12,20 +12,9 @@
 
 #include "absl/status/statusor.h"
 #include "midlevel/feature_extractor.h"
-#include "midlevel/object_crop.h"
+#include "midlevel/options.h"
 
 namespace dmask {
-
-struct FeatureComputeOptions {
-  std::vector<EncoderSpec> encoders;           // each cropped at its own input size
-  double margin = ObjectCropOptions().margin;  // crop side over the box's larger side
-  std::string annotations;                     // default: ROOT/pix3d.json; or a split file
-  int batch = 16;                              // crops per encoder call
-  bool skip_missing = false;  // leave out (and count) samples whose files are missing
-  bool progress = true;       // a progress bar when stderr is a terminal
-
-  absl::Status Check() const;
-};
 
 struct FeatureComputeSummary {
   int64_t images = 0;

@@ -89,30 +89,6 @@ void CropToChannels(const cv::Mat& crop, const torch::Tensor& out) {
   }
 }
 
-absl::Status EncoderSpec::Check() const {
-  if (task.empty()) return absl::InvalidArgumentError("an encoder needs a task name");
-  if (path.empty()) {
-    return absl::InvalidArgumentError(absl::StrCat("encoder '", task, "' needs a file"));
-  }
-  if (input_size != 0 && (input_size < 16 || input_size > 1024)) {
-    return absl::InvalidArgumentError(absl::StrCat(
-        "encoder '", task, "': input size must be 0 (its own) or in 16..1024, got ", input_size));
-  }
-  return absl::OkStatus();
-}
-
-absl::StatusOr<EncoderSpec> ParseEncoderFlag(const std::string& flag) {
-  const size_t equals = flag.find('=');
-  if (equals == std::string::npos || equals == 0 || equals + 1 == flag.size()) {
-    return absl::InvalidArgumentError(
-        absl::StrCat("--encoder takes TASK=PATH (normal=enc.pt), got '", flag, "'"));
-  }
-  EncoderSpec spec;
-  spec.task = flag.substr(0, equals);
-  spec.path = flag.substr(equals + 1);
-  return spec;
-}
-
 absl::StatusOr<torch::Tensor> FeatureExtractor::Extract(const torch::Tensor& crops) const {
   const std::string what = absl::StrCat("encoder '", spec_.task, "' (", spec_.path, ")");
   const int64_t size = spec_.input_size;

@@ -16,6 +16,7 @@
 #include <string>
 
 #include "absl/status/statusor.h"
+#include "midlevel/options.h"
 #include "torch/types.h"
 
 namespace dmask {
@@ -25,23 +26,10 @@ constexpr int kFeatureChannels = 8;
 constexpr int kFeatureSide = 16;
 constexpr int kTaskonomyInputSize = 256;
 
-struct EncoderSpec {
-  std::string task;  // "normal", "reshading", ... (names the encoder in errors)
-  std::string path;  // the module file
-  // S the module expects; 0: the encoder's own (an own encoder's config,
-  // kTaskonomyInputSize for TorchScript modules).
-  int input_size = 0;
-
-  absl::Status Check() const;
-};
-
 // Copies a float crop (S×S with C channels: CropObject's RGB, a proxy
 // target) into `out`, a contiguous float C×S×S tensor (channels first, as the
 // encoders take them).
 void CropToChannels(const cv::Mat& crop, const torch::Tensor& out);
-
-// Parses "--encoder TASK=PATH".
-absl::StatusOr<EncoderSpec> ParseEncoderFlag(const std::string& flag);
 
 class FeatureExtractor {
  public:

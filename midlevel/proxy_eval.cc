@@ -55,19 +55,6 @@ struct EvalItem {
 
 }  // namespace
 
-absl::Status ProxyEvalOptions::Check() const {
-  if (encoder.empty()) return absl::InvalidArgumentError("evaluation needs --encoder PATH");
-  if (dataset.empty()) return absl::InvalidArgumentError("evaluation needs --dataset DIR");
-  if (eval_size < 16 || eval_size > 1024) {
-    return absl::InvalidArgumentError(
-        absl::StrCat("eval size must be in 16..1024, got ", eval_size));
-  }
-  if (limit < 0) return absl::InvalidArgumentError("limit must be ≥ 0");
-  if (pictures < 0 || pictures > 64) return absl::InvalidArgumentError("pictures must be in 0..64");
-  if (batch < 1 || batch > 1024) return absl::InvalidArgumentError("batch must be in 1..1024");
-  return absl::OkStatus();
-}
-
 AngularErrorAccumulator::AngularErrorAccumulator()
     : histogram_(static_cast<size_t>(180.0 / kHistogramStepDeg) + 1, 0) {}
 

@@ -13,22 +13,9 @@
 #include <vector>
 
 #include "absl/status/statusor.h"
+#include "midlevel/options.h"
 
 namespace dmask {
-
-struct ProxyEvalOptions {
-  std::string encoder;      // PATH of an own encoder (PATH.json, PATH.decoder beside it)
-  std::string dataset;      // a synthetic dataset root
-  std::string annotations;  // default: DATASET/pix3d.json; or a split file
-  int eval_size = 128;      // side at which predictions meet targets
-  int64_t limit = 0;        // the first N images only (0: all)
-  int pictures = 6;         // images in the sheet, spread over the dataset
-  int batch = 32;
-  int threads = 0;  // 0: all cores
-  bool progress = true;
-
-  absl::Status Check() const;
-};
 
 // Angular errors of normals, in degrees.
 struct AngularErrorStats {

@@ -226,18 +226,6 @@ nlohmann::json ConfusionJson(const std::vector<std::vector<int64_t>>& counts) {
 
 }  // namespace
 
-absl::Status PoseEvalOptions::Check() const {
-  for (const auto& [value, flag] :
-       {std::pair{&dataset, "--dataset DIR"}, {&model, "--model DIR"}}) {
-    if (value->empty()) return absl::InvalidArgumentError(absl::StrCat("eval needs ", flag));
-  }
-  if (cad != "retrieved" && cad != "annotated") {
-    return absl::InvalidArgumentError(
-        absl::StrCat("--cad: unknown '", cad, "' (retrieved or annotated)"));
-  }
-  return absl::OkStatus();
-}
-
 absl::StatusOr<PoseEvaluation> EvaluatePose(const PoseEvalOptions& options) {
   DMASK_RETURN_IF_ERROR(options.Check());
   const int threads = options.threads > 0 ? options.threads : HardwareThreads();

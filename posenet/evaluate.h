@@ -25,24 +25,10 @@
 #include <vector>
 
 #include "absl/status/statusor.h"
-#include "pose/refine.h"
-#include "posenet/stage1.h"
+#include "posenet/accuracy.h"
+#include "posenet/options.h"
 
 namespace dmask {
-
-struct PoseEvalOptions {
-  std::string dataset;            // a Pix3D root
-  std::string annotations;        // default: DATASET/pix3d.json; or a split file
-  std::string features;           // its feature file
-  std::string model;              // the model folder
-  std::string cache;              // D-masks of the dataset's CAD models; empty: stage 1 only
-  std::string cad = "retrieved";  // or "annotated": the CAD model stage 2 sees
-  bool refine = false;            // add two_stage_refined (needs the CAD models' sources)
-  RefineOptions refine_options;
-  int threads = 0;  // 0: all cores
-
-  absl::Status Check() const;
-};
 
 // Errors of continuous answers, in degrees.
 struct ContinuousAccuracy {

@@ -12,7 +12,7 @@
 #include "midlevel/object_crop.h"
 #include "pose/pose_query.h"
 #include "posenet/dmask_bank.h"
-#include "posenet/training_loop.h"
+#include "posenet/model_files.h"
 #include "util/file.h"
 #include "util/hash.h"
 #include "util/status.h"

@@ -70,29 +70,6 @@ int TrunkChannels(const PoseNetConfig& config) {
 
 }  // namespace
 
-absl::Status PoseNetConfig::Check() const {
-  if (input != "features" && input != "rgb") {
-    return absl::InvalidArgumentError(
-        absl::StrCat("input: unknown '", input, "' (features or rgb)"));
-  }
-  if (input == "rgb" && input_channels != 3) {
-    return absl::InvalidArgumentError("rgb input has 3 channels");
-  }
-  if (variant != "paper" && variant != "compact") {
-    return absl::InvalidArgumentError(
-        absl::StrCat("variant: unknown '", variant, "' (paper or compact)"));
-  }
-  if (input_channels < 1 || input_channels > 256) {
-    return absl::InvalidArgumentError(
-        absl::StrCat("input channels must be in 1..256, got ", input_channels));
-  }
-  DMASK_RETURN_IF_ERROR(grid.Check());
-  if (!(dropout >= 0 && dropout < 1)) {
-    return absl::InvalidArgumentError(absl::StrCat("dropout must be in [0, 1), got ", dropout));
-  }
-  return absl::OkStatus();
-}
-
 Stage1NetImpl::Stage1NetImpl(PoseNetConfig net_config) : config(std::move(net_config)) {
   const bool paper = config.variant == "paper";
   if (config.input == "rgb") {

@@ -18,28 +18,11 @@
 
 #include <string>
 
-#include "absl/status/status.h"
 #include "midlevel/own_encoder.h"
-#include "renderer/camera.h"
+#include "posenet/options.h"
 #include "torch/nn.h"
 
 namespace dmask {
-
-struct PoseNetConfig {
-  std::string variant = "compact";  // "paper" or "compact"
-  // "features": frozen feature maps; "rgb": RGB crops (3×64×64) through an
-  // encoder of the mid-level architecture trained with the rest from
-  // scratch (the paper's Baseline).
-  std::string input = "features";
-  int input_channels = 16;  // of the feature maps (8 per encoder); 3 for rgb
-  GridSpec grid;            // the bins the heads classify (the D-mask grid's)
-  double dropout = 0.5;     // before each fully connected layer after the first
-
-  absl::Status Check() const;
-};
-
-// The side of the RGB crops an "rgb" stage 1 takes.
-constexpr int kRgbInputSize = 64;
 
 struct Stage1Logits {
   torch::Tensor azimuth;    // N×azimuth_bins

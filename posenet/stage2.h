@@ -1,6 +1,7 @@
 #pragma once
 
-// Stage 2 of the paper's pose model and the two-stage answer. Stage 1's most
+// Stage 2 of the paper's pose model at inference, and the two-stage answer
+// (training is posenet/training.h). Stage 1's most
 // probable azimuth bins are the candidates (3 by default), each shown as the
 // CAD model's D-mask at that azimuth bin and stage 1's elevation bin; stage 2
 // says for each whether it is the object's pose, and the answer is
@@ -8,14 +9,9 @@
 //                            stage 1's top bin when no candidate is accepted;
 //   soft:                    argmax_i σ(logit_i)·P(i).
 //
-// Training (binary cross-entropy; the schedule and checkpoints of
-// posenet/training_loop.h) reads the candidates from the trained stage 1 of the
-// same model folder and labels a candidate right when the spec's overlap rule
-// accepts its bin; it holds out the images stage 1 held out. The folder gets
-// stage2.pt and stage2.json, which names the stage 1 it was trained on:
-// a stage 2 whose stage 1 has changed since is refused.
+// A model folder's stage2.pt comes with stage2.json, which names the stage 1
+// it was trained on: a stage 2 whose stage 1 has changed since is refused.
 
-#include <nlohmann/json.hpp>
 #include <string>
 
 #include "absl/status/statusor.h"
@@ -23,7 +19,6 @@
 #include "posenet/pose_data.h"
 #include "posenet/pose_net.h"
 #include "posenet/stage1.h"
-#include "posenet/training_loop.h"
 
 namespace dmask {
 
@@ -32,22 +27,6 @@ const char* CandidateRuleName(CandidateRule rule);  // "accepted", "soft"
 // The rule two-stage answers use unless told (chosen by measurement:
 // bench/RESULTS.md, "Two-stage pose").
 constexpr CandidateRule kDefaultCandidateRule = CandidateRule::kSoft;
-
-struct Stage2TrainingOptions {
-  std::string variant = "compact";  // "paper" or "compact"; channels and bins are stage 1's
-  std::string dataset;              // a Pix3D root
-  std::string annotations;          // default: DATASET/pix3d.json; or a split file
-  std::string features;             // its feature file
-  std::string cache;                // D-masks of its CAD models (dmask precompute DATASET)
-  std::string model;                // the model folder, holding stage 1
-  int candidates = 3;
-  double dropout = 0.5;
-  PoseSchedule schedule;
-
-  absl::Status Check() const;
-};
-
-absl::StatusOr<PoseTrainingSummary> TrainStage2(const Stage2TrainingOptions& options);
 
 // Loads stage2.pt of a model folder, in eval mode, after checking that it was
 // trained on the folder's stage 1. `candidates` gets its candidate count.
@@ -71,4 +50,15 @@ absl::StatusOr<TwoStagePredictions> PredictTwoStage(Stage2Net& net, const Stage1
                                                     const torch::Tensor& model_rows, int candidates,
                                                     int batch = 256);
 
+namespace internal {
+
+// Every sample's k most probable azimuth bins with their probabilities, and
+// the most probable elevation bin: `out`'s candidates, probabilities and
+// elevation.
+void TopCandidates(const Stage1Predictions& stage1, int k, TwoStagePredictions* out);
+
+// The masks of `samples` at rows `index`, float in [0, 1].
+torch::Tensor MasksOf(const PoseSamples& samples, const torch::Tensor& index);
+
+}  // namespace internal
 }  // namespace dmask

@@ -10,6 +10,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "midlevel/torch_file.h"
+#include "posenet/model_files.h"
 #include "util/file.h"
 #include "util/hash.h"
 #include "util/progress.h"
@@ -37,19 +38,6 @@ nlohmann::json EpochsJson(const std::vector<PoseEpoch>& epochs) {
                     {"validation_elevation", e.validation_elevation}});
   }
   return json;
-}
-
-absl::Status PoseSchedule::Check() const {
-  if (epochs < 1 || epochs > 1000) return absl::InvalidArgumentError("epochs must be in 1..1000");
-  if (batch < 2 || batch > 4096) return absl::InvalidArgumentError("batch must be in 2..4096");
-  if (!(learning_rate > 0 && learning_rate < 1)) {
-    return absl::InvalidArgumentError("learning rate must be in (0, 1)");
-  }
-  if (decay_every < 1 || !(decay > 0 && decay <= 1)) {
-    return absl::InvalidArgumentError("decay: every ≥ 1 epochs, factor in (0, 1]");
-  }
-  if (patience < 1) return absl::InvalidArgumentError("patience must be ≥ 1");
-  return absl::OkStatus();
 }
 
 nlohmann::json ScheduleJson(const PoseSchedule& schedule) {
@@ -89,15 +77,6 @@ absl::Status WriteModelJson(const std::string& path, nlohmann::json model,
   model["validation_samples"] = summary.validation_samples;
   model["stopped_early"] = summary.stopped_early;
   return WriteFileAtomically(path, model.dump(2) + "\n");
-}
-
-absl::StatusOr<nlohmann::json> ReadJsonObject(const std::string& path) {
-  DMASK_ASSIGN_OR_RETURN(const std::string text, ReadFile(path, 1 << 24));
-  nlohmann::json json = nlohmann::json::parse(text, nullptr, false);
-  if (json.is_discarded() || !json.is_object()) {
-    return absl::DataLossError(absl::StrCat(path, " is not a JSON object"));
-  }
-  return json;
 }
 
 absl::Status RunEpochLoop(const EpochLoopOptions& options,

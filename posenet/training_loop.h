@@ -1,9 +1,9 @@
 #pragma once
 
-// The epoch loop both pose stages train with (the paper's schedule): Adam
-// with a step decay of the learning rate, per-epoch seeds, early stopping on
-// a validation score, the best epoch kept as OUT/NAME.pt, and a checkpoint
-// after every epoch (OUT/NAME.weights-E, OUT/NAME.optimizer-E, then
+// Internal to the pose training (posenet/training.h). The epoch loop both
+// pose stages train with (the paper's schedule): Adam with a step decay of
+// the learning rate, per-epoch seeds, early stopping on a validation score, the best epoch kept as
+// OUT/NAME.pt, and a checkpoint after every epoch (OUT/NAME.weights-E, OUT/NAME.optimizer-E, then
 // OUT/NAME.checkpoint.json naming them, written last) from which the same
 // command resumes and ends with the same bytes as an uninterrupted run.
 
@@ -15,48 +15,17 @@
 
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
+#include "posenet/options.h"
+#include "posenet/training.h"
 #include "torch/nn.h"
 #include "torch/optim.h"
 
 namespace dmask {
 
-struct PoseEpoch {
-  double train_loss = 0;
-  double validation_azimuth = 0, validation_elevation = 0;  // accuracies in [0, 1]
-};
-
-struct PoseTrainingSummary {
-  std::vector<PoseEpoch> epochs;
-  int best_epoch = 0;  // 1-based
-  int64_t train_samples = 0, validation_samples = 0;
-  bool resumed = false;
-  bool stopped_early = false;
-  double seconds = 0;
-};
-
-// The per-epoch curves as the model JSON keeps them.
-nlohmann::json EpochsJson(const std::vector<PoseEpoch>& epochs);
-
 // A seeded draw in [0, 1) from an image name: the same image gets the same
 // draw for a seed and salt, so validation parts and training subsets are
 // stable, nested, and the same for both stages.
 double SeededDraw(const std::string& image, uint64_t seed, uint64_t salt);
-
-// The training schedule both stages share (the paper's): Adam, a step decay
-// of the learning rate, early stopping.
-struct PoseSchedule {
-  int epochs = 10;
-  int batch = 20;
-  double learning_rate = 1e-3;
-  int decay_every = 3;  // epochs per step of the learning rate
-  double decay = 0.1;   // its factor
-  int patience = 3;     // stop after this many epochs without a better validation accuracy
-  uint64_t seed = 1;
-  int threads = 0;  // 0: all cores
-  bool progress = true;
-
-  absl::Status Check() const;
-};
 
 // The schedule as a run's JSON names it (not epochs, threads or progress: a
 // run with more epochs continues a checkpoint).
@@ -99,9 +68,6 @@ absl::Status RunEpochLoop(const EpochLoopOptions& options,
 // curves and counts of `summary`.
 absl::Status WriteModelJson(const std::string& path, nlohmann::json model,
                             const PoseTrainingSummary& summary);
-
-// Reads a JSON object file (model configs, checkpoints).
-absl::StatusOr<nlohmann::json> ReadJsonObject(const std::string& path);
 
 }  // namespace internal
 }  // namespace dmask

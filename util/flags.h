@@ -79,4 +79,33 @@ class Flags {
   std::vector<Flag> flags_;
 };
 
+// A command's options bound to the fields of a `State`, whose initializers
+// are the defaults.
+template <typename State>
+using BindFunction = void (*)(Flags* flags, State* state);
+
+// What `bind` binds, as a command's help and its parser see it.
+struct BoundOptions {
+  std::string help;  // Flags::Help() with the defaults of a default `State`
+  std::set<std::string> value_options, flag_options;
+};
+template <typename State>
+BoundOptions DescribeBound(BindFunction<State> bind) {
+  State defaults;
+  Flags flags;
+  bind(&flags, &defaults);
+  return {flags.Help(), flags.value_options(), flags.flag_options()};
+}
+
+// A default `State` with the options `args` gives read into it by `bind`,
+// passed to `run` (a callable taking `const Args&, State&`).
+template <typename State, typename Run>
+absl::Status RunBound(const Args& args, BindFunction<State> bind, const Run& run) {
+  State state;
+  Flags flags;
+  bind(&flags, &state);
+  if (absl::Status status = flags.Read(args); !status.ok()) return status;
+  return run(args, state);
+}
+
 }  // namespace dmask

@@ -69,7 +69,7 @@ TEST(DmaskCliTest, LoadsNeitherLibtorchNorImgcodecsAndHandsNetworkCommandsOn) {
   // Through dmask-net beside the real dmask, the same command fails on its
   // options, as dmask-net reads them.
   EXPECT_EQ(Dmask("train --stage 1 --dataset d --out o", &output), 2);
-  EXPECT_NE(output.find("--features is required"), std::string::npos) << output;
+  EXPECT_NE(output.find("training needs --features FILE"), std::string::npos) << output;
 }
 
 TEST(DmaskCliTest, BadOptionValuesGiveAOneLineReasonAndExitCode2) {
@@ -91,17 +91,27 @@ TEST(DmaskCliTest, BadOptionValuesGiveAOneLineReasonAndExitCode2) {
       {"precompute " + mesh + " --cache " + dir / "c" + " --max-triangles 0", "--max-triangles"},
       {"precompute " + mesh, "--cache is required"},
       {"verify", "--cache is required"},
-      {"train --stage 2 --dataset d --features f --out o", "--cache is required"},
+      {"train --stage 2 --dataset d --features f --out o", "stage 2 needs --cache FILE"},
+      {"train --stage 2 --dataset d --features f --out o --cache c --fraction 0.5",
+       "--fraction is stage 1's"},
       {"train --stage 3 --dataset d --features f --out o", "--stage must be 1 or 2"},
       {"train --stage 1 --dataset d --features f --out o --cache c", "--cache is for --stage 2"},
       {"eval --dataset d --features f --model m --cad guessed", "unknown 'guessed'"},
       {"train --stage 1 --dataset d --features f --out o --variant resnet", "unknown 'resnet'"},
-      {"train --stage 1 --dataset d --out o", "--features is required"},
-      {"eval --features f", "eval needs --dataset DIR"},
+      {"train --stage 1 --dataset d --out o", "training needs --features FILE"},
+      {"train --stage 1 --dataset d --features f --out o --jobs 0",
+       "--jobs must be an integer in 1..1024"},
+      {"train --dataset d --features f --out o", "--stage is required"},
+      {"eval --features f", "--dataset is required"},
       {"eval --dataset d --features f --model m --refine", "--refine needs --cache FILE"},
       {"train --stage 1 --dataset d --out o --input rgb --features f", "give no --features"},
       {"train-midlevel --task curvature --dataset d --out o", "unknown 'curvature'"},
       {"eval-midlevel --dataset d", "--encoder is required"},
+      {"eval-midlevel --encoder e --dataset d --pictures 65",
+       "--pictures must be an integer in 0..64"},
+      {"features --dataset d --out o", "--encoder is required"},
+      {"features --dataset d --out o --encoder normal", "--encoder takes TASK=PATH"},
+      {"features --dataset d --out o --encoder normal=n.pt --input-size 8", "--input-size"},
   };
   std::string output;
   for (const auto& [arguments, words] : cases) {

@@ -61,8 +61,13 @@ TEST(DmaskClientCliTest, HelpAndUsageErrorsNeedNoServer) {
   const std::string client = std::string(DMASK_CLIENT_BINARY);
   std::string output;
   EXPECT_EQ(RunCommand(client + " --help", &output), 0) << output;
-  EXPECT_EQ(output.rfind("usage: dmask-client --server ADDR", 0), 0) << output;
+  EXPECT_EQ(output.rfind("usage: dmask-client [--server ADDR]", 0), 0) << output;
   EXPECT_NE(output.find("retrieve --mask PNG"), std::string::npos) << output;
+  EXPECT_NE(output.find("--deadline S"), std::string::npos) << output;
+  // A subcommand's help: its options, from their bindings, and the connection's.
+  EXPECT_EQ(RunCommand(client + " pose --help", &output), 0) << output;
+  EXPECT_NE(output.find("--picture PNG"), std::string::npos) << output;
+  EXPECT_NE(output.find("--server ADDR"), std::string::npos) << output;
 
   EXPECT_EQ(RunCommand(client, &output), 2) << output;
   EXPECT_NE(output.find("usage: dmask-client"), std::string::npos) << output;
@@ -71,6 +76,17 @@ TEST(DmaskClientCliTest, HelpAndUsageErrorsNeedNoServer) {
   EXPECT_NE(output.find("unknown subcommand 'frobnicate'"), std::string::npos) << output;
   EXPECT_EQ(RunCommand(client + " --colour red info", &output), 2) << output;
   EXPECT_NE(output.find("--colour"), std::string::npos) << output;
+  // Another subcommand's option, a missing required one, a bad value.
+  EXPECT_EQ(RunCommand(client + " --server 127.0.0.1:1 info --mask m.png", &output), 2) << output;
+  EXPECT_NE(output.find("--mask"), std::string::npos) << output;
+  EXPECT_EQ(RunCommand(client + " --server 127.0.0.1:1 retrieve", &output), 2) << output;
+  EXPECT_NE(output.find("--mask is required"), std::string::npos) << output;
+  EXPECT_EQ(RunCommand(client + " --server 127.0.0.1:1 retrieve --mask m.png --top 0", &output), 2)
+      << output;
+  EXPECT_NE(output.find("--top must be an integer in 1..1000"), std::string::npos) << output;
+  EXPECT_EQ(RunCommand(client + " --server 127.0.0.1:1 pose --mask m.png --box 1,2,3", &output), 2)
+      << output;
+  EXPECT_NE(output.find("--box: expected X,Y,W,H"), std::string::npos) << output;
 }
 
 TEST(DmaskClientCliTest, NoServerExitsOneNamingTheFailure) {

@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include "midlevel/encoder_training.h"
 #include "midlevel/feature_extractor.h"
 #include "tests/midlevel/midlevel_test_data.h"
 #include "tests/support/test_support.h"

@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <string>
 
+#include "midlevel/encoder_training.h"
 #include "midlevel/own_encoder.h"
 #include "tests/midlevel/midlevel_test_data.h"
 

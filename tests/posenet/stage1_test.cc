@@ -8,6 +8,8 @@
 #include <random>
 
 #include "midlevel/feature_file.h"
+#include "posenet/accuracy.h"
+#include "posenet/training.h"
 #include "tests/posenet/pose_test_data.h"
 #include "tests/support/test_support.h"
 #include "util/file.h"

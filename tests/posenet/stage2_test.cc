@@ -7,6 +7,7 @@
 #include "cache/cache.h"
 #include "midlevel/feature_file.h"
 #include "posenet/evaluate.h"
+#include "posenet/training.h"
 #include "tests/posenet/pose_test_data.h"
 #include "tests/support/test_support.h"
 #include "util/file.h"

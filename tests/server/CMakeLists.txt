@@ -13,7 +13,7 @@ set_tests_properties(python_client_test PROPERTIES ENVIRONMENT
 # (tests/server/pose_server_fixture.h).
 dmask_add_library(dmask_pose_server_fixture SRCS pose_server_fixture.cc
   DEPS absl::status
-  PRIVATE_DEPS dmask_posenet dmask_midlevel dmask_pose_test_data dmask_test_support dmask_util)
+  PRIVATE_DEPS dmask_posenet_training dmask_midlevel dmask_pose_test_data dmask_test_support dmask_util)
 dmask_add_executable(pose_server_fixture SRCS pose_server_fixture_main.cc
   DEPS dmask_pose_server_fixture)
 set(DMASK_POSE_SERVER_FIXTURE ${CMAKE_CURRENT_BINARY_DIR}/pose_server_fixture.d)

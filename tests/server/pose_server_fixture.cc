@@ -6,6 +6,7 @@
 #include "midlevel/compute_features.h"
 #include "posenet/stage1.h"
 #include "posenet/stage2.h"
+#include "posenet/training.h"
 #include "tests/posenet/pose_test_data.h"
 #include "tests/support/test_support.h"
 #include "util/file.h"

@@ -115,5 +115,30 @@ TEST(FlagsTest, RequiredOptionsAndListsAreReadByTheirBindings) {
   EXPECT_EQ(roots, (std::vector<std::string>{"a", "b"}));
 }
 
+TEST(FlagsTest, BoundStatesDescribeTheirDefaultsAndRunOnWhatIsGiven) {
+  const BoundOptions described = DescribeBound<Options>(Bind);
+  EXPECT_NE(described.help.find("seconds to let calls finish (default 2.5)"), std::string::npos)
+      << described.help;
+  EXPECT_EQ(described.flag_options, (std::set<std::string>{"insecure"}));
+  auto args = Args::Parse({"--grace", "4"}, described.value_options, described.flag_options);
+  ASSERT_TRUE(args.ok());
+  Options seen;
+  ASSERT_TRUE(RunBound<Options>(*args, Bind, [&seen](const Args&, Options& options) {
+                seen = options;
+                return absl::OkStatus();
+              }).ok());
+  EXPECT_EQ(seen.grace, 4);
+  EXPECT_EQ(seen.listen, "127.0.0.1:1");  // a default State's
+  auto bad = Args::Parse({"--jobs", "65"}, described.value_options, described.flag_options);
+  ASSERT_TRUE(bad.ok());
+  bool ran = false;
+  const absl::Status refused = RunBound<Options>(*bad, Bind, [&ran](const Args&, Options&) {
+    ran = true;
+    return absl::OkStatus();
+  });
+  EXPECT_TRUE(IsUsageError(refused)) << refused;
+  EXPECT_FALSE(ran);
+}
+
 }  // namespace
 }  // namespace dmask

@@ -1,0 +1,25 @@
+#pragma once
+
+// `dmask train-midlevel`: one of dmask's own encoders (midlevel/own_encoder.h)
+// trained on a synthetic dataset's proxy targets with the decoder beside it,
+// L1 loss, Adam; the encoder of the epoch with the lowest validation loss is
+// kept. Deterministic for a seed and thread count.
+
+#include <cstdint>
+#include <vector>
+
+#include "absl/status/statusor.h"
+#include "midlevel/options.h"
+
+namespace dmask {
+
+struct MidlevelTrainingSummary {
+  std::vector<double> train_loss, validation_loss;  // per epoch, L1 on [−1, 1]
+  int64_t train_images = 0, validation_images = 0;
+  double seconds = 0;
+};
+
+absl::StatusOr<MidlevelTrainingSummary> TrainMidlevelEncoder(
+    const MidlevelTrainingOptions& options);
+
+}  // namespace dmask

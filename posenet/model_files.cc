@@ -1,0 +1,46 @@
+#include "posenet/model_files.h"
+
+#include "absl/strings/str_cat.h"
+#include "util/file.h"
+#include "util/hash.h"
+#include "util/status.h"
+
+namespace dmask {
+namespace internal {
+
+nlohmann::json NetJson(const PoseNetConfig& net) {
+  return {{"variant", net.variant},
+          {"input", net.input},
+          {"input_channels", net.input_channels},
+          {"azimuth_bins", net.grid.azimuth_bins},
+          {"elevation_bins", net.grid.elevation_bins},
+          {"dropout", net.dropout}};
+}
+
+PoseNetConfig NetFromJson(const nlohmann::json& json) {
+  PoseNetConfig config;
+  config.variant = json.value("variant", "");
+  config.input = json.value("input", "features");
+  config.input_channels = json.value("input_channels", 0);
+  config.grid.azimuth_bins = json.value("azimuth_bins", 0);
+  config.grid.elevation_bins = json.value("elevation_bins", 0);
+  config.dropout = json.value("dropout", 0.0);
+  return config;
+}
+
+absl::StatusOr<std::string> Stage1Hash(const std::string& model_dir) {
+  DMASK_ASSIGN_OR_RETURN(const Hash128 hash, HashFile(model_dir + "/stage1.pt"));
+  return hash.ToHex();
+}
+
+absl::StatusOr<nlohmann::json> ReadJsonObject(const std::string& path) {
+  DMASK_ASSIGN_OR_RETURN(const std::string text, ReadFile(path, 1 << 24));
+  nlohmann::json json = nlohmann::json::parse(text, nullptr, false);
+  if (json.is_discarded() || !json.is_object()) {
+    return absl::DataLossError(absl::StrCat(path, " is not a JSON object"));
+  }
+  return json;
+}
+
+}  // namespace internal
+}  // namespace dmask

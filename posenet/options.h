@@ -1,0 +1,101 @@
+#pragma once
+
+// What the pose networks are built, trained and evaluated with: the
+// networks' config, the training schedule, the options of `dmask train` and
+// `dmask eval`. No libtorch here (nor in what this includes): dmask binds
+// these fields to its flags and checks them without loading it
+// (cli/network.h), dmask-net then runs them. Plain values; Check() says
+// whether a value set is usable, naming the field.
+
+#include <cstdint>
+#include <string>
+
+#include "absl/status/status.h"
+#include "pose/refine.h"
+#include "renderer/camera.h"
+
+namespace dmask {
+
+struct PoseNetConfig {
+  std::string variant = "compact";  // "paper" or "compact" (posenet/pose_net.h)
+  // "features": frozen feature maps; "rgb": RGB crops (3×64×64) through an
+  // encoder of the mid-level architecture trained with the rest from
+  // scratch (the paper's Baseline).
+  std::string input = "features";
+  int input_channels = 16;  // of the feature maps (8 per encoder); 3 for rgb
+  GridSpec grid;            // the bins the heads classify (the D-mask grid's)
+  double dropout = 0.5;     // before each fully connected layer after the first
+
+  static constexpr int kMaxInputChannels = 256;
+  static constexpr int kRgbChannels = 3;
+
+  absl::Status Check() const;
+};
+
+// The side of the RGB crops an "rgb" stage 1 takes.
+constexpr int kRgbInputSize = 64;
+
+// The training schedule both stages share (the paper's): Adam, a step decay
+// of the learning rate, early stopping.
+struct PoseSchedule {
+  int epochs = 10;
+  int batch = 20;
+  double learning_rate = 1e-3;
+  int decay_every = 3;  // epochs per step of the learning rate
+  double decay = 0.1;   // its factor
+  int patience = 3;     // stop after this many epochs without a better validation accuracy
+  uint64_t seed = 1;
+  int threads = 0;  // 0: all cores
+  bool progress = true;
+
+  static constexpr int kMaxEpochs = 1000;
+  static constexpr int kMinBatch = 2, kMaxBatch = 4096;
+
+  absl::Status Check() const;
+};
+
+struct Stage1TrainingOptions {
+  PoseNetConfig net;
+  std::string dataset;      // a Pix3D root
+  std::string annotations;  // default: DATASET/pix3d.json; or a split file
+  std::string features;     // its feature file (dmask features); none for rgb input
+  std::string out;          // the model folder
+  PoseSchedule schedule;
+  double validation = 0.1;  // share of the training samples held out, by a seeded hash of the image
+  double fraction = 1.0;    // share of the rest used (the low-data experiments)
+
+  absl::Status Check() const;
+};
+
+struct Stage2TrainingOptions {
+  std::string variant = "compact";  // "paper" or "compact"; channels and bins are stage 1's
+  std::string dataset;              // a Pix3D root
+  std::string annotations;          // default: DATASET/pix3d.json; or a split file
+  std::string features;             // its feature file
+  std::string cache;                // D-masks of its CAD models (dmask precompute DATASET)
+  std::string model;                // the model folder, holding stage 1
+  int candidates = 3;               // stage 1's most probable azimuth bins weighed
+  double dropout = 0.5;
+  PoseSchedule schedule;
+
+  static constexpr int kMinCandidates = 2, kMaxCandidates = 16;
+
+  absl::Status Check() const;
+};
+
+// `dmask eval` (posenet/evaluate.h).
+struct PoseEvalOptions {
+  std::string dataset;            // a Pix3D root
+  std::string annotations;        // default: DATASET/pix3d.json; or a split file
+  std::string features;           // its feature file
+  std::string model;              // the model folder
+  std::string cache;              // D-masks of the dataset's CAD models; empty: stage 1 only
+  std::string cad = "retrieved";  // or "annotated": the CAD model stage 2 sees
+  bool refine = false;            // add two_stage_refined (needs the CAD models' sources)
+  RefineOptions refine_options;
+  int threads = 0;  // 0: all cores
+
+  absl::Status Check() const;
+};
+
+}  // namespace dmask
