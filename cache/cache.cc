@@ -46,11 +46,17 @@ struct Header {
   uint64_t strings_checksum;
   uint64_t content_hash_high;
   uint64_t content_hash_low;
-  uint8_t reserved[248 - 136];
+  uint32_t shard_index;  // CacheProvenance; zero in caches before 2026-12-22
+  uint32_t shard_count;
+  uint64_t library_models;
+  uint64_t library_hash_high;
+  uint64_t library_hash_low;
+  uint8_t reserved[248 - 168];
   uint64_t header_checksum;  // XXH3-64 of the 248 bytes before it
 };
 static_assert(sizeof(Header) == kHeaderBytes, "header layout");
-static_assert(offsetof(Header, reserved) == 136, "header layout");
+static_assert(offsetof(Header, shard_index) == 136, "header layout");
+static_assert(offsetof(Header, reserved) == 168, "header layout");
 
 struct StringRef {
   uint64_t offset;
@@ -219,6 +225,11 @@ absl::StatusOr<Hash128> CacheWriter::Write(const std::string& path) const {
   header.strings_checksum = Checksum64(strings.data(), strings.size());
   header.content_hash_high = content.high;
   header.content_hash_low = content.low;
+  header.shard_index = static_cast<uint32_t>(provenance_.shard_index);
+  header.shard_count = static_cast<uint32_t>(provenance_.shard_count);
+  header.library_models = static_cast<uint64_t>(provenance_.library_models);
+  header.library_hash_high = provenance_.library_hash.high;
+  header.library_hash_low = provenance_.library_hash.low;
   header.header_checksum = Checksum64(&header, offsetof(Header, header_checksum));
 
   AtomicFileWriter writer;
@@ -276,9 +287,15 @@ absl::Status CacheReader::Parse() {
   options_.distance = header.distance;
   render_version_ = header.render_version;
   content_hash_ = Hash128{header.content_hash_high, header.content_hash_low};
+  provenance_.shard_index = static_cast<int>(header.shard_index);
+  provenance_.shard_count = static_cast<int>(header.shard_count);
+  provenance_.library_models = static_cast<int64_t>(header.library_models);
+  provenance_.library_hash = Hash128{header.library_hash_high, header.library_hash_low};
   if (!options_.Check().ok() || header.record_bytes != kRecordBytes ||
       header.header_bytes != kHeaderBytes || header.model_count > kMaxModels ||
-      header.mask_bytes != options_.mask_bytes()) {
+      header.shard_count > static_cast<uint32_t>(kMaxShards) ||
+      (header.shard_count > 0 && header.shard_index >= header.shard_count) ||
+      header.library_models > kMaxModels || header.mask_bytes != options_.mask_bytes()) {
     return damaged("the header holds impossible values");
   }
   const uint64_t count = header.model_count;

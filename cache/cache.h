@@ -39,6 +39,21 @@ struct CachedModel {
   Normalization normalization;
 };
 
+// Which part of which library a cache holds, as precompute records it:
+// merge refuses shards that do not make one whole library, and `dmask
+// verify --library` compares a cache with the library it should cover.
+// The most shards a library may be split into (--shard K/N).
+constexpr int kMaxShards = 1 << 20;
+
+struct CacheProvenance {
+  int shard_index = 0;
+  int shard_count = 0;         // N of --shard K/N (1: the whole library); 0: not recorded
+  int64_t library_models = 0;  // models the libraries offered, before sharding
+  Hash128 library_hash;        // LibraryListing::Identity() (cache/coverage.h) of them
+
+  bool recorded() const { return shard_count > 0; }
+};
+
 // Thread safe once open; the file must not be modified while open (the
 // writer replaces it by rename, which is safe).
 class CacheReader {
@@ -48,6 +63,9 @@ class CacheReader {
   const std::string& path() const { return file_.path(); }
   const DMaskOptions& options() const { return options_; }
   uint32_t render_version() const { return render_version_; }
+  // Not recorded in caches written before 2026-12-22 or by CacheWriter
+  // without SetProvenance().
+  const CacheProvenance& provenance() const { return provenance_; }
   // Hash of the grid spec and every model's id, category, name and masks:
   // equal hashes mean equal contents, whatever the file paths.
   const Hash128& content_hash() const { return content_hash_; }
@@ -80,6 +98,7 @@ class CacheReader {
   MappedFile file_;
   DMaskOptions options_;
   uint32_t render_version_ = 0;
+  CacheProvenance provenance_;
   Hash128 content_hash_;
   std::vector<CachedModel> models_;
   std::unordered_map<std::string, int64_t> by_id_;
@@ -98,6 +117,8 @@ class CacheWriter {
   absl::Status Add(CachedModel model, std::vector<uint8_t> grid);
   size_t model_count() const { return entries_.size(); }
   bool Contains(const std::string& id) const { return ids_.count(id) > 0; }
+  // What the cache says it holds (default: not recorded).
+  void SetProvenance(const CacheProvenance& provenance) { provenance_ = provenance; }
 
   // Writes atomically to `path`; returns the content hash.
   absl::StatusOr<Hash128> Write(const std::string& path) const;
@@ -108,6 +129,7 @@ class CacheWriter {
     std::vector<uint8_t> grid;
   };
   const DMaskOptions options_;
+  CacheProvenance provenance_;
   std::vector<Entry> entries_;
   std::unordered_map<std::string, size_t> ids_;
 };

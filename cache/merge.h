@@ -8,9 +8,13 @@
 
 namespace dmask {
 
-// Combines caches (shards of one library, say) into `output`. All inputs must
-// share render options; a model in several inputs must be identical in each.
-// The result equals, byte for byte, a single run over the same models.
+// Combines the shard caches of one library (precompute --shard K/N, each K
+// of 0..N-1 exactly once) into `output`, byte for byte the cache a single run
+// over the library writes. Refused, naming the file and what is wrong: a
+// cache that records no shard (written before shard records), shards of
+// another N, of another library or of a library that changed between them
+// (their library hashes differ), of other render options, a shard given
+// twice, a shard missing.
 absl::StatusOr<Hash128> MergeCaches(const std::vector<std::string>& inputs,
                                     const std::string& output);
 

@@ -11,6 +11,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "cache/cache.h"
+#include "cache/coverage.h"
 #include "cache/journal.h"
 #include "util/file.h"
 #include "util/parallel.h"
@@ -40,7 +41,8 @@ absl::Status PrecomputeOptions::Check() const {
   if (jobs < 0 || jobs > 1024) {
     return absl::InvalidArgumentError(absl::StrCat("jobs must be in 0..1024, got ", jobs));
   }
-  if (shard_count < 1 || shard_index < 0 || shard_index >= shard_count) {
+  if (shard_count < 1 || shard_count > kMaxShards || shard_index < 0 ||
+      shard_index >= shard_count) {
     return absl::InvalidArgumentError(
         absl::StrCat("shard must be K/N with 0 <= K < N, got ", shard_index, "/", shard_count));
   }
@@ -79,6 +81,9 @@ nlohmann::json PrecomputeSummary::ToJson() const {
           {"trace_seconds", trace_seconds},
           {"write_seconds", write_seconds},
           {"content_hash", content_hash},
+          {"shard", absl::StrCat(provenance.shard_index, "/", provenance.shard_count)},
+          {"library_models", provenance.library_models},
+          {"library_hash", provenance.library_hash.ToHex()},
           {"peak_rss_bytes", peak_rss_bytes},
           {"importer_peak_rss_bytes", importer_peak_rss_bytes}};
 }
@@ -229,11 +234,23 @@ absl::StatusOr<PrecomputeSummary> Precompute(const std::vector<std::string>& lib
                                              const PrecomputeOptions& options) {
   DMASK_RETURN_IF_ERROR(options.Check());
   if (libraries.empty()) return absl::InvalidArgumentError("no library given");
+  // One precompute per cache file: two would interleave their journals and
+  // replace each other's cache.
+  DMASK_ASSIGN_OR_RETURN(
+      const FileLock lock,
+      FileLock::TryAcquire(absl::StrCat(cache_path, ".lock"),
+                           absl::StrCat("another precompute is writing '", cache_path,
+                                        "'; give each run its own --cache")));
   const Clock::time_point start = Clock::now();
   PrecomputeSummary summary;
   std::vector<std::unique_ptr<Library>> opened;
   DMASK_ASSIGN_OR_RETURN(const std::vector<Job> jobs,
                          CollectJobs(libraries, options, &opened, &summary));
+  // What this cache is a part of: the whole library's identity, so that
+  // merge can tell its shards from another library's.
+  const LibraryListing listing = ListLibraries(opened, options.jobs);
+  summary.provenance = {options.shard_index, options.shard_count,
+                        static_cast<int64_t>(listing.entries.size()), listing.Identity()};
   const std::string journal_path = absl::StrCat(cache_path, ".partial");
   EarlierRuns earlier = ReadEarlierRuns(cache_path, journal_path, options, &summary);
   JournalWriter journal_writer;
@@ -280,6 +297,7 @@ absl::StatusOr<PrecomputeSummary> Precompute(const std::vector<std::string>& lib
   }
 
   CacheWriter writer(options.dmask);
+  writer.SetProvenance(summary.provenance);
   for (Outcome& outcome : outcomes) {
     if (!outcome.ok) {
       summary.skipped.push_back({outcome.model.id, outcome.reason});

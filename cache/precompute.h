@@ -4,6 +4,8 @@
 // into a cache, reusing every model whose source hash is unchanged (from the
 // existing cache or from the journal of an interrupted run). A model that
 // fails to load or render is skipped with its reason; the rest still render.
+// One run per cache file at a time: another is refused (UNAVAILABLE) while
+// CACHE.lock is held.
 
 #include <atomic>
 #include <functional>
@@ -12,6 +14,7 @@
 #include <vector>
 
 #include "absl/status/statusor.h"
+#include "cache/cache.h"
 #include "renderer/dmask_renderer.h"
 #include "renderer/library.h"
 
@@ -59,6 +62,7 @@ struct PrecomputeSummary {
   double trace_seconds = 0;  // tracing rays into masks
   double write_seconds = 0;
   std::string content_hash;
+  CacheProvenance provenance;           // recorded in the cache
   int64_t peak_rss_bytes = 0;           // this process
   int64_t importer_peak_rss_bytes = 0;  // its importer processes, summed
 

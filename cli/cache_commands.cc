@@ -13,6 +13,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_split.h"
 #include "cache/cache.h"
+#include "cache/coverage.h"
 #include "cache/export.h"
 #include "cache/merge.h"
 #include "cache/precompute.h"
@@ -113,10 +114,49 @@ absl::Status ParseShard(const std::string& text, int* index, int* count) {
   return absl::OkStatus();
 }
 
+// Which models the libraries offer: the category table and whether
+// entries it maps to no Pix3D category are kept (precompute, verify).
+struct LibrarySelection {
+  std::string category_map;  // a TSV; empty: the built-in table
+  bool include_unmapped = false;
+  std::optional<CategoryMap> map;  // read from category_map by Apply
+};
+
+void BindLibrarySelection(Flags* flags, LibrarySelection* selection) {
+  flags
+      ->String("category-map", &selection->category_map, "TSV",
+               "replace the built-in catalog category table")
+      .Switch("include-unmapped", &selection->include_unmapped,
+              "keep catalog entries that fit no Pix3D category");
+}
+
+// The selection into `options` (which then points into `selection`).
+absl::Status ApplyLibrarySelection(LibrarySelection& selection, LibraryOptions* options) {
+  options->include_unmapped = selection.include_unmapped;
+  if (!selection.category_map.empty()) {
+    DMASK_ASSIGN_OR_RETURN(std::string text, ReadFile(selection.category_map, 16 << 20));
+    DMASK_ASSIGN_OR_RETURN(selection.map, CategoryMap::Parse(text, selection.category_map));
+    options->category_map = &*selection.map;
+  }
+  return absl::OkStatus();
+}
+
+// LIBRARY... as given, or the default catalogs.
+absl::StatusOr<std::vector<std::string>> LibrariesOrDefault(std::vector<std::string> libraries) {
+  if (!libraries.empty()) return libraries;
+  libraries = DefaultCatalogs();
+  if (libraries.empty()) {
+    return absl::NotFoundError(absl::StrCat("no LIBRARY given and no default catalogs at ",
+                                            kDefaultCatalogs,
+                                            " (apt-get install sweethome3d-furniture)"));
+  }
+  return libraries;
+}
+
 struct PrecomputeState {
   std::string cache;
   PrecomputeOptions options;
-  std::string category_map;  // a TSV; empty: the built-in table
+  LibrarySelection selection;
   bool list_left_out = false;
   bool json = false;
 };
@@ -126,15 +166,11 @@ void BindPrecompute(Flags* flags, PrecomputeState* state) {
   flags->String("cache", &state->cache, "FILE", "the cache to write").Required();
   BindGrid(flags, &options.dmask);
   BindJobs(flags, &options.jobs, "worker threads");
-  flags
-      ->Custom("shard", "K/N", "only models whose id hashes to shard K of N (0 <= K < N)",
-               [&options](const std::string& text) {
-                 return ParseShard(text, &options.shard_index, &options.shard_count);
-               })
-      .String("category-map", &state->category_map, "TSV",
-              "replace the built-in catalog category table")
-      .Switch("include-unmapped", &options.library.include_unmapped,
-              "keep catalog entries that fit no Pix3D category");
+  flags->Custom("shard", "K/N", "only models whose id hashes to shard K of N (0 <= K < N)",
+                [&options](const std::string& text) {
+                  return ParseShard(text, &options.shard_index, &options.shard_count);
+                });
+  BindLibrarySelection(flags, &state->selection);
   BindImport(flags, "skip", &options.library.import);
   flags
       ->Switch("list-left-out", &state->list_left_out,
@@ -146,21 +182,10 @@ absl::Status RunPrecompute(const Args& args, PrecomputeState& state) {
   PrecomputeOptions& options = state.options;
   DMASK_RETURN_IF_ERROR(CheckedOptions(options.dmask));
   DMASK_RETURN_IF_ERROR(CheckedOptions(options.library.import));
-  std::optional<CategoryMap> category_map;
-  if (!state.category_map.empty()) {
-    DMASK_ASSIGN_OR_RETURN(std::string text, ReadFile(state.category_map, 16 << 20));
-    DMASK_ASSIGN_OR_RETURN(category_map, CategoryMap::Parse(text, state.category_map));
-    options.library.category_map = &*category_map;
-  }
-  std::vector<std::string> libraries = args.positionals();
-  if (libraries.empty()) {
-    libraries = DefaultCatalogs();
-    if (libraries.empty()) {
-      return absl::NotFoundError(absl::StrCat("no LIBRARY given and no default catalogs at ",
-                                              kDefaultCatalogs,
-                                              " (apt-get install sweethome3d-furniture)"));
-    }
-  }
+  DMASK_RETURN_IF_ERROR(CheckedOptions(options));
+  DMASK_RETURN_IF_ERROR(ApplyLibrarySelection(state.selection, &options.library));
+  DMASK_ASSIGN_OR_RETURN(const std::vector<std::string> libraries,
+                         LibrariesOrDefault(args.positionals()));
   DMASK_ASSIGN_OR_RETURN(PrecomputeSummary summary, Precompute(libraries, state.cache, options));
   if (state.json) {
     nlohmann::json json = summary.ToJson();
@@ -202,9 +227,21 @@ void BindCacheFlag(Flags* flags, CacheFileState* state) {
 void BindJsonFlag(Flags* flags, CacheFileState* state) {
   flags->Switch("json", &state->json, "print the result as JSON");
 }
-void BindVerify(Flags* flags, CacheFileState* state) {
-  BindCacheFlag(flags, state);
-  BindJsonFlag(flags, state);
+struct VerifyState {
+  CacheFileState file;
+  std::vector<std::string> libraries;  // empty: the checksums only
+  LibrarySelection selection;
+  int jobs = HardwareThreads();
+};
+
+void BindVerify(Flags* flags, VerifyState* state) {
+  BindCacheFlag(flags, &state->file);
+  flags->Repeated("library", &state->libraries, "L",
+                  "also whether the cache holds exactly this library's models, each from its "
+                  "source as it is now (repeatable; as precompute was given them)");
+  BindLibrarySelection(flags, &state->selection);
+  BindJobs(flags, &state->jobs, "threads hashing the library's sources");
+  BindJsonFlag(flags, &state->file);
 }
 void BindInfo(Flags* flags, CacheFileState* state) {
   BindCacheFlag(flags, state);
@@ -227,21 +264,72 @@ void BindSheet(Flags* flags, CacheFileState* state) {
   BindJsonFlag(flags, state);
 }
 
-absl::Status RunVerify(const Args& args, CacheFileState& state) {
-  DMASK_ASSIGN_OR_RETURN(auto cache, CacheReader::Open(state.cache));
+// The ids of `ids`, the first few, as one line.
+std::string IdsText(const std::vector<std::string>& ids) {
+  constexpr size_t kShown = 5;
+  std::string text;
+  for (size_t i = 0; i < ids.size() && i < kShown; ++i) {
+    absl::StrAppend(&text, i > 0 ? ", " : "", ids[i]);
+  }
+  if (ids.size() > kShown) absl::StrAppend(&text, ", ... (", ids.size() - kShown, " more)");
+  return text;
+}
+
+absl::Status RunVerify(const Args& args, VerifyState& state) {
+  DMASK_ASSIGN_OR_RETURN(auto cache, CacheReader::Open(state.file.cache));
   std::vector<std::string> problems;
   absl::Status status = cache->Verify(&problems);
-  if (state.json) {
-    PrintJson({{"cache", cache->path()},
-               {"ok", status.ok()},
-               {"models", cache->model_count()},
-               {"masks", cache->model_count() * cache->options().grid.views()},
-               {"content_hash", cache->content_hash().ToHex()},
-               {"problems", problems}});
-  } else if (status.ok()) {
-    std::cout << "cache " << cache->path() << " is intact: " << cache->model_count() << " models, "
-              << cache->model_count() * cache->options().grid.views() << " masks, content "
-              << cache->content_hash().ToHex() << "\n";
+  nlohmann::json json = {{"cache", cache->path()},
+                         {"models", cache->model_count()},
+                         {"masks", cache->model_count() * cache->options().grid.views()},
+                         {"content_hash", cache->content_hash().ToHex()},
+                         {"problems", problems}};
+  std::string text;
+  if (status.ok()) {
+    text = absl::StrCat("cache ", cache->path(), " is intact: ", cache->model_count(), " models, ",
+                        cache->model_count() * cache->options().grid.views(), " masks, content ",
+                        cache->content_hash().ToHex(), "\n");
+  }
+  if (!state.libraries.empty()) {
+    LibraryOptions options;
+    DMASK_RETURN_IF_ERROR(ApplyLibrarySelection(state.selection, &options));
+    std::vector<std::unique_ptr<Library>> opened;
+    for (const std::string& path : state.libraries) {
+      DMASK_ASSIGN_OR_RETURN(std::unique_ptr<Library> library, Library::Open(path, options));
+      opened.push_back(std::move(library));
+    }
+    const LibraryListing listing = ListLibraries(opened, state.jobs);
+    const Coverage coverage = CompareCoverage(*cache, listing);
+    json["library"] = {{"libraries", state.libraries},
+                       {"models", listing.entries.size()},
+                       {"library_hash", listing.Identity().ToHex()},
+                       {"recorded_library_hash", cache->provenance().library_hash.ToHex()},
+                       {"exact", coverage.exact()},
+                       {"missing", coverage.missing},
+                       {"extra", coverage.extra},
+                       {"stale", coverage.stale}};
+    if (coverage.exact()) {
+      absl::StrAppend(&text, "  it holds exactly the ", listing.entries.size(),
+                      " models of the library, each from its source as it is now\n");
+    } else if (status.ok()) {
+      status = absl::FailedPreconditionError(absl::StrCat(
+          "cache '", cache->path(), "' does not cover the library (", listing.entries.size(),
+          " models): ", coverage.missing.size(), " missing, ", coverage.extra.size(), " extra, ",
+          coverage.stale.size(), " stale",
+          coverage.missing.empty() ? "" : absl::StrCat("; missing: ", IdsText(coverage.missing)),
+          coverage.extra.empty() ? "" : absl::StrCat("; extra: ", IdsText(coverage.extra)),
+          coverage.stale.empty() ? "" : absl::StrCat("; stale: ", IdsText(coverage.stale)),
+          coverage.missing.empty()
+              ? ""
+              : " (a model precompute skipped, a broken file say, is missing too: its summary "
+                "names it)"));
+    }
+  }
+  json["ok"] = status.ok();
+  if (state.file.json) {
+    PrintJson(json);
+  } else {
+    std::cout << text;
   }
   return status;
 }
@@ -269,6 +357,12 @@ absl::Status RunInfo(const Args& args, CacheFileState& state) {
                          {"options", OptionsJson(cache->options())},
                          {"models", cache->model_count()},
                          {"categories", per_category}};
+  const CacheProvenance& provenance = cache->provenance();
+  if (provenance.recorded()) {
+    json["shard"] = absl::StrCat(provenance.shard_index, "/", provenance.shard_count);
+    json["library_models"] = provenance.library_models;
+    json["library_hash"] = provenance.library_hash.ToHex();
+  }
   if (state.models) json["model_list"] = models;
   if (state.json) {
     PrintJson(json);
@@ -279,7 +373,16 @@ absl::Status RunInfo(const Args& args, CacheFileState& state) {
             << options.grid.azimuth_bins << " x " << options.grid.elevation_bins << " views of "
             << options.mask_size << " x " << options.mask_size << ", distance " << options.distance
             << ", supersampling " << options.supersampling << "\n  content "
-            << cache->content_hash().ToHex() << ", " << cache->file_bytes() << " bytes\n";
+            << cache->content_hash().ToHex() << ", " << cache->file_bytes() << " bytes\n  "
+            << (provenance.recorded()
+                    ? absl::StrCat(provenance.shard_count == 1
+                                       ? std::string("the whole library")
+                                       : absl::StrCat("shard ", provenance.shard_index, "/",
+                                                      provenance.shard_count, " of a library"),
+                                   " of ", provenance.library_models, " models (library ",
+                                   provenance.library_hash.ToHex(), ")")
+                    : std::string("no shard record (written before dmask kept one)"))
+            << "\n";
   for (const auto& [category, count] : per_category) {
     std::cout << "  " << category << ": " << count << "\n";
   }
@@ -361,10 +464,12 @@ std::vector<NamedCommand> CacheCommands() {
            "FILE.partial for the next run.\n",
            BindPrecompute, RunPrecompute)},
       {"verify",
-       BoundCommand<CacheFileState>(
-           "dmask verify --cache FILE [--json]",
+       BoundCommand<VerifyState>(
+           "dmask verify --cache FILE [--library L ...] [--json]",
            "Checks every checksum of a cache and its content hash; exits non-zero naming the\n"
-           "first damaged record.\n",
+           "first damaged record. With --library, also whether the cache covers those libraries\n"
+           "exactly: no model missing, none extra, none stale (rendered from a source that has\n"
+           "changed since); exits non-zero naming them.\n",
            BindVerify, RunVerify)},
       {"info",
        BoundCommand<CacheFileState>(
@@ -380,7 +485,10 @@ std::vector<NamedCommand> CacheCommands() {
       {"merge",
        BoundCommand<CacheFileState>(
            "dmask merge --out FILE SHARD... [--json]",
-           "Combines caches (the shards of one library) into one, identical to a single run.\n",
+           "Combines the shards of one library (precompute --shard K/N, every K once) into one\n"
+           "cache, identical to a single run. Refuses, naming the file, a shard missing or given\n"
+           "twice, shards of another N, another library (or one that changed between the\n"
+           "shards' runs) or other render options.\n",
            BindMerge, RunMerge)},
       {"sheet", BoundCommand<CacheFileState>(
                     "dmask sheet --cache FILE [--model ID] --out PNG [--json]",

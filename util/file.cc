@@ -1,6 +1,7 @@
 #include "util/file.h"
 
 #include <fcntl.h>
+#include <sys/file.h>
 #include <sys/mman.h>
 #include <sys/stat.h>
 #include <unistd.h>
@@ -83,6 +84,36 @@ absl::StatusOr<Hash128> HashFile(const std::string& path) {
   Hasher128 hasher;
   hasher.Update(*bytes);
   return hasher.Finish();
+}
+
+FileLock::~FileLock() {
+  if (fd_ >= 0) ::close(fd_);  // releases the lock
+}
+
+FileLock::FileLock(FileLock&& other) noexcept : fd_(std::exchange(other.fd_, -1)) {}
+
+FileLock& FileLock::operator=(FileLock&& other) noexcept {
+  if (this != &other) {
+    if (fd_ >= 0) ::close(fd_);
+    fd_ = std::exchange(other.fd_, -1);
+  }
+  return *this;
+}
+
+absl::StatusOr<FileLock> FileLock::TryAcquire(const std::string& path, const std::string& what) {
+  FileLock lock;
+  lock.fd_ = ::open(path.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
+  if (lock.fd_ < 0) {
+    return absl::PermissionDeniedError(
+        absl::StrCat("cannot create the lock file '", path, "': ", std::strerror(errno)));
+  }
+  if (::flock(lock.fd_, LOCK_EX | LOCK_NB) != 0) {
+    if (errno == EWOULDBLOCK) {
+      return absl::UnavailableError(absl::StrCat(what, " (", path, " is locked)"));
+    }
+    return absl::InternalError(absl::StrCat("cannot lock '", path, "': ", std::strerror(errno)));
+  }
+  return lock;
 }
 
 bool FileExists(const std::string& path) {

@@ -73,6 +73,28 @@ class MappedFile {
   size_t size_ = 0;
 };
 
+// An exclusive advisory lock (flock) on `path`, created if missing, held
+// until destruction: two processes, or two locks in one, never hold the same
+// path. The file stays (deleting it would let two holders lock different
+// files of one name). Not inherited by exec'd or forked programs that close
+// their other descriptors.
+class FileLock {
+ public:
+  FileLock() = default;
+  ~FileLock();
+  FileLock(const FileLock&) = delete;
+  FileLock& operator=(const FileLock&) = delete;
+  FileLock(FileLock&& other) noexcept;
+  FileLock& operator=(FileLock&& other) noexcept;
+
+  // UNAVAILABLE, naming `path` and `what`, when another holds it; an error
+  // naming the path when it cannot be created.
+  static absl::StatusOr<FileLock> TryAcquire(const std::string& path, const std::string& what);
+
+ private:
+  int fd_ = -1;
+};
+
 bool FileExists(const std::string& path);
 
 // mkdir -p; an error names the part that could not be made.

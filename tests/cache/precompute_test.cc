@@ -10,6 +10,7 @@
 #include <thread>
 
 #include "cache/cache.h"
+#include "cache/coverage.h"
 #include "cache/export.h"
 #include "cache/merge.h"
 #include "tests/support/test_support.h"
@@ -120,12 +121,116 @@ TEST(PrecomputeTest, ShardsMergeIntoExactlyTheSingleRun) {
   EXPECT_EQ(total, 9);
   ASSERT_TRUE(MergeCaches(shards, dir / "merged.dmask").ok());
   EXPECT_TRUE(*ReadFile(dir / "merged.dmask") == *ReadFile(dir / "single.dmask"));
-  // Overlapping shards merge too; caches of other options do not.
-  ASSERT_TRUE(MergeCaches({shards[0], dir / "single.dmask"}, dir / "overlap.dmask").ok());
-  PrecomputeOptions small = SmallOptions();
-  small.dmask.mask_size = 16;
-  ASSERT_TRUE(Precompute({library}, dir / "small.dmask", small).ok());
-  EXPECT_FALSE(MergeCaches({shards[0], dir / "small.dmask"}, dir / "bad.dmask").ok());
+  // Each shard says what it is a part of; the merged cache is the whole.
+  auto shard = CacheReader::Open(shards[1]);
+  auto merged = CacheReader::Open(dir / "merged.dmask");
+  ASSERT_TRUE(shard.ok() && merged.ok());
+  EXPECT_EQ((*shard)->provenance().shard_index, 1);
+  EXPECT_EQ((*shard)->provenance().shard_count, 3);
+  EXPECT_EQ((*shard)->provenance().library_models, 10);  // the broken model counts
+  EXPECT_EQ((*merged)->provenance().shard_count, 1);
+  EXPECT_EQ((*merged)->provenance().library_hash, (*shard)->provenance().library_hash);
+}
+
+// What merge refuses, with the reason in its message.
+void ExpectMergeRefused(const std::vector<std::string>& inputs, const std::string& output,
+                        const std::string& words) {
+  auto merged = MergeCaches(inputs, output);
+  ASSERT_FALSE(merged.ok()) << words;
+  EXPECT_NE(merged.status().message().find(words), std::string::npos) << merged.status();
+  EXPECT_FALSE(FileExists(output));
+}
+
+TEST(PrecomputeTest, MergeRefusesShardsThatDoNotMakeOneWholeLibrary) {
+  TempDir dir;
+  const std::string library = MakeLibrary(dir, 8);
+  auto shard = [&](int k, int n, const std::string& name, int mask_size = 32) {
+    PrecomputeOptions options = SmallOptions();
+    options.shard_index = k;
+    options.shard_count = n;
+    options.dmask.mask_size = mask_size;
+    EXPECT_TRUE(Precompute({library}, dir / name, options).ok()) << name;
+    return std::string(dir / name);
+  };
+  const std::string a = shard(0, 3, "a.dmask"), b = shard(1, 3, "b.dmask"),
+                    c = shard(2, 3, "c.dmask");
+  const std::string out = dir / "out.dmask";
+  ExpectMergeRefused({a, c}, out, "shard 1 of 3 is missing");
+  ExpectMergeRefused({a, a, b, c}, out, "shard 0/3 is given twice");
+  ExpectMergeRefused({a, b, c, shard(0, 1, "whole.dmask")}, out, "shards of one run share N");
+  ExpectMergeRefused({a, b, shard(2, 3, "small.dmask", 16)}, out, "other options");
+  // The library changed between the shards' runs: another library.
+  testing::WriteObj(testing::MakeBox({0.3f, 1.0f, 0.3f}), library + "/table/box2.obj");
+  ExpectMergeRefused({a, b, shard(2, 3, "later.dmask")}, out, "another library");
+  // A cache that records no shard (written by CacheWriter alone, as before).
+  CacheWriter plain(SmallOptions().dmask);
+  ASSERT_TRUE(plain.Write(dir / "plain.dmask").ok());
+  ExpectMergeRefused({dir / "plain.dmask"}, out, "records no shard");
+}
+
+TEST(PrecomputeTest, ASecondRunOnTheSameCacheIsRefusedAndAReaderKeepsItsView) {
+  TempDir dir;
+  const std::string library = MakeLibrary(dir, 3);
+  const std::string cache = dir / "cache.dmask";
+  ASSERT_TRUE(Precompute({library}, cache, SmallOptions()).ok());
+  const std::string before = *ReadFile(cache);
+  {
+    // Another run holds the cache (as a process would, by the same lock).
+    auto held = FileLock::TryAcquire(cache + ".lock", "a test's precompute");
+    ASSERT_TRUE(held.ok()) << held.status();
+    auto refused = Precompute({library}, cache, SmallOptions());
+    ASSERT_FALSE(refused.ok());
+    EXPECT_EQ(refused.status().code(), absl::StatusCode::kUnavailable);
+    EXPECT_NE(refused.status().message().find("another precompute is writing"), std::string::npos)
+        << refused.status();
+    EXPECT_TRUE(*ReadFile(cache) == before);
+    EXPECT_FALSE(FileExists(cache + ".partial"));
+  }
+  // A reader that opened the cache keeps its whole, consistent view while
+  // a run replaces the file.
+  auto reader = CacheReader::Open(cache);
+  ASSERT_TRUE(reader.ok());
+  const Hash128 old_content = (*reader)->content_hash();
+  testing::WriteObj(testing::MakeBox({0.3f, 1.0f, 0.3f}), library + "/table/new.obj");
+  ASSERT_TRUE(Precompute({library}, cache, SmallOptions()).ok());
+  EXPECT_TRUE((*reader)->Verify().ok());
+  EXPECT_EQ((*reader)->content_hash(), old_content);
+  EXPECT_EQ((*reader)->model_count(), 4);
+  auto fresh = CacheReader::Open(cache);
+  ASSERT_TRUE(fresh.ok());
+  EXPECT_EQ((*fresh)->model_count(), 5);
+  EXPECT_NE((*fresh)->content_hash(), old_content);
+}
+
+TEST(PrecomputeTest, CoverageNamesMissingExtraAndStaleModels) {
+  TempDir dir;
+  const std::string library = MakeLibrary(dir, 3);
+  ASSERT_TRUE(Precompute({library}, dir / "cache.dmask", SmallOptions()).ok());
+  auto listing = [&]() {
+    std::vector<std::unique_ptr<Library>> opened;
+    opened.push_back(*Library::Open(library, LibraryOptions()));
+    return ListLibraries(opened, 2);
+  };
+  auto cache = CacheReader::Open(dir / "cache.dmask");
+  ASSERT_TRUE(cache.ok());
+  const LibraryListing now = listing();
+  EXPECT_EQ(now.Identity(), (*cache)->provenance().library_hash);
+  // The broken model is offered but precompute skipped it.
+  Coverage coverage = CompareCoverage(**cache, now);
+  EXPECT_EQ(coverage.missing, std::vector<std::string>{"chair/broken.obj"});
+  EXPECT_TRUE(coverage.extra.empty() && coverage.stale.empty());
+
+  ::unlink((library + "/chair/broken.obj").c_str());
+  testing::WriteObj(testing::MakeBox({0.3f, 1.0f, 0.3f}), library + "/table/box1.obj");
+  testing::WriteObj(testing::MakeBox({0.5f, 0.5f, 0.5f}), library + "/table/new.obj");
+  ::unlink((library + "/table/box2.obj").c_str());
+  const LibraryListing changed = listing();
+  EXPECT_NE(changed.Identity(), now.Identity());
+  coverage = CompareCoverage(**cache, changed);
+  EXPECT_EQ(coverage.missing, std::vector<std::string>{"table/new.obj"});
+  EXPECT_EQ(coverage.extra, std::vector<std::string>{"table/box2.obj"});
+  EXPECT_EQ(coverage.stale, std::vector<std::string>{"table/box1.obj"});
+  EXPECT_FALSE(coverage.exact());
 }
 
 TEST(PrecomputeTest, AKilledRunLeavesTheOldCacheAndKeepsItsFinishedWork) {

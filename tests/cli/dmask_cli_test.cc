@@ -9,6 +9,7 @@
 #include <opencv2/imgproc.hpp>
 #include <sstream>
 
+#include "absl/strings/str_cat.h"
 #include "tests/support/test_support.h"
 #include "util/file.h"
 
@@ -208,6 +209,22 @@ TEST(DmaskCliTest, PrecomputeInfoVerifyExportSheetMerge) {
       Dmask("merge --out " + dir / "m.dmask " + dir / "s0.dmask " + dir / "s1.dmask", &output), 0)
       << output;
   EXPECT_TRUE(*ReadFile(dir / "m.dmask") == *ReadFile(cache));
+  // One shard alone is refused, naming the missing one, and writes nothing.
+  EXPECT_EQ(Dmask("merge --out " + dir / "short.dmask " + dir / "s0.dmask", &output), 1);
+  EXPECT_NE(output.find("shard 1 of 2 is missing"), std::string::npos) << output;
+  EXPECT_FALSE(FileExists(dir / "short.dmask"));
+  // verify --library: the whole cache covers the library, a shard does not.
+  ASSERT_EQ(Dmask("verify --cache " + cache + " --library " + library + " --json", &output), 0)
+      << output;
+  EXPECT_TRUE(nlohmann::json::parse(output)["library"]["exact"].get<bool>());
+  ASSERT_EQ(Dmask("info --cache " + dir / "s0.dmask --json", &output), 0) << output;
+  const int in_first = nlohmann::json::parse(output)["models"].get<int>();
+  const std::string part = in_first < 2 ? "s0.dmask" : "s1.dmask";  // one lacks a model
+  EXPECT_EQ(Dmask("verify --cache " + dir / part + " --library " + library, &output), 1);
+  EXPECT_NE(output.find(absl::StrCat("does not cover the library (2 models): ",
+                                     in_first < 2 ? 2 - in_first : 2, " missing")),
+            std::string::npos)
+      << output;
 }
 
 TEST(DmaskCliTest, DatasetStatsOfTheRealS1Split) {

@@ -39,6 +39,24 @@ TEST(AtomicFileWriterTest, ReplacesOnlyOnCommit) {
   EXPECT_EQ(*ReadFile(dir / "f"), "new");
 }
 
+TEST(FileLockTest, OneHolderAtATimeAndReleasedWithTheLock) {
+  testing::TempDir dir;
+  const std::string path = dir / "x.lock";
+  auto first = FileLock::TryAcquire(path, "the first run");
+  ASSERT_TRUE(first.ok()) << first.status();
+  auto second = FileLock::TryAcquire(path, "the second run");
+  ASSERT_FALSE(second.ok());
+  EXPECT_EQ(second.status().code(), absl::StatusCode::kUnavailable);
+  EXPECT_NE(second.status().message().find("the second run"), std::string::npos);
+  FileLock moved = std::move(first).value();  // a moved lock is still held
+  EXPECT_FALSE(FileLock::TryAcquire(path, "a third run").ok());
+  moved = FileLock();  // released
+  EXPECT_TRUE(FileLock::TryAcquire(path, "a fourth run").ok());
+  auto nowhere = FileLock::TryAcquire(dir / "missing/x.lock", "a run");
+  ASSERT_FALSE(nowhere.ok());
+  EXPECT_NE(nowhere.status().message().find("missing/x.lock"), std::string::npos);
+}
+
 TEST(ReadFileTest, ErrorsNameThePath) {
   testing::TempDir dir;
   auto missing = ReadFile(dir / "nope");
