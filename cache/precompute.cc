@@ -7,12 +7,14 @@
 #include <cstring>
 #include <map>
 #include <mutex>
+#include <thread>
 #include <unordered_map>
 
 #include "absl/strings/str_cat.h"
 #include "cache/cache.h"
 #include "cache/coverage.h"
 #include "cache/journal.h"
+#include "renderer/mesh_io.h"
 #include "util/file.h"
 #include "util/parallel.h"
 #include "util/progress.h"
@@ -40,6 +42,13 @@ absl::Status PrecomputeOptions::Check() const {
   DMASK_RETURN_IF_ERROR(library.import.Check());
   if (jobs < 0 || jobs > 1024) {
     return absl::InvalidArgumentError(absl::StrCat("jobs must be in 0..1024, got ", jobs));
+  }
+  if (retries < 0 || retries > kMaxRetries) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("retries must be in 0..", kMaxRetries, ", got ", retries));
+  }
+  if (!(retry_backoff_seconds >= 0 && retry_backoff_seconds <= 3600)) {
+    return absl::InvalidArgumentError("retry backoff must be in 0..3600 s");
   }
   if (shard_count < 1 || shard_count > kMaxShards || shard_index < 0 ||
       shard_index >= shard_count) {
@@ -73,6 +82,7 @@ nlohmann::json PrecomputeSummary::ToJson() const {
           {"rendered", rendered},
           {"reused", reused},
           {"skipped", skipped_json},
+          {"retries", retries},
           {"left_out", left_out_json},
           {"rays", rays},
           {"seconds", seconds},
@@ -165,6 +175,8 @@ EarlierRuns ReadEarlierRuns(const std::string& cache_path, const std::string& jo
 struct Outcome {
   bool ok = false;
   bool reused = false;
+  bool lost = false;  // not ok for reasons of the machine (IsImporterLoss), after the retries
+  int retries = 0;
   CachedModel model;
   std::vector<uint8_t> grid;
   std::string reason;  // when not ok
@@ -176,10 +188,36 @@ struct Worker {
   double load_seconds = 0, bvh_seconds = 0, trace_seconds = 0;
 };
 
+// `source` loaded, tried again as PrecomputeOptions says for what may be the
+// machine's doing; `retries` counts the tries after the first.
+absl::StatusOr<LoadedModel> LoadWithRetries(const Library& library, const ModelSource& source,
+                                            const PrecomputeOptions& options, int* retries) {
+  double wait = options.retry_backoff_seconds;
+  bool timed_out_before = false;
+  while (true) {
+    absl::StatusOr<LoadedModel> loaded = library.Load(source);
+    if (loaded.ok()) return loaded;
+    const bool timeout = loaded.status().code() == absl::StatusCode::kDeadlineExceeded;
+    const bool again =
+        IsImporterLoss(loaded.status()) ? *retries < options.retries : timeout && !timed_out_before;
+    if (!again) {
+      if (*retries == 0) return loaded;
+      return absl::Status(
+          loaded.status().code(),
+          absl::StrCat(loaded.status().message(), " (on each of ", *retries + 1, " tries)"));
+    }
+    timed_out_before = timed_out_before || timeout;
+    ++*retries;
+    std::this_thread::sleep_for(std::chrono::duration<double>(wait));
+    wait *= 2;
+  }
+}
+
 // The model of `job`: reused when an earlier run rendered the same source,
 // else loaded and rendered by `worker` (the caller journals it).
 Outcome RenderOrReuse(const Job& job, const std::unordered_map<std::string, Reusable>& reusable,
-                      const DMaskOptions& dmask, Worker* worker) {
+                      const PrecomputeOptions& options, Worker* worker) {
+  const DMaskOptions& dmask = options.dmask;
   Outcome outcome;
   const ModelSource& source = *job.model;
   outcome.model.id = source.id;
@@ -203,10 +241,11 @@ Outcome RenderOrReuse(const Job& job, const std::unordered_map<std::string, Reus
     }
   }
   const Clock::time_point load_start = Clock::now();
-  auto loaded = job.library->Load(source);
+  auto loaded = LoadWithRetries(*job.library, source, options, &outcome.retries);
   worker->load_seconds += SecondsSince(load_start);
   if (!loaded.ok()) {
     outcome.reason = std::string(loaded.status().message());
+    outcome.lost = IsImporterLoss(loaded.status());
     return outcome;
   }
   const Clock::time_point bvh_start = Clock::now();
@@ -273,7 +312,7 @@ absl::StatusOr<PrecomputeSummary> Precompute(const std::vector<std::string>& lib
                 const Job& job = jobs[static_cast<size_t>(index)];
                 if (progress) progress->SetNote(job.model->id);
                 Outcome& outcome = outcomes[static_cast<size_t>(index)];
-                outcome = RenderOrReuse(job, earlier.reusable, options.dmask,
+                outcome = RenderOrReuse(job, earlier.reusable, options,
                                         &workers[static_cast<size_t>(worker)]);
                 if (outcome.ok && !outcome.reused) {
                   if (absl::Status status = journal_writer.Append(outcome.model, outcome.grid);
@@ -296,6 +335,21 @@ absl::StatusOr<PrecomputeSummary> Precompute(const std::vector<std::string>& lib
         " models; the rendered ones are kept in its journal for the next run"));
   }
 
+  std::vector<const Outcome*> lost;
+  for (const Outcome& outcome : outcomes) {
+    summary.retries += outcome.retries;
+    if (outcome.lost) lost.push_back(&outcome);
+  }
+  if (!lost.empty()) {
+    // Not the models' doing: no cache without them, and the finished work
+    // waits in the journal for the run the scheduler retries.
+    return absl::UnavailableError(
+        absl::StrCat(lost.size(), lost.size() == 1 ? " model" : " models",
+                     " could not be imported for reasons of the machine, not of the model (first: ",
+                     lost[0]->model.id, ": ", lost[0]->reason, "); ", cache_path,
+                     " is left as it was, and the models finished so far are kept in ",
+                     journal_path, " for the next run"));
+  }
   CacheWriter writer(options.dmask);
   writer.SetProvenance(summary.provenance);
   for (Outcome& outcome : outcomes) {
@@ -322,6 +376,12 @@ absl::StatusOr<PrecomputeSummary> Precompute(const std::vector<std::string>& lib
   summary.seconds = SecondsSince(start);
   summary.peak_rss_bytes = PeakRssBytes();
   summary.importer_peak_rss_bytes = ImporterPeakRssBytes();
+  if (options.strict && !summary.skipped.empty()) {
+    return absl::FailedPreconditionError(absl::StrCat(
+        summary.skipped.size(),
+        " models skipped, which --strict refuses (first: ", summary.skipped[0].id, ": ",
+        summary.skipped[0].reason, "); ", cache_path, " holds the other ", summary.models));
+  }
   return summary;
 }
 

@@ -26,6 +26,17 @@ struct PrecomputeOptions {
   int jobs = 0;         // worker threads over models; 0: all cores
   int shard_index = 0;  // render only models with ShardOf(id) == shard_index
   int shard_count = 1;
+  // An import lost for reasons of the machine (IsImporterLoss: the importer
+  // killed from outside, say) is tried this many more times, the first after
+  // retry_backoff_seconds, each later one after twice the wait before; a
+  // timeout is tried once more (a file that hangs every time is skipped).
+  // A model still lost fails the run (UNAVAILABLE) with the cache unwritten
+  // and every finished model kept in the journal.
+  int retries = 2;
+  double retry_backoff_seconds = 1.0;
+  // A skipped model fails the run (after the cache is written with the rest).
+  bool strict = false;
+  static constexpr int kMaxRetries = 10;
   bool progress = true;  // a progress bar when stderr is a terminal
   // Called as each model is done (rendered, reused or skipped), from worker
   // threads, with the count done so far, the total and the model's id.
@@ -51,7 +62,8 @@ struct PrecomputeSummary {
   int64_t models = 0;  // in the written cache
   int64_t rendered = 0;
   int64_t reused = 0;                  // from the old cache or the journal
-  std::vector<SkippedModel> skipped;   // failed to load or render
+  std::vector<SkippedModel> skipped;   // failed to load or render, the model's doing
+  int64_t retries = 0;                 // imports tried again (IsImporterLoss, timeouts)
   std::vector<LeftOutModel> left_out;  // not offered by a library
   std::vector<std::string> warnings;   // an old cache that could not be reused, say
   int64_t rays = 0;

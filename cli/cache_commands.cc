@@ -173,8 +173,15 @@ void BindPrecompute(Flags* flags, PrecomputeState* state) {
   BindLibrarySelection(flags, &state->selection);
   BindImport(flags, "skip", &options.library.import);
   flags
-      ->Switch("list-left-out", &state->list_left_out,
-               "list entries the libraries left out, with reasons")
+      ->Int("retries", &options.retries, 0, PrecomputeOptions::kMaxRetries,
+            "tries again of an import lost to the machine (the importer killed from outside, "
+            "say), waiting 1 s, then twice as long each time; a model still lost fails the run "
+            "with exit status 75, its finished models kept for the next run")
+      .Switch("strict", &options.strict,
+              "fail (exit status 1) when any model is skipped, after writing the cache with the "
+              "rest")
+      .Switch("list-left-out", &state->list_left_out,
+              "list entries the libraries left out, with reasons")
       .Switch("json", &state->json, "print the summary as JSON");
 }
 
@@ -459,9 +466,11 @@ std::vector<NamedCommand> CacheCommands() {
            "dmask precompute [LIBRARY...] --cache FILE [--jobs N] [--shard K/N] [grid options]",
            "Renders every model of the libraries (.sh3f catalogs, Pix3D roots, folders of meshes,\n"
            "mesh files; default: the SweetHome3D catalogs in /usr/share/sweethome3d/furniture)\n"
-           "into FILE, reusing models whose source is unchanged. Models that fail are skipped\n"
-           "with a reason; an interrupted run leaves FILE intact and its finished models in\n"
-           "FILE.partial for the next run.\n",
+           "into FILE, reusing models whose source is unchanged. Models that fail for their own\n"
+           "reasons (a parse error, no triangles, a file that hangs the importer) are skipped\n"
+           "with the reason; an interrupted run leaves FILE intact and its finished models in\n"
+           "FILE.partial for the next run. Exit status 75: run it again (an import lost to the\n"
+           "machine after --retries, or another precompute holds FILE).\n",
            BindPrecompute, RunPrecompute)},
       {"verify",
        BoundCommand<VerifyState>(

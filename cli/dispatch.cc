@@ -71,7 +71,7 @@ int Dispatch(int argc, char** argv, const std::map<std::string, Command>& comman
   const absl::Status status = command.run(*args);
   if (!status.ok()) {
     std::fprintf(stderr, "dmask %s: %s\n", name.c_str(), std::string(status.message()).c_str());
-    return IsUsageError(status) ? 2 : 1;
+    return ExitStatus(status);
   }
   return 0;
 }

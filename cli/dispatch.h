@@ -1,7 +1,8 @@
 #pragma once
 
 // `dmask COMMAND [options]`: the command's --help, its options parsed, its
-// run, and the exit status (0; 1 when it failed; 2 for a usage error). In
+// run, and the exit status (ExitStatus() in util/args.h: 0; 2 for a usage
+// error; 75 when running it again may succeed; 1 for any other failure). In
 // dmask, a command that needs the networks (a null run, or needs_network
 // true for its options) is handed to dmask-net, beside the running program,
 // by execv with the same arguments (cli/network.h); in dmask-net

@@ -480,6 +480,9 @@ uint64_t CurrentAddressSpace() {
     if (!DeserializeRequest(message, &request)) {
       reply = SerializeResult(absl::InternalError("the importer got a garbled request"));
     } else {
+      if (internal::importer_fault_for_testing != nullptr) {
+        internal::importer_fault_for_testing(request.display);
+      }
       try {
         reply = SerializeResult(ImportInProcess(request));
       } catch (const std::bad_alloc&) {
@@ -545,14 +548,19 @@ class WorkerPool {
                                                       "' took over ", options.timeout_seconds,
                                                       " s (the importer hung on it)"));
     }
-    if (WIFSIGNALED(status)) {
+    if (WIFSIGNALED(status) && WTERMSIG(status) != SIGKILL) {
       const int signal = WTERMSIG(status);
       return absl::InvalidArgumentError(absl::StrCat("the importer crashed (signal ", signal, ", ",
                                                      strsignal(signal), ") on '", request.display,
                                                      "'"));
     }
-    return absl::InternalError(
-        absl::StrCat("the importer exited while importing '", request.display, "'"));
+    // The importer never sends itself SIGKILL (the timeout's is above): it
+    // came from outside, the machine's doing.
+    return absl::UnavailableError(absl::StrCat(
+        WIFSIGNALED(status) ? "the importer was killed (signal 9, Killed)" : "the importer exited",
+        " while importing '", request.display,
+        "': the machine's doing (an out-of-memory killer or a scheduler's limit, say), not the "
+        "file's"));
   }
 
  private:
@@ -568,7 +576,7 @@ class WorkerPool {
     }
     int fds[2];
     if (::socketpair(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC, 0, fds) != 0) {
-      return absl::ResourceExhaustedError(
+      return absl::UnavailableError(
           absl::StrCat("cannot create an importer socket: ", std::strerror(errno)));
     }
     const uint64_t address_limit = CurrentAddressSpace() + memory_limit;
@@ -577,7 +585,7 @@ class WorkerPool {
     if (pid < 0) {
       ::close(fds[0]);
       ::close(fds[1]);
-      return absl::ResourceExhaustedError(
+      return absl::UnavailableError(
           absl::StrCat("cannot start an importer process: ", std::strerror(errno)));
     }
     if (pid == 0) WorkerLoop(fds[1], address_limit);
@@ -618,6 +626,14 @@ std::string LowerExtension(const std::string& name) {
 }
 
 }  // namespace
+
+namespace internal {
+void (*importer_fault_for_testing)(const std::string& display) = nullptr;
+}  // namespace internal
+
+bool IsImporterLoss(const absl::Status& status) {
+  return status.code() == absl::StatusCode::kUnavailable;
+}
 
 absl::Status MeshImportOptions::Check() const {
   if (max_file_bytes == 0) return absl::InvalidArgumentError("max_file_bytes must be positive");

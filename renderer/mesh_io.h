@@ -8,6 +8,12 @@
 // assimp hangs or crashes on some malformed files, so by default imports run
 // in worker processes (forked once, reused) with a time and memory limit: a
 // bad file costs an error naming it, never the caller. Thread safe.
+//
+// What an error says of the file: DEADLINE_EXCEEDED, the importer hung past
+// the timeout; UNAVAILABLE, the importer was lost for reasons of the machine,
+// not of the file (killed by SIGKILL from outside, as an out-of-memory killer
+// or a scheduler's limit does; exited; could not be started): worth retrying
+// (IsImporterLoss); any other code, the file's doing, the same every time.
 
 #include <cstdint>
 #include <map>
@@ -59,6 +65,18 @@ absl::StatusOr<ImportedMesh> ImportMeshFromFiles(const std::map<std::string, std
 absl::StatusOr<ImportedMesh> ImportMeshFromMemory(const std::string& data,
                                                   const std::string& extension,
                                                   const MeshImportOptions& options);
+
+// Whether an import failed for reasons of the machine, not of the file (see
+// above): the same import may succeed when tried again.
+bool IsImporterLoss(const absl::Status& status);
+
+namespace internal {
+// Called in the importer process before each import, with the file's
+// display path: tests inject the machine's faults through it (a SIGKILL, as
+// an out-of-memory killer would send). Null: none. Workers keep the value
+// they were forked with, so set it before the first import of the process.
+extern void (*importer_fault_for_testing)(const std::string& display);
+}  // namespace internal
 
 // Peak resident memory of the importer processes now idle, summed.
 int64_t ImporterPeakRssBytes();

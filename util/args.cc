@@ -23,6 +23,13 @@ bool IsUsageError(const absl::Status& status) {
   return status.GetPayload(kUsagePayload).has_value();
 }
 
+int ExitStatus(const absl::Status& status) {
+  if (status.ok()) return 0;
+  if (IsUsageError(status)) return 2;
+  if (status.code() == absl::StatusCode::kUnavailable) return kExitTryAgain;
+  return 1;
+}
+
 absl::StatusOr<Args> Args::Parse(const std::vector<std::string>& argv,
                                  const std::set<std::string>& value_options,
                                  const std::set<std::string>& flag_options) {

@@ -18,6 +18,13 @@ namespace dmask {
 absl::Status UsageError(absl::string_view message);
 bool IsUsageError(const absl::Status& status);
 
+// The exit status a command's result gives: 0 when ok; 2 for a usage error;
+// kExitTryAgain for UNAVAILABLE (the machine failed, or another run holds
+// what this one needs: running it again may succeed; schedulers retry on any
+// non-zero status); 1 for any other failure.
+constexpr int kExitTryAgain = 75;  // EX_TEMPFAIL of sysexits.h
+int ExitStatus(const absl::Status& status);
+
 class Args {
  public:
   static absl::StatusOr<Args> Parse(const std::vector<std::string>& argv,

@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 #include <signal.h>
+#include <sys/resource.h>
 #include <sys/stat.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -13,7 +14,9 @@
 #include "cache/coverage.h"
 #include "cache/export.h"
 #include "cache/merge.h"
+#include "renderer/mesh_io.h"
 #include "tests/support/test_support.h"
+#include "util/args.h"
 #include "util/file.h"
 
 namespace dmask {
@@ -231,6 +234,114 @@ TEST(PrecomputeTest, CoverageNamesMissingExtraAndStaleModels) {
   EXPECT_EQ(coverage.extra, std::vector<std::string>{"table/box2.obj"});
   EXPECT_EQ(coverage.stale, std::vector<std::string>{"table/box1.obj"});
   EXPECT_FALSE(coverage.exact());
+}
+
+// Faults injected into the importer processes (renderer/mesh_io.h). Their
+// workers are forked with the hook of the moment and reused only for the
+// same memory limit, so each test below uses a limit of its own.
+std::string* kill_marker = nullptr;  // the first import that removes it is killed
+void KillOnce(const std::string&) {
+  if (kill_marker != nullptr && ::unlink(kill_marker->c_str()) == 0) ::raise(SIGKILL);
+}
+void KillBox1(const std::string& display) {
+  if (display.find("box1") != std::string::npos) ::raise(SIGKILL);
+}
+
+PrecomputeOptions FaultOptions(uint64_t limit_tag) {
+  PrecomputeOptions options = SmallOptions();
+  options.library.import.memory_limit_bytes = (uint64_t{8} << 30) + limit_tag;
+  options.retry_backoff_seconds = 0.01;
+  return options;
+}
+
+TEST(PrecomputeTest, AnImporterKilledOnceIsTriedAgainAndItsModelRendered) {
+  TempDir dir;
+  const std::string library = MakeLibrary(dir, 3);
+  std::string marker = dir / "kill-once";
+  testing::WriteFile(marker, "");
+  kill_marker = &marker;
+  internal::importer_fault_for_testing = KillOnce;
+  auto summary = Precompute({library}, dir / "cache.dmask", FaultOptions(1));
+  internal::importer_fault_for_testing = nullptr;
+  kill_marker = nullptr;
+  ASSERT_TRUE(summary.ok()) << summary.status();
+  EXPECT_FALSE(FileExists(marker));  // one import was killed
+  EXPECT_EQ(summary->retries, 1);
+  EXPECT_EQ(summary->rendered, 4);
+  ASSERT_EQ(summary->skipped.size(), 1u);  // only the broken file: the model's doing
+  EXPECT_EQ(summary->skipped[0].id, "chair/broken.obj");
+}
+
+TEST(PrecomputeTest, AnImporterKilledEveryTimeFailsTheRunAndKeepsTheFinishedModels) {
+  TempDir dir;
+  const std::string library = MakeLibrary(dir, 3);
+  const std::string cache = dir / "cache.dmask";
+  internal::importer_fault_for_testing = KillBox1;
+  auto lost = Precompute({library}, cache, FaultOptions(2));
+  internal::importer_fault_for_testing = nullptr;
+  ASSERT_FALSE(lost.ok());
+  EXPECT_EQ(lost.status().code(), absl::StatusCode::kUnavailable);
+  EXPECT_EQ(ExitStatus(lost.status()), kExitTryAgain);
+  const std::string message(lost.status().message());
+  EXPECT_NE(message.find("table/box1.obj"), std::string::npos) << message;
+  EXPECT_NE(message.find("killed"), std::string::npos) << message;
+  EXPECT_NE(message.find("on each of 3 tries"), std::string::npos) << message;
+  EXPECT_FALSE(FileExists(cache));  // never a cache short of a model
+  EXPECT_TRUE(FileExists(cache + ".partial"));
+  // The scheduler's retry, on a machine that works: only the lost model renders.
+  auto again = Precompute({library}, cache, FaultOptions(3));
+  ASSERT_TRUE(again.ok()) << again.status();
+  EXPECT_EQ(again->rendered, 1);
+  EXPECT_EQ(again->reused, 3);
+  EXPECT_EQ(again->models, 4);
+}
+
+TEST(PrecomputeTest, StrictFailsOnASkippedModelAfterWritingTheRest) {
+  TempDir dir;
+  const std::string library = MakeLibrary(dir, 2);
+  PrecomputeOptions options = SmallOptions();
+  options.strict = true;
+  auto strict = Precompute({library}, dir / "cache.dmask", options);
+  ASSERT_FALSE(strict.ok());
+  EXPECT_NE(strict.status().message().find("chair/broken.obj"), std::string::npos)
+      << strict.status();
+  EXPECT_EQ(ExitStatus(strict.status()), 1);
+  auto cache = CacheReader::Open(dir / "cache.dmask");
+  ASSERT_TRUE(cache.ok());
+  EXPECT_EQ((*cache)->model_count(), 3);
+}
+
+TEST(PrecomputeTest, AFullDiskFailsTheRunAndKeepsTheOldCacheAndTheJournal) {
+  TempDir dir;
+  const std::string library = MakeLibrary(dir, 3);
+  const std::string cache = dir / "cache.dmask";
+  ASSERT_TRUE(Precompute({library}, cache, SmallOptions()).ok());
+  const std::string before = *ReadFile(cache);
+  testing::WriteObj(testing::MakeBox({0.3f, 1.0f, 0.3f}), library + "/table/new.obj");
+  // A child whose files may not grow past what the journal needs, but the
+  // new cache does: writing it fails as on a full disk (EFBIG, not ENOSPC).
+  const pid_t child = ::fork();
+  ASSERT_GE(child, 0);
+  if (child == 0) {
+    ::signal(SIGXFSZ, SIG_IGN);
+    const rlimit size{before.size() / 2, before.size() / 2};
+    ::setrlimit(RLIMIT_FSIZE, &size);
+    // Importers of its own (another memory limit): the parent's stay unshared.
+    auto full = Precompute({library}, cache, FaultOptions(4));
+    const bool named =
+        !full.ok() && std::string(full.status().message()).find(cache) != std::string::npos;
+    _exit(named ? 0 : 1);
+  }
+  int status = 0;
+  ASSERT_EQ(::waitpid(child, &status, 0), child);
+  ASSERT_TRUE(WIFEXITED(status));
+  EXPECT_EQ(WEXITSTATUS(status), 0) << "the run did not fail naming the cache";
+  EXPECT_TRUE(*ReadFile(cache) == before);
+  ASSERT_TRUE(FileExists(cache + ".partial"));
+  auto again = Precompute({library}, cache, SmallOptions());
+  ASSERT_TRUE(again.ok()) << again.status();
+  EXPECT_EQ(again->rendered, 0);  // the new model waited in the journal
+  EXPECT_EQ(again->models, 5);
 }
 
 TEST(PrecomputeTest, AKilledRunLeavesTheOldCacheAndKeepsItsFinishedWork) {

@@ -209,6 +209,20 @@ TEST(DmaskCliTest, PrecomputeInfoVerifyExportSheetMerge) {
       Dmask("merge --out " + dir / "m.dmask " + dir / "s0.dmask " + dir / "s1.dmask", &output), 0)
       << output;
   EXPECT_TRUE(*ReadFile(dir / "m.dmask") == *ReadFile(cache));
+  {
+    // Another run holds the cache: refused at once, exit status 75 (run it again).
+    auto held = FileLock::TryAcquire(cache + ".lock", "this test");
+    ASSERT_TRUE(held.ok()) << held.status();
+    EXPECT_EQ(Dmask("precompute " + library + " --cache " + cache + " --size 32", &output), 75);
+    EXPECT_NE(output.find("another precompute is writing"), std::string::npos) << output;
+  }
+  testing::WriteFile(library + "/sofa/broken.obj", "v 0 0 0\nf 1 1 1\n");
+  EXPECT_EQ(Dmask("precompute " + library + " --cache " + dir / "strict.dmask --size 32 --strict",
+                  &output),
+            1);
+  EXPECT_NE(output.find("which --strict refuses (first: sofa/broken.obj"), std::string::npos)
+      << output;
+  ::unlink((library + "/sofa/broken.obj").c_str());
   // One shard alone is refused, naming the missing one, and writes nothing.
   EXPECT_EQ(Dmask("merge --out " + dir / "short.dmask " + dir / "s0.dmask", &output), 1);
   EXPECT_NE(output.find("shard 1 of 2 is missing"), std::string::npos) << output;

@@ -2,6 +2,7 @@
 
 #include <assimp/scene.h>
 #include <gtest/gtest.h>
+#include <signal.h>
 #include <sys/stat.h>
 
 #include <assimp/Exporter.hpp>
@@ -200,6 +201,26 @@ TEST(MeshIoTest, AFileThatHangsTheImporterTimesOut) {
   ASSERT_FALSE(result.ok());
   EXPECT_EQ(result.status().code(), absl::StatusCode::kDeadlineExceeded) << result.status();
   EXPECT_NE(std::string(result.status().message()).find("hang.ply"), std::string::npos);
+}
+
+void KillTheImporter(const std::string&) { ::raise(SIGKILL); }
+
+TEST(MeshIoTest, AnImporterKilledFromOutsideIsTheMachinesFailureNotTheFiles) {
+  TempDir dir;
+  testing::WriteObj(testing::MakeBox({1, 1, 1}), dir / "box.obj");
+  MeshImportOptions options;
+  // Workers of their own (another memory limit), forked with the fault.
+  options.memory_limit_bytes = (uint64_t{8} << 30) + 77;
+  internal::importer_fault_for_testing = KillTheImporter;
+  auto killed = ImportMeshFile(dir / "box.obj", options);
+  internal::importer_fault_for_testing = nullptr;
+  ASSERT_FALSE(killed.ok());
+  EXPECT_EQ(killed.status().code(), absl::StatusCode::kUnavailable) << killed.status();
+  EXPECT_TRUE(IsImporterLoss(killed.status()));
+  EXPECT_NE(std::string(killed.status().message()).find("box.obj"), std::string::npos);
+  // A bad file is the file's doing.
+  WriteFile(dir / "points.obj", "v 0 0 0\nv 1 0 0\np 1\n");
+  EXPECT_FALSE(IsImporterLoss(ImportMeshFile(dir / "points.obj", MeshImportOptions()).status()));
 }
 
 TEST(MeshIoTest, AnImportOverTheMemoryLimitFailsCleanly) {
