@@ -456,13 +456,13 @@ absl::Status RunSheet(const Args& args, CacheFileState& state) {
 std::vector<NamedCommand> CacheCommands() {
   return {
       {"render",
-       BoundCommand<RenderState>(
+       TakesOperands(BoundCommand<RenderState>(
            "dmask render MESH --out DIR [grid options] [--sheet PNG] [--jobs N] [--json]",
            "Renders the D-mask grid of one mesh file, used as it is (normalized, no catalog\n"
            "transform), into DIR/azimuth_{a}_Elevation{e}.png.\n",
-           BindRender, RunRender)},
+           BindRender, RunRender))},
       {"precompute",
-       BoundCommand<PrecomputeState>(
+       TakesOperands(BoundCommand<PrecomputeState>(
            "dmask precompute [LIBRARY...] --cache FILE [--jobs N] [--shard K/N] [grid options]",
            "Renders every model of the libraries (.sh3f catalogs, Pix3D roots, folders of meshes,\n"
            "mesh files; default: the SweetHome3D catalogs in /usr/share/sweethome3d/furniture)\n"
@@ -471,7 +471,7 @@ std::vector<NamedCommand> CacheCommands() {
            "with the reason; an interrupted run leaves FILE intact and its finished models in\n"
            "FILE.partial for the next run. Exit status 75: run it again (an import lost to the\n"
            "machine after --retries, or another precompute holds FILE).\n",
-           BindPrecompute, RunPrecompute)},
+           BindPrecompute, RunPrecompute))},
       {"verify",
        BoundCommand<VerifyState>(
            "dmask verify --cache FILE [--library L ...] [--json]",
@@ -492,13 +492,13 @@ std::vector<NamedCommand> CacheCommands() {
            "('/' in ids becomes '__').\n",
            BindExport, RunExport)},
       {"merge",
-       BoundCommand<CacheFileState>(
+       TakesOperands(BoundCommand<CacheFileState>(
            "dmask merge --out FILE SHARD... [--json]",
            "Combines the shards of one library (precompute --shard K/N, every K once) into one\n"
            "cache, identical to a single run. Refuses, naming the file, a shard missing or given\n"
            "twice, shards of another N, another library (or one that changed between the\n"
            "shards' runs) or other render options.\n",
-           BindMerge, RunMerge)},
+           BindMerge, RunMerge))},
       {"sheet", BoundCommand<CacheFileState>(
                     "dmask sheet --cache FILE [--model ID] --out PNG [--json]",
                     "Writes a contact sheet of one model's grid (default: the first model).\n",

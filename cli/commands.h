@@ -34,6 +34,9 @@ struct Command {
   std::string help;   // the rest
   std::set<std::string> value_options;
   std::set<std::string> flag_options;
+  // Whether it takes operands (MESH, LIBRARY..., SHARD..., a subcommand):
+  // without, a stray word is refused instead of ignored. TakesOperands() sets it.
+  bool operands = false;
   // Null for a command that needs the networks: dmask-net runs it.
   RunFunction run;
   // For a command that runs here but needs the networks with some options
@@ -96,6 +99,12 @@ void BindGrid(Flags* flags, DMaskOptions* options);
 // --max-triangles and --import-timeout bound to `options`; `fate` says what
 // becomes of a mesh over the limit ("refuse", "skip").
 void BindImport(Flags* flags, const std::string& fate, MeshImportOptions* options);
+
+// `command`, taking operands.
+inline Command TakesOperands(Command command) {
+  command.operands = true;
+  return command;
+}
 
 // `options.Check()`, its failure a usage error: for options read from flags.
 template <typename Options>

@@ -153,7 +153,7 @@ absl::Status RunPlot(const Args&, PlotState& state) {
 std::vector<NamedCommand> DatasetCommands() {
   return {
       {"dataset",
-       BoundCommand<DatasetState>(
+       TakesOperands(BoundCommand<DatasetState>(
            "dmask dataset (stats FILE [--json] [--plot PNG] [--cameras-out TSV] | sheet DIR --out "
            "PNG)",
            "Statistics of a pose dataset's annotations (a pix3d.json or a Mesh R-CNN split):\n"
@@ -161,7 +161,7 @@ std::vector<NamedCommand> DatasetCommands() {
            "histograms (angles by the geometry spec's formulas) and the spec's bins.\n"
            "dmask dataset sheet DIR --out PNG: a contact sheet of a synthetic dataset (photo,\n"
            "masks, normals, re-shading, depth per row).\n",
-           BindDataset, RunDataset)},
+           BindDataset, RunDataset))},
       {"plot",
        BoundCommand<PlotState>(
            "dmask plot --series FILE --out PNG [--title T] [--x-label L] [--y-label L]",

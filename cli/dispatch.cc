@@ -64,6 +64,11 @@ int Dispatch(int argc, char** argv, const std::map<std::string, Command>& comman
                  std::string(args.status().message()).c_str(), name.c_str());
     return 2;
   }
+  if (!command.operands && !args->positionals().empty()) {
+    std::fprintf(stderr, "dmask %s: takes no operands, got '%s' (dmask %s --help)\n", name.c_str(),
+                 args->positionals()[0].c_str(), name.c_str());
+    return 2;
+  }
   if (!has_networks &&
       (command.run == nullptr || (command.needs_network && command.needs_network(*args)))) {
     return RunInNetworkProgram(name, argv);

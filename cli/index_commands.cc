@@ -299,11 +299,11 @@ absl::Status RunRetrieve(const Args& args, RetrieveState& state) {
 std::vector<NamedCommand> IndexCommands() {
   return {
       {"index",
-       BoundCommand<IndexState>(
+       TakesOperands(BoundCommand<IndexState>(
            "dmask index build (--cache FILE | --annotations JSON --root DIR --out FILE) [--json]",
            "Builds a retrieval index (default FILE.index for a cache): the gallery's masks at\n"
            "R x R, a descriptor of each for the shortlist, and the identity of the source.\n",
-           BindIndex, RunIndex)},
+           BindIndex, RunIndex))},
       {"retrieve",
        BoundCommand<RetrieveState>(
            "dmask retrieve (--cache FILE | --index FILE) (--mask PNG | --queries LIST) [--exact] "

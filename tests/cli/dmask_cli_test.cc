@@ -92,6 +92,7 @@ TEST(DmaskCliTest, BadOptionValuesGiveAOneLineReasonAndExitCode2) {
       {"precompute " + mesh + " --cache " + dir / "c" + " --max-triangles 0", "--max-triangles"},
       {"precompute " + mesh, "--cache is required"},
       {"verify", "--cache is required"},
+      {"verify --cache c --library a b", "takes no operands, got 'b'"},
       {"train --stage 2 --dataset d --features f --out o", "stage 2 needs --cache FILE"},
       {"train --stage 2 --dataset d --features f --out o --cache c --fraction 0.5",
        "--fraction is stage 1's"},
