@@ -296,6 +296,71 @@ TEST(PrecomputeTest, AnImporterKilledEveryTimeFailsTheRunAndKeepsTheFinishedMode
   EXPECT_EQ(again->models, 4);
 }
 
+// Makes `folder` read-only for this process, even as root (chattr +i where
+// the file system has it; plain permissions otherwise), until destroyed.
+class ReadOnlyFolder {
+ public:
+  explicit ReadOnlyFolder(std::string folder) : folder_(std::move(folder)) {
+    std::string output;
+    immutable_ = testing::RunCommand("chattr +i '" + folder_ + "'", &output) == 0;
+    if (!immutable_) ::chmod(folder_.c_str(), 0555);
+    read_only_ = ::access(folder_.c_str(), W_OK) != 0 || immutable_;
+  }
+  ~ReadOnlyFolder() {
+    std::string output;
+    if (immutable_) testing::RunCommand("chattr -i '" + folder_ + "'", &output);
+    ::chmod(folder_.c_str(), 0755);
+  }
+  bool read_only() const { return read_only_; }
+
+ private:
+  std::string folder_;
+  bool immutable_ = false, read_only_ = false;
+};
+
+TEST(PrecomputeTest, AReadOnlyOutputFolderFailsTheRunNamingTheFileAndKeepsTheCache) {
+  TempDir dir;
+  const std::string library = MakeLibrary(dir, 3);
+  const std::string folder = dir / "out";
+  ::mkdir(folder.c_str(), 0755);
+  const std::string cache = folder + "/cache.dmask";
+  ASSERT_TRUE(Precompute({library}, cache, SmallOptions()).ok());
+  const std::string before = *ReadFile(cache);
+  testing::WriteObj(testing::MakeBox({0.3f, 1.0f, 0.3f}), library + "/table/new.obj");
+  ReadOnlyFolder read_only(folder);
+  if (!read_only.read_only()) GTEST_SKIP() << "cannot make a folder read-only here";
+  auto refused = Precompute({library}, cache, SmallOptions());
+  ASSERT_FALSE(refused.ok());
+  EXPECT_NE(refused.status().message().find(folder), std::string::npos) << refused.status();
+  EXPECT_EQ(ExitStatus(refused.status()), 1);
+  EXPECT_TRUE(*ReadFile(cache) == before);
+  // Nor is a fresh cache written into a folder that cannot take it.
+  const std::string other = folder + "/other.dmask";
+  auto fresh = Precompute({library}, other, SmallOptions());
+  ASSERT_FALSE(fresh.ok());
+  EXPECT_NE(fresh.status().message().find(other), std::string::npos) << fresh.status();
+  EXPECT_FALSE(FileExists(other));
+}
+
+TEST(PrecomputeTest, AnImportOverTheMemoryCapIsTheModelsDoingAndSkipped) {
+  TempDir dir;
+  const std::string library = dir / "big";
+  ::mkdir(library.c_str(), 0755);
+  ::mkdir((library + "/misc").c_str(), 0755);
+  testing::WriteGridPly(library + "/misc/dense.ply", 1000);  // 2M triangles
+  testing::WriteObj(testing::MakeBox({1, 1, 1}), library + "/misc/box.obj");
+  PrecomputeOptions options = FaultOptions(5);
+  options.library.import.memory_limit_bytes = uint64_t{64} << 20;  // the least it takes
+  auto summary = Precompute({library}, dir / "cache.dmask", options);
+  ASSERT_TRUE(summary.ok()) << summary.status();
+  EXPECT_EQ(summary->retries, 0);  // the same every time: not tried again
+  ASSERT_EQ(summary->skipped.size(), 1u);
+  EXPECT_EQ(summary->skipped[0].id, "misc/dense.ply");
+  EXPECT_NE(summary->skipped[0].reason.find("dense.ply"), std::string::npos)
+      << summary->skipped[0].reason;  // "cannot import '...dense.ply': std::bad_alloc"
+  EXPECT_EQ(summary->models, 1);
+}
+
 TEST(PrecomputeTest, StrictFailsOnASkippedModelAfterWritingTheRest) {
   TempDir dir;
   const std::string library = MakeLibrary(dir, 2);

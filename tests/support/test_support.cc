@@ -4,6 +4,7 @@
 #include <unistd.h>
 
 #include <array>
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <fstream>
@@ -93,6 +94,32 @@ std::vector<uint8_t> Pack(const cv::Mat1b& image) {
   std::vector<uint8_t> packed(PackedMaskBytes(image.rows));
   PackMask(image, packed.data());
   return packed;
+}
+
+void WriteGridPly(const std::string& path, int n) {
+  std::ofstream out(path, std::ios::binary);
+  const int vertices = (n + 1) * (n + 1);
+  out << "ply\nformat binary_little_endian 1.0\nelement vertex " << vertices
+      << "\nproperty float x\nproperty float y\nproperty float z\nelement face " << 2 * n * n
+      << "\nproperty list uchar int vertex_indices\nend_header\n";
+  for (int y = 0; y <= n; ++y) {
+    for (int x = 0; x <= n; ++x) {
+      const float p[3] = {static_cast<float>(x) / n, static_cast<float>(y) / n,
+                          0.1f * std::sin(x * 0.01f)};
+      out.write(reinterpret_cast<const char*>(p), sizeof(p));
+    }
+  }
+  for (int y = 0; y < n; ++y) {
+    for (int x = 0; x < n; ++x) {
+      const int a = y * (n + 1) + x, b = a + 1, c = a + n + 1, d = c + 1;
+      const int faces[2][3] = {{a, b, d}, {a, d, c}};
+      for (const auto& face : faces) {
+        const uint8_t three = 3;
+        out.write(reinterpret_cast<const char*>(&three), 1);
+        out.write(reinterpret_cast<const char*>(face), sizeof(face));
+      }
+    }
+  }
 }
 
 void WriteObj(const TriangleMesh& mesh, const std::string& path) {

@@ -27,6 +27,9 @@ void Append(const TriangleMesh& other, TriangleMesh* mesh);
 std::vector<uint8_t> Pack(const cv::Mat1b& image);
 
 void WriteObj(const TriangleMesh& mesh, const std::string& path);
+// A binary PLY of an n x n grid of quads, each two triangles (2n^2), on a
+// gentle wave: large meshes for the import limits, quick to write.
+void WriteGridPly(const std::string& path, int n);
 void WriteFile(const std::string& path, const std::string& contents);
 
 // A fresh folder under $TMPDIR, removed with everything in it on destruction.
