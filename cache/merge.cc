@@ -15,7 +15,7 @@ namespace {
 absl::Status CheckShards(const std::vector<std::unique_ptr<CacheReader>>& readers) {
   const CacheReader& first = *readers[0];
   const CacheProvenance& expected = first.provenance();
-  std::vector<const CacheReader*> by_shard;
+  std::vector<const CacheReader*> by_shard(static_cast<size_t>(expected.shard_count), nullptr);
   for (const auto& reader : readers) {
     const CacheProvenance& shard = reader->provenance();
     if (!shard.recorded()) {
@@ -45,7 +45,6 @@ absl::Status CheckShards(const std::vector<std::unique_ptr<CacheReader>>& reader
           "): a library that changed between the shards' runs is another library; run the "
           "shards again (their models are reused)"));
     }
-    by_shard.resize(static_cast<size_t>(expected.shard_count), nullptr);
     const CacheReader*& slot = by_shard[static_cast<size_t>(shard.shard_index)];
     if (slot != nullptr) {
       return absl::FailedPreconditionError(

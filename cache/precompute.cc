@@ -104,6 +104,8 @@ namespace {
 struct Job {
   const Library* library;
   const ModelSource* model;
+  // Its entry in the library listing, with the source hash read once there.
+  const LibraryListing::Entry* listed = nullptr;
 };
 
 // Every library's models of this shard, in order; ids must be unique across
@@ -226,10 +228,7 @@ Outcome RenderOrReuse(const Job& job, const std::unordered_map<std::string, Reus
   outcome.model.source_path = source.source_path;
   auto found = reusable.find(source.id);
   if (found != reusable.end()) {
-    const Clock::time_point hash_start = Clock::now();
-    auto hash = job.library->SourceHash(source);
-    worker->load_seconds += SecondsSince(hash_start);
-    if (hash.ok() && *hash == found->second.model.source_hash) {
+    if (job.listed->readable && job.listed->source_hash == found->second.model.source_hash) {
       const CachedModel& previous = found->second.model;
       outcome.model.source_hash = previous.source_hash;
       outcome.model.stats = previous.stats;
@@ -283,13 +282,19 @@ absl::StatusOr<PrecomputeSummary> Precompute(const std::vector<std::string>& lib
   const Clock::time_point start = Clock::now();
   PrecomputeSummary summary;
   std::vector<std::unique_ptr<Library>> opened;
-  DMASK_ASSIGN_OR_RETURN(const std::vector<Job> jobs,
-                         CollectJobs(libraries, options, &opened, &summary));
+  DMASK_ASSIGN_OR_RETURN(std::vector<Job> jobs, CollectJobs(libraries, options, &opened, &summary));
   // What this cache is a part of: the whole library's identity, so that
   // merge can tell its shards from another library's.
   const LibraryListing listing = ListLibraries(opened, options.jobs);
   summary.provenance = {options.shard_index, options.shard_count,
                         static_cast<int64_t>(listing.entries.size()), listing.Identity()};
+  std::unordered_map<std::string, const LibraryListing::Entry*> listed;  // by id and path
+  for (const LibraryListing::Entry& entry : listing.entries) {
+    listed.emplace(absl::StrCat(entry.id, "\n", entry.source_path), &entry);
+  }
+  for (Job& job : jobs) {
+    job.listed = listed.at(absl::StrCat(job.model->id, "\n", job.model->source_path));
+  }
   const std::string journal_path = absl::StrCat(cache_path, ".partial");
   EarlierRuns earlier = ReadEarlierRuns(cache_path, journal_path, options, &summary);
   JournalWriter journal_writer;

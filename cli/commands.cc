@@ -30,6 +30,10 @@ void BindJobs(Flags* flags, int* jobs, const std::string& help) {
   flags->Int("jobs", jobs, 1, kMaxJobs, help).Default("all cores");
 }
 
+void BindLearningRate(Flags* flags, double* rate, const std::string& help) {
+  flags->Double("learning-rate", rate, 1e-7, 0.5, help).Metavar("LR");
+}
+
 void BindSeed(Flags* flags, uint64_t* seed, const std::string& help) {
   flags
       ->Custom("seed", "S", help,

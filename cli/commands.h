@@ -88,6 +88,8 @@ constexpr int kMaxJobs = 1024;
 // --jobs N (1..kMaxJobs) bound to `jobs`, whose default means all cores
 // (HardwareThreads(), or 0 where the options struct reads 0 so).
 void BindJobs(Flags* flags, int* jobs, const std::string& help);
+// --learning-rate LR (1e-7..0.5) bound to `rate`.
+void BindLearningRate(Flags* flags, double* rate, const std::string& help);
 // --seed S (0..2^31 - 1) bound to `seed`.
 void BindSeed(Flags* flags, uint64_t* seed, const std::string& help);
 

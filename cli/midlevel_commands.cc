@@ -54,9 +54,8 @@ void BindTrainMidlevel(Flags* flags, TrainMidlevelState* state) {
       .Metavar("W")
       .Int("epochs", &options.epochs, 1, MidlevelTrainingOptions::kMaxEpochs,
            "passes over the images")
-      .Int("batch", &options.batch, 1, MidlevelTrainingOptions::kMaxBatch, "crops per step")
-      .Double("learning-rate", &options.learning_rate, 1e-7, 0.5, "Adam's learning rate")
-      .Metavar("LR");
+      .Int("batch", &options.batch, 1, MidlevelTrainingOptions::kMaxBatch, "crops per step");
+  BindLearningRate(flags, &options.learning_rate, "Adam's learning rate");
   BindSeed(flags, &options.seed, "the seed of the validation part, the weights and the shuffles");
   BindJobs(flags, &options.threads, "threads");
   flags->Switch("json", &state->json, "print the summary as JSON");

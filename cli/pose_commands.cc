@@ -280,9 +280,8 @@ void BindTrain(Flags* flags, TrainState* state) {
       .Metavar("F")
       .Int("epochs", &schedule.epochs, 1, PoseSchedule::kMaxEpochs, "the most epochs")
       .Int("batch", &schedule.batch, PoseSchedule::kMinBatch, PoseSchedule::kMaxBatch,
-           "samples per step")
-      .Double("learning-rate", &schedule.learning_rate, 1e-7, 0.5, "Adam's first learning rate")
-      .Metavar("LR");
+           "samples per step");
+  BindLearningRate(flags, &schedule.learning_rate, "Adam's first learning rate");
   BindSeed(flags, &schedule.seed, "the seed of the validation part, the weights and the shuffles");
   BindJobs(flags, &schedule.threads, "threads");
   flags->Switch("json", &state->json, "print the summary as JSON");

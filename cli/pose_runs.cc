@@ -5,10 +5,8 @@
 #include <string>
 #include <vector>
 
-#include "absl/strings/ascii.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
-#include "absl/strings/str_split.h"
 #include "cli/commands.h"
 #include "cli/network.h"
 #include "codec/image_io.h"
@@ -17,7 +15,6 @@
 #include "posenet/training.h"
 #include "util/args.h"
 #include "util/file.h"
-#include "util/parallel.h"
 #include "util/status.h"
 
 namespace dmask {
