@@ -9,6 +9,11 @@
 #                                           training split, with a plot
 #   bash bench/run_pose_bench.sh transfer   the main models, no fine-tuning, on the transfer
 #                                           dataset (held-out catalogs, active-vision domain)
+#   bash bench/run_pose_bench.sh baselines  only the baselines' stage 1 (generic, scratch RGB),
+#                                           as main trains them
+#   bash bench/run_pose_bench.sh walk DIR   the shipped model (models/pose) and the baselines, no
+#                                           fine-tuning, on a labelled multi-view dataset
+#                                           (bench/run_labelling_bench.sh transfer makes it)
 #   bash bench/run_pose_bench.sh grids      stage 1, stage 2 and retrieval with 5 × 3 and
 #                                           13 × 7 bins (caches of those grids)
 #   bash bench/run_pose_bench.sh seeds [S...]  stage 1 mid-level and scratch RGB at every
@@ -141,6 +146,26 @@ case "$mode" in
           --json >"$out/eval/$name.transfer.json"
     done
     ;;
+  baselines)
+    sets=(train)
+    features generic autoencoding
+    stage1 generic generic 1 --channels 8
+    stage1 scratch rgb 1
+    ;;
+  walk)
+    data=$(dirname "$2") sets=("$(basename "$2")")
+    caches
+    features midlevel normal reshading
+    features generic autoencoding
+    for model in midlevel:midlevel:models/pose generic:generic:$out/generic scratch:rgb:$out/scratch; do
+      IFS=: read -r name feature_set folder <<<"$model"
+      input=(--features "$out/${sets[0]}.$feature_set.features" --cache "$(cache_of "${sets[0]}")")
+      [[ "$feature_set" == rgb ]] && input=()
+      [[ -f "$out/eval/$name.walk.json" ]] ||
+        $dmask eval --dataset "$2" "${input[@]}" --model "$folder" --jobs 2 --json \
+          >"$out/eval/$name.walk.json"
+    done
+    ;;
   grids)
     for bins in 5:3 13:7; do
       azimuth=${bins%%:*} elevation=${bins##*:}
@@ -172,7 +197,7 @@ case "$mode" in
     ;;
   summary) /usr/bin/python3 bench/pose_summary.py "$out" ;;
   *)
-    echo "usage: bench/run_pose_bench.sh main|lowdata|transfer|grids|seeds|paper|summary" >&2
+    echo "usage: bench/run_pose_bench.sh main|lowdata|transfer|baselines|walk DIR|grids|seeds|paper|summary" >&2
     exit 2
     ;;
 esac

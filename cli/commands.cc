@@ -5,6 +5,7 @@
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
 #include "renderer/mask.h"
+#include "synth/synth.h"
 #include "util/status.h"
 
 namespace dmask {
@@ -12,7 +13,7 @@ namespace dmask {
 std::map<std::string, Command> AllCommands() {
   std::map<std::string, Command> commands;
   for (const auto& group : {CacheCommands, DatasetCommands, SynthCommands, MidlevelCommands,
-                            PoseCommands, IndexCommands, ServeCommands}) {
+                            PoseCommands, IndexCommands, SceneCommands, ServeCommands}) {
     for (NamedCommand& command : group()) commands.insert(std::move(command));
   }
   return commands;
@@ -47,6 +48,20 @@ void BindSeed(Flags* flags, uint64_t* seed, const std::string& help) {
                  return absl::OkStatus();
                })
       .Default(absl::StrCat(*seed));
+}
+
+void BindDomain(Flags* flags, SynthDomain* domain) {
+  flags
+      ->Custom("domain", "D",
+               "pix3d or active-vision: a second look (darker, harsher light, lower and farther "
+               "cameras, more clutter)",
+               [domain](const std::string& text) {
+                 absl::StatusOr<SynthDomain> preset = SynthDomain::Preset(text);
+                 if (!preset.ok()) return UsageError(preset.status().message());
+                 *domain = *std::move(preset);
+                 return absl::OkStatus();
+               })
+      .Default(domain->name);
 }
 
 void BindGrid(Flags* flags, DMaskOptions* options) {

@@ -52,6 +52,7 @@ std::vector<NamedCommand> SynthCommands();     // synth
 std::vector<NamedCommand> MidlevelCommands();  // features, train-midlevel, eval-midlevel
 std::vector<NamedCommand> PoseCommands();      // train, eval, pose
 std::vector<NamedCommand> IndexCommands();     // index, retrieve
+std::vector<NamedCommand> SceneCommands();     // scene walk, scene fuse, scene label
 std::vector<NamedCommand> ServeCommands();     // serve
 
 // Every command of the groups above, by name.
@@ -92,6 +93,10 @@ void BindJobs(Flags* flags, int* jobs, const std::string& help);
 void BindLearningRate(Flags* flags, double* rate, const std::string& help);
 // --seed S (0..2^31 - 1) bound to `seed`.
 void BindSeed(Flags* flags, uint64_t* seed, const std::string& help);
+
+// --domain D (a SynthDomain preset) bound to `domain`.
+struct SynthDomain;
+void BindDomain(Flags* flags, SynthDomain* domain);
 
 // --azimuth-bins and --elevation-bins bound to `grid`.
 void BindGridBins(Flags* flags, GridSpec* grid);

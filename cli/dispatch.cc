@@ -44,14 +44,31 @@ int Dispatch(int argc, char** argv, const std::map<std::string, Command>& comman
     PrintUsage(commands, argc < 2 ? stderr : stdout);
     return argc < 2 ? 2 : 0;
   }
-  const std::string name = argv[1];
+  // A command group's subcommand is one command of two words ("scene fuse").
+  std::string name = argv[1];
+  int first = 2;
+  if (argc > 2 && commands.count(name + " " + argv[2]) > 0) {
+    name = name + " " + argv[2];
+    first = 3;
+  }
   auto it = commands.find(name);
   if (it == commands.end()) {
+    std::string subcommands;
+    for (const auto& [other, command] : commands) {
+      if (other.rfind(name + " ", 0) == 0) {
+        subcommands += (subcommands.empty() ? "" : ", ") + other.substr(name.size() + 1);
+      }
+    }
+    if (!subcommands.empty()) {
+      std::fprintf(stderr, "dmask %s: needs a subcommand: %s (dmask %s SUBCOMMAND --help)\n",
+                   name.c_str(), subcommands.c_str(), name.c_str());
+      return 2;
+    }
     std::fprintf(stderr, "dmask: unknown command '%s' (dmask help lists them)\n", name.c_str());
     return 2;
   }
   const Command& command = it->second;
-  std::vector<std::string> rest(argv + 2, argv + argc);
+  std::vector<std::string> rest(argv + first, argv + argc);
   for (const std::string& arg : rest) {
     if (arg == "--help" || arg == "-h") {
       std::printf("usage: %s\n\n%s", command.usage.c_str(), command.help.c_str());

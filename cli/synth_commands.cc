@@ -38,20 +38,12 @@ void BindSynth(Flags* flags, SynthState* state) {
             "larger image side in pixels; the aspect ratio comes with the camera, from real "
             "Pix3D images")
       .Metavar("S")
-      .Switch("square", &options.square, "square images (S x S) instead")
-      .Custom("domain", "D",
-              "pix3d or active-vision: a second look (darker, harsher light, lower and farther "
-              "cameras, more clutter)",
-              [&options](const std::string& text) {
-                absl::StatusOr<SynthDomain> domain = SynthDomain::Preset(text);
-                if (!domain.ok()) return UsageError(domain.status().message());
-                options.domain = *std::move(domain);
-                return absl::OkStatus();
-              })
-      .Default(options.domain.name)
-      // After --domain, whose preset they change.
-      .Int("max-occluders", &options.domain.max_occluders, 0, 8,
-           "other models in the room, up to N")
+      .Switch("square", &options.square, "square images (S x S) instead");
+  BindDomain(flags, &options.domain);
+  // After --domain, whose preset they change.
+  flags
+      ->Int("max-occluders", &options.domain.max_occluders, 0, 8,
+            "other models in the room, up to N")
       .Double("truncation", &options.domain.truncation, 0, 1,
               "chance that the border cuts the target")
       .Metavar("P")

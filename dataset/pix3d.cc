@@ -11,6 +11,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
+#include "renderer/category_map.h"
 #include "util/file.h"
 #include "util/status.h"
 
@@ -344,6 +345,72 @@ absl::StatusOr<std::vector<Pix3dSample>> ParsePix3dAnnotations(const std::string
   if (json.is_object()) return ReadMeshRcnnSplit(json, path);
   return absl::InvalidArgumentError(path +
                                     ": neither a pix3d.json list nor a Mesh R-CNN split object");
+}
+
+nlohmann::json MeshRcnnSplitJson(const std::vector<const nlohmann::json*>& records) {
+  using Json = nlohmann::json;
+  Json images = Json::array(), annotations = Json::array(), categories = Json::array();
+  const std::vector<std::string>& names = Pix3dCategories();
+  std::map<std::string, int> category_ids;
+  for (size_t i = 0; i < names.size(); ++i) {
+    category_ids[names[i]] = static_cast<int>(i) + 1;
+    categories.push_back({{"id", i + 1}, {"name", names[i]}});
+  }
+  int id = 0;
+  for (const Json* record : records) {
+    ++id;
+    const Json& size = (*record)["img_size"];
+    images.push_back(
+        {{"id", id}, {"file_name", (*record)["img"]}, {"width", size[0]}, {"height", size[1]}});
+    const Json& box = (*record)["bbox"];
+    const double width = box[2].get<double>() - box[0].get<double>();
+    const double height = box[3].get<double>() - box[1].get<double>();
+    annotations.push_back({{"id", id},
+                           {"image_id", id},
+                           {"category_id", category_ids.at((*record)["category"])},
+                           {"bbox", {box[0], box[1], width, height}},
+                           {"area", width * height},
+                           {"iscrowd", 0},
+                           {"segmentation", (*record)["mask"]},
+                           {"model", (*record)["model"]},
+                           {"K", (*record)["K"]},
+                           {"rot_mat", (*record)["rot_mat"]},
+                           {"trans_mat", (*record)["trans_mat"]}});
+    for (const char* field :
+         {"amodal_mask", "predicted_mask", "normal", "reshading", "depth", "depth_scale"}) {
+      if (record->contains(field)) annotations.back()[field] = (*record)[field];
+    }
+  }
+  return {{"info", {{"description", "dmask synth split"}}},
+          {"licenses", Json::array()},
+          {"images", images},
+          {"annotations", annotations},
+          {"categories", categories}};
+}
+
+absl::Status WritePix3dAnnotations(const std::string& root,
+                                   const std::vector<const nlohmann::json*>& records,
+                                   const std::function<bool(const nlohmann::json&)>& s1_test,
+                                   const std::function<bool(const nlohmann::json&)>& s2_test) {
+  nlohmann::json list = nlohmann::json::array();
+  std::vector<const nlohmann::json*> s1_train, s1_test_records, s2_train, s2_test_records;
+  for (const nlohmann::json* record : records) {
+    list.push_back(*record);
+    (s1_test(*record) ? s1_test_records : s1_train).push_back(record);
+    (s2_test(*record) ? s2_test_records : s2_train).push_back(record);
+  }
+  DMASK_RETURN_IF_ERROR(WriteFileAtomically(root + "/pix3d.json", list.dump() + "\n"));
+  DMASK_RETURN_IF_ERROR(MakeDirectories(root + "/splits"));
+  const std::pair<const char*, const std::vector<const nlohmann::json*>*> splits[] = {
+      {"pix3d_s1_train.json", &s1_train},
+      {"pix3d_s1_test.json", &s1_test_records},
+      {"pix3d_s2_train.json", &s2_train},
+      {"pix3d_s2_test.json", &s2_test_records}};
+  for (const auto& [name, members] : splits) {
+    DMASK_RETURN_IF_ERROR(WriteFileAtomically(absl::StrCat(root, "/splits/", name),
+                                              MeshRcnnSplitJson(*members).dump() + "\n"));
+  }
+  return absl::OkStatus();
 }
 
 }  // namespace dmask

@@ -8,7 +8,9 @@
 // to the dataset root.
 
 #include <Eigen/Core>
+#include <functional>
 #include <map>
+#include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
 
@@ -108,5 +110,20 @@ struct Pix3dDataset {
 absl::StatusOr<Pix3dDataset> OpenPix3dDataset(const std::string& root,
                                               const std::string& annotations = "",
                                               const Pix3dFilter& filter = {});
+
+// A Mesh R-CNN split file (COCO-style images / annotations / categories)
+// of pix3d.json records as dmask's datasets write them: one image entry per
+// record, the mask path in `segmentation`, K, rot_mat and trans_mat kept, and
+// the synthetic fields (amodal_mask, predicted_mask, normal, reshading,
+// depth, depth_scale) where a record has them.
+nlohmann::json MeshRcnnSplitJson(const std::vector<const nlohmann::json*>& records);
+
+// Writes a dataset's annotation files under `root`, each atomically:
+// pix3d.json (every record, in order) and splits/pix3d_s{1,2}_{train,test}.json,
+// a record in s1's test split when `s1_test(record)`, in s2's when `s2_test`.
+absl::Status WritePix3dAnnotations(const std::string& root,
+                                   const std::vector<const nlohmann::json*>& records,
+                                   const std::function<bool(const nlohmann::json&)>& s1_test,
+                                   const std::function<bool(const nlohmann::json&)>& s2_test);
 
 }  // namespace dmask

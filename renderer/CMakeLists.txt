@@ -8,5 +8,5 @@ dmask_add_library(dmask_renderer
   SRCS camera.cc category_map.cc ${CMAKE_CURRENT_BINARY_DIR}/category_map_data.cc
        dmask_renderer.cc java_properties.cc library.cc mask.cc mesh.cc mesh_io.cc
        raycaster.cc scene_renderer.cc sh3f_catalog.cc zip_archive.cc
-  DEPS dmask_util embree opencv_core Eigen3::Eigen absl::strings absl::status absl::statusor
+  DEPS dmask_util embree opencv_core Eigen3::Eigen absl::strings absl::str_format absl::status absl::statusor
   PRIVATE_DEPS assimp::assimp opencv_imgproc PkgConfig::LIBZIP)

@@ -31,6 +31,7 @@
 
 #include "absl/strings/ascii.h"
 #include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
 #include "absl/strings/str_split.h"
 #include "absl/strings/strip.h"
 #include "renderer/zip_archive.h"
@@ -739,6 +740,18 @@ bool IsMeshCompanionFileName(const std::string& name) {
   static const std::set<std::string> kExtensions = {"mtl", "png", "jpg",  "jpeg", "bmp",
                                                     "tga", "tif", "tiff", "gif"};
   return kExtensions.count(LowerExtension(name)) > 0;
+}
+
+absl::Status WriteObjFile(const TriangleMesh& mesh, const std::string& path) {
+  std::string text = "# Normalized to the unit bounding sphere in the Pix3D frame (dmask)\n";
+  text.reserve(mesh.vertices.size() * 40 + mesh.triangles.size() * 30);
+  for (const Eigen::Vector3f& v : mesh.vertices) {
+    absl::StrAppendFormat(&text, "v %.6f %.6f %.6f\n", v.x(), v.y(), v.z());
+  }
+  for (const auto& t : mesh.triangles) {
+    absl::StrAppend(&text, "f ", t[0] + 1, " ", t[1] + 1, " ", t[2] + 1, "\n");
+  }
+  return WriteFileAtomically(path, text);
 }
 
 }  // namespace dmask

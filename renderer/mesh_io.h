@@ -87,4 +87,8 @@ bool IsMeshFileName(const std::string& name);
 // material libraries (.mtl) and texture images.
 bool IsMeshCompanionFileName(const std::string& name);
 
+// Writes `mesh` as an OBJ (vertices and faces only), atomically: the form in
+// which dmask's datasets hold their normalized models.
+absl::Status WriteObjFile(const TriangleMesh& mesh, const std::string& path);
+
 }  // namespace dmask

@@ -5,7 +5,6 @@
 
 #include <Eigen/Geometry>
 #include <algorithm>
-#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <fstream>
@@ -26,188 +25,29 @@
 #include "renderer/raycaster.h"
 #include "renderer/scene_renderer.h"
 #include "synth/camera_prior.h"
+#include "synth/scene_parts.h"
 #include "util/file.h"
 #include "util/hash.h"
 #include "util/parallel.h"
-#include "util/progress.h"
 #include "util/status.h"
 
 namespace dmask {
 namespace {
+
+using internal::AddQuad;
+using internal::AssetCache;
+using internal::Chance;
+using internal::EligibleModel;
+using internal::Mix;
+using internal::ModelAsset;
+using internal::RandomColour;
+using internal::Uniform;
 
 using Json = nlohmann::json;
 constexpr double kDegrees = M_PI / 180.0;
 constexpr uint8_t kRoomLabel = 0, kTargetLabel = 1, kFirstOccluderLabel = 2;
 constexpr double kDepthScale = 0.001;  // depth PNG units, in target bounding-sphere radii
 constexpr int kMaxAttempts = 20;       // scenes redrawn when the target is hardly visible
-
-// ---- Models ---------------------------------------------------------------
-
-// A model ready for scenes: normalized mesh with its materials, real size
-// when the library knows it, and its own ray caster for the amodal mask.
-struct ModelAsset {
-  TriangleMesh mesh;
-  std::vector<SceneMaterial> materials;
-  double radius_cm = 0;         // bounding-sphere radius in centimetres; 0: unknown
-  double footprint_radius = 1;  // max over vertices of hypot(x, z)
-  double min_y = -1, max_y = 1;
-  std::unique_ptr<RayCaster> caster;
-  std::vector<std::shared_ptr<const cv::Mat3f>> textures;  // for room surfaces
-};
-
-struct EligibleModel {
-  const Library* library = nullptr;
-  ModelSource source;
-  std::string dataset_path;  // model/{category}/{folder}/model.obj
-};
-
-// Decoded once per model; textures over 512 pixels a side are shrunk.
-std::shared_ptr<const cv::Mat3f> DecodeTexture(const std::string& bytes) {
-  if (bytes.empty()) return nullptr;
-  absl::StatusOr<cv::Mat> read = DecodeImageBytes(bytes, cv::IMREAD_COLOR);
-  if (!read.ok()) return nullptr;
-  cv::Mat decoded = *std::move(read);
-  const int side = std::max(decoded.cols, decoded.rows);
-  if (side > 512) {
-    const double scale = 512.0 / side;
-    cv::resize(decoded, decoded, cv::Size(), scale, scale, cv::INTER_AREA);
-  }
-  auto texture = std::make_shared<cv::Mat3f>(decoded.rows, decoded.cols);
-  for (int r = 0; r < decoded.rows; ++r) {
-    for (int c = 0; c < decoded.cols; ++c) {
-      const cv::Vec3b bgr = decoded.at<cv::Vec3b>(r, c);
-      (*texture)(r, c) = cv::Vec3f(SrgbToLinear(bgr[2] / 255.0f), SrgbToLinear(bgr[1] / 255.0f),
-                                   SrgbToLinear(bgr[0] / 255.0f));
-    }
-  }
-  return texture;
-}
-
-absl::StatusOr<std::unique_ptr<ModelAsset>> LoadAsset(const EligibleModel& model) {
-  DMASK_ASSIGN_OR_RETURN(LoadedModel loaded, model.library->Load(model.source));
-  auto asset = std::make_unique<ModelAsset>();
-  asset->mesh = std::move(loaded.mesh);
-  // Catalog models are stretched to their size in centimetres before the
-  // normalization, so its scale gives their real size.
-  if (model.source.source_path.find(".sh3f:") != std::string::npos) {
-    asset->radius_cm = 1.0 / loaded.normalization.scale;
-  }
-  for (const SurfaceMaterial& material : loaded.materials) {
-    SceneMaterial scene_material;
-    std::shared_ptr<const cv::Mat3f> texture = DecodeTexture(material.texture_bytes);
-    const bool dark = material.diffuse.sum() < 0.05f;
-    // Kd is linear (as Blender and SweetHome3D write it); a texture
-    // multiplies it, unless Kd is black (exporters that leave it out).
-    scene_material.albedo = texture != nullptr && dark ? Eigen::Vector3f::Ones() : material.diffuse;
-    if (material.opacity < 0.5f) {  // glass: a pale, bluish surface
-      scene_material.albedo = 0.5f * scene_material.albedo + Eigen::Vector3f(0.35f, 0.4f, 0.45f);
-    }
-    scene_material.texture = texture;
-    if (texture != nullptr) asset->textures.push_back(texture);
-    asset->materials.push_back(std::move(scene_material));
-  }
-  asset->min_y = 1e9;
-  asset->max_y = -1e9;
-  asset->footprint_radius = 0;
-  for (const Eigen::Vector3f& vertex : asset->mesh.vertices) {
-    asset->min_y = std::min<double>(asset->min_y, vertex.y());
-    asset->max_y = std::max<double>(asset->max_y, vertex.y());
-    asset->footprint_radius =
-        std::max<double>(asset->footprint_radius, std::hypot(vertex.x(), vertex.z()));
-  }
-  DMASK_ASSIGN_OR_RETURN(asset->caster, RayCaster::Create(asset->mesh));
-  return asset;
-}
-
-// Loads models on first use and keeps them; a failure is kept too, so every
-// image sees the same outcome. Thread safe.
-class AssetCache {
- public:
-  explicit AssetCache(const std::vector<EligibleModel>* models) : models_(models) {}
-
-  absl::StatusOr<const ModelAsset*> Get(size_t index) {
-    Slot* slot;
-    {
-      std::lock_guard<std::mutex> lock(mutex_);
-      slot = &slots_[index];
-    }
-    std::call_once(slot->once, [&] {
-      auto loaded = LoadAsset((*models_)[index]);
-      if (loaded.ok()) {
-        slot->asset = *std::move(loaded);
-      } else {
-        slot->status = loaded.status();
-      }
-    });
-    if (!slot->status.ok()) return slot->status;
-    return slot->asset.get();
-  }
-
- private:
-  struct Slot {
-    std::once_flag once;
-    std::unique_ptr<ModelAsset> asset;
-    absl::Status status;
-  };
-  const std::vector<EligibleModel>* models_;
-  std::mutex mutex_;
-  std::map<size_t, Slot> slots_;
-};
-
-std::string FolderName(const std::string& id) {
-  std::string folder;
-  for (const char c : id) {
-    folder += (std::isalnum(static_cast<unsigned char>(c)) || c == '-' || c == '.') ? c : '_';
-  }
-  if (folder.size() > 80) folder.resize(80);
-  return folder;
-}
-
-// ---- Randomness -------------------------------------------------------------
-
-uint64_t Mix(uint64_t seed, uint64_t value) {
-  uint64_t x = seed ^ (value + 0x9E3779B97F4A7C15ull + (seed << 6) + (seed >> 2));
-  x = (x ^ (x >> 30)) * 0xBF58476D1CE4E5B9ull;
-  x = (x ^ (x >> 27)) * 0x94D049BB133111EBull;
-  return x ^ (x >> 31);
-}
-
-double Uniform(std::mt19937_64* random, double low, double high) {
-  return std::uniform_real_distribution<double>(low, high)(*random);
-}
-
-bool Chance(std::mt19937_64* random, double probability) {
-  return Uniform(random, 0, 1) < probability;
-}
-
-// ---- Scenes -------------------------------------------------------------------
-
-// A quad a-b-c-d (counter-clockwise) with texture coordinates in `tile` units.
-void AddQuad(const Eigen::Vector3f& a, const Eigen::Vector3f& b, const Eigen::Vector3f& c,
-             const Eigen::Vector3f& d, float tile, TriangleMesh* mesh) {
-  const auto base = static_cast<uint32_t>(mesh->vertices.size());
-  const float width = (b - a).norm() / tile, height = (d - a).norm() / tile;
-  for (const auto& [vertex, uv] :
-       {std::pair{a, Eigen::Vector2f(0, 0)}, std::pair{b, Eigen::Vector2f(width, 0)},
-        std::pair{c, Eigen::Vector2f(width, height)}, std::pair{d, Eigen::Vector2f(0, height)}}) {
-    mesh->vertices.push_back(vertex);
-    mesh->texcoords.push_back(uv);
-  }
-  mesh->triangles.push_back({base, base + 1, base + 2});
-  mesh->triangles.push_back({base, base + 2, base + 3});
-}
-
-Eigen::Vector3f RandomColour(std::mt19937_64* random, double lightness_low, double lightness_high,
-                             double saturation) {
-  const double lightness = Uniform(random, lightness_low, lightness_high);
-  Eigen::Vector3f colour;
-  for (int c = 0; c < 3; ++c) {
-    colour[c] = static_cast<float>(
-        std::clamp(lightness * (1 + saturation * Uniform(random, -1, 1)), 0.0, 1.0));
-  }
-  for (int c = 0; c < 3; ++c) colour[c] = SrgbToLinear(colour[c]);
-  return colour;
-}
 
 struct Placement {
   size_t model = 0;
@@ -259,32 +99,6 @@ std::array<double, 4> ProjectedBox(const TriangleMesh& mesh, const CameraFrame& 
 
 // ---- Output -------------------------------------------------------------------
 
-cv::Mat3b ToSrgbBgr(const cv::Mat3f& linear, double exposure) {
-  cv::Mat3b out(linear.size());
-  for (int r = 0; r < linear.rows; ++r) {
-    for (int c = 0; c < linear.cols; ++c) {
-      const cv::Vec3f& p = linear(r, c);
-      for (int k = 0; k < 3; ++k) {
-        out(r, c)[2 - k] = cv::saturate_cast<uint8_t>(
-            255.0f * LinearToSrgb(static_cast<float>(p[k] * exposure)) + 0.5f);
-      }
-    }
-  }
-  return out;
-}
-
-double Percentile95Luminance(const cv::Mat3f& linear) {
-  std::vector<float> luminance;
-  luminance.reserve(linear.total());
-  for (const cv::Vec3f& p : cv::Mat_<cv::Vec3f>(linear)) {
-    luminance.push_back(0.2126f * p[0] + 0.7152f * p[1] + 0.0722f * p[2]);
-  }
-  const size_t k = luminance.size() * 95 / 100;
-  std::nth_element(luminance.begin(), luminance.begin() + static_cast<std::ptrdiff_t>(k),
-                   luminance.end());
-  return std::max(1e-4f, luminance[k]);
-}
-
 struct ImagePaths {
   std::string image, mask, amodal, predicted, normal, reshading, depth;
 };
@@ -301,18 +115,6 @@ Json MatrixJson(const Eigen::Matrix3d& m) {
   return Json::array({Json::array({m(0, 0), m(0, 1), m(0, 2)}),
                       Json::array({m(1, 0), m(1, 1), m(1, 2)}),
                       Json::array({m(2, 0), m(2, 1), m(2, 2)})});
-}
-
-absl::Status WriteObj(const TriangleMesh& mesh, const std::string& path) {
-  std::string text = "# Normalized to the unit bounding sphere in the Pix3D frame (dmask synth)\n";
-  text.reserve(mesh.vertices.size() * 40 + mesh.triangles.size() * 30);
-  for (const Eigen::Vector3f& v : mesh.vertices) {
-    absl::StrAppendFormat(&text, "v %.6f %.6f %.6f\n", v.x(), v.y(), v.z());
-  }
-  for (const auto& t : mesh.triangles) {
-    absl::StrAppend(&text, "f ", t[0] + 1, " ", t[1] + 1, " ", t[2] + 1, "\n");
-  }
-  return WriteFileAtomically(path, text);
 }
 
 // The proxy tasks' targets of a rendered scene: normals (BGR, 0 where
@@ -388,8 +190,6 @@ class Engine {
                       double floor_y, Room* room, std::mt19937_64* random);
   std::vector<PointLight> PlaceLights(const Room& room, double floor_y,
                                       std::mt19937_64* random) const;
-  // Exposure, blur and noise on the rendered colour; `quality` the JPEG's.
-  cv::Mat3b Photograph(const cv::Mat3f& colour, std::mt19937_64* random, int* quality) const;
   absl::Status EnsureModelFile(size_t model, const ModelAsset& asset);
   size_t PickModel(const std::string& category, std::mt19937_64* random) const;
 
@@ -409,25 +209,8 @@ class Engine {
 };
 
 absl::Status Engine::Prepare(SynthSummary* summary) {
-  LibraryOptions library_options = options_.library;
-  library_options.import.appearance = true;
-  std::set<std::string> folders;
-  for (const std::string& path : options_.libraries) {
-    DMASK_ASSIGN_OR_RETURN(std::unique_ptr<Library> library, Library::Open(path, library_options));
-    for (const ModelSource& source : library->models()) {
-      if (!IsPix3dCategory(source.category)) continue;
-      EligibleModel model;
-      model.library = library.get();
-      model.source = source;
-      std::string folder = FolderName(source.id);
-      for (int k = 2; !folders.insert(source.category + "/" + folder).second; ++k) {
-        folder = absl::StrCat(FolderName(source.id), "_", k);
-      }
-      model.dataset_path = absl::StrCat("model/", source.category, "/", folder, "/model.obj");
-      models_.push_back(std::move(model));
-    }
-    libraries_.push_back(std::move(library));
-  }
+  DMASK_RETURN_IF_ERROR(
+      internal::OpenEligibleModels(options_.libraries, options_.library, &libraries_, &models_));
   for (size_t i = 0; i < models_.size(); ++i) {
     const std::string& category = models_[i].source.category;
     if (options_.categories.empty() ||
@@ -463,15 +246,7 @@ absl::Status Engine::Prepare(SynthSummary* summary) {
   }
   summary->models = static_cast<int64_t>(models_.size());
   assets_ = std::make_unique<AssetCache>(&models_);
-  // Room textures: those of a few models fixed by the seed, loaded up front
-  // so that every image draws from the same pool.
-  std::mt19937_64 random(Mix(options_.seed, 0x7E87u));
-  for (int k = 0; k < 6 && !models_.empty(); ++k) {
-    const size_t m = std::uniform_int_distribution<size_t>(0, models_.size() - 1)(random);
-    absl::StatusOr<const ModelAsset*> asset = assets_->Get(m);
-    if (!asset.ok()) continue;
-    for (const auto& texture : (*asset)->textures) room_textures_.push_back(texture);
-  }
+  room_textures_ = internal::RoomTextures(options_.seed, models_.size(), assets_.get());
   return absl::OkStatus();
 }
 
@@ -492,7 +267,7 @@ absl::Status Engine::EnsureModelFile(size_t model, const ModelAsset& asset) {
   if (model_files_written_.count(model) > 0) return absl::OkStatus();
   const std::string path = options_.out + "/" + models_[model].dataset_path;
   DMASK_RETURN_IF_ERROR(MakeDirectories(path.substr(0, path.rfind('/'))));
-  DMASK_RETURN_IF_ERROR(WriteObj(asset.mesh, path));
+  DMASK_RETURN_IF_ERROR(WriteObjFile(asset.mesh, path));
   model_files_written_.insert(model);
   return absl::OkStatus();
 }
@@ -685,8 +460,8 @@ Json Engine::PlaceOccluders(size_t target_index, const ModelAsset& target,
       clear = clear && centre.x() - radius > room->lx0 && centre.x() + radius < room->lx1 &&
               centre.y() - radius > room->lz0 && centre.y() + radius < room->lz1;
       if (!clear) continue;
-      placement.position =
-          Eigen::Vector3d(centre.x(), floor_y + 1e-3 - placement.scale * asset.min_y, centre.y());
+      placement.position = Eigen::Vector3d(
+          centre.x(), floor_y + 1e-3 - placement.scale * asset.box_min.y(), centre.y());
       footprints.emplace_back(centre, radius);
       placed = true;
     }
@@ -724,30 +499,6 @@ std::vector<PointLight> Engine::PlaceLights(const Room& room, double floor_y,
   return lights;
 }
 
-cv::Mat3b Engine::Photograph(const cv::Mat3f& colour, std::mt19937_64* random, int* quality) const {
-  const SynthDomain& domain = options_.domain;
-  // Camera effects, then the photograph.
-  const double exposure =
-      Uniform(random, domain.exposure_low, domain.exposure_high) / Percentile95Luminance(colour);
-  cv::Mat3b photo = ToSrgbBgr(colour, exposure);
-  if (Chance(random, domain.blur)) {
-    cv::GaussianBlur(photo, photo, cv::Size(0, 0), Uniform(random, 0.4, 1.2));
-  }
-  const double noise_sigma = Uniform(random, 0, domain.noise_max) * 255;
-  if (noise_sigma > 0.01) {
-    cv::Mat noise(photo.size(), CV_32FC3);
-    cv::RNG noise_random(static_cast<uint64_t>((*random)()));
-    noise_random.fill(noise, cv::RNG::NORMAL, 0, noise_sigma);
-    cv::Mat noisy;
-    photo.convertTo(noisy, CV_32FC3);
-    noisy += noise;
-    noisy.convertTo(photo, CV_8UC3);
-  }
-  *quality = std::uniform_int_distribution<int>(domain.jpeg_quality_low,
-                                                domain.jpeg_quality_high)(*random);
-  return photo;
-}
-
 absl::StatusOr<Json> Engine::Attempt(int64_t index, std::mt19937_64* random, bool* retry) {
   const SynthDomain& domain = options_.domain;
   DMASK_ASSIGN_OR_RETURN(CameraRow draw, prior_->Draw(categories_, options_.uniform_pose, random));
@@ -761,7 +512,7 @@ absl::StatusOr<Json> Engine::Attempt(int64_t index, std::mt19937_64* random, boo
   }
   const ModelAsset& target = **target_asset;
   const EligibleModel& target_model = models_[target_index];
-  const double floor_y = target.min_y - 1e-3;
+  const double floor_y = target.box_min.y() - 1e-3;
 
   const std::optional<Shot> shot = FrameTarget(draw, target, floor_y, random);
   if (!shot) {
@@ -813,7 +564,7 @@ absl::StatusOr<Json> Engine::Attempt(int64_t index, std::mt19937_64* random, boo
   }
 
   int quality = 0;
-  const cv::Mat3b photo = Photograph(shaded.colour, random, &quality);
+  const cv::Mat3b photo = internal::Photograph(shaded.colour, domain, random, &quality);
 
   // The predicted mask.
   const double level_draw = Uniform(random, 0, 1);
@@ -927,46 +678,6 @@ bool FilesPresent(const std::string& root, const Json& record) {
     if (!FileExists(root + "/" + record[field].get<std::string>())) return false;
   }
   return true;
-}
-
-Json SplitJson(const std::vector<const Json*>& records) {
-  Json images = Json::array(), annotations = Json::array(), categories = Json::array();
-  const std::vector<std::string>& names = Pix3dCategories();
-  std::map<std::string, int> category_ids;
-  for (size_t i = 0; i < names.size(); ++i) {
-    category_ids[names[i]] = static_cast<int>(i) + 1;
-    categories.push_back({{"id", i + 1}, {"name", names[i]}});
-  }
-  int id = 0;
-  for (const Json* record : records) {
-    ++id;
-    const Json& size = (*record)["img_size"];
-    images.push_back(
-        {{"id", id}, {"file_name", (*record)["img"]}, {"width", size[0]}, {"height", size[1]}});
-    const Json& box = (*record)["bbox"];
-    const double width = box[2].get<double>() - box[0].get<double>();
-    const double height = box[3].get<double>() - box[1].get<double>();
-    annotations.push_back({{"id", id},
-                           {"image_id", id},
-                           {"category_id", category_ids.at((*record)["category"])},
-                           {"bbox", {box[0], box[1], width, height}},
-                           {"area", width * height},
-                           {"iscrowd", 0},
-                           {"segmentation", (*record)["mask"]},
-                           {"model", (*record)["model"]},
-                           {"K", (*record)["K"]},
-                           {"rot_mat", (*record)["rot_mat"]},
-                           {"trans_mat", (*record)["trans_mat"]}});
-    for (const char* field :
-         {"amodal_mask", "predicted_mask", "normal", "reshading", "depth", "depth_scale"}) {
-      annotations.back()[field] = (*record)[field];
-    }
-  }
-  return {{"info", {{"description", "dmask synth split"}}},
-          {"licenses", Json::array()},
-          {"images", images},
-          {"annotations", annotations},
-          {"categories", categories}};
 }
 
 }  // namespace
@@ -1142,65 +853,41 @@ absl::StatusOr<SynthSummary> RunSynth(const SynthOptions& options) {
   if (journal < 0) {
     return absl::InternalError(absl::StrCat("cannot open the journal '", journal_path, "'"));
   }
-  std::mutex mutex;
-  absl::Status first_error;
-  std::atomic<bool> failed{false};
-  std::unique_ptr<ProgressBar> progress;
-  if (options.progress) {
-    progress = std::make_unique<ProgressBar>("synth", static_cast<int64_t>(missing.size()));
-  }
-  const int threads = options.jobs > 0 ? options.jobs : HardwareThreads();
-  ParallelFor(static_cast<int64_t>(missing.size()), threads, [&](int64_t k, int) {
-    if (failed.load()) return;
-    const int64_t index = missing[static_cast<size_t>(k)];
-    absl::StatusOr<Json> record = engine.Make(index);
-    std::lock_guard<std::mutex> lock(mutex);
-    if (!record.ok()) {
-      if (!failed.exchange(true)) first_error = record.status();
-      return;
-    }
-    const std::string line = record->dump() + "\n";
-    if (::write(journal, line.data(), line.size()) != static_cast<ssize_t>(line.size()) ||
-        ::fdatasync(journal) != 0) {
-      if (!failed.exchange(true)) {
-        first_error = absl::InternalError(absl::StrCat("cannot append to '", journal_path, "'"));
-      }
-      return;
-    }
-    records[index] = *std::move(record);
-    ++summary.rendered;
-    if (progress) progress->Advance();
-  });
-  progress.reset();
+  std::mutex mutex;  // of the journal, records and summary
+  const absl::Status status = ParallelForStatus(
+      static_cast<int64_t>(missing.size()), options.jobs, options.progress ? "synth" : "",
+      [&](int64_t k, int) -> absl::Status {
+        const int64_t index = missing[static_cast<size_t>(k)];
+        DMASK_ASSIGN_OR_RETURN(Json record, engine.Make(index));
+        const std::string line = record.dump() + "\n";
+        std::lock_guard<std::mutex> lock(mutex);
+        if (::write(journal, line.data(), line.size()) != static_cast<ssize_t>(line.size()) ||
+            ::fdatasync(journal) != 0) {
+          return absl::InternalError(absl::StrCat("cannot append to '", journal_path, "'"));
+        }
+        records[index] = std::move(record);
+        ++summary.rendered;
+        return absl::OkStatus();
+      });
   ::close(journal);
-  if (failed.load()) return first_error;
+  DMASK_RETURN_IF_ERROR(status);
 
   // The dataset's annotation files, from every record up to `images`.
-  std::vector<const Json*> all, s1_train, s1_test, s2_train, s2_test;
-  Json list = Json::array();
+  std::vector<const Json*> all;
   for (int64_t i = 0; i < options.images; ++i) {
     const Json& record = records.at(i);
     all.push_back(&record);
-    list.push_back(record);
     ++summary.per_category[record["category"].get<std::string>()];
-    const bool test_image = static_cast<double>(Mix(options.seed ^ 0x5151u, i) >> 11) /
-                                static_cast<double>(uint64_t{1} << 53) <
-                            options.test_images;
-    (test_image ? s1_test : s1_train).push_back(&record);
-    (engine.IsTestModel(record["model"].get<std::string>()) ? s2_test : s2_train)
-        .push_back(&record);
   }
-  DMASK_RETURN_IF_ERROR(WriteFileAtomically(options.out + "/pix3d.json", list.dump() + "\n"));
-  DMASK_RETURN_IF_ERROR(MakeDirectories(options.out + "/splits"));
-  const std::pair<const char*, const std::vector<const Json*>*> splits[] = {
-      {"pix3d_s1_train.json", &s1_train},
-      {"pix3d_s1_test.json", &s1_test},
-      {"pix3d_s2_train.json", &s2_train},
-      {"pix3d_s2_test.json", &s2_test}};
-  for (const auto& [name, members] : splits) {
-    DMASK_RETURN_IF_ERROR(
-        WriteFileAtomically(options.out + "/splits/" + name, SplitJson(*members).dump() + "\n"));
-  }
+  DMASK_RETURN_IF_ERROR(WritePix3dAnnotations(
+      options.out, all,
+      [&](const Json& record) {
+        return static_cast<double>(Mix(options.seed ^ 0x5151u, record["index"].get<uint64_t>()) >>
+                                   11) /
+                   static_cast<double>(uint64_t{1} << 53) <
+               options.test_images;
+      },
+      [&](const Json& record) { return engine.IsTestModel(record["model"].get<std::string>()); }));
   summary.images = options.images;
   summary.unusable_models = engine.UnusableModels();
   summary.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();

@@ -1,5 +1,6 @@
 include(GoogleTest)
-dmask_add_library(dmask_test_support SRCS support/test_support.cc DEPS dmask_renderer GTest::gtest)
+dmask_add_library(dmask_test_support SRCS support/test_support.cc DEPS dmask_renderer GTest::gtest
+  PRIVATE_DEPS dmask_util)
 dmask_add_library(dmask_test_library SRCS support/test_library.cc
   DEPS dmask_cache dmask_renderer absl::statusor PRIVATE_DEPS dmask_test_support dmask_util)
 add_subdirectory(util)
@@ -9,6 +10,7 @@ add_subdirectory(renderer)
 add_subdirectory(cache)
 add_subdirectory(dataset)
 add_subdirectory(index)
+add_subdirectory(scene)
 add_subdirectory(synth)
 add_subdirectory(midlevel)
 add_subdirectory(pose)

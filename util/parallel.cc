@@ -2,8 +2,12 @@
 
 #include <algorithm>
 #include <atomic>
+#include <memory>
+#include <mutex>
 #include <thread>
 #include <vector>
+
+#include "util/progress.h"
 
 namespace dmask {
 
@@ -23,6 +27,26 @@ void ParallelFor(int64_t count, int threads,
   for (int worker = 1; worker < threads; ++worker) pool.emplace_back(run, worker);
   run(0);
   for (std::thread& thread : pool) thread.join();
+}
+
+absl::Status ParallelForStatus(int64_t count, int threads, const std::string& progress,
+                               const std::function<absl::Status(int64_t index, int worker)>& body) {
+  std::mutex mutex;
+  absl::Status first_error;
+  std::atomic<bool> failed{false};
+  std::unique_ptr<ProgressBar> bar;
+  if (!progress.empty()) bar = std::make_unique<ProgressBar>(progress, count);
+  ParallelFor(count, threads > 0 ? threads : HardwareThreads(), [&](int64_t index, int worker) {
+    if (failed.load()) return;
+    const absl::Status status = body(index, worker);
+    std::lock_guard<std::mutex> lock(mutex);
+    if (!status.ok()) {
+      if (!failed.exchange(true)) first_error = status;
+    } else if (bar) {
+      bar->Advance();
+    }
+  });
+  return first_error;
 }
 
 }  // namespace dmask

@@ -7,6 +7,9 @@
 
 #include <cstdint>
 #include <functional>
+#include <string>
+
+#include "absl/status/status.h"
 
 namespace dmask {
 
@@ -14,5 +17,12 @@ int HardwareThreads();
 
 void ParallelFor(int64_t count, int threads,
                  const std::function<void(int64_t index, int worker)>& body);
+
+// ParallelFor of a body that may fail: after the first failure no index is
+// begun and that failure is returned (the indices already running finish).
+// A non-empty `progress` labels a progress bar (util/progress.h) advanced as
+// each index succeeds. `threads` <= 0: HardwareThreads().
+absl::Status ParallelForStatus(int64_t count, int threads, const std::string& progress,
+                               const std::function<absl::Status(int64_t index, int worker)>& body);
 
 }  // namespace dmask

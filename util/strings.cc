@@ -1,5 +1,6 @@
 #include "util/strings.h"
 
+#include <cctype>
 #include <cstdint>
 
 namespace dmask {
@@ -38,6 +39,15 @@ bool IsValidUtf8(std::string_view text) {
     i += extra + 1;
   }
   return true;
+}
+
+std::string FolderNameFor(std::string_view text) {
+  std::string folder;
+  for (const char c : text) {
+    folder += (std::isalnum(static_cast<unsigned char>(c)) || c == '-' || c == '.') ? c : '_';
+  }
+  if (folder.size() > 80) folder.resize(80);
+  return folder;
 }
 
 }  // namespace dmask

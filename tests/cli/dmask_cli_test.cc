@@ -37,9 +37,9 @@ std::vector<nlohmann::json> JsonLines(const std::string& output) {
 
 TEST(DmaskCliTest, EverySubcommandHasHelp) {
   std::string output;
-  for (const char* command :
-       {"render", "precompute", "verify", "info", "export", "merge", "sheet", "dataset", "synth",
-        "features", "train-midlevel", "eval-midlevel", "train", "eval", "pose"}) {
+  for (const char* command : {"render", "precompute", "verify", "info", "export", "merge", "sheet",
+                              "dataset", "synth", "features", "train-midlevel", "eval-midlevel",
+                              "train", "eval", "pose", "scene walk", "scene fuse", "scene label"}) {
     EXPECT_EQ(Dmask(std::string(command) + " --help", &output), 0) << command;
     EXPECT_NE(output.find("usage: dmask " + std::string(command)), std::string::npos) << output;
   }
@@ -47,6 +47,8 @@ TEST(DmaskCliTest, EverySubcommandHasHelp) {
   EXPECT_EQ(Dmask("", &output), 2);
   EXPECT_EQ(Dmask("frobnicate", &output), 2);
   EXPECT_NE(output.find("unknown command 'frobnicate'"), std::string::npos);
+  EXPECT_EQ(Dmask("scene", &output), 2);
+  EXPECT_NE(output.find("needs a subcommand: fuse, label, walk"), std::string::npos) << output;
 }
 
 // dmask starts in tens of milliseconds because it loads neither libtorch nor
@@ -299,6 +301,41 @@ TEST(DmaskCliTest, SynthThenPrecomputeAndStatsOnTheDatasetAsAPix3dRoot) {
       Dmask("synth --library " + library + " --out " + dir / "x --images 1 --domain moon", &output),
       2);
   EXPECT_NE(output.find("unknown 'moon'"), std::string::npos) << output;
+}
+
+TEST(DmaskCliTest, SceneWalkFuseAndLabelMakeADatasetThatPrecomputes) {
+  TempDir dir;
+  const std::string library = testing::WriteFurnitureLibrary(dir / "library");
+  std::string output;
+  ASSERT_EQ(Dmask("scene walk --library " + library + " --out " + dir / "walk" +
+                      " --width 96 --height 72 --grid-step 1.5 --orientations 6 --json",
+                  &output),
+            0)
+      << output;
+  EXPECT_GT(nlohmann::json::parse(output)["object_views"].get<int>(), 0) << output;
+  const std::string scene = dir / "walk/scenes/000";
+  ASSERT_EQ(Dmask("scene fuse --poses " + scene + "/sparse --out " + scene + "/scene.ply --json",
+                  &output),
+            0)
+      << output;
+  EXPECT_GT(nlohmann::json::parse(output)["points"].get<int>(), 100) << output;
+  ASSERT_EQ(Dmask("scene label --boxes " + scene + "/labels/scene.json --poses " + scene +
+                      "/scene.json --out " + dir / "labelled" + " --min-visible 20 --sheet " +
+                      dir / "labels.png --json",
+                  &output),
+            0)
+      << output;
+  const nlohmann::json summary = nlohmann::json::parse(output);
+  EXPECT_GT(summary["labelled"].get<int>(), 0) << output;
+  EXPECT_TRUE(FileExists(dir / "labels.png"));
+  // The labelled dataset is a Pix3D root: its models precompute like Pix3D's.
+  ASSERT_EQ(
+      Dmask("precompute " + dir / "labelled --cache " + dir / "c.dmask --size 32 --json", &output),
+      0)
+      << output;
+  // --boxes and --poses come in pairs.
+  EXPECT_EQ(
+      Dmask("scene label --boxes " + scene + "/labels/scene.json --out " + dir / "x", &output), 2);
 }
 
 TEST(DmaskCliTest, PoseFromAMaskAloneWithAGivenOrARetrievedModel) {

@@ -13,6 +13,7 @@
 
 #include "gtest/gtest.h"
 #include "renderer/mask.h"
+#include "util/file.h"
 
 namespace dmask::testing {
 
@@ -189,6 +190,29 @@ uint64_t TrainingSeed() {
 
 void RecordFigure(const std::string& name, double value) {
   ::testing::Test::RecordProperty(name, std::to_string(value));
+}
+
+// A library of generated furniture: chairs, a table, a sofa, in category
+// folders (a folder library).
+std::string WriteFurnitureLibrary(const std::string& root) {
+  for (const char* folder : {"chair", "table", "sofa"}) {
+    EXPECT_TRUE(MakeDirectories(root + "/" + folder).ok());
+  }
+  WriteObj(MakeSymmetricChair(), root + "/chair/chair_a.obj");
+  TriangleMesh wide_chair = MakeSymmetricChair();
+  for (Eigen::Vector3f& v : wide_chair.vertices) v.x() *= 1.6f;
+  WriteObj(wide_chair, root + "/chair/chair_b.obj");
+  TriangleMesh table = MakeBox({0.8f, 0.05f, 0.5f}, {0, 0.7f, 0});
+  for (const float x : {-0.7f, 0.7f}) {
+    for (const float z : {-0.4f, 0.4f}) {
+      Append(MakeBox({0.05f, 0.35f, 0.05f}, {x, 0.35f, z}), &table);
+    }
+  }
+  WriteObj(table, root + "/table/table.obj");
+  TriangleMesh sofa = MakeBox({1.0f, 0.25f, 0.45f}, {0, 0.25f, 0});
+  Append(MakeBox({1.0f, 0.35f, 0.1f}, {0, 0.6f, 0.35f}), &sofa);
+  WriteObj(sofa, root + "/sofa/sofa.obj");
+  return root;
 }
 
 }  // namespace dmask::testing

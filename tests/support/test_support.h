@@ -30,6 +30,9 @@ void WriteObj(const TriangleMesh& mesh, const std::string& path);
 // A binary PLY of an n x n grid of quads, each two triangles (2n^2), on a
 // gentle wave: large meshes for the import limits, quick to write.
 void WriteGridPly(const std::string& path, int n);
+// A folder library of generated furniture under `root` (chairs, a table, a
+// sofa, in category folders); returns `root`.
+std::string WriteFurnitureLibrary(const std::string& root);
 void WriteFile(const std::string& path, const std::string& contents);
 
 // A fresh folder under $TMPDIR, removed with everything in it on destruction.

@@ -26,30 +26,6 @@ namespace {
 
 using testing::TempDir;
 
-// A library of generated furniture: chairs, a table, a sofa, in category
-// folders (a folder library), with colours in an MTL.
-std::string MakeLibrary(const TempDir& dir) {
-  std::string root = dir / "library";
-  for (const char* folder : {"chair", "table", "sofa"}) {
-    EXPECT_TRUE(MakeDirectories(root + "/" + folder).ok());
-  }
-  testing::WriteObj(testing::MakeSymmetricChair(), root + "/chair/chair_a.obj");
-  TriangleMesh wide_chair = testing::MakeSymmetricChair();
-  for (Eigen::Vector3f& v : wide_chair.vertices) v.x() *= 1.6f;
-  testing::WriteObj(wide_chair, root + "/chair/chair_b.obj");
-  TriangleMesh table = testing::MakeBox({0.8f, 0.05f, 0.5f}, {0, 0.7f, 0});
-  for (const float x : {-0.7f, 0.7f}) {
-    for (const float z : {-0.4f, 0.4f}) {
-      testing::Append(testing::MakeBox({0.05f, 0.35f, 0.05f}, {x, 0.35f, z}), &table);
-    }
-  }
-  testing::WriteObj(table, root + "/table/table.obj");
-  TriangleMesh sofa = testing::MakeBox({1.0f, 0.25f, 0.45f}, {0, 0.25f, 0});
-  testing::Append(testing::MakeBox({1.0f, 0.35f, 0.1f}, {0, 0.6f, 0.35f}), &sofa);
-  testing::WriteObj(sofa, root + "/sofa/sofa.obj");
-  return root;
-}
-
 SynthOptions SmallOptions(const std::string& library, const std::string& out) {
   SynthOptions options;
   options.libraries = {library};
@@ -95,7 +71,8 @@ TEST(CameraPriorTest, BuiltInTableIsPix3dS1AndDrawsHonourCategories) {
 
 TEST(SynthTest, AnnotationsReproduceTheirMasksAndCameras) {
   TempDir dir;
-  SynthOptions options = SmallOptions(MakeLibrary(dir), dir / "data");
+  SynthOptions options =
+      SmallOptions(testing::WriteFurnitureLibrary(dir / "library"), dir / "data");
   options.domain.min_occluders = 0;
   options.domain.max_occluders = 0;
   options.domain.truncation = 0;
@@ -171,7 +148,7 @@ TEST(SynthTest, AnnotationsReproduceTheirMasksAndCameras) {
 
 TEST(SynthTest, TheSameSeedGivesTheSameDatasetForAnyJobs) {
   TempDir dir;
-  const std::string library = MakeLibrary(dir);
+  const std::string library = testing::WriteFurnitureLibrary(dir / "library");
   SynthOptions one = SmallOptions(library, dir / "one");
   one.jobs = 1;
   SynthOptions two = SmallOptions(library, dir / "two");
@@ -193,7 +170,7 @@ TEST(SynthTest, TheSameSeedGivesTheSameDatasetForAnyJobs) {
 
 TEST(SynthTest, AKilledRunResumesToTheSameDataset) {
   TempDir dir;
-  const std::string library = MakeLibrary(dir);
+  const std::string library = testing::WriteFurnitureLibrary(dir / "library");
   constexpr int kImages = 120;
   const std::string command = testing::DmaskBinary() + " synth --library " + library + " --out " +
                               (dir / "killed") + " --images " + std::to_string(kImages) +
@@ -252,7 +229,7 @@ TEST(SynthTest, BadInputsGiveClearErrors) {
   EXPECT_NE(result.status().message().find("no model of a Pix3D category"), std::string::npos)
       << result.status();
   // An output folder made with other options is refused, naming the field.
-  const std::string library = MakeLibrary(dir);
+  const std::string library = testing::WriteFurnitureLibrary(dir / "library");
   SynthOptions options = SmallOptions(library, dir / "data");
   options.images = 2;
   ASSERT_TRUE(RunSynth(options).ok());
