@@ -102,6 +102,60 @@ def lowdata(out, over_seeds=False):
     return rows
 
 
+def walk_table(out):
+    """Zero-shot on a labelled multi-view set (run_pose_bench.sh walk): per method, then per
+    category."""
+    runs = [(label, load(out, model, "walk"), section) for label, model, section in METHODS[:5]]
+    runs = [(label, run, section) for label, run, section in runs if run and section in run]
+    if not runs:
+        return []
+    lines = ["", "| method (labelled walk, no fine-tuning) | mean azimuth | mean elevation | "
+             "all-sample azimuth | all-sample elevation |", "|---|---|---|---|---|"]
+    for label, run, section in runs:
+        r = run[section]
+        lines.append(f"| {label} | {pct(r['mean_azimuth'])} | {pct(r['mean_elevation'])} | "
+                     f"{pct(r['azimuth'])} | {pct(r['elevation'])} |")
+    categories = sorted(runs[0][1]["stage1"]["per_category"])
+    lines += ["", "| category (labelled walk) | samples | " +
+              " | ".join(label for label, _, _ in runs) + " |", "|---|---|" + "---|" * len(runs)]
+    for category in categories:
+        per = [run[section]["per_category"].get(category) for _, run, section in runs]
+        samples = runs[0][1]["stage1"]["per_category"][category]["samples"]
+        lines.append(f"| {category} | {samples} | " +
+                     " | ".join(pct(p["azimuth"]) if p else "–" for p in per) + " |")
+    return lines
+
+
+ABLATION = [("normal", "normal"), ("normal + edges", "normal-edges"),
+            ("normal + depth", "normal-depth"), ("normal + re-shading", "midlevel"),
+            ("normal + edges + depth + re-shading", "all4")]
+
+
+def ablation_table(out):
+    """The paper's choice of mid-level features (run_pose_bench.sh ablation): stage 1 on the
+    report split, per seed and over the seeds."""
+    rows = []
+    for label, stem in ABLATION:
+        runs = [load(out, f"ablation-{stem}-seed{seed}", "heldout") for seed in (1, 2, 3)]
+        rows.append((label, [run["stage1"] if run else None for run in runs]))
+    if not any(any(runs) for _, runs in rows):
+        return []
+    lines = ["", "| features (stage 1, report split) | mean azimuth: seed 1 / 2 / 3 | mean over "
+             "seeds (min–max) | all-sample azimuth, mean over seeds | mean elevation, mean |",
+             "|---|---|---|---|---|"]
+    for label, runs in rows:
+        done = [run for run in runs if run]
+        if not done:
+            continue
+        means = [run["mean_azimuth"] for run in done]
+        lines.append(
+            f"| {label} | " + " / ".join(pct(run["mean_azimuth"]) if run else "–" for run in runs) +
+            f" | {pct(sum(means) / len(means))} ({pct(min(means))}–{pct(max(means))}) | "
+            f"{pct(sum(run['azimuth'] for run in done) / len(done))} | "
+            f"{pct(sum(run['mean_elevation'] for run in done) / len(done))} |")
+    return lines
+
+
 GRIDS = [("5 × 3", "midlevel-a5e3"), ("9 × 5", "midlevel"), ("13 × 7", "midlevel-a13e7")]
 
 
@@ -187,6 +241,7 @@ def main():
                 r = evaluation[section]
                 lines.append(f"| {label} | {pct(r['mean_azimuth'])} | {pct(r['mean_elevation'])} "
                              f"| {pct(r['azimuth'])} |")
+    lines += walk_table(out) + ablation_table(out)
     lines += grid_table(out) + refine_table(out) + seeds_table(out) + seeds_table(
         out, "azimuth", "all-sample azimuth")
     print("\n".join(lines))

@@ -14,6 +14,10 @@
 #   bash bench/run_pose_bench.sh walk DIR   the shipped model (models/pose) and the baselines, no
 #                                           fine-tuning, on a labelled multi-view dataset
 #                                           (bench/run_labelling_bench.sh transfer makes it)
+#   bash bench/run_pose_bench.sh ablation   the paper's choice of mid-level features: stage 1 on
+#                                           normal, normal + edges / depth / re-shading, and all
+#                                           four, seeds 1 2 3, on the report split (needs
+#                                           models/midlevel/edges.pt: scripts/train_encoders.sh)
 #   bash bench/run_pose_bench.sh grids      stage 1, stage 2 and retrieval with 5 × 3 and
 #                                           13 × 7 bins (caches of those grids)
 #   bash bench/run_pose_bench.sh seeds [S...]  stage 1 mid-level and scratch RGB at every
@@ -152,6 +156,24 @@ case "$mode" in
     stage1 generic generic 1 --channels 8
     stage1 scratch rgb 1
     ;;
+  ablation)
+    features normal normal
+    features normal-edges normal edges
+    features normal-depth normal depth
+    features midlevel normal reshading
+    features all4 normal edges depth reshading
+    for seed in 1 2 3; do
+      for feature_set in normal normal-edges normal-depth midlevel all4; do
+        model="ablation-$feature_set-seed$seed"
+        stage1 "$model" "$feature_set" 1 --seed "$seed"
+        [[ -f "$out/eval/$model.heldout.json" ]] ||
+          $dmask eval --dataset "$data/heldout" \
+            --annotations "$data/heldout/splits/pix3d_s2_test.json" \
+            --features "$out/heldout.$feature_set.features" --model "$out/$model" --jobs 2 --json \
+            >"$out/eval/$model.heldout.json"
+      done
+    done
+    ;;
   walk)
     data=$(dirname "$2") sets=("$(basename "$2")")
     caches
@@ -197,7 +219,7 @@ case "$mode" in
     ;;
   summary) /usr/bin/python3 bench/pose_summary.py "$out" ;;
   *)
-    echo "usage: bench/run_pose_bench.sh main|lowdata|transfer|baselines|walk DIR|grids|seeds|paper|summary" >&2
+    echo "usage: bench/run_pose_bench.sh main|lowdata|transfer|baselines|walk DIR|ablation|grids|seeds|paper|summary" >&2
     exit 2
     ;;
 esac

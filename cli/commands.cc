@@ -50,11 +50,9 @@ void BindSeed(Flags* flags, uint64_t* seed, const std::string& help) {
       .Default(absl::StrCat(*seed));
 }
 
-void BindDomain(Flags* flags, SynthDomain* domain) {
+void BindDomain(Flags* flags, SynthDomain* domain, const std::string& help) {
   flags
-      ->Custom("domain", "D",
-               "pix3d or active-vision: a second look (darker, harsher light, lower and farther "
-               "cameras, more clutter)",
+      ->Custom("domain", "D", help,
                [domain](const std::string& text) {
                  absl::StatusOr<SynthDomain> preset = SynthDomain::Preset(text);
                  if (!preset.ok()) return UsageError(preset.status().message());

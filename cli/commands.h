@@ -96,7 +96,7 @@ void BindSeed(Flags* flags, uint64_t* seed, const std::string& help);
 
 // --domain D (a SynthDomain preset) bound to `domain`.
 struct SynthDomain;
-void BindDomain(Flags* flags, SynthDomain* domain);
+void BindDomain(Flags* flags, SynthDomain* domain, const std::string& help);
 
 // --azimuth-bins and --elevation-bins bound to `grid`.
 void BindGridBins(Flags* flags, GridSpec* grid);

@@ -36,27 +36,38 @@ void BindWalk(Flags* flags, WalkState* state) {
       .Required()
       .String("out", &options.out, "DIR", "the scenes' folder")
       .Required()
-      .Int("scenes", &options.scenes, 1, 10'000, "rooms, each one walk");
+      .Int("scenes", &options.scenes, 1, WalkOptions::kMaxScenes, "rooms, each one walk");
   BindSeed(flags, &options.seed, "the seed of every draw");
-  BindDomain(flags, &options.domain);
+  BindDomain(flags, &options.domain,
+             "pix3d or active-vision: the look of walls, light and camera (active-vision: darker, "
+             "one harsh lamp, blur, noise, stronger JPEG)");
   flags
       ->Repeated("category", &options.categories, "C",
                  "furnish with this Pix3D category only (repeatable)")
-      .Int("width", &options.width, 32, 4096, "image width in pixels")
-      .Int("height", &options.height, 32, 4096, "image height in pixels")
-      .Double("fov", &options.vertical_fov_deg, 10, 150, "vertical field of view")
+      .Int("width", &options.width, WalkOptions::kMinSide, WalkOptions::kMaxSide,
+           "image width in pixels")
+      .Int("height", &options.height, WalkOptions::kMinSide, WalkOptions::kMaxSide,
+           "image height in pixels")
+      .Double("fov", &options.vertical_fov_deg, WalkOptions::kMinFovDeg, WalkOptions::kMaxFovDeg,
+              "vertical field of view")
       .Metavar("DEG")
-      .Int("min-objects", &options.min_objects, 1, 32, "furniture per room, at least")
-      .Int("max-objects", &options.max_objects, 1, 32, "furniture per room, at most")
-      .Double("grid-step", &options.grid_step_m, 0.1, 5, "metres between camera positions")
+      .Int("min-objects", &options.min_objects, 1, WalkOptions::kMaxObjects,
+           "furniture per room, at least")
+      .Int("max-objects", &options.max_objects, 1, WalkOptions::kMaxObjects,
+           "furniture per room, at most")
+      .Double("grid-step", &options.grid_step_m, WalkOptions::kMinGridStepM,
+              WalkOptions::kMaxGridStepM, "metres between camera positions")
       .Metavar("M")
-      .Int("orientations", &options.orientations, 1, 360, "headings at each position")
-      .Double("camera-height", &options.camera_height_m, 0.1, 2.3, "metres above the floor")
+      .Int("orientations", &options.orientations, 1, WalkOptions::kMaxOrientations,
+           "headings at each position")
+      .Double("camera-height", &options.camera_height_m, WalkOptions::kMinCameraHeightM,
+              WalkOptions::kMaxCameraHeightM, "metres above the floor")
       .Metavar("M")
-      .Double("camera-pitch", &options.camera_pitch_deg, -80, 80,
-              "degrees above the horizon (negative: looking down)")
+      .Double("camera-pitch", &options.camera_pitch_deg, -WalkOptions::kMaxPitchDeg,
+              WalkOptions::kMaxPitchDeg, "degrees above the horizon (negative: looking down)")
       .Metavar("DEG")
-      .Int("supersampling", &options.supersampling, 1, 8, "N x N colour samples per pixel");
+      .Int("supersampling", &options.supersampling, 1, WalkOptions::kMaxSupersampling,
+           "N x N colour samples per pixel");
   BindJobs(flags, &options.jobs, "threads");
   BindImport(flags, "skip", &options.library.import);
   flags->Switch("json", &state->json, "print the summary as JSON");
@@ -104,8 +115,8 @@ void BindPoseInput(Flags* flags, PoseInput* input, bool repeated) {
                 "COLMAP: where image names resolve (default: the project's images/)" + more)
       .Repeated("depth", &input->depth, "DIR",
                 "COLMAP: the depth PNGs, named as the images (default: the sibling depth/)" + more)
-      .Double("depth-scale", &input->read.depth_scale, 1e-6, 10,
-              "COLMAP: metres per depth unit (0.001: millimetres)")
+      .Double("depth-scale", &input->read.depth_scale, PoseReadOptions::kMinDepthScale,
+              PoseReadOptions::kMaxDepthScale, "COLMAP: metres per depth unit (0.001: millimetres)")
       .Metavar("M");
 }
 
@@ -138,11 +149,14 @@ void BindFuse(Flags* flags, FuseState* state) {
   BindPoseInput(flags, &state->input, false);
   flags->String("out", &state->out, "PLY", "the point cloud")
       .Required()
-      .Double("voxel", &state->options.voxel_m, 1e-4, 10, "voxel edge in metres")
+      .Double("voxel", &state->options.voxel_m, FuseOptions::kMinVoxelM, FuseOptions::kMaxVoxelM,
+              "voxel edge in metres")
       .Metavar("M")
-      .Double("max-depth", &state->options.max_depth_m, 0.01, 1000, "drop farther readings")
+      .Double("max-depth", &state->options.max_depth_m, 0.01, FuseOptions::kMaxDepthM,
+              "drop farther readings")
       .Metavar("M")
-      .Int("stride", &state->options.stride, 1, 64, "every N-th pixel each way")
+      .Int("stride", &state->options.stride, 1, FuseOptions::kMaxStride,
+           "every N-th pixel each way")
       .Int64("max-voxels", &state->options.max_voxels, 1, int64_t{1} << 40,
              "fail past this many voxels");
   BindJobs(flags, &state->options.jobs, "threads");
@@ -190,19 +204,20 @@ void BindLabel(Flags* flags, LabelState* state) {
       .Required()
       .Repeated("name", &state->names, "N", "each scene's name in the records (repeatable)")
       .Default("scene0, scene1, ...")
-      .Double("near", &options.near_m, 1e-4, 100, "a corner nearer the camera: behind it")
+      .Double("near", &options.near_m, 1e-4, LabelOptions::kMaxNearM,
+              "a corner nearer the camera: behind it")
       .Metavar("M")
       .Double("max-truncation", &options.max_truncation, 0, 1,
               "skip boxes with more of their projection outside the image")
       .Metavar("F")
-      .Int("min-box", &options.min_box_pixels, 1, 100'000,
+      .Int("min-box", &options.min_box_pixels, 1, LabelOptions::kMaxBoxPixels,
            "skip boxes whose clipped projection is narrower (pixels)")
-      .Int("min-visible", &options.min_visible_pixels, 1, 100'000'000,
+      .Int("min-visible", &options.min_visible_pixels, 1, LabelOptions::kMaxVisiblePixels,
            "skip objects with fewer visible pixels")
       .Double("max-occlusion", &options.max_occlusion, 0, 1,
               "skip objects with more of their silhouette hidden")
       .Metavar("F")
-      .Double("depth-tolerance", &options.depth_tolerance_m, 0, 10,
+      .Double("depth-tolerance", &options.depth_tolerance_m, 0, LabelOptions::kMaxDepthToleranceM,
               "a depth reading this much nearer (plus 1 %) than the model hides it")
       .Metavar("M")
       .Double("test-images", &options.test_images, 0, 1, "s1: share of images in test")

@@ -39,7 +39,9 @@ void BindSynth(Flags* flags, SynthState* state) {
             "Pix3D images")
       .Metavar("S")
       .Switch("square", &options.square, "square images (S x S) instead");
-  BindDomain(flags, &options.domain);
+  BindDomain(flags, &options.domain,
+             "pix3d or active-vision: a second look (darker, harsher light, lower and farther "
+             "cameras, more clutter)");
   // After --domain, whose preset they change.
   flags
       ->Int("max-occluders", &options.domain.max_occluders, 0, 8,

@@ -128,13 +128,16 @@ std::string Ply(const VoxelMap& map) {
 }  // namespace
 
 absl::Status FuseOptions::Check() const {
-  if (!(voxel_m >= 1e-4 && voxel_m <= 10)) {
-    return absl::InvalidArgumentError("voxel size must be in 0.0001..10 m");
+  if (!(voxel_m >= kMinVoxelM && voxel_m <= kMaxVoxelM)) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("voxel size must be in ", kMinVoxelM, "..", kMaxVoxelM, " m"));
   }
-  if (!(max_depth_m > 0 && max_depth_m <= 1000)) {
-    return absl::InvalidArgumentError("max depth must be in (0, 1000] m");
+  if (!(max_depth_m > 0 && max_depth_m <= kMaxDepthM)) {
+    return absl::InvalidArgumentError(absl::StrCat("max depth must be in (0, ", kMaxDepthM, "] m"));
   }
-  if (stride < 1 || stride > 64) return absl::InvalidArgumentError("stride must be in 1..64");
+  if (stride < 1 || stride > kMaxStride) {
+    return absl::InvalidArgumentError(absl::StrCat("stride must be in 1..", kMaxStride));
+  }
   if (max_voxels < 1) return absl::InvalidArgumentError("max voxels must be positive");
   return absl::OkStatus();
 }

@@ -14,6 +14,10 @@
 namespace dmask {
 
 struct FuseOptions {
+  // The limits Check() holds the fields to (and the flags read).
+  static constexpr double kMinVoxelM = 1e-4, kMaxVoxelM = 10, kMaxDepthM = 1000;
+  static constexpr int kMaxStride = 64;
+
   double voxel_m = 0.02;     // voxel edge; one point per occupied voxel
   double max_depth_m = 8.0;  // farther depth readings are dropped
   int stride = 1;            // every stride-th pixel in each direction

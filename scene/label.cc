@@ -376,11 +376,18 @@ absl::Status LabelOptions::Check() const {
     return absl::InvalidArgumentError(
         "max truncation, max occlusion and the test shares must lie in [0, 1]");
   }
-  if (!(near_m > 0) || !(depth_tolerance_m >= 0)) {
-    return absl::InvalidArgumentError("near and depth tolerance must be positive (metres)");
+  if (!(near_m > 0 && near_m <= kMaxNearM)) {
+    return absl::InvalidArgumentError(absl::StrCat("near must be in (0, ", kMaxNearM, "] m"));
   }
-  if (min_box_pixels < 1 || min_visible_pixels < 1) {
-    return absl::InvalidArgumentError("the smallest box and mask must be at least one pixel");
+  if (!(depth_tolerance_m >= 0 && depth_tolerance_m <= kMaxDepthToleranceM)) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("the depth tolerance must be in 0..", kMaxDepthToleranceM, " m"));
+  }
+  if (min_box_pixels < 1 || min_box_pixels > kMaxBoxPixels || min_visible_pixels < 1 ||
+      min_visible_pixels > kMaxVisiblePixels) {
+    return absl::InvalidArgumentError(absl::StrCat("the smallest box must be 1..", kMaxBoxPixels,
+                                                   " pixels, the smallest mask 1..",
+                                                   kMaxVisiblePixels));
   }
   return import.Check();
 }

@@ -46,6 +46,10 @@ struct LabelScene {
 };
 
 struct LabelOptions {
+  // The limits Check() holds the fields to (and the flags read).
+  static constexpr double kMaxNearM = 100, kMaxDepthToleranceM = 10;
+  static constexpr int kMaxBoxPixels = 100'000, kMaxVisiblePixels = 100'000'000;
+
   std::string out;               // the dataset's folder
   double near_m = 0.05;          // a corner nearer the camera's plane: behind it
   double max_truncation = 0.5;   // share of the projected box outside the image

@@ -267,8 +267,9 @@ PosedImage PosedImage::FromFrame(const CameraFrame& frame) {
 }
 
 absl::Status PoseReadOptions::Check() const {
-  if (!(depth_scale > 0) || !std::isfinite(depth_scale)) {
-    return absl::InvalidArgumentError("depth scale must be a positive number of metres");
+  if (!(depth_scale >= kMinDepthScale && depth_scale <= kMaxDepthScale)) {
+    return absl::InvalidArgumentError(absl::StrCat("depth scale must be in ", kMinDepthScale, "..",
+                                                   kMaxDepthScale, " metres per unit"));
   }
   return absl::OkStatus();
 }

@@ -44,6 +44,8 @@ struct PosedImageSet {
 };
 
 struct PoseReadOptions {
+  static constexpr double kMinDepthScale = 1e-6, kMaxDepthScale = 10;  // metres per unit
+
   // COLMAP: where NAME resolves; empty: the folder beside the model's named
   // images/ (COLMAP's project layout), or the model's own parent for a flat one.
   std::string images_dir;

@@ -37,7 +37,6 @@ using internal::Uniform;
 using Json = nlohmann::json;
 constexpr double kDegrees = M_PI / 180.0;
 constexpr uint8_t kRoomLabel = 0;  // objects are 1 + their index
-constexpr int kMaxObjects = 32;
 
 // Bounding-sphere radii (cm) of models whose library gives no real size.
 double TypicalRadiusCm(const std::string& category) {
@@ -421,33 +420,41 @@ absl::Status Walker::MakeScene(int index, int64_t* image_count, int64_t* view_co
 absl::Status WalkOptions::Check() const {
   if (libraries.empty()) return absl::InvalidArgumentError("the walk needs at least one --library");
   if (out.empty()) return absl::InvalidArgumentError("the walk needs --out DIR");
-  if (scenes < 1 || scenes > 10'000)
-    return absl::InvalidArgumentError("scenes must be in 1..10000");
-  if (width < 32 || height < 32 || width > 4096 || height > 4096) {
-    return absl::InvalidArgumentError("image sides must be in 32..4096");
+  if (scenes < 1 || scenes > kMaxScenes) {
+    return absl::InvalidArgumentError(absl::StrCat("scenes must be in 1..", kMaxScenes));
   }
-  if (!(vertical_fov_deg >= 10 && vertical_fov_deg <= 150)) {
-    return absl::InvalidArgumentError("the vertical field of view must be in 10..150 degrees");
+  if (width < kMinSide || height < kMinSide || width > kMaxSide || height > kMaxSide) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("image sides must be in ", kMinSide, "..", kMaxSide));
+  }
+  if (!(vertical_fov_deg >= kMinFovDeg && vertical_fov_deg <= kMaxFovDeg)) {
+    return absl::InvalidArgumentError(absl::StrCat("the vertical field of view must be in ",
+                                                   kMinFovDeg, "..", kMaxFovDeg, " degrees"));
   }
   if (min_objects < 1 || max_objects > kMaxObjects || min_objects > max_objects) {
     return absl::InvalidArgumentError(
         absl::StrCat("objects must satisfy 1 <= min <= max <= ", kMaxObjects));
   }
-  if (!(grid_step_m >= 0.1 && grid_step_m <= 5)) {
-    return absl::InvalidArgumentError("the grid step must be in 0.1..5 m");
-  }
-  if (orientations < 1 || orientations > 360) {
-    return absl::InvalidArgumentError("orientations must be in 1..360");
-  }
-  if (!(camera_height_m >= 0.1 && camera_height_m <= 2.3)) {
+  if (!(grid_step_m >= kMinGridStepM && grid_step_m <= kMaxGridStepM)) {
     return absl::InvalidArgumentError(
-        "the camera height must be in 0.1..2.3 m (under any ceiling)");
+        absl::StrCat("the grid step must be in ", kMinGridStepM, "..", kMaxGridStepM, " m"));
   }
-  if (!(camera_pitch_deg >= -80 && camera_pitch_deg <= 80)) {
-    return absl::InvalidArgumentError("the camera pitch must be in -80..80 degrees");
+  if (orientations < 1 || orientations > kMaxOrientations) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("orientations must be in 1..", kMaxOrientations));
   }
-  if (supersampling < 1 || supersampling > 8) {
-    return absl::InvalidArgumentError("supersampling must be in 1..8");
+  if (!(camera_height_m >= kMinCameraHeightM && camera_height_m <= kMaxCameraHeightM)) {
+    return absl::InvalidArgumentError(absl::StrCat("the camera height must be in ",
+                                                   kMinCameraHeightM, "..", kMaxCameraHeightM,
+                                                   " m (under any ceiling)"));
+  }
+  if (!(std::abs(camera_pitch_deg) <= kMaxPitchDeg)) {
+    return absl::InvalidArgumentError(absl::StrCat("the camera pitch must be in -", kMaxPitchDeg,
+                                                   "..", kMaxPitchDeg, " degrees"));
+  }
+  if (supersampling < 1 || supersampling > kMaxSupersampling) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("supersampling must be in 1..", kMaxSupersampling));
   }
   return domain.Check();
 }

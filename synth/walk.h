@@ -34,6 +34,17 @@
 namespace dmask {
 
 struct WalkOptions {
+  // The limits Check() holds the fields to (and the flags read).
+  static constexpr int kMaxScenes = 10'000;
+  static constexpr int kMinSide = 32, kMaxSide = 4096;
+  static constexpr double kMinFovDeg = 10, kMaxFovDeg = 150;
+  static constexpr int kMaxObjects = 32;
+  static constexpr double kMinGridStepM = 0.1, kMaxGridStepM = 5;
+  static constexpr int kMaxOrientations = 360;
+  static constexpr double kMinCameraHeightM = 0.1, kMaxCameraHeightM = 2.3;  // under any ceiling
+  static constexpr double kMaxPitchDeg = 80;
+  static constexpr int kMaxSupersampling = 8;
+
   std::vector<std::string> libraries;  // .sh3f catalogs, Pix3D roots, mesh folders
   std::string out;                     // output folder
   int scenes = 1;                      // rooms
