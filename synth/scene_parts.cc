@@ -41,7 +41,6 @@ std::shared_ptr<const cv::Mat3f> DecodeTexture(const std::string& bytes) {
   return texture;
 }
 
-
 cv::Mat3b ToSrgbBgr(const cv::Mat3f& linear, double exposure) {
   cv::Mat3b out(linear.size());
   for (int r = 0; r < linear.rows; ++r) {
