@@ -163,9 +163,11 @@ case "$mode" in
     features midlevel normal reshading
     features all4 normal edges depth reshading
     for seed in 1 2 3; do
-      for feature_set in normal normal-edges normal-depth midlevel all4; do
+      # Each encoder gives 8 feature channels.
+      for run in normal:8 normal-edges:16 normal-depth:16 midlevel:16 all4:32; do
+        feature_set=${run%%:*} channels=${run##*:}
         model="ablation-$feature_set-seed$seed"
-        stage1 "$model" "$feature_set" 1 --seed "$seed"
+        stage1 "$model" "$feature_set" 1 --seed "$seed" --channels "$channels"
         [[ -f "$out/eval/$model.heldout.json" ]] ||
           $dmask eval --dataset "$data/heldout" \
             --annotations "$data/heldout/splits/pix3d_s2_test.json" \
