@@ -73,6 +73,21 @@ struct Object {
   }
 };
 
+SceneMesh ObjectMesh(const Object& object, size_t index) {
+  SceneMesh mesh;
+  mesh.mesh = object.asset->mesh;
+  const Eigen::Matrix3f rotation = object.ObjectToWorld().cast<float>();
+  const Eigen::Vector3f box_centre =
+      (0.5 * (object.asset->box_min + object.asset->box_max)).cast<float>();
+  for (Eigen::Vector3f& vertex : mesh.mesh.vertices) {
+    vertex = static_cast<float>(object.scale) * (rotation * (vertex - box_centre)) +
+             object.centre.cast<float>();
+  }
+  mesh.materials = object.asset->materials;
+  mesh.label = static_cast<uint8_t>(index + 1);
+  return mesh;
+}
+
 class Walker {
  public:
   explicit Walker(const WalkOptions& options) : options_(options) {}
@@ -96,7 +111,16 @@ class Walker {
     std::string root;  // the scene's folder
     uint64_t seed;     // of the images' camera effects
   };
+  struct Room {  // metres: the floor spans ±half_x, ±half_y at z = 0
+    double half_x = 0, half_y = 0, ceiling = 0;
+  };
   std::vector<Object> Furnish(double half_x, double half_y, std::mt19937_64* random);
+  // Floor, four walls and ceiling, in the domain's look.
+  std::vector<SceneMesh> RoomMeshes(const Room& room, std::mt19937_64* random) const;
+  std::vector<PointLight> Lights(const Room& room, std::mt19937_64* random) const;
+  // Grid positions clear of the furniture, `orientations` headings at each.
+  void WalkCameras(const Room& room, const std::vector<Object>& objects,
+                   std::vector<CameraFrame>* cameras, std::vector<std::string>* names) const;
   // Renders and writes one image; returns its truth ("views" entry).
   absl::StatusOr<Json> MakeView(const View& view, const CameraFrame& camera,
                                 const std::string& name, int64_t index) const;
@@ -188,6 +212,93 @@ std::vector<Object> Walker::Furnish(double half_x, double half_y, std::mt19937_6
   return objects;
 }
 
+std::vector<SceneMesh> Walker::RoomMeshes(const Room& room, std::mt19937_64* random) const {
+  const SynthDomain& domain = options_.domain;
+  std::vector<SceneMesh> meshes;
+  auto surface = [&](bool textured, double low, double high) {
+    SceneMesh mesh;
+    mesh.label = kRoomLabel;
+    SceneMaterial material;
+    material.albedo = RandomColour(random, low, high, 0.15);
+    if (textured && !room_textures_.empty()) {
+      material.texture = room_textures_[std::uniform_int_distribution<size_t>(
+          0, room_textures_.size() - 1)(*random)];
+      material.albedo = Eigen::Vector3f::Constant(static_cast<float>(Uniform(random, 0.7, 1.0)));
+    }
+    mesh.materials.push_back(material);
+    return mesh;
+  };
+  const float x0 = static_cast<float>(-room.half_x), x1 = static_cast<float>(room.half_x);
+  const float y0 = static_cast<float>(-room.half_y), y1 = static_cast<float>(room.half_y);
+  const float top = static_cast<float>(room.ceiling);
+  SceneMesh floor = surface(Chance(random, 0.8), 0.3, 0.7);
+  AddQuad({x0, y0, 0}, {x1, y0, 0}, {x1, y1, 0}, {x0, y1, 0},
+          static_cast<float>(Uniform(random, 0.6, 1.4)), &floor.mesh);
+  meshes.push_back(std::move(floor));
+  SceneMesh walls = surface(Chance(random, domain.textured_walls), domain.wall_lightness_low,
+                            domain.wall_lightness_high);
+  const float tile = static_cast<float>(Uniform(random, 0.8, 2.0));
+  AddQuad({x0, y1, 0}, {x1, y1, 0}, {x1, y1, top}, {x0, y1, top}, tile, &walls.mesh);
+  AddQuad({x1, y0, 0}, {x0, y0, 0}, {x0, y0, top}, {x1, y0, top}, tile, &walls.mesh);
+  AddQuad({x0, y0, 0}, {x0, y1, 0}, {x0, y1, top}, {x0, y0, top}, tile, &walls.mesh);
+  AddQuad({x1, y1, 0}, {x1, y0, 0}, {x1, y0, top}, {x1, y1, top}, tile, &walls.mesh);
+  meshes.push_back(std::move(walls));
+  SceneMesh roof = surface(false, 0.85, 0.97);
+  AddQuad({x0, y0, top}, {x1, y0, top}, {x1, y1, top}, {x0, y1, top}, 1.0f, &roof.mesh);
+  meshes.push_back(std::move(roof));
+  return meshes;
+}
+
+std::vector<PointLight> Walker::Lights(const Room& room, std::mt19937_64* random) const {
+  const SynthDomain& domain = options_.domain;
+  std::vector<PointLight> lights;
+  const int light_count = std::uniform_int_distribution<int>(1, domain.max_lights)(*random);
+  for (int k = 0; k < light_count; ++k) {
+    PointLight light;
+    light.position = Eigen::Vector3d(Uniform(random, -0.8, 0.8) * room.half_x,
+                                     Uniform(random, -0.8, 0.8) * room.half_y,
+                                     Uniform(random, 0.8, 0.95) * room.ceiling);
+    const double warmth = Uniform(random, 0, 1);
+    const Eigen::Vector3f warm(1.0f, 0.82f, 0.62f), cool(0.78f, 0.88f, 1.0f);
+    light.colour = static_cast<float>(Uniform(random, 0.6, 1.2) / light_count) *
+                   (static_cast<float>(warmth) * warm + static_cast<float>(1 - warmth) * cool);
+    lights.push_back(light);
+  }
+  return lights;
+}
+
+void Walker::WalkCameras(const Room& room, const std::vector<Object>& objects,
+                         std::vector<CameraFrame>* cameras, std::vector<std::string>* names) const {
+  // The walk: grid positions clear of the furniture, `orientations` headings each.
+  int position = 0;
+  const double margin = 0.4;
+  for (double x = -room.half_x + margin; x <= room.half_x - margin + 1e-9;
+       x += options_.grid_step_m) {
+    for (double y = -room.half_y + margin; y <= room.half_y - margin + 1e-9;
+         y += options_.grid_step_m) {
+      bool clear = true;
+      for (const Object& object : objects) {
+        clear = clear &&
+                (Eigen::Vector2d(x, y) - object.centre.head<2>()).norm() > object.footprint + 0.25;
+      }
+      if (!clear) continue;
+      for (int k = 0; k < options_.orientations; ++k) {
+        const double heading = k * 2 * M_PI / options_.orientations;
+        const double pitch = options_.camera_pitch_deg * kDegrees;
+        CameraFrame camera;
+        camera.position = Eigen::Vector3d(x, y, options_.camera_height_m);
+        camera.forward = Eigen::Vector3d(std::cos(heading) * std::cos(pitch),
+                                         std::sin(heading) * std::cos(pitch), std::sin(pitch));
+        camera.right = camera.forward.cross(Eigen::Vector3d::UnitZ()).normalized();
+        camera.up = camera.right.cross(camera.forward).normalized();
+        cameras->push_back(camera);
+        names->push_back(absl::StrFormat("p%03d_r%02d", position, k));
+      }
+      ++position;
+    }
+  }
+}
+
 absl::StatusOr<Json> Walker::MakeView(const View& view, const CameraFrame& camera,
                                       const std::string& name, int64_t index) const {
   const SynthDomain& domain = options_.domain;
@@ -245,73 +356,17 @@ absl::StatusOr<Json> Walker::MakeView(const View& view, const CameraFrame& camer
 absl::Status Walker::MakeScene(int index, int64_t* image_count, int64_t* view_count) {
   const SynthDomain& domain = options_.domain;
   std::mt19937_64 random(Mix(options_.seed, static_cast<uint64_t>(index) + 1));
-  const double half_x = Uniform(&random, 2.0, 3.5), half_y = Uniform(&random, 2.0, 3.5);
-  const double ceiling = Uniform(&random, 2.4, 2.9);
-  const std::vector<Object> objects = Furnish(half_x, half_y, &random);
+  Room room;
+  room.half_x = Uniform(&random, 2.0, 3.5);
+  room.half_y = Uniform(&random, 2.0, 3.5);
+  room.ceiling = Uniform(&random, 2.4, 2.9);
+  const std::vector<Object> objects = Furnish(room.half_x, room.half_y, &random);
   if (objects.empty()) {
     return absl::InternalError(absl::StrCat("scene ", index, ": no model could be placed"));
   }
-  // The room: floor, four walls, ceiling (z up).
-  std::vector<SceneMesh> meshes;
-  auto surface = [&](bool textured, double low, double high) {
-    SceneMesh mesh;
-    mesh.label = kRoomLabel;
-    SceneMaterial material;
-    material.albedo = RandomColour(&random, low, high, 0.15);
-    if (textured && !room_textures_.empty()) {
-      material.texture = room_textures_[std::uniform_int_distribution<size_t>(
-          0, room_textures_.size() - 1)(random)];
-      material.albedo = Eigen::Vector3f::Constant(static_cast<float>(Uniform(&random, 0.7, 1.0)));
-    }
-    mesh.materials.push_back(material);
-    return mesh;
-  };
-  const float x0 = static_cast<float>(-half_x), x1 = static_cast<float>(half_x);
-  const float y0 = static_cast<float>(-half_y), y1 = static_cast<float>(half_y);
-  const float top = static_cast<float>(ceiling);
-  SceneMesh floor = surface(Chance(&random, 0.8), 0.3, 0.7);
-  AddQuad({x0, y0, 0}, {x1, y0, 0}, {x1, y1, 0}, {x0, y1, 0},
-          static_cast<float>(Uniform(&random, 0.6, 1.4)), &floor.mesh);
-  meshes.push_back(std::move(floor));
-  SceneMesh walls = surface(Chance(&random, domain.textured_walls), domain.wall_lightness_low,
-                            domain.wall_lightness_high);
-  const float tile = static_cast<float>(Uniform(&random, 0.8, 2.0));
-  AddQuad({x0, y1, 0}, {x1, y1, 0}, {x1, y1, top}, {x0, y1, top}, tile, &walls.mesh);
-  AddQuad({x1, y0, 0}, {x0, y0, 0}, {x0, y0, top}, {x1, y0, top}, tile, &walls.mesh);
-  AddQuad({x0, y0, 0}, {x0, y1, 0}, {x0, y1, top}, {x0, y0, top}, tile, &walls.mesh);
-  AddQuad({x1, y1, 0}, {x1, y0, 0}, {x1, y0, top}, {x1, y1, top}, tile, &walls.mesh);
-  meshes.push_back(std::move(walls));
-  SceneMesh roof = surface(false, 0.85, 0.97);
-  AddQuad({x0, y0, top}, {x1, y0, top}, {x1, y1, top}, {x0, y1, top}, 1.0f, &roof.mesh);
-  meshes.push_back(std::move(roof));
-  for (size_t k = 0; k < objects.size(); ++k) {
-    const Object& object = objects[k];
-    SceneMesh mesh;
-    mesh.mesh = object.asset->mesh;
-    const Eigen::Matrix3f rotation = object.ObjectToWorld().cast<float>();
-    const Eigen::Vector3f box_centre =
-        (0.5 * (object.asset->box_min + object.asset->box_max)).cast<float>();
-    for (Eigen::Vector3f& vertex : mesh.mesh.vertices) {
-      vertex = static_cast<float>(object.scale) * (rotation * (vertex - box_centre)) +
-               object.centre.cast<float>();
-    }
-    mesh.materials = object.asset->materials;
-    mesh.label = static_cast<uint8_t>(k + 1);
-    meshes.push_back(std::move(mesh));
-  }
-  std::vector<PointLight> lights;
-  const int light_count = std::uniform_int_distribution<int>(1, domain.max_lights)(random);
-  for (int k = 0; k < light_count; ++k) {
-    PointLight light;
-    light.position =
-        Eigen::Vector3d(Uniform(&random, -0.8, 0.8) * half_x, Uniform(&random, -0.8, 0.8) * half_y,
-                        Uniform(&random, 0.8, 0.95) * ceiling);
-    const double warmth = Uniform(&random, 0, 1);
-    const Eigen::Vector3f warm(1.0f, 0.82f, 0.62f), cool(0.78f, 0.88f, 1.0f);
-    light.colour = static_cast<float>(Uniform(&random, 0.6, 1.2) / light_count) *
-                   (static_cast<float>(warmth) * warm + static_cast<float>(1 - warmth) * cool);
-    lights.push_back(light);
-  }
+  std::vector<SceneMesh> meshes = RoomMeshes(room, &random);
+  for (size_t k = 0; k < objects.size(); ++k) meshes.push_back(ObjectMesh(objects[k], k));
+  const std::vector<PointLight> lights = Lights(room, &random);
   ShadingOptions shading;
   shading.supersampling = options_.supersampling;
   shading.ambient = static_cast<float>(Uniform(&random, domain.ambient_low, domain.ambient_high)) *
@@ -319,34 +374,9 @@ absl::Status Walker::MakeScene(int index, int64_t* image_count, int64_t* view_co
   DMASK_ASSIGN_OR_RETURN(std::unique_ptr<SceneRenderer> renderer,
                          SceneRenderer::Create(std::move(meshes)));
 
-  // The walk: grid positions clear of the furniture, `orientations` headings each.
   std::vector<CameraFrame> cameras;
   std::vector<std::string> names;
-  int position = 0;
-  const double margin = 0.4;
-  for (double x = -half_x + margin; x <= half_x - margin + 1e-9; x += options_.grid_step_m) {
-    for (double y = -half_y + margin; y <= half_y - margin + 1e-9; y += options_.grid_step_m) {
-      bool clear = true;
-      for (const Object& object : objects) {
-        clear = clear &&
-                (Eigen::Vector2d(x, y) - object.centre.head<2>()).norm() > object.footprint + 0.25;
-      }
-      if (!clear) continue;
-      for (int k = 0; k < options_.orientations; ++k) {
-        const double heading = k * 2 * M_PI / options_.orientations;
-        const double pitch = options_.camera_pitch_deg * kDegrees;
-        CameraFrame camera;
-        camera.position = Eigen::Vector3d(x, y, options_.camera_height_m);
-        camera.forward = Eigen::Vector3d(std::cos(heading) * std::cos(pitch),
-                                         std::sin(heading) * std::cos(pitch), std::sin(pitch));
-        camera.right = camera.forward.cross(Eigen::Vector3d::UnitZ()).normalized();
-        camera.up = camera.right.cross(camera.forward).normalized();
-        cameras.push_back(camera);
-        names.push_back(absl::StrFormat("p%03d_r%02d", position, k));
-      }
-      ++position;
-    }
-  }
+  WalkCameras(room, objects, &cameras, &names);
   if (cameras.empty()) {
     return absl::InternalError(absl::StrCat("scene ", index, ": no camera position is clear"));
   }
@@ -407,7 +437,7 @@ absl::Status Walker::MakeScene(int index, int64_t* image_count, int64_t* view_co
   scene["format"] = "dmask walk scene";
   scene["scene"] = index;
   scene["world"] = "z up, metres, the floor at z = 0; cameras as COLMAP's, world to camera";
-  scene["room"] = {{"half_x", half_x}, {"half_y", half_y}, {"ceiling", ceiling}};
+  scene["room"] = {{"half_x", room.half_x}, {"half_y", room.half_y}, {"ceiling", room.ceiling}};
   scene["objects"] = object_list;
   scene["views"] = views;
   DMASK_RETURN_IF_ERROR(WriteFileAtomically(root + "/scene.json", scene.dump() + "\n"));
