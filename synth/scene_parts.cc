@@ -203,6 +203,29 @@ Eigen::Vector3f RandomColour(std::mt19937_64* random, double lightness_low, doub
   return colour;
 }
 
+SceneMesh RoomSurface(bool textured, double lightness_low, double lightness_high,
+                      const std::vector<std::shared_ptr<const cv::Mat3f>>& textures, uint8_t label,
+                      std::mt19937_64* random) {
+  SceneMesh mesh;
+  mesh.label = label;
+  SceneMaterial material;
+  material.albedo = RandomColour(random, lightness_low, lightness_high, 0.15);
+  if (textured && !textures.empty()) {
+    material.texture =
+        textures[std::uniform_int_distribution<size_t>(0, textures.size() - 1)(*random)];
+    material.albedo = Eigen::Vector3f::Constant(static_cast<float>(Uniform(random, 0.7, 1.0)));
+  }
+  mesh.materials.push_back(material);
+  return mesh;
+}
+
+Eigen::Vector3f LightColour(int count, std::mt19937_64* random) {
+  const double warmth = Uniform(random, 0, 1);
+  const Eigen::Vector3f warm(1.0f, 0.82f, 0.62f), cool(0.78f, 0.88f, 1.0f);
+  return static_cast<float>(Uniform(random, 0.6, 1.2) / count) *
+         (static_cast<float>(warmth) * warm + static_cast<float>(1 - warmth) * cool);
+}
+
 cv::Mat3b Photograph(const cv::Mat3f& colour, const SynthDomain& domain, std::mt19937_64* random,
                      int* quality) {
   // Camera effects, then the photograph.

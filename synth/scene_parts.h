@@ -93,6 +93,14 @@ void AddQuad(const Eigen::Vector3f& a, const Eigen::Vector3f& b, const Eigen::Ve
 Eigen::Vector3f RandomColour(std::mt19937_64* random, double lightness_low, double lightness_high,
                              double saturation);
 
+// A room surface of `label`: a plain colour of sRGB lightness in [low, high],
+// or, when `textured` and the pool holds any, one of `textures` a little dimmed.
+SceneMesh RoomSurface(bool textured, double lightness_low, double lightness_high,
+                      const std::vector<std::shared_ptr<const cv::Mat3f>>& textures, uint8_t label,
+                      std::mt19937_64* random);
+// A point light's colour, between warm and cool, its strength shared among `count` lights.
+Eigen::Vector3f LightColour(int count, std::mt19937_64* random);
+
 // Exposure, blur and noise of the domain on the rendered linear colour; the
 // BGR photograph, and in `quality` the JPEG quality to write it with.
 cv::Mat3b Photograph(const cv::Mat3f& colour, const SynthDomain& domain, std::mt19937_64* random,

@@ -40,7 +40,6 @@ using internal::Chance;
 using internal::EligibleModel;
 using internal::Mix;
 using internal::ModelAsset;
-using internal::RandomColour;
 using internal::Uniform;
 
 using Json = nlohmann::json;
@@ -378,17 +377,8 @@ Engine::Room Engine::BuildRoom(const ModelAsset& target, const CameraFrame& came
   const float lz0 = std::min(z0, cz - 0.3f), lz1 = std::max(z1, cz + 0.3f);
   const float fy = static_cast<float>(floor_y), cy = static_cast<float>(ceiling);
   auto surface = [&](bool textured, double lightness_low, double lightness_high) {
-    SceneMesh mesh;
-    mesh.label = kRoomLabel;
-    SceneMaterial material;
-    material.albedo = RandomColour(random, lightness_low, lightness_high, 0.15);
-    if (textured && !room_textures_.empty()) {
-      material.texture = room_textures_[std::uniform_int_distribution<size_t>(
-          0, room_textures_.size() - 1)(*random)];
-      material.albedo = Eigen::Vector3f::Constant(static_cast<float>(Uniform(random, 0.7, 1.0)));
-    }
-    mesh.materials.push_back(material);
-    return mesh;
+    return internal::RoomSurface(textured, lightness_low, lightness_high, room_textures_,
+                                 kRoomLabel, random);
   };
   const float floor_tile = static_cast<float>(Uniform(random, 60, 140) * to_radii);
   SceneMesh floor = surface(Chance(random, 0.8), 0.3, 0.7);
@@ -490,10 +480,7 @@ std::vector<PointLight> Engine::PlaceLights(const Room& room, double floor_y,
         Eigen::Vector3d(room.shift.x() + reach_out * std::cos(angle),
                         floor_y + Uniform(random, 0.6, 0.95) * (room.ceiling - floor_y),
                         room.shift.y() + reach_out * std::sin(angle));
-    const double warmth = Uniform(random, 0, 1);
-    const Eigen::Vector3f warm(1.0f, 0.82f, 0.62f), cool(0.78f, 0.88f, 1.0f);
-    light.colour = static_cast<float>(Uniform(random, 0.6, 1.2) / light_count) *
-                   (static_cast<float>(warmth) * warm + static_cast<float>(1 - warmth) * cool);
+    light.colour = internal::LightColour(light_count, random);
     lights.push_back(light);
   }
   return lights;

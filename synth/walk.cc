@@ -32,7 +32,6 @@ using internal::Chance;
 using internal::EligibleModel;
 using internal::Mix;
 using internal::ModelAsset;
-using internal::RandomColour;
 using internal::Uniform;
 using Json = nlohmann::json;
 constexpr double kDegrees = M_PI / 180.0;
@@ -216,18 +215,9 @@ std::vector<SceneMesh> Walker::RoomMeshes(const Room& room, std::mt19937_64* ran
   const SynthDomain& domain = options_.domain;
   std::vector<SceneMesh> meshes;
   auto surface = [&](bool textured, double low, double high) {
-    SceneMesh mesh;
-    mesh.label = kRoomLabel;
-    SceneMaterial material;
-    material.albedo = RandomColour(random, low, high, 0.15);
-    if (textured && !room_textures_.empty()) {
-      material.texture = room_textures_[std::uniform_int_distribution<size_t>(
-          0, room_textures_.size() - 1)(*random)];
-      material.albedo = Eigen::Vector3f::Constant(static_cast<float>(Uniform(random, 0.7, 1.0)));
-    }
-    mesh.materials.push_back(material);
-    return mesh;
+    return internal::RoomSurface(textured, low, high, room_textures_, kRoomLabel, random);
   };
+
   const float x0 = static_cast<float>(-room.half_x), x1 = static_cast<float>(room.half_x);
   const float y0 = static_cast<float>(-room.half_y), y1 = static_cast<float>(room.half_y);
   const float top = static_cast<float>(room.ceiling);
@@ -258,10 +248,7 @@ std::vector<PointLight> Walker::Lights(const Room& room, std::mt19937_64* random
     light.position = Eigen::Vector3d(Uniform(random, -0.8, 0.8) * room.half_x,
                                      Uniform(random, -0.8, 0.8) * room.half_y,
                                      Uniform(random, 0.8, 0.95) * room.ceiling);
-    const double warmth = Uniform(random, 0, 1);
-    const Eigen::Vector3f warm(1.0f, 0.82f, 0.62f), cool(0.78f, 0.88f, 1.0f);
-    light.colour = static_cast<float>(Uniform(random, 0.6, 1.2) / light_count) *
-                   (static_cast<float>(warmth) * warm + static_cast<float>(1 - warmth) * cool);
+    light.colour = internal::LightColour(light_count, random);
     lights.push_back(light);
   }
   return lights;
