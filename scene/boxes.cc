@@ -14,11 +14,6 @@ namespace {
 using Json = nlohmann::json;
 constexpr double kDegrees = M_PI / 180.0;
 
-std::string Parent(const std::string& path) {
-  const size_t slash = path.find_last_of('/');
-  return slash == std::string::npos ? "." : path.substr(0, slash);
-}
-
 absl::StatusOr<Eigen::Vector3d> Triple(const Json& object, const char* field,
                                        const std::array<const char*, 3>& keys,
                                        const std::string& where) {
@@ -101,7 +96,7 @@ absl::StatusOr<std::vector<LabelledBox>> ReadLabelCloudFile(const std::string& p
         return absl::InvalidArgumentError(where + ": \"model\" must be a mesh file's path");
       }
       const std::string model = object["model"].get<std::string>();
-      box.model = model[0] == '/' ? model : Parent(path) + "/" + model;
+      box.model = model[0] == '/' ? model : ParentFolder(path) + "/" + model;
     }
     boxes.push_back(std::move(box));
   }
@@ -126,7 +121,7 @@ std::string LabelCloudJson(const std::vector<LabelledBox>& boxes, const std::str
     objects.push_back(std::move(object));
   }
   const size_t slash = cloud_path.find_last_of('/');
-  const std::string folder = Parent(cloud_path);
+  const std::string folder = ParentFolder(cloud_path);
   const size_t folder_slash = folder.find_last_of('/');
   return Json({{"folder",
                 folder_slash == std::string::npos ? folder : folder.substr(folder_slash + 1)},

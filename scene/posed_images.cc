@@ -17,11 +17,6 @@ namespace {
 using Json = nlohmann::json;
 constexpr size_t kMaxPoseFileBytes = size_t{1} << 30;
 
-std::string Parent(const std::string& path) {
-  const size_t slash = path.find_last_of('/');
-  return slash == std::string::npos ? "." : (slash == 0 ? "/" : path.substr(0, slash));
-}
-
 std::string Join(const std::string& folder, const std::string& name) {
   return !name.empty() && name[0] == '/' ? name : folder + "/" + name;
 }
@@ -119,17 +114,17 @@ absl::StatusOr<PosedImageSet> ReadColmap(const std::string& model_dir,
   // COLMAP's layout: project/images and project/sparse (or sparse/0).
   std::string images_dir = options.images_dir, depth_dir = options.depth_dir;
   if (images_dir.empty()) {
-    const std::string project = Parent(model_dir);
+    const std::string project = ParentFolder(model_dir);
     if (IsFolder(project + "/images")) {
       images_dir = project + "/images";
-    } else if (IsFolder(Parent(project) + "/images")) {  // sparse/0
-      images_dir = Parent(project) + "/images";
+    } else if (IsFolder(ParentFolder(project) + "/images")) {  // sparse/0
+      images_dir = ParentFolder(project) + "/images";
     } else {
       images_dir = project;
     }
   }
-  if (depth_dir.empty() && IsFolder(Parent(images_dir) + "/depth")) {
-    depth_dir = Parent(images_dir) + "/depth";
+  if (depth_dir.empty() && IsFolder(ParentFolder(images_dir) + "/depth")) {
+    depth_dir = ParentFolder(images_dir) + "/depth";
   }
   PosedImageSet set;
   set.depth_scale = options.depth_scale;
@@ -201,7 +196,7 @@ absl::StatusOr<PosedImageSet> ReadEngine(const std::string& path) {
     return absl::InvalidArgumentError(
         path + ": not a pose file (a JSON object with an \"images\" list, or a COLMAP folder)");
   }
-  const std::string base = Parent(path);
+  const std::string base = ParentFolder(path);
   PosedImageSet set;
   set.depth_scale = json.value("depth_scale", set.depth_scale);
   if (!(set.depth_scale > 0) || !std::isfinite(set.depth_scale)) {
@@ -287,7 +282,7 @@ absl::StatusOr<PosedImageSet> ReadPosedImages(const std::string& path,
   if (!FileExists(path)) return absl::NotFoundError(absl::StrCat("no pose file '", path, "'"));
   const size_t slash = path.find_last_of('/');
   if (path.substr(slash == std::string::npos ? 0 : slash + 1) == "images.txt") {
-    return ReadColmap(Parent(path), options);
+    return ReadColmap(ParentFolder(path), options);
   }
   return ReadEngine(path);
 }

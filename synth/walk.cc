@@ -113,7 +113,7 @@ class Walker {
   struct Room {  // metres: the floor spans ±half_x, ±half_y at z = 0
     double half_x = 0, half_y = 0, ceiling = 0;
   };
-  std::vector<Object> Furnish(double half_x, double half_y, std::mt19937_64* random);
+  std::vector<Object> Furnish(const Room& room, std::mt19937_64* random);
   // Floor, four walls and ceiling, in the domain's look.
   std::vector<SceneMesh> RoomMeshes(const Room& room, std::mt19937_64* random) const;
   std::vector<PointLight> Lights(const Room& room, std::mt19937_64* random) const;
@@ -153,7 +153,8 @@ absl::Status Walker::Prepare(WalkSummary* summary) {
   return absl::OkStatus();
 }
 
-std::vector<Object> Walker::Furnish(double half_x, double half_y, std::mt19937_64* random) {
+std::vector<Object> Walker::Furnish(const Room& room, std::mt19937_64* random) {
+  const double half_x = room.half_x, half_y = room.half_y;
   std::vector<Object> objects;
   const int count =
       std::uniform_int_distribution<int>(options_.min_objects, options_.max_objects)(*random);
@@ -347,7 +348,7 @@ absl::Status Walker::MakeScene(int index, int64_t* image_count, int64_t* view_co
   room.half_x = Uniform(&random, 2.0, 3.5);
   room.half_y = Uniform(&random, 2.0, 3.5);
   room.ceiling = Uniform(&random, 2.4, 2.9);
-  const std::vector<Object> objects = Furnish(room.half_x, room.half_y, &random);
+  const std::vector<Object> objects = Furnish(room, &random);
   if (objects.empty()) {
     return absl::InternalError(absl::StrCat("scene ", index, ": no model could be placed"));
   }

@@ -97,6 +97,9 @@ class FileLock {
 
 bool FileExists(const std::string& path);
 
+// The folder holding `path`: "." for a bare name, "/" for a file at the root.
+std::string ParentFolder(const std::string& path);
+
 // mkdir -p; an error names the part that could not be made.
 absl::Status MakeDirectories(const std::string& path);
 
