@@ -4,8 +4,8 @@
   pose_summary.py OUT            Markdown: per method, mean azimuth / elevation accuracy on the
                                  tuning split (train s2 test) and the report split (heldout s2
                                  test), the per-category table of the report split, and the
-                                 low-data, transfer, bin-grid and refinement tables when those
-                                 runs exist
+                                 low-data, transfer, walk, final, bin-grid, refinement and
+                                 encoder-candidate tables when those runs exist
   pose_summary.py OUT --series   the low-data curves, means over the seeds that ran, as
                                  `dmask plot --series` reads them
 """
@@ -23,6 +23,8 @@ METHODS = [
     ("retrieval only", "midlevel", "retrieval"),
     ("two-stage (paper variant)", "paper", "two_stage"),
     ("stage 1 (paper variant)", "paper", "stage1"),
+    ("two-stage (before issue 21: the 2026-12-22 models)", "before", "two_stage"),
+    ("stage 1 (before issue 21)", "before", "stage1"),
 ]
 SHORT = {"two-stage (mid-level)": "two-stage", "stage 1 (mid-level)": "stage 1 mid-level",
          "stage 1 (generic: autoencoder features)": "stage 1 generic",
@@ -102,21 +104,22 @@ def lowdata(out, over_seeds=False):
     return rows
 
 
-def walk_table(out):
-    """Zero-shot on a labelled multi-view set (run_pose_bench.sh walk): per method, then per
-    category."""
-    runs = [(label, load(out, model, "walk"), section) for label, model, section in METHODS[:5]]
+def zero_shot_table(out, tag, what):
+    """The shipped model and the baselines, no fine-tuning, on every image of one set
+    (run_pose_bench.sh walk, final): per method, then per category."""
+    runs = [(label, load(out, model, tag), section) for label, model, section in METHODS
+            if model in ("midlevel", "generic", "scratch", "before")]
     runs = [(label, run, section) for label, run, section in runs if run and section in run]
     if not runs:
         return []
-    lines = ["", "| method (labelled walk, no fine-tuning) | mean azimuth | mean elevation | "
+    lines = ["", f"| method ({what}, no fine-tuning) | mean azimuth | mean elevation | "
              "all-sample azimuth | all-sample elevation |", "|---|---|---|---|---|"]
     for label, run, section in runs:
         r = run[section]
         lines.append(f"| {label} | {pct(r['mean_azimuth'])} | {pct(r['mean_elevation'])} | "
                      f"{pct(r['azimuth'])} | {pct(r['elevation'])} |")
     categories = sorted(runs[0][1]["stage1"]["per_category"])
-    lines += ["", "| category (labelled walk) | samples | " +
+    lines += ["", f"| category ({what}) | samples | " +
               " | ".join(label for label, _, _ in runs) + " |", "|---|---|" + "---|" * len(runs)]
     for category in categories:
         per = [run[section]["per_category"].get(category) for _, run, section in runs]
@@ -153,6 +156,25 @@ def ablation_table(out):
             f" | {pct(sum(means) / len(means))} ({pct(min(means))}–{pct(max(means))}) | "
             f"{pct(sum(run['azimuth'] for run in done) / len(done))} | "
             f"{pct(sum(run['mean_elevation'] for run in done) / len(done))} |")
+    return lines
+
+
+def candidate_table(out):
+    """Encoders being chosen (run_pose_bench.sh candidate): stage 1 on the tuning split, per
+    seed and over the seeds."""
+    names = sorted({f[len("candidate-"):f.rindex("-seed")] for f in os.listdir(
+        os.path.join(out, "eval")) if f.startswith("candidate-") and f.endswith(".train.json")})
+    if not names:
+        return []
+    lines = ["", "| encoders (stage 1, tuning split) | all-sample azimuth: seed 1 / 2 / 3 | mean | "
+             "mean azimuth, mean over seeds | all-sample elevation, mean |", "|---|---|---|---|---|"]
+    for name in names:
+        runs = [load(out, f"candidate-{name}-seed{seed}", "train") for seed in (1, 2, 3)]
+        done = [run["stage1"] for run in runs if run]
+        mean = lambda key: pct(sum(run[key] for run in done) / len(done))
+        lines.append(f"| {name} | " + " / ".join(pct(run["stage1"]["azimuth"]) if run else "–"
+                                                 for run in runs) +
+                     f" | {mean('azimuth')} | {mean('mean_azimuth')} | {mean('elevation')} |")
     return lines
 
 
@@ -241,7 +263,10 @@ def main():
                 r = evaluation[section]
                 lines.append(f"| {label} | {pct(r['mean_azimuth'])} | {pct(r['mean_elevation'])} "
                              f"| {pct(r['azimuth'])} |")
-    lines += walk_table(out) + ablation_table(out)
+    lines += zero_shot_table(out, "walk", "labelled walk")
+    lines += zero_shot_table(out, "final", "final: held-out catalogs, seed 21")
+    lines += zero_shot_table(out, "final-transfer", "final-transfer: active-vision, seed 22")
+    lines += ablation_table(out) + candidate_table(out)
     lines += grid_table(out) + refine_table(out) + seeds_table(out) + seeds_table(
         out, "azimuth", "all-sample azimuth")
     print("\n".join(lines))

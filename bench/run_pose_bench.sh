@@ -14,6 +14,11 @@
 #   bash bench/run_pose_bench.sh walk DIR   the shipped model (models/pose) and the baselines, no
 #                                           fine-tuning, on a labelled multi-view dataset
 #                                           (bench/run_labelling_bench.sh transfer makes it)
+#   bash bench/run_pose_bench.sh final [NAME POSE_DIR ENCODER_DIR]  the shipped model (or
+#                                           another, as NAME) and the baselines, no fine-tuning,
+#                                           on the final and final-transfer datasets (issue 21's
+#                                           figures; scripts/make_datasets.sh; the baselines
+#                                           come from `baselines`)
 #   bash bench/run_pose_bench.sh ablation   the paper's choice of mid-level features: stage 1 on
 #                                           normal, normal + edges / depth / re-shading, and all
 #                                           four, seeds 1 2 3, on the report split (needs
@@ -25,6 +30,10 @@
 #   bash bench/run_pose_bench.sh paper      the paper variant (32.7 M weights a stage: about
 #                                           2 / 6 min an epoch here with OpenBLAS); rerun to
 #                                           resume
+#   bash bench/run_pose_bench.sh candidate NAME DIR TASK...  stage 1 on the features of the
+#                                           encoders DIR/TASK.pt, seeds 1 2 3, scored on the
+#                                           tuning split only (choosing encoders, issue 21;
+#                                           NAME=shipped with DIR=models/midlevel is the reference)
 #   bash bench/run_pose_bench.sh summary    the tables (Markdown) from what has run
 # Each step is skipped when its output exists, so an interrupted run goes on where it stopped.
 # Datasets: scripts/make_datasets.sh train heldout into bench/out/synth/datasets.
@@ -42,13 +51,25 @@ sets=(train heldout)
 grid=""  # a bin grid other than 9 × 5: caches are $set.$grid.dmask
 cache_of() { echo "$out/$1${grid:+.$grid}.dmask"; }
 
+encoder_dir=models/midlevel  # where features() finds TASK.pt
+
+newer_than() {  # FILE DEP...: FILE exists and is newer than each DEP (else it is made again)
+  local file=$1 dep
+  shift
+  [[ -f "$file" ]] || return 1
+  for dep in "$@"; do [[ "$file" -nt "$dep" ]] || return 1; done
+}
+
 features() {  # NAME ENCODER...: features of every set
   local name=$1
   shift
-  local encoders=()
-  for task in "$@"; do encoders+=(--encoder "$task=models/midlevel/$task.pt"); done
+  local encoders=() files=()
+  for task in "$@"; do
+    encoders+=(--encoder "$task=$encoder_dir/$task.pt")
+    files+=("$encoder_dir/$task.pt")
+  done
   for set in "${sets[@]}"; do
-    [[ -f "$out/$set.$name.features" ]] ||
+    newer_than "$out/$set.$name.features" "${files[@]}" ||
       $dmask features --dataset "$data/$set" "${encoders[@]}" \
         --out "$out/$set.$name.features" --json >/dev/null
   done
@@ -96,6 +117,26 @@ caches() {  # [grid options]
     [[ -f "$(cache_of "$set")" ]] ||
       $dmask precompute "$data/$set" --cache "$(cache_of "$set")" "$@" --json \
         >"$out/$set${grid:+.$grid}.precompute.json"
+  done
+}
+
+# A pose model (default: the shipped models/pose on models/midlevel's normal + re-shading
+# features, as "midlevel") and the baselines' stage 1, no fine-tuning, on every image of
+# ${sets[0]}: eval/{NAME,generic,scratch}.TAG.json.
+shipped_and_baselines() {  # TAG [NAME POSE_DIR ENCODER_DIR]
+  local tag=$1 name=${2:-midlevel} pose=${3:-models/pose}
+  encoder_dir=${4:-models/midlevel}
+  caches
+  features "$name" normal reshading
+  encoder_dir=models/midlevel
+  features generic autoencoding
+  for model in "$name:$name:$pose" generic:generic:$out/generic scratch:rgb:$out/scratch; do
+    IFS=: read -r run feature_set folder <<<"$model"
+    input=(--features "$out/${sets[0]}.$feature_set.features" --cache "$(cache_of "${sets[0]}")")
+    [[ "$feature_set" == rgb ]] && input=()
+    [[ -f "$out/eval/$run.$tag.json" ]] ||
+      $dmask eval --dataset "$data/${sets[0]}" "${input[@]}" --model "$folder" --jobs 2 --json \
+        >"$out/eval/$run.$tag.json"
   done
 }
 
@@ -176,18 +217,27 @@ case "$mode" in
       done
     done
     ;;
+  candidate)
+    name=$2 encoder_dir=$3 tasks=("${@:4}") sets=(train)
+    features "$name" "${tasks[@]}"
+    for seed in 1 2 3; do
+      model="candidate-$name-seed$seed"
+      stage1 "$model" "$name" 1 --seed "$seed" --channels $((8 * ${#tasks[@]}))
+      [[ -f "$out/eval/$model.train.json" ]] ||
+        $dmask eval --dataset "$data/train" --annotations "$data/train/splits/pix3d_s2_test.json" \
+          --features "$out/train.$name.features" --model "$out/$model" --jobs 2 --json \
+          >"$out/eval/$model.train.json"
+    done
+    ;;
   walk)
     data=$(dirname "$2") sets=("$(basename "$2")")
-    caches
-    features midlevel normal reshading
-    features generic autoencoding
-    for model in midlevel:midlevel:models/pose generic:generic:$out/generic scratch:rgb:$out/scratch; do
-      IFS=: read -r name feature_set folder <<<"$model"
-      input=(--features "$out/${sets[0]}.$feature_set.features" --cache "$(cache_of "${sets[0]}")")
-      [[ "$feature_set" == rgb ]] && input=()
-      [[ -f "$out/eval/$name.walk.json" ]] ||
-        $dmask eval --dataset "$2" "${input[@]}" --model "$folder" --jobs 2 --json \
-          >"$out/eval/$name.walk.json"
+    shipped_and_baselines walk
+    ;;
+  final)  # [NAME POSE_DIR ENCODER_DIR]: another pose model and its encoders beside the shipped
+    bash scripts/make_datasets.sh "$data" final final-transfer >/dev/null
+    for set in final final-transfer; do
+      sets=("$set")
+      shipped_and_baselines "$set" "${@:2}"
     done
     ;;
   grids)
@@ -221,7 +271,7 @@ case "$mode" in
     ;;
   summary) /usr/bin/python3 bench/pose_summary.py "$out" ;;
   *)
-    echo "usage: bench/run_pose_bench.sh main|lowdata|transfer|baselines|walk DIR|ablation|grids|seeds|paper|summary" >&2
+    echo "usage: bench/run_pose_bench.sh main|lowdata|transfer|baselines|walk DIR|final|ablation|candidate|grids|seeds|paper|summary" >&2
     exit 2
     ;;
 esac

@@ -52,6 +52,9 @@ void BindTrainMidlevel(Flags* flags, TrainMidlevelState* state) {
       .Int("width", &options.encoder.width, OwnEncoderConfig::kMinWidth,
            OwnEncoderConfig::kMaxWidth, "first layer's channels, doubled at each stride")
       .Metavar("W")
+      .Int("blocks", &options.encoder.blocks, 0, OwnEncoderConfig::kMaxBlocks,
+           "dilated residual blocks at the 16 x 16 feature resolution (a wider view per cell)")
+      .Metavar("B")
       .Int("epochs", &options.epochs, 1, MidlevelTrainingOptions::kMaxEpochs,
            "passes over the images")
       .Int("batch", &options.batch, 1, MidlevelTrainingOptions::kMaxBatch, "crops per step");
@@ -108,7 +111,8 @@ std::vector<NamedCommand> MidlevelCommands() {
            "autoencoding. Writes PATH and PATH.decoder (libtorch archives) and PATH.json "
            "(config\n"
            "and loss curves); `dmask features --encoder TASK=PATH` loads it, `dmask\n"
-           "eval-midlevel` measures it. Deterministic for a seed and --jobs "
+           "eval-midlevel` measures it. Deterministic for a seed and --jobs. Checkpoints every\n"
+           "epoch: rerun the same command to resume, with more --epochs to go on "
            "(docs/midlevel.md).\n",
            BindTrainMidlevel, nullptr)},
       {"eval-midlevel",

@@ -59,11 +59,13 @@ absl::Status RunTrainMidlevel(const Args&, TrainMidlevelState& state) {
                {"validation_images", summary.validation_images},
                {"train_loss", summary.train_loss},
                {"validation_loss", summary.validation_loss},
+               {"resumed", summary.resumed},
                {"seconds", summary.seconds}});
   } else {
     std::cout << options.encoder.task << " encoder: " << options.out << " (" << summary.train_images
               << " train, " << summary.validation_images << " validation images, "
-              << absl::StrFormat("%.0f", summary.seconds) << " s)\n";
+              << absl::StrFormat("%.0f", summary.seconds) << " s"
+              << (summary.resumed ? ", resumed" : "") << ")\n";
     for (size_t e = 0; e < summary.train_loss.size(); ++e) {
       std::cout << absl::StrFormat("  epoch %2d  train L1 %.4f  validation L1 %.4f\n", e + 1,
                                    summary.train_loss[e], summary.validation_loss[e]);

@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cstdio>
 #include <limits>
 #include <memory>
 #include <mutex>
@@ -114,6 +115,19 @@ absl::StatusOr<MidlevelTrainingSummary> TrainMidlevelEncoder(
   MidlevelTrainingSummary summary;
   summary.train_images = static_cast<int64_t>(train.size());
   summary.validation_images = static_cast<int64_t>(validation.size());
+  // What a checkpoint must agree with to be resumed (not epochs, threads or progress: a
+  // run with more epochs continues one).
+  nlohmann::json run = OwnEncoderConfigJson(options.encoder);
+  run["dataset"] = options.dataset;
+  run["annotations"] = options.annotations;
+  run["batch"] = options.batch;
+  run["learning_rate"] = options.learning_rate;
+  run["validation"] = options.validation;
+  run["seed"] = options.seed;
+  const std::string checkpoint_json = options.out + ".checkpoint.json";
+  const auto checkpoint = [&](int epoch, const char* what) {
+    return absl::StrCat(options.out, ".", what, "-", epoch);
+  };
   try {
     torch::manual_seed(options.seed);
     OwnEncoder encoder(options.encoder);
@@ -122,15 +136,46 @@ absl::StatusOr<MidlevelTrainingSummary> TrainMidlevelEncoder(
     for (const torch::Tensor& p : decoder->parameters()) parameters.push_back(p);
     torch::optim::Adam optimizer(parameters, torch::optim::AdamOptions(options.learning_rate));
     std::mt19937_64 random(options.seed);
+    double best = std::numeric_limits<double>::infinity();
+    if (FileExists(checkpoint_json)) {
+      DMASK_ASSIGN_OR_RETURN(const std::string text, ReadFile(checkpoint_json, 1 << 24));
+      const nlohmann::json saved = nlohmann::json::parse(text, nullptr, false);
+      if (!saved.is_object() || saved.value("run", nlohmann::json()) != run) {
+        return absl::FailedPreconditionError(
+            absl::StrCat(checkpoint_json, " is a checkpoint of a run with other options",
+                         "; use another --out or remove it"));
+      }
+      try {
+        summary.train_loss = saved.at("train_loss").get<std::vector<double>>();
+        summary.validation_loss = saved.at("validation_loss").get<std::vector<double>>();
+      } catch (const nlohmann::json::exception&) {
+        summary.train_loss.clear();
+      }
+      const int done = static_cast<int>(summary.train_loss.size());
+      if (done == 0 || summary.validation_loss.size() != summary.train_loss.size()) {
+        return absl::DataLossError(
+            absl::StrCat(checkpoint_json, ": no loss curves of whole epochs in it; remove it"));
+      }
+      DMASK_RETURN_IF_ERROR(LoadTorch(encoder, checkpoint(done, "encoder"), "a checkpoint"));
+      DMASK_RETURN_IF_ERROR(LoadTorch(decoder, checkpoint(done, "decoder"), "a checkpoint"));
+      DMASK_RETURN_IF_ERROR(LoadTorch(optimizer, checkpoint(done, "optimizer"), "a checkpoint"));
+      best = *std::min_element(summary.validation_loss.begin(), summary.validation_loss.end());
+      summary.resumed = true;
+    }
+    // Each epoch shuffles the previous epoch's order with one generator: a resumed run
+    // replays the shuffles of the epochs done, so it draws what an uninterrupted one does.
     std::vector<int64_t> order(train.size());
     for (size_t i = 0; i < order.size(); ++i) order[i] = static_cast<int64_t>(i);
-    double best = std::numeric_limits<double>::infinity();
+    for (size_t done = 0; done < summary.train_loss.size(); ++done) {
+      std::shuffle(order.begin(), order.end(), random);
+    }
     std::unique_ptr<ProgressBar> progress;
     if (options.progress) {
       progress = std::make_unique<ProgressBar>(absl::StrCat("train ", options.encoder.task),
                                                options.epochs);
+      progress->Advance(static_cast<int64_t>(summary.train_loss.size()));
     }
-    for (int epoch = 0; epoch < options.epochs; ++epoch) {
+    for (int epoch = static_cast<int>(summary.train_loss.size()); epoch < options.epochs; ++epoch) {
       encoder->train();
       decoder->train();
       std::shuffle(order.begin(), order.end(), random);
@@ -154,6 +199,19 @@ absl::StatusOr<MidlevelTrainingSummary> TrainMidlevelEncoder(
         best = summary.validation_loss.back();
         DMASK_RETURN_IF_ERROR(SaveTorchAtomically(encoder, options.out));
         DMASK_RETURN_IF_ERROR(SaveTorchAtomically(decoder, options.out + ".decoder"));
+      }
+      // The checkpoint: its archives first, the JSON naming them last, then the previous ones go.
+      DMASK_RETURN_IF_ERROR(SaveTorchAtomically(encoder, checkpoint(epoch + 1, "encoder")));
+      DMASK_RETURN_IF_ERROR(SaveTorchAtomically(decoder, checkpoint(epoch + 1, "decoder")));
+      DMASK_RETURN_IF_ERROR(SaveTorchAtomically(optimizer, checkpoint(epoch + 1, "optimizer")));
+      DMASK_RETURN_IF_ERROR(WriteFileAtomically(
+          checkpoint_json, nlohmann::json{{"run", run},
+                                          {"train_loss", summary.train_loss},
+                                          {"validation_loss", summary.validation_loss}}
+                                   .dump(2) +
+                               "\n"));
+      for (const char* what : {"encoder", "decoder", "optimizer"}) {
+        std::remove(checkpoint(epoch, what).c_str());
       }
       if (progress) progress->Advance();
     }

@@ -3,7 +3,12 @@
 // `dmask train-midlevel`: one of dmask's own encoders (midlevel/own_encoder.h)
 // trained on a synthetic dataset's proxy targets with the decoder beside it,
 // L1 loss, Adam; the encoder of the epoch with the lowest validation loss is
-// kept. Deterministic for a seed and thread count.
+// kept. Deterministic for a seed and thread count. A checkpoint after every
+// epoch (OUT.encoder-E, OUT.decoder-E, OUT.optimizer-E, then
+// OUT.checkpoint.json naming the epoch, written last): the same command run
+// again resumes from it and ends with the same bytes as an uninterrupted run;
+// with more --epochs it continues a finished run. A checkpoint of other
+// options is refused (FAILED_PRECONDITION).
 
 #include <cstdint>
 #include <vector>
@@ -17,6 +22,7 @@ struct MidlevelTrainingSummary {
   std::vector<double> train_loss, validation_loss;  // per epoch, L1 on [−1, 1]
   int64_t train_images = 0, validation_images = 0;
   double seconds = 0;
+  bool resumed = false;  // the run went on from a checkpoint
 };
 
 absl::StatusOr<MidlevelTrainingSummary> TrainMidlevelEncoder(

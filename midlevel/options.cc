@@ -44,6 +44,10 @@ absl::Status OwnEncoderConfig::Check() const {
     return absl::InvalidArgumentError(
         absl::StrCat("width must be in ", kMinWidth, "..", kMaxWidth, ", got ", width));
   }
+  if (blocks < 0 || blocks > kMaxBlocks) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("blocks must be in 0..", kMaxBlocks, ", got ", blocks));
+  }
   return absl::OkStatus();
 }
 

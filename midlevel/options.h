@@ -42,9 +42,15 @@ struct OwnEncoderConfig {
   // at a third of the training time.
   int input_size = 64;
   int width = 32;  // channels of the first layer; doubled at each stride
+  // Residual blocks at the 16×16 feature resolution, dilated 2, 4, 8, 8, …,
+  // so that a feature cell sees the whole crop, not only its neighbourhood.
+  // Chosen per task by measurement (scripts/train_encoders.sh; bench/RESULTS.md,
+  // "Encoders that carry pose"): 2 for normals, none for re-shading.
+  int blocks = 0;
 
   static constexpr int kMinInputSize = 32, kMaxInputSize = 512;
   static constexpr int kMinWidth = 4, kMaxWidth = 256;
+  static constexpr int kMaxBlocks = 16;
 
   absl::Status Check() const;
   int target_channels() const;  // of the task's target image

@@ -2,6 +2,7 @@
 
 #include <torch/serialize.h>
 
+#include <algorithm>
 #include <cmath>
 
 #include "absl/strings/str_cat.h"
@@ -13,8 +14,11 @@
 namespace dmask {
 namespace {
 
-// Version 2: batch normalization after every hidden convolution.
-constexpr int kConfigVersion = 2;
+// Version 2: batch normalization after every hidden convolution. Version 3:
+// residual blocks at the feature resolution (`blocks`; a version-2 file has
+// none and loads as 0).
+constexpr int kConfigVersion = 3;
+constexpr int kOldestConfigVersion = 2;
 
 int Strides(const OwnEncoderConfig& config) {
   return static_cast<int>(std::lround(std::log2(config.input_size / kFeatureSide)));
@@ -22,14 +26,33 @@ int Strides(const OwnEncoderConfig& config) {
 
 int WidthAt(const OwnEncoderConfig& config, int level) { return config.width << level; }
 
+// Two dilated 3×3 convolutions with batch norm, added to the input, then
+// ReLU. Dilation 2^(i+1) for block i, at most 8: two blocks widen what a
+// 16×16 cell sees by 12 cells either way, to the whole crop (the plain
+// stack sees 19 of 64 input pixels).
+struct ResidualBlockImpl : torch::nn::Module {
+  ResidualBlockImpl(int channels, int dilation) {
+    const auto conv = [&] {
+      return torch::nn::Conv2d(torch::nn::Conv2dOptions(channels, channels, 3)
+                                   .padding(dilation)
+                                   .dilation(dilation)
+                                   .bias(false));
+    };
+    body = register_module(
+        "body", torch::nn::Sequential(conv(), torch::nn::BatchNorm2d(channels), torch::nn::ReLU(),
+                                      conv(), torch::nn::BatchNorm2d(channels)));
+  }
+  torch::Tensor forward(const torch::Tensor& x) { return torch::relu(x + body->forward(x)); }
+  torch::nn::Sequential body{nullptr};
+};
+TORCH_MODULE(ResidualBlock);
+
 }  // namespace
 
 nlohmann::json OwnEncoderConfigJson(const OwnEncoderConfig& config) {
-  return {{"kind", "dmask-encoder"},
-          {"version", kConfigVersion},
-          {"task", config.task},
-          {"input_size", config.input_size},
-          {"width", config.width}};
+  return {{"kind", "dmask-encoder"}, {"version", kConfigVersion},
+          {"task", config.task},     {"input_size", config.input_size},
+          {"width", config.width},   {"blocks", config.blocks}};
 }
 
 OwnEncoderImpl::OwnEncoderImpl(const OwnEncoderConfig& config) {
@@ -46,6 +69,9 @@ OwnEncoderImpl::OwnEncoderImpl(const OwnEncoderConfig& config) {
     stack->push_back(torch::nn::BatchNorm2d(out));
     stack->push_back(torch::nn::ReLU());
     channels = out;
+  }
+  for (int block = 0; block < config.blocks; ++block) {
+    stack->push_back(ResidualBlock(channels, std::min(2 << block, 8)));
   }
   stack->push_back(torch::nn::Conv2d(torch::nn::Conv2dOptions(channels, kFeatureChannels, 1)));
   stack->push_back(torch::nn::Tanh());
@@ -95,14 +121,16 @@ absl::StatusOr<OwnEncoder> LoadOwnEncoder(const std::string& path, OwnEncoderCon
   if (!json.is_object() || json.value("kind", "") != "dmask-encoder") {
     return absl::InvalidArgumentError(absl::StrCat(path, ".json is not a dmask encoder config"));
   }
-  if (json.value("version", 0) != kConfigVersion) {
+  const int version = json.value("version", 0);
+  if (version < kOldestConfigVersion || version > kConfigVersion) {
     return absl::InvalidArgumentError(absl::StrCat(
-        path, ".json: encoder version ", json.value("version", 0), ", this dmask reads ",
+        path, ".json: encoder version ", version, ", this dmask reads ", kOldestConfigVersion, "..",
         kConfigVersion, " (retrain it with dmask train-midlevel)"));
   }
   config->task = json.value("task", "");
   config->input_size = json.value("input_size", 0);
   config->width = json.value("width", 0);
+  config->blocks = json.value("blocks", 0);
   if (absl::Status status = config->Check(); !status.ok()) {
     return absl::InvalidArgumentError(absl::StrCat(path, ".json: ", status.message()));
   }

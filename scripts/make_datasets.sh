@@ -6,7 +6,10 @@
 #   heldout   the catalogs never tuned on (BlendSwap-CC-BY, KatorLegaz), Pix3D
 #             look: pose results are reported on its model split (s2 test)
 #   transfer  the held-out catalogs in the second domain (active-vision)
-#   bash scripts/make_datasets.sh [OUT_DIR] [NAME ...]   (default: out/datasets, all three)
+#   final, final-transfer  the held-out catalogs in either look with seeds no choice has seen
+#             (21, 22): issue 21's figures are reported on them, nothing is chosen on them
+#   bash scripts/make_datasets.sh [OUT_DIR] [NAME ...]   (default: out/datasets; train, heldout,
+#                                                         transfer)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 out="${1:-out/datasets}"
@@ -22,7 +25,10 @@ for name in "${names[@]}"; do
     train) args=("${tuning[@]}" --images 10000 --seed 1) ;;
     heldout) args=("${held_out[@]}" --images 2500 --seed 2) ;;
     transfer) args=("${held_out[@]}" --images 2500 --seed 3 --domain active-vision) ;;
-    *) echo "unknown dataset '$name' (train, heldout, transfer)" >&2; exit 2 ;;
+    final) args=("${held_out[@]}" --images 2500 --seed 21) ;;
+    final-transfer) args=("${held_out[@]}" --images 2500 --seed 22 --domain active-vision) ;;
+    *) echo "unknown dataset '$name' (train, heldout, transfer, final, final-transfer)" >&2
+       exit 2 ;;
   esac
   build/cli/dmask synth "${args[@]}" --out "$out/$name" --jobs "$(nproc)"
 done

@@ -2,10 +2,14 @@
 
 #include <gtest/gtest.h>
 
+#include <nlohmann/json.hpp>
+#include <string>
+
 #include "midlevel/encoder_training.h"
 #include "midlevel/feature_extractor.h"
 #include "tests/midlevel/midlevel_test_data.h"
 #include "tests/support/test_support.h"
+#include "util/file.h"
 
 namespace dmask {
 namespace {
@@ -49,6 +53,84 @@ TEST(OwnEncoderTest, TrainingIsDeterministicForASeedAndTheEncoderLoads) {
   EXPECT_NE(wrong.status().message().find("takes 32×32 crops"), std::string::npos);
 }
 
+TEST(OwnEncoderTest, AnInterruptedRunResumesToTheSameEncoder) {
+  TempDir dir;
+  const std::string dataset = TinyDataset(dir);
+  // Same file names in two folders: an archive names its file inside.
+  ASSERT_TRUE(MakeDirectories(dir / "straight").ok());
+  ASSERT_TRUE(MakeDirectories(dir / "resumed").ok());
+  auto straight = TrainMidlevelEncoder(TinyTraining(dataset, dir / "straight/normal.pt"));
+  ASSERT_TRUE(straight.ok()) << straight.status();
+  EXPECT_FALSE(straight->resumed);
+  MidlevelTrainingOptions options = TinyTraining(dataset, dir / "resumed/normal.pt");
+  options.epochs = 1;
+  ASSERT_TRUE(TrainMidlevelEncoder(options).ok());
+  options.epochs = 3;  // the same command again, as after a kill at epoch 1
+  auto resumed = TrainMidlevelEncoder(options);
+  ASSERT_TRUE(resumed.ok()) << resumed.status();
+  EXPECT_TRUE(resumed->resumed);
+  EXPECT_EQ(resumed->train_loss, straight->train_loss);
+  EXPECT_EQ(resumed->validation_loss, straight->validation_loss);
+  for (const char* file : {"normal.pt", "normal.pt.decoder", "normal.pt.json"}) {
+    const std::string a = ReadFile(dir / (std::string("straight/") + file)).value();
+    const std::string b = ReadFile(dir / (std::string("resumed/") + file)).value();
+    EXPECT_TRUE(a == b) << file << " differs";
+  }
+  // Only the last epoch's checkpoint is kept.
+  EXPECT_TRUE(FileExists(dir / "resumed/normal.pt.encoder-3"));
+  EXPECT_FALSE(FileExists(dir / "resumed/normal.pt.encoder-1"));
+  // A damaged checkpoint is refused, naming it, and nothing is overwritten.
+  const std::string checkpoint = dir / "resumed/normal.pt.checkpoint.json";
+  const std::string saved = ReadFile(checkpoint).value();
+  nlohmann::json damaged = nlohmann::json::parse(saved);
+  damaged["train_loss"] = "three";
+  ASSERT_TRUE(WriteFileAtomically(checkpoint, damaged.dump()).ok());
+  auto damaged_run = TrainMidlevelEncoder(options);
+  ASSERT_FALSE(damaged_run.ok());
+  EXPECT_EQ(damaged_run.status().code(), absl::StatusCode::kDataLoss);
+  EXPECT_NE(damaged_run.status().message().find("normal.pt.checkpoint.json"), std::string::npos);
+  EXPECT_TRUE(ReadFile(dir / "resumed/normal.pt").value() ==
+              ReadFile(dir / "straight/normal.pt").value());
+  ASSERT_TRUE(WriteFileAtomically(checkpoint, saved).ok());
+  // A checkpoint of other options is refused, naming it.
+  options.learning_rate = 0.01;
+  auto refused = TrainMidlevelEncoder(options);
+  ASSERT_FALSE(refused.ok());
+  EXPECT_EQ(refused.status().code(), absl::StatusCode::kFailedPrecondition);
+  EXPECT_NE(refused.status().message().find("normal.pt.checkpoint.json"), std::string::npos);
+}
+
+TEST(OwnEncoderTest, ResidualBlocksKeepTheFeatureShapeAndOldConfigsLoad) {
+  TempDir dir;
+  const std::string dataset = TinyDataset(dir);
+  MidlevelTrainingOptions options = TinyTraining(dataset, dir / "deep.pt");
+  options.encoder.blocks = 3;
+  options.epochs = 1;
+  auto trained = TrainMidlevelEncoder(options);
+  ASSERT_TRUE(trained.ok()) << trained.status();
+  auto deep = FeatureExtractor::Create({"normal", dir / "deep.pt"});
+  ASSERT_TRUE(deep.ok()) << deep.status();
+  auto features = (*deep)->Extract(torch::zeros({2, 3, 32, 32}));
+  ASSERT_TRUE(features.ok()) << features.status();
+  EXPECT_EQ(features->sizes(), (std::vector<int64_t>{2, 8, 16, 16}));
+  // A config of version 2 (before blocks) loads with none.
+  options.encoder.blocks = 0;
+  options.out = dir / "plain.pt";
+  ASSERT_TRUE(TrainMidlevelEncoder(options).ok());
+  nlohmann::json config = nlohmann::json::parse(ReadFile(dir / "plain.pt.json").value());
+  config["version"] = 2;
+  config.erase("blocks");
+  ASSERT_TRUE(WriteFileAtomically(dir / "plain.pt.json", config.dump()).ok());
+  OwnEncoderConfig loaded;
+  ASSERT_TRUE(LoadOwnEncoder(dir / "plain.pt", &loaded).ok());
+  EXPECT_EQ(loaded.blocks, 0);
+  // Blocks do not load into a plain encoder's config.
+  config["blocks"] = 2;
+  config["version"] = 3;
+  ASSERT_TRUE(WriteFileAtomically(dir / "plain.pt.json", config.dump()).ok());
+  EXPECT_FALSE(LoadOwnEncoder(dir / "plain.pt", &loaded).ok());
+}
+
 TEST(OwnEncoderTest, BadTrainingInputsGiveClearErrors) {
   TempDir dir;
   MidlevelTrainingOptions options = TinyTraining(dir / "nowhere", dir / "x.pt");
@@ -61,6 +143,11 @@ TEST(OwnEncoderTest, BadTrainingInputsGiveClearErrors) {
   options.encoder.task = "normal";
   options.encoder.input_size = 48;
   EXPECT_FALSE(TrainMidlevelEncoder(options).ok());
+  options.encoder.input_size = 32;
+  options.encoder.blocks = OwnEncoderConfig::kMaxBlocks + 1;
+  auto bad_blocks = TrainMidlevelEncoder(options);
+  ASSERT_FALSE(bad_blocks.ok());
+  EXPECT_NE(bad_blocks.status().message().find("blocks must be in"), std::string::npos);
 }
 
 }  // namespace
