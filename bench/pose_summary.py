@@ -159,17 +159,18 @@ def ablation_table(out):
     return lines
 
 
-def candidate_table(out):
-    """Encoders being chosen (run_pose_bench.sh candidate): stage 1 on the tuning split, per
-    seed and over the seeds."""
-    names = sorted({f[len("candidate-"):f.rindex("-seed")] for f in os.listdir(
-        os.path.join(out, "eval")) if f.startswith("candidate-") and f.endswith(".train.json")})
+def candidate_table(out, prefix="candidate", split="train", what="tuning split"):
+    """Encoders being chosen (run_pose_bench.sh candidate, catalog-out): stage 1 on a choice
+    split, per seed and over the seeds."""
+    suffix = f".{split}.json"
+    names = sorted({f[len(prefix) + 1:f.rindex("-seed")] for f in os.listdir(
+        os.path.join(out, "eval")) if f.startswith(prefix + "-") and f.endswith(suffix)})
     if not names:
         return []
-    lines = ["", "| encoders (stage 1, tuning split) | all-sample azimuth: seed 1 / 2 / 3 | mean | "
+    lines = ["", f"| encoders (stage 1, {what}) | all-sample azimuth: seed 1 / 2 / 3 | mean | "
              "mean azimuth, mean over seeds | all-sample elevation, mean |", "|---|---|---|---|---|"]
     for name in names:
-        runs = [load(out, f"candidate-{name}-seed{seed}", "train") for seed in (1, 2, 3)]
+        runs = [load(out, f"{prefix}-{name}-seed{seed}", split) for seed in (1, 2, 3)]
         done = [run["stage1"] for run in runs if run]
         mean = lambda key: pct(sum(run[key] for run in done) / len(done))
         lines.append(f"| {name} | " + " / ".join(pct(run["stage1"]["azimuth"]) if run else "–"
@@ -266,7 +267,8 @@ def main():
     lines += zero_shot_table(out, "walk", "labelled walk")
     lines += zero_shot_table(out, "final", "final: held-out catalogs, seed 21")
     lines += zero_shot_table(out, "final-transfer", "final-transfer: active-vision, seed 22")
-    lines += ablation_table(out) + candidate_table(out)
+    lines += ablation_table(out) + candidate_table(out) + candidate_table(
+        out, "catalog-out", "blendswap", "trained on Scopia, scored on Blend Swap CC-0")
     lines += grid_table(out) + refine_table(out) + seeds_table(out) + seeds_table(
         out, "azimuth", "all-sample azimuth")
     print("\n".join(lines))

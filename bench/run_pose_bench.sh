@@ -34,6 +34,10 @@
 #                                           encoders DIR/TASK.pt, seeds 1 2 3, scored on the
 #                                           tuning split only (choosing encoders, issue 21;
 #                                           NAME=shipped with DIR=models/midlevel is the reference)
+#   bash bench/run_pose_bench.sh catalog-out NAME TASK[:BLOCKS]...  encoders and stage 1
+#                                           trained on the train dataset's Scopia images, stage 1
+#                                           scored on its Blend Swap CC-0 images (seeds 1 2 3):
+#                                           choosing across catalogs (issue 21)
 #   bash bench/run_pose_bench.sh summary    the tables (Markdown) from what has run
 # Each step is skipped when its output exists, so an interrupted run goes on where it stopped.
 # Datasets: scripts/make_datasets.sh train heldout into bench/out/synth/datasets.
@@ -229,6 +233,45 @@ case "$mode" in
           >"$out/eval/$model.train.json"
     done
     ;;
+  catalog-out)
+    # NAME TASK[:BLOCKS]...: encoders (the recipe's command, --blocks BLOCKS) and stage 1
+    # (seeds 1 2 3) trained on the train dataset's Scopia images, scored on its Blend Swap CC-0
+    # images: a choice split that crosses catalogs, as the held-out catalogs do.
+    name=$2 specs=("${@:3}") split=$out/catalog-out sets=(train)
+    mkdir -p "$split/$name"
+    [[ -f "$split/blendswap.json" ]] || /usr/bin/python3 - "$data/train/pix3d.json" "$split" <<'PY'
+import json, sys
+records = json.load(open(sys.argv[1]))
+for name, catalog in (("scopia", "Scopia"), ("blendswap", "Blend Swap CC-0")):
+    json.dump([r for r in records if r["source_model"].split("#")[0] == catalog],
+              open(f"{sys.argv[2]}/{name}.json", "w"))
+PY
+    tasks=()
+    for spec in "${specs[@]}"; do
+      task=${spec%%:*} blocks=0
+      [[ "$spec" == *:* ]] && blocks=${spec##*:}
+      tasks+=("$task")
+      # PATH.json comes last: a killed training is run again and resumes from its checkpoint.
+      [[ -f "$split/$name/$task.pt.json" ]] ||
+        /usr/bin/time -f '%e s, %M KiB peak' -o "$split/$name/$task.time" \
+          $dmask train-midlevel --task "$task" --dataset "$data/train" \
+          --annotations "$split/scopia.json" --out "$split/$name/$task.pt" --blocks "$blocks" \
+          --epochs 10 --seed 1 --jobs 2 --json >"$split/$name/$task.train.json"
+    done
+    encoder_dir=$split/$name
+    features "catalog-out-$name" "${tasks[@]}"
+    for seed in 1 2 3; do
+      model="catalog-out-$name-seed$seed"
+      [[ -f "$out/$model/stage1.json" ]] ||
+        $dmask train --stage 1 --dataset "$data/train" --annotations "$split/scopia.json" \
+          --features "$out/train.catalog-out-$name.features" --channels $((8 * ${#tasks[@]})) \
+          --out "$out/$model" --seed "$seed" --jobs 2 --json >"$out/$model.stage1.json"
+      [[ -f "$out/eval/$model.blendswap.json" ]] ||
+        $dmask eval --dataset "$data/train" --annotations "$split/blendswap.json" \
+          --features "$out/train.catalog-out-$name.features" --model "$out/$model" --jobs 2 \
+          --json >"$out/eval/$model.blendswap.json"
+    done
+    ;;
   walk)
     data=$(dirname "$2") sets=("$(basename "$2")")
     shipped_and_baselines walk
@@ -271,7 +314,7 @@ case "$mode" in
     ;;
   summary) /usr/bin/python3 bench/pose_summary.py "$out" ;;
   *)
-    echo "usage: bench/run_pose_bench.sh main|lowdata|transfer|baselines|walk DIR|final|ablation|candidate|grids|seeds|paper|summary" >&2
+    echo "usage: bench/run_pose_bench.sh main|lowdata|transfer|baselines|walk DIR|final|ablation|candidate|catalog-out|grids|seeds|paper|summary" >&2
     exit 2
     ;;
 esac

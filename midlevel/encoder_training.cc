@@ -32,17 +32,19 @@ namespace {
 struct ProxyData {
   torch::Tensor inputs;   // N×3×S×S
   torch::Tensor targets;  // N×C×S×S
+  torch::Tensor masks;    // N×1×S×S, the visible masks; only for an object weight
 };
 
 absl::StatusOr<ProxyData> LoadProxyData(const Pix3dDataset& dataset,
                                         const std::vector<size_t>& members,
-                                        const OwnEncoderConfig& config, int threads,
-                                        bool progress_bar) {
+                                        const OwnEncoderConfig& config, bool with_masks,
+                                        int threads, bool progress_bar) {
   const int64_t count = static_cast<int64_t>(members.size());
   const int size = config.input_size;
   ProxyData data;
   data.inputs = torch::empty({count, 3, size, size});
   data.targets = torch::empty({count, config.target_channels(), size, size});
+  if (with_masks) data.masks = torch::empty({count, 1, size, size});
   ObjectCropOptions crop;
   crop.size = size;
   std::unique_ptr<ProgressBar> progress;
@@ -54,9 +56,15 @@ absl::StatusOr<ProxyData> LoadProxyData(const Pix3dDataset& dataset,
     absl::StatusOr<cv::Mat3f> image = CropSampleImage(dataset, sample, sample.image, crop);
     absl::StatusOr<cv::Mat> target = CropProxyTarget(dataset, sample, config.task, crop);
     absl::Status status = image.ok() ? target.status() : image.status();
+    absl::StatusOr<cv::Mat1f> mask = cv::Mat1f();
+    if (status.ok() && with_masks) {
+      mask = CropSampleMask(dataset, sample, crop);
+      status = mask.status();
+    }
     if (status.ok()) {
       CropToChannels(*image, data.inputs[k]);
       CropToChannels(*target, data.targets[k]);
+      if (with_masks) CropToChannels(*mask, data.masks[k]);
     }
     if (!status.ok()) {
       std::lock_guard<std::mutex> lock(mutex);
@@ -68,7 +76,22 @@ absl::StatusOr<ProxyData> LoadProxyData(const Pix3dDataset& dataset,
   return data;
 }
 
-double Loss(OwnEncoder& encoder, ProxyDecoder& decoder, const ProxyData& data, int batch) {
+// L1 over the crop, plus `object_weight` × L1 over the object's pixels (`masks`).
+torch::Tensor ProxyLoss(const torch::Tensor& prediction, const torch::Tensor& targets,
+                        const torch::Tensor& masks, double object_weight) {
+  torch::Tensor crop = torch::l1_loss(prediction, targets);
+  if (object_weight == 0) return crop;
+  const torch::Tensor per_pixel = (prediction - targets).abs().mean(1, /*keepdim=*/true);
+  const torch::Tensor object = (per_pixel * masks).sum() / masks.sum().clamp_min(1);
+  return crop + object_weight * object;
+}
+
+torch::Tensor Rows(const torch::Tensor& tensor, const torch::Tensor& index) {
+  return tensor.defined() ? tensor.index_select(0, index) : tensor;
+}
+
+double Loss(OwnEncoder& encoder, ProxyDecoder& decoder, const ProxyData& data, int batch,
+            double object_weight) {
   torch::NoGradGuard no_grad;
   encoder->eval();
   decoder->eval();
@@ -78,7 +101,11 @@ double Loss(OwnEncoder& encoder, ProxyDecoder& decoder, const ProxyData& data, i
     const int64_t n = std::min<int64_t>(batch, count - first);
     const torch::Tensor prediction =
         decoder->forward(encoder->forward(data.inputs.slice(0, first, first + n)));
-    total += torch::l1_loss(prediction, data.targets.slice(0, first, first + n)).item<double>() * n;
+    const torch::Tensor masks =
+        data.masks.defined() ? data.masks.slice(0, first, first + n) : data.masks;
+    total += ProxyLoss(prediction, data.targets.slice(0, first, first + n), masks, object_weight)
+                 .item<double>() *
+             n;
   }
   return count > 0 ? total / count : 0;
 }
@@ -108,10 +135,13 @@ absl::StatusOr<MidlevelTrainingSummary> TrainMidlevelEncoder(
                      " images are too few to keep a validation part apart (", train.size(),
                      " train, ", validation.size(), " validation)"));
   }
-  DMASK_ASSIGN_OR_RETURN(const ProxyData train_data,
-                         LoadProxyData(dataset, train, options.encoder, threads, options.progress));
-  DMASK_ASSIGN_OR_RETURN(const ProxyData validation_data,
-                         LoadProxyData(dataset, validation, options.encoder, threads, false));
+  const bool with_masks = options.object_weight > 0;
+  DMASK_ASSIGN_OR_RETURN(
+      const ProxyData train_data,
+      LoadProxyData(dataset, train, options.encoder, with_masks, threads, options.progress));
+  DMASK_ASSIGN_OR_RETURN(
+      const ProxyData validation_data,
+      LoadProxyData(dataset, validation, options.encoder, with_masks, threads, false));
   MidlevelTrainingSummary summary;
   summary.train_images = static_cast<int64_t>(train.size());
   summary.validation_images = static_cast<int64_t>(validation.size());
@@ -124,6 +154,8 @@ absl::StatusOr<MidlevelTrainingSummary> TrainMidlevelEncoder(
   run["learning_rate"] = options.learning_rate;
   run["validation"] = options.validation;
   run["seed"] = options.seed;
+  // Only when set, so that the configs of encoders trained before the weight existed still match.
+  if (options.object_weight > 0) run["object_weight"] = options.object_weight;
   const std::string checkpoint_json = options.out + ".checkpoint.json";
   const auto checkpoint = [&](int epoch, const char* what) {
     return absl::StrCat(options.out, ".", what, "-", epoch);
@@ -184,17 +216,17 @@ absl::StatusOr<MidlevelTrainingSummary> TrainMidlevelEncoder(
         const size_t n = std::min(order.size() - first, static_cast<size_t>(options.batch));
         const torch::Tensor index =
             torch::from_blob(order.data() + first, {static_cast<int64_t>(n)}, torch::kLong).clone();
-        const torch::Tensor inputs = train_data.inputs.index_select(0, index);
-        const torch::Tensor targets = train_data.targets.index_select(0, index);
         optimizer.zero_grad();
-        const torch::Tensor loss =
-            torch::l1_loss(decoder->forward(encoder->forward(inputs)), targets);
+        const torch::Tensor loss = ProxyLoss(
+            decoder->forward(encoder->forward(Rows(train_data.inputs, index))),
+            Rows(train_data.targets, index), Rows(train_data.masks, index), options.object_weight);
         loss.backward();
         optimizer.step();
         epoch_loss += loss.item<double>() * static_cast<double>(n);
       }
       summary.train_loss.push_back(epoch_loss / static_cast<double>(order.size()));
-      summary.validation_loss.push_back(Loss(encoder, decoder, validation_data, options.batch));
+      summary.validation_loss.push_back(
+          Loss(encoder, decoder, validation_data, options.batch, options.object_weight));
       if (summary.validation_loss.back() < best) {
         best = summary.validation_loss.back();
         DMASK_RETURN_IF_ERROR(SaveTorchAtomically(encoder, options.out));
@@ -221,6 +253,7 @@ absl::StatusOr<MidlevelTrainingSummary> TrainMidlevelEncoder(
     config["dataset"] = options.dataset;
     config["annotations"] = options.annotations;
     config["seed"] = options.seed;
+    if (options.object_weight > 0) config["object_weight"] = options.object_weight;
     DMASK_RETURN_IF_ERROR(WriteFileAtomically(options.out + ".json", config.dump(2) + "\n"));
   } catch (const c10::Error& error) {
     return absl::InternalError(absl::StrCat("training failed: ", error.what_without_backtrace()));

@@ -83,6 +83,10 @@ absl::Status MidlevelTrainingOptions::Check() const {
   if (!(validation > 0 && validation < 1)) {
     return absl::InvalidArgumentError("validation share must be in (0, 1)");
   }
+  if (!(object_weight >= 0 && object_weight <= kMaxObjectWeight)) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("object weight must be in 0..", kMaxObjectWeight, ", got ", object_weight));
+  }
   return absl::OkStatus();
 }
 

@@ -80,11 +80,16 @@ struct MidlevelTrainingOptions {
   int batch = 16;
   double learning_rate = 1e-3;
   double validation = 0.1;  // share of images held out for the validation loss
+  // The loss is L1 over the crop plus object_weight × L1 over the object's
+  // pixels (its visible mask), to spend the encoder on the object rather than
+  // the room; 0: the crop alone.
+  double object_weight = 0;
   uint64_t seed = 1;
   int threads = 0;  // 0: all cores
   bool progress = true;
 
   static constexpr int kMaxEpochs = 1000;
+  static constexpr double kMaxObjectWeight = 100;
   static constexpr int kMaxBatch = 1024;
 
   absl::Status Check() const;

@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <nlohmann/json.hpp>
 #include <string>
 
@@ -129,6 +130,35 @@ TEST(OwnEncoderTest, ResidualBlocksKeepTheFeatureShapeAndOldConfigsLoad) {
   config["version"] = 3;
   ASSERT_TRUE(WriteFileAtomically(dir / "plain.pt.json", config.dump()).ok());
   EXPECT_FALSE(LoadOwnEncoder(dir / "plain.pt", &loaded).ok());
+}
+
+TEST(OwnEncoderTest, AnObjectWeightAddsTheObjectsPixelsToTheLoss) {
+  TempDir dir;
+  const std::string dataset = TinyDataset(dir);
+  MidlevelTrainingOptions options = TinyTraining(dataset, dir / "plain.pt");
+  options.epochs = 1;
+  auto plain = TrainMidlevelEncoder(options);
+  ASSERT_TRUE(plain.ok()) << plain.status();
+  options.out = dir / "object.pt";
+  options.object_weight = 4;
+  auto weighted = TrainMidlevelEncoder(options);
+  ASSERT_TRUE(weighted.ok()) << weighted.status();
+  // The same first weights and batches, plus a positive term: a larger loss.
+  EXPECT_GT(weighted->train_loss[0], plain->train_loss[0]);
+  EXPECT_TRUE(std::isfinite(weighted->validation_loss[0]));
+  const nlohmann::json config = nlohmann::json::parse(ReadFile(dir / "object.pt.json").value());
+  EXPECT_EQ(config.value("object_weight", 0.0), 4.0);
+  EXPECT_FALSE(
+      nlohmann::json::parse(ReadFile(dir / "plain.pt.json").value()).contains("object_weight"));
+  // Resuming the weighted run with another weight is refused.
+  options.object_weight = 2;
+  auto other = TrainMidlevelEncoder(options);
+  ASSERT_FALSE(other.ok());
+  EXPECT_EQ(other.status().code(), absl::StatusCode::kFailedPrecondition);
+  options.object_weight = -1;
+  auto negative = TrainMidlevelEncoder(options);
+  ASSERT_FALSE(negative.ok());
+  EXPECT_NE(negative.status().message().find("object weight must be in"), std::string::npos);
 }
 
 TEST(OwnEncoderTest, BadTrainingInputsGiveClearErrors) {
