@@ -79,6 +79,8 @@ features() {  # NAME ENCODER...: features of every set
   done
 }
 
+train_split=$data/train/splits/pix3d_s2_train.json  # what stage1() trains on
+
 stage1() {  # MODEL FEATURES FRACTION [train options]
   local model=$1 feature_set=$2 fraction=$3
   shift 3
@@ -86,9 +88,14 @@ stage1() {  # MODEL FEATURES FRACTION [train options]
   [[ "$feature_set" == rgb ]] && input=(--input rgb)
   [[ -f "$out/$model/stage1.json" ]] ||
     /usr/bin/time -f '%e s, %M KiB peak' -o "$out/$model.stage1.time" \
-      $dmask train --stage 1 --dataset "$data/train" \
-      --annotations "$data/train/splits/pix3d_s2_train.json" "${input[@]}" \
+      $dmask train --stage 1 --dataset "$data/train" --annotations "$train_split" "${input[@]}" \
       --fraction "$fraction" --out "$out/$model" --jobs 2 --json "$@" >"$out/$model.stage1.json"
+}
+
+score_stage1() {  # MODEL FEATURES SET ANNOTATIONS TAG: stage 1 alone, eval/MODEL.TAG.json
+  [[ -f "$out/eval/$1.$5.json" ]] ||
+    $dmask eval --dataset "$data/$3" --annotations "$4" --features "$out/$3.$2.features" \
+      --model "$out/$1" --jobs 2 --json >"$out/eval/$1.$5.json"
 }
 
 stage2() {  # MODEL FEATURES [train options]
@@ -213,11 +220,8 @@ case "$mode" in
         feature_set=${run%%:*} channels=${run##*:}
         model="ablation-$feature_set-seed$seed"
         stage1 "$model" "$feature_set" 1 --seed "$seed" --channels "$channels"
-        [[ -f "$out/eval/$model.heldout.json" ]] ||
-          $dmask eval --dataset "$data/heldout" \
-            --annotations "$data/heldout/splits/pix3d_s2_test.json" \
-            --features "$out/heldout.$feature_set.features" --model "$out/$model" --jobs 2 --json \
-            >"$out/eval/$model.heldout.json"
+        score_stage1 "$model" "$feature_set" heldout "$data/heldout/splits/pix3d_s2_test.json" \
+          heldout
       done
     done
     ;;
@@ -227,10 +231,7 @@ case "$mode" in
     for seed in 1 2 3; do
       model="candidate-$name-seed$seed"
       stage1 "$model" "$name" 1 --seed "$seed" --channels $((8 * ${#tasks[@]}))
-      [[ -f "$out/eval/$model.train.json" ]] ||
-        $dmask eval --dataset "$data/train" --annotations "$data/train/splits/pix3d_s2_test.json" \
-          --features "$out/train.$name.features" --model "$out/$model" --jobs 2 --json \
-          >"$out/eval/$model.train.json"
+      score_stage1 "$model" "$name" train "$data/train/splits/pix3d_s2_test.json" train
     done
     ;;
   catalog-out)
@@ -262,14 +263,9 @@ PY
     features "catalog-out-$name" "${tasks[@]}"
     for seed in 1 2 3; do
       model="catalog-out-$name-seed$seed"
-      [[ -f "$out/$model/stage1.json" ]] ||
-        $dmask train --stage 1 --dataset "$data/train" --annotations "$split/scopia.json" \
-          --features "$out/train.catalog-out-$name.features" --channels $((8 * ${#tasks[@]})) \
-          --out "$out/$model" --seed "$seed" --jobs 2 --json >"$out/$model.stage1.json"
-      [[ -f "$out/eval/$model.blendswap.json" ]] ||
-        $dmask eval --dataset "$data/train" --annotations "$split/blendswap.json" \
-          --features "$out/train.catalog-out-$name.features" --model "$out/$model" --jobs 2 \
-          --json >"$out/eval/$model.blendswap.json"
+      train_split=$split/scopia.json
+      stage1 "$model" "catalog-out-$name" 1 --seed "$seed" --channels $((8 * ${#tasks[@]}))
+      score_stage1 "$model" "catalog-out-$name" train "$split/blendswap.json" blendswap
     done
     ;;
   walk)

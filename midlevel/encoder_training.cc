@@ -90,6 +90,17 @@ torch::Tensor Rows(const torch::Tensor& tensor, const torch::Tensor& index) {
   return tensor.defined() ? tensor.index_select(0, index) : tensor;
 }
 
+// What PATH.json records of a training: the encoder's config and what it was trained on.
+nlohmann::json TrainedWithJson(const MidlevelTrainingOptions& options) {
+  nlohmann::json json = OwnEncoderConfigJson(options.encoder);
+  json["dataset"] = options.dataset;
+  json["annotations"] = options.annotations;
+  json["seed"] = options.seed;
+  // Only when set, so that encoders trained before the weight existed match their checkpoints.
+  if (options.object_weight > 0) json["object_weight"] = options.object_weight;
+  return json;
+}
+
 double Loss(OwnEncoder& encoder, ProxyDecoder& decoder, const ProxyData& data, int batch,
             double object_weight) {
   torch::NoGradGuard no_grad;
@@ -147,15 +158,10 @@ absl::StatusOr<MidlevelTrainingSummary> TrainMidlevelEncoder(
   summary.validation_images = static_cast<int64_t>(validation.size());
   // What a checkpoint must agree with to be resumed (not epochs, threads or progress: a
   // run with more epochs continues one).
-  nlohmann::json run = OwnEncoderConfigJson(options.encoder);
-  run["dataset"] = options.dataset;
-  run["annotations"] = options.annotations;
+  nlohmann::json run = TrainedWithJson(options);
   run["batch"] = options.batch;
   run["learning_rate"] = options.learning_rate;
   run["validation"] = options.validation;
-  run["seed"] = options.seed;
-  // Only when set, so that the configs of encoders trained before the weight existed still match.
-  if (options.object_weight > 0) run["object_weight"] = options.object_weight;
   const std::string checkpoint_json = options.out + ".checkpoint.json";
   const auto checkpoint = [&](int epoch, const char* what) {
     return absl::StrCat(options.out, ".", what, "-", epoch);
@@ -247,13 +253,9 @@ absl::StatusOr<MidlevelTrainingSummary> TrainMidlevelEncoder(
       }
       if (progress) progress->Advance();
     }
-    nlohmann::json config = OwnEncoderConfigJson(options.encoder);
+    nlohmann::json config = TrainedWithJson(options);
     config["train_loss"] = summary.train_loss;
     config["validation_loss"] = summary.validation_loss;
-    config["dataset"] = options.dataset;
-    config["annotations"] = options.annotations;
-    config["seed"] = options.seed;
-    if (options.object_weight > 0) config["object_weight"] = options.object_weight;
     DMASK_RETURN_IF_ERROR(WriteFileAtomically(options.out + ".json", config.dump(2) + "\n"));
   } catch (const c10::Error& error) {
     return absl::InternalError(absl::StrCat("training failed: ", error.what_without_backtrace()));
