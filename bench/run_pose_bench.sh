@@ -34,7 +34,11 @@
 #                                           encoders DIR/TASK.pt, seeds 1 2 3, scored on the
 #                                           tuning split only (choosing encoders, issue 21;
 #                                           NAME=shipped with DIR=models/midlevel is the reference)
-#   bash bench/run_pose_bench.sh catalog-out NAME TASK[:BLOCKS]...  encoders and stage 1
+#   bash bench/run_pose_bench.sh catalog-out NAME TASK[:OPTION=VALUE...]...  encoders (e.g.
+#                                           normal:blocks=2:object-weight=5 adds --blocks 2
+#                                           --object-weight 5 to the recipe's command;
+#                                           dataset=DIR trains on DIR's images outside Blend Swap
+#                                           CC-0 instead) and stage 1
 #                                           trained on the train dataset's Scopia images, stage 1
 #                                           scored on its Blend Swap CC-0 images (seeds 1 2 3):
 #                                           choosing across catalogs (issue 21)
@@ -80,6 +84,15 @@ features() {  # NAME ENCODER...: features of every set
 }
 
 train_split=$data/train/splits/pix3d_s2_train.json  # what stage1() trains on
+
+catalog_records() {  # PIX3D_JSON OUT keep|drop CATALOG: the records of one catalog, or the others
+  [[ -f "$2" ]] || /usr/bin/python3 - "$@" <<'PY'
+import json, sys
+records, out, mode, catalog = json.load(open(sys.argv[1])), sys.argv[2], sys.argv[3], sys.argv[4]
+json.dump([r for r in records if (r["source_model"].split("#")[0] == catalog) == (mode == "keep")],
+          open(out, "w"))
+PY
+}
 
 stage1() {  # MODEL FEATURES FRACTION [train options]
   local model=$1 feature_set=$2 fraction=$3
@@ -235,29 +248,35 @@ case "$mode" in
     done
     ;;
   catalog-out)
-    # NAME TASK[:BLOCKS]...: encoders (the recipe's command, --blocks BLOCKS) and stage 1
+    # NAME TASK[:OPTION=VALUE...]...: encoders (the recipe's command, each OPTION=VALUE added as
+    # --OPTION VALUE; dataset=DIR: DIR's images outside Blend Swap CC-0) and stage 1
     # (seeds 1 2 3) trained on the train dataset's Scopia images, scored on its Blend Swap CC-0
     # images: a choice split that crosses catalogs, as the held-out catalogs do.
     name=$2 specs=("${@:3}") split=$out/catalog-out sets=(train)
     mkdir -p "$split/$name"
-    [[ -f "$split/blendswap.json" ]] || /usr/bin/python3 - "$data/train/pix3d.json" "$split" <<'PY'
-import json, sys
-records = json.load(open(sys.argv[1]))
-for name, catalog in (("scopia", "Scopia"), ("blendswap", "Blend Swap CC-0")):
-    json.dump([r for r in records if r["source_model"].split("#")[0] == catalog],
-              open(f"{sys.argv[2]}/{name}.json", "w"))
-PY
+    catalog_records "$data/train/pix3d.json" "$split/scopia.json" keep Scopia
+    catalog_records "$data/train/pix3d.json" "$split/blendswap.json" keep "Blend Swap CC-0"
     tasks=()
     for spec in "${specs[@]}"; do
-      task=${spec%%:*} blocks=0
-      [[ "$spec" == *:* ]] && blocks=${spec##*:}
+      IFS=: read -r -a fields <<<"$spec"
+      task=${fields[0]} options=()
+      images=(--dataset "$data/train" --annotations "$split/scopia.json")
+      for field in "${fields[@]:1}"; do
+        key=${field%%=*} value=${field#*=}
+        if [[ $key == dataset ]]; then  # another dataset's images, Blend Swap CC-0's left out
+          catalog_records "$value/pix3d.json" "$split/$name/$task.images.json" drop \
+            "Blend Swap CC-0"
+          images=(--dataset "$value" --annotations "$split/$name/$task.images.json")
+        else
+          options+=("--$key" "$value")
+        fi
+      done
       tasks+=("$task")
       # PATH.json comes last: a killed training is run again and resumes from its checkpoint.
       [[ -f "$split/$name/$task.pt.json" ]] ||
         /usr/bin/time -f '%e s, %M KiB peak' -o "$split/$name/$task.time" \
-          $dmask train-midlevel --task "$task" --dataset "$data/train" \
-          --annotations "$split/scopia.json" --out "$split/$name/$task.pt" --blocks "$blocks" \
-          --epochs 10 --seed 1 --jobs 2 --json >"$split/$name/$task.train.json"
+          $dmask train-midlevel --task "$task" "${images[@]}" --out "$split/$name/$task.pt" \
+          --epochs 10 --seed 1 --jobs 2 "${options[@]}" --json >"$split/$name/$task.train.json"
     done
     encoder_dir=$split/$name
     features "catalog-out-$name" "${tasks[@]}"
