@@ -237,6 +237,34 @@ def seeds_table(out, key="mean_azimuth", what="mean azimuth"):
     return lines
 
 
+FINAL_LOWDATA = [("stage 1 (mid-level)", "midlevel"), ("stage 1 (generic, two blocks)", "generic"),
+                 ("stage 1 (scratch RGB)", "scratch")]
+
+
+def final_lowdata_table(out, key="azimuth", what="all-sample azimuth"):
+    """run_pose_bench.sh final-lowdata: stage 1 at every fraction, seeds 1 2 3, on `final`."""
+    cell = {}
+    for _, stem in FINAL_LOWDATA:
+        for fraction in FRACTIONS:
+            runs = [load(out, f"final-lowdata-{stem}-{fraction:g}-seed{seed}", "final")
+                    for seed in (1, 2, 3)]
+            cell[stem, fraction] = [run["stage1"][key] if run else None for run in runs]
+    if not any(v is not None for values in cell.values() for v in values):
+        return []
+    lines = ["", f"| stage 1 on `final` ({what}; mean over the seeds that ran, then seed 1 / 2 / 3)"
+             " | " + " | ".join(f"{100 * f:g} %" for f in FRACTIONS) + " |",
+             "|---|" + "---|" * len(FRACTIONS)]
+    for label, stem in FINAL_LOWDATA:
+        cells = []
+        for fraction in FRACTIONS:
+            values = cell[stem, fraction]
+            done = [v for v in values if v is not None]
+            cells.append(f"{pct(sum(done) / len(done))} (" + " / ".join(
+                pct(v) if v is not None else "–" for v in values) + ")" if done else "–")
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    return lines
+
+
 def main():
     out = sys.argv[1]
     if "--series" in sys.argv:
@@ -269,6 +297,7 @@ def main():
     lines += zero_shot_table(out, "final-transfer", "final-transfer: active-vision, seed 22")
     lines += ablation_table(out) + candidate_table(out) + candidate_table(
         out, "catalog-out", "blendswap", "trained on Scopia, scored on Blend Swap CC-0")
+    lines += final_lowdata_table(out) + final_lowdata_table(out, "mean_azimuth", "mean azimuth")
     lines += grid_table(out) + refine_table(out) + seeds_table(out) + seeds_table(
         out, "azimuth", "all-sample azimuth")
     print("\n".join(lines))

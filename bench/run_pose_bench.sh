@@ -42,6 +42,9 @@
 #                                           trained on the train dataset's Scopia images, stage 1
 #                                           scored on its Blend Swap CC-0 images (seeds 1 2 3):
 #                                           choosing across catalogs (issue 21)
+#   bash bench/run_pose_bench.sh final-lowdata  stage 1 mid-level (shipped encoders), generic
+#                                           (autoencoder with two blocks) and scratch RGB at
+#                                           10 / 25 / 50 / 100 %, seeds 1 2 3, scored on `final`
 #   bash bench/run_pose_bench.sh summary    the tables (Markdown) from what has run
 # Each step is skipped when its output exists, so an interrupted run goes on where it stopped.
 # Datasets: scripts/make_datasets.sh train heldout into bench/out/synth/datasets.
@@ -106,9 +109,11 @@ stage1() {  # MODEL FEATURES FRACTION [train options]
 }
 
 score_stage1() {  # MODEL FEATURES SET ANNOTATIONS TAG: stage 1 alone, eval/MODEL.TAG.json
+  local input=(--features "$out/$3.$2.features")
+  [[ "$2" == rgb ]] && input=()
   [[ -f "$out/eval/$1.$5.json" ]] ||
-    $dmask eval --dataset "$data/$3" --annotations "$4" --features "$out/$3.$2.features" \
-      --model "$out/$1" --jobs 2 --json >"$out/eval/$1.$5.json"
+    $dmask eval --dataset "$data/$3" --annotations "$4" "${input[@]}" --model "$out/$1" --jobs 2 \
+      --json >"$out/eval/$1.$5.json"
 }
 
 stage2() {  # MODEL FEATURES [train options]
@@ -287,6 +292,37 @@ case "$mode" in
       score_stage1 "$model" "catalog-out-$name" train "$split/blendswap.json" blendswap
     done
     ;;
+  final-lowdata)
+    # Stage 1 on mid-level features (the shipped encoders), on generic ones (an autoencoder with
+    # the shipped normal encoder's two blocks, the recipe's command otherwise) and on RGB from
+    # scratch, at every fraction, seeds 1 2 3, trained as main trains them and scored on every
+    # image of `final` (issue 21: mid-level ahead at every fraction and for every seed).
+    bash scripts/make_datasets.sh "$data" final >/dev/null
+    generic_dir=$out/generic-b2
+    mkdir -p "$generic_dir"
+    [[ -f "$generic_dir/autoencoding.pt.json" ]] ||
+      /usr/bin/time -f '%e s, %M KiB peak' -o "$generic_dir/autoencoding.time" \
+        $dmask train-midlevel --task autoencoding --dataset "$data/train" \
+        --annotations "$data/train/splits/pix3d_s1_train.json" \
+        --out "$generic_dir/autoencoding.pt" --blocks 2 --epochs 10 --seed 1 --jobs 2 --json \
+        >"$generic_dir/autoencoding.train.json"
+    sets=(train final)
+    features midlevel normal reshading
+    encoder_dir=$generic_dir
+    features generic-b2 autoencoding
+    for seed in 1 2 3; do
+      for fraction in 0.1 0.25 0.5 1; do
+        for run in midlevel:midlevel generic:generic-b2 scratch:rgb; do
+          IFS=: read -r stem feature_set <<<"$run"
+          model="final-lowdata-$stem-$fraction-seed$seed"
+          options=(--seed "$seed")
+          [[ $stem == generic ]] && options+=(--channels 8)  # one encoder's 8 channels, as main
+          stage1 "$model" "$feature_set" "$fraction" "${options[@]}"
+          score_stage1 "$model" "$feature_set" final "$data/final/pix3d.json" final
+        done
+      done
+    done
+    ;;
   walk)
     data=$(dirname "$2") sets=("$(basename "$2")")
     shipped_and_baselines walk
@@ -329,7 +365,7 @@ case "$mode" in
     ;;
   summary) /usr/bin/python3 bench/pose_summary.py "$out" ;;
   *)
-    echo "usage: bench/run_pose_bench.sh main|lowdata|transfer|baselines|walk DIR|final|ablation|candidate|catalog-out|grids|seeds|paper|summary" >&2
+    echo "usage: bench/run_pose_bench.sh main|lowdata|transfer|baselines|walk DIR|final|final-lowdata|ablation|candidate|catalog-out|grids|seeds|paper|summary" >&2
     exit 2
     ;;
 esac
