@@ -88,6 +88,16 @@ features() {  # NAME ENCODER...: features of every set
 
 train_split=$data/train/splits/pix3d_s2_train.json  # what stage1() trains on
 
+train_encoder() {  # PATH TASK [train-midlevel options]: the recipe's command, unless PATH is done
+  local path=$1 task=$2
+  shift 2
+  # PATH.json comes last: a killed training is run again and resumes from its checkpoint.
+  [[ -f "$path.json" ]] ||
+    /usr/bin/time -f '%e s, %M KiB peak' -o "${path%.pt}.time" \
+      $dmask train-midlevel --task "$task" --out "$path" --epochs 10 --seed 1 --jobs 2 "$@" \
+      --json >"${path%.pt}.train.json"
+}
+
 catalog_records() {  # PIX3D_JSON OUT keep|drop CATALOG: the records of one catalog, or the others
   [[ -f "$2" ]] || /usr/bin/python3 - "$@" <<'PY'
 import json, sys
@@ -277,11 +287,7 @@ case "$mode" in
         fi
       done
       tasks+=("$task")
-      # PATH.json comes last: a killed training is run again and resumes from its checkpoint.
-      [[ -f "$split/$name/$task.pt.json" ]] ||
-        /usr/bin/time -f '%e s, %M KiB peak' -o "$split/$name/$task.time" \
-          $dmask train-midlevel --task "$task" "${images[@]}" --out "$split/$name/$task.pt" \
-          --epochs 10 --seed 1 --jobs 2 "${options[@]}" --json >"$split/$name/$task.train.json"
+      train_encoder "$split/$name/$task.pt" "$task" "${images[@]}" "${options[@]}"
     done
     encoder_dir=$split/$name
     features "catalog-out-$name" "${tasks[@]}"
@@ -300,12 +306,8 @@ case "$mode" in
     bash scripts/make_datasets.sh "$data" final >/dev/null
     generic_dir=$out/generic-b2
     mkdir -p "$generic_dir"
-    [[ -f "$generic_dir/autoencoding.pt.json" ]] ||
-      /usr/bin/time -f '%e s, %M KiB peak' -o "$generic_dir/autoencoding.time" \
-        $dmask train-midlevel --task autoencoding --dataset "$data/train" \
-        --annotations "$data/train/splits/pix3d_s1_train.json" \
-        --out "$generic_dir/autoencoding.pt" --blocks 2 --epochs 10 --seed 1 --jobs 2 --json \
-        >"$generic_dir/autoencoding.train.json"
+    train_encoder "$generic_dir/autoencoding.pt" autoencoding --dataset "$data/train" \
+      --annotations "$data/train/splits/pix3d_s1_train.json" --blocks 2
     sets=(train final)
     features midlevel normal reshading
     encoder_dir=$generic_dir
