@@ -289,11 +289,10 @@ case "$mode" in
       tasks+=("$task")
       train_encoder "$split/$name/$task.pt" "$task" "${images[@]}" "${options[@]}"
     done
-    encoder_dir=$split/$name
+    encoder_dir=$split/$name train_split=$split/scopia.json
     features "catalog-out-$name" "${tasks[@]}"
     for seed in 1 2 3; do
       model="catalog-out-$name-seed$seed"
-      train_split=$split/scopia.json
       stage1 "$model" "catalog-out-$name" 1 --seed "$seed" --channels $((8 * ${#tasks[@]}))
       score_stage1 "$model" "catalog-out-$name" train "$split/blendswap.json" blendswap
     done
