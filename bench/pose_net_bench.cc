@@ -49,7 +49,7 @@ nlohmann::json Measure(const std::string& variant, int steps) {
   stage1->train();
   stage2->train();
   const double train1 = MeanSeconds(steps, [&] {
-    const Stage1Logits logits = stage1->forward(batch);
+    const Stage1Logits logits = stage1->forward(batch, {});
     const torch::Tensor loss = torch::cross_entropy_loss(logits.azimuth, azimuth) +
                                torch::cross_entropy_loss(logits.elevation, elevation);
     adam1.zero_grad();
@@ -68,12 +68,12 @@ nlohmann::json Measure(const std::string& variant, int steps) {
   torch::NoGradGuard no_grad;
   const torch::Tensor one = features(1), one_mask = pictures(1), three_masks = pictures(3);
   const torch::Tensor many = features(64), many_masks = pictures(64);
-  const double infer1_single = MeanSeconds(steps, [&] { stage1->forward(one); });
+  const double infer1_single = MeanSeconds(steps, [&] { stage1->forward(one, {}); });
   // One query's stage 2: its three candidates in one batch.
   const double infer2_query = MeanSeconds(steps, [&] {
     stage2->forward(one.expand({3, 16, 16, 16}), one_mask.expand({3, 1, side, side}), three_masks);
   });
-  const double infer1_batch = MeanSeconds(steps, [&] { stage1->forward(many); }) / 64;
+  const double infer1_batch = MeanSeconds(steps, [&] { stage1->forward(many, {}); }) / 64;
   const double infer2_batch =
       MeanSeconds(steps, [&] { stage2->forward(many, many_masks, many_masks); }) / 64;
   return {{"variant", variant},

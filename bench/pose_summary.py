@@ -241,12 +241,16 @@ FINAL_LOWDATA = [("stage 1 (mid-level)", "midlevel"), ("stage 1 (generic, two bl
                  ("stage 1 (scratch RGB)", "scratch")]
 
 
-def final_lowdata_table(out, key="azimuth", what="all-sample azimuth"):
-    """run_pose_bench.sh final-lowdata: stage 1 at every fraction, seeds 1 2 3, on `final`."""
+def final_lowdata_table(out, key="azimuth", what="all-sample azimuth", mask_side=0):
+    """run_pose_bench.sh final-lowdata [MASK_SIDE]: stage 1 at every fraction, seeds 1 2 3, on
+    `final`."""
+    tag = f"mask{mask_side}-" if mask_side else ""
+    if mask_side:
+        what += f", every stage 1 with the mask at {mask_side}"
     cell = {}
     for _, stem in FINAL_LOWDATA:
         for fraction in FRACTIONS:
-            runs = [load(out, f"final-lowdata-{stem}-{fraction:g}-seed{seed}", "final")
+            runs = [load(out, f"final-lowdata-{tag}{stem}-{fraction:g}-seed{seed}", "final")
                     for seed in (1, 2, 3)]
             cell[stem, fraction] = [run["stage1"][key] if run else None for run in runs]
     if not any(v is not None for values in cell.values() for v in values):
@@ -297,7 +301,9 @@ def main():
     lines += zero_shot_table(out, "final-transfer", "final-transfer: active-vision, seed 22")
     lines += ablation_table(out) + candidate_table(out) + candidate_table(
         out, "catalog-out", "blendswap", "trained on Scopia, scored on Blend Swap CC-0")
-    lines += final_lowdata_table(out) + final_lowdata_table(out, "mean_azimuth", "mean azimuth")
+    for mask_side in (0, 32):
+        lines += final_lowdata_table(out, mask_side=mask_side) + final_lowdata_table(
+            out, "mean_azimuth", "mean azimuth", mask_side)
     lines += grid_table(out) + refine_table(out) + seeds_table(out) + seeds_table(
         out, "azimuth", "all-sample azimuth")
     print("\n".join(lines))

@@ -42,9 +42,11 @@
 #                                           trained on the train dataset's Scopia images, stage 1
 #                                           scored on its Blend Swap CC-0 images (seeds 1 2 3):
 #                                           choosing across catalogs (issue 21)
-#   bash bench/run_pose_bench.sh final-lowdata  stage 1 mid-level (shipped encoders), generic
-#                                           (autoencoder with two blocks) and scratch RGB at
-#                                           10 / 25 / 50 / 100 %, seeds 1 2 3, scored on `final`
+#   bash bench/run_pose_bench.sh final-lowdata [MASK_SIDE]  stage 1 mid-level (shipped
+#                                           encoders), generic (autoencoder with two blocks) and
+#                                           scratch RGB at 10 / 25 / 50 / 100 %, seeds 1 2 3,
+#                                           scored on `final`; with MASK_SIDE each stage 1 also
+#                                           reads the object's mask (--mask-side)
 #   bash bench/run_pose_bench.sh summary    the tables (Markdown) from what has run
 # Each step is skipped when its output exists, so an interrupted run goes on where it stopped.
 # Datasets: scripts/make_datasets.sh train heldout into bench/out/synth/datasets.
@@ -297,11 +299,14 @@ case "$mode" in
       score_stage1 "$model" "catalog-out-$name" train "$split/blendswap.json" blendswap
     done
     ;;
-  final-lowdata)
+  final-lowdata)  # [MASK_SIDE]
     # Stage 1 on mid-level features (the shipped encoders), on generic ones (an autoencoder with
     # the shipped normal encoder's two blocks, the recipe's command otherwise) and on RGB from
     # scratch, at every fraction, seeds 1 2 3, trained as main trains them and scored on every
-    # image of `final` (issue 21: mid-level ahead at every fraction and for every seed).
+    # image of `final` (issue 21: mid-level ahead at every fraction and for every seed). With
+    # MASK_SIDE, every stage 1 also reads the object's mask (--mask-side, as the shipped one).
+    mask_side=${2:-0} tag=""
+    ((mask_side)) && tag="mask$mask_side-"
     bash scripts/make_datasets.sh "$data" final >/dev/null
     generic_dir=$out/generic-b2
     mkdir -p "$generic_dir"
@@ -315,8 +320,8 @@ case "$mode" in
       for fraction in 0.1 0.25 0.5 1; do
         for run in midlevel:midlevel generic:generic-b2 scratch:rgb; do
           IFS=: read -r stem feature_set <<<"$run"
-          model="final-lowdata-$stem-$fraction-seed$seed"
-          options=(--seed "$seed")
+          model="final-lowdata-$tag$stem-$fraction-seed$seed"
+          options=(--seed "$seed" --mask-side "$mask_side")
           [[ $stem == generic ]] && options+=(--channels 8)  # one encoder's 8 channels, as main
           stage1 "$model" "$feature_set" "$fraction" "${options[@]}"
           score_stage1 "$model" "$feature_set" final "$data/final/pix3d.json" final

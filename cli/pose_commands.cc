@@ -268,6 +268,10 @@ void BindTrain(Flags* flags, TrainState* state) {
       .Int("channels", &stage1.net.input_channels, 1, PoseNetConfig::kMaxInputChannels,
            absl::StrCat("feature channels (", PoseNetConfig::kRgbChannels, " with --input rgb)"))
       .Metavar("C")
+      .Int("mask-side", &stage1.net.mask_side, 0, PoseNetConfig::kMaxMaskSide,
+           "stage 1 also reads the object's mask at S x S (16, 32, 64 or 128), its pixels stacked "
+           "beside the 16 x 16 features; 0: features alone")
+      .Metavar("S")
       .String("input", &stage1.net.input, "I",
               absl::StrCat("features, or rgb: stage 1 on the RGB crops (", kRgbInputSize, " x ",
                            kRgbInputSize,

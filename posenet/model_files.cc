@@ -9,12 +9,16 @@ namespace dmask {
 namespace internal {
 
 nlohmann::json NetJson(const PoseNetConfig& net) {
-  return {{"variant", net.variant},
-          {"input", net.input},
-          {"input_channels", net.input_channels},
-          {"azimuth_bins", net.grid.azimuth_bins},
-          {"elevation_bins", net.grid.elevation_bins},
-          {"dropout", net.dropout}};
+  nlohmann::json json = {{"variant", net.variant},
+                         {"input", net.input},
+                         {"input_channels", net.input_channels},
+                         {"azimuth_bins", net.grid.azimuth_bins},
+                         {"elevation_bins", net.grid.elevation_bins},
+                         {"dropout", net.dropout}};
+  // Written only when used, so that the runs and models from before it
+  // existed keep their JSON (and their checkpoints resume).
+  if (net.mask_side != 0) json["mask_side"] = net.mask_side;
+  return json;
 }
 
 PoseNetConfig NetFromJson(const nlohmann::json& json) {
@@ -25,6 +29,7 @@ PoseNetConfig NetFromJson(const nlohmann::json& json) {
   config.grid.azimuth_bins = json.value("azimuth_bins", 0);
   config.grid.elevation_bins = json.value("elevation_bins", 0);
   config.dropout = json.value("dropout", 0.0);
+  config.mask_side = json.value("mask_side", 0);
   return config;
 }
 

@@ -27,8 +27,16 @@ absl::Status PoseNetConfig::Check() const {
   if (!(dropout >= 0 && dropout < 1)) {
     return absl::InvalidArgumentError(absl::StrCat("dropout must be in [0, 1), got ", dropout));
   }
+  if (mask_side != 0 && (mask_side < kMinMaskSide || mask_side > kMaxMaskSide ||
+                         (mask_side & (mask_side - 1)) != 0)) {
+    return absl::InvalidArgumentError(absl::StrCat("mask side must be 0 or a power of two in ",
+                                                   kMinMaskSide, "..", kMaxMaskSide, ", got ",
+                                                   mask_side));
+  }
   return absl::OkStatus();
 }
+
+int Stage2Side(const PoseNetConfig& config) { return config.variant == "paper" ? 128 : 32; }
 
 absl::Status PoseSchedule::Check() const {
   if (epochs < 1 || epochs > kMaxEpochs) {

@@ -25,15 +25,29 @@ struct PoseNetConfig {
   int input_channels = 16;  // of the feature maps (8 per encoder); 3 for rgb
   GridSpec grid;            // the bins the heads classify (the D-mask grid's)
   double dropout = 0.5;     // before each fully connected layer after the first
+  // Stage 1 also reads the object's mask when this is not 0: the mask cropped
+  // as the features were, at mask_side × mask_side, its pixels stacked into
+  // (mask_side / 16)² channels beside the 16×16 features. 16, 32, 64 or 128.
+  // The shipped model's recipe uses 32 (scripts/train_pose.sh; chosen in
+  // bench/RESULTS.md, "The object's mask in stage 1").
+  int mask_side = 0;
 
   static constexpr int kMaxInputChannels = 256;
   static constexpr int kRgbChannels = 3;
+  // The features' side (kFeatureSide, midlevel/feature_extractor.h, which
+  // needs libtorch; pose_net.cc asserts they agree).
+  static constexpr int kMinMaskSide = 16;
+  static constexpr int kMaxMaskSide = 128;
 
   absl::Status Check() const;
 };
 
 // The side of the RGB crops an "rgb" stage 1 takes.
 constexpr int kRgbInputSize = 64;
+
+// The side at which stage 2 compares the object's mask with a D-mask, in the
+// feature crop's frame: 128 for "paper", 32 for "compact".
+int Stage2Side(const PoseNetConfig& config);
 
 // The training schedule both stages share (the paper's): Adam, a step decay
 // of the learning rate, early stopping.

@@ -23,6 +23,7 @@ PoseSamples PoseSamples::Select(const std::vector<int64_t>& rows) const {
   out.crop_margin = crop_margin;
   out.encoders = encoders;
   if (masks.defined()) out.masks = masks.index_select(0, index);
+  if (stage1_masks.defined()) out.stage1_masks = stage1_masks.index_select(0, index);
   for (const int64_t row : rows) {
     const size_t r = static_cast<size_t>(row);
     out.accepted_azimuth.push_back(accepted_azimuth[r]);
@@ -119,7 +120,7 @@ absl::StatusOr<PoseSamples> LoadRgbPoseSamples(const std::string& dataset_root,
 }
 
 absl::Status LoadSampleMasks(const std::string& dataset_root, const std::string& annotations,
-                             int side, int threads, PoseSamples* samples) {
+                             int side, int threads, PoseSamples* samples, torch::Tensor* into) {
   DMASK_ASSIGN_OR_RETURN(const Pix3dDataset dataset, OpenPix3dDataset(dataset_root, annotations));
   if (static_cast<int64_t>(dataset.samples.size()) != samples->size()) {
     return absl::InvalidArgumentError(
@@ -129,7 +130,8 @@ absl::Status LoadSampleMasks(const std::string& dataset_root, const std::string&
   crop.size = side;
   crop.margin = samples->crop_margin;
   DMASK_RETURN_IF_ERROR(crop.Check());
-  samples->masks = torch::empty({samples->size(), 1, side, side}, torch::kUInt8);
+  torch::Tensor& masks = into != nullptr ? *into : samples->masks;
+  masks = torch::empty({samples->size(), 1, side, side}, torch::kUInt8);
   samples->mask_paths.assign(dataset.samples.size(), "");
   std::vector<absl::Status> errors(dataset.samples.size());
   ParallelFor(static_cast<int64_t>(dataset.samples.size()), threads, [&](int64_t i, int) {
@@ -144,7 +146,7 @@ absl::Status LoadSampleMasks(const std::string& dataset_root, const std::string&
     }
     cv::Mat1b bytes;
     mask->convertTo(bytes, CV_8U, 255.0);
-    std::memcpy(samples->masks[i].data_ptr<uint8_t>(), bytes.data,
+    std::memcpy(masks[i].data_ptr<uint8_t>(), bytes.data,
                 static_cast<size_t>(side) * static_cast<size_t>(side));
   });
   for (const absl::Status& error : errors) DMASK_RETURN_IF_ERROR(error);

@@ -32,6 +32,9 @@ struct PoseSamples {
   // mask in its feature crop's frame, and that mask's file.
   torch::Tensor masks;
   std::vector<std::string> mask_paths;
+  // The same masks at the side stage 1 reads them (PoseNetConfig::mask_side),
+  // for a stage 1 that does (LoadStage1Samples); else undefined.
+  torch::Tensor stage1_masks;
 
   int64_t size() const { return static_cast<int64_t>(images.size()); }
   // The samples at `rows`, in that order.
@@ -56,8 +59,10 @@ absl::StatusOr<PoseSamples> LoadRgbPoseSamples(const std::string& dataset_root,
 // annotations) and crops it as its features were cropped, at side R: the
 // annotation's predicted_mask when it has one (a detector's mask: what a
 // query brings at test time), else its mask. A missing or unreadable mask is
-// an error naming it.
+// an error naming it. Fills samples->masks, or `*into` when given (the
+// same samples' stage1_masks).
 absl::Status LoadSampleMasks(const std::string& dataset_root, const std::string& annotations,
-                             int side, int threads, PoseSamples* samples);
+                             int side, int threads, PoseSamples* samples,
+                             torch::Tensor* into = nullptr);
 
 }  // namespace dmask

@@ -175,7 +175,20 @@ absl::StatusOr<PoseSamples> PoseEstimator::Samples(const std::vector<PoseQuery>&
   samples.grid = grid_;
   samples.crop_margin = crop_margin_;
   samples.features = torch::cat(features, 1);
-  samples.masks = torch::empty({n, 1, side, side}, torch::kUInt8);
+  DMASK_ASSIGN_OR_RETURN(samples.masks, CropMasks(queries, boxes, side));
+  if (stage1_->config.mask_side != 0) {
+    DMASK_ASSIGN_OR_RETURN(samples.stage1_masks,
+                           CropMasks(queries, boxes, stage1_->config.mask_side));
+  }
+  for (int64_t i = 0; i < n; ++i) samples.images.push_back(absl::StrCat("query ", i));
+  return samples;
+}
+
+absl::StatusOr<torch::Tensor> PoseEstimator::CropMasks(const std::vector<PoseQuery>& queries,
+                                                       const std::vector<cv::Rect2d>& boxes,
+                                                       int side) const {
+  const int64_t n = static_cast<int64_t>(queries.size());
+  torch::Tensor masks = torch::empty({n, 1, side, side}, torch::kUInt8);
   ObjectCropOptions mask_crop;
   mask_crop.size = side;
   mask_crop.margin = crop_margin_;
@@ -187,11 +200,10 @@ absl::StatusOr<PoseSamples> PoseEstimator::Samples(const std::vector<PoseQuery>&
     DMASK_ASSIGN_OR_RETURN(const cv::Mat cropped, CropPlanes(mask, boxes[q], mask_crop));
     cv::Mat1b bytes;
     cropped.convertTo(bytes, CV_8U, 255.0);
-    std::memcpy(samples.masks[i].data_ptr<uint8_t>(), bytes.data,
+    std::memcpy(masks[i].data_ptr<uint8_t>(), bytes.data,
                 static_cast<size_t>(side) * static_cast<size_t>(side));
-    samples.images.push_back(absl::StrCat("query ", i));
   }
-  return samples;
+  return masks;
 }
 
 absl::Status PoseEstimator::Predict(const PoseSamples& samples, const CacheReader& cache,

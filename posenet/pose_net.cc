@@ -63,9 +63,17 @@ nn::Sequential CompactTrunk(int channels) {
 
 constexpr int kCompactFlat = 32 * 8 * 8;
 
-// What the trunk sees: the features, or the encoder's 8 channels.
+static_assert(PoseNetConfig::kMinMaskSide == kFeatureSide, "the mask's cells are the features'");
+
+// The mask's channels: each feature cell's (mask_side / 16)² pixels.
+int MaskChannels(const PoseNetConfig& config) {
+  const int per_cell = config.mask_side / kFeatureSide;
+  return per_cell * per_cell;
+}
+
+// What the trunk sees: the features (or the encoder's 8 channels), then the mask's.
 int TrunkChannels(const PoseNetConfig& config) {
-  return config.input == "rgb" ? kFeatureChannels : config.input_channels;
+  return (config.input == "rgb" ? kFeatureChannels : config.input_channels) + MaskChannels(config);
 }
 
 }  // namespace
@@ -85,13 +93,18 @@ Stage1NetImpl::Stage1NetImpl(PoseNetConfig net_config) : config(std::move(net_co
   elevation_head = register_module("elevation_head", nn::Linear(128, config.grid.elevation_bins));
 }
 
-Stage1Logits Stage1NetImpl::forward(const torch::Tensor& features) {
-  const torch::Tensor input = rgb_encoder ? rgb_encoder->forward(features) : features;
+Stage1Logits Stage1NetImpl::forward(const torch::Tensor& features, const torch::Tensor& masks) {
+  torch::Tensor input = rgb_encoder ? rgb_encoder->forward(features) : features;
+  if (config.mask_side != 0) {
+    TORCH_CHECK(masks.defined() && masks.size(2) == config.mask_side, "stage 1 reads the mask at ",
+                config.mask_side, "x", config.mask_side);
+    // In [−1, 1], as the features are.
+    const torch::Tensor cells = torch::pixel_unshuffle(masks, config.mask_side / kFeatureSide);
+    input = torch::cat({input, cells * 2 - 1}, 1);
+  }
   const torch::Tensor embedding = fully_connected->forward(trunk->forward(input));
   return {azimuth_head->forward(embedding), elevation_head->forward(embedding)};
 }
-
-int Stage2Side(const PoseNetConfig& config) { return config.variant == "paper" ? 128 : 32; }
 
 Stage2NetImpl::Stage2NetImpl(PoseNetConfig net_config) : config(std::move(net_config)) {
   const bool paper = config.variant == "paper";

@@ -13,6 +13,7 @@
 //            cores.
 // Stage 2 (below) scores candidate poses against their D-masks.
 // `input` "rgb" puts a trainable encoder in front (the scratch baseline).
+// With `mask_side`, stage 1 also reads the object's mask (posenet/options.h).
 // Modules are not thread safe for training; eval-mode forward passes under
 // torch::NoGradGuard may run concurrently.
 
@@ -31,8 +32,10 @@ struct Stage1Logits {
 
 struct Stage1NetImpl : torch::nn::Module {
   explicit Stage1NetImpl(PoseNetConfig net_config);
-  // `features`: float N×C×16×16 (rgb: N×3×64×64 crops in [−1, 1]).
-  Stage1Logits forward(const torch::Tensor& features);
+  // `features`: float N×C×16×16 (rgb: N×3×64×64 crops in [−1, 1]);
+  // `masks`: float N×1×S×S in [0, 1] at S = config.mask_side, undefined when
+  // it is 0.
+  Stage1Logits forward(const torch::Tensor& features, const torch::Tensor& masks);
 
   PoseNetConfig config;
   OwnEncoder rgb_encoder{nullptr};       // rgb input only
@@ -45,9 +48,8 @@ TORCH_MODULE(Stage1Net);
 // Stage 2 looks at one candidate pose: the features upsampled (to 8×128×128
 // in `paper`, 16×32×32 in `compact`), multiplied by the object's mask and
 // stacked with the candidate's D-mask, both R×R in the feature crop's frame
-// (R = Stage2Side()), then convolutions, the same fully connected stack and
-// one logit: "this D-mask shows the object's pose".
-int Stage2Side(const PoseNetConfig& config);
+// (R = Stage2Side(), posenet/options.h), then convolutions, the same fully
+// connected stack and one logit: "this D-mask shows the object's pose".
 
 struct Stage2NetImpl : torch::nn::Module {
   explicit Stage2NetImpl(PoseNetConfig net_config);

@@ -13,10 +13,20 @@ namespace dmask {
 absl::StatusOr<PoseSamples> LoadStage1Samples(const PoseNetConfig& net, const std::string& dataset,
                                               const std::string& annotations,
                                               const std::string& features, int threads) {
-  if (net.input == "rgb") {
-    return LoadRgbPoseSamples(dataset, annotations, net.grid, kRgbInputSize, threads);
+  absl::StatusOr<PoseSamples> samples =
+      net.input == "rgb"
+          ? LoadRgbPoseSamples(dataset, annotations, net.grid, kRgbInputSize, threads)
+          : LoadPoseSamples(dataset, annotations, features, net.grid);
+  if (samples.ok() && net.mask_side != 0) {
+    DMASK_RETURN_IF_ERROR(LoadSampleMasks(dataset, annotations, net.mask_side, threads, &*samples,
+                                          &samples->stage1_masks));
   }
-  return LoadPoseSamples(dataset, annotations, features, net.grid);
+  return samples;
+}
+
+torch::Tensor Stage1MasksOf(const PoseSamples& samples, const torch::Tensor& rows) {
+  if (!samples.stage1_masks.defined()) return {};
+  return samples.stage1_masks.index_select(0, rows).to(torch::kFloat) / 255.0;
 }
 
 absl::StatusOr<Stage1Net> LoadStage1(const std::string& model_dir, PoseNetConfig* config) {
@@ -45,6 +55,12 @@ absl::StatusOr<Stage1Predictions> PredictStage1(Stage1Net& net, const PoseSample
         absl::StrCat("stage 1 takes ", net->config.input_channels, " feature channels, got ",
                      samples.features.dim() == 4 ? samples.features.size(1) : 0));
   }
+  const int mask_side = net->config.mask_side;
+  if (mask_side != 0 &&
+      (!samples.stage1_masks.defined() || samples.stage1_masks.size(2) != mask_side)) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("stage 1 reads the object's mask at ", mask_side, "x", mask_side));
+  }
   Stage1Predictions out;
   try {
     torch::NoGradGuard no_grad;
@@ -52,7 +68,9 @@ absl::StatusOr<Stage1Predictions> PredictStage1(Stage1Net& net, const PoseSample
     std::vector<torch::Tensor> azimuth, elevation;
     for (int64_t first = 0; first < samples.size(); first += batch) {
       const int64_t n = std::min<int64_t>(batch, samples.size() - first);
-      const Stage1Logits logits = net->forward(samples.features.slice(0, first, first + n));
+      const Stage1Logits logits =
+          net->forward(samples.features.slice(0, first, first + n),
+                       Stage1MasksOf(samples, torch::arange(first, first + n)));
       azimuth.push_back(torch::softmax(logits.azimuth, 1));
       elevation.push_back(torch::softmax(logits.elevation, 1));
     }

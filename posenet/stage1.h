@@ -15,7 +15,8 @@
 namespace dmask {
 
 // The samples of a dataset as a stage 1 of `net` reads them: their features
-// from `features`, or (rgb input) their RGB crops.
+// from `features`, or (rgb input) their RGB crops; with `net.mask_side`,
+// their stage1_masks too.
 absl::StatusOr<PoseSamples> LoadStage1Samples(const PoseNetConfig& net, const std::string& dataset,
                                               const std::string& annotations,
                                               const std::string& features, int threads);
@@ -23,12 +24,17 @@ absl::StatusOr<PoseSamples> LoadStage1Samples(const PoseNetConfig& net, const st
 // Loads stage1.pt of a model folder, in eval mode; `config` gets its config.
 absl::StatusOr<Stage1Net> LoadStage1(const std::string& model_dir, PoseNetConfig* config);
 
-// Stage 1's probabilities for every sample (softmax of the logits).
+// Stage 1's probabilities for every sample (softmax of the logits). A stage 1
+// that reads the mask needs the samples' stage1_masks at its mask_side.
 struct Stage1Predictions {
   torch::Tensor azimuth;    // N×azimuth_bins
   torch::Tensor elevation;  // N×elevation_bins
 };
 absl::StatusOr<Stage1Predictions> PredictStage1(Stage1Net& net, const PoseSamples& samples,
                                                 int batch = 256);
+
+// The stage1_masks of `samples` at `rows`, float in [0, 1] (undefined
+// without them): what Stage1Net::forward takes beside the features.
+torch::Tensor Stage1MasksOf(const PoseSamples& samples, const torch::Tensor& rows);
 
 }  // namespace dmask

@@ -77,7 +77,8 @@ absl::StatusOr<PoseTrainingSummary> TrainStage1(const Stage1TrainingOptions& opt
     torch::optim::Adam optimizer(net->parameters(),
                                  torch::optim::AdamOptions(options.schedule.learning_rate));
     const auto batch_loss = [&](const torch::Tensor& rows) {
-      const Stage1Logits logits = net->forward(train.features.index_select(0, rows));
+      const Stage1Logits logits =
+          net->forward(train.features.index_select(0, rows), Stage1MasksOf(train, rows));
       return torch::cross_entropy_loss(logits.azimuth, train.azimuth.index_select(0, rows)) +
              torch::cross_entropy_loss(logits.elevation, train.elevation.index_select(0, rows));
     };

@@ -56,8 +56,9 @@ absl::StatusOr<PoseTrainingSummary> TrainStage2(const Stage2TrainingOptions& opt
   const int side = Stage2Side(config);
 
   const GridSpec& grid = config.grid;
-  DMASK_ASSIGN_OR_RETURN(PoseSamples all, LoadPoseSamples(options.dataset, options.annotations,
-                                                          options.features, grid));
+  DMASK_ASSIGN_OR_RETURN(
+      PoseSamples all,
+      LoadStage1Samples(config, options.dataset, options.annotations, options.features, threads));
   DMASK_RETURN_IF_ERROR(LoadSampleMasks(options.dataset, options.annotations, side, threads, &all));
   DMASK_ASSIGN_OR_RETURN(const auto cache, CacheReader::Open(options.cache));
   if (cache->options().grid.azimuth_bins != grid.azimuth_bins ||

@@ -63,7 +63,7 @@ void WritePoseDataset(const TempDir& dir, int count, int channels = 16) {
 double Stage1Loss(Stage1Net& net, const PoseSamples& samples) {
   torch::NoGradGuard no_grad;
   net->eval();
-  const Stage1Logits logits = net->forward(samples.features);
+  const Stage1Logits logits = net->forward(samples.features, {});
   return (torch::cross_entropy_loss(logits.azimuth, samples.azimuth) +
           torch::cross_entropy_loss(logits.elevation, samples.elevation))
       .item<double>();

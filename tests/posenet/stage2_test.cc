@@ -140,6 +140,45 @@ TEST(Stage2Test, SettlesWhatStageOneCannotTellApart) {
   EXPECT_NE(PoseEvaluationToMarkdown(*refined).find("## two_stage_refined"), std::string::npos);
 }
 
+// With mask_side, stage 1 reads the object's mask beside the features, so it
+// tells apart by the bar's width the pairs the features leave ambiguous; stage
+// 2 trains and evaluates on such a stage 1 as on any other.
+TEST(Stage2Test, AStageOneThatReadsTheMaskTellsThePairsApartItself) {
+  TempDir dir;
+  WriteAmbiguousDataset(dir, 360);
+  Stage1TrainingOptions options = Stage1Options(dir);
+  options.net.mask_side = 32;
+  options.schedule.epochs = 8;
+  options.schedule.decay_every = 100;  // no decay: every epoch at the full rate
+  ASSERT_TRUE(TrainStage1(options).ok());
+  PoseNetConfig config;
+  auto net = LoadStage1(dir / "model", &config);
+  ASSERT_TRUE(net.ok()) << net.status();
+  EXPECT_EQ(config.mask_side, 32);
+  // Without the masks it refuses, rather than guess.
+  auto features_only = LoadPoseSamples(dir / "data", "", dir / "data.features", config.grid);
+  ASSERT_TRUE(features_only.ok()) << features_only.status();
+  auto refused = PredictStage1(*net, *features_only);
+  ASSERT_FALSE(refused.ok());
+  EXPECT_NE(refused.status().message().find("reads the object's mask at 32x32"), std::string::npos);
+  ASSERT_TRUE(TrainStage2(Stage2Options(dir, 2)).ok());
+
+  PoseEvalOptions eval;
+  eval.dataset = dir / "data";
+  eval.features = dir / "data.features";
+  eval.model = dir / "model";
+  eval.cache = dir / "data.dmask";
+  eval.cad = "annotated";
+  eval.threads = 1;
+  auto evaluation = EvaluatePose(eval);
+  ASSERT_TRUE(evaluation.ok()) << evaluation.status();
+  // Features alone stay under 0.8 (SettlesWhatStageOneCannotTellApart).
+  const double stage1 = SectionNamed(*evaluation, "stage1").top1.all.azimuth;
+  testing::RecordFigure("stage1_with_mask", stage1);
+  EXPECT_GT(stage1, 0.85);
+  EXPECT_GT(SectionNamed(*evaluation, "two_stage").top1.all.azimuth, 0.8);
+}
+
 TEST(Stage2Test, ResumesAndRefusesAStaleStageOne) {
   TempDir dir;
   WriteAmbiguousDataset(dir, 90);

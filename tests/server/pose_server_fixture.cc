@@ -30,6 +30,7 @@ absl::Status BuildPoseServerFixture(const std::string& dir) {
   stage1.dataset = dir + "/data";
   stage1.features = dir + "/data.features";
   stage1.out = dir + "/model";
+  stage1.net.mask_side = 32;  // as the shipped model's stage 1 (scripts/train_pose.sh)
   stage1.schedule.epochs = 1;
   stage1.schedule.threads = 1;
   stage1.schedule.progress = false;
