@@ -2,8 +2,8 @@
 # The recipe of the shipped pose model (models/pose, docs/pose.md): stage 1 and stage 2
 # (compact) on the shipped encoders' features of the default training dataset's s2 train split
 # (scripts/make_datasets.sh train: tuning catalogs, seed 1), seed 1, 2 threads; deterministic.
-# Stage 1 also reads the object's mask at 32 x 32 (bench/RESULTS.md, "The object's mask in
-# stage 1").
+# Stage 1 also reads the object's mask at 32 x 32, and stage 2 weighs stage 1's 5 most probable
+# azimuth bins (bench/RESULTS.md, "The object's mask in stage 1").
 # Prints one JSON line per stage.
 #   bash scripts/train_pose.sh [OUT_DIR]   (default: models/pose)
 set -euo pipefail
@@ -24,6 +24,6 @@ dmask=build/cli/dmask
 split=(--dataset "$datasets/train" --annotations "$datasets/train/splits/pix3d_s2_train.json"
        --features "$work/train.midlevel.features" --out "$out" --seed 1 --jobs 2 --json)
 $dmask train --stage 1 "${split[@]}" --mask-side 32 | tr -d '\n' && echo
-$dmask train --stage 2 "${split[@]}" --cache "$work/train.dmask" | tr -d '\n' && echo
+$dmask train --stage 2 "${split[@]}" --cache "$work/train.dmask" --candidates 5 | tr -d '\n' && echo
 # Checkpoints are for resuming; the model is stage{1,2}.pt with their JSON.
 rm -f "$out"/stage[12].weights-* "$out"/stage[12].optimizer-* "$out"/stage[12].checkpoint.json
