@@ -49,10 +49,13 @@ absl::StatusOr<cv::Mat> WarpSquare(const cv::Mat& image, const cv::Rect2d& box,
   // warps, so shrink-heavy crops go through a pre-blur of the right width.
   const cv::Rect2d square = CropSquare(box, options);
   const double scale = options.size / square.width;
+  // The blur goes to a buffer of its own: `source` starts as a header of the
+  // caller's pixels, which a blur into it would overwrite.
   cv::Mat source = image;
   if (scale < 0.5) {
-    const double sigma = 0.5 / scale;
-    cv::GaussianBlur(image, source, cv::Size(0, 0), sigma);
+    cv::Mat blurred;
+    cv::GaussianBlur(image, blurred, cv::Size(0, 0), 0.5 / scale);
+    source = blurred;
   }
   const cv::Matx23d warp(scale, 0, -square.x * scale + 0.5 * scale - 0.5, 0, scale,
                          -square.y * scale + 0.5 * scale - 0.5);

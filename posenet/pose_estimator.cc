@@ -175,29 +175,32 @@ absl::StatusOr<PoseSamples> PoseEstimator::Samples(const std::vector<PoseQuery>&
   samples.grid = grid_;
   samples.crop_margin = crop_margin_;
   samples.features = torch::cat(features, 1);
-  DMASK_ASSIGN_OR_RETURN(samples.masks, CropMasks(queries, boxes, side));
+  // Each query's mask as 0/1 floats, once: stage 2 and (when it reads one) stage 1 crop it.
+  std::vector<cv::Mat1f> objects(queries.size());
+  for (size_t q = 0; q < queries.size(); ++q) {
+    const cv::Mat1b object = queries[q].mask > 0;
+    object.convertTo(objects[q], CV_32F, 1.0 / 255.0);
+  }
+  DMASK_ASSIGN_OR_RETURN(samples.masks, CropMasks(objects, boxes, side));
   if (stage1_->config.mask_side != 0) {
     DMASK_ASSIGN_OR_RETURN(samples.stage1_masks,
-                           CropMasks(queries, boxes, stage1_->config.mask_side));
+                           CropMasks(objects, boxes, stage1_->config.mask_side));
   }
   for (int64_t i = 0; i < n; ++i) samples.images.push_back(absl::StrCat("query ", i));
   return samples;
 }
 
-absl::StatusOr<torch::Tensor> PoseEstimator::CropMasks(const std::vector<PoseQuery>& queries,
+absl::StatusOr<torch::Tensor> PoseEstimator::CropMasks(const std::vector<cv::Mat1f>& objects,
                                                        const std::vector<cv::Rect2d>& boxes,
                                                        int side) const {
-  const int64_t n = static_cast<int64_t>(queries.size());
+  const int64_t n = static_cast<int64_t>(objects.size());
   torch::Tensor masks = torch::empty({n, 1, side, side}, torch::kUInt8);
   ObjectCropOptions mask_crop;
   mask_crop.size = side;
   mask_crop.margin = crop_margin_;
   for (int64_t i = 0; i < n; ++i) {
     const size_t q = static_cast<size_t>(i);
-    const cv::Mat1b object = queries[q].mask > 0;
-    cv::Mat1f mask;
-    object.convertTo(mask, CV_32F, 1.0 / 255.0);
-    DMASK_ASSIGN_OR_RETURN(const cv::Mat cropped, CropPlanes(mask, boxes[q], mask_crop));
+    DMASK_ASSIGN_OR_RETURN(const cv::Mat cropped, CropPlanes(objects[q], boxes[q], mask_crop));
     cv::Mat1b bytes;
     cropped.convertTo(bytes, CV_8U, 255.0);
     std::memcpy(masks[i].data_ptr<uint8_t>(), bytes.data,

@@ -54,8 +54,9 @@ class PoseEstimator : public PoseModel {
                             std::vector<PoseAnswer>* answers) const;
   absl::StatusOr<PoseSamples> Samples(const std::vector<PoseQuery>& queries,
                                       const std::vector<cv::Rect2d>& boxes) const;
-  // The queries' masks cropped as their features are, N×1×side×side uint8.
-  absl::StatusOr<torch::Tensor> CropMasks(const std::vector<PoseQuery>& queries,
+  // The queries' masks (0/1 floats, one per query) cropped as their
+  // features are: N×1×side×side uint8.
+  absl::StatusOr<torch::Tensor> CropMasks(const std::vector<cv::Mat1f>& objects,
                                           const std::vector<cv::Rect2d>& boxes, int side) const;
   absl::Status Predict(const PoseSamples& samples, const CacheReader& cache,
                        std::vector<PoseAnswer>* answers) const;

@@ -38,5 +38,27 @@ TEST(ObjectCropTest, SquareAroundTheBoxInRgbMinusOneToOne) {
   EXPECT_FALSE(CropObject(image, cv::Rect2d(10, 10, 5, 5), options).ok());
 }
 
+// A crop that shrinks its square more than twice blurs first; the blur must
+// not reach the caller's pixels, which a second crop of the same image (the
+// pose estimator crops a query's mask at two sides) would then read.
+TEST(ObjectCropTest, ShrinkingCropsLeaveTheirInputAsItWas) {
+  cv::Mat1f mask(240, 240, 0.0f);
+  cv::rectangle(mask, cv::Rect(60, 40, 100, 160), cv::Scalar(1.0), cv::FILLED);
+  const cv::Mat1f original = mask.clone();
+  ObjectCropOptions options;
+  options.size = 16;
+  auto first = CropPlanes(mask, cv::Rect2d(60, 40, 100, 160), options);
+  ASSERT_TRUE(first.ok()) << first.status();
+  EXPECT_EQ(cv::norm(mask, original, cv::NORM_INF), 0.0);
+  auto second = CropPlanes(mask, cv::Rect2d(60, 40, 100, 160), options);
+  ASSERT_TRUE(second.ok());
+  EXPECT_EQ(cv::norm(*first, *second, cv::NORM_INF), 0.0);
+  cv::Mat3b image(240, 240, cv::Vec3b(10, 200, 30));
+  cv::rectangle(image, cv::Rect(60, 40, 100, 160), cv::Scalar(250, 0, 0), cv::FILLED);
+  const cv::Mat3b image_before = image.clone();
+  ASSERT_TRUE(CropObject(image, cv::Rect2d(60, 40, 100, 160), options).ok());
+  EXPECT_EQ(cv::norm(image, image_before, cv::NORM_INF), 0.0);
+}
+
 }  // namespace
 }  // namespace dmask
