@@ -119,6 +119,11 @@ absl::StatusOr<PoseSamples> LoadRgbPoseSamples(const std::string& dataset_root,
   return out;
 }
 
+torch::Tensor MaskRows(const torch::Tensor& masks, const torch::Tensor& rows) {
+  if (!masks.defined()) return {};
+  return masks.index_select(0, rows).to(torch::kFloat) / 255.0;
+}
+
 absl::Status LoadSampleMasks(const std::string& dataset_root, const std::string& annotations,
                              int side, int threads, PoseSamples* samples, torch::Tensor* into) {
   DMASK_ASSIGN_OR_RETURN(const Pix3dDataset dataset, OpenPix3dDataset(dataset_root, annotations));

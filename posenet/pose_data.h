@@ -55,6 +55,10 @@ absl::StatusOr<PoseSamples> LoadRgbPoseSamples(const std::string& dataset_root,
                                                const std::string& annotations, const GridSpec& grid,
                                                int size, int threads);
 
+// The rows `rows` of N×1×R×R uint8 masks (a PoseSamples' masks or
+// stage1_masks) as float in [0, 1]; undefined when `masks` is.
+torch::Tensor MaskRows(const torch::Tensor& masks, const torch::Tensor& rows);
+
 // Reads the object mask of every sample of `samples` (loaded from the same
 // annotations) and crops it as its features were cropped, at side R: the
 // annotation's predicted_mask when it has one (a detector's mask: what a

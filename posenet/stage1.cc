@@ -24,11 +24,6 @@ absl::StatusOr<PoseSamples> LoadStage1Samples(const PoseNetConfig& net, const st
   return samples;
 }
 
-torch::Tensor Stage1MasksOf(const PoseSamples& samples, const torch::Tensor& rows) {
-  if (!samples.stage1_masks.defined()) return {};
-  return samples.stage1_masks.index_select(0, rows).to(torch::kFloat) / 255.0;
-}
-
 absl::StatusOr<Stage1Net> LoadStage1(const std::string& model_dir, PoseNetConfig* config) {
   const std::string json_path = model_dir + "/stage1.json";
   DMASK_ASSIGN_OR_RETURN(const nlohmann::json json, internal::ReadJsonObject(json_path));
@@ -70,7 +65,7 @@ absl::StatusOr<Stage1Predictions> PredictStage1(Stage1Net& net, const PoseSample
       const int64_t n = std::min<int64_t>(batch, samples.size() - first);
       const Stage1Logits logits =
           net->forward(samples.features.slice(0, first, first + n),
-                       Stage1MasksOf(samples, torch::arange(first, first + n)));
+                       MaskRows(samples.stage1_masks, torch::arange(first, first + n)));
       azimuth.push_back(torch::softmax(logits.azimuth, 1));
       elevation.push_back(torch::softmax(logits.elevation, 1));
     }

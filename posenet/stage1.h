@@ -33,8 +33,4 @@ struct Stage1Predictions {
 absl::StatusOr<Stage1Predictions> PredictStage1(Stage1Net& net, const PoseSamples& samples,
                                                 int batch = 256);
 
-// The stage1_masks of `samples` at `rows`, float in [0, 1] (undefined
-// without them): what Stage1Net::forward takes beside the features.
-torch::Tensor Stage1MasksOf(const PoseSamples& samples, const torch::Tensor& rows);
-
 }  // namespace dmask

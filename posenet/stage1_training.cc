@@ -78,7 +78,7 @@ absl::StatusOr<PoseTrainingSummary> TrainStage1(const Stage1TrainingOptions& opt
                                  torch::optim::AdamOptions(options.schedule.learning_rate));
     const auto batch_loss = [&](const torch::Tensor& rows) {
       const Stage1Logits logits =
-          net->forward(train.features.index_select(0, rows), Stage1MasksOf(train, rows));
+          net->forward(train.features.index_select(0, rows), MaskRows(train.stage1_masks, rows));
       return torch::cross_entropy_loss(logits.azimuth, train.azimuth.index_select(0, rows)) +
              torch::cross_entropy_loss(logits.elevation, train.elevation.index_select(0, rows));
     };

@@ -19,10 +19,6 @@ void TopCandidates(const Stage1Predictions& stage1, int k, TwoStagePredictions* 
   out->elevation = stage1.elevation.argmax(1);
 }
 
-torch::Tensor MasksOf(const PoseSamples& samples, const torch::Tensor& index) {
-  return samples.masks.index_select(0, index).to(torch::kFloat) / 255.0;
-}
-
 }  // namespace internal
 
 const char* CandidateRuleName(CandidateRule rule) {
@@ -68,7 +64,7 @@ absl::StatusOr<TwoStagePredictions> PredictTwoStage(Stage2Net& net, const Stage1
       const int64_t n = std::min<int64_t>(batch, sample_of.size(0) - first);
       const torch::Tensor index = sample_of.slice(0, first, first + n);
       logits.push_back(net->forward(
-          samples.features.index_select(0, index), internal::MasksOf(samples, index),
+          samples.features.index_select(0, index), MaskRows(samples.masks, index),
           bank.Gather(model_rows.index_select(0, index), azimuth.slice(0, first, first + n),
                       elevation.slice(0, first, first + n))));
     }

@@ -57,8 +57,5 @@ namespace internal {
 // elevation.
 void TopCandidates(const Stage1Predictions& stage1, int k, TwoStagePredictions* out);
 
-// The masks of `samples` at rows `index`, float in [0, 1].
-torch::Tensor MasksOf(const PoseSamples& samples, const torch::Tensor& index);
-
 }  // namespace internal
 }  // namespace dmask

@@ -129,7 +129,7 @@ absl::StatusOr<PoseTrainingSummary> TrainStage2(const Stage2TrainingOptions& opt
     const auto batch_loss = [&](const torch::Tensor& example) {
       const torch::Tensor sample = torch::floor_divide(example, k);
       const torch::Tensor logits =
-          net->forward(train.features.index_select(0, sample), internal::MasksOf(train, sample),
+          net->forward(train.features.index_select(0, sample), MaskRows(train.masks, sample),
                        bank.Gather(train_models.index_select(0, sample),
                                    example_azimuth.index_select(0, example),
                                    example_elevation.index_select(0, example)));
