@@ -18,3 +18,6 @@ dmask_add_executable(dmask_real_pix3d_bench SRCS real_pix3d_bench.cc
        nlohmann_json::nlohmann_json opencv_imgproc absl::strings)
 dmask_add_executable(dmask_startup_bench SRCS startup_bench.cc
   DEPS dmask_util nlohmann_json::nlohmann_json)
+dmask_add_executable(dmask_oracle_features SRCS oracle_features.cc
+  DEPS dmask_midlevel dmask_dataset dmask_util nlohmann_json::nlohmann_json opencv_imgproc
+       absl::strings)

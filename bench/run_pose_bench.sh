@@ -41,7 +41,9 @@
 #                                           CC-0 instead) and stage 1
 #                                           trained on the train dataset's Scopia images, stage 1
 #                                           scored on its Blend Swap CC-0 images (seeds 1 2 3):
-#                                           choosing across catalogs (issue 21)
+#                                           choosing across catalogs (issue 21);
+#                                           MASK_SIDE=S: stage 1 also reads the object's mask
+#                                           (--mask-side S; 32 ships), its models tagged maskS
 #   bash bench/run_pose_bench.sh final-lowdata [MASK_SIDE]  stage 1 mid-level (shipped
 #                                           encoders), generic (autoencoder with two blocks) and
 #                                           scratch RGB at 10 / 25 / 50 / 100 %, seeds 1 2 3,
@@ -293,9 +295,12 @@ case "$mode" in
     done
     encoder_dir=$split/$name train_split=$split/scopia.json
     features "catalog-out-$name" "${tasks[@]}"
+    mask_side=${MASK_SIDE:-0} tag=""
+    ((mask_side)) && tag="mask$mask_side-"
     for seed in 1 2 3; do
-      model="catalog-out-$name-seed$seed"
-      stage1 "$model" "catalog-out-$name" 1 --seed "$seed" --channels $((8 * ${#tasks[@]}))
+      model="catalog-out-$tag$name-seed$seed"
+      stage1 "$model" "catalog-out-$name" 1 --seed "$seed" --channels $((8 * ${#tasks[@]})) \
+        --mask-side "$mask_side"
       score_stage1 "$model" "catalog-out-$name" train "$split/blendswap.json" blendswap
     done
     ;;

@@ -126,6 +126,10 @@ torch::Tensor MaskRows(const torch::Tensor& masks, const torch::Tensor& rows) {
 
 absl::Status LoadSampleMasks(const std::string& dataset_root, const std::string& annotations,
                              int side, int threads, PoseSamples* samples, torch::Tensor* into) {
+  if (into == nullptr && samples->stage1_masks.defined() && samples->stage1_masks.size(2) == side) {
+    samples->masks = samples->stage1_masks;  // read-only from here on: one decode serves both
+    return absl::OkStatus();
+  }
   DMASK_ASSIGN_OR_RETURN(const Pix3dDataset dataset, OpenPix3dDataset(dataset_root, annotations));
   if (static_cast<int64_t>(dataset.samples.size()) != samples->size()) {
     return absl::InvalidArgumentError(

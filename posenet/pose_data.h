@@ -64,7 +64,8 @@ torch::Tensor MaskRows(const torch::Tensor& masks, const torch::Tensor& rows);
 // annotation's predicted_mask when it has one (a detector's mask: what a
 // query brings at test time), else its mask. A missing or unreadable mask is
 // an error naming it. Fills samples->masks, or `*into` when given (the
-// same samples' stage1_masks).
+// same samples' stage1_masks). samples->masks shares samples->stage1_masks
+// when those are already at side R (both are only read).
 absl::Status LoadSampleMasks(const std::string& dataset_root, const std::string& annotations,
                              int side, int threads, PoseSamples* samples,
                              torch::Tensor* into = nullptr);

@@ -182,9 +182,11 @@ absl::StatusOr<PoseSamples> PoseEstimator::Samples(const std::vector<PoseQuery>&
     object.convertTo(objects[q], CV_32F, 1.0 / 255.0);
   }
   DMASK_ASSIGN_OR_RETURN(samples.masks, CropMasks(objects, boxes, side));
-  if (stage1_->config.mask_side != 0) {
-    DMASK_ASSIGN_OR_RETURN(samples.stage1_masks,
-                           CropMasks(objects, boxes, stage1_->config.mask_side));
+  const int stage1_side = stage1_->config.mask_side;
+  if (stage1_side == side) {
+    samples.stage1_masks = samples.masks;
+  } else if (stage1_side != 0) {
+    DMASK_ASSIGN_OR_RETURN(samples.stage1_masks, CropMasks(objects, boxes, stage1_side));
   }
   for (int64_t i = 0; i < n; ++i) samples.images.push_back(absl::StrCat("query ", i));
   return samples;
