@@ -59,6 +59,7 @@ bash scripts/setup.sh >/dev/null
 data=bench/out/synth/datasets
 out=bench/out/pose
 dmask=build/cli/dmask
+source scripts/encoder_recipe.sh  # encoder_options: the base of every encoder's command
 mkdir -p "$out/eval"
 bash scripts/make_datasets.sh "$data" train heldout >/dev/null
 
@@ -98,7 +99,7 @@ train_encoder() {  # PATH TASK [train-midlevel options]: the recipe's command, u
   # PATH.json comes last: a killed training is run again and resumes from its checkpoint.
   [[ -f "$path.json" ]] ||
     /usr/bin/time -f '%e s, %M KiB peak' -o "${path%.pt}.time" \
-      $dmask train-midlevel --task "$task" --out "$path" --epochs 10 --seed 1 --jobs 2 "$@" \
+      $dmask train-midlevel --task "$task" --out "$path" "${encoder_options[@]}" "$@" \
       --json >"${path%.pt}.train.json"
 }
 

@@ -15,15 +15,13 @@ tasks=("$@")
 datasets="${DMASK_DATASETS:-out/datasets}"
 bash scripts/setup.sh >/dev/null
 bash scripts/make_datasets.sh "$datasets" train >/dev/null
+source scripts/encoder_recipe.sh
 mkdir -p "$out"
 for task in "${tasks[@]}"; do
-  # Normals with two dilated residual blocks carry more pose (bench/RESULTS.md, "Encoders that
-  # carry pose"); re-shading with them carried less, the other tasks were not tried with them.
-  blocks=0
-  [[ "$task" == normal ]] && blocks=2
+  read -r -a own <<<"$(shipped_options "$task")"
   build/cli/dmask train-midlevel --task "$task" --dataset "$datasets/train" \
     --annotations "$datasets/train/splits/pix3d_s1_train.json" --out "$out/$task.pt" \
-    --blocks "$blocks" --epochs 10 --seed 1 --jobs 2 --json | tr -d '\n' && echo
+    "${encoder_options[@]}" "${own[@]}" --json | tr -d '\n' && echo
   # Checkpoints are for resuming (rerun the script after a kill); the encoder is TASK.pt,
   # TASK.pt.decoder and TASK.pt.json.
   rm -f "$out/$task".pt.{encoder,decoder,optimizer}-* "$out/$task.pt.checkpoint.json"

@@ -17,12 +17,14 @@ mkdir -p "$work" "$out"
 dmask=build/cli/dmask
 [[ -f "$work/train.dmask" ]] ||
   $dmask precompute "$datasets/train" --cache "$work/train.dmask" --json >/dev/null
-[[ -f "$work/train.midlevel.features" ]] ||
+features="$work/train.midlevel.features"
+# Made again when an encoder is newer: the features must be the shipped encoders' own.
+[[ -f "$features" && "$features" -nt models/midlevel/normal.pt &&
+   "$features" -nt models/midlevel/reshading.pt ]] ||
   $dmask features --dataset "$datasets/train" --encoder normal=models/midlevel/normal.pt \
-    --encoder reshading=models/midlevel/reshading.pt --out "$work/train.midlevel.features" \
-    --json >/dev/null
+    --encoder reshading=models/midlevel/reshading.pt --out "$features" --json >/dev/null
 split=(--dataset "$datasets/train" --annotations "$datasets/train/splits/pix3d_s2_train.json"
-       --features "$work/train.midlevel.features" --out "$out" --seed 1 --jobs 2 --json)
+       --features "$features" --out "$out" --seed 1 --jobs 2 --json)
 $dmask train --stage 1 "${split[@]}" --mask-side 32 | tr -d '\n' && echo
 $dmask train --stage 2 "${split[@]}" --cache "$work/train.dmask" --candidates 5 | tr -d '\n' && echo
 # Checkpoints are for resuming; the model is stage{1,2}.pt with their JSON.
