@@ -237,7 +237,8 @@ def seeds_table(out, key="mean_azimuth", what="mean azimuth"):
     return lines
 
 
-FINAL_LOWDATA = [("stage 1 (mid-level)", "midlevel"), ("stage 1 (generic, two blocks)", "generic"),
+FINAL_LOWDATA = [("stage 1 (mid-level)", "midlevel"),
+                 ("stage 1 (generic, trained as normal is)", "generic"),
                  ("stage 1 (scratch RGB)", "scratch")]
 
 

@@ -45,7 +45,7 @@
 #                                           MASK_SIDE=S: stage 1 also reads the object's mask
 #                                           (--mask-side S; 32 ships), its models tagged maskS
 #   bash bench/run_pose_bench.sh final-lowdata [MASK_SIDE]  stage 1 mid-level (shipped
-#                                           encoders), generic (autoencoder with two blocks) and
+#                                           encoders), generic (autoencoder trained as normal is) and
 #                                           scratch RGB at 10 / 25 / 50 / 100 %, seeds 1 2 3,
 #                                           scored on `final`; with MASK_SIDE each stage 1 also
 #                                           reads the object's mask (--mask-side)
@@ -314,17 +314,20 @@ case "$mode" in
     mask_side=${2:-0} tag=""
     ((mask_side)) && tag="mask$mask_side-"
     bash scripts/make_datasets.sh "$data" final >/dev/null
-    generic_dir=$out/generic-b2
+    # The generic encoder is trained as the shipped normal encoder is (its blocks and epochs),
+    # so that the two compare alike. Before 2026-12-22 both had 10 epochs (generic-b2).
+    generic_dir=$out/generic-recipe
     mkdir -p "$generic_dir"
+    read -r -a normal_options <<<"$(shipped_options normal)"
     train_encoder "$generic_dir/autoencoding.pt" autoencoding --dataset "$data/train" \
-      --annotations "$data/train/splits/pix3d_s1_train.json" --blocks 2
+      --annotations "$data/train/splits/pix3d_s1_train.json" "${normal_options[@]}"
     sets=(train final)
     features midlevel normal reshading
     encoder_dir=$generic_dir
-    features generic-b2 autoencoding
+    features generic-recipe autoencoding
     for seed in 1 2 3; do
       for fraction in 0.1 0.25 0.5 1; do
-        for run in midlevel:midlevel generic:generic-b2 scratch:rgb; do
+        for run in midlevel:midlevel generic:generic-recipe scratch:rgb; do
           IFS=: read -r stem feature_set <<<"$run"
           model="final-lowdata-$tag$stem-$fraction-seed$seed"
           options=(--seed "$seed" --mask-side "$mask_side")
