@@ -4,8 +4,8 @@
   pose_summary.py OUT            Markdown: per method, mean azimuth / elevation accuracy on the
                                  tuning split (train s2 test) and the report split (heldout s2
                                  test), the per-category table of the report split, and the
-                                 low-data, transfer, walk, final, bin-grid, refinement and
-                                 encoder-candidate tables when those runs exist
+                                 low-data, transfer, walk, final, bin-grid, refinement,
+                                 encoder-candidate and mirror tables when those runs exist
   pose_summary.py OUT --series   the low-data curves, means over the seeds that ran, as
                                  `dmask plot --series` reads them
 """
@@ -270,6 +270,25 @@ def final_lowdata_table(out, key="azimuth", what="all-sample azimuth", mask_side
     return lines
 
 
+def mirror_table(out):
+    """run_pose_bench.sh mirror: the shipped model with and without test-time mirroring."""
+    lines = []
+    for split in ("heldout", "final", "final-transfer"):
+        for run in ("plain", "mirrored"):
+            evaluation = load(out, f"shipped-{run}", split)
+            if not evaluation:
+                continue
+            for label, section in (("two-stage", "two_stage"), ("stage 1", "stage1")):
+                r = evaluation[section]
+                lines.append(f"| `{split}` | {label}, {run} | {pct(r['azimuth'])} | "
+                             f"{pct(r['mean_azimuth'])} | {pct(r['elevation'])} | "
+                             f"{pct(r['mean_elevation'])} |")
+    if not lines:
+        return []
+    return ["", "| set | shipped model (test-time mirroring) | all-sample azimuth | mean azimuth | "
+            "all-sample elevation | mean elevation |", "|---|---|---|---|---|---|"] + lines
+
+
 def main():
     out = sys.argv[1]
     if "--series" in sys.argv:
@@ -306,7 +325,7 @@ def main():
         lines += final_lowdata_table(out, mask_side=mask_side) + final_lowdata_table(
             out, "mean_azimuth", "mean azimuth", mask_side)
     lines += grid_table(out) + refine_table(out) + seeds_table(out) + seeds_table(
-        out, "azimuth", "all-sample azimuth")
+        out, "azimuth", "all-sample azimuth") + mirror_table(out)
     print("\n".join(lines))
 
 

@@ -49,6 +49,10 @@
 #                                           scratch RGB at 10 / 25 / 50 / 100 %, seeds 1 2 3,
 #                                           scored on `final`; with MASK_SIDE each stage 1 also
 #                                           reads the object's mask (--mask-side)
+#   bash bench/run_pose_bench.sh mirror     the shipped model with and without test-time
+#                                           mirroring (dmask features --mirror, dmask eval
+#                                           --mirror-features), every image of heldout (where
+#                                           it was chosen), final and final-transfer
 #   bash bench/run_pose_bench.sh summary    the tables (Markdown) from what has run
 # Each step is skipped when its output exists, so an interrupted run goes on where it stopped.
 # Datasets: scripts/make_datasets.sh train heldout into bench/out/synth/datasets.
@@ -68,6 +72,7 @@ grid=""  # a bin grid other than 9 × 5: caches are $set.$grid.dmask
 cache_of() { echo "$out/$1${grid:+.$grid}.dmask"; }
 
 encoder_dir=models/midlevel  # where features() finds TASK.pt
+feature_options=()           # more options of features()' command (--mirror)
 
 newer_than() {  # FILE DEP...: FILE exists and is newer than each DEP (else it is made again)
   local file=$1 dep
@@ -86,7 +91,7 @@ features() {  # NAME ENCODER...: features of every set
   done
   for set in "${sets[@]}"; do
     newer_than "$out/$set.$name.features" "${files[@]}" ||
-      $dmask features --dataset "$data/$set" "${encoders[@]}" \
+      $dmask features --dataset "$data/$set" "${encoders[@]}" "${feature_options[@]}" \
         --out "$out/$set.$name.features" --json >/dev/null
   done
 }
@@ -378,9 +383,28 @@ case "$mode" in
     stage2 paper midlevel --variant paper
     evaluate paper midlevel
     ;;
+  mirror)
+    bash scripts/make_datasets.sh "$data" final final-transfer >/dev/null
+    for set in heldout final final-transfer; do
+      sets=("$set")
+      caches
+      features midlevel normal reshading
+      feature_options=(--mirror)
+      features midlevel-mirror normal reshading
+      feature_options=()
+      for run in plain mirrored; do
+        mirror=()
+        [[ $run == mirrored ]] && mirror=(--mirror-features "$out/$set.midlevel-mirror.features")
+        [[ -f "$out/eval/shipped-$run.$set.json" ]] ||
+          $dmask eval --dataset "$data/$set" --features "$out/$set.midlevel.features" \
+            "${mirror[@]}" --cache "$(cache_of "$set")" --jobs 2 --json \
+            >"$out/eval/shipped-$run.$set.json"
+      done
+    done
+    ;;
   summary) /usr/bin/python3 bench/pose_summary.py "$out" ;;
   *)
-    echo "usage: bench/run_pose_bench.sh main|lowdata|transfer|baselines|walk DIR|final|final-lowdata|ablation|candidate|catalog-out|grids|seeds|paper|summary" >&2
+    echo "usage: bench/run_pose_bench.sh main|lowdata|transfer|baselines|walk DIR|final|final-lowdata|ablation|candidate|catalog-out|grids|seeds|paper|mirror|summary" >&2
     exit 2
     ;;
 esac

@@ -31,6 +31,9 @@ void BindFeatures(Flags* flags, FeaturesState* state) {
       .Switch("skip-missing", &options.skip_missing,
               "leave out (and count) the samples whose image, mask or model file is missing, "
               "instead of failing")
+      .Switch("mirror", &options.mirror,
+              "mirror each crop left-right before the encoders: the second view of test-time "
+              "mirroring (dmask eval --mirror-features)")
       .Switch("json", &state->json, "print the summary as JSON");
 }
 

@@ -305,6 +305,9 @@ void BindEval(Flags* flags, EvalState* state) {
       .String("cad", &options.cad, "C",
               "the CAD model stage 2 sees: retrieved (the index's best model of the sample's "
               "category for its mask) or annotated")
+      .String("mirror-features", &options.mirror_features, "FILE",
+              "the features of the same images' mirrored crops (dmask features --mirror): stage "
+              "1 answers the mean over each crop and its mirror (test-time mirroring)")
       .String("confusion", &state->confusion, "DIR",
               "confusion matrices as pictures: DIR/SECTION_azimuth.png, ...")
       .Switch("refine", &options.refine,
@@ -335,7 +338,8 @@ std::vector<NamedCommand> PoseCommands() {
            BindTrain, nullptr)},
       {"eval",
        BoundCommand<EvalState>(
-           "dmask eval --dataset DIR --features FILE [--model DIR] [--cache FILE] [--json]",
+           "dmask eval --dataset DIR --features FILE [--mirror-features FILE] [--model DIR] "
+           "[--cache FILE] [--json]",
            "Scores a trained pose model on a dataset (its test split via --annotations): per\n"
            "category azimuth accuracy by the spec's overlap rule, elevation accuracy, top-2, "
            "and\n"

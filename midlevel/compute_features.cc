@@ -39,6 +39,7 @@ absl::StatusOr<FeatureComputeSummary> ComputeFeatures(const std::string& dataset
   header.channels = kFeatureChannels * static_cast<int>(extractors.size());
   header.side = kFeatureSide;
   header.margin = options.margin;
+  header.mirrored = options.mirror;
   header.source = absl::StrCat(
       dataset_root, " (", options.annotations.empty() ? "pix3d.json" : options.annotations, ")");
   for (const Pix3dSample& sample : dataset.samples) header.images.push_back(sample.image);
@@ -64,7 +65,13 @@ absl::StatusOr<FeatureComputeSummary> ComputeFeatures(const std::string& dataset
           const Pix3dSample& sample = dataset.samples[static_cast<size_t>(first + k)];
           DMASK_ASSIGN_OR_RETURN(const cv::Mat3f crop,
                                  CropSampleImage(dataset, sample, sample.image, crop_options));
-          CropToChannels(crop, crops[k]);
+          if (options.mirror) {
+            cv::Mat3f mirrored;
+            cv::flip(crop, mirrored, 1);
+            CropToChannels(mirrored, crops[k]);
+          } else {
+            CropToChannels(crop, crops[k]);
+          }
         }
       }
       DMASK_ASSIGN_OR_RETURN(torch::Tensor features, extractor->Extract(crops));

@@ -21,7 +21,8 @@ size_t Padded(size_t offset) { return (offset + kAlignment - 1) / kAlignment * k
 nlohmann::json HeaderJson(const FeatureFileHeader& header) {
   return {{"version", kVersion},           {"tasks", header.tasks},   {"encoders", header.encoders},
           {"channels", header.channels},   {"side", header.side},     {"margin", header.margin},
-          {"count", header.images.size()}, {"images", header.images}, {"source", header.source}};
+          {"count", header.images.size()}, {"images", header.images}, {"source", header.source},
+          {"mirrored", header.mirrored}};
 }
 
 }  // namespace
@@ -103,6 +104,7 @@ absl::StatusOr<FeatureFile> FeatureFile::Open(const std::string& path) {
     header.margin = json.at("margin").get<double>();
     header.images = json.at("images").get<std::vector<std::string>>();
     header.source = json.at("source").get<std::string>();
+    header.mirrored = json.value("mirrored", false);  // files written before it were not
     if (json.at("count").get<size_t>() != header.images.size()) {
       return damaged("count and image list disagree");
     }

@@ -33,6 +33,7 @@ struct FeatureFileHeader {
   double margin = ObjectCropOptions().margin;  // the crop's side over the box's larger side
   std::vector<std::string> images;             // record i's image, as the annotations name it
   std::string source;                          // the dataset (root and annotation file)
+  bool mirrored = false;  // each crop mirrored left-right before the encoders (--mirror)
 
   size_t record_floats() const { return static_cast<size_t>(channels) * side * side; }
 };

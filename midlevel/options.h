@@ -64,6 +64,9 @@ struct FeatureComputeOptions {
   int batch = 16;                              // crops per encoder call
   bool skip_missing = false;  // leave out (and count) samples whose files are missing
   bool progress = true;       // a progress bar when stderr is a terminal
+  // Each crop mirrored left-right before the encoders: the second view of
+  // test-time mirroring (AverageMirrored, posenet/stage1.h).
+  bool mirror = false;
 
   static constexpr int kMaxBatch = 1024;
 

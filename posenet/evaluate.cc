@@ -241,7 +241,15 @@ absl::StatusOr<PoseEvaluation> EvaluatePose(const PoseEvalOptions& options) {
   DMASK_ASSIGN_OR_RETURN(
       PoseSamples samples,
       LoadStage1Samples(config, options.dataset, options.annotations, options.features, threads));
-  DMASK_ASSIGN_OR_RETURN(const Stage1Predictions predictions, PredictStage1(stage1, samples));
+  DMASK_ASSIGN_OR_RETURN(Stage1Predictions predictions, PredictStage1(stage1, samples));
+  if (!options.mirror_features.empty()) {
+    DMASK_ASSIGN_OR_RETURN(const PoseSamples mirrored,
+                           LoadStage1Samples(config, options.dataset, options.annotations,
+                                             options.mirror_features, threads, /*mirrored=*/true));
+    DMASK_ASSIGN_OR_RETURN(const Stage1Predictions of_mirror, PredictStage1(stage1, mirrored));
+    predictions = AverageMirrored(predictions, of_mirror);
+    evaluation.mirrored = true;
+  }
   PoseEvalSection first =
       Section("stage1", predictions.azimuth.argmax(1), predictions.elevation.argmax(1), samples);
   first.top2 = ScoreStage1(predictions, samples, 2);
@@ -304,7 +312,8 @@ absl::StatusOr<PoseEvaluation> EvaluatePose(const PoseEvalOptions& options) {
 nlohmann::json PoseEvaluationToJson(const PoseEvaluation& evaluation) {
   nlohmann::json json = {{"azimuth_bins", evaluation.grid.azimuth_bins},
                          {"elevation_bins", evaluation.grid.elevation_bins},
-                         {"azimuth_overlap_degrees", evaluation.grid.AzimuthOverlap()}};
+                         {"azimuth_overlap_degrees", evaluation.grid.AzimuthOverlap()},
+                         {"mirrored", evaluation.mirrored}};
   if (!evaluation.cad.empty()) {
     json["cad"] = evaluation.cad;
     json["two_stage_rule"] = evaluation.default_rule;
@@ -358,6 +367,9 @@ std::string PoseEvaluationToMarkdown(const PoseEvaluation& evaluation) {
     if (section.has_top2) absl::StrAppendFormat(&text, " %.2f |", 100 * section.top2.mean_azimuth);
     append_continuous(section.continuous.all);
     text += "\n";
+  }
+  if (evaluation.mirrored) {
+    text += "stage1: the mean over each crop and its mirror (test-time mirroring).\n";
   }
   if (!evaluation.cad.empty()) {
     absl::StrAppend(&text, "two_stage: the ", evaluation.default_rule, " rule; stage 2 saw the ",

@@ -57,6 +57,7 @@ struct PoseEvaluation {
   std::string cad;            // what stage 2 saw; empty without stage 2
   std::string default_rule;   // which rule "two_stage" is
   double cad_agreement = -1;  // share of retrieved CAD models that are the annotated one
+  bool mirrored = false;      // stage 1 averaged over each crop and its mirror
   double refine_seconds = 0;  // per sample, when refined
   double refine_renders = 0;  // silhouettes per sample, when refined
   std::vector<PoseEvalSection> sections;

@@ -99,9 +99,13 @@ struct Stage2TrainingOptions {
 
 // `dmask eval` (posenet/evaluate.h).
 struct PoseEvalOptions {
-  std::string dataset;            // a Pix3D root
-  std::string annotations;        // default: DATASET/pix3d.json; or a split file
-  std::string features;           // its feature file
+  std::string dataset;      // a Pix3D root
+  std::string annotations;  // default: DATASET/pix3d.json; or a split file
+  std::string features;     // its feature file
+  // The features of the same images' mirrored crops (dmask features --mirror):
+  // stage 1 then answers AverageMirrored (posenet/stage1.h), and stage 2
+  // checks that answer's candidates. Empty: no test-time mirroring.
+  std::string mirror_features;
   std::string model;              // the model folder
   std::string cache;              // D-masks of the dataset's CAD models; empty: stage 1 only
   std::string cad = "retrieved";  // or "annotated": the CAD model stage 2 sees

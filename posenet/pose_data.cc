@@ -22,6 +22,7 @@ PoseSamples PoseSamples::Select(const std::vector<int64_t>& rows) const {
   out.elevation = elevation.index_select(0, index);
   out.crop_margin = crop_margin;
   out.encoders = encoders;
+  out.mirrored = mirrored;
   if (masks.defined()) out.masks = masks.index_select(0, index);
   if (stage1_masks.defined()) out.stage1_masks = stage1_masks.index_select(0, index);
   for (const int64_t row : rows) {
@@ -79,6 +80,7 @@ absl::StatusOr<PoseSamples> LoadPoseSamples(const std::string& dataset_root,
   PoseSamples out = Labelled(samples, grid);
   out.crop_margin = header.margin;
   out.encoders = header.encoders;
+  out.mirrored = header.mirrored;
   out.features = torch::empty({out.size(), header.channels, header.side, header.side});
   for (int64_t i = 0; i < out.size(); ++i) {
     const std::string& image = samples[static_cast<size_t>(i)].image;

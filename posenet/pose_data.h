@@ -28,6 +28,7 @@ struct PoseSamples {
   double crop_margin = ObjectCropOptions().margin;  // of the features' crop (the feature file's)
   // The feature file's encoders ([{task, path, hash, input_size}]); empty for RGB.
   nlohmann::json encoders = nlohmann::json::array();
+  bool mirrored = false;  // the features are of mirrored crops (dmask features --mirror)
   // Filled by LoadSampleMasks(): N×1×R×R uint8 (0–255), each sample's object
   // mask in its feature crop's frame, and that mask's file.
   torch::Tensor masks;

@@ -12,14 +12,24 @@ namespace dmask {
 
 absl::StatusOr<PoseSamples> LoadStage1Samples(const PoseNetConfig& net, const std::string& dataset,
                                               const std::string& annotations,
-                                              const std::string& features, int threads) {
+                                              const std::string& features, int threads,
+                                              bool mirrored) {
+  if (mirrored && net.input == "rgb") {
+    return absl::InvalidArgumentError("test-time mirroring needs a stage 1 on features");
+  }
   absl::StatusOr<PoseSamples> samples =
       net.input == "rgb"
           ? LoadRgbPoseSamples(dataset, annotations, net.grid, kRgbInputSize, threads)
           : LoadPoseSamples(dataset, annotations, features, net.grid);
+  if (samples.ok() && samples->mirrored != mirrored) {
+    return absl::InvalidArgumentError(
+        absl::StrCat(features, mirrored ? " is not" : " is", " of mirrored crops (dmask features",
+                     mirrored ? " --mirror makes one)" : " without --mirror makes the plain one)"));
+  }
   if (samples.ok() && net.mask_side != 0) {
     DMASK_RETURN_IF_ERROR(LoadSampleMasks(dataset, annotations, net.mask_side, threads, &*samples,
                                           &samples->stage1_masks));
+    if (mirrored) samples->stage1_masks = samples->stage1_masks.flip({3});
   }
   return samples;
 }
@@ -75,6 +85,16 @@ absl::StatusOr<Stage1Predictions> PredictStage1(Stage1Net& net, const PoseSample
     return absl::InvalidArgumentError(
         absl::StrCat("stage 1 failed: ", error.what_without_backtrace()));
   }
+  return out;
+}
+
+Stage1Predictions AverageMirrored(const Stage1Predictions& plain,
+                                  const Stage1Predictions& mirrored) {
+  const int64_t bins = mirrored.azimuth.size(1);
+  const torch::Tensor same_view = (bins - torch::arange(bins)) % bins;
+  Stage1Predictions out;
+  out.azimuth = 0.5 * (plain.azimuth + mirrored.azimuth.index_select(1, same_view));
+  out.elevation = 0.5 * (plain.elevation + mirrored.elevation);
   return out;
 }
 

@@ -16,10 +16,14 @@ namespace dmask {
 
 // The samples of a dataset as a stage 1 of `net` reads them: their features
 // from `features`, or (rgb input) their RGB crops; with `net.mask_side`,
-// their stage1_masks too.
+// their stage1_masks too. With `mirrored`, as their crops mirrored left-right
+// show them: `features` must be of mirrored crops (dmask features --mirror),
+// and the masks are mirrored too (features input only). Without it, a file of
+// mirrored crops is refused: its labels would be wrong.
 absl::StatusOr<PoseSamples> LoadStage1Samples(const PoseNetConfig& net, const std::string& dataset,
                                               const std::string& annotations,
-                                              const std::string& features, int threads);
+                                              const std::string& features, int threads,
+                                              bool mirrored = false);
 
 // Loads stage1.pt of a model folder, in eval mode; `config` gets its config.
 absl::StatusOr<Stage1Net> LoadStage1(const std::string& model_dir, PoseNetConfig* config);
@@ -32,5 +36,13 @@ struct Stage1Predictions {
 };
 absl::StatusOr<Stage1Predictions> PredictStage1(Stage1Net& net, const PoseSamples& samples,
                                                 int batch = 256);
+
+// Test-time mirroring: the mean of stage 1's probabilities for the samples
+// and for their mirrored crops. A mirror image shows azimuth a as −a (for a
+// left-right symmetric object, as furniture mostly is), so azimuth bin k of
+// `mirrored` is bin (N − k) mod N here (the spec's bin k is centred at
+// k·360/N); elevation is unchanged.
+Stage1Predictions AverageMirrored(const Stage1Predictions& plain,
+                                  const Stage1Predictions& mirrored);
 
 }  // namespace dmask

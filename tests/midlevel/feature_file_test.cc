@@ -138,6 +138,25 @@ def forward(self, x):
   }
   EXPECT_GT(nonzero, 100);
   EXPECT_EQ(opposite, nonzero);
+  EXPECT_FALSE(file->header().mirrored);
+  // --mirror: the encoders see each crop mirrored left-right. The stand-ins
+  // pool, which commutes with the mirror: each feature row comes reversed.
+  options.mirror = true;
+  ASSERT_TRUE(ComputeFeatures(dir / "data", options, dir / "mirrored.bin").ok());
+  auto mirrored_file = FeatureFile::Open(dir / "mirrored.bin");
+  ASSERT_TRUE(mirrored_file.ok()) << mirrored_file.status();
+  EXPECT_TRUE(mirrored_file->header().mirrored);
+  std::vector<float> mirrored(record.size());
+  ASSERT_TRUE(mirrored_file->Read(4, mirrored.data()).ok());
+  int reversed = 0;
+  for (size_t row = 0; row < record.size() / 16; ++row) {
+    for (size_t x = 0; x < 16; ++x) {
+      reversed += std::abs(mirrored[row * 16 + x] - record[row * 16 + 15 - x]) < 1e-5f;
+    }
+  }
+  EXPECT_EQ(reversed, static_cast<int>(record.size()));
+  EXPECT_NE(mirrored, record);
+  options.mirror = false;
   // A bad encoder stops it before anything is written.
   options.encoders[1].path = dir / "missing.pt";
   auto failed = ComputeFeatures(dir / "data", options, dir / "other.bin");

@@ -6,6 +6,7 @@
 #include "absl/status/statusor.h"
 #include "absl/strings/str_cat.h"
 #include "cache/cache.h"
+#include "midlevel/feature_file.h"
 #include "renderer/library.h"
 #include "renderer/mask.h"
 #include "util/file.h"
@@ -29,6 +30,20 @@ nlohmann::json PoseRecord(const std::string& image, const std::string& mask,
           {"rot_mat", rotation},
           {"trans_mat",
            {extrinsics.translation.x(), extrinsics.translation.y(), extrinsics.translation.z()}}};
+}
+
+absl::Status CopyFeaturesAsMirrored(const std::string& from, const std::string& to) {
+  DMASK_ASSIGN_OR_RETURN(const FeatureFile plain, FeatureFile::Open(from));
+  FeatureFileHeader header = plain.header();
+  header.mirrored = true;
+  FeatureFileWriter writer;
+  DMASK_RETURN_IF_ERROR(writer.Open(to, header));
+  std::vector<float> record(header.record_floats());
+  for (size_t i = 0; i < plain.size(); ++i) {
+    DMASK_RETURN_IF_ERROR(plain.Read(i, record.data()));
+    DMASK_RETURN_IF_ERROR(writer.Append(record.data()));
+  }
+  return writer.Commit();
 }
 
 int BarWidth(int azimuth_bin) { return 10 + 6 * azimuth_bin; }

@@ -19,6 +19,11 @@ nlohmann::json PoseRecord(const std::string& image, const std::string& mask,
                           const std::string& model, const std::string& category, double azimuth,
                           double elevation);
 
+// A copy of the feature file `from` that says its crops were mirrored (the
+// same records): the mirrored view of test-time mirroring, to test its
+// bookkeeping.
+absl::Status CopyFeaturesAsMirrored(const std::string& from, const std::string& to);
+
 // "Bars": one CAD model (kBarsModel, a chair) whose D-mask at azimuth bin a
 // is a bar kBarsMaskSize tall and BarWidth(a) wide, at every elevation; and
 // a dataset of its photographs: masks with the bar of their azimuth bin

@@ -215,6 +215,70 @@ TEST(Stage1Test, RgbInputLearnsFromTheImagesThemselves) {
   EXPECT_FALSE(TrainStage1(options).ok());
 }
 
+// Test-time mirroring (posenet/stage1.h): the mirrored view of the samples
+// reads a feature file of mirrored crops and mirrors the masks; a file of
+// mirrored crops is refused where the plain view is asked for (training).
+TEST(Stage1Test, MirroredSamplesNeedMirroredFeaturesAndMirrorTheirMasks) {
+  TempDir dir;
+  for (const char* folder : {"data/img/chair", "data/mask/chair", "data/model/chair/a"}) {
+    ASSERT_TRUE(MakeDirectories(dir / folder).ok());
+  }
+  testing::WriteFile(dir / "data/model/chair/a/model.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n");
+  WritePoseDataset(dir, 4);
+  // An L (the left column and the bottom row): its mirror is another mask.
+  cv::Mat1b mask(48, 48, uint8_t{0});
+  mask(cv::Rect(0, 0, 12, 48)).setTo(255);
+  mask(cv::Rect(0, 36, 48, 12)).setTo(255);
+  for (int i = 0; i < 4; ++i) {
+    const std::string name = "chair/" + std::to_string(i) + ".png";
+    ASSERT_TRUE(cv::imwrite(dir / ("data/mask/" + name), mask));
+    ASSERT_TRUE(cv::imwrite(dir / ("data/img/" + name), cv::Mat3b(48, 48, cv::Vec3b(90, 90, 90))));
+  }
+  ASSERT_TRUE(
+      testing::CopyFeaturesAsMirrored(dir / "data.features", dir / "mirrored.features").ok());
+
+  PoseNetConfig config;
+  config.mask_side = 32;
+  auto plain = LoadStage1Samples(config, dir / "data", "", dir / "data.features", 1);
+  ASSERT_TRUE(plain.ok()) << plain.status();
+  auto mirrored = LoadStage1Samples(config, dir / "data", "", dir / "mirrored.features", 1,
+                                    /*mirrored=*/true);
+  ASSERT_TRUE(mirrored.ok()) << mirrored.status();
+  EXPECT_TRUE(torch::equal(mirrored->stage1_masks, plain->stage1_masks.flip({3})));
+  EXPECT_FALSE(torch::equal(mirrored->stage1_masks, plain->stage1_masks));
+
+  auto not_mirrored = LoadStage1Samples(config, dir / "data", "", dir / "data.features", 1,
+                                        /*mirrored=*/true);
+  ASSERT_FALSE(not_mirrored.ok());
+  EXPECT_NE(not_mirrored.status().message().find("data.features is not of mirrored crops"),
+            std::string::npos);
+  auto for_training = LoadStage1Samples(config, dir / "data", "", dir / "mirrored.features", 1);
+  ASSERT_FALSE(for_training.ok());
+  EXPECT_NE(for_training.status().message().find("mirrored.features is of mirrored crops"),
+            std::string::npos);
+}
+
+TEST(Stage1Test, AverageMirroredReadsTheMirrorsAzimuthBinKAsMinusK) {
+  Stage1Predictions plain, mirrored;
+  plain.azimuth = torch::zeros({2, 9});
+  mirrored.azimuth = torch::zeros({2, 9});
+  // Sample 0: bin 2 (80°) in the crop, bin 7 (280°, that is −80°) in its mirror: they agree.
+  plain.azimuth[0][2] = 1;
+  mirrored.azimuth[0][7] = 1;
+  // Sample 1: the crop says bin 1, its mirror bin 1 too (−40° unmirrored): half each.
+  plain.azimuth[1][1] = 1;
+  mirrored.azimuth[1][1] = 1;
+  plain.elevation = torch::tensor({{0.f, 1.f, 0.f, 0.f, 0.f}, {0.f, 0.f, 1.f, 0.f, 0.f}});
+  mirrored.elevation = torch::tensor({{0.f, 0.f, 1.f, 0.f, 0.f}, {0.f, 0.f, 1.f, 0.f, 0.f}});
+  const Stage1Predictions mean = AverageMirrored(plain, mirrored);
+  EXPECT_FLOAT_EQ(mean.azimuth[0][2].item<float>(), 1.f);
+  EXPECT_FLOAT_EQ(mean.azimuth[1][1].item<float>(), 0.5f);
+  EXPECT_FLOAT_EQ(mean.azimuth[1][8].item<float>(), 0.5f);
+  EXPECT_FLOAT_EQ(mean.azimuth.sum().item<float>(), 2.f);
+  // Elevation is the plain mean: a mirror does not change it.
+  EXPECT_TRUE(torch::equal(mean.elevation, 0.5 * (plain.elevation + mirrored.elevation)));
+}
+
 TEST(Stage1Test, BadInputsGiveClearErrors) {
   TempDir dir;
   ASSERT_TRUE(MakeDirectories(dir / "data").ok());

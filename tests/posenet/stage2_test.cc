@@ -126,6 +126,22 @@ TEST(Stage2Test, SettlesWhatStageOneCannotTellApart) {
     EXPECT_GT(binned.accuracy_30, 0.5);
   }
 
+  // Test-time mirroring: stage 1 (and stage 2 after it) reads the mirrored
+  // view too, and the report says so. (The bars are their own mirror, so the
+  // copied records stand in for the mirrored crops' features.)
+  ASSERT_TRUE(testing::CopyFeaturesAsMirrored(eval.features, dir / "mirrored.features").ok());
+  eval.mirror_features = dir / "mirrored.features";
+  auto mirrored = EvaluatePose(eval);
+  ASSERT_TRUE(mirrored.ok()) << mirrored.status();
+  EXPECT_TRUE(mirrored->mirrored);
+  EXPECT_TRUE(PoseEvaluationToJson(*mirrored).at("mirrored").get<bool>());
+  EXPECT_EQ(SectionNamed(*mirrored, "two_stage").continuous.all.samples, 360);
+  eval.mirror_features = eval.features;  // the plain crops are refused as their mirror
+  auto refused = EvaluatePose(eval);
+  ASSERT_FALSE(refused.ok());
+  EXPECT_NE(refused.status().message().find("is not of mirrored crops"), std::string::npos);
+  eval.mirror_features.clear();
+
   // Refinement renders the CAD model's mesh (a box, not the bars the masks
   // show, so only its bookkeeping is checked here; tests/pose/refine_test.cc
   // checks its answers).
