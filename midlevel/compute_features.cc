@@ -63,15 +63,10 @@ absl::StatusOr<FeatureComputeSummary> ComputeFeatures(const std::string& dataset
         crops = torch::empty({n, 3, size, size});
         for (int64_t k = 0; k < n; ++k) {
           const Pix3dSample& sample = dataset.samples[static_cast<size_t>(first + k)];
-          DMASK_ASSIGN_OR_RETURN(const cv::Mat3f crop,
+          DMASK_ASSIGN_OR_RETURN(cv::Mat3f crop,
                                  CropSampleImage(dataset, sample, sample.image, crop_options));
-          if (options.mirror) {
-            cv::Mat3f mirrored;
-            cv::flip(crop, mirrored, 1);
-            CropToChannels(mirrored, crops[k]);
-          } else {
-            CropToChannels(crop, crops[k]);
-          }
+          if (options.mirror) cv::flip(crop, crop, 1);
+          CropToChannels(crop, crops[k]);
         }
       }
       DMASK_ASSIGN_OR_RETURN(torch::Tensor features, extractor->Extract(crops));

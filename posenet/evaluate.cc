@@ -244,8 +244,8 @@ absl::StatusOr<PoseEvaluation> EvaluatePose(const PoseEvalOptions& options) {
   DMASK_ASSIGN_OR_RETURN(Stage1Predictions predictions, PredictStage1(stage1, samples));
   if (!options.mirror_features.empty()) {
     DMASK_ASSIGN_OR_RETURN(const PoseSamples mirrored,
-                           LoadStage1Samples(config, options.dataset, options.annotations,
-                                             options.mirror_features, threads, /*mirrored=*/true));
+                           MirroredStage1Samples(config, samples, options.dataset,
+                                                 options.annotations, options.mirror_features));
     DMASK_ASSIGN_OR_RETURN(const Stage1Predictions of_mirror, PredictStage1(stage1, mirrored));
     predictions = AverageMirrored(predictions, of_mirror);
     evaluation.mirrored = true;

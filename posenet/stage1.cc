@@ -12,26 +12,38 @@ namespace dmask {
 
 absl::StatusOr<PoseSamples> LoadStage1Samples(const PoseNetConfig& net, const std::string& dataset,
                                               const std::string& annotations,
-                                              const std::string& features, int threads,
-                                              bool mirrored) {
-  if (mirrored && net.input == "rgb") {
-    return absl::InvalidArgumentError("test-time mirroring needs a stage 1 on features");
-  }
+                                              const std::string& features, int threads) {
   absl::StatusOr<PoseSamples> samples =
       net.input == "rgb"
           ? LoadRgbPoseSamples(dataset, annotations, net.grid, kRgbInputSize, threads)
           : LoadPoseSamples(dataset, annotations, features, net.grid);
-  if (samples.ok() && samples->mirrored != mirrored) {
-    return absl::InvalidArgumentError(
-        absl::StrCat(features, mirrored ? " is not" : " is", " of mirrored crops (dmask features",
-                     mirrored ? " --mirror makes one)" : " without --mirror makes the plain one)"));
+  if (samples.ok() && samples->mirrored) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        features, " is of mirrored crops (dmask features without --mirror makes the plain one)"));
   }
   if (samples.ok() && net.mask_side != 0) {
     DMASK_RETURN_IF_ERROR(LoadSampleMasks(dataset, annotations, net.mask_side, threads, &*samples,
                                           &samples->stage1_masks));
-    if (mirrored) samples->stage1_masks = samples->stage1_masks.flip({3});
   }
   return samples;
+}
+
+absl::StatusOr<PoseSamples> MirroredStage1Samples(const PoseNetConfig& net,
+                                                  const PoseSamples& plain,
+                                                  const std::string& dataset,
+                                                  const std::string& annotations,
+                                                  const std::string& mirror_features) {
+  if (net.input != "features") {
+    return absl::InvalidArgumentError("test-time mirroring needs a stage 1 on features");
+  }
+  DMASK_ASSIGN_OR_RETURN(PoseSamples mirrored,
+                         LoadPoseSamples(dataset, annotations, mirror_features, net.grid));
+  if (!mirrored.mirrored) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        mirror_features, " is not of mirrored crops (dmask features --mirror makes one)"));
+  }
+  if (plain.stage1_masks.defined()) mirrored.stage1_masks = plain.stage1_masks.flip({3});
+  return mirrored;
 }
 
 absl::StatusOr<Stage1Net> LoadStage1(const std::string& model_dir, PoseNetConfig* config) {

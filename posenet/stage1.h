@@ -16,14 +16,22 @@ namespace dmask {
 
 // The samples of a dataset as a stage 1 of `net` reads them: their features
 // from `features`, or (rgb input) their RGB crops; with `net.mask_side`,
-// their stage1_masks too. With `mirrored`, as their crops mirrored left-right
-// show them: `features` must be of mirrored crops (dmask features --mirror),
-// and the masks are mirrored too (features input only). Without it, a file of
-// mirrored crops is refused: its labels would be wrong.
+// their stage1_masks too. A file of mirrored crops (dmask features --mirror)
+// is refused: its labels would be wrong.
 absl::StatusOr<PoseSamples> LoadStage1Samples(const PoseNetConfig& net, const std::string& dataset,
                                               const std::string& annotations,
-                                              const std::string& features, int threads,
-                                              bool mirrored = false);
+                                              const std::string& features, int threads);
+
+// The same samples as their crops mirrored left-right show them, for
+// test-time mirroring (AverageMirrored): `plain` (LoadStage1Samples of `net`,
+// the same dataset and annotations) with the features of `mirror_features`,
+// which must be of mirrored crops, and its stage1_masks mirrored. Features
+// input only.
+absl::StatusOr<PoseSamples> MirroredStage1Samples(const PoseNetConfig& net,
+                                                  const PoseSamples& plain,
+                                                  const std::string& dataset,
+                                                  const std::string& annotations,
+                                                  const std::string& mirror_features);
 
 // Loads stage1.pt of a model folder, in eval mode; `config` gets its config.
 absl::StatusOr<Stage1Net> LoadStage1(const std::string& model_dir, PoseNetConfig* config);

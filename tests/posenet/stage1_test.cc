@@ -241,14 +241,14 @@ TEST(Stage1Test, MirroredSamplesNeedMirroredFeaturesAndMirrorTheirMasks) {
   config.mask_side = 32;
   auto plain = LoadStage1Samples(config, dir / "data", "", dir / "data.features", 1);
   ASSERT_TRUE(plain.ok()) << plain.status();
-  auto mirrored = LoadStage1Samples(config, dir / "data", "", dir / "mirrored.features", 1,
-                                    /*mirrored=*/true);
+  auto mirrored =
+      MirroredStage1Samples(config, *plain, dir / "data", "", dir / "mirrored.features");
   ASSERT_TRUE(mirrored.ok()) << mirrored.status();
   EXPECT_TRUE(torch::equal(mirrored->stage1_masks, plain->stage1_masks.flip({3})));
   EXPECT_FALSE(torch::equal(mirrored->stage1_masks, plain->stage1_masks));
 
-  auto not_mirrored = LoadStage1Samples(config, dir / "data", "", dir / "data.features", 1,
-                                        /*mirrored=*/true);
+  auto not_mirrored =
+      MirroredStage1Samples(config, *plain, dir / "data", "", dir / "data.features");
   ASSERT_FALSE(not_mirrored.ok());
   EXPECT_NE(not_mirrored.status().message().find("data.features is not of mirrored crops"),
             std::string::npos);
