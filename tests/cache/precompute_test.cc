@@ -13,6 +13,7 @@
 #include "cache/cache.h"
 #include "cache/coverage.h"
 #include "cache/export.h"
+#include "cache/journal.h"
 #include "cache/merge.h"
 #include "renderer/mesh_io.h"
 #include "tests/support/test_support.h"
@@ -433,13 +434,16 @@ TEST(PrecomputeTest, AKilledRunLeavesTheOldCacheAndKeepsItsFinishedWork) {
   const std::string before = *ReadFile(cache);
 
   // Kill runs at different points: early, then each time right after the
-  // journal has grown (a model finished).
-  auto journal_size = [&cache]() -> int64_t {
-    struct stat info {};
-    return ::stat((cache + ".partial").c_str(), &info) == 0 ? info.st_size : 0;
+  // journal has gained a whole record (a model finished). Its size alone
+  // would not do: a record can reach the file in more than one write, and a
+  // kill between them leaves a torn record that the next run rightly ignores.
+  DMaskOptions run_options;
+  run_options.mask_size = 64;  // as --size 64
+  auto journal_records = [&cache, &run_options]() {
+    return ReadJournal(cache + ".partial", run_options).size();
   };
   for (int attempt = 0; attempt < 3; ++attempt) {
-    const int64_t size_before = journal_size();
+    const size_t records_before = journal_records();
     const pid_t child = ::fork();
     ASSERT_GE(child, 0);
     if (child == 0) {
@@ -451,7 +455,7 @@ TEST(PrecomputeTest, AKilledRunLeavesTheOldCacheAndKeepsItsFinishedWork) {
       std::this_thread::sleep_for(std::chrono::milliseconds(100));
     } else {
       const auto give_up = std::chrono::steady_clock::now() + std::chrono::seconds(60);
-      while (journal_size() <= size_before && std::chrono::steady_clock::now() < give_up) {
+      while (journal_records() <= records_before && std::chrono::steady_clock::now() < give_up) {
         std::this_thread::sleep_for(std::chrono::milliseconds(5));
       }
     }
