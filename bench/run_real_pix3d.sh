@@ -19,7 +19,8 @@
 # query) on every sample. For the photographs alone (two caches and the view prior, minutes):
 # PHOTOS_ONLY=1 skips the fine caches and the S1-test samples; POSE_MODEL (default models/pose)
 # names another two-stage model, PHOTOS_OUT (default bench/out/real_pix3d) and PICTURES (default
-# docs/images) where its answers and pictures go, e.g. the models of another commit:
+# docs/images) where its answers and pictures go, NO_MIRROR=1 serves it with --no-mirror (stage 1
+# from each crop alone), e.g. the models of another commit:
 #   git archive 8969eea models | tar -x -C /tmp/before
 #   PHOTOS_ONLY=1 POSE_MODEL=/tmp/before/models/pose PHOTOS_OUT=bench/out/real_pix3d/before \
 #     PICTURES=bench/out/real_pix3d/before bash bench/run_real_pix3d.sh ROOT PHOTOS_ROOT
@@ -36,6 +37,8 @@ photos_only=${PHOTOS_ONLY:-0}
 pose_model=${POSE_MODEL:-models/pose}
 photos_out=${PHOTOS_OUT:-$out}
 pictures=${PICTURES:-docs/images}
+serve_flags=()
+[[ ${NO_MIRROR:-0} == 1 ]] && serve_flags+=(--no-mirror)
 if [[ $photos_only != 0 && -z $photos ]]; then
   echo "run_real_pix3d: PHOTOS_ONLY=1 needs PHOTOS_ROOT" >&2
   exit 1
@@ -77,7 +80,7 @@ fi
 
 [[ -n $photos ]] || exit 0
 # The photographs: the two-stage model over gRPC, and the mask alone.
-"$dmask" serve --cache "$out/pix3d.dmask" --model "$pose_model" --listen 127.0.0.1:0 \
+"$dmask" serve --cache "$out/pix3d.dmask" --model "$pose_model" "${serve_flags[@]}" --listen 127.0.0.1:0 \
   >"$photos_out/serve.log" 2>"$photos_out/serve.err" &
 server=$!
 trap 'kill "$server" 2>/dev/null || true' EXIT

@@ -71,9 +71,9 @@ std::vector<NamedRun> MidlevelRuns();  // features, train-midlevel, eval-midleve
 std::vector<NamedRun> PoseRuns();      // train, eval
 std::vector<NamedRun> ServeRuns();     // serve, with --model
 
-// Loads the pose model of `serve --model DIR` with `threads`.
+// Loads the pose model of `serve --model DIR`, to run as `options` say.
 using PoseModelLoader = std::function<absl::StatusOr<std::unique_ptr<const PoseModel>>(
-    const std::string& model_dir, int threads)>;
+    const std::string& model_dir, const PoseModelOptions& options)>;
 
 // dmask serve; `load` is null in dmask, which hands --model to dmask-net.
 absl::Status RunServe(const Args& args, const PoseModelLoader& load);

@@ -29,7 +29,8 @@ struct ServeState {
     options.worker_threads = HardwareThreads();
     return options;
   }();
-  std::string model;  // the pose model folder; empty: none
+  std::string model;       // the pose model folder; empty: none
+  bool no_mirror = false;  // switches PoseModelOptions::mirror off
   bool no_render = false;
   std::string log_level = "info";
   int max_message_mib = ServerOptions().max_message_bytes >> 20;
@@ -62,6 +63,9 @@ void BindServe(Flags* flags, ServeState* state) {
               "a pose model folder (stage 1 + stage 2 and their encoders): EstimatePose and "
               "EstimatePoses")
       .Default("off")
+      .Switch("no-mirror", &state->no_mirror,
+              "--model answers from each crop alone, not from the mean over the crop and its "
+              "mirror (test-time mirroring; one pass of the networks instead of two)")
       .Int("max-pose-batch", &server.max_pose_batch, 1, 4096, "queries per EstimatePoses call")
       .String("view-prior", &server.view_prior_file, "TSV",
               "a camera table for EstimatePose from the mask alone and for Retrieve (see dmask "
@@ -98,7 +102,10 @@ absl::Status Serve(ServeState& state, const PoseModelLoader& load) {
   std::unique_ptr<const PoseModel> pose;
   if (!state.model.empty()) {
     DMASK_CHECK(load != nullptr);  // dmask hands serve --model to dmask-net
-    DMASK_ASSIGN_OR_RETURN(pose, load(state.model, options.worker_threads));
+    PoseModelOptions pose_options;
+    pose_options.threads = options.worker_threads;
+    if (state.no_mirror) pose_options.mirror = false;
+    DMASK_ASSIGN_OR_RETURN(pose, load(state.model, pose_options));
   }
   // Signals go to the loop below, not to whichever thread gRPC runs.
   sigset_t signals;

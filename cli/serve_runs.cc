@@ -8,9 +8,9 @@ namespace dmask {
 std::vector<NamedRun> ServeRuns() {
   return {{"serve", [](const Args& args) {
              return RunServe(args,
-                             [](const std::string& model_dir,
-                                int threads) -> absl::StatusOr<std::unique_ptr<const PoseModel>> {
-                               return PoseEstimator::Load(model_dir, threads);
+                             [](const std::string& model_dir, const PoseModelOptions& options)
+                                 -> absl::StatusOr<std::unique_ptr<const PoseModel>> {
+                               return PoseEstimator::Load(model_dir, options);
                              });
            }}};
 }

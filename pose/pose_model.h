@@ -44,6 +44,18 @@ struct PoseAnswer {
   RefinedPose refined_pose;    // the continuous angles and their silhouette's IoU
 };
 
+// How a pose model answers: what a loader takes (dmask serve --model).
+struct PoseModelOptions {
+  int threads = 1;  // for the networks and for refinement; >= 1
+  // Test-time mirroring: stage 1 also reads each crop mirrored left-right and
+  // answers the mean of the two (AverageMirrored, posenet/stage1.h). Chosen on
+  // the heldout set (bench/RESULTS.md, "Test-time mirroring"); it runs the
+  // encoders and stage 1 twice.
+  bool mirror = true;
+
+  absl::Status Check() const;
+};
+
 // Thread safe: Estimate() may run concurrently.
 class PoseModel {
  public:

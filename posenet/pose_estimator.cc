@@ -43,12 +43,13 @@ absl::StatusOr<cv::Rect2d> CheckedBox(const PoseQuery& query, size_t index) {
 
 }  // namespace
 
-absl::StatusOr<std::unique_ptr<PoseEstimator>> PoseEstimator::Load(const std::string& model_dir,
-                                                                   int threads) {
+absl::StatusOr<std::unique_ptr<PoseEstimator>> PoseEstimator::Load(
+    const std::string& model_dir, const PoseModelOptions& options) {
+  DMASK_RETURN_IF_ERROR(options.Check());
   std::unique_ptr<PoseEstimator> estimator(new PoseEstimator());
   estimator->model_dir_ = model_dir;
-  estimator->threads_ = std::max(1, threads);
-  torch::set_num_threads(threads);
+  estimator->options_ = options;
+  torch::set_num_threads(options.threads);
   PoseNetConfig config;
   DMASK_ASSIGN_OR_RETURN(estimator->stage1_, LoadStage1(model_dir, &config));
   if (config.input != "features") {
@@ -111,8 +112,10 @@ absl::StatusOr<std::vector<PoseAnswer>> PoseEstimator::Estimate(
   DMASK_RETURN_IF_ERROR(ChooseModels(queries, cache, retrieve, &answers));
   try {
     torch::NoGradGuard no_grad;
-    DMASK_ASSIGN_OR_RETURN(const PoseSamples samples, Samples(queries, boxes));
-    DMASK_RETURN_IF_ERROR(Predict(samples, cache, &answers));
+    PoseSamples mirrored;
+    PoseSamples* const mirror = options_.mirror ? &mirrored : nullptr;
+    DMASK_ASSIGN_OR_RETURN(const PoseSamples samples, Samples(queries, boxes, mirror));
+    DMASK_RETURN_IF_ERROR(Predict(samples, mirror, cache, &answers));
   } catch (const c10::Error& error) {
     return absl::InternalError(
         absl::StrCat("pose estimation failed: ", error.what_without_backtrace()));
@@ -147,10 +150,13 @@ absl::Status PoseEstimator::ChooseModels(const std::vector<PoseQuery>& queries,
 }
 
 absl::StatusOr<PoseSamples> PoseEstimator::Samples(const std::vector<PoseQuery>& queries,
-                                                   const std::vector<cv::Rect2d>& boxes) const {
+                                                   const std::vector<cv::Rect2d>& boxes,
+                                                   PoseSamples* mirrored) const {
   const int64_t n = static_cast<int64_t>(queries.size());
   const int side = Stage2Side(stage2_->config);
-  // Features: each encoder at its input size, encoders of one size sharing crops.
+  // Features: each encoder at its input size, encoders of one size sharing
+  // crops. Mirroring, the mirrored crops (flipped along their width, as
+  // dmask features --mirror flips them) follow the crops in one batch.
   std::map<int, torch::Tensor> crops_by_size;
   std::vector<torch::Tensor> features;
   for (const auto& encoder : encoders_) {
@@ -166,7 +172,7 @@ absl::StatusOr<PoseSamples> PoseEstimator::Samples(const std::vector<PoseQuery>&
         if (!rgb.ok()) return QueryError(q, std::string(rgb.status().message()));
         CropToChannels(*rgb, crops[i]);
       }
-      crops_by_size[size] = crops;
+      crops_by_size[size] = mirrored != nullptr ? torch::cat({crops, crops.flip({3})}) : crops;
     }
     DMASK_ASSIGN_OR_RETURN(torch::Tensor out, encoder->Extract(crops_by_size[size]));
     features.push_back(out);
@@ -174,7 +180,8 @@ absl::StatusOr<PoseSamples> PoseEstimator::Samples(const std::vector<PoseQuery>&
   PoseSamples samples;
   samples.grid = grid_;
   samples.crop_margin = crop_margin_;
-  samples.features = torch::cat(features, 1);
+  const torch::Tensor all_features = torch::cat(features, 1);
+  samples.features = all_features.narrow(0, 0, n);
   // Each query's mask as 0/1 floats, once: stage 2 and (when it reads one) stage 1 crop it.
   std::vector<cv::Mat1f> objects(queries.size());
   for (size_t q = 0; q < queries.size(); ++q) {
@@ -189,6 +196,12 @@ absl::StatusOr<PoseSamples> PoseEstimator::Samples(const std::vector<PoseQuery>&
     DMASK_ASSIGN_OR_RETURN(samples.stage1_masks, CropMasks(objects, boxes, stage1_side));
   }
   for (int64_t i = 0; i < n; ++i) samples.images.push_back(absl::StrCat("query ", i));
+  if (mirrored != nullptr) {
+    *mirrored = samples;
+    mirrored->mirrored = true;
+    mirrored->features = all_features.narrow(0, n, n);
+    if (samples.stage1_masks.defined()) mirrored->stage1_masks = samples.stage1_masks.flip({3});
+  }
   return samples;
 }
 
@@ -211,10 +224,15 @@ absl::StatusOr<torch::Tensor> PoseEstimator::CropMasks(const std::vector<cv::Mat
   return masks;
 }
 
-absl::Status PoseEstimator::Predict(const PoseSamples& samples, const CacheReader& cache,
+absl::Status PoseEstimator::Predict(const PoseSamples& samples, const PoseSamples* mirrored,
+                                    const CacheReader& cache,
                                     std::vector<PoseAnswer>* answers) const {
   const int side = Stage2Side(stage2_->config);
-  DMASK_ASSIGN_OR_RETURN(const Stage1Predictions stage1, PredictStage1(stage1_, samples));
+  DMASK_ASSIGN_OR_RETURN(Stage1Predictions stage1, PredictStage1(stage1_, samples));
+  if (mirrored != nullptr) {
+    DMASK_ASSIGN_OR_RETURN(const Stage1Predictions of_mirror, PredictStage1(stage1_, *mirrored));
+    stage1 = AverageMirrored(stage1, of_mirror);
+  }
   std::vector<std::string> models;
   models.reserve(answers->size());
   for (const PoseAnswer& answer : *answers) models.push_back(answer.cad_id);
@@ -255,7 +273,7 @@ absl::Status PoseEstimator::Refine(const std::vector<PoseQuery>& queries, const 
     tasks[i].starts = {{(*answers)[i].azimuth_deg, (*answers)[i].elevation_deg}};
   }
   DMASK_ASSIGN_OR_RETURN(const std::vector<std::vector<RefinedStart>> refined,
-                         RefineEach(tasks, cache, &meshes_, refine_options_, threads_));
+                         RefineEach(tasks, cache, &meshes_, refine_options_, options_.threads));
   for (size_t i = 0; i < queries.size(); ++i) {
     const std::optional<RefinedPose> pose = ChooseRefined(
         refined[i], [](const RefinedPose& pose) { return pose.iou; }, 0);

@@ -31,10 +31,9 @@ namespace dmask {
 
 class PoseEstimator : public PoseModel {
  public:
-  // The model folder holds stage 1 and stage 2; `threads` for libtorch and
-  // refinement.
+  // The model folder holds stage 1 and stage 2; `options` says how they run.
   static absl::StatusOr<std::unique_ptr<PoseEstimator>> Load(const std::string& model_dir,
-                                                             int threads);
+                                                             const PoseModelOptions& options);
 
   const GridSpec& grid() const { return grid_; }
   const std::string& model_dir() const override { return model_dir_; }
@@ -47,19 +46,24 @@ class PoseEstimator : public PoseModel {
  private:
   PoseEstimator() = default;
   // The steps of Estimate(), in order: each query's CAD model (given, or
-  // retrieved for its mask); the features and mask crops of the queries; the
-  // two stages' answers; refinement for the queries that ask for it.
+  // retrieved for its mask); the features and mask crops of the queries (and,
+  // mirroring, of their mirrored crops); the two stages' answers; refinement
+  // for the queries that ask for it.
   absl::Status ChooseModels(const std::vector<PoseQuery>& queries, const CacheReader& cache,
                             const RetrieveFunction& retrieve,
                             std::vector<PoseAnswer>* answers) const;
+  // `mirrored` (non-null exactly when mirroring) gets stage 1's view of the
+  // mirrored crops: their features and stage1_masks.
   absl::StatusOr<PoseSamples> Samples(const std::vector<PoseQuery>& queries,
-                                      const std::vector<cv::Rect2d>& boxes) const;
+                                      const std::vector<cv::Rect2d>& boxes,
+                                      PoseSamples* mirrored) const;
   // The queries' masks (0/1 floats, one per query) cropped as their
   // features are: N×1×side×side uint8.
   absl::StatusOr<torch::Tensor> CropMasks(const std::vector<cv::Mat1f>& objects,
                                           const std::vector<cv::Rect2d>& boxes, int side) const;
-  absl::Status Predict(const PoseSamples& samples, const CacheReader& cache,
-                       std::vector<PoseAnswer>* answers) const;
+  // `mirrored`: null, or Samples()' mirrored view, averaged into stage 1's answer.
+  absl::Status Predict(const PoseSamples& samples, const PoseSamples* mirrored,
+                       const CacheReader& cache, std::vector<PoseAnswer>* answers) const;
   absl::Status Refine(const std::vector<PoseQuery>& queries, const CacheReader& cache,
                       std::vector<PoseAnswer>* answers) const;
 
@@ -70,7 +74,7 @@ class PoseEstimator : public PoseModel {
   mutable Stage1Net stage1_{nullptr};
   mutable Stage2Net stage2_{nullptr};
   int candidates_ = 3;
-  int threads_ = 1;
+  PoseModelOptions options_;  // Load()'s, checked
   RefineOptions refine_options_;
   mutable ModelMeshes meshes_{64};
 };

@@ -44,7 +44,8 @@ class PoseServerTest : public ::testing::Test {
   static std::string Path(const std::string& name) { return root_ + "/" + name; }
 
   std::unique_ptr<DMaskServer> Start(bool with_model, int max_batch = 64,
-                                     const std::string& cache = "bars.dmask") {
+                                     const std::string& cache = "bars.dmask",
+                                     bool mirror = PoseModelOptions().mirror) {
     ServerOptions options;
     options.cache_path = Path(cache);
     options.listen = "127.0.0.1:0";
@@ -52,7 +53,10 @@ class PoseServerTest : public ::testing::Test {
     options.max_pose_batch = max_batch;
     std::unique_ptr<PoseEstimator> pose;
     if (with_model) {
-      auto loaded = PoseEstimator::Load(Path("model"), options.worker_threads);
+      PoseModelOptions pose_options;
+      pose_options.threads = options.worker_threads;
+      pose_options.mirror = mirror;
+      auto loaded = PoseEstimator::Load(Path("model"), pose_options);
       EXPECT_TRUE(loaded.ok()) << loaded.status();
       if (!loaded.ok()) return nullptr;
       pose = std::move(loaded).value();
@@ -146,6 +150,61 @@ TEST_F(PoseServerTest, AnswersWithTheBinsAndWhatLedThere) {
   EXPECT_EQ(both->estimates(0).bin().azimuth(), estimate->bin().azimuth());
   EXPECT_EQ(both->estimates(1).bin().azimuth(), given->bin().azimuth());
   EXPECT_NEAR(both->estimates(0).candidates(0).score(), estimate->candidates(0).score(), 1e-5);
+}
+
+// A query whose crop is not its own mirror image: a lit left side, and an
+// L-shaped mask off the centre.
+v1::EstimatePoseRequest LopsidedQuery(bool mirrored) {
+  cv::Mat3b image(96, 96, cv::Vec3b(60, 60, 60));
+  for (int x = 0; x < 96; ++x) image.col(x).setTo(cv::Vec3b(200 - 2 * x, 120, 40 + x));
+  cv::Mat1b mask(96, 96, uint8_t{0});
+  mask(cv::Rect(20, 14, 14, 66)).setTo(255);
+  mask(cv::Rect(20, 66, 44, 14)).setTo(255);
+  if (mirrored) {
+    cv::flip(image, image, 1);
+    cv::flip(mask, mask, 1);
+  }
+  v1::EstimatePoseRequest request;
+  request.set_image(Png(image));
+  request.mutable_mask()->set_png(Png(mask));
+  request.set_cad_id(testing::kBarsModel);
+  return request;
+}
+
+TEST_F(PoseServerTest, ServedStage1IsTheMeanOverTheCropAndItsMirror) {
+  auto mirroring = Start(true);
+  auto plain = Start(true, 64, "bars.dmask", /*mirror=*/false);
+  ASSERT_NE(mirroring, nullptr);
+  ASSERT_NE(plain, nullptr);
+  auto served = Connect(*mirroring)->EstimatePose(LopsidedQuery(false));
+  auto alone = Connect(*plain)->EstimatePose(LopsidedQuery(false));
+  auto of_mirror = Connect(*plain)->EstimatePose(LopsidedQuery(true));
+  ASSERT_TRUE(served.ok()) << served.status();
+  ASSERT_TRUE(alone.ok()) << alone.status();
+  ASSERT_TRUE(of_mirror.ok()) << of_mirror.status();
+  // The mirror shows azimuth bin k as bin -k; elevation as it is. The crops
+  // of the mirrored image are the crops mirrored (the resampling is
+  // symmetric), so only float rounding separates the two sides.
+  const int bins = served->azimuth_probabilities_size();
+  ASSERT_EQ(bins, GridSpec().azimuth_bins);
+  double asymmetry = 0;
+  for (int k = 0; k < bins; ++k) {
+    const double mirror_k = of_mirror->azimuth_probabilities((bins - k) % bins);
+    EXPECT_NEAR(served->azimuth_probabilities(k),
+                0.5 * (alone->azimuth_probabilities(k) + mirror_k), 1e-4)
+        << "bin " << k;
+    asymmetry = std::max(asymmetry, std::abs(alone->azimuth_probabilities(k) - mirror_k));
+  }
+  for (int e = 0; e < served->elevation_probabilities_size(); ++e) {
+    EXPECT_NEAR(served->elevation_probabilities(e),
+                0.5 * (alone->elevation_probabilities(e) + of_mirror->elevation_probabilities(e)),
+                1e-4)
+        << "elevation bin " << e;
+  }
+  // The network is not mirror-equivariant, so the two views disagree by far
+  // more than the tolerance: a server that did not mirror would fail above.
+  testing::RecordFigure("mirror_asymmetry", asymmetry);
+  EXPECT_GT(asymmetry, 1e-3);
 }
 
 TEST_F(PoseServerTest, RefinesWhenAskedWithTheCadModelsMesh) {
