@@ -53,6 +53,11 @@
 #                                           mirroring (dmask features --mirror, dmask eval
 #                                           --mirror-features), every image of heldout (where
 #                                           it was chosen), final and final-transfer
+#   bash bench/run_pose_bench.sh augment    mirror augmentation: stage 1 (mask at 32, as shipped)
+#                                           trained on the crops and their mirrors (dmask train
+#                                           --mirror-features), seeds 1 2 3, beside the plain ones
+#                                           (final-lowdata's 100 % runs), scored on every image of
+#                                           heldout with and without test-time mirroring
 #   bash bench/run_pose_bench.sh summary    the tables (Markdown) from what has run
 # Each step is skipped when its output exists, so an interrupted run goes on where it stopped.
 # Datasets: scripts/make_datasets.sh train heldout into bench/out/synth/datasets.
@@ -402,9 +407,35 @@ case "$mode" in
       done
     done
     ;;
+  augment)
+    # Chosen on heldout only; the final sets are for the chosen model (`final`, `mirror`).
+    sets=(train heldout)
+    features midlevel normal reshading
+    feature_options=(--mirror)
+    features midlevel-mirror normal reshading
+    feature_options=()
+    for seed in 1 2 3; do
+      for run in plain augmented; do
+        model="augment-$run-seed$seed"
+        options=(--seed "$seed" --mask-side 32)
+        [[ $run == augmented ]] &&
+          options+=(--mirror-features "$out/train.midlevel-mirror.features")
+        stage1 "$model" midlevel 1 "${options[@]}"
+        for view in plain mirrored; do
+          mirror=()
+          [[ $view == mirrored ]] &&
+            mirror=(--mirror-features "$out/heldout.midlevel-mirror.features")
+          [[ -f "$out/eval/$model.heldout-$view.json" ]] ||
+            $dmask eval --dataset "$data/heldout" --features "$out/heldout.midlevel.features" \
+              "${mirror[@]}" --model "$out/$model" --jobs 2 --json \
+              >"$out/eval/$model.heldout-$view.json"
+        done
+      done
+    done
+    ;;
   summary) /usr/bin/python3 bench/pose_summary.py "$out" ;;
   *)
-    echo "usage: bench/run_pose_bench.sh main|lowdata|transfer|baselines|walk DIR|final|final-lowdata|ablation|candidate|catalog-out|grids|seeds|paper|mirror|summary" >&2
+    echo "usage: bench/run_pose_bench.sh main|lowdata|transfer|baselines|walk DIR|final|final-lowdata|ablation|candidate|catalog-out|grids|seeds|paper|mirror|augment|summary" >&2
     exit 2
     ;;
 esac

@@ -253,6 +253,10 @@ void BindTrain(Flags* flags, TrainState* state) {
       .String("dataset", &stage1.dataset, "DIR", "the dataset (a Pix3D root)")
       .Required()
       .String("features", &stage1.features, "FILE", "its feature file (dmask features)")
+      .String("mirror-features", &stage1.mirror_features, "FILE",
+              "stage 1: the features of the same images' mirrored crops (dmask features "
+              "--mirror); each training sample is read half the time as its mirror, its azimuth "
+              "mirrored (mirror augmentation)")
       .String("out", &stage1.out, "DIR", "the model folder")
       .Required()
       .String("annotations", &stage1.annotations, "FILE",

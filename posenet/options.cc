@@ -72,6 +72,9 @@ absl::Status Stage1TrainingOptions::Check() const {
   if (!(fraction > 0 && fraction <= 1)) {
     return absl::InvalidArgumentError("fraction must be in (0, 1]");
   }
+  if (!mirror_features.empty() && net.input != "features") {
+    return absl::InvalidArgumentError("--mirror-features needs a stage 1 on features");
+  }
   return absl::OkStatus();
 }
 

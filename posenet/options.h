@@ -77,6 +77,12 @@ struct Stage1TrainingOptions {
   PoseSchedule schedule;
   double validation = 0.1;  // share of the training samples held out, by a seeded hash of the image
   double fraction = 1.0;    // share of the rest used (the low-data experiments)
+  // Mirror augmentation: the features of the same images' mirrored crops
+  // (dmask features --mirror). Each training sample of a batch is then read,
+  // by a seeded draw, as its crop or as its mirror with the mirrored azimuth
+  // label (MirroredAzimuthBins, posenet/stage1.h); validation reads the
+  // crops. Empty: none.
+  std::string mirror_features;
 
   absl::Status Check() const;
 };

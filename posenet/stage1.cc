@@ -100,10 +100,14 @@ absl::StatusOr<Stage1Predictions> PredictStage1(Stage1Net& net, const PoseSample
   return out;
 }
 
+torch::Tensor MirroredAzimuthBins(const torch::Tensor& bins, int64_t azimuth_bins) {
+  return (azimuth_bins - bins) % azimuth_bins;
+}
+
 Stage1Predictions AverageMirrored(const Stage1Predictions& plain,
                                   const Stage1Predictions& mirrored) {
   const int64_t bins = mirrored.azimuth.size(1);
-  const torch::Tensor same_view = (bins - torch::arange(bins)) % bins;
+  const torch::Tensor same_view = MirroredAzimuthBins(torch::arange(bins), bins);
   Stage1Predictions out;
   out.azimuth = 0.5 * (plain.azimuth + mirrored.azimuth.index_select(1, same_view));
   out.elevation = 0.5 * (plain.elevation + mirrored.elevation);

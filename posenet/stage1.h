@@ -45,11 +45,15 @@ struct Stage1Predictions {
 absl::StatusOr<Stage1Predictions> PredictStage1(Stage1Net& net, const PoseSamples& samples,
                                                 int batch = 256);
 
+// A mirror image shows azimuth a as −a (for a left-right symmetric object, as
+// furniture mostly is): azimuth bin k (long, any shape) of a crop is bin
+// (N − k) mod N of its mirror, and the other way round (the spec's bin k is
+// centred at k·360/N, N = `azimuth_bins`). Elevation is unchanged.
+torch::Tensor MirroredAzimuthBins(const torch::Tensor& bins, int64_t azimuth_bins);
+
 // Test-time mirroring: the mean of stage 1's probabilities for the samples
-// and for their mirrored crops. A mirror image shows azimuth a as −a (for a
-// left-right symmetric object, as furniture mostly is), so azimuth bin k of
-// `mirrored` is bin (N − k) mod N here (the spec's bin k is centred at
-// k·360/N); elevation is unchanged.
+// and for their mirrored crops, the mirror's azimuth bins read through
+// MirroredAzimuthBins.
 Stage1Predictions AverageMirrored(const Stage1Predictions& plain,
                                   const Stage1Predictions& mirrored);
 

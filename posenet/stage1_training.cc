@@ -30,7 +30,8 @@ nlohmann::json RunJson(const Stage1TrainingOptions& options) {
                             {"annotations", options.annotations},
                             {"features", options.features},
                             {"validation", options.validation},
-                            {"fraction", options.fraction}});
+                            {"fraction", options.fraction},
+                            {"mirror_features", options.mirror_features}});
   return run;
 }
 
@@ -59,6 +60,20 @@ absl::StatusOr<PoseTrainingSummary> TrainStage1(const Stage1TrainingOptions& opt
   }
   const PoseSamples train = all.Select(train_rows);
   const PoseSamples validation = all.Select(validation_rows);
+  // Mirror augmentation: the training rows' mirrored view, its labels mirrored.
+  const bool augment = !options.mirror_features.empty();
+  PoseSamples mirrored;
+  if (augment) {
+    DMASK_ASSIGN_OR_RETURN(const PoseSamples mirrored_all,
+                           MirroredStage1Samples(options.net, all, options.dataset,
+                                                 options.annotations, options.mirror_features));
+    if (mirrored_all.images != all.images) {
+      return absl::InvalidArgumentError(
+          absl::StrCat(options.mirror_features, " is not of the images of ", options.features));
+    }
+    mirrored = mirrored_all.Select(train_rows);
+    mirrored.azimuth = MirroredAzimuthBins(mirrored.azimuth, options.net.grid.azimuth_bins);
+  }
 
   DMASK_RETURN_IF_ERROR(MakeDirectories(options.out));
   internal::EpochLoopOptions loop;
@@ -77,9 +92,23 @@ absl::StatusOr<PoseTrainingSummary> TrainStage1(const Stage1TrainingOptions& opt
     torch::optim::Adam optimizer(net->parameters(),
                                  torch::optim::AdamOptions(options.schedule.learning_rate));
     const auto batch_loss = [&](const torch::Tensor& rows) {
-      const Stage1Logits logits =
-          net->forward(train.features.index_select(0, rows), MaskRows(train.stage1_masks, rows));
-      return torch::cross_entropy_loss(logits.azimuth, train.azimuth.index_select(0, rows)) +
+      torch::Tensor features = train.features.index_select(0, rows);
+      torch::Tensor masks = MaskRows(train.stage1_masks, rows);
+      torch::Tensor azimuth = train.azimuth.index_select(0, rows);
+      if (augment) {
+        // Half the rows as their mirrors, drawn from torch's per-epoch seed
+        // (a resumed run draws the same).
+        const torch::Tensor flip = torch::rand({rows.size(0)}) < 0.5;
+        features = torch::where(flip.view({-1, 1, 1, 1}), mirrored.features.index_select(0, rows),
+                                features);
+        if (masks.defined()) {
+          masks =
+              torch::where(flip.view({-1, 1, 1, 1}), MaskRows(mirrored.stage1_masks, rows), masks);
+        }
+        azimuth = torch::where(flip, mirrored.azimuth.index_select(0, rows), azimuth);
+      }
+      const Stage1Logits logits = net->forward(features, masks);
+      return torch::cross_entropy_loss(logits.azimuth, azimuth) +
              torch::cross_entropy_loss(logits.elevation, train.elevation.index_select(0, rows));
     };
     const auto validate = [&]() -> absl::StatusOr<PoseEpoch> {

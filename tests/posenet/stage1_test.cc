@@ -21,7 +21,9 @@ using testing::TempDir;
 
 // A dataset of `count` annotations (no images: stage 1 reads features only)
 // and a feature file whose 16 channels carry the pose, under noise: channel
-// a is lit for azimuth bin a, channel 9 + e for elevation bin e.
+// a is lit for azimuth bin a, channel 9 + e for elevation bin e. Beside it,
+// mirrored.features: the same records as mirrored crops would give them,
+// channel −a lit for azimuth bin a (a mirror shows azimuth a as −a).
 void WritePoseDataset(const TempDir& dir, int count, int channels = 16) {
   std::mt19937 random(3);
   std::uniform_int_distribution<int> azimuth_bin(0, 8), elevation_bin(0, 4);
@@ -31,7 +33,7 @@ void WritePoseDataset(const TempDir& dir, int count, int channels = 16) {
   FeatureFileHeader header;
   header.tasks = {"synthetic"};
   header.channels = channels;
-  std::vector<std::vector<float>> features;
+  std::vector<std::vector<float>> features, mirrored;
   for (int i = 0; i < count; ++i) {
     const int a = azimuth_bin(random), e = elevation_bin(random);
     // Elevations stay off the pole, where the azimuth stops being defined.
@@ -44,18 +46,28 @@ void WritePoseDataset(const TempDir& dir, int count, int channels = 16) {
     header.images.push_back(image);
     std::vector<float> record(header.record_floats());
     for (float& value : record) value = noise(random);
-    for (int k = 0; k < 256; ++k) {
-      if (a < channels) record[static_cast<size_t>(a) * 256 + static_cast<size_t>(k)] += 0.8f;
-      if (9 + e < channels)
-        record[static_cast<size_t>(9 + e) * 256 + static_cast<size_t>(k)] += 0.8f;
-    }
+    std::vector<float> mirror = record;
+    const auto light = [channels](std::vector<float>* values, int channel) {
+      if (channel >= channels) return;
+      for (size_t k = 0; k < 256; ++k) (*values)[static_cast<size_t>(channel) * 256 + k] += 0.8f;
+    };
+    light(&record, a);
+    light(&mirror, (9 - a) % 9);
+    light(&record, 9 + e);
+    light(&mirror, 9 + e);
     features.push_back(record);
+    mirrored.push_back(mirror);
   }
   testing::WriteFile(dir / "data/pix3d.json", records.dump());
-  FeatureFileWriter writer;
-  ASSERT_TRUE(writer.Open(dir / "data.features", header).ok());
-  for (const auto& record : features) ASSERT_TRUE(writer.Append(record.data()).ok());
-  ASSERT_TRUE(writer.Commit().ok());
+  for (const bool mirror : {false, true}) {
+    header.mirrored = mirror;
+    FeatureFileWriter writer;
+    ASSERT_TRUE(writer.Open(dir / (mirror ? "mirrored.features" : "data.features"), header).ok());
+    for (const auto& record : mirror ? mirrored : features) {
+      ASSERT_TRUE(writer.Append(record.data()).ok());
+    }
+    ASSERT_TRUE(writer.Commit().ok());
+  }
 }
 
 // Stage 1's training loss (both heads' cross-entropy) over `samples`, in eval
@@ -96,12 +108,18 @@ Stage1TrainingOptions Options(const TempDir& dir, const std::string& out, int ep
   return options;
 }
 
+// 400 samples of the easy dataset, 6 epochs at 0.003: a run that must fit it.
+Stage1TrainingOptions EasyRun(const TempDir& dir, const std::string& out) {
+  EXPECT_TRUE(MakeDirectories(dir / "data").ok());
+  WritePoseDataset(dir, 400);
+  Stage1TrainingOptions options = Options(dir, out, 6);
+  options.schedule.learning_rate = 0.003;
+  return options;
+}
+
 TEST(Stage1Test, LearnsThePoseFromTheFeaturesDeterministically) {
   TempDir dir;
-  ASSERT_TRUE(MakeDirectories(dir / "data").ok());
-  WritePoseDataset(dir, 400);
-  Stage1TrainingOptions options = Options(dir, "a", 6);
-  options.schedule.learning_rate = 0.003;
+  Stage1TrainingOptions options = EasyRun(dir, "a");
   auto first = TrainStage1(options);
   ASSERT_TRUE(first.ok()) << first.status();
   EXPECT_GT(first->validation_samples, 20);
@@ -234,9 +252,6 @@ TEST(Stage1Test, MirroredSamplesNeedMirroredFeaturesAndMirrorTheirMasks) {
     ASSERT_TRUE(cv::imwrite(dir / ("data/mask/" + name), mask));
     ASSERT_TRUE(cv::imwrite(dir / ("data/img/" + name), cv::Mat3b(48, 48, cv::Vec3b(90, 90, 90))));
   }
-  ASSERT_TRUE(
-      testing::CopyFeaturesAsMirrored(dir / "data.features", dir / "mirrored.features").ok());
-
   PoseNetConfig config;
   config.mask_side = 32;
   auto plain = LoadStage1Samples(config, dir / "data", "", dir / "data.features", 1);
@@ -256,6 +271,46 @@ TEST(Stage1Test, MirroredSamplesNeedMirroredFeaturesAndMirrorTheirMasks) {
   ASSERT_FALSE(for_training.ok());
   EXPECT_NE(for_training.status().message().find("mirrored.features is of mirrored crops"),
             std::string::npos);
+}
+
+TEST(Stage1Test, MirrorAugmentationTrainsOnTheMirrorsWithTheirAzimuthMirrored) {
+  TempDir dir;
+  Stage1TrainingOptions options = EasyRun(dir, "mirrored");
+  options.mirror_features = dir / "mirrored.features";
+  auto augmented = TrainStage1(options);
+  ASSERT_TRUE(augmented.ok()) << augmented.status();
+  const PoseEpoch& best = augmented->epochs[static_cast<size_t>(augmented->best_epoch - 1)];
+  testing::RecordFigure("validation_azimuth", best.validation_azimuth);
+  EXPECT_GT(best.validation_azimuth, 0.6);
+  // Mirrors whose features show the crop's own azimuth contradict their
+  // mirrored labels for every bin but 0: the azimuth head cannot fit them
+  // (its loss stays near (8/9)·ln 2 on those), so training ends higher.
+  ASSERT_TRUE(
+      testing::CopyFeaturesAsMirrored(dir / "data.features", dir / "unmirrored.features").ok());
+  options.out = dir / "contradicted";
+  options.mirror_features = dir / "unmirrored.features";
+  auto contradicted = TrainStage1(options);
+  ASSERT_TRUE(contradicted.ok()) << contradicted.status();
+  const double fitted = augmented->epochs.back().train_loss;
+  const double unfit = contradicted->epochs.back().train_loss;
+  testing::RecordFigure("augmented_loss", fitted);
+  testing::RecordFigure("contradicted_loss", unfit);
+  EXPECT_GT(unfit, fitted + 0.2);
+  // A plain file is refused as the mirrors, naming it.
+  options.out = dir / "refused";
+  options.mirror_features = dir / "data.features";
+  auto refused = TrainStage1(options);
+  ASSERT_FALSE(refused.ok());
+  EXPECT_NE(refused.status().message().find("data.features is not of mirrored crops"),
+            std::string::npos)
+      << refused.status();
+}
+
+TEST(Stage1Test, MirroredAzimuthBinsAreMinusKModN) {
+  EXPECT_TRUE(torch::equal(MirroredAzimuthBins(torch::arange(9), 9),
+                           torch::tensor({0, 8, 7, 6, 5, 4, 3, 2, 1}, torch::kLong)));
+  EXPECT_TRUE(torch::equal(MirroredAzimuthBins(MirroredAzimuthBins(torch::arange(24), 24), 24),
+                           torch::arange(24)));
 }
 
 TEST(Stage1Test, AverageMirroredReadsTheMirrorsAzimuthBinKAsMinusK) {
