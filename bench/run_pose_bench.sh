@@ -36,7 +36,8 @@
 #                                           NAME=shipped with DIR=models/midlevel is the reference)
 #   bash bench/run_pose_bench.sh catalog-out NAME TASK[:OPTION=VALUE...]...  encoders (e.g.
 #                                           normal:blocks=2:object-weight=5 adds --blocks 2
-#                                           --object-weight 5 to the recipe's command;
+#                                           --object-weight 5 to the recipe's command, a bare
+#                                           OPTION a switch: normal:mirror adds --mirror;
 #                                           dataset=DIR trains on DIR's images outside Blend Swap
 #                                           CC-0 instead) and stage 1
 #                                           trained on the train dataset's Scopia images, stage 1
@@ -293,7 +294,9 @@ case "$mode" in
       images=(--dataset "$data/train" --annotations "$split/scopia.json")
       for field in "${fields[@]:1}"; do
         key=${field%%=*} value=${field#*=}
-        if [[ $key == dataset ]]; then  # another dataset's images, Blend Swap CC-0's left out
+        if [[ $field != *=* ]]; then  # a switch: mirror adds --mirror
+          options+=("--$field")
+        elif [[ $key == dataset ]]; then  # another dataset's images, Blend Swap CC-0's left out
           catalog_records "$value/pix3d.json" "$split/$name/$task.images.json" drop \
             "Blend Swap CC-0"
           images=(--dataset "$value" --annotations "$split/$name/$task.images.json")

@@ -63,7 +63,10 @@ void BindTrainMidlevel(Flags* flags, TrainMidlevelState* state) {
       .Int("batch", &options.batch, 1, MidlevelTrainingOptions::kMaxBatch, "crops per step")
       .Double("object-weight", &options.object_weight, 0, MidlevelTrainingOptions::kMaxObjectWeight,
               "extra weight of the object's pixels (its visible mask) in the L1 loss")
-      .Metavar("W");
+      .Metavar("W")
+      .Switch("mirror", &options.mirror,
+              "mirror augmentation: each training crop mirrored left-right, with its target, half "
+              "the time");
   BindLearningRate(flags, &options.learning_rate, "Adam's learning rate");
   BindSeed(flags, &options.seed, "the seed of the validation part, the weights and the shuffles");
   BindJobs(flags, &options.threads, "threads");

@@ -96,8 +96,10 @@ nlohmann::json TrainedWithJson(const MidlevelTrainingOptions& options) {
   json["dataset"] = options.dataset;
   json["annotations"] = options.annotations;
   json["seed"] = options.seed;
-  // Only when set, so that encoders trained before the weight existed match their checkpoints.
+  // Only when set, so that encoders trained before these options existed match their
+  // checkpoints.
   if (options.object_weight > 0) json["object_weight"] = options.object_weight;
+  if (options.mirror) json["mirror"] = true;
   return json;
 }
 
@@ -122,6 +124,16 @@ double Loss(OwnEncoder& encoder, ProxyDecoder& decoder, const ProxyData& data, i
 }
 
 }  // namespace
+
+torch::Tensor MirrorProxyTargets(const std::string& task, const torch::Tensor& targets) {
+  torch::Tensor mirrored = targets.flip({3});
+  const torch::Tensor hit = (mirrored != -1).any(1, /*keepdim=*/true);
+  for (const int channel : MirrorNegatedChannels(task)) {
+    const torch::Tensor plane = mirrored.narrow(1, channel, 1);
+    plane.copy_(torch::where(hit, -plane, plane));
+  }
+  return mirrored;
+}
 
 absl::StatusOr<MidlevelTrainingSummary> TrainMidlevelEncoder(
     const MidlevelTrainingOptions& options) {
@@ -217,15 +229,31 @@ absl::StatusOr<MidlevelTrainingSummary> TrainMidlevelEncoder(
       encoder->train();
       decoder->train();
       std::shuffle(order.begin(), order.end(), random);
+      // The mirror draws come from a generator of their own, seeded by the epoch, so the
+      // shuffles (and a resumed run's replay of them) are those of a run without them.
+      std::mt19937_64 mirror_draws(options.seed * 0x9E3779B97F4A7C15ull +
+                                   static_cast<uint64_t>(epoch));
       double epoch_loss = 0;
       for (size_t first = 0; first < order.size(); first += static_cast<size_t>(options.batch)) {
         const size_t n = std::min(order.size() - first, static_cast<size_t>(options.batch));
         const torch::Tensor index =
             torch::from_blob(order.data() + first, {static_cast<int64_t>(n)}, torch::kLong).clone();
+        torch::Tensor inputs = Rows(train_data.inputs, index);
+        torch::Tensor targets = Rows(train_data.targets, index);
+        torch::Tensor masks = Rows(train_data.masks, index);
+        if (options.mirror) {
+          std::vector<uint8_t> draws(n);
+          for (uint8_t& draw : draws) draw = static_cast<uint8_t>(mirror_draws() >> 63);
+          const torch::Tensor flip =
+              torch::from_blob(draws.data(), {static_cast<int64_t>(n), 1, 1, 1}, torch::kUInt8)
+                  .to(torch::kBool);
+          inputs = torch::where(flip, inputs.flip({3}), inputs);
+          targets = torch::where(flip, MirrorProxyTargets(options.encoder.task, targets), targets);
+          if (masks.defined()) masks = torch::where(flip, masks.flip({3}), masks);
+        }
         optimizer.zero_grad();
-        const torch::Tensor loss = ProxyLoss(
-            decoder->forward(encoder->forward(Rows(train_data.inputs, index))),
-            Rows(train_data.targets, index), Rows(train_data.masks, index), options.object_weight);
+        const torch::Tensor loss = ProxyLoss(decoder->forward(encoder->forward(inputs)), targets,
+                                             masks, options.object_weight);
         loss.backward();
         optimizer.step();
         epoch_loss += loss.item<double>() * static_cast<double>(n);

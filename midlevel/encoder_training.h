@@ -11,10 +11,12 @@
 // options is refused (FAILED_PRECONDITION).
 
 #include <cstdint>
+#include <string>
 #include <vector>
 
 #include "absl/status/statusor.h"
 #include "midlevel/options.h"
+#include "torch/types.h"
 
 namespace dmask {
 
@@ -27,5 +29,11 @@ struct MidlevelTrainingSummary {
 
 absl::StatusOr<MidlevelTrainingSummary> TrainMidlevelEncoder(
     const MidlevelTrainingOptions& options);
+
+// N×C×S×S targets of `task` as the mirrored crops show them (mirror
+// augmentation): flipped along the width, MirrorNegatedChannels
+// (midlevel/proxy_tasks.h) negated. Pixels no surface was hit at (every
+// channel −1: docs/datasets.md) stay as they are.
+torch::Tensor MirrorProxyTargets(const std::string& task, const torch::Tensor& targets);
 
 }  // namespace dmask

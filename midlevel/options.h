@@ -87,6 +87,11 @@ struct MidlevelTrainingOptions {
   // pixels (its visible mask), to spend the encoder on the object rather than
   // the room; 0: the crop alone.
   double object_weight = 0;
+  // Mirror augmentation: each training crop of a batch is, by a draw from
+  // the seed and the epoch, mirrored left-right with its target (a normal's
+  // x component negated: MirrorProxyTargets, midlevel/proxy_tasks.h), half
+  // the time. Validation reads the crops as they are.
+  bool mirror = false;
   uint64_t seed = 1;
   int threads = 0;  // 0: all cores
   bool progress = true;

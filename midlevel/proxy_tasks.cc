@@ -133,6 +133,11 @@ absl::StatusOr<int> ProxyTaskChannels(const std::string& task) {
       absl::StrCat("task: unknown '", task, "'; dmask trains ", absl::StrJoin(ProxyTasks(), ", ")));
 }
 
+std::vector<int> MirrorNegatedChannels(const std::string& task) {
+  if (task == "normal") return {0};
+  return {};
+}
+
 absl::StatusOr<cv::Mat> CropProxyTarget(const Pix3dDataset& dataset, const Pix3dSample& sample,
                                         const std::string& task, const ObjectCropOptions& options) {
   DMASK_RETURN_IF_ERROR(ProxyTaskChannels(task).status());

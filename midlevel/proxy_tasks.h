@@ -27,6 +27,11 @@ const std::vector<std::string>& ProxyTasks();
 // Channels of a task's target; an unknown task is an error naming the known ones.
 absl::StatusOr<int> ProxyTaskChannels(const std::string& task);
 
+// The channels of a task's target that mirroring the crop left-right
+// negates, besides flipping it: the normals' x (a surface facing right faces
+// left in the mirror); none for the other tasks.
+std::vector<int> MirrorNegatedChannels(const std::string& task);
+
 // The target of `task` for one sample: CV_32FC(channels), options.size².
 absl::StatusOr<cv::Mat> CropProxyTarget(const Pix3dDataset& dataset, const Pix3dSample& sample,
                                         const std::string& task, const ObjectCropOptions& options);

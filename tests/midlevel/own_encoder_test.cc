@@ -161,6 +161,62 @@ TEST(OwnEncoderTest, AnObjectWeightAddsTheObjectsPixelsToTheLoss) {
   EXPECT_NE(negative.status().message().find("object weight must be in"), std::string::npos);
 }
 
+TEST(OwnEncoderTest, MirroredNormalsAreFlippedWithTheirXNegated) {
+  // One 3×1×2 normal map: left pixel (0.5, 0.2, 0.8), right pixel no hit.
+  const torch::Tensor normals =
+      torch::tensor({0.5f, -1.f, 0.2f, -1.f, 0.8f, -1.f}).view({1, 3, 1, 2});
+  const torch::Tensor mirrored = MirrorProxyTargets("normal", normals);
+  EXPECT_TRUE(torch::equal(mirrored,
+                           torch::tensor({-1.f, -0.5f, -1.f, 0.2f, -1.f, 0.8f}).view({1, 3, 1, 2})))
+      << mirrored;
+  // Re-shading only flips.
+  const torch::Tensor shading = torch::tensor({0.1f, 0.7f}).view({1, 1, 1, 2});
+  EXPECT_TRUE(torch::equal(MirrorProxyTargets("reshading", shading), shading.flip({3})));
+  // Twice is the identity.
+  EXPECT_TRUE(torch::equal(MirrorProxyTargets("normal", mirrored), normals));
+}
+
+TEST(OwnEncoderTest, MirrorAugmentationIsDeterministicAndRecorded) {
+  TempDir dir;
+  const std::string dataset = TinyDataset(dir);
+  for (const char* folder : {"a", "b", "resumed"}) ASSERT_TRUE(MakeDirectories(dir / folder).ok());
+  MidlevelTrainingOptions options = TinyTraining(dataset, dir / "plain.pt");
+  options.epochs = 2;
+  auto plain = TrainMidlevelEncoder(options);
+  ASSERT_TRUE(plain.ok()) << plain.status();
+  options.mirror = true;
+  options.out = dir / "a/normal.pt";
+  auto first = TrainMidlevelEncoder(options);
+  ASSERT_TRUE(first.ok()) << first.status();
+  options.out = dir / "b/normal.pt";
+  auto second = TrainMidlevelEncoder(options);
+  ASSERT_TRUE(second.ok()) << second.status();
+  EXPECT_EQ(first->train_loss, second->train_loss);
+  // Same file names in two folders: an archive names its file inside.
+  EXPECT_EQ(ReadFile(dir / "a/normal.pt").value(), ReadFile(dir / "b/normal.pt").value());
+  // The same first weights and batches, some of them mirrored: other losses.
+  EXPECT_NE(first->train_loss, plain->train_loss);
+  // The draws are the epoch's: a run stopped after one epoch resumes to the same bytes.
+  options.out = dir / "resumed/normal.pt";
+  options.epochs = 1;
+  ASSERT_TRUE(TrainMidlevelEncoder(options).ok());
+  options.epochs = 2;
+  auto resumed = TrainMidlevelEncoder(options);
+  ASSERT_TRUE(resumed.ok()) << resumed.status();
+  EXPECT_TRUE(resumed->resumed);
+  EXPECT_EQ(resumed->train_loss, first->train_loss);
+  EXPECT_EQ(ReadFile(dir / "resumed/normal.pt").value(), ReadFile(dir / "a/normal.pt").value());
+  EXPECT_TRUE(
+      nlohmann::json::parse(ReadFile(dir / "a/normal.pt.json").value()).value("mirror", false));
+  EXPECT_FALSE(nlohmann::json::parse(ReadFile(dir / "plain.pt.json").value()).contains("mirror"));
+  // A plain run's checkpoint is not resumed with mirroring.
+  options.out = dir / "plain.pt";
+  options.epochs = 3;
+  auto refused = TrainMidlevelEncoder(options);
+  ASSERT_FALSE(refused.ok());
+  EXPECT_EQ(refused.status().code(), absl::StatusCode::kFailedPrecondition);
+}
+
 TEST(OwnEncoderTest, BadTrainingInputsGiveClearErrors) {
   TempDir dir;
   MidlevelTrainingOptions options = TinyTraining(dir / "nowhere", dir / "x.pt");
