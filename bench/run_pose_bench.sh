@@ -175,6 +175,25 @@ caches() {  # [grid options]
   done
 }
 
+both_views_features() {  # the shipped encoders' features of every set: of the crops, and mirrored
+  features midlevel normal reshading
+  feature_options=(--mirror)
+  features midlevel-mirror normal reshading
+  feature_options=()
+}
+
+eval_both_views() {  # SET NAME [eval options]: SET scored plain and with test-time mirroring, into
+  local set=$1 name=$2 view    # eval/NAME.json with VIEW in NAME read as plain, then mirrored
+  shift 2
+  for view in plain mirrored; do
+    local mirror=() file="$out/eval/${name/VIEW/$view}.json"
+    [[ $view == mirrored ]] && mirror=(--mirror-features "$out/$set.midlevel-mirror.features")
+    [[ -f "$file" ]] ||
+      $dmask eval --dataset "$data/$set" --features "$out/$set.midlevel.features" "${mirror[@]}" \
+        "$@" --jobs 2 --json >"$file"
+  done
+}
+
 # A pose model (default: the shipped models/pose on models/midlevel's normal + re-shading
 # features, as "midlevel") and the baselines' stage 1, no fine-tuning, on every image of
 # ${sets[0]}: eval/{NAME,generic,scratch}.TAG.json.
@@ -396,27 +415,14 @@ case "$mode" in
     for set in heldout final final-transfer; do
       sets=("$set")
       caches
-      features midlevel normal reshading
-      feature_options=(--mirror)
-      features midlevel-mirror normal reshading
-      feature_options=()
-      for run in plain mirrored; do
-        mirror=()
-        [[ $run == mirrored ]] && mirror=(--mirror-features "$out/$set.midlevel-mirror.features")
-        [[ -f "$out/eval/shipped-$run.$set.json" ]] ||
-          $dmask eval --dataset "$data/$set" --features "$out/$set.midlevel.features" \
-            "${mirror[@]}" --cache "$(cache_of "$set")" --jobs 2 --json \
-            >"$out/eval/shipped-$run.$set.json"
-      done
+      both_views_features
+      eval_both_views "$set" "shipped-VIEW.$set" --cache "$(cache_of "$set")"
     done
     ;;
   augment)
     # Chosen on heldout only; the final sets are for the chosen model (`final`, `mirror`).
     sets=(train heldout)
-    features midlevel normal reshading
-    feature_options=(--mirror)
-    features midlevel-mirror normal reshading
-    feature_options=()
+    both_views_features
     for seed in 1 2 3; do
       for run in plain augmented; do
         model="augment-$run-seed$seed"
@@ -424,15 +430,7 @@ case "$mode" in
         [[ $run == augmented ]] &&
           options+=(--mirror-features "$out/train.midlevel-mirror.features")
         stage1 "$model" midlevel 1 "${options[@]}"
-        for view in plain mirrored; do
-          mirror=()
-          [[ $view == mirrored ]] &&
-            mirror=(--mirror-features "$out/heldout.midlevel-mirror.features")
-          [[ -f "$out/eval/$model.heldout-$view.json" ]] ||
-            $dmask eval --dataset "$data/heldout" --features "$out/heldout.midlevel.features" \
-              "${mirror[@]}" --model "$out/$model" --jobs 2 --json \
-              >"$out/eval/$model.heldout-$view.json"
-        done
+        eval_both_views heldout "$model.heldout-VIEW" --model "$out/$model"
       done
     done
     ;;

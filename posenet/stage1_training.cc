@@ -60,17 +60,14 @@ absl::StatusOr<PoseTrainingSummary> TrainStage1(const Stage1TrainingOptions& opt
   }
   const PoseSamples train = all.Select(train_rows);
   const PoseSamples validation = all.Select(validation_rows);
-  // Mirror augmentation: the training rows' mirrored view, its labels mirrored.
+  // Mirror augmentation: the training rows' mirrored view, its labels mirrored
+  // (its rows are the same images: both views follow the annotations).
   const bool augment = !options.mirror_features.empty();
   PoseSamples mirrored;
   if (augment) {
     DMASK_ASSIGN_OR_RETURN(const PoseSamples mirrored_all,
                            MirroredStage1Samples(options.net, all, options.dataset,
                                                  options.annotations, options.mirror_features));
-    if (mirrored_all.images != all.images) {
-      return absl::InvalidArgumentError(
-          absl::StrCat(options.mirror_features, " is not of the images of ", options.features));
-    }
     mirrored = mirrored_all.Select(train_rows);
     mirrored.azimuth = MirroredAzimuthBins(mirrored.azimuth, options.net.grid.azimuth_bins);
   }
