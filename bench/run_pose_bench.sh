@@ -59,6 +59,10 @@
 #                                           --mirror-features), seeds 1 2 3, beside the plain ones
 #                                           (final-lowdata's 100 % runs), scored on every image of
 #                                           heldout with and without test-time mirroring
+#   bash bench/run_pose_bench.sh spread [MODEL [SEED...]]  a pose model (default models/pose)
+#                                           served (mirrored), stage 1 alone, on 800-image
+#                                           final-like datasets of other seeds (default 41..47):
+#                                           how far one seed's draw moves the figures
 #   bash bench/run_pose_bench.sh summary    the tables (Markdown) from what has run
 # Each step is skipped when its output exists, so an interrupted run goes on where it stopped.
 # Datasets: scripts/make_datasets.sh train heldout into bench/out/synth/datasets.
@@ -434,9 +438,33 @@ case "$mode" in
       done
     done
     ;;
+  spread)
+    model="${2:-models/pose}"
+    seeds=("${@:3}")
+    [[ ${#seeds[@]} -gt 0 ]] || seeds=(41 42 43 44 45 46 47)
+    tag=$(basename "$model")
+    for seed in "${seeds[@]}"; do
+      set="spread-$seed"
+      bash scripts/make_datasets.sh "$data" "$set" >/dev/null
+      sets=("$set")
+      both_views_features
+      eval_both_views "$set" "$tag-VIEW.$set" --model "$model"
+    done
+    /usr/bin/python3 - "$out/eval" "$tag" "${seeds[@]}" <<'PY'
+import json, statistics, sys
+folder, tag, seeds = sys.argv[1], sys.argv[2], sys.argv[3:]
+rows = [json.load(open(f"{folder}/{tag}-mirrored.spread-{s}.json"))["stage1"] for s in seeds]
+print(f"| {tag}, stage 1 served | " + " | ".join(seeds) + " | mean | range |")
+print("|---" * (len(seeds) + 3) + "|")
+for key in ("azimuth", "elevation"):
+    values = [100 * r[key] for r in rows]
+    print(f"| {key} | " + " | ".join(f"{v:.2f}" for v in values) +
+          f" | {statistics.mean(values):.2f} | {max(values) - min(values):.2f} |")
+PY
+    ;;
   summary) /usr/bin/python3 bench/pose_summary.py "$out" ;;
   *)
-    echo "usage: bench/run_pose_bench.sh main|lowdata|transfer|baselines|walk DIR|final|final-lowdata|ablation|candidate|catalog-out|grids|seeds|paper|mirror|augment|summary" >&2
+    echo "usage: bench/run_pose_bench.sh main|lowdata|transfer|baselines|walk DIR|final|final-lowdata|ablation|candidate|catalog-out|grids|seeds|paper|mirror|augment|spread|summary" >&2
     exit 2
     ;;
 esac

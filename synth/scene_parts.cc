@@ -95,12 +95,9 @@ absl::Status OpenEligibleModels(const std::vector<std::string>& paths,
   return absl::OkStatus();
 }
 
-std::vector<std::shared_ptr<const cv::Mat3f>> RoomTextures(uint64_t seed, size_t model_count,
-                                                           AssetCache* assets) {
+std::vector<std::shared_ptr<const cv::Mat3f>> RoomTextures(size_t model_count, AssetCache* assets) {
   std::vector<std::shared_ptr<const cv::Mat3f>> textures;
-  std::mt19937_64 random(Mix(seed, 0x7E87u));
-  for (int k = 0; k < 6 && model_count > 0; ++k) {
-    const size_t m = std::uniform_int_distribution<size_t>(0, model_count - 1)(random);
+  for (size_t m = 0; m < model_count; ++m) {
     absl::StatusOr<const ModelAsset*> asset = assets->Get(m);
     if (!asset.ok()) continue;
     for (const auto& texture : (*asset)->textures) textures.push_back(texture);

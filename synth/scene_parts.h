@@ -75,10 +75,13 @@ class AssetCache {
   std::map<size_t, Slot> slots_;
 };
 
-// The textures of a few models fixed by the seed, loaded up front so that
-// every image draws its room surfaces from the same pool.
-std::vector<std::shared_ptr<const cv::Mat3f>> RoomTextures(uint64_t seed, size_t model_count,
-                                                           AssetCache* assets);
+// Every texture of every model (in model order; a model that fails to load
+// adds none), so every model is loaded up front (2.7 s for the two tuning
+// catalogs): each room surface of each image draws its own from this pool.
+// (A pool of six models' textures drawn once per dataset gave all of a
+// dataset's rooms one to four textures, and networks trained on one dataset
+// read pose from its rooms: bench/RESULTS.md, "One room texture per dataset".)
+std::vector<std::shared_ptr<const cv::Mat3f>> RoomTextures(size_t model_count, AssetCache* assets);
 
 // Seeded draws: Mix(seed, value) is a well-mixed 64-bit hash.
 uint64_t Mix(uint64_t seed, uint64_t value);

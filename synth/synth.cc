@@ -245,7 +245,7 @@ absl::Status Engine::Prepare(SynthSummary* summary) {
   }
   summary->models = static_cast<int64_t>(models_.size());
   assets_ = std::make_unique<AssetCache>(&models_);
-  room_textures_ = internal::RoomTextures(options_.seed, models_.size(), assets_.get());
+  room_textures_ = internal::RoomTextures(models_.size(), assets_.get());
   return absl::OkStatus();
 }
 

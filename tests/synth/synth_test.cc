@@ -5,6 +5,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <array>
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <opencv2/core.hpp>
@@ -13,11 +14,13 @@
 #include <set>
 #include <thread>
 
+#include "absl/strings/str_cat.h"
 #include "codec/image_io.h"
 #include "dataset/pix3d.h"
 #include "renderer/library.h"
 #include "renderer/raycaster.h"
 #include "synth/camera_prior.h"
+#include "synth/scene_parts.h"
 #include "tests/support/test_support.h"
 #include "util/file.h"
 
@@ -25,6 +28,7 @@ namespace dmask {
 namespace {
 
 using testing::TempDir;
+using testing::WriteFile;
 
 SynthOptions SmallOptions(const std::string& library, const std::string& out) {
   SynthOptions options;
@@ -67,6 +71,37 @@ TEST(CameraPriorTest, BuiltInTableIsPix3dS1AndDrawsHonourCategories) {
   auto bad = CameraPrior::Parse("chair\t1\t2\t3\t0.5\t0.4\n", "t.tsv");
   ASSERT_FALSE(bad.ok());
   EXPECT_NE(bad.status().message().find("t.tsv:1"), std::string::npos);
+}
+
+// A dataset's rooms once drew from the textures of six models picked by its
+// seed (one texture for all of the tuning catalogs' 10 000 images), and the
+// networks read pose from that one room. Every texture must be in the pool.
+TEST(SynthTest, RoomTexturesAreEveryTextureOfTheLibraries) {
+  TempDir dir;
+  constexpr int kModels = 10;
+  ASSERT_TRUE(MakeDirectories(dir / "library/chair").ok());
+  for (int k = 0; k < kModels; ++k) {
+    const std::string stem = dir / absl::StrCat("library/chair/chair_", k);
+    WriteFile(stem + ".obj", absl::StrCat("mtllib chair_", k,
+                                          ".mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nvt 1 0\n"
+                                          "vt 0 1\nusemtl skin\nf 1/1 2/2 3/3\n"));
+    WriteFile(stem + ".mtl", absl::StrCat("newmtl skin\nKd 0 0 0\nmap_Kd chair_", k, ".png\n"));
+    ASSERT_TRUE(cv::imwrite(stem + ".png", cv::Mat3b(4, 4, cv::Vec3b(20 * k, 100, 200))));
+  }
+  std::vector<std::unique_ptr<Library>> libraries;
+  std::vector<internal::EligibleModel> models;
+  ASSERT_TRUE(
+      internal::OpenEligibleModels({dir / "library"}, LibraryOptions(), &libraries, &models).ok());
+  ASSERT_EQ(models.size(), static_cast<size_t>(kModels));
+  internal::AssetCache assets(&models);
+  const auto textures = internal::RoomTextures(models.size(), &assets);
+  std::set<std::array<float, 3>> colours;
+  for (const auto& texture : textures) {
+    const cv::Vec3f colour = (*texture)(0, 0);
+    colours.insert({colour[0], colour[1], colour[2]});
+  }
+  EXPECT_EQ(textures.size(), static_cast<size_t>(kModels));
+  EXPECT_EQ(colours.size(), static_cast<size_t>(kModels));
 }
 
 TEST(SynthTest, AnnotationsReproduceTheirMasksAndCameras) {
