@@ -448,6 +448,10 @@ case "$mode" in
       bash scripts/make_datasets.sh "$data" "$set" >/dev/null
       sets=("$set")
       both_views_features
+      for view in plain mirrored; do  # scored again when the model or the features are newer
+        file="$out/eval/$tag-$view.$set.json"
+        newer_than "$file" "$model/stage1.pt" "$out/$set.midlevel.features" || rm -f "$file"
+      done
       eval_both_views "$set" "$tag-VIEW.$set" --model "$model"
     done
     /usr/bin/python3 - "$out/eval" "$tag" "${seeds[@]}" <<'PY'
