@@ -186,14 +186,15 @@ both_views_features() {  # the shipped encoders' features of every set: of the c
   feature_options=()
 }
 
-eval_both_views() {  # SET NAME [eval options]: SET scored plain and with test-time mirroring, into
-  local set=$1 name=$2 view    # eval/NAME.json with VIEW in NAME read as plain, then mirrored
-  shift 2
+eval_both_views() {  # SET NAME MODEL [eval options]: SET scored by MODEL plain and with test-time
+  local set=$1 name=$2 model=$3 view  # mirroring, into eval/NAME.json with VIEW in NAME read as
+  shift 3                             # plain, then mirrored; again when MODEL or a feature file
+  local features="$out/$set.midlevel.features"  # is newer than it
   for view in plain mirrored; do
     local mirror=() file="$out/eval/${name/VIEW/$view}.json"
     [[ $view == mirrored ]] && mirror=(--mirror-features "$out/$set.midlevel-mirror.features")
-    [[ -f "$file" ]] ||
-      $dmask eval --dataset "$data/$set" --features "$out/$set.midlevel.features" "${mirror[@]}" \
+    newer_than "$file" "$model/stage1.pt" "$features" "${mirror[@]:1}" ||
+      $dmask eval --dataset "$data/$set" --features "$features" "${mirror[@]}" --model "$model" \
         "$@" --jobs 2 --json >"$file"
   done
 }
@@ -420,7 +421,7 @@ case "$mode" in
       sets=("$set")
       caches
       both_views_features
-      eval_both_views "$set" "shipped-VIEW.$set" --cache "$(cache_of "$set")"
+      eval_both_views "$set" "shipped-VIEW.$set" models/pose --cache "$(cache_of "$set")"
     done
     ;;
   augment)
@@ -434,7 +435,7 @@ case "$mode" in
         [[ $run == augmented ]] &&
           options+=(--mirror-features "$out/train.midlevel-mirror.features")
         stage1 "$model" midlevel 1 "${options[@]}"
-        eval_both_views heldout "$model.heldout-VIEW" --model "$out/$model"
+        eval_both_views heldout "$model.heldout-VIEW" "$out/$model"
       done
     done
     ;;
@@ -448,11 +449,7 @@ case "$mode" in
       bash scripts/make_datasets.sh "$data" "$set" >/dev/null
       sets=("$set")
       both_views_features
-      for view in plain mirrored; do  # scored again when the model or the features are newer
-        file="$out/eval/$tag-$view.$set.json"
-        newer_than "$file" "$model/stage1.pt" "$out/$set.midlevel.features" || rm -f "$file"
-      done
-      eval_both_views "$set" "$tag-VIEW.$set" --model "$model"
+      eval_both_views "$set" "$tag-VIEW.$set" "$model"
     done
     /usr/bin/python3 - "$out/eval" "$tag" "${seeds[@]}" <<'PY'
 import json, statistics, sys

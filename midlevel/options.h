@@ -89,7 +89,7 @@ struct MidlevelTrainingOptions {
   double object_weight = 0;
   // Mirror augmentation: each training crop of a batch is, by a draw from
   // the seed and the epoch, mirrored left-right with its target (a normal's
-  // x component negated: MirrorProxyTargets, midlevel/proxy_tasks.h), half
+  // x component negated: MirrorProxyTargets, midlevel/encoder_training.h), half
   // the time. Validation reads the crops as they are.
   bool mirror = false;
   uint64_t seed = 1;
