@@ -242,12 +242,14 @@ FINAL_LOWDATA = [("stage 1 (mid-level)", "midlevel"),
                  ("stage 1 (scratch RGB)", "scratch")]
 
 
-def final_lowdata_table(out, key="azimuth", what="all-sample azimuth", mask_side=0):
-    """run_pose_bench.sh final-lowdata [MASK_SIDE]: stage 1 at every fraction, seeds 1 2 3, on
-    `final`."""
-    tag = f"mask{mask_side}-" if mask_side else ""
+def final_lowdata_table(out, key="azimuth", what="all-sample azimuth", mask_side=0, mirror=False):
+    """run_pose_bench.sh final-lowdata [MASK_SIDE [mirror]]: stage 1 at every fraction, seeds
+    1 2 3, on `final`."""
+    tag = (f"mask{mask_side}-" if mask_side else "") + ("mirror-" if mirror else "")
     if mask_side:
         what += f", every stage 1 with the mask at {mask_side}"
+    if mirror:
+        what += ", trained and scored mirrored"
     cell = {}
     for _, stem in FINAL_LOWDATA:
         for fraction in FRACTIONS:
@@ -321,9 +323,9 @@ def main():
     lines += zero_shot_table(out, "final-transfer", "final-transfer: active-vision, seed 22")
     lines += ablation_table(out) + candidate_table(out) + candidate_table(
         out, "catalog-out", "blendswap", "trained on Scopia, scored on Blend Swap CC-0")
-    for mask_side in (0, 32):
-        lines += final_lowdata_table(out, mask_side=mask_side) + final_lowdata_table(
-            out, "mean_azimuth", "mean azimuth", mask_side)
+    for mask_side, mirror in ((0, False), (32, False), (32, True)):
+        lines += final_lowdata_table(out, mask_side=mask_side, mirror=mirror) + final_lowdata_table(
+            out, "mean_azimuth", "mean azimuth", mask_side, mirror)
     lines += grid_table(out) + refine_table(out) + seeds_table(out) + seeds_table(
         out, "azimuth", "all-sample azimuth") + mirror_table(out)
     print("\n".join(lines))

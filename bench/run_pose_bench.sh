@@ -45,11 +45,13 @@
 #                                           choosing across catalogs (issue 21);
 #                                           MASK_SIDE=S: stage 1 also reads the object's mask
 #                                           (--mask-side S; 32 ships), its models tagged maskS
-#   bash bench/run_pose_bench.sh final-lowdata [MASK_SIDE]  stage 1 mid-level (shipped
+#   bash bench/run_pose_bench.sh final-lowdata [MASK_SIDE [mirror]]  stage 1 mid-level (shipped
 #                                           encoders), generic (autoencoder trained as normal is) and
 #                                           scratch RGB at 10 / 25 / 50 / 100 %, seeds 1 2 3,
 #                                           scored on `final`; with MASK_SIDE each stage 1 also
-#                                           reads the object's mask (--mask-side)
+#                                           reads the object's mask (--mask-side); with
+#                                           mirror, each is trained and scored mirrored, as the
+#                                           shipped one
 #   bash bench/run_pose_bench.sh mirror     the shipped model with and without test-time
 #                                           mirroring (dmask features --mirror, dmask eval
 #                                           --mirror-features), every image of heldout (where
@@ -63,6 +65,12 @@
 #                                           served (mirrored), stage 1 alone, on 800-image
 #                                           final-like datasets of other seeds (default 41..47):
 #                                           how far one seed's draw moves the figures
+#   bash bench/run_pose_bench.sh looks [choice|final [MODEL]]  a pose model (default
+#                                           models/pose) served on the Pix3D look, the
+#                                           active-vision look alone, its scene alone and the
+#                                           whole domain (choice: heldout, transfer-look,
+#                                           transfer-scene, transfer; final: final, final-look,
+#                                           final-scene, final-transfer), gaps to the first
 #   bash bench/run_pose_bench.sh summary    the tables (Markdown) from what has run
 # Each step is skipped when its output exists, so an interrupted run goes on where it stopped.
 # Datasets: scripts/make_datasets.sh train heldout into bench/out/synth/datasets.
@@ -138,12 +146,12 @@ stage1() {  # MODEL FEATURES FRACTION [train options]
       --fraction "$fraction" --out "$out/$model" --jobs 2 --json "$@" >"$out/$model.stage1.json"
 }
 
-score_stage1() {  # MODEL FEATURES SET ANNOTATIONS TAG: stage 1 alone, eval/MODEL.TAG.json
-  local input=(--features "$out/$3.$2.features")
+score_stage1() {  # MODEL FEATURES SET ANNOTATIONS TAG [eval options]: stage 1 alone,
+  local input=(--features "$out/$3.$2.features")  # eval/MODEL.TAG.json
   [[ "$2" == rgb ]] && input=()
   [[ -f "$out/eval/$1.$5.json" ]] ||
     $dmask eval --dataset "$data/$3" --annotations "$4" "${input[@]}" --model "$out/$1" --jobs 2 \
-      --json >"$out/eval/$1.$5.json"
+      "${@:6}" --json >"$out/eval/$1.$5.json"
 }
 
 stage2() {  # MODEL FEATURES [train options]
@@ -342,14 +350,18 @@ case "$mode" in
       score_stage1 "$model" "catalog-out-$name" train "$split/blendswap.json" blendswap
     done
     ;;
-  final-lowdata)  # [MASK_SIDE]
+  final-lowdata)  # [MASK_SIDE [mirror]]
     # Stage 1 on mid-level features (the shipped encoders), on generic ones (an autoencoder with
     # the shipped normal encoder's two blocks, the recipe's command otherwise) and on RGB from
     # scratch, at every fraction, seeds 1 2 3, trained as main trains them and scored on every
     # image of `final` (issue 21: mid-level ahead at every fraction and for every seed). With
-    # MASK_SIDE, every stage 1 also reads the object's mask (--mask-side, as the shipped one).
-    mask_side=${2:-0} tag=""
+    # MASK_SIDE, every stage 1 also reads the object's mask (--mask-side, as the shipped one);
+    # with `mirror`, every stage 1 is trained with mirror augmentation and scored with test-time
+    # mirroring, as the shipped one (features of mirrored crops; rgb flips its crops).
+    mask_side=${2:-0} mirror=${3:-} tag=""
+    [[ -z $mirror || $mirror == mirror ]] || { echo "final-lowdata: 'mirror' or nothing" >&2; exit 2; }
     ((mask_side)) && tag="mask$mask_side-"
+    [[ -n $mirror ]] && tag="${tag}mirror-"
     bash scripts/make_datasets.sh "$data" final >/dev/null
     # The generic encoder is trained as the shipped normal encoder is (its blocks and epochs),
     # so that the two compare alike. Before 2026-12-22 both had 10 epochs (generic-b2).
@@ -362,6 +374,13 @@ case "$mode" in
     features midlevel normal reshading
     encoder_dir=$generic_dir
     features generic-recipe autoencoding
+    if [[ -n $mirror ]]; then
+      feature_options=(--mirror)
+      features generic-recipe-mirror autoencoding
+      encoder_dir=models/midlevel
+      features midlevel-mirror normal reshading
+      feature_options=()
+    fi
     for seed in 1 2 3; do
       for fraction in 0.1 0.25 0.5 1; do
         for run in midlevel:midlevel generic:generic-recipe scratch:rgb; do
@@ -369,8 +388,16 @@ case "$mode" in
           model="final-lowdata-$tag$stem-$fraction-seed$seed"
           options=(--seed "$seed" --mask-side "$mask_side")
           [[ $stem == generic ]] && options+=(--channels 8)  # one encoder's 8 channels, as main
-          stage1 "$model" "$feature_set" "$fraction" "${options[@]}"
-          score_stage1 "$model" "$feature_set" final "$data/final/pix3d.json" final
+          mirror_train=() mirror_eval=()
+          if [[ -n $mirror && $feature_set == rgb ]]; then
+            mirror_train=(--mirror) mirror_eval=(--mirror)
+          elif [[ -n $mirror ]]; then
+            mirror_train=(--mirror-features "$out/train.$feature_set-mirror.features")
+            mirror_eval=(--mirror-features "$out/final.$feature_set-mirror.features")
+          fi
+          stage1 "$model" "$feature_set" "$fraction" "${options[@]}" "${mirror_train[@]}"
+          score_stage1 "$model" "$feature_set" final "$data/final/pix3d.json" final \
+            "${mirror_eval[@]}"
         done
       done
     done
@@ -463,9 +490,57 @@ for key in ("azimuth", "elevation"):
           f" | {statistics.mean(values):.2f} | {max(values) - min(values):.2f} |")
 PY
     ;;
+  looks)
+    # The transfer gap split into the active-vision look and its scene: each half alone on
+    # the held-out catalogs, beside the Pix3D look and the whole domain; each on every image,
+    # then on the images whose target is neither truncated nor occluded (its `clean` split,
+    # $out/SET.clean.json). `choice` holds the sets choices are made on, `final` the reported
+    # ones.
+    group="${2:-choice}"
+    model="${3:-models/pose}"
+    case "$group" in
+      choice) group_sets=(heldout transfer-look transfer-scene transfer) ;;
+      final) group_sets=(final final-look final-scene final-transfer) ;;
+      *) echo "looks: choice or final, not '$group'" >&2; exit 2 ;;
+    esac
+    tag=$(basename "$model")
+    bash scripts/make_datasets.sh "$data" "${group_sets[@]}" >/dev/null
+    for set in "${group_sets[@]}"; do
+      sets=("$set")
+      caches
+      both_views_features
+      eval_both_views "$set" "$tag-VIEW.$set" "$model" --cache "$(cache_of "$set")"
+      [[ -f "$out/$set.clean.json" ]] || /usr/bin/python3 - "$data/$set/pix3d.json" \
+        "$out/$set.clean.json" <<'PY'
+import json, sys
+records = json.load(open(sys.argv[1]))
+json.dump([r for r in records if not r["truncated"] and not r["occluded"]], open(sys.argv[2], "w"))
+PY
+      eval_both_views "$set" "$tag-VIEW-clean.$set" "$model" --cache "$(cache_of "$set")" \
+        --annotations "$out/$set.clean.json"
+    done
+    /usr/bin/python3 - "$out/eval" "$tag" "${group_sets[@]}" <<'PY'
+import json, sys
+folder, tag, sets = sys.argv[1], sys.argv[2], sys.argv[3:]
+figures = [("retrieval", "azimuth"), ("stage1", "azimuth"), ("stage1", "elevation"),
+           ("two_stage", "azimuth"), ("stage1", "mean_azimuth"), ("two_stage", "mean_azimuth")]
+print(f"| {tag}, served | images | " + " | ".join(f"{m} {k}" for m, k in figures) + " |")
+print("|---" * (len(figures) + 2) + "|")
+for split, label in (("", "every image"), ("-clean", "neither truncated nor occluded")):
+    rows = {s: json.load(open(f"{folder}/{tag}-mirrored{split}.{s}.json")) for s in sets}
+    base = rows[sets[0]]
+    for s in sets:
+        cells = []
+        for method, key in figures:
+            value = 100 * rows[s][method][key]
+            gap = value - 100 * base[method][key]
+            cells.append(f"{value:.2f}" + ("" if s == sets[0] else f" ({gap:+.1f})"))
+        print(f"| {s}, {label} | {rows[s]['stage1']['samples']} | " + " | ".join(cells) + " |")
+PY
+    ;;
   summary) /usr/bin/python3 bench/pose_summary.py "$out" ;;
   *)
-    echo "usage: bench/run_pose_bench.sh main|lowdata|transfer|baselines|walk DIR|final|final-lowdata|ablation|candidate|catalog-out|grids|seeds|paper|mirror|augment|spread|summary" >&2
+    echo "usage: bench/run_pose_bench.sh main|lowdata|transfer|baselines|walk DIR|final|final-lowdata|ablation|candidate|catalog-out|grids|seeds|paper|mirror|augment|spread|looks|summary" >&2
     exit 2
     ;;
 esac

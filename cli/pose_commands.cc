@@ -235,6 +235,24 @@ absl::Status RunPose(const Args&, PoseState& state) {
   return absl::OkStatus();
 }
 
+// --mirror, and --mirror-features FILE, which implies it: how a stage 1 is told
+// to mirror (the rule is CheckMirrorInput's, posenet/options.h).
+void BindMirror(Flags* flags, bool* mirror, std::string* mirror_features, const std::string& help) {
+  flags
+      ->Switch("mirror", mirror,
+               absl::StrCat(help,
+                            "; a stage 1 on rgb flips its crops, one on features needs "
+                            "--mirror-features"))
+      .Custom("mirror-features", "FILE",
+              "the features of the same images' mirrored crops (dmask features --mirror), the "
+              "mirrors of --mirror (which it implies)",
+              [mirror, mirror_features](const std::string& file) {
+                *mirror_features = file;
+                *mirror = true;
+                return absl::OkStatus();
+              });
+}
+
 }  // namespace
 
 void BindTrain(Flags* flags, TrainState* state) {
@@ -252,12 +270,11 @@ void BindTrain(Flags* flags, TrainState* state) {
       .Required()
       .String("dataset", &stage1.dataset, "DIR", "the dataset (a Pix3D root)")
       .Required()
-      .String("features", &stage1.features, "FILE", "its feature file (dmask features)")
-      .String("mirror-features", &stage1.mirror_features, "FILE",
-              "stage 1: the features of the same images' mirrored crops (dmask features "
-              "--mirror); each training sample is read half the time as its mirror, its azimuth "
-              "mirrored (mirror augmentation)")
-      .String("out", &stage1.out, "DIR", "the model folder")
+      .String("features", &stage1.features, "FILE", "its feature file (dmask features)");
+  BindMirror(flags, &stage1.mirror, &stage1.mirror_features,
+             "stage 1: mirror augmentation, each training sample read half the time as its "
+             "mirror, its azimuth mirrored");
+  flags->String("out", &stage1.out, "DIR", "the model folder")
       .Required()
       .String("annotations", &stage1.annotations, "FILE",
               "a split file instead of DIR/pix3d.json (the training split)")
@@ -308,12 +325,12 @@ void BindEval(Flags* flags, EvalState* state) {
               "the D-masks of the dataset's CAD models: adds retrieval and the two-stage sections")
       .String("cad", &options.cad, "C",
               "the CAD model stage 2 sees: retrieved (the index's best model of the sample's "
-              "category for its mask) or annotated")
-      .String("mirror-features", &options.mirror_features, "FILE",
-              "the features of the same images' mirrored crops (dmask features --mirror): stage "
-              "1 answers the mean over each crop and its mirror (test-time mirroring)")
-      .String("confusion", &state->confusion, "DIR",
-              "confusion matrices as pictures: DIR/SECTION_azimuth.png, ...")
+              "category for its mask) or annotated");
+  BindMirror(flags, &options.mirror, &options.mirror_features,
+             "test-time mirroring: stage 1 answers the mean over each crop and its mirror");
+  flags
+      ->String("confusion", &state->confusion, "DIR",
+               "confusion matrices as pictures: DIR/SECTION_azimuth.png, ...")
       .Switch("refine", &options.refine,
               "add two_stage_refined: two_stage's answer refined by render and compare with the "
               "CAD model's mesh (its source, as the cache names it, must be readable)");
@@ -342,8 +359,8 @@ std::vector<NamedCommand> PoseCommands() {
            BindTrain, nullptr)},
       {"eval",
        BoundCommand<EvalState>(
-           "dmask eval --dataset DIR --features FILE [--mirror-features FILE] [--model DIR] "
-           "[--cache FILE] [--json]",
+           "dmask eval --dataset DIR --features FILE [--mirror] [--mirror-features FILE] "
+           "[--model DIR] [--cache FILE] [--json]",
            "Scores a trained pose model on a dataset (its test split via --annotations): per\n"
            "category azimuth accuracy by the spec's overlap rule, elevation accuracy, top-2, "
            "and\n"

@@ -41,7 +41,8 @@ void BindSynth(Flags* flags, SynthState* state) {
       .Switch("square", &options.square, "square images (S x S) instead");
   BindDomain(flags, &options.domain,
              "pix3d or active-vision: a second look (darker, harsher light, lower and farther "
-             "cameras, more clutter)");
+             "cameras, more clutter); active-vision-look or active-vision-scene: one half of "
+             "it (light, walls, camera effects; cameras, clutter, truncation, masks)");
   // After --domain, whose preset they change.
   flags
       ->Int("max-occluders", &options.domain.max_occluders, 0, 8,

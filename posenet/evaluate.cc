@@ -238,11 +238,12 @@ absl::StatusOr<PoseEvaluation> EvaluatePose(const PoseEvalOptions& options) {
     return absl::InvalidArgumentError(
         absl::StrCat("eval needs --features FILE: ", options.model, " reads mid-level features"));
   }
+  DMASK_RETURN_IF_ERROR(CheckMirrorInput(config.input, options.mirror, options.mirror_features));
   DMASK_ASSIGN_OR_RETURN(
       PoseSamples samples,
       LoadStage1Samples(config, options.dataset, options.annotations, options.features, threads));
   DMASK_ASSIGN_OR_RETURN(Stage1Predictions predictions, PredictStage1(stage1, samples));
-  if (!options.mirror_features.empty()) {
+  if (options.mirror) {
     DMASK_ASSIGN_OR_RETURN(const PoseSamples mirrored,
                            MirroredStage1Samples(config, samples, options.dataset,
                                                  options.annotations, options.mirror_features));

@@ -56,6 +56,24 @@ absl::Status PoseSchedule::Check() const {
   return absl::OkStatus();
 }
 
+absl::Status CheckMirrorInput(const std::string& input, bool mirror,
+                              const std::string& mirror_features) {
+  if (input != "features") {
+    if (mirror_features.empty()) return absl::OkStatus();
+    return absl::InvalidArgumentError(
+        absl::StrCat("--mirror-features needs a stage 1 on features (this one reads ", input,
+                     ", whose crops --mirror flips)"));
+  }
+  if (mirror && mirror_features.empty()) {
+    return absl::InvalidArgumentError(
+        "mirroring a stage 1 on features needs --mirror-features FILE (dmask features --mirror)");
+  }
+  if (!mirror && !mirror_features.empty()) {
+    return absl::InvalidArgumentError("mirror_features is given, but mirror is off");
+  }
+  return absl::OkStatus();
+}
+
 absl::Status Stage1TrainingOptions::Check() const {
   DMASK_RETURN_IF_ERROR(net.Check());
   if (dataset.empty()) return absl::InvalidArgumentError("training needs --dataset DIR");
@@ -72,10 +90,7 @@ absl::Status Stage1TrainingOptions::Check() const {
   if (!(fraction > 0 && fraction <= 1)) {
     return absl::InvalidArgumentError("fraction must be in (0, 1]");
   }
-  if (!mirror_features.empty() && net.input != "features") {
-    return absl::InvalidArgumentError("--mirror-features needs a stage 1 on features");
-  }
-  return absl::OkStatus();
+  return CheckMirrorInput(net.input, mirror, mirror_features);
 }
 
 absl::Status Stage2TrainingOptions::Check() const {

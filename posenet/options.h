@@ -42,6 +42,13 @@ struct PoseNetConfig {
   absl::Status Check() const;
 };
 
+// Whether a stage 1 that reads `input` can be mirrored as asked (training's
+// mirror augmentation, evaluation's test-time mirroring): rgb input flips its
+// crops and takes no `mirror_features`; features input reads the mirrors from
+// `mirror_features`, given exactly when mirroring.
+absl::Status CheckMirrorInput(const std::string& input, bool mirror,
+                              const std::string& mirror_features);
+
 // The side of the RGB crops an "rgb" stage 1 takes.
 constexpr int kRgbInputSize = 64;
 
@@ -77,11 +84,13 @@ struct Stage1TrainingOptions {
   PoseSchedule schedule;
   double validation = 0.1;  // share of the training samples held out, by a seeded hash of the image
   double fraction = 1.0;    // share of the rest used (the low-data experiments)
-  // Mirror augmentation: the features of the same images' mirrored crops
-  // (dmask features --mirror). Each training sample of a batch is then read,
-  // by a seeded draw, as its crop or as its mirror with the mirrored azimuth
-  // label (MirroredAzimuthBins, posenet/stage1.h); validation reads the
-  // crops. Empty: none.
+  // Mirror augmentation: each training sample of a batch is read, by a seeded
+  // draw, as its crop or as its mirror with the mirrored azimuth label
+  // (MirroredAzimuthBins, posenet/stage1.h); validation reads the crops. The
+  // mirrors (MirroredStage1Samples): rgb input flips its crops; features
+  // input reads `mirror_features`, the features of the same images' mirrored
+  // crops (dmask features --mirror), given exactly when mirroring.
+  bool mirror = false;
   std::string mirror_features;
 
   absl::Status Check() const;
@@ -108,9 +117,12 @@ struct PoseEvalOptions {
   std::string dataset;      // a Pix3D root
   std::string annotations;  // default: DATASET/pix3d.json; or a split file
   std::string features;     // its feature file
-  // The features of the same images' mirrored crops (dmask features --mirror):
-  // stage 1 then answers AverageMirrored (posenet/stage1.h), and stage 2
-  // checks that answer's candidates. Empty: no test-time mirroring.
+  // Test-time mirroring: stage 1 answers AverageMirrored (posenet/stage1.h)
+  // over each crop and its mirror, and stage 2 checks that answer's
+  // candidates. The mirrors as in Stage1TrainingOptions: a stage 1 on rgb
+  // flips its crops; one on features reads `mirror_features` (dmask features
+  // --mirror), given exactly when mirroring.
+  bool mirror = false;
   std::string mirror_features;
   std::string model;              // the model folder
   std::string cache;              // D-masks of the dataset's CAD models; empty: stage 1 only

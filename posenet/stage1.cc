@@ -33,8 +33,13 @@ absl::StatusOr<PoseSamples> MirroredStage1Samples(const PoseNetConfig& net,
                                                   const std::string& dataset,
                                                   const std::string& annotations,
                                                   const std::string& mirror_features) {
-  if (net.input != "features") {
-    return absl::InvalidArgumentError("test-time mirroring needs a stage 1 on features");
+  DMASK_RETURN_IF_ERROR(CheckMirrorInput(net.input, /*mirror=*/true, mirror_features));
+  if (net.input == "rgb") {
+    PoseSamples mirrored = plain;
+    mirrored.mirrored = true;
+    mirrored.features = plain.features.flip({3});
+    if (plain.stage1_masks.defined()) mirrored.stage1_masks = plain.stage1_masks.flip({3});
+    return mirrored;
   }
   DMASK_ASSIGN_OR_RETURN(PoseSamples mirrored,
                          LoadPoseSamples(dataset, annotations, mirror_features, net.grid));

@@ -22,11 +22,12 @@ absl::StatusOr<PoseSamples> LoadStage1Samples(const PoseNetConfig& net, const st
                                               const std::string& annotations,
                                               const std::string& features, int threads);
 
-// The same samples as their crops mirrored left-right show them, for
-// test-time mirroring (AverageMirrored): `plain` (LoadStage1Samples of `net`,
-// the same dataset and annotations) with the features of `mirror_features`,
-// which must be of mirrored crops, and its stage1_masks mirrored. Features
-// input only.
+// The same samples as their crops mirrored left-right show them, for mirror
+// augmentation and test-time mirroring (AverageMirrored): `plain`
+// (LoadStage1Samples of `net`, the same dataset and annotations) with its
+// stage1_masks mirrored, and (features input) the features of
+// `mirror_features`, which must be of mirrored crops, or (rgb input, no
+// `mirror_features`) its crops flipped along their width.
 absl::StatusOr<PoseSamples> MirroredStage1Samples(const PoseNetConfig& net,
                                                   const PoseSamples& plain,
                                                   const std::string& dataset,

@@ -31,6 +31,7 @@ nlohmann::json RunJson(const Stage1TrainingOptions& options) {
                             {"features", options.features},
                             {"validation", options.validation},
                             {"fraction", options.fraction},
+                            {"mirror", options.mirror},
                             {"mirror_features", options.mirror_features}});
   return run;
 }
@@ -62,7 +63,7 @@ absl::StatusOr<PoseTrainingSummary> TrainStage1(const Stage1TrainingOptions& opt
   const PoseSamples validation = all.Select(validation_rows);
   // Mirror augmentation: the training rows' mirrored view, its labels mirrored
   // (its rows are the same images: both views follow the annotations).
-  const bool augment = !options.mirror_features.empty();
+  const bool augment = options.mirror;
   PoseSamples mirrored;
   if (augment) {
     DMASK_ASSIGN_OR_RETURN(const PoseSamples mirrored_all,

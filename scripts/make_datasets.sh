@@ -8,6 +8,10 @@
 #   transfer  the held-out catalogs in the second domain (active-vision)
 #   final, final-transfer  the held-out catalogs in either look with seeds no choice has seen
 #             (21, 22): issue 21's figures are reported on them, nothing is chosen on them
+#   transfer-look, transfer-scene, final-look, final-scene  one half of the active-vision
+#             domain each (its look alone, its scene alone: --domain active-vision-look /
+#             -scene), on the held-out catalogs: what of the transfer gap is the look
+#             (seeds 5, 6 beside `transfer`; 23, 24 beside the final sets, reported only)
 #   spread-S  the held-out catalogs in the Pix3D look, seed S, 800 images: how much one
 #             seed's draw moves the figures (bench/run_pose_bench.sh spread)
 #   mix       the tuning catalogs and the real Pix3D CAD models (PIX3D_ROOT, docs/datasets.md),
@@ -31,11 +35,15 @@ for name in "${names[@]}"; do
     transfer) args=("${held_out[@]}" --images 2500 --seed 3 --domain active-vision) ;;
     final) args=("${held_out[@]}" --images 2500 --seed 21) ;;
     final-transfer) args=("${held_out[@]}" --images 2500 --seed 22 --domain active-vision) ;;
+    transfer-look) args=("${held_out[@]}" --images 2500 --seed 5 --domain active-vision-look) ;;
+    transfer-scene) args=("${held_out[@]}" --images 2500 --seed 6 --domain active-vision-scene) ;;
+    final-look) args=("${held_out[@]}" --images 2500 --seed 23 --domain active-vision-look) ;;
+    final-scene) args=("${held_out[@]}" --images 2500 --seed 24 --domain active-vision-scene) ;;
     spread-[0-9]*) args=("${held_out[@]}" --images 800 --seed "${name#spread-}") ;;
     mix)
       [[ -n ${PIX3D_ROOT:-} ]] || { echo "mix needs PIX3D_ROOT: docs/datasets.md" >&2; exit 2; }
       args=("${tuning[@]}" --library "$PIX3D_ROOT" --images 12000 --seed 31) ;;
-    *) echo "unknown dataset '$name' (train, heldout, transfer, final, final-transfer, spread-SEED, mix)" >&2
+    *) echo "unknown dataset '$name' (train, heldout, transfer, final, final-transfer, transfer-look, transfer-scene, final-look, final-scene, spread-SEED, mix)" >&2
        exit 2 ;;
   esac
   build/cli/dmask synth "${args[@]}" --out "$out/$name" --jobs "$(nproc)"

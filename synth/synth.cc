@@ -17,6 +17,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
+#include "absl/strings/str_join.h"
 #include "codec/image_io.h"
 #include "dataset/mask_degradation.h"
 #include "dataset/pix3d.h"
@@ -667,40 +668,60 @@ bool FilesPresent(const std::string& root, const Json& record) {
   return true;
 }
 
+// The active-vision domain in two halves, so that each can be had alone (a
+// transfer set that differs in its look only, or in its scene only).
+// The look: darker and harsher light (one strong lamp), darker and more often
+// textured walls, noisier and softer pictures.
+void SetActiveVisionLook(SynthDomain* domain) {
+  domain->textured_walls = 0.7;
+  domain->wall_lightness_low = 0.25;
+  domain->wall_lightness_high = 0.7;
+  domain->max_lights = 1;
+  domain->ambient_low = 0.03;
+  domain->ambient_high = 0.1;
+  domain->exposure_low = 0.45;
+  domain->exposure_high = 0.75;
+  domain->blur = 0.6;
+  domain->noise_max = 0.05;
+  domain->jpeg_quality_low = 55;
+  domain->jpeg_quality_high = 85;
+}
+
+// The scene: a robot's low cameras farther away, more and closer clutter, more
+// cut by the border, worse masks.
+void SetActiveVisionScene(SynthDomain* domain) {
+  domain->min_occluders = 1;
+  domain->max_occluders = 3;
+  domain->occluder_in_front = 0.75;
+  domain->truncation = 0.35;
+  domain->elevation_scale = 0.5;
+  domain->fill_scale = 0.65;
+  domain->predicted_light = 0.2;
+  domain->predicted_medium = 0.4;
+}
+
 }  // namespace
 
 absl::StatusOr<SynthDomain> SynthDomain::Preset(const std::string& name) {
   SynthDomain domain;
+  domain.name = name;
   if (name == "pix3d") return domain;
-  if (name == "active-vision") {
-    // A robot's view of cluttered homes: low cameras farther away, darker and
-    // harsher light (one strong lamp), more and closer clutter, more cut by
-    // the border, noisier and softer pictures, worse masks.
-    domain.name = name;
-    domain.min_occluders = 1;
-    domain.max_occluders = 3;
-    domain.occluder_in_front = 0.75;
-    domain.truncation = 0.35;
-    domain.textured_walls = 0.7;
-    domain.wall_lightness_low = 0.25;
-    domain.wall_lightness_high = 0.7;
-    domain.max_lights = 1;
-    domain.ambient_low = 0.03;
-    domain.ambient_high = 0.1;
-    domain.exposure_low = 0.45;
-    domain.exposure_high = 0.75;
-    domain.elevation_scale = 0.5;
-    domain.fill_scale = 0.65;
-    domain.blur = 0.6;
-    domain.noise_max = 0.05;
-    domain.jpeg_quality_low = 55;
-    domain.jpeg_quality_high = 85;
-    domain.predicted_light = 0.2;
-    domain.predicted_medium = 0.4;
-    return domain;
+  // A robot's view of cluttered homes: its scene and its look.
+  const bool look = name == "active-vision" || name == "active-vision-look";
+  const bool scene = name == "active-vision" || name == "active-vision-scene";
+  if (!look && !scene) {
+    return absl::InvalidArgumentError(absl::StrCat("domain: unknown '", name, "'; the presets are ",
+                                                   absl::StrJoin(PresetNames(), ", ")));
   }
-  return absl::InvalidArgumentError(
-      absl::StrCat("domain: unknown '", name, "'; the presets are pix3d, active-vision"));
+  if (look) SetActiveVisionLook(&domain);
+  if (scene) SetActiveVisionScene(&domain);
+  return domain;
+}
+
+const std::vector<std::string>& SynthDomain::PresetNames() {
+  static const std::vector<std::string> names = {"pix3d", "active-vision", "active-vision-look",
+                                                 "active-vision-scene"};
+  return names;
 }
 
 absl::Status SynthDomain::Check() const {

@@ -38,6 +38,9 @@ namespace dmask {
 
 // How a dataset looks: two presets ("pix3d", "active-vision") make the two
 // domains of the paper's transfer experiment; every field can be set alone.
+// "active-vision-look" and "active-vision-scene" are the two halves of
+// "active-vision" (light, walls and camera effects; cameras, clutter,
+// truncation and predicted masks), each on top of "pix3d".
 struct SynthDomain {
   std::string name = "pix3d";
   // Scene.
@@ -61,6 +64,7 @@ struct SynthDomain {
   double predicted_light = 0.4, predicted_medium = 0.4;
 
   static absl::StatusOr<SynthDomain> Preset(const std::string& name);
+  static const std::vector<std::string>& PresetNames();
   absl::Status Check() const;
   nlohmann::json ToJson() const;
 };

@@ -187,7 +187,7 @@ TEST(Stage1Test, AnInterruptedRunResumesToTheSameModel) {
 // The scratch baseline reads the images: here each azimuth bin has its own
 // colour, far from the others (red and blue in three steps each), which the
 // encoder trained with stage 1 must pick up.
-TEST(Stage1Test, RgbInputLearnsFromTheImagesThemselves) {
+TEST(Stage1Test, RgbInputLearnsFromTheImagesAndMirrorsByFlippingThem) {
   TempDir dir;
   for (const char* folder : {"data/img/chair", "data/mask/chair", "data/model/chair/a"}) {
     ASSERT_TRUE(MakeDirectories(dir / folder).ok());
@@ -228,7 +228,27 @@ TEST(Stage1Test, RgbInputLearnsFromTheImagesThemselves) {
   const double azimuth = ScoreStage1(*predictions, *samples).all.azimuth;
   testing::RecordFigure("azimuth", azimuth);
   EXPECT_GT(azimuth, 0.5);
-  // RGB with features is refused: one input or the other.
+
+  // Mirror augmentation flips the crops themselves. Each picture is its own
+  // mirror, so a mirror's label contradicts its crop's for every bin but 0 and
+  // the azimuth head cannot fit both: training ends at a higher loss.
+  auto mirrored = MirroredStage1Samples(config, *samples, dir / "data", "", "");
+  ASSERT_TRUE(mirrored.ok()) << mirrored.status();
+  EXPECT_TRUE(mirrored->mirrored);
+  EXPECT_TRUE(torch::equal(mirrored->features, samples->features.flip({3})));
+  options.mirror = true;
+  options.out = dir / "rgb-mirrored";
+  auto augmented = TrainStage1(options);
+  ASSERT_TRUE(augmented.ok()) << augmented.status();
+  testing::RecordFigure("plain_loss", trained->epochs.back().train_loss);
+  testing::RecordFigure("mirrored_loss", augmented->epochs.back().train_loss);
+  // (Seeds 1-6: 0.31-0.69 higher; dropout makes the plain run's last loss vary.)
+  EXPECT_GT(augmented->epochs.back().train_loss, trained->epochs.back().train_loss + 0.1);
+
+  // RGB takes no feature files: not as its input, not as its mirrors.
+  options.mirror_features = dir / "data.features";
+  EXPECT_FALSE(TrainStage1(options).ok());
+  options.mirror_features.clear();
   options.features = dir / "data.features";
   EXPECT_FALSE(TrainStage1(options).ok());
 }
@@ -276,6 +296,7 @@ TEST(Stage1Test, MirroredSamplesNeedMirroredFeaturesAndMirrorTheirMasks) {
 TEST(Stage1Test, MirrorAugmentationTrainsOnTheMirrorsWithTheirAzimuthMirrored) {
   TempDir dir;
   Stage1TrainingOptions options = EasyRun(dir, "mirrored");
+  options.mirror = true;
   options.mirror_features = dir / "mirrored.features";
   auto augmented = TrainStage1(options);
   ASSERT_TRUE(augmented.ok()) << augmented.status();

@@ -130,6 +130,7 @@ TEST(Stage2Test, SettlesWhatStageOneCannotTellApart) {
   // view too, and the report says so. (The bars are their own mirror, so the
   // copied records stand in for the mirrored crops' features.)
   ASSERT_TRUE(testing::CopyFeaturesAsMirrored(eval.features, dir / "mirrored.features").ok());
+  eval.mirror = true;
   eval.mirror_features = dir / "mirrored.features";
   auto mirrored = EvaluatePose(eval);
   ASSERT_TRUE(mirrored.ok()) << mirrored.status();
@@ -140,7 +141,11 @@ TEST(Stage2Test, SettlesWhatStageOneCannotTellApart) {
   auto refused = EvaluatePose(eval);
   ASSERT_FALSE(refused.ok());
   EXPECT_NE(refused.status().message().find("is not of mirrored crops"), std::string::npos);
-  eval.mirror_features.clear();
+  eval.mirror_features.clear();  // mirroring features without their mirrors is refused
+  auto without_mirrors = EvaluatePose(eval);
+  ASSERT_FALSE(without_mirrors.ok());
+  EXPECT_NE(without_mirrors.status().message().find("needs --mirror-features"), std::string::npos);
+  eval.mirror = false;
 
   // Refinement renders the CAD model's mesh (a box, not the bars the masks
   // show, so only its bookkeeping is checked here; tests/pose/refine_test.cc

@@ -104,6 +104,37 @@ TEST(SynthTest, RoomTexturesAreEveryTextureOfTheLibraries) {
   EXPECT_EQ(colours.size(), static_cast<size_t>(kModels));
 }
 
+// The two halves of the transfer domain must add up to it, and touch disjoint
+// fields: a look-only set then differs from Pix3D in its pictures alone.
+TEST(SynthDomainTest, ActiveVisionIsItsLookPlusItsScene) {
+  auto fields = [](const std::string& name) {
+    absl::StatusOr<SynthDomain> domain = SynthDomain::Preset(name);
+    EXPECT_TRUE(domain.ok()) << domain.status();
+    EXPECT_TRUE(domain->Check().ok()) << name;
+    EXPECT_EQ(domain->name, name);
+    nlohmann::json json = domain->ToJson();
+    json.erase("name");
+    return json;
+  };
+  const nlohmann::json pix3d = fields("pix3d"), both = fields("active-vision"),
+                       look = fields("active-vision-look"), scene = fields("active-vision-scene");
+  std::set<std::string> look_fields, scene_fields;
+  for (const auto& [key, value] : pix3d.items()) {
+    if (look[key] != value) look_fields.insert(key);
+    if (scene[key] != value) scene_fields.insert(key);
+    EXPECT_EQ(both[key], look[key] != value ? look[key] : scene[key]) << key;
+  }
+  EXPECT_EQ(look_fields,
+            (std::set<std::string>{"ambient", "blur", "exposure", "jpeg_quality", "max_lights",
+                                   "noise_max", "textured_walls", "wall_lightness"}));
+  EXPECT_EQ(scene_fields,
+            (std::set<std::string>{"elevation_scale", "fill_scale", "occluders",
+                                   "occluder_in_front", "predicted_mask_levels", "truncation"}));
+  const absl::StatusOr<SynthDomain> unknown = SynthDomain::Preset("avd");
+  ASSERT_FALSE(unknown.ok());
+  EXPECT_NE(unknown.status().message().find("active-vision-scene"), std::string::npos);
+}
+
 TEST(SynthTest, AnnotationsReproduceTheirMasksAndCameras) {
   TempDir dir;
   SynthOptions options =
