@@ -71,6 +71,12 @@
 #                                           whole domain (choice: heldout, transfer-look,
 #                                           transfer-scene, transfer; final: final, final-look,
 #                                           final-scene, final-transfer), gaps to the first
+#   bash bench/run_pose_bench.sh transfer-baselines  the 100 % stage 1s of final-lowdata 32
+#                                           mirror (mid-level, generic, scratch RGB), no
+#                                           fine-tuning, on final-look and final-transfer
+#   bash bench/run_pose_bench.sh scene-trained  a diagnostic: stage 1 by the shipped recipe
+#                                           trained on the tuning catalogs in the active-vision
+#                                           scene (train-scene), then `looks choice` with it
 #   bash bench/run_pose_bench.sh summary    the tables (Markdown) from what has run
 # Each step is skipped when its output exists, so an interrupted run goes on where it stopped.
 # Datasets: scripts/make_datasets.sh train heldout into bench/out/synth/datasets.
@@ -152,6 +158,14 @@ score_stage1() {  # MODEL FEATURES SET ANNOTATIONS TAG [eval options]: stage 1 a
   [[ -f "$out/eval/$1.$5.json" ]] ||
     $dmask eval --dataset "$data/$3" --annotations "$4" "${input[@]}" --model "$out/$1" --jobs 2 \
       "${@:6}" --json >"$out/eval/$1.$5.json"
+}
+
+mirror_options() {  # FEATURES SET: how a stage 1 on FEATURES mirrors on SET (printed): RGB
+  if [[ $1 == rgb ]]; then     # flips its crops, features read SET's features of mirrored crops
+    echo --mirror
+  else
+    echo --mirror-features "$out/$2.$1-mirror.features"
+  fi
 }
 
 stage2() {  # MODEL FEATURES [train options]
@@ -389,11 +403,9 @@ case "$mode" in
           options=(--seed "$seed" --mask-side "$mask_side")
           [[ $stem == generic ]] && options+=(--channels 8)  # one encoder's 8 channels, as main
           mirror_train=() mirror_eval=()
-          if [[ -n $mirror && $feature_set == rgb ]]; then
-            mirror_train=(--mirror) mirror_eval=(--mirror)
-          elif [[ -n $mirror ]]; then
-            mirror_train=(--mirror-features "$out/train.$feature_set-mirror.features")
-            mirror_eval=(--mirror-features "$out/final.$feature_set-mirror.features")
+          if [[ -n $mirror ]]; then
+            read -r -a mirror_train <<<"$(mirror_options "$feature_set" train)"
+            read -r -a mirror_eval <<<"$(mirror_options "$feature_set" final)"
           fi
           stage1 "$model" "$feature_set" "$fraction" "${options[@]}" "${mirror_train[@]}"
           score_stage1 "$model" "$feature_set" final "$data/final/pix3d.json" final \
@@ -532,15 +544,78 @@ for split, label in (("", "every image"), ("-clean", "neither truncated nor occl
     for s in sets:
         cells = []
         for method, key in figures:
+            if method not in rows[s]:  # a model with no stage 2
+                cells.append("–")
+                continue
             value = 100 * rows[s][method][key]
             gap = value - 100 * base[method][key]
             cells.append(f"{value:.2f}" + ("" if s == sets[0] else f" ({gap:+.1f})"))
         print(f"| {s}, {label} | {rows[s]['stage1']['samples']} | " + " | ".join(cells) + " |")
 PY
     ;;
+  transfer-baselines)
+    # The paper's transfer claim with the shipped recipe: the 100 % stage 1s of `final-lowdata 32
+    # mirror` (mid-level, generic, scratch RGB; seeds 1 2 3), no fine-tuning, served on the
+    # active-vision look alone and on the whole domain, beside `final`.
+    for set in final-look final-transfer; do
+      bash scripts/make_datasets.sh "$data" "$set" >/dev/null
+      sets=("$set")
+      encoder_dir=models/midlevel
+      both_views_features
+      encoder_dir=$out/generic-recipe
+      features generic-recipe autoencoding
+      feature_options=(--mirror)
+      features generic-recipe-mirror autoencoding
+      feature_options=()
+      for seed in 1 2 3; do
+        for run in midlevel:midlevel generic:generic-recipe scratch:rgb; do
+          IFS=: read -r stem feature_set <<<"$run"
+          model="final-lowdata-mask32-mirror-$stem-1-seed$seed"
+          [[ -f "$out/$model/stage1.json" ]] ||
+            { echo "transfer-baselines: run final-lowdata 32 mirror first" >&2; exit 2; }
+          read -r -a mirror_eval <<<"$(mirror_options "$feature_set" "$set")"
+          score_stage1 "$model" "$feature_set" "$set" "$data/$set/pix3d.json" "$set" \
+            "${mirror_eval[@]}"
+        done
+      done
+    done
+    /usr/bin/python3 - "$out/eval" <<'PY'
+import json, statistics, sys
+folder = sys.argv[1]
+sets = ("final", "final-look", "final-transfer")
+print("| stage 1, shipped recipe, 100 % (azimuth; mean, then seed 1 / 2 / 3) | " +
+      " | ".join(f"`{s}`" for s in sets) + " |")
+print("|---" * (len(sets) + 1) + "|")
+for stem in ("midlevel", "generic", "scratch"):
+    cells = []
+    for s in sets:
+        values = [100 * json.load(open(f"{folder}/final-lowdata-mask32-mirror-{stem}-1-seed{seed}.{s}.json"))
+                  ["stage1"]["azimuth"] for seed in (1, 2, 3)]
+        cells.append(f"{statistics.mean(values):.2f} (" + " / ".join(f"{v:.2f}" for v in values) + ")")
+    print(f"| {stem} | " + " | ".join(cells) + " |")
+PY
+    ;;
+  scene-trained)
+    # A diagnostic, not a recipe (the paper's transfer trains on the Pix3D domain only, and so
+    # does what ships): stage 1 by the shipped recipe (mask at 32, mirrored, seed 1) trained on
+    # the tuning catalogs in the active-vision scene (`train-scene`), then `looks choice` with
+    # it: can a stage 1 learn the scene, or is what it loses not in the masks and pictures?
+    bash scripts/make_datasets.sh "$data" train-scene >/dev/null
+    sets=(train-scene)
+    both_views_features
+    model=$out/scene-trained
+    [[ -f "$model/stage1.json" ]] ||
+      /usr/bin/time -f '%e s, %M KiB peak' -o "$model.stage1.time" \
+        $dmask train --stage 1 --dataset "$data/train-scene" \
+        --annotations "$data/train-scene/splits/pix3d_s2_train.json" \
+        --features "$out/train-scene.midlevel.features" \
+        --mirror-features "$out/train-scene.midlevel-mirror.features" --mask-side 32 --seed 1 \
+        --jobs 2 --out "$model" --json >"$model.stage1.json"
+    exec bash "$0" looks choice "$model"
+    ;;
   summary) /usr/bin/python3 bench/pose_summary.py "$out" ;;
   *)
-    echo "usage: bench/run_pose_bench.sh main|lowdata|transfer|baselines|walk DIR|final|final-lowdata|ablation|candidate|catalog-out|grids|seeds|paper|mirror|augment|spread|looks|summary" >&2
+    echo "usage: bench/run_pose_bench.sh main|lowdata|transfer|baselines|walk DIR|final|final-lowdata|ablation|candidate|catalog-out|grids|seeds|paper|mirror|augment|spread|looks|scene-trained|transfer-baselines|summary" >&2
     exit 2
     ;;
 esac

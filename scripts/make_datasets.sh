@@ -12,6 +12,8 @@
 #             domain each (its look alone, its scene alone: --domain active-vision-look /
 #             -scene), on the held-out catalogs: what of the transfer gap is the look
 #             (seeds 5, 6 beside `transfer`; 23, 24 beside the final sets, reported only)
+#   train-scene  the tuning catalogs in the active-vision scene, seed 7, 10,000 images: for a
+#             diagnostic only (bench/run_pose_bench.sh scene-trained); nothing ships from it
 #   spread-S  the held-out catalogs in the Pix3D look, seed S, 800 images: how much one
 #             seed's draw moves the figures (bench/run_pose_bench.sh spread)
 #   mix       the tuning catalogs and the real Pix3D CAD models (PIX3D_ROOT, docs/datasets.md),
@@ -35,6 +37,7 @@ for name in "${names[@]}"; do
     transfer) args=("${held_out[@]}" --images 2500 --seed 3 --domain active-vision) ;;
     final) args=("${held_out[@]}" --images 2500 --seed 21) ;;
     final-transfer) args=("${held_out[@]}" --images 2500 --seed 22 --domain active-vision) ;;
+    train-scene) args=("${tuning[@]}" --images 10000 --seed 7 --domain active-vision-scene) ;;
     transfer-look) args=("${held_out[@]}" --images 2500 --seed 5 --domain active-vision-look) ;;
     transfer-scene) args=("${held_out[@]}" --images 2500 --seed 6 --domain active-vision-scene) ;;
     final-look) args=("${held_out[@]}" --images 2500 --seed 23 --domain active-vision-look) ;;
@@ -43,7 +46,7 @@ for name in "${names[@]}"; do
     mix)
       [[ -n ${PIX3D_ROOT:-} ]] || { echo "mix needs PIX3D_ROOT: docs/datasets.md" >&2; exit 2; }
       args=("${tuning[@]}" --library "$PIX3D_ROOT" --images 12000 --seed 31) ;;
-    *) echo "unknown dataset '$name' (train, heldout, transfer, final, final-transfer, transfer-look, transfer-scene, final-look, final-scene, spread-SEED, mix)" >&2
+    *) echo "unknown dataset '$name' (train, heldout, transfer, final, final-transfer, train-scene, transfer-look, transfer-scene, final-look, final-scene, spread-SEED, mix)" >&2
        exit 2 ;;
   esac
   build/cli/dmask synth "${args[@]}" --out "$out/$name" --jobs "$(nproc)"
