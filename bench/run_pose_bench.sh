@@ -71,6 +71,9 @@
 #                                           whole domain (choice: heldout, transfer-look,
 #                                           transfer-scene, transfer; final: final, final-look,
 #                                           final-scene, final-transfer), gaps to the first
+#   bash bench/run_pose_bench.sh pairs      stage 1 by the shipped recipe on normal + re-shading
+#                                           (shipped) and normal + depth, seeds 1 2 3, on
+#                                           every image of heldout
 #   bash bench/run_pose_bench.sh transfer-baselines  the 100 % stage 1s of final-lowdata 32
 #                                           mirror (mid-level, generic, scratch RGB), no
 #                                           fine-tuning, on final-look and final-transfer
@@ -553,6 +556,39 @@ for split, label in (("", "every image"), ("-clean", "neither truncated nor occl
         print(f"| {s}, {label} | {rows[s]['stage1']['samples']} | " + " | ".join(cells) + " |")
 PY
     ;;
+  pairs)
+    # Stage 1 by the shipped recipe (mask at 32, mirror augmentation, scored mirrored) on the
+    # shipped pair and on normal + depth (the ablation's best partner for azimuth), seeds 1 2 3,
+    # on every image of heldout, where choices are made.
+    sets=(train heldout)
+    both_views_features
+    features normal-depth normal depth
+    feature_options=(--mirror)
+    features normal-depth-mirror normal depth
+    feature_options=()
+    for seed in 1 2 3; do
+      for pair in midlevel normal-depth; do
+        model="pairs-$pair-seed$seed"
+        stage1 "$model" "$pair" 1 --seed "$seed" --mask-side 32 \
+          --mirror-features "$out/train.$pair-mirror.features"
+        score_stage1 "$model" "$pair" heldout "$data/heldout/pix3d.json" heldout \
+          --mirror-features "$out/heldout.$pair-mirror.features"
+      done
+    done
+    /usr/bin/python3 - "$out/eval" <<'PY'
+import json, statistics, sys
+folder = sys.argv[1]
+print("| stage 1, shipped recipe, `heldout` (seed 1 / 2 / 3; mean) | all-sample azimuth | elevation | mean azimuth |")
+print("|---|---|---|---|")
+for pair in ("midlevel", "normal-depth"):
+    runs = [json.load(open(f"{folder}/pairs-{pair}-seed{seed}.heldout.json"))["stage1"] for seed in (1, 2, 3)]
+    cells = []
+    for key in ("azimuth", "elevation", "mean_azimuth"):
+        values = [100 * run[key] for run in runs]
+        cells.append(" / ".join(f"{v:.2f}" for v in values) + f"; {statistics.mean(values):.2f}")
+    print(f"| {pair} | " + " | ".join(cells) + " |")
+PY
+    ;;
   transfer-baselines)
     # The paper's transfer claim with the shipped recipe: the 100 % stage 1s of `final-lowdata 32
     # mirror` (mid-level, generic, scratch RGB; seeds 1 2 3), no fine-tuning, served on the
@@ -615,7 +651,7 @@ PY
     ;;
   summary) /usr/bin/python3 bench/pose_summary.py "$out" ;;
   *)
-    echo "usage: bench/run_pose_bench.sh main|lowdata|transfer|baselines|walk DIR|final|final-lowdata|ablation|candidate|catalog-out|grids|seeds|paper|mirror|augment|spread|looks|scene-trained|transfer-baselines|summary" >&2
+    echo "usage: bench/run_pose_bench.sh main|lowdata|transfer|baselines|walk DIR|final|final-lowdata|ablation|candidate|catalog-out|grids|seeds|paper|mirror|augment|spread|looks|scene-trained|transfer-baselines|pairs|summary" >&2
     exit 2
     ;;
 esac
