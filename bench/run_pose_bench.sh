@@ -204,10 +204,12 @@ caches() {  # [grid options]
   done
 }
 
-both_views_features() {  # the shipped encoders' features of every set: of the crops, and mirrored
-  features midlevel normal reshading
+both_views() {  # NAME ENCODER...: features() of every set's crops as NAME, and of their mirrors
+  local name=$1    # as NAME-mirror (both_views midlevel normal reshading: the shipped encoders')
+  shift
+  features "$name" "$@"
   feature_options=(--mirror)
-  features midlevel-mirror normal reshading
+  features "$name-mirror" "$@"
   feature_options=()
 }
 
@@ -392,11 +394,9 @@ case "$mode" in
     encoder_dir=$generic_dir
     features generic-recipe autoencoding
     if [[ -n $mirror ]]; then
-      feature_options=(--mirror)
-      features generic-recipe-mirror autoencoding
+      both_views generic-recipe autoencoding
       encoder_dir=models/midlevel
-      features midlevel-mirror normal reshading
-      feature_options=()
+      both_views midlevel normal reshading
     fi
     for seed in 1 2 3; do
       for fraction in 0.1 0.25 0.5 1; do
@@ -462,14 +462,14 @@ case "$mode" in
     for set in heldout final final-transfer; do
       sets=("$set")
       caches
-      both_views_features
+      both_views midlevel normal reshading
       eval_both_views "$set" "shipped-VIEW.$set" models/pose --cache "$(cache_of "$set")"
     done
     ;;
   augment)
     # Chosen on heldout only; the final sets are for the chosen model (`final`, `mirror`).
     sets=(train heldout)
-    both_views_features
+    both_views midlevel normal reshading
     for seed in 1 2 3; do
       for run in plain augmented; do
         model="augment-$run-seed$seed"
@@ -490,7 +490,7 @@ case "$mode" in
       set="spread-$seed"
       bash scripts/make_datasets.sh "$data" "$set" >/dev/null
       sets=("$set")
-      both_views_features
+      both_views midlevel normal reshading
       eval_both_views "$set" "$tag-VIEW.$set" "$model"
     done
     /usr/bin/python3 - "$out/eval" "$tag" "${seeds[@]}" <<'PY'
@@ -523,7 +523,7 @@ PY
     for set in "${group_sets[@]}"; do
       sets=("$set")
       caches
-      both_views_features
+      both_views midlevel normal reshading
       eval_both_views "$set" "$tag-VIEW.$set" "$model" --cache "$(cache_of "$set")"
       [[ -f "$out/$set.clean.json" ]] || /usr/bin/python3 - "$data/$set/pix3d.json" \
         "$out/$set.clean.json" <<'PY'
@@ -561,11 +561,8 @@ PY
     # shipped pair and on normal + depth (the ablation's best partner for azimuth), seeds 1 2 3,
     # on every image of heldout, where choices are made.
     sets=(train heldout)
-    both_views_features
-    features normal-depth normal depth
-    feature_options=(--mirror)
-    features normal-depth-mirror normal depth
-    feature_options=()
+    both_views midlevel normal reshading
+    both_views normal-depth normal depth
     for seed in 1 2 3; do
       for pair in midlevel normal-depth; do
         model="pairs-$pair-seed$seed"
@@ -597,12 +594,9 @@ PY
       bash scripts/make_datasets.sh "$data" "$set" >/dev/null
       sets=("$set")
       encoder_dir=models/midlevel
-      both_views_features
+      both_views midlevel normal reshading
       encoder_dir=$out/generic-recipe
-      features generic-recipe autoencoding
-      feature_options=(--mirror)
-      features generic-recipe-mirror autoencoding
-      feature_options=()
+      both_views generic-recipe autoencoding
       for seed in 1 2 3; do
         for run in midlevel:midlevel generic:generic-recipe scratch:rgb; do
           IFS=: read -r stem feature_set <<<"$run"
@@ -638,7 +632,7 @@ PY
     # it: can a stage 1 learn the scene, or is what it loses not in the masks and pictures?
     bash scripts/make_datasets.sh "$data" train-scene >/dev/null
     sets=(train-scene)
-    both_views_features
+    both_views midlevel normal reshading
     model=$out/scene-trained
     [[ -f "$model/stage1.json" ]] ||
       /usr/bin/time -f '%e s, %M KiB peak' -o "$model.stage1.time" \
