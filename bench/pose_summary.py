@@ -239,7 +239,8 @@ def seeds_table(out, key="mean_azimuth", what="mean azimuth"):
 
 FINAL_LOWDATA = [("stage 1 (mid-level)", "midlevel"),
                  ("stage 1 (generic, trained as normal is)", "generic"),
-                 ("stage 1 (scratch RGB)", "scratch")]
+                 ("stage 1 (scratch RGB)", "scratch"),
+                 ("stage 1 (scratch RGB, two blocks)", "scratch-b2")]
 
 
 def final_lowdata_table(out, key="azimuth", what="all-sample azimuth", mask_side=0, mirror=False):

@@ -47,7 +47,8 @@
 #                                           (--mask-side S; 32 ships), its models tagged maskS
 #   bash bench/run_pose_bench.sh final-lowdata [MASK_SIDE [mirror]]  stage 1 mid-level (shipped
 #                                           encoders), generic (autoencoder trained as normal is) and
-#                                           scratch RGB at 10 / 25 / 50 / 100 %, seeds 1 2 3,
+#                                           scratch RGB (without and with two blocks) at 10 /
+#                                           25 / 50 / 100 %, seeds 1 2 3,
 #                                           scored on `final`; with MASK_SIDE each stage 1 also
 #                                           reads the object's mask (--mask-side); with
 #                                           mirror, each is trained and scored mirrored, as the
@@ -65,12 +66,13 @@
 #                                           served (mirrored), stage 1 alone, on 800-image
 #                                           final-like datasets of other seeds (default 41..47):
 #                                           how far one seed's draw moves the figures
-#   bash bench/run_pose_bench.sh looks [choice|final [MODEL]]  a pose model (default
+#   bash bench/run_pose_bench.sh looks [choice|final|scene [MODEL]]  a pose model (default
 #                                           models/pose) served on the Pix3D look, the
 #                                           active-vision look alone, its scene alone and the
 #                                           whole domain (choice: heldout, transfer-look,
 #                                           transfer-scene, transfer; final: final, final-look,
-#                                           final-scene, final-transfer), gaps to the first
+#                                           final-scene, final-transfer; scene: heldout, each
+#                                           part of the scene alone, the scene), gaps to the first
 #   bash bench/run_pose_bench.sh pairs      stage 1 by the shipped recipe on normal + re-shading
 #                                           (shipped) and normal + depth, seeds 1 2 3, on
 #                                           every image of heldout
@@ -80,6 +82,14 @@
 #   bash bench/run_pose_bench.sh scene-trained  a diagnostic: stage 1 by the shipped recipe
 #                                           trained on the tuning catalogs in the active-vision
 #                                           scene (train-scene), then `looks choice` with it
+#   bash bench/run_pose_bench.sh camera-encoder  a diagnostic: a normal encoder trained on
+#                                           crops half of the active-vision cameras
+#                                           (train-cameras), stage 1 on it and on the shipped
+#                                           encoders, seeds 1 2 3, on the choice sets
+#   bash bench/run_pose_bench.sh oracle-transfer  stage 1 on perfect proxy maps (the true
+#                                           normals and re-shading), seeds 1 2 3, on heldout,
+#                                           the scene's parts, the scene, the whole domain and
+#                                           the final sets: the gaps perfect encoders would leave
 #   bash bench/run_pose_bench.sh summary    the tables (Markdown) from what has run
 # Each step is skipped when its output exists, so an interrupted run goes on where it stopped.
 # Datasets: scripts/make_datasets.sh train heldout into bench/out/synth/datasets.
@@ -169,6 +179,17 @@ mirror_options() {  # FEATURES SET: how a stage 1 on FEATURES mirrors on SET (pr
   else
     echo --mirror-features "$out/$2.$1-mirror.features"
   fi
+}
+
+shipped_recipe() {  # MODEL FEATURES SEED SET...: stage 1 by the shipped recipe (mask at 32,
+  local model=$1 feature_set=$2 seed=$3 set  # trained on train's crops and their mirrors) on
+  shift 3                                    # FEATURES, scored mirrored on every image of each SET
+  stage1 "$model" "$feature_set" 1 --seed "$seed" --mask-side 32 \
+    --mirror-features "$out/train.$feature_set-mirror.features"
+  for set in "$@"; do
+    score_stage1 "$model" "$feature_set" "$set" "$data/$set/pix3d.json" "$set" \
+      --mirror-features "$out/$set.$feature_set-mirror.features"
+  done
 }
 
 stage2() {  # MODEL FEATURES [train options]
@@ -372,7 +393,8 @@ case "$mode" in
   final-lowdata)  # [MASK_SIDE [mirror]]
     # Stage 1 on mid-level features (the shipped encoders), on generic ones (an autoencoder with
     # the shipped normal encoder's two blocks, the recipe's command otherwise) and on RGB from
-    # scratch, at every fraction, seeds 1 2 3, trained as main trains them and scored on every
+    # scratch (its encoder without blocks, and with the normal encoder's two: scratch-b2), at
+    # every fraction, seeds 1 2 3, trained as main trains them and scored on every
     # image of `final` (issue 21: mid-level ahead at every fraction and for every seed). With
     # MASK_SIDE, every stage 1 also reads the object's mask (--mask-side, as the shipped one);
     # with `mirror`, every stage 1 is trained with mirror augmentation and scored with test-time
@@ -400,11 +422,12 @@ case "$mode" in
     fi
     for seed in 1 2 3; do
       for fraction in 0.1 0.25 0.5 1; do
-        for run in midlevel:midlevel generic:generic-recipe scratch:rgb; do
+        for run in midlevel:midlevel generic:generic-recipe scratch:rgb scratch-b2:rgb; do
           IFS=: read -r stem feature_set <<<"$run"
           model="final-lowdata-$tag$stem-$fraction-seed$seed"
           options=(--seed "$seed" --mask-side "$mask_side")
           [[ $stem == generic ]] && options+=(--channels 8)  # one encoder's 8 channels, as main
+          [[ $stem == scratch-b2 ]] && options+=(--rgb-blocks 2)  # the normal encoder's blocks
           mirror_train=() mirror_eval=()
           if [[ -n $mirror ]]; then
             read -r -a mirror_train <<<"$(mirror_options "$feature_set" train)"
@@ -510,13 +533,14 @@ PY
     # the held-out catalogs, beside the Pix3D look and the whole domain; each on every image,
     # then on the images whose target is neither truncated nor occluded (its `clean` split,
     # $out/SET.clean.json). `choice` holds the sets choices are made on, `final` the reported
-    # ones.
+    # ones; `scene` splits the scene into its parts (cameras, clutter, masks) on the choice side.
     group="${2:-choice}"
     model="${3:-models/pose}"
     case "$group" in
       choice) group_sets=(heldout transfer-look transfer-scene transfer) ;;
       final) group_sets=(final final-look final-scene final-transfer) ;;
-      *) echo "looks: choice or final, not '$group'" >&2; exit 2 ;;
+      scene) group_sets=(heldout transfer-cameras transfer-clutter transfer-masks transfer-scene) ;;
+      *) echo "looks: choice, final or scene, not '$group'" >&2; exit 2 ;;
     esac
     tag=$(basename "$model")
     bash scripts/make_datasets.sh "$data" "${group_sets[@]}" >/dev/null
@@ -565,11 +589,7 @@ PY
     both_views normal-depth normal depth
     for seed in 1 2 3; do
       for pair in midlevel normal-depth; do
-        model="pairs-$pair-seed$seed"
-        stage1 "$model" "$pair" 1 --seed "$seed" --mask-side 32 \
-          --mirror-features "$out/train.$pair-mirror.features"
-        score_stage1 "$model" "$pair" heldout "$data/heldout/pix3d.json" heldout \
-          --mirror-features "$out/heldout.$pair-mirror.features"
+        shipped_recipe "pairs-$pair-seed$seed" "$pair" "$seed" heldout
       done
     done
     /usr/bin/python3 - "$out/eval" <<'PY'
@@ -588,7 +608,7 @@ PY
     ;;
   transfer-baselines)
     # The paper's transfer claim with the shipped recipe: the 100 % stage 1s of `final-lowdata 32
-    # mirror` (mid-level, generic, scratch RGB; seeds 1 2 3), no fine-tuning, served on the
+    # mirror` (mid-level, generic, scratch RGB without and with blocks; seeds 1 2 3), no fine-tuning, served on the
     # active-vision look alone and on the whole domain, beside `final`.
     for set in final-look final-transfer; do
       bash scripts/make_datasets.sh "$data" "$set" >/dev/null
@@ -598,7 +618,7 @@ PY
       encoder_dir=$out/generic-recipe
       both_views generic-recipe autoencoding
       for seed in 1 2 3; do
-        for run in midlevel:midlevel generic:generic-recipe scratch:rgb; do
+        for run in midlevel:midlevel generic:generic-recipe scratch:rgb scratch-b2:rgb; do
           IFS=: read -r stem feature_set <<<"$run"
           model="final-lowdata-mask32-mirror-$stem-1-seed$seed"
           [[ -f "$out/$model/stage1.json" ]] ||
@@ -616,7 +636,7 @@ sets = ("final", "final-look", "final-transfer")
 print("| stage 1, shipped recipe, 100 % (azimuth; mean, then seed 1 / 2 / 3) | " +
       " | ".join(f"`{s}`" for s in sets) + " |")
 print("|---" * (len(sets) + 1) + "|")
-for stem in ("midlevel", "generic", "scratch"):
+for stem in ("midlevel", "generic", "scratch", "scratch-b2"):
     cells = []
     for s in sets:
         values = [100 * json.load(open(f"{folder}/final-lowdata-mask32-mirror-{stem}-1-seed{seed}.{s}.json"))
@@ -643,9 +663,114 @@ PY
         --jobs 2 --out "$model" --json >"$model.stage1.json"
     exec bash "$0" looks choice "$model"
     ;;
+  camera-encoder)
+    # A diagnostic, nothing ships from it: is the encoders' share of the cameras' cost (see
+    # oracle-transfer) the cameras they were trained on? A normal encoder by the shipped recipe
+    # (its options, the same 7 500 crops and 30 epochs) on every other record of `train`'s s1
+    # train split and on `train-cameras`' (the active-vision cameras, tuning catalogs), beside
+    # the shipped re-shading; stage 1 by the shipped recipe (mask at 32, mirrored) seeds 1 2 3
+    # on its features and on the shipped ones (the pairs mode's), scored mirrored on the sets
+    # choices are made on.
+    choice=(heldout transfer-cameras transfer-scene transfer)
+    bash scripts/make_datasets.sh "$data" train-cameras "${choice[@]}" >/dev/null
+    dir=$out/camera-encoder
+    root=$dir/root  # train and train-cameras as one Pix3D root: their paths under each's folder
+    mkdir -p "$root"
+    ln -sfn "$(realpath "$data/train")" "$root/train"
+    ln -sfn "$(realpath "$data/train-cameras")" "$root/train-cameras"
+    [[ -f "$root/pix3d.json" ]] || /usr/bin/python3 - "$data" "$root/pix3d.json" <<'PY'
+import json, sys
+data, out = sys.argv[1], sys.argv[2]
+paths = ("img", "mask", "amodal_mask", "predicted_mask", "normal", "reshading", "depth", "model")
+merged = []
+for name, step in (("train", 2), ("train-cameras", 1)):
+    split = json.load(open(f"{data}/{name}/splits/pix3d_s1_train.json"))
+    images = {image["file_name"] for image in split["images"]}
+    records = [r for r in json.load(open(f"{data}/{name}/pix3d.json")) if r["img"] in images]
+    for record in records[::step]:
+        merged.append({k: f"{name}/{v}" if k in paths else v for k, v in record.items()})
+json.dump(merged, open(out, "w"))
+PY
+    train_encoder "$dir/normal.pt" normal --dataset "$root" --annotations "$root/pix3d.json" \
+      $(shipped_options normal)
+    for file in reshading.pt reshading.pt.json; do
+      ln -sfn "$(realpath "models/midlevel/$file")" "$dir/$file"
+    done
+    sets=(train "${choice[@]}")
+    both_views midlevel normal reshading  # the shipped encoders' (the pairs mode's, for train)
+    encoder_dir=$dir
+    both_views camera-encoder normal reshading
+    for seed in 1 2 3; do
+      for features in midlevel camera-encoder; do
+        shipped_recipe "pairs-$features-seed$seed" "$features" "$seed" "${choice[@]}"
+      done
+    done
+    /usr/bin/python3 - "$out/eval" "${choice[@]}" <<'PY'
+import json, statistics, sys
+folder, sets = sys.argv[1], sys.argv[2:]
+print("| stage 1, shipped recipe, mirrored (azimuth: seed 1 / 2 / 3; mean) | " +
+      " | ".join(f"`{s}`" for s in sets) + " |")
+print("|---" * (len(sets) + 1) + "|")
+for features, label in (("midlevel", "shipped encoders"),
+                        ("camera-encoder", "normals half on the active-vision cameras")):
+    cells, base = [], None
+    for s in sets:
+        values = [100 * json.load(open(f"{folder}/pairs-{features}-seed{seed}.{s}.json"))
+                  ["stage1"]["azimuth"] for seed in (1, 2, 3)]
+        mean = statistics.mean(values)
+        base = mean if base is None else base
+        gap = "" if s == sets[0] else f" ({mean - base:+.1f})"
+        cells.append(" / ".join(f"{v:.2f}" for v in values) + f"; {mean:.2f}{gap}")
+    print(f"| {label} | " + " | ".join(cells) + " |")
+PY
+    ;;
+  oracle-transfer)
+    # How much of the transfer gap perfect proxy maps would leave: stage 1 (mask at 32, seeds
+    # 1 2 3, no mirroring) trained on `train`'s true normals and re-shading (the encoders'
+    # targets, cropped and pooled as their features are: bench/oracle_features.cc) and scored
+    # on the true maps of the Pix3D scene, each part of the active-vision scene, the scene and
+    # the whole domain, beside the shipped model plain and served (`looks scene` and `looks
+    # final` make those): what is left of each gap when the encoders are perfect is the
+    # scene's own difficulty.
+    sets=(train heldout transfer-cameras transfer-clutter transfer-masks transfer-scene transfer
+          final final-scene final-transfer)
+    bash scripts/make_datasets.sh "$data" "${sets[@]}" >/dev/null
+    for set in "${sets[@]}"; do
+      [[ -f "$out/$set.oracle-nr.features" ]] ||
+        build/bench/dmask_oracle_features --dataset "$data/$set" --task normal --task reshading \
+          --out "$out/$set.oracle-nr.features" >/dev/null
+    done
+    for seed in 1 2 3; do
+      stage1 "oracle-nr-seed$seed" oracle-nr 1 --channels 4 --mask-side 32 --seed "$seed"
+      for set in "${sets[@]:1}"; do
+        score_stage1 "oracle-nr-seed$seed" oracle-nr "$set" "$data/$set/pix3d.json" "$set"
+      done
+    done
+    /usr/bin/python3 - "$out/eval" "${sets[@]:1}" <<'PY'
+import json, os, statistics, sys
+folder, sets = sys.argv[1], sys.argv[2:]
+def azimuth(name):
+    path = f"{folder}/{name}.json"
+    return 100 * json.load(open(path))["stage1"]["azimuth"] if os.path.exists(path) else None
+print("| stage 1 azimuth (gap to the Pix3D scene) | true maps: seed 1 / 2 / 3 | true maps, mean |"
+      " shipped, plain | shipped, served |")
+print("|---|---|---|---|---|")
+rows = {}
+for s in sets:
+    oracle = [azimuth(f"oracle-nr-seed{seed}.{s}") for seed in (1, 2, 3)]
+    rows[s] = (statistics.mean(oracle), azimuth(f"pose-plain.{s}"), azimuth(f"pose-mirrored.{s}"))
+    base = rows["final" if s.startswith("final") else "heldout"]
+    def cell(value, reference):
+        if value is None:
+            return "–"
+        return f"{value:.2f}" + ("" if s in ("heldout", "final") else f" ({value - reference:+.1f})")
+    print(f"| `{s}` | " + " / ".join(f"{v:.2f}" for v in oracle) + " | " +
+          " | ".join(cell(v, b) for v, b in zip(rows[s], base)) + " |")
+PY
+    ;;
   summary) /usr/bin/python3 bench/pose_summary.py "$out" ;;
   *)
-    echo "usage: bench/run_pose_bench.sh main|lowdata|transfer|baselines|walk DIR|final|final-lowdata|ablation|candidate|catalog-out|grids|seeds|paper|mirror|augment|spread|looks|scene-trained|transfer-baselines|pairs|summary" >&2
+    echo "usage: bench/run_pose_bench.sh main|lowdata|transfer|baselines|walk DIR|final|final-lowdata|ablation|candidate|catalog-out|grids|seeds|paper|mirror|augment|spread|looks|scene-trained|transfer-baselines|pairs|oracle-transfer|camera-encoder|summary" >&2
     exit 2
     ;;
 esac

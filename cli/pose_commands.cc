@@ -19,6 +19,7 @@
 #include "cli/retriever.h"
 #include "codec/image_io.h"
 #include "dataset/view_prior.h"
+#include "midlevel/options.h"
 #include "pose/mask_pose.h"
 #include "util/args.h"
 #include "util/file.h"
@@ -293,6 +294,10 @@ void BindTrain(Flags* flags, TrainState* state) {
            "stage 1 also reads the object's mask at S x S (16, 32, 64 or 128), its pixels stacked "
            "beside the 16 x 16 features; 0: features alone")
       .Metavar("S")
+      .Int("rgb-blocks", &stage1.net.rgb_blocks, 0, OwnEncoderConfig::kMaxBlocks,
+           "with --input rgb: dilated residual blocks in its encoder (the shipped normal "
+           "encoder has 2)")
+      .Metavar("B")
       .String("input", &stage1.net.input, "I",
               absl::StrCat("features, or rgb: stage 1 on the RGB crops (", kRgbInputSize, " x ",
                            kRgbInputSize,

@@ -42,7 +42,8 @@ void BindSynth(Flags* flags, SynthState* state) {
   BindDomain(flags, &options.domain,
              "pix3d or active-vision: a second look (darker, harsher light, lower and farther "
              "cameras, more clutter); active-vision-look or active-vision-scene: one half of "
-             "it (light, walls, camera effects; cameras, clutter, truncation, masks)");
+             "it (light, walls, camera effects; cameras, clutter, truncation, masks); "
+             "active-vision-cameras, -clutter or -masks: one part of the scene");
   // After --domain, whose preset they change.
   flags
       ->Int("max-occluders", &options.domain.max_occluders, 0, 8,

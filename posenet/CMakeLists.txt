@@ -9,7 +9,7 @@
 #                           `dmask eval` (posenet/evaluate.h).
 dmask_add_library(dmask_posenet_options SRCS options.cc
   DEPS dmask_pose dmask_renderer absl::status
-  PRIVATE_DEPS dmask_util absl::strings)
+  PRIVATE_DEPS dmask_midlevel_data dmask_util absl::strings)
 dmask_add_library(dmask_posenet
   SRCS dmask_bank.cc model_files.cc pose_data.cc pose_estimator.cc pose_net.cc stage1.cc stage2.cc
   DEPS dmask_posenet_options dmask_pose dmask_index dmask_cache dmask_midlevel dmask_dataset

@@ -18,6 +18,7 @@ nlohmann::json NetJson(const PoseNetConfig& net) {
   // Written only when used, so that the runs and models from before it
   // existed keep their JSON (and their checkpoints resume).
   if (net.mask_side != 0) json["mask_side"] = net.mask_side;
+  if (net.rgb_blocks != 0) json["rgb_blocks"] = net.rgb_blocks;
   return json;
 }
 
@@ -30,6 +31,7 @@ PoseNetConfig NetFromJson(const nlohmann::json& json) {
   config.grid.elevation_bins = json.value("elevation_bins", 0);
   config.dropout = json.value("dropout", 0.0);
   config.mask_side = json.value("mask_side", 0);
+  config.rgb_blocks = json.value("rgb_blocks", 0);
   return config;
 }
 

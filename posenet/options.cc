@@ -3,6 +3,7 @@
 #include <utility>
 
 #include "absl/strings/str_cat.h"
+#include "midlevel/options.h"
 #include "util/status.h"
 
 namespace dmask {
@@ -26,6 +27,15 @@ absl::Status PoseNetConfig::Check() const {
   DMASK_RETURN_IF_ERROR(grid.Check());
   if (!(dropout >= 0 && dropout < 1)) {
     return absl::InvalidArgumentError(absl::StrCat("dropout must be in [0, 1), got ", dropout));
+  }
+  if (rgb_blocks != 0 && input != "rgb") {
+    return absl::InvalidArgumentError("rgb blocks are for rgb input only");
+  }
+  OwnEncoderConfig rgb_encoder;
+  rgb_encoder.input_size = kRgbInputSize;
+  rgb_encoder.blocks = rgb_blocks;
+  if (absl::Status status = rgb_encoder.Check(); !status.ok()) {
+    return absl::InvalidArgumentError(absl::StrCat("rgb encoder: ", status.message()));
   }
   if (mask_side != 0 && (mask_side < kMinMaskSide || mask_side > kMaxMaskSide ||
                          (mask_side & (mask_side - 1)) != 0)) {

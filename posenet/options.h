@@ -31,6 +31,10 @@ struct PoseNetConfig {
   // The shipped model's recipe uses 32 (scripts/train_pose.sh; chosen in
   // bench/RESULTS.md, "The object's mask in stage 1").
   int mask_side = 0;
+  // With rgb input: the dilated residual blocks of its encoder
+  // (OwnEncoderConfig::blocks); 0 is the re-shading encoder's architecture,
+  // 2 the normal encoder's. Not 0 only with rgb input.
+  int rgb_blocks = 0;
 
   static constexpr int kMaxInputChannels = 256;
   static constexpr int kRgbChannels = 3;

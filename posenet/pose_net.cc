@@ -83,6 +83,7 @@ Stage1NetImpl::Stage1NetImpl(PoseNetConfig net_config) : config(std::move(net_co
   if (config.input == "rgb") {
     OwnEncoderConfig encoder;
     encoder.input_size = kRgbInputSize;
+    encoder.blocks = config.rgb_blocks;
     rgb_encoder = register_module("rgb_encoder", OwnEncoder(encoder));
   }
   const int channels = TrunkChannels(config);

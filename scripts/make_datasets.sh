@@ -12,8 +12,14 @@
 #             domain each (its look alone, its scene alone: --domain active-vision-look /
 #             -scene), on the held-out catalogs: what of the transfer gap is the look
 #             (seeds 5, 6 beside `transfer`; 23, 24 beside the final sets, reported only)
+#   transfer-cameras, transfer-clutter, transfer-masks  one part of the active-vision scene each
+#             (--domain active-vision-cameras / -clutter / -masks), held-out catalogs, seeds 8,
+#             9, 10: which of the scene's parts costs what
 #   train-scene  the tuning catalogs in the active-vision scene, seed 7, 10,000 images: for a
 #             diagnostic only (bench/run_pose_bench.sh scene-trained); nothing ships from it
+#   train-cameras  the tuning catalogs with the active-vision cameras (lower, farther), seed 12,
+#             5,000 images: half of a normal encoder's training crops in a diagnostic
+#             (bench/run_pose_bench.sh camera-encoder); nothing ships from it
 #   spread-S  the held-out catalogs in the Pix3D look, seed S, 800 images: how much one
 #             seed's draw moves the figures (bench/run_pose_bench.sh spread)
 #   mix       the tuning catalogs and the real Pix3D CAD models (PIX3D_ROOT, docs/datasets.md),
@@ -38,15 +44,19 @@ for name in "${names[@]}"; do
     final) args=("${held_out[@]}" --images 2500 --seed 21) ;;
     final-transfer) args=("${held_out[@]}" --images 2500 --seed 22 --domain active-vision) ;;
     train-scene) args=("${tuning[@]}" --images 10000 --seed 7 --domain active-vision-scene) ;;
+    train-cameras) args=("${tuning[@]}" --images 5000 --seed 12 --domain active-vision-cameras) ;;
     transfer-look) args=("${held_out[@]}" --images 2500 --seed 5 --domain active-vision-look) ;;
     transfer-scene) args=("${held_out[@]}" --images 2500 --seed 6 --domain active-vision-scene) ;;
+    transfer-cameras) args=("${held_out[@]}" --images 2500 --seed 8 --domain active-vision-cameras) ;;
+    transfer-clutter) args=("${held_out[@]}" --images 2500 --seed 9 --domain active-vision-clutter) ;;
+    transfer-masks) args=("${held_out[@]}" --images 2500 --seed 10 --domain active-vision-masks) ;;
     final-look) args=("${held_out[@]}" --images 2500 --seed 23 --domain active-vision-look) ;;
     final-scene) args=("${held_out[@]}" --images 2500 --seed 24 --domain active-vision-scene) ;;
     spread-[0-9]*) args=("${held_out[@]}" --images 800 --seed "${name#spread-}") ;;
     mix)
       [[ -n ${PIX3D_ROOT:-} ]] || { echo "mix needs PIX3D_ROOT: docs/datasets.md" >&2; exit 2; }
       args=("${tuning[@]}" --library "$PIX3D_ROOT" --images 12000 --seed 31) ;;
-    *) echo "unknown dataset '$name' (train, heldout, transfer, final, final-transfer, train-scene, transfer-look, transfer-scene, final-look, final-scene, spread-SEED, mix)" >&2
+    *) echo "unknown dataset '$name' (train, heldout, transfer, final, final-transfer, train-scene, train-cameras, transfer-look, transfer-scene, transfer-cameras, transfer-clutter, transfer-masks, final-look, final-scene, spread-SEED, mix)" >&2
        exit 2 ;;
   esac
   build/cli/dmask synth "${args[@]}" --out "$out/$name" --jobs "$(nproc)"

@@ -669,7 +669,8 @@ bool FilesPresent(const std::string& root, const Json& record) {
 }
 
 // The active-vision domain in two halves, so that each can be had alone (a
-// transfer set that differs in its look only, or in its scene only).
+// transfer set that differs in its look only, or in its scene only); the
+// scene in three parts, for the same reason.
 // The look: darker and harsher light (one strong lamp), darker and more often
 // textured walls, noisier and softer pictures.
 void SetActiveVisionLook(SynthDomain* domain) {
@@ -687,41 +688,67 @@ void SetActiveVisionLook(SynthDomain* domain) {
   domain->jpeg_quality_high = 85;
 }
 
-// The scene: a robot's low cameras farther away, more and closer clutter, more
-// cut by the border, worse masks.
-void SetActiveVisionScene(SynthDomain* domain) {
+// The cameras: a robot's, lower and farther away.
+void SetActiveVisionCameras(SynthDomain* domain) {
+  domain->elevation_scale = 0.5;
+  domain->fill_scale = 0.65;
+}
+
+// The clutter: more and closer occluders, more targets cut by the border.
+void SetActiveVisionClutter(SynthDomain* domain) {
   domain->min_occluders = 1;
   domain->max_occluders = 3;
   domain->occluder_in_front = 0.75;
   domain->truncation = 0.35;
-  domain->elevation_scale = 0.5;
-  domain->fill_scale = 0.65;
+}
+
+// The masks: a detector's, worse.
+void SetActiveVisionMasks(SynthDomain* domain) {
   domain->predicted_light = 0.2;
   domain->predicted_medium = 0.4;
+}
+
+// A robot's view of cluttered homes: its look and its scene's three parts, in
+// the order the presets are listed.
+using DomainPart = void (*)(SynthDomain*);
+const std::vector<std::pair<std::string, std::vector<DomainPart>>>& DomainPresets() {
+  static const auto* const presets =
+      new std::vector<std::pair<std::string, std::vector<DomainPart>>>{
+          {"pix3d", {}},
+          {"active-vision",
+           {SetActiveVisionLook, SetActiveVisionCameras, SetActiveVisionClutter,
+            SetActiveVisionMasks}},
+          {"active-vision-look", {SetActiveVisionLook}},
+          {"active-vision-scene",
+           {SetActiveVisionCameras, SetActiveVisionClutter, SetActiveVisionMasks}},
+          {"active-vision-cameras", {SetActiveVisionCameras}},
+          {"active-vision-clutter", {SetActiveVisionClutter}},
+          {"active-vision-masks", {SetActiveVisionMasks}},
+      };
+  return *presets;
 }
 
 }  // namespace
 
 absl::StatusOr<SynthDomain> SynthDomain::Preset(const std::string& name) {
-  SynthDomain domain;
-  domain.name = name;
-  if (name == "pix3d") return domain;
-  // A robot's view of cluttered homes: its scene and its look.
-  const bool look = name == "active-vision" || name == "active-vision-look";
-  const bool scene = name == "active-vision" || name == "active-vision-scene";
-  if (!look && !scene) {
-    return absl::InvalidArgumentError(absl::StrCat("domain: unknown '", name, "'; the presets are ",
-                                                   absl::StrJoin(PresetNames(), ", ")));
+  for (const auto& [preset, parts] : DomainPresets()) {
+    if (preset != name) continue;
+    SynthDomain domain;
+    domain.name = name;
+    for (const DomainPart set : parts) set(&domain);
+    return domain;
   }
-  if (look) SetActiveVisionLook(&domain);
-  if (scene) SetActiveVisionScene(&domain);
-  return domain;
+  return absl::InvalidArgumentError(absl::StrCat("domain: unknown '", name, "'; the presets are ",
+                                                 absl::StrJoin(PresetNames(), ", ")));
 }
 
 const std::vector<std::string>& SynthDomain::PresetNames() {
-  static const std::vector<std::string> names = {"pix3d", "active-vision", "active-vision-look",
-                                                 "active-vision-scene"};
-  return names;
+  static const auto* const names = [] {
+    auto* names = new std::vector<std::string>;
+    for (const auto& preset : DomainPresets()) names->push_back(preset.first);
+    return names;
+  }();
+  return *names;
 }
 
 absl::Status SynthDomain::Check() const {

@@ -187,7 +187,7 @@ TEST(Stage1Test, AnInterruptedRunResumesToTheSameModel) {
 // The scratch baseline reads the images: here each azimuth bin has its own
 // colour, far from the others (red and blue in three steps each), which the
 // encoder trained with stage 1 must pick up.
-TEST(Stage1Test, RgbInputLearnsFromTheImagesAndMirrorsByFlippingThem) {
+TEST(Stage1Test, RgbInputLearnsFromTheImagesMirrorsByFlippingThemAndTakesBlocks) {
   TempDir dir;
   for (const char* folder : {"data/img/chair", "data/mask/chair", "data/model/chair/a"}) {
     ASSERT_TRUE(MakeDirectories(dir / folder).ok());
@@ -245,7 +245,35 @@ TEST(Stage1Test, RgbInputLearnsFromTheImagesAndMirrorsByFlippingThem) {
   // (Seeds 1-6: 0.31-0.69 higher; dropout makes the plain run's last loss vary.)
   EXPECT_GT(augmented->epochs.back().train_loss, trained->epochs.back().train_loss + 0.1);
 
+  // Its encoder takes the normal encoder's residual blocks: they are trained
+  // and kept in the model (one epoch: only the architecture is checked).
+  options.mirror = false;
+  options.net.rgb_blocks = 2;
+  options.schedule.epochs = 1;
+  options.out = dir / "rgb-blocks";
+  ASSERT_TRUE(TrainStage1(options).ok());
+  PoseNetConfig blocks_config;
+  auto blocks_net = LoadStage1(dir / "rgb-blocks", &blocks_config);
+  ASSERT_TRUE(blocks_net.ok()) << blocks_net.status();
+  EXPECT_EQ(blocks_config.rgb_blocks, 2);
+  auto weights = [](auto& module) {
+    int64_t count = 0;
+    for (const torch::Tensor& p : module->parameters()) count += p.numel();
+    return count;
+  };
+  EXPECT_GT(weights(*blocks_net), weights(*net));
+  options.net.input = "features";
+  options.net.input_channels = 16;
+  options.features = dir / "data.features";
+  const absl::Status refused = options.net.Check();
+  EXPECT_NE(refused.message().find("rgb blocks are for rgb input"), std::string::npos) << refused;
+  options.net.input = "rgb";
+  options.net.input_channels = 3;
+  options.features.clear();
+  options.net.rgb_blocks = 0;
+
   // RGB takes no feature files: not as its input, not as its mirrors.
+  options.mirror = true;
   options.mirror_features = dir / "data.features";
   EXPECT_FALSE(TrainStage1(options).ok());
   options.mirror_features.clear();

@@ -7,6 +7,7 @@
 
 #include <array>
 #include <fstream>
+#include <map>
 #include <nlohmann/json.hpp>
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
@@ -106,7 +107,7 @@ TEST(SynthTest, RoomTexturesAreEveryTextureOfTheLibraries) {
 
 // The two halves of the transfer domain must add up to it, and touch disjoint
 // fields: a look-only set then differs from Pix3D in its pictures alone.
-TEST(SynthDomainTest, ActiveVisionIsItsLookPlusItsScene) {
+TEST(SynthDomainTest, ActiveVisionIsItsLookPlusItsSceneAndTheSceneItsThreeParts) {
   auto fields = [](const std::string& name) {
     absl::StatusOr<SynthDomain> domain = SynthDomain::Preset(name);
     EXPECT_TRUE(domain.ok()) << domain.status();
@@ -130,6 +131,26 @@ TEST(SynthDomainTest, ActiveVisionIsItsLookPlusItsScene) {
   EXPECT_EQ(scene_fields,
             (std::set<std::string>{"elevation_scale", "fill_scale", "occluders",
                                    "occluder_in_front", "predicted_mask_levels", "truncation"}));
+  // The scene's three parts touch disjoint fields and add up to the scene.
+  const nlohmann::json cameras = fields("active-vision-cameras"),
+                       clutter = fields("active-vision-clutter"),
+                       masks = fields("active-vision-masks");
+  std::map<std::string, std::set<std::string>> part_fields;
+  for (const auto& [key, value] : pix3d.items()) {
+    int parts_changing = 0;
+    for (const auto& [part, json] :
+         {std::pair{"cameras", cameras}, {"clutter", clutter}, {"masks", masks}}) {
+      if (json[key] == value) continue;
+      part_fields[part].insert(key);
+      ++parts_changing;
+      EXPECT_EQ(scene[key], json[key]) << key;
+    }
+    EXPECT_LE(parts_changing, 1) << key;
+  }
+  EXPECT_EQ(part_fields["cameras"], (std::set<std::string>{"elevation_scale", "fill_scale"}));
+  EXPECT_EQ(part_fields["clutter"],
+            (std::set<std::string>{"occluders", "occluder_in_front", "truncation"}));
+  EXPECT_EQ(part_fields["masks"], (std::set<std::string>{"predicted_mask_levels"}));
   const absl::StatusOr<SynthDomain> unknown = SynthDomain::Preset("avd");
   ASSERT_FALSE(unknown.ok());
   EXPECT_NE(unknown.status().message().find("active-vision-scene"), std::string::npos);
