@@ -31,10 +31,7 @@ absl::Status PoseNetConfig::Check() const {
   if (rgb_blocks != 0 && input != "rgb") {
     return absl::InvalidArgumentError("rgb blocks are for rgb input only");
   }
-  OwnEncoderConfig rgb_encoder;
-  rgb_encoder.input_size = kRgbInputSize;
-  rgb_encoder.blocks = rgb_blocks;
-  if (absl::Status status = rgb_encoder.Check(); !status.ok()) {
+  if (absl::Status status = RgbEncoderConfig(*this).Check(); !status.ok()) {
     return absl::InvalidArgumentError(absl::StrCat("rgb encoder: ", status.message()));
   }
   if (mask_side != 0 && (mask_side < kMinMaskSide || mask_side > kMaxMaskSide ||
@@ -44,6 +41,13 @@ absl::Status PoseNetConfig::Check() const {
                                                    mask_side));
   }
   return absl::OkStatus();
+}
+
+OwnEncoderConfig RgbEncoderConfig(const PoseNetConfig& config) {
+  OwnEncoderConfig encoder;
+  encoder.input_size = kRgbInputSize;
+  encoder.blocks = config.rgb_blocks;
+  return encoder;
 }
 
 int Stage2Side(const PoseNetConfig& config) { return config.variant == "paper" ? 128 : 32; }

@@ -16,6 +16,8 @@
 
 namespace dmask {
 
+struct OwnEncoderConfig;  // midlevel/options.h
+
 struct PoseNetConfig {
   std::string variant = "compact";  // "paper" or "compact" (posenet/pose_net.h)
   // "features": frozen feature maps; "rgb": RGB crops (3×64×64) through an
@@ -55,6 +57,10 @@ absl::Status CheckMirrorInput(const std::string& input, bool mirror,
 
 // The side of the RGB crops an "rgb" stage 1 takes.
 constexpr int kRgbInputSize = 64;
+
+// The encoder an "rgb" stage 1 trains in front of its network: crops at
+// kRgbInputSize, `rgb_blocks` blocks, the own encoders' defaults otherwise.
+OwnEncoderConfig RgbEncoderConfig(const PoseNetConfig& config);
 
 // The side at which stage 2 compares the object's mask with a D-mask, in the
 // feature crop's frame: 128 for "paper", 32 for "compact".

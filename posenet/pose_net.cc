@@ -81,10 +81,7 @@ int TrunkChannels(const PoseNetConfig& config) {
 Stage1NetImpl::Stage1NetImpl(PoseNetConfig net_config) : config(std::move(net_config)) {
   const bool paper = config.variant == "paper";
   if (config.input == "rgb") {
-    OwnEncoderConfig encoder;
-    encoder.input_size = kRgbInputSize;
-    encoder.blocks = config.rgb_blocks;
-    rgb_encoder = register_module("rgb_encoder", OwnEncoder(encoder));
+    rgb_encoder = register_module("rgb_encoder", OwnEncoder(RgbEncoderConfig(config)));
   }
   const int channels = TrunkChannels(config);
   trunk = register_module("trunk", paper ? PaperTrunk(channels) : CompactTrunk(channels));
