@@ -134,6 +134,8 @@ features() {  # NAME ENCODER...: features of every set
 }
 
 train_split=$data/train/splits/pix3d_s2_train.json  # what stage1() trains on
+# The stage 1s final-lowdata compares (STEM:FEATURES), which transfer-baselines scores again.
+lowdata_runs=(midlevel:midlevel generic:generic-recipe scratch:rgb scratch-b2:rgb)
 
 train_encoder() {  # PATH TASK [train-midlevel options]: the recipe's command, unless PATH is done
   local path=$1 task=$2
@@ -422,7 +424,7 @@ case "$mode" in
     fi
     for seed in 1 2 3; do
       for fraction in 0.1 0.25 0.5 1; do
-        for run in midlevel:midlevel generic:generic-recipe scratch:rgb scratch-b2:rgb; do
+        for run in "${lowdata_runs[@]}"; do
           IFS=: read -r stem feature_set <<<"$run"
           model="final-lowdata-$tag$stem-$fraction-seed$seed"
           options=(--seed "$seed" --mask-side "$mask_side")
@@ -618,7 +620,7 @@ PY
       encoder_dir=$out/generic-recipe
       both_views generic-recipe autoencoding
       for seed in 1 2 3; do
-        for run in midlevel:midlevel generic:generic-recipe scratch:rgb scratch-b2:rgb; do
+        for run in "${lowdata_runs[@]}"; do
           IFS=: read -r stem feature_set <<<"$run"
           model="final-lowdata-mask32-mirror-$stem-1-seed$seed"
           [[ -f "$out/$model/stage1.json" ]] ||
@@ -629,14 +631,14 @@ PY
         done
       done
     done
-    /usr/bin/python3 - "$out/eval" <<'PY'
+    /usr/bin/python3 - "$out/eval" "${lowdata_runs[@]%%:*}" <<'PY'
 import json, statistics, sys
-folder = sys.argv[1]
+folder, stems = sys.argv[1], sys.argv[2:]
 sets = ("final", "final-look", "final-transfer")
 print("| stage 1, shipped recipe, 100 % (azimuth; mean, then seed 1 / 2 / 3) | " +
       " | ".join(f"`{s}`" for s in sets) + " |")
 print("|---" * (len(sets) + 1) + "|")
-for stem in ("midlevel", "generic", "scratch", "scratch-b2"):
+for stem in stems:
     cells = []
     for s in sets:
         values = [100 * json.load(open(f"{folder}/final-lowdata-mask32-mirror-{stem}-1-seed{seed}.{s}.json"))

@@ -247,11 +247,12 @@ TEST(Stage1Test, RgbInputLearnsFromTheImagesMirrorsByFlippingThemAndTakesBlocks)
 
   // Its encoder takes the normal encoder's residual blocks: they are trained
   // and kept in the model (one epoch: only the architecture is checked).
-  options.mirror = false;
-  options.net.rgb_blocks = 2;
-  options.schedule.epochs = 1;
-  options.out = dir / "rgb-blocks";
-  ASSERT_TRUE(TrainStage1(options).ok());
+  Stage1TrainingOptions with_blocks = options;
+  with_blocks.mirror = false;
+  with_blocks.net.rgb_blocks = 2;
+  with_blocks.schedule.epochs = 1;
+  with_blocks.out = dir / "rgb-blocks";
+  ASSERT_TRUE(TrainStage1(with_blocks).ok());
   PoseNetConfig blocks_config;
   auto blocks_net = LoadStage1(dir / "rgb-blocks", &blocks_config);
   ASSERT_TRUE(blocks_net.ok()) << blocks_net.status();
@@ -262,18 +263,13 @@ TEST(Stage1Test, RgbInputLearnsFromTheImagesMirrorsByFlippingThemAndTakesBlocks)
     return count;
   };
   EXPECT_GT(weights(*blocks_net), weights(*net));
-  options.net.input = "features";
-  options.net.input_channels = 16;
-  options.features = dir / "data.features";
-  const absl::Status refused = options.net.Check();
+  PoseNetConfig features_with_blocks = with_blocks.net;
+  features_with_blocks.input = "features";
+  features_with_blocks.input_channels = 16;
+  const absl::Status refused = features_with_blocks.Check();
   EXPECT_NE(refused.message().find("rgb blocks are for rgb input"), std::string::npos) << refused;
-  options.net.input = "rgb";
-  options.net.input_channels = 3;
-  options.features.clear();
-  options.net.rgb_blocks = 0;
 
   // RGB takes no feature files: not as its input, not as its mirrors.
-  options.mirror = true;
   options.mirror_features = dir / "data.features";
   EXPECT_FALSE(TrainStage1(options).ok());
   options.mirror_features.clear();
