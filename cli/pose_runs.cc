@@ -54,6 +54,13 @@ absl::Status RunTrainStage2(const Args& args, const TrainState& state) {
       return UsageError(absl::StrCat("--", name, " is stage 1's; stage 2 takes it from there"));
     }
   }
+  // Stage 2 trains and answers on the crops alone; mirroring it gained nothing
+  // (bench/RESULTS.md, "Stage 2 mirrored").
+  for (const char* name : {"mirror", "mirror-features"}) {
+    if (args.Has(name)) {
+      return UsageError(absl::StrCat("--", name, " is stage 1's; stage 2 reads the crops alone"));
+    }
+  }
   const Stage1TrainingOptions& stage1 = state.stage1;
   Stage2TrainingOptions options = state.stage2;
   options.dataset = stage1.dataset;
