@@ -86,6 +86,10 @@
 #                                           crops half of the active-vision cameras
 #                                           (train-cameras), stage 1 on it and on the shipped
 #                                           encoders, seeds 1 2 3, on the choice sets
+#   bash bench/run_pose_bench.sh wide-encoder [WIDTH]  a diagnostic: the normal encoder by
+#                                           the shipped recipe WIDTH channels wide (default 48;
+#                                           32 ships), stage 1 on it and on the shipped
+#                                           encoders, seeds 1 2 3, on the choice sets
 #   bash bench/run_pose_bench.sh oracle-transfer  stage 1 on perfect proxy maps (the true
 #                                           normals and re-shading), seeds 1 2 3, on heldout,
 #                                           the scene's parts, the scene, the whole domain and
@@ -203,6 +207,30 @@ stage2() {  # MODEL FEATURES [train options]
       --annotations "$data/train/splits/pix3d_s2_train.json" \
       --features "$out/train.$feature_set.features" --cache "$(cache_of train)" \
       --out "$out/$model" --jobs 2 --json "$@" >"$out/$model.stage2.json"
+}
+
+encoder_table() {  # SET... -- FEATURES:LABEL...: the pairs-FEATURES-seed{1,2,3} stage 1s' azimuth
+  local sets=()  # on each SET (Markdown), gaps to the first SET
+  while [[ $1 != -- ]]; do sets+=("$1"); shift; done
+  shift
+  /usr/bin/python3 - "$out/eval" "${#sets[@]}" "${sets[@]}" "$@" <<'PY'
+import json, statistics, sys
+folder, count = sys.argv[1], int(sys.argv[2])
+sets, rows = sys.argv[3:3 + count], [r.split(":", 1) for r in sys.argv[3 + count:]]
+print("| stage 1, shipped recipe, mirrored (azimuth: seed 1 / 2 / 3; mean) | " +
+      " | ".join(f"`{s}`" for s in sets) + " |")
+print("|---" * (len(sets) + 1) + "|")
+for features, label in rows:
+    cells, base = [], None
+    for s in sets:
+        values = [100 * json.load(open(f"{folder}/pairs-{features}-seed{seed}.{s}.json"))
+                  ["stage1"]["azimuth"] for seed in (1, 2, 3)]
+        mean = statistics.mean(values)
+        base = mean if base is None else base
+        gap = "" if s == sets[0] else f" ({mean - base:+.1f})"
+        cells.append(" / ".join(f"{v:.2f}" for v in values) + f"; {mean:.2f}{gap}")
+    print(f"| {label} | " + " | ".join(cells) + " |")
+PY
 }
 
 evaluate() {  # MODEL FEATURES: on train's s2 test (tuning) and heldout's s2 test (report)
@@ -707,24 +735,37 @@ PY
         shipped_recipe "pairs-$features-seed$seed" "$features" "$seed" "${choice[@]}"
       done
     done
-    /usr/bin/python3 - "$out/eval" "${choice[@]}" <<'PY'
-import json, statistics, sys
-folder, sets = sys.argv[1], sys.argv[2:]
-print("| stage 1, shipped recipe, mirrored (azimuth: seed 1 / 2 / 3; mean) | " +
-      " | ".join(f"`{s}`" for s in sets) + " |")
-print("|---" * (len(sets) + 1) + "|")
-for features, label in (("midlevel", "shipped encoders"),
-                        ("camera-encoder", "normals half on the active-vision cameras")):
-    cells, base = [], None
-    for s in sets:
-        values = [100 * json.load(open(f"{folder}/pairs-{features}-seed{seed}.{s}.json"))
-                  ["stage1"]["azimuth"] for seed in (1, 2, 3)]
-        mean = statistics.mean(values)
-        base = mean if base is None else base
-        gap = "" if s == sets[0] else f" ({mean - base:+.1f})"
-        cells.append(" / ".join(f"{v:.2f}" for v in values) + f"; {mean:.2f}{gap}")
-    print(f"| {label} | " + " | ".join(cells) + " |")
-PY
+    encoder_table "${choice[@]}" -- "midlevel:shipped encoders" \
+      "camera-encoder:normals half on the active-vision cameras"
+    ;;
+  wide-encoder)
+    # Is the normal encoder too small for the farther, lower objects (see oracle-transfer and
+    # camera-encoder)? A normal encoder by the shipped recipe (its options, crops and 30
+    # epochs) with WIDTH channels in its first layer (default 48; the shipped 32), beside the
+    # shipped re-shading; stage 1 by the shipped recipe seeds 1 2 3 on its features, scored
+    # mirrored on the sets choices are made on, beside the shipped encoders' (the pairs mode's).
+    width=${2:-48}
+    choice=(heldout transfer-cameras transfer-scene transfer)
+    bash scripts/make_datasets.sh "$data" "${choice[@]}" >/dev/null
+    dir=$out/wide-encoder-$width
+    mkdir -p "$dir"
+    train_encoder "$dir/normal.pt" normal --dataset "$data/train" \
+      --annotations "$data/train/splits/pix3d_s1_train.json" $(shipped_options normal) \
+      --width "$width"
+    for file in reshading.pt reshading.pt.json; do
+      ln -sfn "$(realpath "models/midlevel/$file")" "$dir/$file"
+    done
+    sets=(train "${choice[@]}")
+    both_views midlevel normal reshading
+    encoder_dir=$dir
+    both_views "wide-$width" normal reshading
+    for seed in 1 2 3; do
+      for features in midlevel "wide-$width"; do
+        shipped_recipe "pairs-$features-seed$seed" "$features" "$seed" "${choice[@]}"
+      done
+    done
+    encoder_table "${choice[@]}" -- "midlevel:shipped encoders" \
+      "wide-$width:normals $width channels wide"
     ;;
   oracle-transfer)
     # How much of the transfer gap perfect proxy maps would leave: stage 1 (mask at 32, seeds
@@ -772,7 +813,7 @@ PY
     ;;
   summary) /usr/bin/python3 bench/pose_summary.py "$out" ;;
   *)
-    echo "usage: bench/run_pose_bench.sh main|lowdata|transfer|baselines|walk DIR|final|final-lowdata|ablation|candidate|catalog-out|grids|seeds|paper|mirror|augment|spread|looks|scene-trained|transfer-baselines|pairs|oracle-transfer|camera-encoder|summary" >&2
+    echo "usage: bench/run_pose_bench.sh main|lowdata|transfer|baselines|walk DIR|final|final-lowdata|ablation|candidate|catalog-out|grids|seeds|paper|mirror|augment|spread|looks|scene-trained|transfer-baselines|pairs|oracle-transfer|camera-encoder|wide-encoder [WIDTH]|summary" >&2
     exit 2
     ;;
 esac
