@@ -233,6 +233,30 @@ for features, label in rows:
 PY
 }
 
+# The sets a normal encoder is chosen on: the Pix3D scene, the active-vision cameras, scene and
+# whole domain (held-out catalogs).
+encoder_choice=(heldout transfer-cameras transfer-scene transfer)
+
+# DIR/normal.pt, beside the shipped re-shading, as features NAME against the shipped encoders:
+# stage 1 by the shipped recipe on each, seeds 1 2 3, scored on encoder_choice, then the table.
+against_shipped_normals() {  # DIR NAME LABEL
+  local dir=$1 name=$2 label=$3 file seed features
+  for file in reshading.pt reshading.pt.json; do
+    ln -sfn "$(realpath "models/midlevel/$file")" "$dir/$file"
+  done
+  sets=(train "${encoder_choice[@]}")
+  both_views midlevel normal reshading  # the shipped encoders' (the pairs mode's, for train)
+  encoder_dir=$dir
+  both_views "$name" normal reshading
+  encoder_dir=models/midlevel
+  for seed in 1 2 3; do
+    for features in midlevel "$name"; do
+      shipped_recipe "pairs-$features-seed$seed" "$features" "$seed" "${encoder_choice[@]}"
+    done
+  done
+  encoder_table "${encoder_choice[@]}" -- "midlevel:shipped encoders" "$name:$label"
+}
+
 evaluate() {  # MODEL FEATURES: on train's s2 test (tuning) and heldout's s2 test (report)
   local model=$1 feature_set=$2
   for set in train heldout; do
@@ -638,8 +662,8 @@ PY
     ;;
   transfer-baselines)
     # The paper's transfer claim with the shipped recipe: the 100 % stage 1s of `final-lowdata 32
-    # mirror` (mid-level, generic, scratch RGB without and with blocks; seeds 1 2 3), no fine-tuning, served on the
-    # active-vision look alone and on the whole domain, beside `final`.
+    # mirror` (mid-level, generic, scratch RGB without and with blocks; seeds 1 2 3), no
+    # fine-tuning, served on the active-vision look alone and on the whole domain, beside `final`.
     for set in final-look final-transfer; do
       bash scripts/make_datasets.sh "$data" "$set" >/dev/null
       sets=("$set")
@@ -701,8 +725,7 @@ PY
     # the shipped re-shading; stage 1 by the shipped recipe (mask at 32, mirrored) seeds 1 2 3
     # on its features and on the shipped ones (the pairs mode's), scored mirrored on the sets
     # choices are made on.
-    choice=(heldout transfer-cameras transfer-scene transfer)
-    bash scripts/make_datasets.sh "$data" train-cameras "${choice[@]}" >/dev/null
+    bash scripts/make_datasets.sh "$data" train-cameras "${encoder_choice[@]}" >/dev/null
     dir=$out/camera-encoder
     root=$dir/root  # train and train-cameras as one Pix3D root: their paths under each's folder
     mkdir -p "$root"
@@ -723,20 +746,7 @@ json.dump(merged, open(out, "w"))
 PY
     train_encoder "$dir/normal.pt" normal --dataset "$root" --annotations "$root/pix3d.json" \
       $(shipped_options normal)
-    for file in reshading.pt reshading.pt.json; do
-      ln -sfn "$(realpath "models/midlevel/$file")" "$dir/$file"
-    done
-    sets=(train "${choice[@]}")
-    both_views midlevel normal reshading  # the shipped encoders' (the pairs mode's, for train)
-    encoder_dir=$dir
-    both_views camera-encoder normal reshading
-    for seed in 1 2 3; do
-      for features in midlevel camera-encoder; do
-        shipped_recipe "pairs-$features-seed$seed" "$features" "$seed" "${choice[@]}"
-      done
-    done
-    encoder_table "${choice[@]}" -- "midlevel:shipped encoders" \
-      "camera-encoder:normals half on the active-vision cameras"
+    against_shipped_normals "$dir" camera-encoder "normals half on the active-vision cameras"
     ;;
   wide-encoder)
     # Is the normal encoder too small for the farther, lower objects (see oracle-transfer and
@@ -745,27 +755,13 @@ PY
     # shipped re-shading; stage 1 by the shipped recipe seeds 1 2 3 on its features, scored
     # mirrored on the sets choices are made on, beside the shipped encoders' (the pairs mode's).
     width=${2:-48}
-    choice=(heldout transfer-cameras transfer-scene transfer)
-    bash scripts/make_datasets.sh "$data" "${choice[@]}" >/dev/null
+    bash scripts/make_datasets.sh "$data" "${encoder_choice[@]}" >/dev/null
     dir=$out/wide-encoder-$width
     mkdir -p "$dir"
     train_encoder "$dir/normal.pt" normal --dataset "$data/train" \
       --annotations "$data/train/splits/pix3d_s1_train.json" $(shipped_options normal) \
       --width "$width"
-    for file in reshading.pt reshading.pt.json; do
-      ln -sfn "$(realpath "models/midlevel/$file")" "$dir/$file"
-    done
-    sets=(train "${choice[@]}")
-    both_views midlevel normal reshading
-    encoder_dir=$dir
-    both_views "wide-$width" normal reshading
-    for seed in 1 2 3; do
-      for features in midlevel "wide-$width"; do
-        shipped_recipe "pairs-$features-seed$seed" "$features" "$seed" "${choice[@]}"
-      done
-    done
-    encoder_table "${choice[@]}" -- "midlevel:shipped encoders" \
-      "wide-$width:normals $width channels wide"
+    against_shipped_normals "$dir" "wide-$width" "normals $width channels wide"
     ;;
   oracle-transfer)
     # How much of the transfer gap perfect proxy maps would leave: stage 1 (mask at 32, seeds
