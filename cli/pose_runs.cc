@@ -48,8 +48,8 @@ void PrintTrainingSummary(bool json, int stage, const std::string& what, const s
 }
 
 absl::Status RunTrainStage2(const Args& args, const TrainState& state) {
-  for (const char* name :
-       {"channels", "azimuth-bins", "elevation-bins", "fraction", "input", "mask-side"}) {
+  for (const char* name : {"channels", "azimuth-bins", "elevation-bins", "fraction", "input",
+                           "mask-side", "rgb-blocks"}) {
     if (args.Has(name)) {
       return UsageError(absl::StrCat("--", name, " is stage 1's; stage 2 takes it from there"));
     }

@@ -100,6 +100,8 @@ TEST(DmaskCliTest, BadOptionValuesGiveAOneLineReasonAndExitCode2) {
        "--fraction is stage 1's"},
       {"train --stage 2 --dataset d --features f --out o --cache c --mirror-features m",
        "--mirror-features is stage 1's; stage 2 reads the crops alone"},
+      {"train --stage 2 --dataset d --features f --out o --cache c --rgb-blocks 2",
+       "--rgb-blocks is stage 1's"},
       {"train --stage 3 --dataset d --features f --out o", "--stage must be 1 or 2"},
       {"train --stage 1 --dataset d --features f --out o --cache c", "--cache is for --stage 2"},
       {"eval --dataset d --features f --model m --cad guessed", "unknown 'guessed'"},
