@@ -90,6 +90,11 @@
 #                                           the shipped recipe WIDTH channels wide (default 48;
 #                                           32 ships), stage 1 on it and on the shipped
 #                                           encoders, seeds 1 2 3, on the choice sets
+#   bash bench/run_pose_bench.sh more-data  a diagnostic: the normal encoder by the shipped
+#                                           recipe on twice its crops (train and train-more),
+#                                           15 epochs (equal steps) and 30 (equal epochs), stage
+#                                           1 on each and on the shipped encoders, seeds 1 2 3,
+#                                           on the choice sets
 #   bash bench/run_pose_bench.sh oracle-transfer  stage 1 on perfect proxy maps (the true
 #                                           normals and re-shading), seeds 1 2 3, on heldout,
 #                                           the scene's parts, the scene, the whole domain and
@@ -255,6 +260,28 @@ against_shipped_normals() {  # DIR NAME LABEL
     done
   done
   encoder_table "${encoder_choice[@]}" -- "midlevel:shipped encoders" "$name:$label"
+}
+
+# DATASET:STEP... as one Pix3D root at ROOT: every STEP-th record of each dataset's s1 train
+# split, its paths under the dataset's folder (ROOT/DATASET links to it), in ROOT/pix3d.json.
+s1_train_root() {  # ROOT DATASET:STEP...
+  local root=$1 part
+  shift
+  mkdir -p "$root"
+  for part in "$@"; do ln -sfn "$(realpath "$data/${part%:*}")" "$root/${part%:*}"; done
+  [[ -f "$root/pix3d.json" ]] || /usr/bin/python3 - "$data" "$root/pix3d.json" "$@" <<'PY'
+import json, sys
+data, out = sys.argv[1], sys.argv[2]
+paths = ("img", "mask", "amodal_mask", "predicted_mask", "normal", "reshading", "depth", "model")
+merged = []
+for name, step in (part.rsplit(":", 1) for part in sys.argv[3:]):
+    split = json.load(open(f"{data}/{name}/splits/pix3d_s1_train.json"))
+    images = {image["file_name"] for image in split["images"]}
+    records = [r for r in json.load(open(f"{data}/{name}/pix3d.json")) if r["img"] in images]
+    for record in records[::int(step)]:
+        merged.append({k: f"{name}/{v}" if k in paths else v for k, v in record.items()})
+json.dump(merged, open(out, "w"))
+PY
 }
 
 evaluate() {  # MODEL FEATURES: on train's s2 test (tuning) and heldout's s2 test (report)
@@ -727,23 +754,8 @@ PY
     # choices are made on.
     bash scripts/make_datasets.sh "$data" train-cameras "${encoder_choice[@]}" >/dev/null
     dir=$out/camera-encoder
-    root=$dir/root  # train and train-cameras as one Pix3D root: their paths under each's folder
-    mkdir -p "$root"
-    ln -sfn "$(realpath "$data/train")" "$root/train"
-    ln -sfn "$(realpath "$data/train-cameras")" "$root/train-cameras"
-    [[ -f "$root/pix3d.json" ]] || /usr/bin/python3 - "$data" "$root/pix3d.json" <<'PY'
-import json, sys
-data, out = sys.argv[1], sys.argv[2]
-paths = ("img", "mask", "amodal_mask", "predicted_mask", "normal", "reshading", "depth", "model")
-merged = []
-for name, step in (("train", 2), ("train-cameras", 1)):
-    split = json.load(open(f"{data}/{name}/splits/pix3d_s1_train.json"))
-    images = {image["file_name"] for image in split["images"]}
-    records = [r for r in json.load(open(f"{data}/{name}/pix3d.json")) if r["img"] in images]
-    for record in records[::step]:
-        merged.append({k: f"{name}/{v}" if k in paths else v for k, v in record.items()})
-json.dump(merged, open(out, "w"))
-PY
+    root=$dir/root
+    s1_train_root "$root" train:2 train-cameras:1
     train_encoder "$dir/normal.pt" normal --dataset "$root" --annotations "$root/pix3d.json" \
       $(shipped_options normal)
     against_shipped_normals "$dir" camera-encoder "normals half on the active-vision cameras"
@@ -762,6 +774,33 @@ PY
       --annotations "$data/train/splits/pix3d_s1_train.json" $(shipped_options normal) \
       --width "$width"
     against_shipped_normals "$dir" "wide-$width" "normals $width channels wide"
+    ;;
+  more-data)
+    # Do more images of the same shapes make better normals for pose? The normal encoder by the
+    # shipped recipe on twice its crops: `train`'s s1 train split and `train-more`'s (a second
+    # draw of the tuning catalogs in the Pix3D look), beside the shipped re-shading; first for
+    # 15 epochs (the shipped encoder's 30 epochs' steps), then continued to 30 (its epochs).
+    # Stage 1 by the shipped recipe seeds 1 2 3 on each, scored mirrored on the sets choices are
+    # made on, beside the shipped encoders' (the pairs mode's).
+    bash scripts/make_datasets.sh "$data" train-more "${encoder_choice[@]}" >/dev/null
+    run=$out/more-data
+    s1_train_root "$run/root" train:1 train-more:1
+    for epochs in 15 30; do
+      dir=$out/more-data-$epochs
+      if [[ ! -f "$dir/normal.pt.json" ]]; then
+        rm -f "$run/normal.pt.json"  # so that the longer run goes on from the shorter's checkpoint
+        train_encoder "$run/normal.pt" normal --dataset "$run/root" \
+          --annotations "$run/root/pix3d.json" $(shipped_options normal) --epochs "$epochs"
+        mkdir -p "$dir"
+        cp "$run/normal.time" "$run/normal.train.json" "$run/normal.pt" "$run/normal.pt.decoder" \
+          "$dir/"
+        cp "$run/normal.pt.json" "$dir/"  # last: the step is done
+      fi
+      against_shipped_normals "$dir" "more-data-$epochs" "normals on twice the crops, $epochs epochs"
+    done
+    encoder_table "${encoder_choice[@]}" -- "midlevel:shipped encoders" \
+      "more-data-15:normals on twice the crops, 15 epochs (equal steps)" \
+      "more-data-30:normals on twice the crops, 30 epochs (equal epochs)"
     ;;
   oracle-transfer)
     # How much of the transfer gap perfect proxy maps would leave: stage 1 (mask at 32, seeds
@@ -809,7 +848,7 @@ PY
     ;;
   summary) /usr/bin/python3 bench/pose_summary.py "$out" ;;
   *)
-    echo "usage: bench/run_pose_bench.sh main|lowdata|transfer|baselines|walk DIR|final|final-lowdata|ablation|candidate|catalog-out|grids|seeds|paper|mirror|augment|spread|looks|scene-trained|transfer-baselines|pairs|oracle-transfer|camera-encoder|wide-encoder [WIDTH]|summary" >&2
+    echo "usage: bench/run_pose_bench.sh main|lowdata|transfer|baselines|walk DIR|final|final-lowdata|ablation|candidate|catalog-out|grids|seeds|paper|mirror|augment|spread|looks|scene-trained|transfer-baselines|pairs|oracle-transfer|camera-encoder|wide-encoder [WIDTH]|more-data|summary" >&2
     exit 2
     ;;
 esac

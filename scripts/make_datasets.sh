@@ -20,6 +20,9 @@
 #   train-cameras  the tuning catalogs with the active-vision cameras (lower, farther), seed 12,
 #             5,000 images: half of a normal encoder's training crops in a diagnostic
 #             (bench/run_pose_bench.sh camera-encoder); nothing ships from it
+#   train-more  a second draw of `train` (tuning catalogs, Pix3D look, 10,000 images), seed 13:
+#             twice a normal encoder's training crops in a diagnostic (bench/run_pose_bench.sh
+#             more-data); nothing ships from it
 #   spread-S  the held-out catalogs in the Pix3D look, seed S, 800 images: how much one
 #             seed's draw moves the figures (bench/run_pose_bench.sh spread)
 #   mix       the tuning catalogs and the real Pix3D CAD models (PIX3D_ROOT, docs/datasets.md),
@@ -45,6 +48,7 @@ for name in "${names[@]}"; do
     final-transfer) args=("${held_out[@]}" --images 2500 --seed 22 --domain active-vision) ;;
     train-scene) args=("${tuning[@]}" --images 10000 --seed 7 --domain active-vision-scene) ;;
     train-cameras) args=("${tuning[@]}" --images 5000 --seed 12 --domain active-vision-cameras) ;;
+    train-more) args=("${tuning[@]}" --images 10000 --seed 13) ;;
     transfer-look) args=("${held_out[@]}" --images 2500 --seed 5 --domain active-vision-look) ;;
     transfer-scene) args=("${held_out[@]}" --images 2500 --seed 6 --domain active-vision-scene) ;;
     transfer-cameras) args=("${held_out[@]}" --images 2500 --seed 8 --domain active-vision-cameras) ;;
@@ -56,7 +60,7 @@ for name in "${names[@]}"; do
     mix)
       [[ -n ${PIX3D_ROOT:-} ]] || { echo "mix needs PIX3D_ROOT: docs/datasets.md" >&2; exit 2; }
       args=("${tuning[@]}" --library "$PIX3D_ROOT" --images 12000 --seed 31) ;;
-    *) echo "unknown dataset '$name' (train, heldout, transfer, final, final-transfer, train-scene, train-cameras, transfer-look, transfer-scene, transfer-cameras, transfer-clutter, transfer-masks, final-look, final-scene, spread-SEED, mix)" >&2
+    *) echo "unknown dataset '$name' (train, heldout, transfer, final, final-transfer, train-scene, train-cameras, train-more, transfer-look, transfer-scene, transfer-cameras, transfer-clutter, transfer-masks, final-look, final-scene, spread-SEED, mix)" >&2
        exit 2 ;;
   esac
   build/cli/dmask synth "${args[@]}" --out "$out/$name" --jobs "$(nproc)"
