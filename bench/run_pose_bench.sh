@@ -92,9 +92,9 @@
 #                                           encoders, seeds 1 2 3, on the choice sets
 #   bash bench/run_pose_bench.sh more-data  a diagnostic: the normal encoder by the shipped
 #                                           recipe on twice its crops (train and train-more),
-#                                           15 epochs (equal steps) and 30 (equal epochs), stage
-#                                           1 on each and on the shipped encoders, seeds 1 2 3,
-#                                           on the choice sets
+#                                           15 epochs (equal steps) and 30 (equal epochs), and on
+#                                           half its crops, stage 1 on each and on the shipped
+#                                           encoders, seeds 1 2 3, on the choice sets
 #   bash bench/run_pose_bench.sh oracle-transfer  stage 1 on perfect proxy maps (the true
 #                                           normals and re-shading), seeds 1 2 3, on heldout,
 #                                           the scene's parts, the scene, the whole domain and
@@ -781,7 +781,7 @@ PY
     # draw of the tuning catalogs in the Pix3D look), beside the shipped re-shading; first for
     # 15 epochs (the shipped encoder's 30 epochs' steps), then continued to 30 (its epochs).
     # Stage 1 by the shipped recipe seeds 1 2 3 on each, scored mirrored on the sets choices are
-    # made on, beside the shipped encoders' (the pairs mode's).
+    # made on, beside the shipped encoders' (the pairs mode's), and beside half the crops.
     bash scripts/make_datasets.sh "$data" train-more "${encoder_choice[@]}" >/dev/null
     run=$out/more-data
     s1_train_root "$run/root" train:1 train-more:1
@@ -798,7 +798,14 @@ PY
       fi
       against_shipped_normals "$dir" "more-data-$epochs" "normals on twice the crops, $epochs epochs"
     done
-    encoder_table "${encoder_choice[@]}" -- "midlevel:shipped encoders" \
+    # For the slope: half the shipped crops (every other record of train's), the recipe's epochs.
+    dir=$out/half-data
+    s1_train_root "$dir/root" train:2
+    train_encoder "$dir/normal.pt" normal --dataset "$dir/root" --annotations "$dir/root/pix3d.json" \
+      $(shipped_options normal)
+    against_shipped_normals "$dir" half-data "normals on half the crops, 30 epochs"
+    encoder_table "${encoder_choice[@]}" -- "half-data:normals on half the crops, 30 epochs" \
+      "midlevel:shipped encoders" \
       "more-data-15:normals on twice the crops, 15 epochs (equal steps)" \
       "more-data-30:normals on twice the crops, 30 epochs (equal epochs)"
     ;;
