@@ -788,12 +788,9 @@ PY
     for epochs in 15 30; do
       dir=$out/more-data-$epochs
       if [[ ! -f "$dir/normal.pt.json" ]]; then
-        done=0  # epochs in the run's checkpoint: a run past EPOCHS cannot give EPOCHS' encoder
-        [[ -f "$run/normal.pt.checkpoint.json" ]] && done=$(/usr/bin/python3 -c \
-          'import json, sys; print(len(json.load(open(sys.argv[1]))["train_loss"]))' \
-          "$run/normal.pt.checkpoint.json")
-        ((done <= epochs)) || { echo "$run is $done epochs on, past $epochs: remove it" >&2; exit 1; }
-        rm -f "$run/normal.pt.json"  # so that the longer run goes on from the shorter's checkpoint
+        # The longer run goes on from the shorter's checkpoint (train-midlevel refuses one
+        # already past EPOCHS).
+        rm -f "$run/normal.pt.json"
         train_encoder "$run/normal.pt" normal --dataset "$run/root" \
           --annotations "$run/root/pix3d.json" $(shipped_options normal) --epochs "$epochs"
         mkdir -p "$dir"

@@ -206,6 +206,12 @@ absl::StatusOr<MidlevelTrainingSummary> TrainMidlevelEncoder(
         return absl::DataLossError(
             absl::StrCat(checkpoint_json, ": no loss curves of whole epochs in it; remove it"));
       }
+      // Its encoder is the best of all `done` epochs: it cannot be the one of fewer.
+      if (done > options.epochs) {
+        return absl::FailedPreconditionError(
+            absl::StrCat(checkpoint_json, " is ", done, " epochs on, past --epochs ",
+                         options.epochs, "; use another --out or at least ", done, " epochs"));
+      }
       DMASK_RETURN_IF_ERROR(LoadTorch(encoder, checkpoint(done, "encoder"), "a checkpoint"));
       DMASK_RETURN_IF_ERROR(LoadTorch(decoder, checkpoint(done, "decoder"), "a checkpoint"));
       DMASK_RETURN_IF_ERROR(LoadTorch(optimizer, checkpoint(done, "optimizer"), "a checkpoint"));

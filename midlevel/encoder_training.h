@@ -8,7 +8,7 @@
 // OUT.checkpoint.json naming the epoch, written last): the same command run
 // again resumes from it and ends with the same bytes as an uninterrupted run;
 // with more --epochs it continues a finished run. A checkpoint of other
-// options is refused (FAILED_PRECONDITION).
+// options, or of more epochs than --epochs, is refused (FAILED_PRECONDITION).
 
 #include <cstdint>
 #include <string>

@@ -80,6 +80,16 @@ TEST(OwnEncoderTest, AnInterruptedRunResumesToTheSameEncoder) {
   // Only the last epoch's checkpoint is kept.
   EXPECT_TRUE(FileExists(dir / "resumed/normal.pt.encoder-3"));
   EXPECT_FALSE(FileExists(dir / "resumed/normal.pt.encoder-1"));
+  // A checkpoint past the epochs asked for is refused, naming it: its encoder is of 3 epochs.
+  options.epochs = 2;
+  auto shorter = TrainMidlevelEncoder(options);
+  ASSERT_FALSE(shorter.ok());
+  EXPECT_EQ(shorter.status().code(), absl::StatusCode::kFailedPrecondition);
+  EXPECT_NE(shorter.status().message().find("normal.pt.checkpoint.json is 3 epochs on"),
+            std::string::npos);
+  EXPECT_TRUE(ReadFile(dir / "resumed/normal.pt.json").value() ==
+              ReadFile(dir / "straight/normal.pt.json").value());
+  options.epochs = 3;
   // A damaged checkpoint is refused, naming it, and nothing is overwritten.
   const std::string checkpoint = dir / "resumed/normal.pt.checkpoint.json";
   const std::string saved = ReadFile(checkpoint).value();
