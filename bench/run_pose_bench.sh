@@ -95,6 +95,10 @@
 #                                           15 epochs (equal steps) and 30 (equal epochs), and on
 #                                           half its crops, stage 1 on each and on the shipped
 #                                           encoders, seeds 1 2 3, on the choice sets
+#   bash bench/run_pose_bench.sh photo-walls  a diagnostic: the normal encoder by the shipped
+#                                           recipe on train-photos (train with photographs on
+#                                           half its walls), stage 1 on it and on the shipped
+#                                           encoders, seeds 1 2 3, on the choice sets
 #   bash bench/run_pose_bench.sh oracle-transfer  stage 1 on perfect proxy maps (the true
 #                                           normals and re-shading), seeds 1 2 3, on heldout,
 #                                           the scene's parts, the scene, the whole domain and
@@ -811,6 +815,20 @@ PY
       "more-data-15:normals on twice the crops, 15 epochs (equal steps)" \
       "more-data-30:normals on twice the crops, 30 epochs (equal epochs)"
     ;;
+  photo-walls)
+    # Do real photographs behind the objects make normals that read pose better? The normal
+    # encoder by the shipped recipe (its options, crops and 30 epochs) on `train-photos`' s1
+    # train split: `train`'s crops but with photographs on half the images' walls (the same
+    # targets), beside the shipped re-shading; stage 1 by the shipped recipe seeds 1 2 3 on its
+    # features (of `train` as it is), scored mirrored on the sets choices are made on, beside the
+    # shipped encoders' (the pairs mode's).
+    bash scripts/make_datasets.sh "$data" train-photos "${encoder_choice[@]}" >/dev/null
+    dir=$out/photo-walls
+    mkdir -p "$dir"
+    train_encoder "$dir/normal.pt" normal --dataset "$data/train-photos" \
+      --annotations "$data/train-photos/splits/pix3d_s1_train.json" $(shipped_options normal)
+    against_shipped_normals "$dir" photo-walls "normals trained with photographs on half the walls"
+    ;;
   oracle-transfer)
     # How much of the transfer gap perfect proxy maps would leave: stage 1 (mask at 32, seeds
     # 1 2 3, no mirroring) trained on `train`'s true normals and re-shading (the encoders'
@@ -857,7 +875,7 @@ PY
     ;;
   summary) /usr/bin/python3 bench/pose_summary.py "$out" ;;
   *)
-    echo "usage: bench/run_pose_bench.sh main|lowdata|transfer|baselines|walk DIR|final|final-lowdata|ablation|candidate|catalog-out|grids|seeds|paper|mirror|augment|spread|looks|scene-trained|transfer-baselines|pairs|oracle-transfer|camera-encoder|wide-encoder [WIDTH]|more-data|summary" >&2
+    echo "usage: bench/run_pose_bench.sh main|lowdata|transfer|baselines|walk DIR|final|final-lowdata|ablation|candidate|catalog-out|grids|seeds|paper|mirror|augment|spread|looks|scene-trained|transfer-baselines|pairs|oracle-transfer|camera-encoder|wide-encoder [WIDTH]|more-data|photo-walls|summary" >&2
     exit 2
     ;;
 esac

@@ -63,7 +63,13 @@ void BindSynth(Flags* flags, SynthState* state) {
       .Metavar("F")
       .Double("test-models", &options.test_models, 0, 1,
               "s2: share of each category's models held out")
-      .Metavar("F");
+      .Metavar("F")
+      .Repeated("wall-photo", &options.wall_photos, "FILE",
+                "a photograph (JPEG or PNG) some walls show (repeatable); the rest of each "
+                "image stays as without")
+      .Double("photo-walls", &options.photo_walls, 0, 1,
+              "with --wall-photo: chance that an image's walls show one")
+      .Metavar("P");
   BindJobs(flags, &options.jobs, "threads");
   BindImport(flags, "skip", &options.library.import);
   flags->Switch("json", &state->json, "print the summary as JSON");

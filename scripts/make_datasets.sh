@@ -23,6 +23,11 @@
 #   train-more  a second draw of `train` (tuning catalogs, Pix3D look, 10,000 images), seed 13:
 #             twice a normal encoder's training crops in a diagnostic (bench/run_pose_bench.sh
 #             more-data); nothing ships from it
+#   train-photos  `train` with photographs on half of its images' walls (36 photographs of Debian's
+#             desktop backgrounds, installed by setup.sh --photos): the same images but for
+#             their walls (the same masks, normals, re-shading and depth), for a normal encoder
+#             trained with real photographs behind the objects (bench/run_pose_bench.sh
+#             photo-walls); nothing ships from it
 #   spread-S  the held-out catalogs in the Pix3D look, seed S, 800 images: how much one
 #             seed's draw moves the figures (bench/run_pose_bench.sh spread)
 #   mix       the tuning catalogs and the real Pix3D CAD models (PIX3D_ROOT, docs/datasets.md),
@@ -39,6 +44,25 @@ bash scripts/setup.sh >/dev/null
 catalogs=/usr/share/sweethome3d/furniture
 tuning=(--library "$catalogs/Scopia.sh3f" --library "$catalogs/BlendSwap-CC-0.sh3f")
 held_out=(--library "$catalogs/BlendSwap-CC-BY.sh3f" --library "$catalogs/KatorLegaz.sh3f")
+# The photographs among those backgrounds (not the drawings and renderings), one file each.
+wall_photos() {
+  local name
+  for name in BytheWater ColdRipple EveningGlow FallenLeaf Grey Kite OneStandsOut Path summer_1am; do
+    echo "/usr/share/wallpapers/$name/contents/images/1920x1080.jpg"
+  done
+  for name in Bridge_by_Sander_Klootwijk Dragonfly_by_Bolly Picture_0B_by_freespace \
+    Picture_1A_by_freespace Wine_by_Jakkub_Mede aitzgorri_by_Aitzol_Berasategi \
+    analogpattern_by_Peter_Nerlich free_by_Peter_Nerlich friends_by_Aitzol_Berasategi \
+    life_by_Aitzol_Berasategi picosdeeuropa_by_Aitzol_Berasategi \
+    seeding_by_Clements_Engelhardt sunset_by_Aitzol_Berasategi Infinite-Sea_by_Aury88 \
+    Kleiber_by_Lukas_Baubkus; do
+    echo "/usr/share/backgrounds/$name.jpg"
+  done
+  for name in Aqua Blinds Dune FreshFlower Garden GreenMeadow LadyBird RainDrops Storm TwoWings \
+    Wood YellowFlower; do
+    echo "/usr/share/backgrounds/mate/nature/$name.jpg"
+  done
+}
 for name in "${names[@]}"; do
   case "$name" in
     train) args=("${tuning[@]}" --images 10000 --seed 1) ;;
@@ -49,6 +73,10 @@ for name in "${names[@]}"; do
     train-scene) args=("${tuning[@]}" --images 10000 --seed 7 --domain active-vision-scene) ;;
     train-cameras) args=("${tuning[@]}" --images 5000 --seed 12 --domain active-vision-cameras) ;;
     train-more) args=("${tuning[@]}" --images 10000 --seed 13) ;;
+    train-photos)
+      bash scripts/setup.sh --photos >/dev/null
+      args=("${tuning[@]}" --images 10000 --seed 1 --photo-walls 0.5)
+      while read -r photo; do args+=(--wall-photo "$photo"); done < <(wall_photos) ;;
     transfer-look) args=("${held_out[@]}" --images 2500 --seed 5 --domain active-vision-look) ;;
     transfer-scene) args=("${held_out[@]}" --images 2500 --seed 6 --domain active-vision-scene) ;;
     transfer-cameras) args=("${held_out[@]}" --images 2500 --seed 8 --domain active-vision-cameras) ;;
@@ -60,7 +88,7 @@ for name in "${names[@]}"; do
     mix)
       [[ -n ${PIX3D_ROOT:-} ]] || { echo "mix needs PIX3D_ROOT: docs/datasets.md" >&2; exit 2; }
       args=("${tuning[@]}" --library "$PIX3D_ROOT" --images 12000 --seed 31) ;;
-    *) echo "unknown dataset '$name' (train, heldout, transfer, final, final-transfer, train-scene, train-cameras, train-more, transfer-look, transfer-scene, transfer-cameras, transfer-clutter, transfer-masks, final-look, final-scene, spread-SEED, mix)" >&2
+    *) echo "unknown dataset '$name' (train, heldout, transfer, final, final-transfer, train-scene, train-cameras, train-more, train-photos, transfer-look, transfer-scene, transfer-cameras, transfer-clutter, transfer-masks, final-look, final-scene, spread-SEED, mix)" >&2
        exit 2 ;;
   esac
   build/cli/dmask synth "${args[@]}" --out "$out/$name" --jobs "$(nproc)"

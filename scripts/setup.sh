@@ -1,18 +1,22 @@
 #!/usr/bin/env bash
 # Installs the Debian packages dmask needs (only those missing, so it is quick
 # when all are there) and builds it in build/ (Release).
-# Usage: bash scripts/setup.sh [--bench] [TARGET...]
+# Usage: bash scripts/setup.sh [--bench] [--photos] [TARGET...]
 #   --bench   also what the benchmarks compare against
+#   --photos  also the desktop backgrounds whose photographs some datasets' walls show
+#             (scripts/make_datasets.sh train-photos)
 #   TARGET    build only these targets and what they need (the main job:
 #             dmask dmask-client); default: everything, tests and benchmarks too
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bench=0
+photos=0
 targets=()
 for arg in "$@"; do
   case "$arg" in
     --bench) bench=1 ;;
-    -*) echo "setup: unknown option $arg (usage: setup.sh [--bench] [TARGET...])" >&2; exit 2 ;;
+    --photos) photos=1 ;;
+    -*) echo "setup: unknown option $arg (usage: setup.sh [--bench] [--photos] [TARGET...])" >&2; exit 2 ;;
     *) targets+=("$arg") ;;
   esac
 done
@@ -30,6 +34,9 @@ packages=(
 )
 if ((bench)); then
   packages+=(python3-open3d hyperfine)
+fi
+if ((photos)); then  # CC-BY-4.0, CC-BY-SA-4.0, CC0-1.0 and GPL-2+ (each package's copyright file)
+  packages+=(lomiri-wallpapers-16.04 lomiri-wallpapers-20.04 mate-backgrounds plasma-workspace-wallpapers)
 fi
 
 sudo=""

@@ -12,6 +12,7 @@
 #include "renderer/category_map.h"
 #include "synth/synth.h"
 #include "util/file.h"
+#include "util/hash.h"
 #include "util/status.h"
 #include "util/strings.h"
 
@@ -103,6 +104,20 @@ std::vector<std::shared_ptr<const cv::Mat3f>> RoomTextures(size_t model_count, A
     for (const auto& texture : (*asset)->textures) textures.push_back(texture);
   }
   return textures;
+}
+
+absl::StatusOr<WallPhoto> LoadWallPhoto(const std::string& path) {
+  DMASK_ASSIGN_OR_RETURN(const std::string bytes, ReadFile(path));
+  WallPhoto photo;
+  photo.texture = DecodeTexture(bytes);
+  if (photo.texture == nullptr) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("wall photograph '", path, "' is not a JPEG or PNG image"));
+  }
+  Hasher128 hasher;
+  hasher.Update(bytes);
+  photo.hash = hasher.Finish().ToHex();
+  return photo;
 }
 
 absl::StatusOr<std::unique_ptr<ModelAsset>> LoadAsset(const EligibleModel& model) {

@@ -83,6 +83,15 @@ class AssetCache {
 // read pose from its rooms: bench/RESULTS.md, "One room texture per dataset".)
 std::vector<std::shared_ptr<const cv::Mat3f>> RoomTextures(size_t model_count, AssetCache* assets);
 
+// A photograph for walls (SynthOptions::wall_photos): its texture, as a
+// model's textures are decoded, and the XXH3-128 of its bytes (hex). A file
+// that cannot be read or decoded is an error naming it.
+struct WallPhoto {
+  std::shared_ptr<const cv::Mat3f> texture;
+  std::string hash;
+};
+absl::StatusOr<WallPhoto> LoadWallPhoto(const std::string& path);
+
 // Seeded draws: Mix(seed, value) is a well-mixed 64-bit hash.
 uint64_t Mix(uint64_t seed, uint64_t value);
 double Uniform(std::mt19937_64* random, double low, double high);

@@ -159,6 +159,8 @@ class Engine {
   bool IsTestModel(const std::string& dataset_path) const {
     return test_models_.count(dataset_path) > 0;
   }
+  // The wall photographs, for synth.json: [{"name", "xxh3"}] in the options' order.
+  const Json& wall_photo_record() const { return wall_photo_record_; }
 
  private:
   absl::StatusOr<Json> Attempt(int64_t index, std::mt19937_64* random, bool* retry);
@@ -202,6 +204,8 @@ class Engine {
   std::set<std::string> test_models_;    // dataset paths held out in S2
   std::unique_ptr<AssetCache> assets_;
   std::vector<std::shared_ptr<const cv::Mat3f>> room_textures_;
+  std::vector<std::shared_ptr<const cv::Mat3f>> wall_photos_;
+  Json wall_photo_record_ = Json::array();
   std::mutex model_files_mutex_;
   std::set<size_t> model_files_written_;
   std::mutex unusable_mutex_;
@@ -247,6 +251,12 @@ absl::Status Engine::Prepare(SynthSummary* summary) {
   summary->models = static_cast<int64_t>(models_.size());
   assets_ = std::make_unique<AssetCache>(&models_);
   room_textures_ = internal::RoomTextures(models_.size(), assets_.get());
+  for (const std::string& path : options_.wall_photos) {
+    DMASK_ASSIGN_OR_RETURN(internal::WallPhoto photo, internal::LoadWallPhoto(path));
+    wall_photos_.push_back(std::move(photo.texture));
+    wall_photo_record_.push_back(
+        {{"name", path.substr(path.rfind('/') + 1)}, {"xxh3", std::move(photo.hash)}});
+  }
   return absl::OkStatus();
 }
 
@@ -387,7 +397,21 @@ Engine::Room Engine::BuildRoom(const ModelAsset& target, const CameraFrame& came
   room.meshes.push_back(std::move(floor));
   const bool textured_walls = Chance(random, domain.textured_walls);
   SceneMesh walls = surface(textured_walls, domain.wall_lightness_low, domain.wall_lightness_high);
-  const float wall_tile = static_cast<float>(Uniform(random, 80, 200) * to_radii);
+  float wall_tile = static_cast<float>(Uniform(random, 80, 200) * to_radii);
+  if (!wall_photos_.empty()) {
+    // Drawn from what `random` would draw next, without taking it: the rest
+    // of the image is the same as without photographs.
+    std::mt19937_64 next = *random;
+    std::mt19937_64 photo_random(Mix(next(), 0x9407u));
+    if (Chance(&photo_random, options_.photo_walls)) {
+      SceneMaterial& material = walls.materials.front();
+      material.texture = wall_photos_[std::uniform_int_distribution<size_t>(
+          0, wall_photos_.size() - 1)(photo_random)];
+      material.albedo =
+          Eigen::Vector3f::Constant(static_cast<float>(Uniform(&photo_random, 0.7, 1)));
+      wall_tile = cy - fy;  // one photograph a wall's height high
+    }
+  }
   AddQuad({lx0, fy, lz1}, {lx1, fy, lz1}, {lx1, cy, lz1}, {lx0, cy, lz1}, wall_tile, &walls.mesh);
   AddQuad({lx1, fy, lz0}, {lx0, fy, lz0}, {lx0, cy, lz0}, {lx1, cy, lz0}, wall_tile, &walls.mesh);
   AddQuad({lx0, fy, lz0}, {lx0, fy, lz1}, {lx0, cy, lz1}, {lx0, cy, lz0}, wall_tile, &walls.mesh);
@@ -821,6 +845,10 @@ absl::Status SynthOptions::Check() const {
           absl::StrCat("category: '", category, "' is not one of Pix3D's"));
     }
   }
+  if (!(photo_walls >= 0 && photo_walls <= 1)) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("photo_walls must lie in [0, 1], got ", photo_walls));
+  }
   return domain.Check();
 }
 
@@ -857,7 +885,11 @@ absl::StatusOr<SynthSummary> RunSynth(const SynthOptions& options) {
   // library in the same folder would mix two datasets.
   DMASK_RETURN_IF_ERROR(MakeDirectories(options.out));
   const std::string config_path = options.out + "/synth.json";
-  const Json config = options.ToJson();
+  Json config = options.ToJson();
+  if (!options.wall_photos.empty()) {
+    config["wall_photos"] = engine.wall_photo_record();
+    config["photo_walls"] = options.photo_walls;
+  }
   if (FileExists(config_path)) {
     DMASK_ASSIGN_OR_RETURN(const std::string text, ReadFile(config_path));
     const Json existing = Json::parse(text, nullptr, /*allow_exceptions=*/false);

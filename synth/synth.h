@@ -86,9 +86,19 @@ struct SynthOptions {
   int jobs = 0;                         // 0: all cores
   bool progress = true;                 // a progress bar when stderr is a terminal
   LibraryOptions library;               // appearance import is switched on
+  // Photographs (JPEG or PNG files) for walls. With some, an image's walls
+  // show one of them by `photo_walls`' chance, instead of their colour or
+  // texture, one photograph a wall's height high. The chance and the
+  // photograph are drawn apart from every other draw, so a dataset with
+  // photographs is the one without them but for its walls' pictures (its
+  // masks, normals, re-shading and depth are the same files).
+  std::vector<std::string> wall_photos;
+  double photo_walls = 0.5;  // chance that an image's walls show a photograph, with some given
 
   absl::Status Check() const;
-  // What the images depend on (not jobs or progress), kept in synth.json.
+  // What the images depend on (not jobs or progress), kept in synth.json;
+  // with wall photographs, RunSynth adds their names and content hashes
+  // (`wall_photos`) and `photo_walls`.
   nlohmann::json ToJson() const;
 };
 
@@ -102,8 +112,9 @@ struct SynthSummary {
 };
 
 // Makes (or finishes) the dataset. Fails without writing when the options
-// are bad, the libraries hold no model of a wanted category, or `out` holds a
-// dataset made with other options.
+// are bad, the libraries hold no model of a wanted category, a wall
+// photograph cannot be read, or `out` holds a dataset made with other options
+// (other wall photographs among them).
 absl::StatusOr<SynthSummary> RunSynth(const SynthOptions& options);
 
 }  // namespace dmask

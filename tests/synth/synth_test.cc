@@ -255,6 +255,62 @@ TEST(SynthTest, TheSameSeedGivesTheSameDatasetForAnyJobs) {
   EXPECT_NE(annotations, Slurp(dir / "three/pix3d.json"));
 }
 
+TEST(SynthTest, WallPhotographsChangeTheWallsAndNothingElse) {
+  TempDir dir;
+  const std::string library = testing::WriteFurnitureLibrary(dir / "library");
+  cv::Mat3b picture(48, 64);
+  cv::RNG(7).fill(picture, cv::RNG::UNIFORM, 0, 256);
+  ASSERT_TRUE(cv::imwrite(dir / "photo.png", picture));
+  ASSERT_TRUE(RunSynth(SmallOptions(library, dir / "plain")).ok());
+  SynthOptions photos = SmallOptions(library, dir / "photos");
+  photos.wall_photos = {dir / "photo.png"};
+  photos.photo_walls = 1;
+  ASSERT_TRUE(RunSynth(photos).ok());
+  // Never drawn, the photographs change nothing: their draws are apart.
+  SynthOptions never = photos;
+  never.out = dir / "never";
+  never.photo_walls = 0;
+  ASSERT_TRUE(RunSynth(never).ok());
+
+  const std::string annotations = Slurp(dir / "plain/pix3d.json");
+  ASSERT_EQ(Slurp(dir / "photos/pix3d.json"), annotations);
+  int changed = 0, images = 0;
+  for (const nlohmann::json& record : nlohmann::json::parse(annotations)) {
+    for (const char* field :
+         {"mask", "amodal_mask", "predicted_mask", "normal", "reshading", "depth"}) {
+      const std::string path = record[field].get<std::string>();
+      EXPECT_EQ(Slurp(dir / ("photos/" + path)), Slurp(dir / ("plain/" + path))) << path;
+    }
+    const std::string image = record["img"].get<std::string>();
+    EXPECT_EQ(Slurp(dir / ("never/" + image)), Slurp(dir / ("plain/" + image))) << image;
+    changed += Slurp(dir / ("photos/" + image)) != Slurp(dir / ("plain/" + image));
+    ++images;
+  }
+  EXPECT_GE(changed, images / 2) << "the walls hardly showed the photograph";
+
+  // synth.json names each photograph with its content hash; without any it says nothing.
+  const nlohmann::json config = nlohmann::json::parse(Slurp(dir / "photos/synth.json"));
+  ASSERT_EQ(config["wall_photos"].size(), 1u);
+  EXPECT_EQ(config["wall_photos"][0]["name"], "photo.png");
+  EXPECT_EQ(config["wall_photos"][0]["xxh3"].get<std::string>().size(), 32u);
+  EXPECT_EQ(config["photo_walls"], 1.0);
+  EXPECT_FALSE(nlohmann::json::parse(Slurp(dir / "plain/synth.json")).contains("wall_photos"));
+  // Another photograph at the same path is another dataset.
+  cv::RNG(8).fill(picture, cv::RNG::UNIFORM, 0, 256);
+  ASSERT_TRUE(cv::imwrite(dir / "photo.png", picture));
+  auto result = RunSynth(photos);
+  ASSERT_FALSE(result.ok());
+  EXPECT_NE(result.status().message().find("'wall_photos'"), std::string::npos) << result.status();
+  // A file that is no picture is refused by name.
+  WriteFile(dir / "notes.jpg", "not a picture");
+  photos.wall_photos = {dir / "notes.jpg"};
+  photos.out = dir / "bad";
+  result = RunSynth(photos);
+  ASSERT_FALSE(result.ok());
+  EXPECT_NE(result.status().message().find("notes.jpg"), std::string::npos) << result.status();
+  EXPECT_FALSE(FileExists(dir / "bad/synth.json"));
+}
+
 TEST(SynthTest, AKilledRunResumesToTheSameDataset) {
   TempDir dir;
   const std::string library = testing::WriteFurnitureLibrary(dir / "library");
