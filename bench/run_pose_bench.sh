@@ -99,6 +99,10 @@
 #                                           recipe on train-photos (train with photographs on
 #                                           half its walls), stage 1 on it and on the shipped
 #                                           encoders, seeds 1 2 3, on the choice sets
+#   bash bench/run_pose_bench.sh resolution  the shipped model served on heldout,
+#                                           transfer-cameras and transfer as made (256 pixels
+#                                           across) and at 512 (the -512 sets: the same scenes),
+#                                           on every image and per crop side in the photograph
 #   bash bench/run_pose_bench.sh oracle-transfer  stage 1 on perfect proxy maps (the true
 #                                           normals and re-shading), seeds 1 2 3, on heldout,
 #                                           the scene's parts, the scene, the whole domain and
@@ -829,6 +833,52 @@ PY
       --annotations "$data/train-photos/splits/pix3d_s1_train.json" $(shipped_options normal)
     against_shipped_normals "$dir" photo-walls "normals trained with photographs on half the walls"
     ;;
+  resolution)
+    # How much of the transfer gap is the synthetic photographs' resolution? The datasets are
+    # 256 pixels across, and the active-vision cameras stand farther away, so their crops are cut
+    # from fewer pixels (the real Active Vision Dataset is 1920 x 1080). The shipped model served
+    # (mirrored) on the choice sets as made and on the same sets at 512 (the same seeds and
+    # options), on every image and on the images whose crop side in the photograph (1.15 x the
+    # box's larger side) falls in each of four bands.
+    res_sets=(heldout transfer-cameras transfer heldout-512 transfer-cameras-512 transfer-512)
+    bands=(0:96 96:144 144:192 192:100000)
+    bash scripts/make_datasets.sh "$data" "${res_sets[@]}" >/dev/null
+    for set in "${res_sets[@]}"; do
+      sets=("$set")
+      caches
+      both_views midlevel normal reshading
+      eval_both_views "$set" "models-VIEW.$set" models/pose --cache "$(cache_of "$set")"
+      for band in "${bands[@]}"; do
+        [[ -f "$out/$set.crop-$band.json" ]] || /usr/bin/python3 - "$data/$set/pix3d.json" \
+          "$out/$set.crop-$band.json" "$band" <<'PY'
+import json, sys
+records, out, (low, high) = json.load(open(sys.argv[1])), sys.argv[2], map(float, sys.argv[3].split(":"))
+side = lambda box: 1.15 * max(box[2] - box[0], box[3] - box[1])
+json.dump([r for r in records if low <= side(r["bbox"]) < high], open(out, "w"))
+PY
+        eval_both_views "$set" "models-VIEW-crop-$band.$set" models/pose \
+          --cache "$(cache_of "$set")" --annotations "$out/$set.crop-$band.json"
+      done
+    done
+    /usr/bin/python3 - "$out/eval" "${bands[*]}" "${res_sets[@]}" <<'PY'
+import json, sys
+folder, bands, sets = sys.argv[1], sys.argv[2].split(), sys.argv[3:]
+def read(name):
+    return json.load(open(f"{folder}/models-mirrored{name}.json"))
+heads = ["every image"] + [f"crop {b.replace(':', '–').replace('–100000', '+')} px" for b in bands]
+for method, key in (("stage1", "azimuth"), ("two_stage", "azimuth"), ("retrieval", "azimuth"),
+                    ("stage1", "elevation")):
+    print(f"\n| shipped, served: {method} {key} (images) | " + " | ".join(heads) + " |")
+    print("|---" * (len(heads) + 1) + "|")
+    for s in sets:
+        cells = []
+        for name in [f".{s}"] + [f"-crop-{b}.{s}" for b in bands]:
+            row = read(name)
+            n = row["stage1"]["samples"]
+            cells.append(f"{100 * row[method][key]:.2f} ({n})" if n else "–")
+        print(f"| `{s}` | " + " | ".join(cells) + " |")
+PY
+    ;;
   oracle-transfer)
     # How much of the transfer gap perfect proxy maps would leave: stage 1 (mask at 32, seeds
     # 1 2 3, no mirroring) trained on `train`'s true normals and re-shading (the encoders'
@@ -875,7 +925,7 @@ PY
     ;;
   summary) /usr/bin/python3 bench/pose_summary.py "$out" ;;
   *)
-    echo "usage: bench/run_pose_bench.sh main|lowdata|transfer|baselines|walk DIR|final|final-lowdata|ablation|candidate|catalog-out|grids|seeds|paper|mirror|augment|spread|looks|scene-trained|transfer-baselines|pairs|oracle-transfer|camera-encoder|wide-encoder [WIDTH]|more-data|photo-walls|summary" >&2
+    echo "usage: bench/run_pose_bench.sh main|lowdata|transfer|baselines|walk DIR|final|final-lowdata|ablation|candidate|catalog-out|grids|seeds|paper|mirror|augment|spread|looks|scene-trained|transfer-baselines|pairs|oracle-transfer|camera-encoder|wide-encoder [WIDTH]|more-data|photo-walls|resolution|summary" >&2
     exit 2
     ;;
 esac

@@ -28,6 +28,10 @@
 #             their walls (the same masks, normals, re-shading and depth), for a normal encoder
 #             trained with real photographs behind the objects (bench/run_pose_bench.sh
 #             photo-walls); nothing ships from it
+#   heldout-512, transfer-cameras-512, transfer-512  heldout, transfer-cameras and transfer
+#             (the same seeds and options) rendered 512 pixels across instead of 256: how much of
+#             the transfer gap is the synthetic images' resolution (bench/run_pose_bench.sh
+#             resolution); scored only
 #   spread-S  the held-out catalogs in the Pix3D look, seed S, 800 images: how much one
 #             seed's draw moves the figures (bench/run_pose_bench.sh spread)
 #   mix       the tuning catalogs and the real Pix3D CAD models (PIX3D_ROOT, docs/datasets.md),
@@ -77,6 +81,10 @@ for name in "${names[@]}"; do
       bash scripts/setup.sh --photos >/dev/null
       args=("${tuning[@]}" --images 10000 --seed 1 --photo-walls 0.5)
       while read -r photo; do args+=(--wall-photo "$photo"); done < <(wall_photos) ;;
+    heldout-512) args=("${held_out[@]}" --images 2500 --seed 2 --size 512) ;;
+    transfer-cameras-512)
+      args=("${held_out[@]}" --images 2500 --seed 8 --domain active-vision-cameras --size 512) ;;
+    transfer-512) args=("${held_out[@]}" --images 2500 --seed 3 --domain active-vision --size 512) ;;
     transfer-look) args=("${held_out[@]}" --images 2500 --seed 5 --domain active-vision-look) ;;
     transfer-scene) args=("${held_out[@]}" --images 2500 --seed 6 --domain active-vision-scene) ;;
     transfer-cameras) args=("${held_out[@]}" --images 2500 --seed 8 --domain active-vision-cameras) ;;
@@ -88,7 +96,7 @@ for name in "${names[@]}"; do
     mix)
       [[ -n ${PIX3D_ROOT:-} ]] || { echo "mix needs PIX3D_ROOT: docs/datasets.md" >&2; exit 2; }
       args=("${tuning[@]}" --library "$PIX3D_ROOT" --images 12000 --seed 31) ;;
-    *) echo "unknown dataset '$name' (train, heldout, transfer, final, final-transfer, train-scene, train-cameras, train-more, train-photos, transfer-look, transfer-scene, transfer-cameras, transfer-clutter, transfer-masks, final-look, final-scene, spread-SEED, mix)" >&2
+    *) echo "unknown dataset '$name' (train, heldout, transfer, final, final-transfer, train-scene, train-cameras, train-more, train-photos, heldout-512, transfer-cameras-512, transfer-512, transfer-look, transfer-scene, transfer-cameras, transfer-clutter, transfer-masks, final-look, final-scene, spread-SEED, mix)" >&2
        exit 2 ;;
   esac
   build/cli/dmask synth "${args[@]}" --out "$out/$name" --jobs "$(nproc)"
