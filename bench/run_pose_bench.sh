@@ -848,23 +848,39 @@ PY
       caches
       both_views midlevel normal reshading
       eval_both_views "$set" "models-VIEW.$set" models/pose --cache "$(cache_of "$set")"
-      for band in "${bands[@]}"; do
-        [[ -f "$out/$set.crop-$band.json" ]] || /usr/bin/python3 - "$data/$set/pix3d.json" \
-          "$out/$set.crop-$band.json" "$band" <<'PY'
+      # The crop sides (the object crop's margin, midlevel/object_crop.h: 1.15 x the box's
+      # larger side): their spread in SET.crop-sides.json, each band's records in
+      # SET.crop-BAND.json.
+      [[ -f "$out/$set.crop-sides.json" ]] || /usr/bin/python3 - "$data/$set/pix3d.json" \
+        "$out/$set" "${bands[@]}" <<'PY'
 import json, sys
-records, out, (low, high) = json.load(open(sys.argv[1])), sys.argv[2], map(float, sys.argv[3].split(":"))
-side = lambda box: 1.15 * max(box[2] - box[0], box[3] - box[1])
-json.dump([r for r in records if low <= side(r["bbox"]) < high], open(out, "w"))
+records, prefix, bands = json.load(open(sys.argv[1])), sys.argv[2], sys.argv[3:]
+side = lambda record: 1.15 * max(record["bbox"][2] - record["bbox"][0],
+                                 record["bbox"][3] - record["bbox"][1])
+for band in bands:
+    low, high = map(float, band.split(":"))
+    json.dump([r for r in records if low <= side(r) < high], open(f"{prefix}.crop-{band}.json", "w"))
+sides = sorted(map(side, records))
+spread = {f"p{p}": sides[len(sides) * p // 100] for p in (10, 25, 50, 75)}
+spread.update({f"under_{n}": sum(x < n for x in sides) / len(sides) for n in (64, 128)})
+json.dump(spread, open(f"{prefix}.crop-sides.json", "w"))
 PY
+      for band in "${bands[@]}"; do
         eval_both_views "$set" "models-VIEW-crop-$band.$set" models/pose \
           --cache "$(cache_of "$set")" --annotations "$out/$set.crop-$band.json"
       done
     done
-    /usr/bin/python3 - "$out/eval" "${bands[*]}" "${res_sets[@]}" <<'PY'
+    /usr/bin/python3 - "$out" "${bands[*]}" "${res_sets[@]}" <<'PY'
 import json, sys
-folder, bands, sets = sys.argv[1], sys.argv[2].split(), sys.argv[3:]
+out, bands, sets = sys.argv[1], sys.argv[2].split(), sys.argv[3:]
+print("| set | crop side p10 | p25 | median | p75 | crops under 64 px | under 128 px |")
+print("|---" * 7 + "|")
+for s in sets:
+    c = json.load(open(f"{out}/{s}.crop-sides.json"))
+    print(f"| `{s}` | " + " | ".join(f"{c[k]:.0f}" for k in ("p10", "p25", "p50", "p75")) +
+          f" | {100 * c['under_64']:.1f} % | {100 * c['under_128']:.1f} % |")
 def read(name):
-    return json.load(open(f"{folder}/models-mirrored{name}.json"))
+    return json.load(open(f"{out}/eval/models-mirrored{name}.json"))
 heads = ["every image"] + [f"crop {b.replace(':', '–').replace('–100000', '+')} px" for b in bands]
 for method, key in (("stage1", "azimuth"), ("two_stage", "azimuth"), ("retrieval", "azimuth"),
                     ("stage1", "elevation")):
