@@ -870,9 +870,23 @@ PY
           --cache "$(cache_of "$set")" --annotations "$out/$set.crop-$band.json"
       done
     done
-    /usr/bin/python3 - "$out" "${bands[*]}" "${res_sets[@]}" <<'PY'
+    /usr/bin/python3 - "$out" "$data" "${bands[*]}" "${res_sets[@]}" <<'PY'
 import json, sys
-out, bands, sets = sys.argv[1], sys.argv[2].split(), sys.argv[3:]
+out, data, bands, sets = sys.argv[1], sys.argv[2], sys.argv[3].split(), sys.argv[4:]
+# Are the 512 sets the same scenes? Per record: the same target, its box's width ratio, and
+# for the same targets the largest rotation entry's difference.
+print("| set | records | the same target as at 256 | median box width ratio | rotations off by over 0.01 |")
+print("|---" * 5 + "|")
+for s in (s for s in sets if s.endswith("-512")):
+    pairs = list(zip(json.load(open(f"{data}/{s[:-4]}/pix3d.json")),
+                     json.load(open(f"{data}/{s}/pix3d.json"))))
+    same = [(a, b) for a, b in pairs if a["model"] == b["model"]]
+    width = lambda r: r["bbox"][2] - r["bbox"][0]
+    ratios = sorted(width(b) / width(a) for a, b in pairs)
+    entries = lambda r: [x for row in r["rot_mat"] for x in row]
+    off = sum(max(abs(x - y) for x, y in zip(entries(a), entries(b))) > 0.01 for a, b in same)
+    print(f"| `{s}` | {len(pairs)} | {len(same)} | {ratios[len(ratios) // 2]:.2f} | {off} |")
+print()
 print("| set | crop side p10 | p25 | median | p75 | crops under 64 px | under 128 px |")
 print("|---" * 7 + "|")
 for s in sets:
@@ -881,7 +895,8 @@ for s in sets:
           f" | {100 * c['under_64']:.1f} % | {100 * c['under_128']:.1f} % |")
 def read(name):
     return json.load(open(f"{out}/eval/models-mirrored{name}.json"))
-heads = ["every image"] + [f"crop {b.replace(':', '–').replace('–100000', '+')} px" for b in bands]
+heads = ["every image"] + [f"crop {b.replace(':', '–').replace('–100000', '+')} px"
+                           for b in bands]
 for method, key in (("stage1", "azimuth"), ("two_stage", "azimuth"), ("retrieval", "azimuth"),
                     ("stage1", "elevation")):
     print(f"\n| shipped, served: {method} {key} (images) | " + " | ".join(heads) + " |")
