@@ -829,6 +829,24 @@ PY
     bash scripts/make_datasets.sh "$data" train-photos "${encoder_choice[@]}" >/dev/null
     dir=$out/photo-walls
     mkdir -p "$dir"
+    # `train-photos` is `train` but for its walls: the same targets, byte for byte.
+    [[ -f "$dir/same-targets.json" ]] || /usr/bin/python3 - "$data" "$dir/same-targets.json" <<'PY'
+import filecmp, json, sys
+data, out = sys.argv[1], sys.argv[2]
+records = json.load(open(f"{data}/train/pix3d.json"))
+same = lambda field, r: filecmp.cmp(f"{data}/train/{r[field]}", f"{data}/train-photos/{r[field]}",
+                                    shallow=False)
+fields = ("mask", "amodal_mask", "predicted_mask", "normal", "reshading", "depth")
+summary = {"records": len(records),
+           "same_annotations": all(
+               filecmp.cmp(f"{data}/train/{name}", f"{data}/train-photos/{name}", shallow=False)
+               for name in ["pix3d.json"] + [f"splits/pix3d_{s}_{part}.json" for s in ("s1", "s2")
+                                             for part in ("train", "test")]),
+           "same_targets": sum(all(same(f, r) for f in fields) for r in records),
+           "other_photographs": sum(not same("img", r) for r in records)}
+json.dump(summary, open(out, "w"))
+PY
+    cat "$dir/same-targets.json" && echo
     train_encoder "$dir/normal.pt" normal --dataset "$data/train-photos" \
       --annotations "$data/train-photos/splits/pix3d_s1_train.json" $(shipped_options normal)
     against_shipped_normals "$dir" photo-walls "normals trained with photographs on half the walls"
